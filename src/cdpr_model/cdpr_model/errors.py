@@ -1,0 +1,29 @@
+"""Exceptions of the cdpr core. Each carries a stable ``code`` string.
+
+Nodes map these codes onto the integer error codes of ``cdpr_interfaces`` (see
+``docs/interfaces.md``); the core never imports ROS.
+"""
+from __future__ import annotations
+
+
+class CdprError(ValueError):
+    """Base class: a clear, user-facing error with a machine-readable code."""
+
+    code = "CDPR_ERROR"
+
+    def __init__(self, message: str, *, code: str | None = None):
+        super().__init__(message)
+        if code is not None:
+            self.code = code
+
+
+class ConfigError(CdprError):
+    """A robot, scenario or parameter file is malformed (message names file and field)."""
+
+    code = "BAD_CONFIG"
+
+
+class PoseError(CdprError):
+    """A pose is malformed: wrong shape, NaN/inf, zero or non-unit quaternion."""
+
+    code = "BAD_POSE"

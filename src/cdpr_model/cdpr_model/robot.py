@@ -1,0 +1,321 @@
+"""Robot description and kinematics of a cable-driven parallel robot (paper §II).
+
+Loop closure (eq. 1): ``a_i + l_i u_i - R b_i - p = 0``, so the cable vector from exit point
+A_i to anchor B_i is ``p + R b_i - a_i``, its length is ``l_i`` and ``u_i`` its unit vector.
+Wrench matrix (eq. 3), homogenized by the characteristic length r:
+
+    W = [ u_1 ... u_m ; (1/r) (R b_1) x u_1 ... (1/r) (R b_m) x u_m ]
+
+with equilibrium (eq. 2) ``W t = w_e``, ``w_e`` the external (here: gravity) wrench
+``[f; tau / r]`` applied to the platform, expressed in F_b about the platform's reference point.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import minimize_scalar
+
+from .errors import ConfigError, CdprError
+from .paths import config_path
+from .poses import as_pose_batch, rotation_matrices
+
+#: Cable shorter than this [m] is a degenerate configuration (anchor at its exit point).
+MIN_CABLE_LENGTH = 1e-6
+
+
+class SingularPoseError(CdprError):
+    """A pose where the kinematics is undefined (an anchor on its exit point)."""
+
+    code = "SINGULAR_POSE"
+
+
+def _array(doc: dict, key: str, shape: tuple, source: str) -> NDArray[np.float64]:
+    try:
+        arr = np.asarray(doc[key], dtype=np.float64)
+    except KeyError:
+        raise ConfigError(f"{source}: missing field '{key}'") from None
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{source}: field '{key}' is not numeric: {exc}") from None
+    if len(shape) != arr.ndim or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        raise ConfigError(f"{source}: field '{key}' must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{source}: field '{key}' contains NaN or inf")
+    return arr
+
+
+def _per_cable(value: Any, m: int, key: str, source: str) -> NDArray[np.float64]:
+    try:
+        arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (m,)).copy()
+    except (TypeError, ValueError):
+        raise ConfigError(f"{source}: field '{key}' must be a number or a list of {m} numbers") from None
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ConfigError(f"{source}: field '{key}' must be positive and finite, got {arr.tolist()}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """A CDPR with ``m`` cables driving a 6-DoF platform.
+
+    All arrays are read-only numpy arrays. Units: m, kg, N, s.
+    """
+
+    name: str
+    exit_points: NDArray[np.float64]          # (m, 3) a_i in F_b
+    anchor_points: NDArray[np.float64]        # (m, 3) b_i in F_p
+    t_min: float
+    t_max: float
+    mass: float
+    platform_size: NDArray[np.float64]        # (3,) box lengths in F_p
+    inertia: NDArray[np.float64]              # (3, 3) about the CoM, in F_p
+    center_of_mass: NDArray[np.float64]       # (3,) in F_p
+    frame_min: NDArray[np.float64]            # (3,) workspace box, F_b
+    frame_max: NDArray[np.float64]
+    cable_radius: float = 0.002
+    cable_max_speed: NDArray[np.float64] = field(default_factory=lambda: np.full(8, 0.5))
+    cable_max_acceleration: NDArray[np.float64] = field(default_factory=lambda: np.full(8, 1.0))
+    gravity: float = 9.81
+    reference_pose: NDArray[np.float64] | None = None
+    characteristic_length_override: float | None = None
+    #: Task wrench polytope vertices (k, 6) in raw units [N, N m]; None = the platform's weight.
+    task_wrench_vertices: NDArray[np.float64] | None = None
+    source: str = "<memory>"
+
+    def __post_init__(self) -> None:
+        src = self.source
+        m = self.exit_points.shape[0]
+        if self.exit_points.shape != (m, 3) or self.anchor_points.shape != (m, 3):
+            raise ConfigError(f"{src}: exit_points and anchor_points must both be (m, 3) with the same m")
+        if m < 7:
+            raise ConfigError(f"{src}: a 6-DoF platform needs m >= 7 cables to be fully constrained with positive tensions, got m = {m}")
+        if not (math.isfinite(self.t_min) and math.isfinite(self.t_max)) or not (0 <= self.t_min < self.t_max):
+            raise ConfigError(f"{src}: tension bounds must satisfy 0 <= t_min < t_max, got t_min={self.t_min}, t_max={self.t_max}")
+        if not (math.isfinite(self.mass) and self.mass > 0):
+            raise ConfigError(f"{src}: platform mass must be positive, got {self.mass}")
+        if np.any(self.platform_size <= 0):
+            raise ConfigError(f"{src}: platform size must be positive, got {self.platform_size.tolist()}")
+        if np.any(self.frame_max <= self.frame_min):
+            raise ConfigError(f"{src}: frame max must exceed frame min on every axis")
+        if not (self.cable_radius >= 0):
+            raise ConfigError(f"{src}: cable radius must be >= 0")
+        for name in ("cable_max_speed", "cable_max_acceleration"):
+            object.__setattr__(self, name, _per_cable(getattr(self, name), m, name, src))
+        if self.reference_pose is None:
+            centre = 0.5 * (self.frame_min + self.frame_max)
+            object.__setattr__(self, "reference_pose", np.array([*centre, 0.0, 0.0, 0.0, 1.0]))
+        else:
+            object.__setattr__(self, "reference_pose", as_pose_batch(self.reference_pose)[0])
+        if self.task_wrench_vertices is None:
+            weight = self.weight_wrench()
+            object.__setattr__(self, "task_wrench_vertices", weight[None, :])
+        for name in ("exit_points", "anchor_points", "platform_size", "inertia", "center_of_mass",
+                     "frame_min", "frame_max", "cable_max_speed", "cable_max_acceleration",
+                     "reference_pose", "task_wrench_vertices"):
+            arr = np.array(getattr(self, name), dtype=np.float64)
+            arr.flags.writeable = False
+            object.__setattr__(self, name, arr)
+        r = self.characteristic_length_override
+        if r is None:
+            r = characteristic_length_by_isotropy(self.exit_points, self.anchor_points, self.reference_pose)
+        elif not (math.isfinite(r) and r > 0):
+            raise ConfigError(f"{src}: characteristic_length must be positive, got {r}")
+        object.__setattr__(self, "_r", float(r))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "RobotModel":
+        """Load and validate a robot description (see ``config/robot/icra2021_8cable.yaml``)."""
+        path = Path(path)
+        src = str(path)
+        try:
+            doc = yaml.safe_load(path.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"robot file not found: {src}") from None
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{src}: not valid YAML: {exc}") from None
+        return cls.from_dict(doc, source=src)
+
+    @classmethod
+    def from_dict(cls, doc: Any, *, source: str = "<dict>") -> "RobotModel":
+        if not isinstance(doc, dict):
+            raise ConfigError(f"{source}: a robot description must be a mapping")
+        src = source
+        exit_points = _array(doc, "exit_points", (None, 3), src)
+        anchor_points = _array(doc, "anchor_points", (None, 3), src)
+        if exit_points.shape[0] != anchor_points.shape[0]:
+            raise ConfigError(f"{src}: {exit_points.shape[0]} exit_points but {anchor_points.shape[0]} anchor_points")
+        m = exit_points.shape[0]
+        frame = doc.get("frame") or {}
+        platform = doc.get("platform") or {}
+        tension = doc.get("tension") or {}
+        cable = doc.get("cable") or {}
+        size = _array(platform, "size", (3,), src + ": platform")
+        try:
+            mass = float(platform["mass"])
+            t_min = float(tension["min"])
+            t_max = float(tension["max"])
+        except KeyError as exc:
+            raise ConfigError(f"{src}: missing field {exc}") from None
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{src}: non-numeric mass or tension bound: {exc}") from None
+        if platform.get("inertia") is None:
+            a, b, c = size
+            inertia = mass / 12.0 * np.diag([b * b + c * c, a * a + c * c, a * a + b * b])
+        else:
+            inertia = _array(platform, "inertia", (3, 3), src + ": platform")
+        com = np.asarray(platform.get("center_of_mass", [0.0, 0.0, 0.0]), dtype=np.float64)
+        fmin = _array(frame, "min", (3,), src + ": frame") if "min" in frame else exit_points.min(axis=0) * 0
+        fmax = _array(frame, "max", (3,), src + ": frame") if "max" in frame else exit_points.max(axis=0)
+        tw = doc.get("task_wrenches")
+        task = None if tw is None else _array(doc, "task_wrenches", (None, 6), src)
+        r = doc.get("characteristic_length")
+        ref = doc.get("reference_pose")
+        return cls(
+            name=str(doc.get("name", Path(source).stem)),
+            exit_points=exit_points,
+            anchor_points=anchor_points,
+            t_min=t_min,
+            t_max=t_max,
+            mass=mass,
+            platform_size=size,
+            inertia=inertia,
+            center_of_mass=com,
+            frame_min=fmin,
+            frame_max=fmax,
+            cable_radius=float(cable.get("radius", 0.002)),
+            cable_max_speed=cable.get("max_speed", 0.5),
+            cable_max_acceleration=cable.get("max_acceleration", 1.0),
+            gravity=float(doc.get("gravity", 9.81)),
+            reference_pose=None if ref is None else np.asarray(ref, dtype=np.float64),
+            characteristic_length_override=None if r is None else float(r),
+            task_wrench_vertices=task,
+            source=src,
+        )
+
+    @classmethod
+    def default(cls) -> "RobotModel":
+        """The paper's 8-cable suspended prototype (reconstructed layout)."""
+        return cls.from_yaml(config_path("robot", "icra2021_8cable.yaml"))
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def num_cables(self) -> int:
+        return int(self.exit_points.shape[0])
+
+    @property
+    def characteristic_length(self) -> float:
+        """r [m], a property of the robot (not of the pose); see :func:`characteristic_length_by_isotropy`."""
+        return self._r  # type: ignore[attr-defined]
+
+    @property
+    def cable_names(self) -> list[str]:
+        return [f"cable_{i + 1}" for i in range(self.num_cables)]
+
+    def weight_wrench(self) -> NDArray[np.float64]:
+        """Raw gravity wrench on the platform [N, N m] about its reference point, F_b (β = 0)."""
+        f = np.array([0.0, 0.0, -self.mass * self.gravity])
+        tau = np.cross(self.center_of_mass, f)
+        return np.concatenate([f, tau])
+
+    def homogenized_task_wrenches(self) -> NDArray[np.float64]:
+        """Task wrench vertices ``(k, 6)`` as ``[f; tau / r]`` (units of N)."""
+        w = np.array(self.task_wrench_vertices, dtype=np.float64)
+        w[:, 3:] /= self.characteristic_length
+        return w
+
+    # ------------------------------------------------------------------ kinematics
+    def anchor_positions(self, poses: ArrayLike) -> NDArray[np.float64]:
+        """World positions of the anchors B_i: ``(N, m, 3)`` = p + R b_i."""
+        p = as_pose_batch(poses)
+        rot = rotation_matrices(p[:, 3:])
+        return p[:, None, :3] + np.einsum("nij,mj->nmi", rot, self.anchor_points)
+
+    def _cable_geometry(self, poses: ArrayLike):
+        p = as_pose_batch(poses)
+        rot = rotation_matrices(p[:, 3:])
+        rb = np.einsum("nij,mj->nmi", rot, self.anchor_points)         # R b_i, (N, m, 3)
+        vec = p[:, None, :3] + rb - self.exit_points[None]              # A_i -> B_i
+        lengths = np.linalg.norm(vec, axis=2)
+        if np.any(lengths < MIN_CABLE_LENGTH):
+            n, i = np.argwhere(lengths < MIN_CABLE_LENGTH)[0]
+            raise SingularPoseError(
+                f"pose {int(n)}: anchor B_{int(i) + 1} coincides with exit point A_{int(i) + 1}; "
+                "cable direction undefined")
+        return rb, vec, lengths
+
+    def cable_lengths(self, poses: ArrayLike) -> NDArray[np.float64]:
+        """Cable lengths l_i [m] by loop closure (eq. 1): ``(N, m)``."""
+        return self._cable_geometry(poses)[2]
+
+    def cable_directions(self, poses: ArrayLike) -> NDArray[np.float64]:
+        """Unit vectors u_i from A_i to B_i in F_b: ``(N, m, 3)``."""
+        _, vec, lengths = self._cable_geometry(poses)
+        return vec / lengths[..., None]
+
+    def wrench_matrix(self, poses: ArrayLike, *, homogenized: bool = True) -> NDArray[np.float64]:
+        """Wrench matrix W (eq. 3): ``(N, 6, m)``; moment rows divided by r when ``homogenized``."""
+        rb, vec, lengths = self._cable_geometry(poses)
+        u = vec / lengths[..., None]
+        mom = np.cross(rb, u)
+        if homogenized:
+            mom = mom / self.characteristic_length
+        return np.concatenate([u, mom], axis=2).transpose(0, 2, 1)
+
+    def jacobian(self, poses: ArrayLike) -> NDArray[np.float64]:
+        """Kinematic Jacobian J = Wᵀ (eq. 9): ``(N, m, 6)``."""
+        return self.wrench_matrix(poses).transpose(0, 2, 1)
+
+    def inside_frame(self, poses: ArrayLike) -> NDArray[np.bool_]:
+        """Whether the platform's reference point lies inside the frame box: ``(N,)``."""
+        p = as_pose_batch(poses)
+        return np.all((p[:, :3] >= self.frame_min) & (p[:, :3] <= self.frame_max), axis=1)
+
+    # ------------------------------------------------------------------ margins (paper §III)
+    def capacity_margin(self, poses: ArrayLike, normalized: bool = True) -> NDArray[np.float64]:
+        """γC by the Hyperplane Shifting Method: ``(N,)``; see :mod:`cdpr_model.margins`."""
+        from .margins import capacity_margin
+        return capacity_margin(self, poses, normalized=normalized)
+
+    def dexterity_margin(self, poses: ArrayLike) -> NDArray[np.float64]:
+        """γD = 1/κ(J), J = Wᵀ: ``(N,)``."""
+        from .margins import dexterity_margin
+        return dexterity_margin(self, poses)
+
+    def margins(self, poses: ArrayLike):
+        """γC (normalized and raw) and γD at once, sharing the wrench matrices."""
+        from .margins import margins
+        return margins(self, poses)
+
+
+def characteristic_length_by_isotropy(exit_points: NDArray[np.float64], anchor_points: NDArray[np.float64],
+                                      reference_pose: NDArray[np.float64]) -> float:
+    """Characteristic length r [m] by the paper's isotropy condition at ``reference_pose``.
+
+    The paper takes r at the minimum Euclidean (Frobenius) distance between ``W Wᵀ`` and the
+    diagonal matrix of its eigenvalues made equal, i.e. the isotropic matrix ``s I``. With the
+    best ``s = tr(W Wᵀ)/6`` for each r, we minimize the scale-free distance
+    ``‖W Wᵀ / s − I‖_F`` over r in [1e-3, 10] m (bounded scalar search; the function is smooth
+    and unimodal in log r for every layout we tried).
+    """
+    pose = as_pose_batch(reference_pose)[0]
+    rot = rotation_matrices(pose[None, 3:])[0]
+    rb = anchor_points @ rot.T
+    vec = pose[:3] + rb - exit_points
+    u = vec / np.linalg.norm(vec, axis=1, keepdims=True)
+    mom = np.cross(rb, u)
+
+    def distance(log_r: float) -> float:
+        w = np.vstack([u.T, mom.T / math.exp(log_r)])
+        mm = w @ w.T
+        s = np.trace(mm) / 6.0
+        return float(np.linalg.norm(mm / s - np.eye(6)))
+
+    res = minimize_scalar(distance, bounds=(math.log(1e-3), math.log(10.0)), method="bounded",
+                          options={"xatol": 1e-10})
+    return float(math.exp(res.x))
