@@ -16,24 +16,24 @@ name: icra2021_8cable
 frame:
   min: [0.0, 0.0, 0.0]
   max: [3.67, 4.24, 2.76]
-exit_points:          # a_i in F_b [m]
-  - [0.10, 0.00, 2.76]
-  - [0.00, 0.10, 2.76]
-  - [3.57, 0.00, 2.76]
-  - [3.67, 0.10, 2.76]
-  - [3.57, 4.24, 2.76]
-  - [3.67, 4.14, 2.76]
-  - [0.10, 4.24, 2.76]
-  - [0.00, 4.14, 2.76]
-anchor_points:        # b_i in F_p [m]
-  - [0.14, -0.14, 0.10]
+exit_points:          # a_i in F_b [m]; two per top corner, 0.10 m inward along each edge
+  - [0.10, 0.00, 2.76]   # corner (0, 0),       on the y = 0 edge
+  - [0.00, 0.10, 2.76]   # corner (0, 0),       on the x = 0 edge
+  - [3.67, 0.10, 2.76]   # corner (3.67, 0),    on the x = 3.67 edge
+  - [3.57, 0.00, 2.76]   # corner (3.67, 0),    on the y = 0 edge
+  - [3.57, 4.24, 2.76]   # corner (3.67, 4.24), on the y = 4.24 edge
+  - [3.67, 4.14, 2.76]   # corner (3.67, 4.24), on the x = 3.67 edge
+  - [0.00, 4.14, 2.76]   # corner (0, 4.24),    on the x = 0 edge
+  - [0.10, 4.24, 2.76]   # corner (0, 4.24),    on the y = 4.24 edge
+anchor_points:        # b_i in F_p [m]; platform box corners, alternately bottom (z = -0.10) and top (z = +0.10)
+  - [0.14, -0.14, -0.10]
   - [-0.14, 0.14, 0.10]
+  - [0.14, 0.14, -0.10]
   - [-0.14, -0.14, 0.10]
-  - [0.14, 0.14, 0.10]
-  - [-0.14, 0.14, 0.10]
+  - [-0.14, 0.14, -0.10]
   - [0.14, -0.14, 0.10]
+  - [-0.14, -0.14, -0.10]
   - [0.14, 0.14, 0.10]
-  - [-0.14, -0.14, 0.10]
 platform:
   size: [0.28, 0.28, 0.20]   # box, full lengths along x, y, z of F_p [m]
   mass: 5.6                  # [kg]

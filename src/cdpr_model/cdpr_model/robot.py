@@ -21,7 +21,8 @@ import yaml
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
-from .errors import ConfigError, CdprError
+from . import margins as _margins
+from .errors import CdprError, ConfigError, PoseError
 from .paths import config_path
 from .poses import as_pose_batch, rotation_matrices
 
@@ -47,6 +48,20 @@ def _array(doc: dict, key: str, shape: tuple, source: str) -> NDArray[np.float64
     if not np.all(np.isfinite(arr)):
         raise ConfigError(f"{source}: field '{key}' contains NaN or inf")
     return arr
+
+
+def _scalar(doc: dict, key: str, name: str, source: str, default: float | None = None) -> float:
+    if key not in doc or doc[key] is None:
+        if default is None:
+            raise ConfigError(f"{source}: missing field '{name}'")
+        return float(default)
+    try:
+        val = float(doc[key])
+    except (TypeError, ValueError):
+        raise ConfigError(f"{source}: field '{name}' must be a number, got {doc[key]!r}") from None
+    if not math.isfinite(val):
+        raise ConfigError(f"{source}: field '{name}' is NaN or inf")
+    return val
 
 
 def _per_cable(value: Any, m: int, key: str, source: str) -> NDArray[np.float64]:
@@ -91,29 +106,60 @@ class RobotModel:
         src = self.source
         m = self.exit_points.shape[0]
         if self.exit_points.shape != (m, 3) or self.anchor_points.shape != (m, 3):
-            raise ConfigError(f"{src}: exit_points and anchor_points must both be (m, 3) with the same m")
+            raise ConfigError(f"{src}: fields 'exit_points' and 'anchor_points' must both be (m, 3) with the same m")
+        for name in ("exit_points", "anchor_points"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise ConfigError(f"{src}: field '{name}' contains NaN or inf")
         if m < 7:
-            raise ConfigError(f"{src}: a 6-DoF platform needs m >= 7 cables to be fully constrained with positive tensions, got m = {m}")
+            raise ConfigError(f"{src}: fields 'exit_points'/'anchor_points': a 6-DoF platform needs m >= n + 1 = 7 "
+                              f"cables to be fully constrained with positive tensions, got m = {m}")
         if not (math.isfinite(self.t_min) and math.isfinite(self.t_max)) or not (0 <= self.t_min < self.t_max):
-            raise ConfigError(f"{src}: tension bounds must satisfy 0 <= t_min < t_max, got t_min={self.t_min}, t_max={self.t_max}")
+            raise ConfigError(f"{src}: fields 'tension.min'/'tension.max' must satisfy 0 <= t_min < t_max, "
+                              f"got t_min={self.t_min}, t_max={self.t_max}")
         if not (math.isfinite(self.mass) and self.mass > 0):
-            raise ConfigError(f"{src}: platform mass must be positive, got {self.mass}")
-        if np.any(self.platform_size <= 0):
-            raise ConfigError(f"{src}: platform size must be positive, got {self.platform_size.tolist()}")
-        if np.any(self.frame_max <= self.frame_min):
-            raise ConfigError(f"{src}: frame max must exceed frame min on every axis")
-        if not (self.cable_radius >= 0):
-            raise ConfigError(f"{src}: cable radius must be >= 0")
+            raise ConfigError(f"{src}: field 'platform.mass' must be positive and finite, got {self.mass}")
+        if not (math.isfinite(self.gravity) and self.gravity >= 0):
+            raise ConfigError(f"{src}: field 'gravity' must be finite and >= 0, got {self.gravity}")
+        if np.shape(self.platform_size) != (3,) or not np.all(np.isfinite(self.platform_size)) \
+                or np.any(np.asarray(self.platform_size) <= 0):
+            raise ConfigError(f"{src}: field 'platform.size' must be 3 positive lengths, got {np.asarray(self.platform_size).tolist()}")
+        for name, key in (("center_of_mass", "platform.center_of_mass"), ("frame_min", "frame.min"),
+                          ("frame_max", "frame.max")):
+            val = np.asarray(getattr(self, name), dtype=np.float64)
+            if val.shape != (3,) or not np.all(np.isfinite(val)):
+                raise ConfigError(f"{src}: field '{key}' must be 3 finite numbers, got {val.tolist()}")
+        inertia = np.asarray(self.inertia, dtype=np.float64)
+        if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
+            raise ConfigError(f"{src}: field 'platform.inertia' must be a finite 3 x 3 matrix")
+        if np.any(np.asarray(self.frame_max) <= np.asarray(self.frame_min)):
+            raise ConfigError(f"{src}: field 'frame.max' must exceed 'frame.min' on every axis")
+        if not (math.isfinite(self.cable_radius) and self.cable_radius >= 0):
+            raise ConfigError(f"{src}: field 'cable.radius' must be finite and >= 0, got {self.cable_radius}")
         for name in ("cable_max_speed", "cable_max_acceleration"):
-            object.__setattr__(self, name, _per_cable(getattr(self, name), m, name, src))
+            object.__setattr__(self, name, _per_cable(getattr(self, name), m, name.replace("cable_", "cable."), src))
         if self.reference_pose is None:
             centre = 0.5 * (self.frame_min + self.frame_max)
             object.__setattr__(self, "reference_pose", np.array([*centre, 0.0, 0.0, 0.0, 1.0]))
         else:
-            object.__setattr__(self, "reference_pose", as_pose_batch(self.reference_pose)[0])
+            try:
+                ref = as_pose_batch(self.reference_pose)
+            except PoseError as exc:
+                raise ConfigError(f"{src}: field 'reference_pose': {exc}") from None
+            if ref.shape[0] != 1:
+                raise ConfigError(f"{src}: field 'reference_pose' must be one pose [x y z qx qy qz qw]")
+            object.__setattr__(self, "reference_pose", ref[0])
+        # The default task wrench is the weight; its moment about P turns with the platform when
+        # the centre of mass is off P, so it is then evaluated per pose.
+        object.__setattr__(self, "_task_is_weight", self.task_wrench_vertices is None)
+        object.__setattr__(self, "_pose_dependent_task",
+                           self.task_wrench_vertices is None and bool(np.any(np.asarray(self.center_of_mass) != 0.0)))
         if self.task_wrench_vertices is None:
             weight = self.weight_wrench()
             object.__setattr__(self, "task_wrench_vertices", weight[None, :])
+        else:
+            tw = np.asarray(self.task_wrench_vertices, dtype=np.float64)
+            if tw.ndim != 2 or tw.shape[1] != 6 or tw.shape[0] < 1 or not np.all(np.isfinite(tw)):
+                raise ConfigError(f"{src}: field 'task_wrenches' must be a finite (k, 6) list, got shape {tw.shape}")
         for name in ("exit_points", "anchor_points", "platform_size", "inertia", "center_of_mass",
                      "frame_min", "frame_max", "cable_max_speed", "cable_max_acceleration",
                      "reference_pose", "task_wrench_vertices"):
@@ -124,7 +170,7 @@ class RobotModel:
         if r is None:
             r = characteristic_length_by_isotropy(self.exit_points, self.anchor_points, self.reference_pose)
         elif not (math.isfinite(r) and r > 0):
-            raise ConfigError(f"{src}: characteristic_length must be positive, got {r}")
+            raise ConfigError(f"{src}: field 'characteristic_length' must be positive, got {r}")
         object.__setattr__(self, "_r", float(r))
 
     # ------------------------------------------------------------------ construction
@@ -156,20 +202,19 @@ class RobotModel:
         tension = doc.get("tension") or {}
         cable = doc.get("cable") or {}
         size = _array(platform, "size", (3,), src + ": platform")
-        try:
-            mass = float(platform["mass"])
-            t_min = float(tension["min"])
-            t_max = float(tension["max"])
-        except KeyError as exc:
-            raise ConfigError(f"{src}: missing field {exc}") from None
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"{src}: non-numeric mass or tension bound: {exc}") from None
+        for section, key in ((frame, "frame"), (platform, "platform"), (tension, "tension"), (cable, "cable")):
+            if not isinstance(section, dict):
+                raise ConfigError(f"{src}: field '{key}' must be a mapping")
+        mass = _scalar(platform, "mass", "platform.mass", src)
+        t_min = _scalar(tension, "min", "tension.min", src)
+        t_max = _scalar(tension, "max", "tension.max", src)
         if platform.get("inertia") is None:
             a, b, c = size
             inertia = mass / 12.0 * np.diag([b * b + c * c, a * a + c * c, a * a + b * b])
         else:
             inertia = _array(platform, "inertia", (3, 3), src + ": platform")
-        com = np.asarray(platform.get("center_of_mass", [0.0, 0.0, 0.0]), dtype=np.float64)
+        com = (_array(platform, "center_of_mass", (3,), src + ": platform") if "center_of_mass" in platform
+               else np.zeros(3))
         fmin = _array(frame, "min", (3,), src + ": frame") if "min" in frame else exit_points.min(axis=0) * 0
         fmax = _array(frame, "max", (3,), src + ": frame") if "max" in frame else exit_points.max(axis=0)
         tw = doc.get("task_wrenches")
@@ -188,12 +233,13 @@ class RobotModel:
             center_of_mass=com,
             frame_min=fmin,
             frame_max=fmax,
-            cable_radius=float(cable.get("radius", 0.002)),
+            cable_radius=_scalar(cable, "radius", "cable.radius", src, 0.002),
             cable_max_speed=cable.get("max_speed", 0.5),
             cable_max_acceleration=cable.get("max_acceleration", 1.0),
-            gravity=float(doc.get("gravity", 9.81)),
+            gravity=_scalar(doc, "gravity", "gravity", src, 9.81),
             reference_pose=None if ref is None else np.asarray(ref, dtype=np.float64),
-            characteristic_length_override=None if r is None else float(r),
+            characteristic_length_override=None if r is None else _scalar(doc, "characteristic_length",
+                                                                          "characteristic_length", src),
             task_wrench_vertices=task,
             source=src,
         )
@@ -224,10 +270,30 @@ class RobotModel:
         return np.concatenate([f, tau])
 
     def homogenized_task_wrenches(self) -> NDArray[np.float64]:
-        """Task wrench vertices ``(k, 6)`` as ``[f; tau / r]`` (units of N)."""
+        """Task wrench vertices ``(k, 6)`` as ``[f; tau / r]`` (units of N), at β = 0."""
         w = np.array(self.task_wrench_vertices, dtype=np.float64)
         w[:, 3:] /= self.characteristic_length
         return w
+
+    def homogenized_task_wrenches_at(self, poses: ArrayLike) -> tuple[NDArray[np.float64], bool]:
+        """Task wrenches for poses: ``((k, 6), False)`` if pose-independent, else ``((N, k, 6), True)``.
+
+        Only the default task (the weight) with the centre of mass off the reference point
+        depends on the pose: its moment is ``(R c) × f``.
+        """
+        if not self._pose_dependent_task:  # type: ignore[attr-defined]
+            return self.homogenized_task_wrenches(), False
+        p = as_pose_batch(poses)
+        rot = rotation_matrices(p[:, 3:])
+        f = np.array([0.0, 0.0, -self.mass * self.gravity])
+        tau = np.cross(rot @ self.center_of_mass, f)
+        w = np.concatenate([np.broadcast_to(f, tau.shape), tau / self.characteristic_length], axis=1)
+        return w[:, None, :], True
+
+    @property
+    def capacity_normalization(self) -> float:
+        """γC^max = 2 r t_max, the paper's normalization of the capacity margin (§V-A)."""
+        return 2.0 * self.characteristic_length * self.t_max
 
     # ------------------------------------------------------------------ kinematics
     def anchor_positions(self, poses: ArrayLike) -> NDArray[np.float64]:
@@ -279,18 +345,15 @@ class RobotModel:
     # ------------------------------------------------------------------ margins (paper §III)
     def capacity_margin(self, poses: ArrayLike, normalized: bool = True) -> NDArray[np.float64]:
         """γC by the Hyperplane Shifting Method: ``(N,)``; see :mod:`cdpr_model.margins`."""
-        from .margins import capacity_margin
-        return capacity_margin(self, poses, normalized=normalized)
+        return _margins.capacity_margin(self, poses, normalized=normalized)
 
     def dexterity_margin(self, poses: ArrayLike) -> NDArray[np.float64]:
         """γD = 1/κ(J), J = Wᵀ: ``(N,)``."""
-        from .margins import dexterity_margin
-        return dexterity_margin(self, poses)
+        return _margins.dexterity_margin(self, poses)
 
     def margins(self, poses: ArrayLike):
         """γC (normalized and raw) and γD at once, sharing the wrench matrices."""
-        from .margins import margins
-        return margins(self, poses)
+        return _margins.margins(self, poses)
 
 
 def characteristic_length_by_isotropy(exit_points: NDArray[np.float64], anchor_points: NDArray[np.float64],

@@ -1,0 +1,131 @@
+"""Throughput of the margins γC (HSM) + γD on the default 8-cable robot, single core.
+
+    python bench/bench_margins.py [--quick]
+
+Prints a markdown table and writes bench/results/bench_margins.json. Goals (issue 3):
+≥ 100,000 poses/s batched, ≤ 50 µs per single pose. The Qhull oracle (convex hull of the
+2^m zonotope vertices) is timed for comparison.
+"""
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
+             "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_var] = "1"          # one core, set before numpy loads its BLAS
+
+import argparse  # noqa: E402
+import itertools  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src" / "cdpr_model"))
+
+from cdpr_model import RobotModel  # noqa: E402
+from cdpr_model import margins as mg  # noqa: E402
+from cdpr_model.poses import pose_from_xyz_yaw  # noqa: E402
+
+
+def workspace_poses(robot: RobotModel, n: int, seed: int = 0) -> np.ndarray:
+    """Pick-and-place poses (yaw only, |β| ≤ π/4) uniformly in the frame, the platform inside it."""
+    rng = np.random.default_rng(seed)
+    half = robot.platform_size / 2
+    xyz = rng.uniform(robot.frame_min + half, robot.frame_max - half - [0, 0, 0.2], (n, 3))
+    return pose_from_xyz_yaw(xyz, rng.uniform(-np.pi / 4, np.pi / 4, n))
+
+
+def best_of(fn, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def qhull_capacity(W: np.ndarray, tasks: np.ndarray, t_min: float, t_max: float) -> float:
+    from scipy.spatial import ConvexHull
+    corners = np.array(list(itertools.product((t_min, t_max), repeat=W.shape[1])))
+    eq = ConvexHull(corners @ W.T).equations
+    return float((-(tasks @ eq[:, :6].T + eq[:, 6])).min())
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small sizes (< 30 s)")
+    args = ap.parse_args(argv)
+    robot = RobotModel.default()
+    n_batch = 20_000 if args.quick else 200_000
+    n_single = 300 if args.quick else 3000
+    n_qhull = 5 if args.quick else 30
+    repeat = 2 if args.quick else 3
+
+    poses = workspace_poses(robot, n_batch)
+    robot.margins(poses[:5000])                                   # warm caches and imports
+    t_batch = best_of(lambda: robot.margins(poses), repeat)
+    ms = robot.margins(poses)
+    t_cap = best_of(lambda: robot.capacity_margin(poses), 1)
+    t_dex = best_of(lambda: robot.dexterity_margin(poses), 1)
+    t_kin = best_of(lambda: robot.cable_lengths(poses), repeat)
+
+    # Which share of the batch needs the SVD path (γD < FAST_PATH_MIN_DEXTERITY)?
+    slow_share = float(np.mean(ms.dexterity < mg.FAST_PATH_MIN_DEXTERITY))
+
+    single = poses[:n_single]
+    for p in single[:50]:
+        robot.margins(p)
+    lat = []
+    for p in single:
+        t0 = time.perf_counter()
+        robot.margins(p)
+        lat.append(time.perf_counter() - t0)
+    lat = np.array(lat) * 1e6
+
+    W = robot.wrench_matrix(poses[:n_qhull])
+    tasks = robot.homogenized_task_wrenches()
+    t0 = time.perf_counter()
+    oracle = np.array([qhull_capacity(w, tasks, robot.t_min, robot.t_max) for w in W])
+    t_qhull = (time.perf_counter() - t0) / n_qhull
+    err = float(np.max(np.abs(oracle - ms.capacity_raw[:n_qhull]) / np.maximum(np.abs(oracle), 1.0)))
+
+    res = {
+        "robot": robot.name, "cables": robot.num_cables, "facet_pairs": mg.facet_count(robot.num_cables),
+        "batch_poses": n_batch,
+        "batch_margins_poses_per_s": n_batch / t_batch,
+        "batch_capacity_only_poses_per_s": n_batch / t_cap,
+        "batch_dexterity_only_poses_per_s": n_batch / t_dex,
+        "batch_cable_lengths_poses_per_s": n_batch / t_kin,
+        "svd_path_share": slow_share,
+        "single_pose_median_us": float(np.median(lat)),
+        "single_pose_p90_us": float(np.percentile(lat, 90)),
+        "qhull_oracle_ms_per_pose": t_qhull * 1e3,
+        "qhull_max_rel_error": err,
+        "goal_batch_poses_per_s": 100_000, "goal_single_pose_us": 50,
+        "feasible_share": float(ms.wrench_feasible.mean()),
+        "python": platform.python_version(), "numpy": np.__version__, "quick": args.quick,
+    }
+    print("| measure | value | goal |")
+    print("|---|---|---|")
+    print(f"| γC+γD batched (`margins`, N={n_batch}) | {res['batch_margins_poses_per_s']:,.0f} poses/s | ≥ 100,000 |")
+    print(f"| γC only batched | {res['batch_capacity_only_poses_per_s']:,.0f} poses/s | |")
+    print(f"| γD only batched (SVD) | {res['batch_dexterity_only_poses_per_s']:,.0f} poses/s | |")
+    print(f"| cable lengths batched | {res['batch_cable_lengths_poses_per_s']:,.0f} poses/s | |")
+    print(f"| share of poses on the SVD path | {slow_share:.2%} | |")
+    print(f"| single pose `margins` (median / p90) | {res['single_pose_median_us']:.1f} / "
+          f"{res['single_pose_p90_us']:.1f} µs | ≤ 50 µs |")
+    print(f"| Qhull oracle (2^{robot.num_cables} vertices) | {res['qhull_oracle_ms_per_pose']:.1f} ms/pose | |")
+    print(f"| max rel. error vs Qhull ({n_qhull} poses) | {err:.1e} | ≤ 1e-9 |")
+    out = ROOT / "bench" / "results" / "bench_margins.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(res, indent=2) + "\n")
+    return res
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,53 @@
+# Parameters of controller_node (cdpr_controller_sim): virtual prototype, cable-length PID,
+# fault limits and node rates. Units: SI (m, s, kg, N, N m, rad). The core library reads the
+# same file through cdpr_controller_sim.ControllerConfig.from_yaml. See docs/controller.md.
+#
+# Sign conventions: drum angle θ increases when cable is paid out; motor torque τ > 0 reels in
+# (holding a tension t needs τ = ρ t). Length error e = λ_ref − λ_measured.
+controller_node:
+  ros__parameters:
+    # ---- node ------------------------------------------------------------------------------
+    robot_file: ""              # robot description; "" = config/robot/icra2021_8cable.yaml
+    scenario: "icra2021"        # config/scenarios/<name>.yaml: obstacles + start pose (held until a trajectory arrives)
+    real_time_factor: 4.0       # simulated seconds per wall second; 0 = as fast as possible
+    joint_state_rate: 100.0     # /cdpr/joint_states and /cdpr/platform_pose [Hz, sim time]
+    status_rate: 10.0           # /cdpr/controller_status and /diagnostics [Hz, sim time]
+    clock_rate: 100.0           # /clock [Hz, sim time]
+    frame_id: "cdpr_base"       # frame of /cdpr/platform_pose
+
+    # ---- integration / control ---------------------------------------------------------------
+    control_rate: 1000.0        # PID and RK4 step rate [Hz] (>= 1000); dt = 1/control_rate
+
+    # ---- winches (same for all 8) ------------------------------------------------------------
+    drum_radius: 0.025          # ρ [m]
+    rotor_inertia: 0.0002       # J, motor + gearbox reflected to the drum shaft [kg m^2] (≈ 0.32 kg of cable-side mass)
+    viscous_friction: 0.002     # b [N m s/rad]
+    torque_limit: 4.0           # |τ| max [N m] (160 N of cable pull at ρ = 25 mm, > t_max so over-tension is reachable)
+
+    # ---- cables (Kelvin–Voigt, unilateral; pulleys ignored) -----------------------------------
+    cable_ea: 20000.0           # effective axial stiffness EA [N]; cable stiffness k_i = EA / λ_i (≈ 4–13 kN/m here)
+    cable_specific_damping: 60.0  # C [N s]; cable damping c_i = C / λ_i [N s/m]
+
+    # ---- PID per cable on the length error -> torque ------------------------------------------
+    kp: 150.0                   # [N m / m]   (6 kN/m of cable-side stiffness at ρ = 25 mm)
+    ki: 1500.0                  # [N m / (m s)]
+    kd: 3.0                     # [N m s / m]
+    gravity_feedforward: true   # add ρ t_ff, t_ff a feasible tension distribution of the weight
+    inertial_feedforward: true  # t_ff also balances −M a of the planned acceleration
+    winch_feedforward: true     # add −(J/ρ) λ̈_ref − (b/ρ) λ̇_ref (rotor inertia and friction)
+    stretch_compensation: true  # encoder reference λ_ref = l_ref / (1 + t_ff / EA)
+    feedforward_reference_tension: 0.0   # t_ref of the distribution [N]; 0 = (t_min + t_max) / 2
+
+    # ---- faults --------------------------------------------------------------------------------
+    slack_debounce: 0.02        # tension < t_min for longer than this -> SLACK_CABLE [s]
+    over_tension_debounce: 0.0  # tension > t_max for longer than this -> OVER_TENSION [s]
+    tracking_error_limit: 0.02  # |λ_ref − λ| above this -> TRACKING_ERROR [m]
+    collision_check_rate: 50.0  # collision check of the executed pose [Hz]; 0 = off
+    trajectory_start_tolerance: 0.005        # first point vs current cable lengths [m]
+    trajectory_consistency_tolerance: 0.01   # trajectory positions vs lengths of its poses [m]
+
+    # ---- run / report ------------------------------------------------------------------------
+    settle_time: 0.5            # hold the final point this long before SUCCEEDED [s]
+    fault_hold_time: 0.2        # library runs: keep simulating the safe stop after a fault [s]
+    log_rate: 100.0             # executed-path recording rate [Hz]
+    comparison_max_samples: 300 # poses per path in the executed-vs-planned margin/clearance comparison

@@ -1,0 +1,7 @@
+# Parameters of cdpr_model/model_node (ros2 run cdpr_model model_node --ros-args --params-file config/model.yaml)
+model_node:
+  ros__parameters:
+    robot_file: ""          # robot YAML; "" = config/robot/icra2021_8cable.yaml (the paper's robot, reconstructed)
+    scenario: "icra2021"    # config/scenarios/<name>.yaml: obstacles shown in /cdpr/scene and checked by evaluate_pose
+    frame_id: "cdpr_base"   # frame of the published headers and markers
+    publish_rate: 10.0      # [Hz] max rate of /cdpr/scene republishing after the pose changed; 0 = once at start

@@ -1,0 +1,51 @@
+# Parameters of planner_node (ROS 2 parameter file) and of cdpr_planner.PlannerConfig.
+# Load with:  ros2 run cdpr_planner planner_node --ros-args --params-file config/planner.yaml
+# or in Python:  PlannerConfig.from_yaml("config/planner.yaml")
+# Table I of Mishra, Métillon, Caro (ICRA 2021) gives D_N, ε, δ, λ, D_min and P_g; the other
+# values are ours (see docs/planner.md). Units: m, rad, s.
+planner_node:
+  ros__parameters:
+    # --- node only (ignored by PlannerConfig)
+    scenario: icra2021            # default scenario (config/scenarios/<name>.yaml)
+    robot_file: ""                # "" = config/robot/icra2021_8cable.yaml
+    progress_rate: 2.0            # /cdpr/plan_progress messages per second while planning [Hz]
+    frame_id: cdpr_base
+    # --- Table I
+    neighbor_radius: 0.15         # D_N [m]: choose-parent and rewire radius (pose metric)
+    goal_tolerance: 0.15          # ε [m]: goal region, platform-centre distance
+    goal_angle_tolerance: 0.19634954084936207   # δ = π/16 [rad]: goal region, rotation angle
+    transition_ratio: 0.05        # λ of the transition law (eqs. 12-13)
+    d_min: 0.05                   # D_min [m] of the AFG distance law (eq. 15)
+    goal_bias: 0.7                # P_g: probability that the AFG centre is the goal
+    # --- AFG details
+    d_max: 0.0                    # D_max [m]; 0 = the frame's largest extent (paper)
+    direction_mode: paper         # paper: psi, phi ~ U(0, 2π) as in eq. 14; sphere: uniform directions
+    sampler: afg                  # afg (paper) | uniform (plain RRT* baseline)
+    uniform_goal_bias: 0.05       # uniform sampler only: probability of drawing the goal itself
+    sample_max_tries: 64          # rejection-sampling attempts per iteration
+    sample_batch: 4               # candidates checked per vectorized batch
+    # --- RRT*
+    rotation_mode: yaw            # yaw: rotation about z only (paper) | full: 6-DoF
+    angle_weight: 0.25            # w [m/rad] in the pose metric d = |Δp| + w |Δθ|
+    min_step: 0.02                # shortest transition step [m] (λ·d is stretched up to it)
+    max_step: 0.30                # longest transition step [m] (0 = no cap)
+    edge_resolution: 0.01         # spacing of γC checks along an edge [m]
+    capacity_threshold: 0.0       # required normalized γC on states and edges (0 = wrench feasible)
+    objective: combined           # combined | capacity | dexterity | length
+    length_weight: 0.1            # η: cost per metre added to the margin-deficit integral
+    anytime: false                # false: stop at the first solution (paper)
+    time_limit: 30.0              # planning time limit [s]
+    max_iterations: 20000         # hard cap on iterations
+    # --- request validation
+    quaternion_tolerance: 0.001   # | |q| - 1 | beyond this is a malformed request
+    tilt_tolerance: 0.001         # tilt about x/y beyond this [rad] is malformed in yaw mode
+    # --- post-processing (§IV-E)
+    shortcut: true
+    spline: true
+    check_step: 0.005             # dense re-check spacing of the smoothed path [m]
+    output_step: 0.01             # spacing of the smoothed path samples [m]
+    max_refinements: 6            # knot-insertion rounds before a segment falls back to a line
+    # --- time parameterization
+    trajectory_rate: 100.0        # cable trajectory sampling rate [Hz]
+    speed_scale: 0.95             # fraction of the cable speed limit used
+    acceleration_scale: 0.95      # fraction of the cable acceleration limit used

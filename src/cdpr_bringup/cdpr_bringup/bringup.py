@@ -1,0 +1,346 @@
+"""bringup: start the suite as separate node processes, wait until each is ready, stop them cleanly.
+
+Processes (in start order): recorder (so it sees everything from the first message), model,
+planner, controller. Each is the installed console script (``<prefix>/lib/<pkg>/<exe>`` on
+``AMENT_PREFIX_PATH``) or, from a source checkout, ``python -c 'from <module> import main'``;
+each gets ``--ros-args --params-file config/<node>.yaml`` and runs in its own process group.
+
+Stopping (Ctrl-C, SIGTERM, a child dying, or :meth:`Suite.stop`): the nodes in reverse start
+order, the recorder last so the bag holds everything; each gets SIGINT, then SIGTERM, then
+SIGKILL after grace periods, to its whole process group (no orphans). A recorder that had to be
+killed leaves a bag that is repaired with :func:`cdpr_bringup.bagdir.reindex`.
+
+This module does not import ROS.
+
+``bringup [--record NAME | --no-record] [--no-controller] [--runs-dir DIR] [-p node:param:=value ...]``
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+from typing import IO, Callable, Sequence
+
+from cdpr_model.errors import CdprError
+
+# node name -> (package, executable, python module with main(), ready line)
+NODES: dict[str, tuple[str, str, str, str]] = {
+    "recorder_node": ("cdpr_bringup", "recorder_node", "cdpr_bringup.recorder_node", "recorder_node ready"),
+    "model_node": ("cdpr_model", "model_node", "cdpr_model.model_node", "model_node ready"),
+    "planner_node": ("cdpr_planner", "planner_node", "cdpr_planner.planner_node", "planner_node ready"),
+    "controller_node": ("cdpr_controller_sim", "controller_node", "cdpr_controller_sim.controller_node",
+                        "controller_node ready"),
+}
+START_ORDER = ["recorder_node", "model_node", "planner_node", "controller_node"]
+PARAM_FILES = {"recorder_node": "recorder.yaml", "model_node": "model.yaml", "planner_node": "planner.yaml",
+               "controller_node": "controller.yaml"}
+
+
+class BringupError(CdprError):
+    """A node could not be started or did not become ready."""
+
+    code = "BRINGUP_FAILED"
+
+
+def find_executable(package: str, executable: str) -> Path | None:
+    """``<prefix>/lib/<package>/<executable>`` on ``AMENT_PREFIX_PATH`` (what ``ros2 run`` runs)."""
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix:
+            cand = Path(prefix) / "lib" / package / executable
+            if cand.is_file() and os.access(cand, os.X_OK):
+                return cand
+    return None
+
+
+def node_command(node: str, python: str | None = None) -> list[str]:
+    """argv that runs ``node`` (installed console script, else its module's ``main``)."""
+    package, exe, module, _ = NODES[node]
+    path = find_executable(package, exe)
+    if path is not None:
+        return [str(path)]
+    return [python or sys.executable, "-c", f"import sys; from {module} import main; sys.exit(main())"]
+
+
+def config_dir() -> Path:
+    try:
+        from cdpr_model.paths import config_dir as model_config_dir
+        return model_config_dir()
+    except CdprError:
+        return Path.cwd() / "config"
+
+
+@dataclass
+class ProcessSpec:
+    """One process of the suite."""
+
+    name: str
+    argv: list[str]
+    ready_line: str | None = None
+    ready_timeout: float = 60.0   # [s]
+    env: dict[str, str] = field(default_factory=dict)
+
+
+class ManagedProcess:
+    """A child in its own process group whose merged output is watched for its ready line."""
+
+    def __init__(self, spec: ProcessSpec, echo: Callable[[str], None] | None, log_dir: Path | None) -> None:
+        self.spec = spec
+        self.ready = threading.Event()
+        self.tail: collections.deque[str] = collections.deque(maxlen=60)
+        self.lines: list[str] = []
+        self._echo = echo
+        self._log: IO[str] | None = None
+        if log_dir is not None:
+            log_dir.mkdir(parents=True, exist_ok=True)
+            self._log = open(log_dir / f"{spec.name}.log", "w", encoding="utf-8")
+        env = dict(os.environ)
+        env.update(spec.env)
+        env.setdefault("PYTHONUNBUFFERED", "1")
+        self.started_at = time.monotonic()
+        self.proc = subprocess.Popen(spec.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                     env=env, start_new_session=True, text=True, bufsize=1)
+        self._reader = threading.Thread(target=self._read, name=f"out-{spec.name}", daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            line = line.rstrip("\n")
+            self.tail.append(line)
+            self.lines.append(line)
+            if self._log is not None:
+                self._log.write(line + "\n")
+                self._log.flush()
+            if self._echo is not None:
+                self._echo(f"[{self.spec.name}] {line}")
+            if self.spec.ready_line and self.spec.ready_line in line:
+                self.ready.set()
+        if self._log is not None:
+            self._log.close()
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def signal_group(self, sig: int) -> None:
+        try:
+            os.killpg(self.proc.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def stop(self, grace_int: float = 8.0, grace_term: float = 3.0) -> tuple[int | None, str]:
+        """SIGINT → SIGTERM → SIGKILL to the process group; returns (exit code, last signal used)."""
+        how = "exited"
+        for sig, grace in ((signal.SIGINT, grace_int), (signal.SIGTERM, grace_term), (signal.SIGKILL, 5.0)):
+            if self.proc.poll() is not None:
+                break
+            how = signal.Signals(sig).name
+            self.signal_group(sig)
+            try:
+                self.proc.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                continue
+        # Children of the node (if any) die with the group.
+        self.signal_group(signal.SIGKILL)
+        self._reader.join(timeout=2.0)
+        return self.proc.poll(), how
+
+
+class Suite:
+    """Starts specs in order (each waits for its ready line) and stops them in a safe order.
+
+    Args:
+        specs: processes in start order.
+        stop_last: names stopped after all others (the recorder).
+        echo: called with each output line prefixed ``[name]``; None = silent.
+        log_dir: write ``<name>.log`` per process there.
+        progress: called with short progress messages.
+    """
+
+    def __init__(self, specs: Sequence[ProcessSpec], stop_last: Sequence[str] = ("recorder_node",),
+                 echo: Callable[[str], None] | None = print, log_dir: Path | None = None,
+                 progress: Callable[[str], None] = print) -> None:
+        self.specs = list(specs)
+        self.stop_last = list(stop_last)
+        self.echo = echo
+        self.log_dir = log_dir
+        self.progress = progress
+        self.procs: dict[str, ManagedProcess] = {}
+        self.stop_results: dict[str, tuple[int | None, str]] = {}
+
+    def start(self) -> None:
+        """Start every process in order; raises :class:`BringupError` (after stopping what was
+        started) if one exits or misses its ready timeout."""
+        try:
+            for spec in self.specs:
+                self.progress(f"bringup: starting {spec.name}")
+                p = ManagedProcess(spec, self.echo, self.log_dir)
+                self.procs[spec.name] = p
+                if spec.ready_line is None:
+                    continue
+                deadline = time.monotonic() + spec.ready_timeout
+                while not p.ready.wait(0.05):
+                    if not p.alive():
+                        p._reader.join(timeout=1.0)
+                        raise BringupError(f"{spec.name} exited with code {p.proc.returncode} before it was ready; "
+                                           f"last output:\n" + "\n".join(p.tail))
+                    if time.monotonic() > deadline:
+                        raise BringupError(f"{spec.name} not ready after {spec.ready_timeout:.0f} s "
+                                           f"(waiting for {spec.ready_line!r}); last output:\n" + "\n".join(p.tail))
+                self.progress(f"bringup: {spec.name} ready ({time.monotonic() - p.started_at:.1f} s)")
+        except BaseException:
+            self.stop()
+            raise
+
+    def dead(self) -> list[str]:
+        """Names of processes that exited on their own."""
+        return [n for n, p in self.procs.items() if not p.alive() and n not in self.stop_results]
+
+    def stop(self) -> dict[str, tuple[int | None, str]]:
+        """Stop all: reverse start order, ``stop_last`` ones at the very end. Idempotent."""
+        order = [n for n in reversed(list(self.procs)) if n not in self.stop_last]
+        order += [n for n in self.stop_last if n in self.procs]
+        for name in order:
+            if name in self.stop_results:
+                continue
+            p = self.procs[name]
+            was_alive = p.alive()
+            code, how = p.stop()
+            self.stop_results[name] = (code, how)
+            if was_alive:
+                self.progress(f"bringup: {name} stopped ({how}, exit code {code})")
+            else:
+                self.progress(f"bringup: {name} had exited (exit code {code})")
+        return self.stop_results
+
+    def output(self, name: str) -> list[str]:
+        return list(self.procs[name].lines) if name in self.procs else []
+
+    def __enter__(self) -> "Suite":
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def ros_args(node: str, cfg_dir: Path, params: dict[str, str]) -> list[str]:
+    """``--ros-args --params-file <cfg>/<node>.yaml -p k:=v ...`` for one node."""
+    out = ["--ros-args"]
+    pf = cfg_dir / PARAM_FILES[node]
+    if pf.is_file():
+        out += ["--params-file", str(pf)]
+    for k, v in params.items():
+        out += ["-p", f"{k}:={v}"]
+    return out
+
+
+def suite_specs(*, record: str | None, runs_dir: Path, controller: bool = True,
+                params: dict[str, dict[str, str]] | None = None, ready_timeout: float = 60.0,
+                python: str | None = None, cfg_dir: Path | None = None) -> list[ProcessSpec]:
+    """The process list of the suite (see module doc)."""
+    cfg = cfg_dir or config_dir()
+    params = {k: dict(v) for k, v in (params or {}).items()}
+    names = [n for n in START_ORDER if (n != "recorder_node" or record) and (n != "controller_node" or controller)]
+    specs = []
+    for n in names:
+        p = params.get(n, {})
+        if n == "recorder_node":
+            p = {"bag_name": record, "output_dir": str(runs_dir), **p}
+        specs.append(ProcessSpec(n, node_command(n, python) + ros_args(n, cfg, p), NODES[n][3], ready_timeout))
+    return specs
+
+
+def repair_if_killed(suite: Suite, bag: Path | None, progress: Callable[[str], None] = print) -> None:
+    """Reindex the bag if the recorder did not finish its file (it had to be SIGKILLed)."""
+    if bag is None or not bag.is_dir():
+        return
+    from .bagdir import is_finalized, mcap_files, reindex
+    try:
+        files = mcap_files(bag)
+    except CdprError:
+        return
+    if files and not all(is_finalized(f) for f in files):
+        progress(f"bringup: recorder did not finalize {bag}; reindexing")
+        reindex(bag)
+
+
+def parse_params(items: Sequence[str]) -> dict[str, dict[str, str]]:
+    """``node:param:=value`` items → {node: {param: value}}."""
+    out: dict[str, dict[str, str]] = {}
+    for item in items:
+        head, sep, value = item.partition(":=")
+        node, sep2, param = head.partition(":")
+        if not sep or not sep2 or node not in NODES or not param:
+            raise BringupError(f"parameter override {item!r} is not node:param:=value with node in {sorted(NODES)}",
+                               code="BAD_ARGUMENT")
+        out.setdefault(node, {})[param] = value
+    return out
+
+
+def default_runs_dir() -> Path:
+    return Path(os.environ.get("CDPR_RUNS_DIR") or (Path.cwd() / "runs"))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="bringup", description="Start the cdpr suite; Ctrl-C stops it cleanly.")
+    ap.add_argument("--record", metavar="NAME", default=None, help="bag name (default run_<timestamp>)")
+    ap.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    ap.add_argument("--no-controller", action="store_true", help="do not start the controller")
+    ap.add_argument("--runs-dir", type=Path, default=None, help="parent of the bag directory (default ./runs)")
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="NODE:PARAM:=VALUE",
+                    help="parameter override, e.g. controller_node:real_time_factor:=0.0")
+    ap.add_argument("--ready-timeout", type=float, default=60.0, help="per node [s]")
+    ap.add_argument("--quiet", action="store_true", help="do not echo node output")
+    args = ap.parse_args(argv)
+    try:
+        params = parse_params(args.param)
+    except BringupError as exc:
+        print(f"bringup: {exc}", file=sys.stderr)
+        return 2
+    record = None if args.no_record else (args.record or datetime.now().strftime("run_%Y%m%d_%H%M%S"))
+    runs_dir = (args.runs_dir or default_runs_dir()).resolve()
+    specs = suite_specs(record=record, runs_dir=runs_dir, controller=not args.no_controller, params=params,
+                        ready_timeout=args.ready_timeout)
+    suite = Suite(specs, echo=None if args.quiet else print)
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    rc = 0
+    try:
+        suite.start()
+        print("bringup ready" + (f"; recording to {runs_dir / record}" if record else ""), flush=True)
+        while not stop.wait(0.2):
+            dead = suite.dead()
+            if dead:
+                print(f"bringup: {', '.join(dead)} exited; shutting down", flush=True)
+                rc = 1
+                break
+    except BringupError as exc:
+        print(f"bringup: {exc}", file=sys.stderr)
+        rc = 1
+    finally:
+        suite.stop()
+        repair_if_killed(suite, runs_dir / record if record else None)
+    if record:
+        print(f"bringup: bag {runs_dir / record}", flush=True)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

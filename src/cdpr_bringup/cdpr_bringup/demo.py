@@ -1,0 +1,186 @@
+"""demo: the ``make demo`` flow — bring up, plan over DDS, execute, record, stop, review.
+
+1. starts recorder, model, planner and controller (``bringup``) recording to
+   ``runs/demo_<timestamp>/``, on a private ``ROS_DOMAIN_ID`` unless one other than 0 is set
+   (or ``--domain-id`` is given) and with discovery limited to this host;
+2. calls ``/cdpr/plan_path`` for the default scenario with only the goal set;
+3. waits for the controller (run as fast as possible, ``real_time_factor:=0``) to report
+   SUCCEEDED or FAULTED on ``/cdpr/controller_status``;
+4. stops every node (recorder last), reviews the bag (``summary.json`` + plots) and prints the
+   summary and the bag path.
+
+Exit code 0 only if planning and execution succeeded. Progress lines are printed throughout.
+
+``demo [--runs-dir DIR] [--name NAME] [--seed N] [--time-limit S] [--timeout S] [--verbose]``
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from .bringup import BringupError, Suite, default_runs_dir, repair_if_killed, suite_specs
+
+DEFAULT_GOAL = (1.8, 3.6, 0.1)  # the paper's goal of the default scenario (platform centre) [m]
+
+
+class Progress:
+    """Timestamped progress lines ``[demo  12.3 s] ...``."""
+
+    def __init__(self) -> None:
+        self.t0 = time.monotonic()
+
+    def __call__(self, text: str) -> None:
+        print(f"[demo {time.monotonic() - self.t0:6.1f} s] {text}", flush=True)
+
+
+def isolated_domain_id() -> str:
+    """A domain id for this run (keeps the demo off other ROS graphs on the machine)."""
+    return str(20 + os.getpid() % 80)
+
+
+def run_demo(args: argparse.Namespace, say: Progress) -> int:
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+
+    from .review import format_summary, review
+
+    name = args.name or datetime.now().strftime("demo_%Y%m%d_%H%M%S")
+    runs_dir = (args.runs_dir or default_runs_dir()).resolve()
+    bag = runs_dir / name
+    params = {"controller_node": {"real_time_factor": "0.0"}}
+    specs = suite_specs(record=name, runs_dir=runs_dir, params=params, ready_timeout=args.ready_timeout)
+    suite = Suite(specs, echo=print if args.verbose else None, log_dir=runs_dir / f"{name}_logs", progress=say)
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    plan_ok = exec_ok = False
+    node = None
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        say(f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, recording to {bag}")
+        suite.start()
+        say("suite ready")
+        from cdpr_interfaces.msg import ControllerStatus
+        from cdpr_interfaces.srv import PlanPath
+
+        node = rclpy.create_node("cdpr_demo")
+        statuses: list[Any] = []
+        node.create_subscription(ControllerStatus, "/cdpr/controller_status", statuses.append,
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                            durability=DurabilityPolicy.VOLATILE))
+        client = node.create_client(PlanPath, "/cdpr/plan_path")
+        deadline = time.monotonic() + 30.0
+        while not client.wait_for_service(timeout_sec=0.2):
+            rclpy.spin_once(node, timeout_sec=0.0)
+            if stop.is_set() or time.monotonic() > deadline:
+                raise BringupError("/cdpr/plan_path did not appear within 30 s")
+        req = PlanPath.Request()
+        req.goal.position.x, req.goal.position.y, req.goal.position.z = DEFAULT_GOAL
+        req.goal.orientation.w = 1.0
+        req.seed = int(args.seed)
+        req.time_limit = float(args.time_limit)
+        say(f"calling /cdpr/plan_path: default scenario, goal {list(DEFAULT_GOAL)}, seed {req.seed}")
+        future = client.call_async(req)
+        deadline = time.monotonic() + args.timeout
+        last_note = time.monotonic()
+        while not future.done():
+            rclpy.spin_once(node, timeout_sec=0.1)
+            if stop.is_set():
+                raise KeyboardInterrupt
+            if time.monotonic() > deadline:
+                raise BringupError(f"no plan response within {args.timeout:.0f} s")
+            if time.monotonic() - last_note > 5.0:
+                say("planning ...")
+                last_note = time.monotonic()
+        resp = future.result()
+        st = resp.stats
+        plan_ok = resp.error_code == 0
+        say(f"plan: error_code {resp.error_code} ({resp.message}); planning {st.planning_time:.2f} s, "
+            f"{st.iterations} iterations, path {st.path_length:.2f} m, trajectory {st.trajectory_duration:.1f} s")
+        if plan_ok:
+            say("executing on the controller (as fast as possible)")
+            final = None
+            last_progress = -1.0
+            while final is None:
+                rclpy.spin_once(node, timeout_sec=0.1)
+                while statuses:
+                    s = statuses.pop(0)
+                    if s.state == ControllerStatus.STATE_RUNNING and s.progress - last_progress >= 0.2:
+                        say(f"executing: {100 * s.progress:3.0f} % (sim {s.sim_time:.1f} s, "
+                            f"tracking rms {1000 * s.tracking_error_rms:.2f} mm)")
+                        last_progress = s.progress
+                    if s.state in (ControllerStatus.STATE_SUCCEEDED, ControllerStatus.STATE_FAULTED):
+                        final = s
+                if stop.is_set():
+                    raise KeyboardInterrupt
+                if time.monotonic() > deadline:
+                    raise BringupError(f"controller did not finish within {args.timeout:.0f} s")
+            exec_ok = final.state == ControllerStatus.STATE_SUCCEEDED
+            say(f"execution {final.state_name}: tracking rms {1000 * final.tracking_error_rms:.2f} mm, "
+                f"max {1000 * final.tracking_error_max:.2f} mm, tensions {final.min_tension:.1f}..{final.max_tension:.1f} N"
+                + (f", faults: {', '.join(final.active_faults)}" if final.active_faults else ""))
+        # let the last messages reach the recorder before it is stopped
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    except KeyboardInterrupt:
+        say("interrupted")
+    except BringupError as exc:
+        say(f"ERROR: {exc}")
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        say("stopping the suite")
+        suite.stop()
+        repair_if_killed(suite, bag, progress=say)
+    if not bag.is_dir():
+        say("no bag was written")
+        return 1
+    say("reviewing the recording")
+    summary = review(bag)
+    print(format_summary(summary), flush=True)
+    print(f"bag: {bag}", flush=True)
+    ok = plan_ok and exec_ok and bool(summary["success"])
+    say("demo " + ("succeeded" if ok else "FAILED"))
+    return 0 if ok else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="demo", description="Plan, execute, record and review one run.")
+    ap.add_argument("--runs-dir", type=Path, default=None, help="parent of the bag (default ./runs)")
+    ap.add_argument("--name", default=None, help="bag name (default demo_<timestamp>)")
+    ap.add_argument("--seed", type=int, default=1, help="planner seed (0 = random)")
+    ap.add_argument("--time-limit", type=float, default=0.0, help="planning time limit [s] (0 = node default)")
+    ap.add_argument("--timeout", type=float, default=150.0, help="whole plan + execution budget [s]")
+    ap.add_argument("--ready-timeout", type=float, default=60.0, help="per node start-up budget [s]")
+    ap.add_argument("--verbose", action="store_true", help="echo every node's output")
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS_DOMAIN_ID to use (default: $ROS_DOMAIN_ID unless unset or 0, else a private one)")
+    args = ap.parse_args(argv)
+    if args.domain_id is not None:
+        os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
+    elif os.environ.get("ROS_DOMAIN_ID", "0") in ("", "0"):
+        # env.sh sets 0 (the ROS default) when the user set nothing: treat 0 as "not chosen" so
+        # the demo does not join (or disturb) whatever else runs on domain 0.
+        os.environ["ROS_DOMAIN_ID"] = isolated_domain_id()
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    say = Progress()
+    return run_demo(args, say)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

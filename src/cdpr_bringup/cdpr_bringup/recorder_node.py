@@ -1,0 +1,208 @@
+"""recorder_node: records every ``/cdpr/*`` topic, ``/clock`` and ``/diagnostics`` into a bag.
+
+Topics are discovered periodically; each is subscribed with ``raw=True`` (the CDR bytes as they
+came off the wire are stored, never re-serialized) and with a QoS compatible with all of its
+publishers (reliable / transient-local when every publisher offers it, so latched topics such as
+``/cdpr/cable_trajectory`` and ``/cdpr/plan_events`` are received even if published before the
+recorder subscribed). The bag is ``<output_dir>/<bag_name>/`` (see :mod:`cdpr_bringup.bagdir`).
+
+SIGINT / SIGTERM close the bag (last chunk, indexes, summary, final ``metadata.yaml``). Prints
+``recorder_node ready`` and ``recorder_node bag: <path>`` on stdout when recording.
+"""
+from __future__ import annotations
+
+import importlib
+import os
+import signal
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any, Callable
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from .bagdir import BagWriter, duration_from_ns, qos_profile
+
+_HISTORY = {HistoryPolicy.KEEP_LAST: "keep_last", HistoryPolicy.KEEP_ALL: "keep_all",
+            HistoryPolicy.SYSTEM_DEFAULT: "system_default"}
+_RELIABILITY = {ReliabilityPolicy.RELIABLE: "reliable", ReliabilityPolicy.BEST_EFFORT: "best_effort",
+                ReliabilityPolicy.SYSTEM_DEFAULT: "system_default"}
+_DURABILITY = {DurabilityPolicy.TRANSIENT_LOCAL: "transient_local", DurabilityPolicy.VOLATILE: "volatile",
+               DurabilityPolicy.SYSTEM_DEFAULT: "system_default"}
+_LIVELINESS = {LivelinessPolicy.AUTOMATIC: "automatic", LivelinessPolicy.MANUAL_BY_TOPIC: "manual_by_topic",
+               LivelinessPolicy.SYSTEM_DEFAULT: "system_default"}
+
+
+def offered_qos_dict(profile: QoSProfile) -> dict[str, Any]:
+    """A publisher's offered QoS (as discovered) in rosbag2 v9 metadata form.
+
+    DDS discovery does not carry history/depth, so those come back ``unknown``/0, exactly as
+    ``ros2 bag record`` stores them.
+    """
+    def dur(d: Any) -> dict[str, int]:
+        return duration_from_ns(d.nanoseconds)
+
+    return qos_profile(
+        history=_HISTORY.get(profile.history, "unknown"), depth=int(profile.depth),
+        reliability=_RELIABILITY.get(profile.reliability, "unknown"),
+        durability=_DURABILITY.get(profile.durability, "unknown"),
+        liveliness=_LIVELINESS.get(profile.liveliness, "unknown"),
+        deadline=dur(profile.deadline), lifespan=dur(profile.lifespan),
+        liveliness_lease_duration=dur(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+def subscription_qos(offered: list[QoSProfile], depth: int) -> QoSProfile:
+    """The strongest QoS every publisher can serve: reliable only if all publishers are reliable,
+    transient-local only if all are (a stronger request than an offer would match nobody)."""
+    reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = bool(offered) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def message_class(type_name: str) -> type:
+    """Python class of ``pkg/msg/Name`` (imports ``pkg.msg``)."""
+    pkg, kind, name = type_name.split("/")
+    module = importlib.import_module(f"{pkg}.{kind}")
+    return getattr(module, name)
+
+
+def default_output_dir() -> Path:
+    return Path(os.environ.get("CDPR_RUNS_DIR") or (Path.cwd() / "runs"))
+
+
+class RecorderNode(Node):
+    """Subscribes raw to the selected topics and writes them to a :class:`BagWriter`."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder_node", **kwargs)
+        self.declare_parameter("bag_name", "", _desc("bag directory name; '' = run_<YYYYmmdd_HHMMSS>"))
+        self.declare_parameter("output_dir", "", _desc("parent directory of bags; '' = $CDPR_RUNS_DIR or ./runs"))
+        self.declare_parameter("topic_prefixes", ["/cdpr/"], _desc("record every topic starting with one of these"))
+        self.declare_parameter("extra_topics", ["/clock", "/diagnostics"], _desc("also record these exact topics"))
+        self.declare_parameter("exclude_topics", [""], _desc("never record these topics"))
+        self.declare_parameter("discovery_period", 0.2, _desc("topic discovery period [s]"))
+        self.declare_parameter("subscription_depth", 200, _desc("keep-last depth of the recorder's subscriptions"))
+        self.declare_parameter("chunk_size", 262144, _desc("MCAP chunk size limit [bytes]"))
+        self.declare_parameter("chunk_interval", 0.5, _desc("close a chunk at the latest after this [s]"))
+        self.declare_parameter("compression", "none", _desc("MCAP chunk compression: none | lz4"))
+
+        name = self.get_parameter("bag_name").value or datetime.now().strftime("run_%Y%m%d_%H%M%S")
+        out = Path(self.get_parameter("output_dir").value or default_output_dir())
+        self.prefixes = [p for p in self.get_parameter("topic_prefixes").value if p]
+        self.extra = set(t for t in self.get_parameter("extra_topics").value if t)
+        self.exclude = set(t for t in self.get_parameter("exclude_topics").value if t)
+        self.depth = int(self.get_parameter("subscription_depth").value)
+        self.bag = BagWriter(out / name, chunk_size=int(self.get_parameter("chunk_size").value),
+                             chunk_interval=float(self.get_parameter("chunk_interval").value),
+                             compression=str(self.get_parameter("compression").value),
+                             custom_data={"recorder": "cdpr_bringup.recorder_node"})
+        self._subs: dict[str, Any] = {}
+        self._skipped: set[str] = set()
+        self.discover()
+        self.create_timer(float(self.get_parameter("discovery_period").value), self.discover)
+        self.create_timer(0.1, self.bag.tick)
+
+    def wanted(self, topic: str) -> bool:
+        if topic in self.exclude:
+            return False
+        return topic in self.extra or any(topic.startswith(p) for p in self.prefixes)
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic that now has a publisher."""
+        if self.bag.closed:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._skipped or not self.wanted(topic):
+                continue
+            msgtype = types[0]
+            if "/msg/" not in msgtype:
+                self._skip(topic, f"type {msgtype} is not a message type")
+                continue
+            pubs = [p for p in self.get_publishers_info_by_topic(topic) if p.topic_type == msgtype]
+            if not pubs:
+                continue  # only subscribers so far: wait for a publisher to learn its QoS
+            try:
+                cls = message_class(msgtype)
+                self.bag.add_topic(topic, msgtype, offered_qos=[offered_qos_dict(p.qos_profile) for p in pubs],
+                                   type_hash=_hash_string(pubs[0].topic_type_hash))
+            except Exception as exc:  # noqa: BLE001 - one bad topic must not stop the recording
+                self._skip(topic, f"cannot record {msgtype}: {exc}")
+                continue
+            qos = subscription_qos([p.qos_profile for p in pubs], self.depth)
+            self._subs[topic] = self.create_subscription(cls, topic, self._callback_for(topic), qos, raw=True)
+            self.get_logger().info(
+                f"recording {topic} [{msgtype}] reliability={qos.reliability.name.lower()} "
+                f"durability={qos.durability.name.lower()}")
+
+    def _skip(self, topic: str, why: str) -> None:
+        self._skipped.add(topic)
+        self.get_logger().warning(f"not recording {topic}: {why}")
+
+    def _callback_for(self, topic: str) -> Callable[[bytes, dict], None]:
+        def callback(data: bytes, info: dict) -> None:
+            if self.bag.closed:
+                return
+            now = time.time_ns()
+            sent = info.get("source_timestamp", 0) if isinstance(info, dict) else 0
+            self.bag.write(topic, data, now, publish_time_ns=sent if sent and sent > 0 else now)
+        return callback
+
+    def close(self) -> None:
+        if not self.bag.closed:
+            self.bag.close()
+            st = self.bag.stats()
+            self.get_logger().info(f"bag closed: {self.bag.path} ({st.message_count} messages)")
+
+
+def _hash_string(type_hash: Any) -> str | None:
+    """``RIHS01_...`` text of rclpy's TypeHash (None when the publisher sent none)."""
+    text = str(type_hash) if type_hash is not None else ""
+    return text if text.startswith("RIHS") else None
+
+
+def _desc(text: str):
+    from rcl_interfaces.msg import ParameterDescriptor
+    return ParameterDescriptor(description=text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point ``recorder_node`` (``ros2 run cdpr_bringup recorder_node --ros-args ...``)."""
+    args = sys.argv if argv is None else [sys.argv[0], *argv]
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = {"flag": False}
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop["flag"] = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    node = None
+    try:
+        node = RecorderNode()
+        print("recorder_node ready", flush=True)
+        print(f"recorder_node bag: {node.bag.path}", flush=True)
+        while not stop["flag"] and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.05)
+        # Drain what already arrived before closing (messages sent just before the signal).
+        deadline = time.monotonic() + 0.3
+        while time.monotonic() < deadline and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.02)
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    print("recorder_node stopped", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

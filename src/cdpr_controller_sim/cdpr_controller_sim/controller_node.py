@@ -1,0 +1,369 @@
+"""controller_node: the simulated experiment as a ROS 2 node (thin adapter over
+:class:`cdpr_controller_sim.ControllerSimulation`).
+
+Subscribes ``/cdpr/cable_trajectory`` (trajectory_msgs/JointTrajectory, reliable +
+transient-local, depth 1: a trajectory published before the node started is still
+received). Publishes ``/cdpr/joint_states`` (sensor_msgs/JointState: encoder cable length as
+position [m], its rate as velocity [m/s], tension as effort [N]), ``/cdpr/platform_pose``
+(geometry_msgs/PoseStamped, frame ``cdpr_base``), ``/cdpr/controller_status``
+(cdpr_interfaces/ControllerStatus, at ``status_rate`` and once more at the end of a run with
+the executed-vs-planned comparison), ``/diagnostics`` and ``/clock`` (sim time).
+
+The simulation runs in its own thread, paced at ``real_time_factor`` simulated seconds per
+wall second (0 = as fast as possible); stamps are simulated time. While no trajectory runs
+the platform holds the scenario's start pose (or the last commanded point). A trajectory
+arriving while another one runs is refused (logged); a malformed one is refused before
+motion with ``MALFORMED_TRAJECTORY: <reason>`` in the status.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from cdpr_interfaces.msg import ControllerStatus
+from cdpr_model import RobotModel, pose_from_xyz_yaw
+from cdpr_model.errors import CdprError
+from cdpr_model.paths import config_path
+
+from .config import ControllerConfig, parameters_from_document
+from .experiment import STATE_RUNNING, ControllerSimulation, ExperimentResult, PathComparison
+from .trajectory import trajectory_from_lengths
+
+DEFAULT_START = (1.8, 0.4, 0.1)
+
+# name: (description, range or None); defaults come from config/controller.yaml
+_DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
+    "robot_file": ("robot description YAML; empty = config/robot/icra2021_8cable.yaml", None),
+    "scenario": ("scenario name in config/scenarios (obstacles, start pose)", None),
+    "real_time_factor": ("simulated seconds per wall second; 0 = as fast as possible", (0.0, 1000.0)),
+    "joint_state_rate": ("rate of /cdpr/joint_states and /cdpr/platform_pose [Hz, sim time]", (1.0, 1000.0)),
+    "status_rate": ("rate of /cdpr/controller_status and /diagnostics [Hz, sim time]", (0.1, 100.0)),
+    "clock_rate": ("rate of /clock [Hz, sim time]", (1.0, 1000.0)),
+    "frame_id": ("frame of /cdpr/platform_pose", None),
+    "control_rate": ("PID and RK4 step rate [Hz]", (1000.0, 20000.0)),
+    "drum_radius": ("winch drum radius rho [m]", (1e-4, 1.0)),
+    "rotor_inertia": ("rotor inertia reflected to the drum [kg m^2]", (1e-8, 10.0)),
+    "viscous_friction": ("winch viscous friction [N m s/rad]", (0.0, 10.0)),
+    "torque_limit": ("motor torque limit [N m]", (1e-3, 1000.0)),
+    "cable_ea": ("cable axial stiffness EA [N]; k = EA / length", (1.0, 1e8)),
+    "cable_specific_damping": ("cable damping C [N s]; c = C / length", (0.0, 1e5)),
+    "kp": ("PID proportional gain [N m / m]", (0.0, 1e6)),
+    "ki": ("PID integral gain [N m / (m s)]", (0.0, 1e7)),
+    "kd": ("PID derivative gain [N m s / m]", (0.0, 1e5)),
+    "gravity_feedforward": ("add rho * t_ff, a feasible tension distribution of the weight", None),
+    "inertial_feedforward": ("t_ff also balances -M a of the planned acceleration", None),
+    "winch_feedforward": ("add the rotor inertia and friction feed-forward", None),
+    "stretch_compensation": ("encoder reference l_ref / (1 + t_ff / EA)", None),
+    "feedforward_reference_tension": ("reference tension of the distribution [N]; 0 = mid of the bounds", (0.0, 1e4)),
+    "slack_debounce": ("tension below t_min this long -> SLACK_CABLE [s]", (0.0, 10.0)),
+    "over_tension_debounce": ("tension above t_max this long -> OVER_TENSION [s]", (0.0, 10.0)),
+    "tracking_error_limit": ("|length error| above this -> TRACKING_ERROR [m]", (1e-6, 10.0)),
+    "collision_check_rate": ("collision check of the executed pose [Hz]; 0 = off", (0.0, 1000.0)),
+    "trajectory_start_tolerance": ("first point vs current cable lengths [m]", (1e-6, 10.0)),
+    "trajectory_consistency_tolerance": ("not used by the node (poses come from forward kinematics) [m]",
+                                         (1e-6, 10.0)),
+    "settle_time": ("hold the final point before SUCCEEDED [s]", (0.0, 100.0)),
+    "fault_hold_time": ("recording of the safe stop after a fault [s]", (0.0, 100.0)),
+    "log_rate": ("executed-path recording rate [Hz]", (1.0, 1000.0)),
+    "comparison_max_samples": ("poses per path in the executed-vs-planned comparison", None),
+}
+
+_FALLBACK = {"robot_file": "", "scenario": "icra2021", "real_time_factor": 4.0, "joint_state_rate": 100.0,
+             "status_rate": 10.0, "clock_rate": 100.0, "frame_id": "cdpr_base"}
+
+
+def _file_defaults() -> dict[str, Any]:
+    import yaml
+    try:
+        path = config_path("controller.yaml")
+        return parameters_from_document(yaml.safe_load(Path(path).read_text()), "controller_node", str(path))
+    except Exception:  # noqa: BLE001 - a missing file leaves the built-in defaults
+        return {}
+
+
+def _stamp(t: float) -> TimeMsg:
+    sec = int(math.floor(t))
+    return TimeMsg(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
+
+
+class ControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("controller_node")
+        defaults = {**_FALLBACK, **self._config_defaults(), **_file_defaults()}
+        for name, (desc, rng) in _DESCRIPTIONS.items():
+            value = defaults.get(name)
+            if value is None:
+                continue
+            d = ParameterDescriptor(description=desc)
+            if rng is not None and isinstance(value, float):
+                d.floating_point_range = [FloatingPointRange(from_value=rng[0], to_value=rng[1], step=0.0)]
+            self.declare_parameter(name, value, d)
+        params = {n: self.get_parameter(n).value for n in _DESCRIPTIONS if self.has_parameter(n)}
+        self.config = ControllerConfig.from_parameters(params, source="controller_node parameters")
+        robot_file = str(params.get("robot_file") or "")
+        self.robot = RobotModel.from_yaml(robot_file) if robot_file else RobotModel.default()
+        self.scene = self._load_scene(str(params.get("scenario") or "icra2021"))
+        start = getattr(self.scene, "start", None)
+        self.start_pose = np.asarray(start, dtype=np.float64) if start is not None else \
+            pose_from_xyz_yaw(np.array(DEFAULT_START), 0.0)
+        self.rtf = float(params["real_time_factor"])
+        self.frame_id = str(params["frame_id"])
+        self.sim = ControllerSimulation(self.robot, self.scene, self.config)
+        self.sim.hold(self.start_pose)
+        self.names = list(self.robot.cable_names)
+        self.dt = self.config.prototype.dt
+        self.chunk_steps = max(1, int(round(1.0 / (float(params["joint_state_rate"]) * self.dt))))
+        self.status_every = max(1, int(round(1.0 / (float(params["status_rate"]) * self.dt))))
+        self.clock_every = max(1, int(round(1.0 / (float(params["clock_rate"]) * self.dt))))
+        self.sim_clock_steps = 0               # total steps since the node started
+        self._pending: JointTrajectory | None = None
+        self._lock = threading.RLock()   # status publishing re-enters from the sim thread
+        self._stop = threading.Event()
+        self._reported = True
+        self._final_comparison: PathComparison | None = None
+
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+        self.pub_joints = self.create_publisher(JointState, "/cdpr/joint_states", 10)
+        self.pub_pose = self.create_publisher(PoseStamped, "/cdpr/platform_pose", 10)
+        self.pub_status = self.create_publisher(ControllerStatus, "/cdpr/controller_status", latched)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.pub_clock = self.create_publisher(Clock, "/clock", 10)
+        self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory, latched)
+        self._thread = threading.Thread(target=self._loop, name="cdpr_sim", daemon=True)
+        self._thread.start()
+        self.get_logger().info(
+            f"holding {self.start_pose[:3].round(3).tolist()} (scene: {getattr(self.scene, 'name', 'none')}), "
+            f"{1.0 / self.dt:.0f} Hz, real_time_factor {self.rtf:g}")
+        print("controller_node ready", flush=True)
+
+    @staticmethod
+    def _config_defaults() -> dict[str, Any]:
+        c = ControllerConfig()
+        out: dict[str, Any] = {"control_rate": 1.0 / c.prototype.dt}
+        for group in (c.prototype, c.pid, c.faults):
+            out.update({k: v for k, v in group.__dict__.items() if k != "dt"})
+        out.update(settle_time=c.settle_time, fault_hold_time=c.fault_hold_time, log_rate=c.log_rate,
+                   comparison_max_samples=c.comparison_max_samples)
+        return out
+
+    def _load_scene(self, name: str) -> Any:
+        try:
+            from cdpr_model import Scene  # type: ignore[attr-defined]
+            return Scene.load(name, self.robot)
+        except Exception as exc:  # noqa: BLE001 - run without collision checks rather than not at all
+            self.get_logger().warning(f"scenario '{name}' unavailable ({exc}); no collision checks or clearances")
+            return None
+
+    # ------------------------------------------------------------------ input
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        with self._lock:
+            self._pending = msg
+
+    def _start_pending(self) -> None:
+        msg, self._pending = self._pending, None
+        if msg is None:
+            return
+        if self.sim.state == STATE_RUNNING:
+            self.get_logger().warning("trajectory refused: another one is running")
+            return
+        try:
+            traj = self._to_trajectory(msg)
+            checked = self.sim.load(traj)
+        except CdprError as exc:
+            self.sim.reject(exc)
+            self.get_logger().error(f"trajectory rejected: {exc}")
+            self._final_comparison = None
+            self._publish_status(final=False)
+            return
+        self._reported = False
+        self._final_comparison = None
+        self.get_logger().info(f"executing a trajectory of {len(checked.times)} points, {checked.duration:.2f} s")
+
+    def _to_trajectory(self, msg: JointTrajectory):
+        n = len(msg.points)
+        m = len(msg.joint_names)
+        times = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
+
+        def block(attr: str) -> np.ndarray:
+            rows = [list(getattr(p, attr)) for p in msg.points]
+            if not rows or all(len(r) == 0 for r in rows):
+                return np.zeros((0, m))
+            if any(len(r) != m for r in rows):
+                raise CdprError(f"trajectory point {attr} must each have {m} values",
+                                code="MALFORMED_TRAJECTORY")
+            return np.array(rows, dtype=np.float64)
+
+        from .faults import TrajectoryError
+        try:
+            pos = block("positions")
+            vel = block("velocities")
+            acc = block("accelerations")
+        except CdprError as exc:
+            raise TrajectoryError(str(exc), reason="ragged points") from None
+        if n and pos.shape[0] != n:
+            raise TrajectoryError("trajectory points have no positions", reason="missing positions")
+        try:
+            return trajectory_from_lengths(self.robot, times, pos, vel, acc, list(msg.joint_names), self.sim.proto.pose)
+        except CdprError as exc:
+            raise TrajectoryError(f"cannot recover poses from the cable lengths: {exc}", reason="unreachable lengths") from None
+
+    # ------------------------------------------------------------------ simulation thread
+    def _loop(self) -> None:
+        wall0 = time.monotonic()
+        sim0 = 0
+        try:
+            while not self._stop.is_set() and rclpy.ok(context=self.context):
+                with self._lock:
+                    if self._pending is not None:
+                        self._start_pending()
+                        wall0, sim0 = time.monotonic(), self.sim_clock_steps   # re-anchor the pacing
+                    self.sim.advance(self.chunk_steps * self.dt, stop_when_finished=False)
+                    self.sim_clock_steps += self.chunk_steps
+                    steps = self.sim_clock_steps
+                    finished = self.sim.trajectory is not None and self.sim.finished and not self._reported
+                    if finished:
+                        self._finish_run()
+                self._publish_measurements(steps)
+                if steps % self.clock_every < self.chunk_steps:
+                    self.pub_clock.publish(Clock(clock=_stamp(steps * self.dt)))
+                if steps % self.status_every < self.chunk_steps:
+                    self._publish_status(final=False)
+                if self.rtf > 0:
+                    ahead = (steps - sim0) * self.dt / self.rtf - (time.monotonic() - wall0)
+                    if ahead > 0:
+                        time.sleep(ahead)
+                    elif ahead < -1.0:
+                        wall0, sim0 = time.monotonic(), steps     # do not sprint to catch up
+                else:
+                    time.sleep(0)
+        except Exception as exc:  # noqa: BLE001 - report, do not die silently in a thread
+            if rclpy.ok(context=self.context):
+                self.get_logger().error(f"simulation thread stopped: {type(exc).__name__}: {exc}")
+
+    def _finish_run(self) -> None:
+        result: ExperimentResult = self.sim.result(compare=True)
+        self._final_comparison = result.comparison
+        self._reported = True
+        c = result.comparison
+        text = (f"run {result.state_name}: tracking RMS {result.tracking_error_rms * 1e3:.3f} mm, "
+                f"max {result.tracking_error_max * 1e3:.3f} mm, tensions {result.min_tension:.2f}..{result.max_tension:.2f} N")
+        if c is not None:
+            text += (f"; mean capacity executed {c.executed_mean_capacity:.4f} / planned {c.planned_mean_capacity:.4f}, "
+                     f"dexterity {c.executed_mean_dexterity:.4f} / {c.planned_mean_dexterity:.4f}, "
+                     f"min cable-obstacle {c.executed_min_cable_obstacle_clearance * 100:.2f} / "
+                     f"{c.planned_min_cable_obstacle_clearance * 100:.2f} cm, platform-obstacle "
+                     f"{c.executed_min_platform_obstacle_clearance * 100:.2f} / "
+                     f"{c.planned_min_platform_obstacle_clearance * 100:.2f} cm")
+        if result.faults:
+            text += "; faults: " + ", ".join(dict.fromkeys(f.label for f in result.faults))
+        self.get_logger().info(text)
+        self._publish_status(final=True)
+
+    # ------------------------------------------------------------------ output
+    def _publish_measurements(self, steps: int) -> None:
+        stamp = _stamp(steps * self.dt)
+        with self._lock:
+            lam, speed, tens, pose = self.sim.measurement()
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = self.names
+        js.position = lam.tolist()
+        js.velocity = speed.tolist()
+        js.effort = tens.tolist()
+        self.pub_joints.publish(js)
+        ps = PoseStamped()
+        ps.header.stamp = stamp
+        ps.header.frame_id = self.frame_id
+        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(v) for v in pose[:3])
+        o = ps.pose.orientation
+        o.x, o.y, o.z, o.w = (float(v) for v in pose[3:])
+        self.pub_pose.publish(ps)
+
+    def _publish_status(self, *, final: bool) -> None:
+        with self._lock:
+            st = self.sim.status()
+            stamp = _stamp(self.sim_clock_steps * self.dt)
+        msg = ControllerStatus()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.frame_id
+        msg.state = int(st.state)
+        msg.state_name = st.state_name
+        msg.progress = float(st.progress)
+        msg.sim_time = float(st.sim_time)
+        msg.tracking_error_rms = float(st.tracking_error_rms)
+        msg.tracking_error_max = float(st.tracking_error_max)
+        msg.min_tension = float(st.min_tension)
+        msg.max_tension = float(st.max_tension)
+        msg.active_faults = list(st.active_faults)
+        c = self._final_comparison
+        if c is not None and self._reported:
+            msg.comparison_valid = bool(c.valid)
+            msg.planned_mean_capacity = c.planned_mean_capacity
+            msg.executed_mean_capacity = c.executed_mean_capacity
+            msg.planned_mean_dexterity = c.planned_mean_dexterity
+            msg.executed_mean_dexterity = c.executed_mean_dexterity
+            msg.planned_min_cable_obstacle_clearance = c.planned_min_cable_obstacle_clearance
+            msg.executed_min_cable_obstacle_clearance = c.executed_min_cable_obstacle_clearance
+            msg.planned_min_platform_obstacle_clearance = c.planned_min_platform_obstacle_clearance
+            msg.executed_min_platform_obstacle_clearance = c.executed_min_platform_obstacle_clearance
+        self.pub_status.publish(msg)
+        diag = DiagnosticStatus(name="cdpr_controller_sim: controller", hardware_id="virtual_prototype")
+        if st.active_faults:
+            diag.level, diag.message = DiagnosticStatus.ERROR, "; ".join(st.active_faults)
+        else:
+            diag.level, diag.message = DiagnosticStatus.OK, st.state_name
+        diag.values = [KeyValue(key=k, value=v) for k, v in (
+            ("state", st.state_name), ("progress", f"{st.progress:.3f}"), ("sim_time", f"{st.sim_time:.3f}"),
+            ("tracking_error_rms_m", f"{st.tracking_error_rms:.6g}"),
+            ("tracking_error_max_m", f"{st.tracking_error_max:.6g}"),
+            ("min_tension_n", f"{st.min_tension:.4g}"), ("max_tension_n", f"{st.max_tension:.4g}"),
+            ("final", str(final).lower()))]
+        arr = DiagnosticArray()
+        arr.header.stamp = stamp
+        arr.status = [diag]
+        self.pub_diag.publish(arr)
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ControllerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except CdprError as exc:
+        print(f"controller_node: {exc}", flush=True)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,556 @@
+"""The simulated experiment (paper §V-B): execute a cable-length trajectory on the virtual
+prototype with the cable-length PID, watch for faults, and compare executed vs planned path.
+
+:class:`ControllerSimulation` is the stepwise engine the node drives (hold a pose, accept a
+trajectory, advance by some simulated time, report status); :func:`run_trajectory` runs one
+trajectory to completion and returns an :class:`ExperimentResult`.
+
+Reference generation (all precomputed for every control instant when a trajectory is
+loaded, so the 1 kHz loop only indexes arrays):
+
+* desired geometric lengths ``l_ref`` and rates by cubic Hermite interpolation of the
+  trajectory's positions/velocities, accelerations linearly;
+* feed-forward tensions ``t_ff``: a feasible distribution (:mod:`.tension`) of the weight
+  (and, with ``inertial_feedforward``, of ``−M a`` of the planned CoM acceleration) at the
+  trajectory's poses, interpolated linearly;
+* encoder reference ``λ_ref = l_ref / (1 + t_ff/EA)`` (``stretch_compensation``), i.e. the
+  free length that stretches to ``l_ref`` under ``t_ff``;
+* feed-forward torque ``τ_ff = ρ t_ff − (J/ρ) λ̈_ref − (b/ρ) λ̇_ref`` (reel-in positive).
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from cdpr_model import RobotModel, as_pose_batch, rotation_matrices
+from cdpr_model.errors import CdprError
+
+from .config import ControllerConfig
+from .faults import (COLLISION, OVER_TENSION, SLACK_CABLE, TRACKING_ERROR, CheckedTrajectory, Fault,
+                     validate_trajectory)
+from .pid import CablePid
+from .prototype import VirtualPrototype
+from .tension import distribute, gravity_wrenches, raw_wrench_matrices
+
+STATE_IDLE, STATE_RUNNING, STATE_SUCCEEDED, STATE_FAULTED = 0, 1, 2, 3
+STATE_NAMES = {STATE_IDLE: "IDLE", STATE_RUNNING: "RUNNING", STATE_SUCCEEDED: "SUCCEEDED", STATE_FAULTED: "FAULTED"}
+
+
+# ---------------------------------------------------------------------------------- comparison
+@dataclass(frozen=True)
+class PathComparison:
+    """Executed vs planned path (paper §V-B). Margins are means along the path, clearances
+    minima [m]; NaN when the margin or collision library could not provide them."""
+
+    planned_mean_capacity: float
+    executed_mean_capacity: float
+    planned_mean_dexterity: float
+    executed_mean_dexterity: float
+    planned_min_cable_obstacle_clearance: float
+    executed_min_cable_obstacle_clearance: float
+    planned_min_platform_obstacle_clearance: float
+    executed_min_platform_obstacle_clearance: float
+    num_samples: int
+    max_position_deviation: float        # max ‖p_executed − p_planned‖ at the same instants [m]
+    notes: tuple[str, ...] = ()
+
+    @property
+    def valid(self) -> bool:
+        return self.num_samples > 0
+
+    def as_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__} | {"valid": self.valid}
+
+
+def _subsample(n: int, max_samples: int) -> NDArray[np.intp]:
+    if n <= max_samples:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, max_samples).round().astype(np.intp))
+
+
+def _margin_means(robot: RobotModel, poses: NDArray[np.float64], notes: list[str]) -> tuple[float, float]:
+    try:
+        ms = robot.margins(poses)
+        return float(np.mean(ms.capacity)), float(np.mean(ms.dexterity))
+    except (ImportError, AttributeError, NotImplementedError) as exc:
+        notes.append(f"margins unavailable: {exc}")
+        return math.nan, math.nan
+
+
+def _min_clearances(scene: Any, poses: NDArray[np.float64], notes: list[str]) -> tuple[float, float]:
+    if scene is None:
+        notes.append("no scene: clearances not computed")
+        return math.nan, math.nan
+    try:
+        c = scene.clearances(poses)
+        return float(np.min(c.cable_obstacle)), float(np.min(c.platform_obstacle))
+    except (AttributeError, NotImplementedError) as exc:
+        notes.append(f"clearances unavailable: {exc}")
+        return math.nan, math.nan
+
+
+def compare_paths(robot: RobotModel, scene: Any, planned_poses: ArrayLike, executed_poses: ArrayLike, *,
+                  max_samples: int = 300) -> PathComparison:
+    """Mean γC, γD and minimum cable/obstacle and platform/obstacle clearances along two
+    paths sampled at the **same instants** (``(N, 7)`` each), subsampled to ``max_samples``."""
+    planned = as_pose_batch(planned_poses)
+    executed = as_pose_batch(executed_poses)
+    if planned.shape != executed.shape:
+        raise CdprError(f"compare_paths: planned {planned.shape} and executed {executed.shape} must match")
+    idx = _subsample(planned.shape[0], max_samples)
+    planned, executed = planned[idx], executed[idx]
+    notes: list[str] = []
+    pc, pd = _margin_means(robot, planned, notes)
+    ec, ed = _margin_means(robot, executed, notes)
+    pco, ppo = _min_clearances(scene, planned, notes)
+    eco, epo = _min_clearances(scene, executed, notes)
+    dev = float(np.max(np.linalg.norm(planned[:, :3] - executed[:, :3], axis=1)))
+    return PathComparison(pc, ec, pd, ed, pco, eco, ppo, epo, int(idx.size), dev, tuple(dict.fromkeys(notes)))
+
+
+# ---------------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class ControllerStatusData:
+    """What ``cdpr_interfaces/ControllerStatus`` carries (without the header)."""
+
+    state: int
+    state_name: str
+    progress: float
+    sim_time: float
+    tracking_error_rms: float
+    tracking_error_max: float
+    min_tension: float
+    max_tension: float
+    active_faults: tuple[str, ...]
+    comparison: PathComparison | None
+
+
+@dataclass
+class ExperimentResult:
+    """Outcome of one executed trajectory. Logs are sampled at ``config.log_rate``."""
+
+    success: bool
+    state_name: str
+    faults: list[Fault]
+    duration: float                    # planned duration [s]
+    sim_time: float                    # simulated time from start to stop [s]
+    tracking_error_rms: float          # λ_ref − λ (encoder), RMS over cables and steps [m]
+    tracking_error_max: float          # [m]
+    length_error_rms: float            # l_ref − l (geometric, at the executed pose) [m]
+    length_error_max: float
+    min_tension: float                 # [N]
+    max_tension: float
+    wall_time: float                   # [s]
+    steps: int
+    log_times: NDArray[np.float64]     # (L,) [s] since the trajectory start
+    log_poses: NDArray[np.float64]     # (L, 7)
+    log_lengths: NDArray[np.float64]   # (L, m) encoder free lengths λ [m]
+    log_speeds: NDArray[np.float64]    # (L, m) [m/s]
+    log_tensions: NDArray[np.float64]  # (L, m) [N]
+    log_torques: NDArray[np.float64]   # (L, m) [N m]
+    comparison: PathComparison | None = None
+    feedforward_infeasible_points: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time / self.wall_time if self.wall_time > 0 else math.inf
+
+    @property
+    def fault_codes(self) -> list[str]:
+        return [f.code for f in self.faults]
+
+
+# ---------------------------------------------------------------------------------- engine
+class ControllerSimulation:
+    """Virtual prototype + PID + fault monitor, advanced in fixed control steps."""
+
+    def __init__(self, robot: RobotModel, scene: Any = None, config: ControllerConfig | None = None):
+        self.robot = robot
+        self.scene = scene
+        self.config = config if config is not None else ControllerConfig.default()
+        cfg = self.config
+        self.m = robot.num_cables
+        self.proto = VirtualPrototype(robot, cfg.prototype)
+        self.dt = cfg.prototype.dt
+        self.pid = CablePid(cfg.pid, self.m, self.dt, cfg.prototype.torque_limit)
+        self.state = STATE_IDLE
+        self.faults: list[Fault] = []
+        self.trajectory: CheckedTrajectory | None = None
+        self.time = 0.0                       # simulated time since the last load() [s]
+        self._k = 0                           # control step index since load()
+        self._stop_step: int | None = None
+        self._ref = self._refd = self._tff = self._lref = None
+        self._hold_ref = np.zeros(self.m)
+        self._hold_tff = np.zeros(self.m)
+        self._feedforward_infeasible = 0
+        self._reset_stats()
+        self._n_coll = (0 if cfg.faults.collision_check_rate <= 0 or scene is None
+                        else max(1, int(round(1.0 / (cfg.faults.collision_check_rate * self.dt)))))
+        self._n_log = max(1, int(round(1.0 / (cfg.log_rate * self.dt))))
+        self._slack_steps = int(math.ceil(cfg.faults.slack_debounce / self.dt - 1e-9))
+        self._over_steps = int(math.ceil(cfg.faults.over_tension_debounce / self.dt - 1e-9))
+        self.last_tensions = np.zeros(self.m)
+        self.last_error = np.zeros(self.m)
+
+    # ------------------------------------------------------------------ feed-forward
+    def _feedforward_tensions(self, poses: NDArray[np.float64], acc: NDArray[np.float64] | None) -> NDArray[np.float64]:
+        robot, pid = self.robot, self.config.pid
+        if not pid.gravity_feedforward:
+            # No feed-forward at all (the inertial term only ever adds to the weight's).
+            self._feedforward_infeasible = 0
+            return np.zeros((poses.shape[0], self.m))
+        w = gravity_wrenches(robot, poses)
+        if acc is not None and pid.inertial_feedforward:
+            rot = rotation_matrices(poses[:, 3:])
+            rc = rot @ np.asarray(robot.center_of_mass, dtype=np.float64)
+            f = -robot.mass * acc
+            w[:, :3] += f
+            w[:, 3:] += np.cross(rc, f)
+        t_ref = pid.feedforward_reference_tension or None
+        dist = distribute(raw_wrench_matrices(robot, poses), w, robot.t_min, robot.t_max, t_ref)
+        self._feedforward_infeasible = int(np.count_nonzero(~dist.feasible))
+        return dist.tensions
+
+    def _stretch_factor(self, tff: NDArray[np.float64]) -> NDArray[np.float64] | float:
+        if not self.config.pid.stretch_compensation:
+            return 1.0
+        return 1.0 / (1.0 + tff / self.config.prototype.cable_ea)
+
+    # ------------------------------------------------------------------ modes
+    def hold(self, pose: ArrayLike) -> None:
+        """Reset the prototype to static equilibrium at ``pose`` and hold it there (IDLE)."""
+        p = as_pose_batch(pose)
+        robot = self.robot
+        # The physical equilibrium always balances the weight, whatever the feed-forward settings.
+        rest = distribute(raw_wrench_matrices(robot, p), gravity_wrenches(robot, p), robot.t_min, robot.t_max,
+                          self.config.pid.feedforward_reference_tension or None).tensions[0]
+        tff = self._feedforward_tensions(p, None)[0]
+        self.proto.reset(p[0], rest)
+        self.pid.reset()
+        self._hold_tff = tff
+        self._hold_ref = robot.cable_lengths(p)[0] * self._stretch_factor(tff)
+        self.state = STATE_IDLE
+        self.faults = []
+        self.trajectory = None
+        self.time = 0.0
+        self._k = 0
+        self.last_tensions = rest.copy()
+
+    def load(self, trajectory: Any) -> CheckedTrajectory:
+        """Validate ``trajectory`` (raises :class:`~.faults.TrajectoryError` before any motion)
+        and start executing it from the current state."""
+        cfg = self.config
+        current = self.proto.cable_lengths
+        checked = validate_trajectory(self.robot, trajectory,
+                                      consistency_tolerance=cfg.faults.trajectory_consistency_tolerance,
+                                      start_lengths=current, start_tolerance=cfg.faults.trajectory_start_tolerance)
+        self._prepare_references(checked)
+        self.trajectory = checked
+        self.state = STATE_RUNNING
+        self.faults = []
+        self.time = 0.0
+        self._k = 0
+        self._stop_step = None
+        self._reset_stats()
+        return checked
+
+    def _prepare_references(self, tr: CheckedTrajectory) -> None:
+        cfg, dt, m = self.config, self.dt, self.m
+        n_steps = int(math.ceil(tr.duration / dt - 1e-9)) + 1
+        tk = np.minimum(np.arange(n_steps) * dt, tr.duration)
+        times = tr.times
+        idx = np.clip(np.searchsorted(times, tk, side="right") - 1, 0, times.size - 2)
+        h = (times[idx + 1] - times[idx])[:, None]
+        s = ((tk - times[idx])[:, None]) / h
+        p0, p1 = tr.positions[idx], tr.positions[idx + 1]
+        v0, v1 = tr.velocities[idx] * h, tr.velocities[idx + 1] * h
+        s2, s3 = s * s, s * s * s
+        lref = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * v0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * v1
+        lrefd = ((6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * v0 + (-6 * s2 + 6 * s) * p1 + (3 * s2 - 2 * s) * v1) / h
+        a0, a1 = tr.accelerations[idx], tr.accelerations[idx + 1]
+        lrefdd = a0 + s * (a1 - a0)
+        # Feed-forward tensions at the knots, then linear in time.
+        acc = None
+        if cfg.pid.inertial_feedforward and times.size >= 3:
+            rot = rotation_matrices(tr.poses[:, 3:])
+            com = tr.poses[:, :3] + rot @ np.asarray(self.robot.center_of_mass, dtype=np.float64)
+            acc = np.gradient(np.gradient(com, times, axis=0), times, axis=0)
+        tff_knots = self._feedforward_tensions(tr.poses, acc)
+        tff = tff_knots[idx] + s * (tff_knots[idx + 1] - tff_knots[idx])
+        f = self._stretch_factor(tff)
+        ref = lref * f
+        refd = lrefd * f
+        refdd = lrefdd * f
+        p = cfg.prototype
+        tau_ff = p.drum_radius * tff
+        if cfg.pid.winch_feedforward:
+            tau_ff = tau_ff - (p.rotor_inertia / p.drum_radius) * refdd - (p.viscous_friction / p.drum_radius) * refd
+        self._ref = np.ascontiguousarray(ref)
+        self._refd = np.ascontiguousarray(refd)
+        self._tauff = np.ascontiguousarray(tau_ff)
+        self._tff = tff
+        self._lref = lref
+        self._n_ref = n_steps
+        self._settle_steps = int(round(cfg.settle_time / dt))
+
+    def reject(self, error: CdprError) -> None:
+        """Record a trajectory refused before motion (``MALFORMED_TRAJECTORY``): the state
+        becomes FAULTED with that fault while the prototype keeps holding where it is."""
+        reason = getattr(error, "reason", str(error))
+        self.faults = [Fault(code=getattr(error, "code", "MALFORMED_TRAJECTORY"), time=self.time,
+                             subject=str(reason), detail=str(error))]
+        if self.state == STATE_RUNNING:
+            self._stop_on_fault(self._k)
+        self.state = STATE_FAULTED
+
+    def _reset_stats(self) -> None:
+        self._sum_sq = 0.0
+        self._n_err = 0
+        self._err_max = 0.0
+        self._t_lo = math.inf
+        self._t_hi = -math.inf
+        self._geo_sum_sq = 0.0
+        self._geo_n = 0
+        self._geo_max = 0.0
+        self._log: list[tuple] = []
+        self._slack_count = np.zeros(self.m, dtype=np.int64)
+        self._over_count = np.zeros(self.m, dtype=np.int64)
+        self._wall = 0.0
+        self._steps = 0
+
+    # ------------------------------------------------------------------ faults
+    def _fault(self, code: str, subject: str = "", value: float = math.nan, detail: str = "") -> None:
+        self.faults.append(Fault(code=code, time=self.time, subject=subject, value=value, detail=detail))
+
+    def _stop_on_fault(self, k: int) -> None:
+        """Freeze the reference at the last command and hold (the safe stop)."""
+        kk = min(k, self._n_ref - 1)
+        self._hold_ref = self._ref[kk].copy()
+        self._hold_tff = self._tff[kk].copy()
+        self.state = STATE_FAULTED
+        self._stop_step = k + int(round(self.config.fault_hold_time / self.dt))
+
+    def _check_collision(self) -> None:
+        hits = self.scene.collisions(self.proto.pose)
+        if hits:
+            labels = sorted({str(getattr(h, "label", h)) for h in hits})
+            for lab in labels:
+                self._fault(COLLISION, lab, detail="at the executed pose")
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def finished(self) -> bool:
+        """True once a loaded trajectory has ended (SUCCEEDED, or FAULTED and the safe-stop hold done)."""
+        if self.state == STATE_SUCCEEDED:
+            return True
+        return self.state == STATE_FAULTED and self._stop_step is not None and self._k >= self._stop_step
+
+    def advance(self, duration: float, *, stop_when_finished: bool = True) -> int:
+        """Simulate ``duration`` [s] (rounded to control steps). Returns the steps taken."""
+        n = int(round(duration / self.dt))
+        t0 = _time.perf_counter()
+        done = self._run_steps(n, stop_when_finished)
+        self._wall += _time.perf_counter() - t0
+        return done
+
+    def _run_steps(self, n: int, stop_when_finished: bool) -> int:
+        proto, pid, m = self.proto, self.pid, self.m
+        dt = self.dt
+        t_min, t_max = self.robot.t_min, self.robot.t_max
+        err_limit = self.config.faults.tracking_error_limit
+        n_coll, n_log = self._n_coll, self._n_log
+        zeros = np.zeros(m)
+        taken = 0
+        for _ in range(n):
+            if stop_when_finished and self.finished:
+                break
+            k = self._k
+            x = proto.x
+            running = self.state == STATE_RUNNING
+            if running:
+                kk = k if k < self._n_ref else self._n_ref - 1
+                e = self._ref[kk] - x[13:13 + m]
+                ed = self._refd[kk] - x[13 + m:]
+                tau_ff = self._tauff[kk]
+            else:
+                e = self._hold_ref - x[13:13 + m]
+                ed = zeros - x[13 + m:]
+                tau_ff = self._hold_tff * self.config.prototype.drum_radius
+            tau = pid.update(e, ed, tau_ff)
+            tens = proto.step(tau)
+            self.last_tensions = tens
+            self.last_error = e
+            if running:
+                el = e.tolist()
+                emax = max(max(el), -min(el))
+                self._sum_sq += float(e.dot(e))
+                self._n_err += m
+                if emax > self._err_max:
+                    self._err_max = emax
+                tl = tens.tolist()
+                lo, hi = min(tl), max(tl)
+                if lo < self._t_lo:
+                    self._t_lo = lo
+                if hi > self._t_hi:
+                    self._t_hi = hi
+                self._monitor(k, tens, lo, hi, emax, e, t_min, t_max, err_limit)
+            if k % n_log == 0 and self.trajectory is not None and (running or (
+                    self.state == STATE_FAULTED and self._stop_step is not None and k < self._stop_step)):
+                self._log.append((self.time, proto.x.copy(), tens.copy(), tau.copy()))
+            self._k = k + 1
+            self.time = self._k * dt
+            taken += 1
+            if self.state == STATE_RUNNING:
+                if n_coll and k % n_coll == 0:
+                    self._check_collision()
+                    if self.faults:
+                        self._stop_on_fault(k)
+                if self.state == STATE_RUNNING and self._k >= self._n_ref + self._settle_steps:
+                    self._hold_ref = self._ref[-1].copy()
+                    self._hold_tff = self._tff[-1].copy()
+                    self.state = STATE_SUCCEEDED
+        self._steps += taken
+        return taken
+
+    def _monitor(self, k: int, tens: NDArray[np.float64], lo: float, hi: float, emax: float,
+                 e: NDArray[np.float64], t_min: float, t_max: float, err_limit: float) -> None:
+        faulted = False
+        if lo < t_min:
+            below = tens < t_min
+            self._slack_count = np.where(below, self._slack_count + 1, 0)
+            for i in np.flatnonzero(self._slack_count > self._slack_steps):
+                self._fault(SLACK_CABLE, f"cable_{i + 1}", float(tens[i]), f"tension below t_min = {t_min} N")
+                faulted = True
+        elif self._slack_count.any():
+            self._slack_count[:] = 0
+        if hi > t_max:
+            above = tens > t_max
+            self._over_count = np.where(above, self._over_count + 1, 0)
+            for i in np.flatnonzero(self._over_count > self._over_steps):
+                self._fault(OVER_TENSION, f"cable_{i + 1}", float(tens[i]), f"tension above t_max = {t_max} N")
+                faulted = True
+        elif self._over_count.any():
+            self._over_count[:] = 0
+        if emax > err_limit:
+            i = int(np.argmax(np.abs(e)))
+            self._fault(TRACKING_ERROR, f"cable_{i + 1}", emax, f"|error| above {err_limit} m")
+            faulted = True
+        if faulted:
+            self._stop_on_fault(k)
+
+    # ------------------------------------------------------------------ reporting
+    def measurement(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Encoder lengths λ [m], speeds λ̇ [m/s], tensions [N], and the platform pose (7,)."""
+        return self.proto.free_lengths, self.proto.free_length_rates, self.proto.tensions, self.proto.pose
+
+    @property
+    def progress(self) -> float:
+        if self.trajectory is None:
+            return 0.0
+        if self.state == STATE_SUCCEEDED:
+            return 1.0
+        return float(min(1.0, self.time / self.trajectory.duration)) if self.trajectory.duration > 0 else 1.0
+
+    def status(self, comparison: PathComparison | None = None) -> ControllerStatusData:
+        rms = math.sqrt(self._sum_sq / self._n_err) if self._n_err else 0.0
+        return ControllerStatusData(
+            state=self.state, state_name=STATE_NAMES[self.state], progress=self.progress, sim_time=self.time,
+            tracking_error_rms=rms, tracking_error_max=self._err_max,
+            min_tension=self._t_lo if self._n_err else float(np.min(self.last_tensions)),
+            max_tension=self._t_hi if self._n_err else float(np.max(self.last_tensions)),
+            active_faults=tuple(dict.fromkeys(f.label for f in self.faults)), comparison=comparison)
+
+    def result(self, *, compare: bool = True) -> ExperimentResult:
+        """Summary of the run since :meth:`load` (logs, errors, tensions, comparison)."""
+        if self.trajectory is None:
+            raise CdprError("result: no trajectory was executed", code="NO_TRAJECTORY")
+        tr = self.trajectory
+        if self._log:
+            lt = np.array([r[0] for r in self._log])
+            xs = np.array([r[1] for r in self._log])
+            lten = np.array([r[2] for r in self._log])
+            ltor = np.array([r[3] for r in self._log])
+        else:
+            lt, xs = np.zeros(0), np.zeros((0, self.proto.n_state))
+            lten = ltor = np.zeros((0, self.m))
+        poses = self._poses_from_states(xs)
+        m = self.m
+        # Geometric error at the logged instants: planned l_ref vs the executed pose's lengths.
+        geo_rms = geo_max = math.nan
+        if lt.size:
+            kk = np.minimum(np.round(lt / self.dt).astype(np.intp), self._n_ref - 1)
+            diff = self._lref[kk] - self.robot.cable_lengths(poses)
+            geo_rms = float(np.sqrt(np.mean(diff ** 2)))
+            geo_max = float(np.max(np.abs(diff)))
+        comparison = None
+        if compare and lt.size >= 2:
+            # Executed poses at the trajectory's own instants (nearest log sample), up to the stop.
+            t_stop = lt[-1]
+            sel = tr.times <= t_stop + 1e-9
+            if np.count_nonzero(sel) >= 2:
+                comparison = compare_paths(self.robot, self.scene, tr.poses[sel],
+                                           _interpolate_poses(lt, poses, tr.times[sel]),
+                                           max_samples=self.config.comparison_max_samples)
+        st = self.status()
+        return ExperimentResult(
+            success=self.state == STATE_SUCCEEDED, state_name=STATE_NAMES[self.state], faults=list(self.faults),
+            duration=tr.duration, sim_time=self.time, tracking_error_rms=st.tracking_error_rms,
+            tracking_error_max=st.tracking_error_max, length_error_rms=geo_rms, length_error_max=geo_max,
+            min_tension=st.min_tension, max_tension=st.max_tension, wall_time=self._wall, steps=self._steps,
+            log_times=lt, log_poses=poses, log_lengths=xs[:, 13:13 + m], log_speeds=xs[:, 13 + m:],
+            log_tensions=lten, log_torques=ltor, comparison=comparison,
+            feedforward_infeasible_points=self._feedforward_infeasible)
+
+    def _poses_from_states(self, xs: NDArray[np.float64]) -> NDArray[np.float64]:
+        out = np.empty((xs.shape[0], 7))
+        if xs.shape[0] == 0:
+            return out
+        q = xs[:, 3:7] / np.linalg.norm(xs[:, 3:7], axis=1, keepdims=True)
+        rot = rotation_matrices(q)
+        out[:, :3] = xs[:, :3] - rot @ np.asarray(self.robot.center_of_mass, dtype=np.float64)
+        out[:, 3:] = q
+        return out
+
+
+def _interpolate_poses(times: NDArray[np.float64], poses: NDArray[np.float64], at: NDArray[np.float64]
+                       ) -> NDArray[np.float64]:
+    """Poses at instants ``at`` by linear interpolation (normalized quaternion blend)."""
+    i = np.clip(np.searchsorted(times, at, side="right") - 1, 0, max(times.size - 2, 0))
+    if times.size < 2:
+        return np.repeat(poses[:1], at.size, axis=0)
+    s = np.clip((at - times[i]) / (times[i + 1] - times[i]), 0.0, 1.0)[:, None]
+    a, b = poses[i], poses[i + 1].copy()
+    b[:, 3:] *= np.where(np.sum(a[:, 3:] * b[:, 3:], axis=1, keepdims=True) < 0, -1.0, 1.0)
+    out = a + s * (b - a)
+    out[:, 3:] /= np.linalg.norm(out[:, 3:], axis=1, keepdims=True)
+    return out
+
+
+def run_trajectory(robot: RobotModel, scene: Any, trajectory: Any, config: ControllerConfig | None = None, *,
+                   compare: bool = True) -> ExperimentResult:
+    """Execute ``trajectory`` from static equilibrium at its first pose; stop on a fault.
+
+    Raises :class:`~.faults.TrajectoryError` (code ``MALFORMED_TRAJECTORY``) before motion
+    for a malformed trajectory. ``scene`` may be ``None`` (no collision check, no clearances).
+    """
+    sim = ControllerSimulation(robot, scene, config)
+    poses = getattr(trajectory, "poses", None)
+    try:
+        start = as_pose_batch(np.asarray(poses, dtype=np.float64)[0])
+    except (TypeError, ValueError, IndexError):
+        start = None
+    if start is None:
+        # Let the validator produce the precise reason.
+        validate_trajectory(robot, trajectory)
+        raise CdprError("trajectory has no usable first pose", code="MALFORMED_TRAJECTORY")
+    sim.hold(start[0])
+    checked = sim.load(trajectory)
+    total = checked.duration + sim.config.settle_time + sim.config.fault_hold_time + 2 * sim.dt
+    sim.advance(total)
+    return sim.result(compare=compare)

@@ -1,0 +1,194 @@
+"""Vectorized geometric primitives for the collision checker (no ROS, numpy only).
+
+Every function broadcasts over leading dimensions, so one call tests many segments,
+triangles or poses at once. Lengths are in metres. Boxes are axis-aligned in their own
+frame, centred at the origin and described by their half extents ``H``; callers move
+the other geometry into that frame first.
+
+The tests here are *exact* for the sets they describe (closed-form or separating-axis
+tests); the collision module uses the overlap tests on boxes inflated by a distance as a
+conservative broad phase: a set within distance ``d`` of a box always overlaps the box
+inflated by ``d`` along each axis (the inflated box contains the rounded one).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+#: Squared length below which a segment is treated as a point [m^2].
+_DEGENERATE = 1e-18
+
+
+def _dot(a: Array, b: Array) -> Array:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def point_segment_distance(points: ArrayLike, p0: ArrayLike, p1: ArrayLike) -> Array:
+    """Distance [m] from points to segments ``p0 -> p1`` (all ``(..., 3)``, broadcast)."""
+    pt, a, b = (np.asarray(x, dtype=np.float64) for x in (points, p0, p1))
+    d = b - a
+    dd = np.maximum(_dot(d, d), _DEGENERATE)
+    t = np.clip(_dot(pt - a, d) / dd, 0.0, 1.0)
+    return np.linalg.norm(a + t[..., None] * d - pt, axis=-1)
+
+
+def segment_segment_distance(p1: ArrayLike, q1: ArrayLike, p2: ArrayLike, q2: ArrayLike) -> Array:
+    """Closest distance [m] between segments ``p1 -> q1`` and ``p2 -> q2`` (``(..., 3)``).
+
+    Closed form of Ericson, *Real-Time Collision Detection* §5.1.9, vectorized; degenerate
+    (point) segments and parallel segments are handled without division by zero.
+    """
+    p1, q1, p2, q2 = (np.asarray(x, dtype=np.float64) for x in (p1, q1, p2, q2))
+    d1 = q1 - p1
+    d2 = q2 - p2
+    r = p1 - p2
+    a = _dot(d1, d1)
+    e = _dot(d2, d2)
+    f = _dot(d2, r)
+    c = _dot(d1, r)
+    b = _dot(d1, d2)
+    a_safe = np.maximum(a, _DEGENERATE)
+    e_safe = np.maximum(e, _DEGENERATE)
+    denom = a * e - b * b
+    # Non-parallel: closest point of the infinite lines, clamped; parallel: any s works, take 0.
+    par = denom <= 1e-12 * np.maximum(a * e, _DEGENERATE)
+    s = np.where(par, 0.0, np.clip((b * f - c * e) / np.where(par, 1.0, denom), 0.0, 1.0))
+    t = (b * s + f) / e_safe
+    lo = t < 0.0
+    hi = t > 1.0
+    t = np.clip(t, 0.0, 1.0)
+    s = np.where(lo, np.clip(-c / a_safe, 0.0, 1.0), s)
+    s = np.where(hi, np.clip((b - c) / a_safe, 0.0, 1.0), s)
+    # Degenerate segments: a point against the other segment.
+    s = np.where(a <= _DEGENERATE, 0.0, s)
+    t = np.where(a <= _DEGENERATE, np.clip(f / e_safe, 0.0, 1.0), t)
+    t = np.where(e <= _DEGENERATE, 0.0, t)
+    s = np.where((e <= _DEGENERATE) & (a > _DEGENERATE), np.clip(-c / a_safe, 0.0, 1.0), s)
+    c1 = p1 + s[..., None] * d1
+    c2 = p2 + t[..., None] * d2
+    return np.linalg.norm(c1 - c2, axis=-1)
+
+
+def point_box_distance(points: ArrayLike, half: ArrayLike) -> Array:
+    """Distance [m] from points (box frame) to a centred box of half extents ``half`` (0 inside)."""
+    q = np.abs(np.asarray(points, dtype=np.float64)) - np.asarray(half, dtype=np.float64)
+    return np.linalg.norm(np.maximum(q, 0.0), axis=-1)
+
+
+def segments_overlap_aabb(p0: ArrayLike, p1: ArrayLike, half: ArrayLike) -> NDArray[np.bool_]:
+    """Whether segments ``p0 -> p1`` (box frame) meet the closed box ``|x| <= half`` (slab test).
+
+    Exact, including segments parallel to a face and segments lying in a face plane.
+    """
+    a = np.asarray(p0, dtype=np.float64)
+    b = np.asarray(p1, dtype=np.float64)
+    h = np.asarray(half, dtype=np.float64)
+    d = b - a
+    flat = np.abs(d) < 1e-15
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / np.where(flat, 1.0, d)
+        t1 = (-h - a) * inv
+        t2 = (h - a) * inv
+    inside = np.abs(a) <= h
+    tmin = np.where(flat, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+    tmax = np.where(flat, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+    enter = np.maximum(tmin.max(axis=-1), 0.0)
+    leave = np.minimum(tmax.min(axis=-1), 1.0)
+    return enter <= leave
+
+
+def polygons_overlap_aabb(verts: ArrayLike, half: ArrayLike) -> NDArray[np.bool_]:
+    """Separating-axis test: planar convex polygons ``(..., V, 3)`` (box frame) vs box ``|x| <= half``.
+
+    Axes: the 3 box normals, the polygon normal and the 3·V cross products of the box axes
+    with the polygon edges (complete for a convex polygon against a box). Triangles are
+    ``V = 3`` (Akenine-Möller's test); degenerate (zero) axes never separate, so collinear
+    or point-like polygons are handled conservatively.
+    """
+    v = np.asarray(verts, dtype=np.float64)
+    h = np.asarray(half, dtype=np.float64)
+    h = np.broadcast_to(h, v.shape[:-2] + (3,))
+    # Box face normals.
+    sep = np.any((v.min(axis=-2) > h) | (v.max(axis=-2) < -h), axis=-1)
+    # Polygon normal (Newell-free: cross of two edges from vertex 0 is enough for a planar polygon;
+    # use the largest of the fan normals to be robust to a degenerate first pair).
+    e = np.roll(v, -1, axis=-2) - v                                        # (..., V, 3) edges
+    n = np.cross(v[..., 1, :] - v[..., 0, :], v[..., -1, :] - v[..., 0, :])
+    pn = np.einsum("...vc,...c->...v", v, n)
+    rn = np.einsum("...c,...c->...", np.abs(n), h)
+    sep |= (pn.min(axis=-1) > rn) | (pn.max(axis=-1) < -rn)
+    # Edge x box-axis: e_x × f = (0, -f_z, f_y), e_y × f = (f_z, 0, -f_x), e_z × f = (-f_y, f_x, 0).
+    z = np.zeros(e.shape[:-1])
+    fx, fy, fz = e[..., 0], e[..., 1], e[..., 2]
+    axes = np.stack([
+        np.stack([z, -fz, fy], axis=-1),
+        np.stack([fz, z, -fx], axis=-1),
+        np.stack([-fy, fx, z], axis=-1),
+    ], axis=-2)                                                            # (..., V, 3, 3)
+    proj = np.einsum("...jkc,...wc->...jkw", axes, v)                      # (..., V, 3, V)
+    rad = np.einsum("...jkc,...c->...jk", np.abs(axes), h)
+    sep |= np.any((proj.min(axis=-1) > rad) | (proj.max(axis=-1) < -rad), axis=(-2, -1))
+    return ~sep
+
+
+def boxes_aabb_overlap(lo: ArrayLike, hi: ArrayLike, half: ArrayLike) -> NDArray[np.bool_]:
+    """Whether axis-aligned boxes ``[lo, hi]`` meet the centred box ``|x| <= half``."""
+    lo_ = np.asarray(lo, dtype=np.float64)
+    hi_ = np.asarray(hi, dtype=np.float64)
+    h = np.asarray(half, dtype=np.float64)
+    return np.all((lo_ <= h) & (hi_ >= -h), axis=-1)
+
+
+# ---------------------------------------------------------------------------- rotations / motion
+def quaternion_multiply(q1: ArrayLike, q2: ArrayLike) -> Array:
+    """Hamilton product of quaternions (qx, qy, qz, qw), broadcast over ``(..., 4)``."""
+    a = np.asarray(q1, dtype=np.float64)
+    b = np.asarray(q2, dtype=np.float64)
+    x1, y1, z1, w1 = np.moveaxis(a, -1, 0)
+    x2, y2, z2, w2 = np.moveaxis(b, -1, 0)
+    return np.stack([
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+    ], axis=-1)
+
+
+def relative_rotation(qa: ArrayLike, qb: ArrayLike) -> tuple[Array, Array]:
+    """Angle [rad] and unit world axis of the shortest rotation taking ``qa`` to ``qb``.
+
+    ``qb = exp(angle · axis) qa`` with the axis in the base frame; the axis is +z when the
+    angle is (numerically) zero. Shapes ``(..., 4) -> (...), (..., 3)``.
+    """
+    a = np.asarray(qa, dtype=np.float64)
+    b = np.asarray(qb, dtype=np.float64)
+    conj = a * np.array([-1.0, -1.0, -1.0, 1.0])
+    rel = quaternion_multiply(b, conj)                     # world-frame delta: b = rel * a
+    rel = np.where(rel[..., 3:4] < 0.0, -rel, rel)         # shortest arc
+    s = np.linalg.norm(rel[..., :3], axis=-1)
+    angle = 2.0 * np.arctan2(s, np.clip(rel[..., 3], -1.0, 1.0))
+    axis = np.where(s[..., None] > 1e-12, rel[..., :3] / np.maximum(s, 1e-300)[..., None],
+                    np.array([0.0, 0.0, 1.0]))
+    return angle, axis
+
+
+def interpolate_poses(pose_a: ArrayLike, pose_b: ArrayLike, ts: ArrayLike) -> Array:
+    """Poses along the motion ``a -> b`` at fractions ``ts`` in [0, 1]: ``(..., T, 7)``.
+
+    Position: linear interpolation. Orientation: spherical linear interpolation along the
+    shortest arc (constant angular velocity about a fixed base-frame axis). This is the
+    motion model that :meth:`cdpr_model.Scene.motion_valid` certifies; planners should move
+    with the same interpolation. ``pose_a``/``pose_b`` are ``(..., 7)``.
+    """
+    a = np.asarray(pose_a, dtype=np.float64)
+    b = np.asarray(pose_b, dtype=np.float64)
+    t = np.asarray(ts, dtype=np.float64)
+    angle, axis = relative_rotation(a[..., 3:], b[..., 3:])
+    tt = t.reshape((1,) * (a.ndim - 1) + (-1,))             # (..., T)
+    pos = a[..., None, :3] + tt[..., None] * (b[..., None, :3] - a[..., None, :3])
+    half = 0.5 * angle[..., None] * tt                      # (..., T)
+    dq = np.concatenate([np.sin(half)[..., None] * axis[..., None, :], np.cos(half)[..., None]], axis=-1)
+    quat = quaternion_multiply(dq, a[..., None, 3:])
+    return np.concatenate([pos, quat], axis=-1)

@@ -1,0 +1,302 @@
+"""model_node: the robot model on ROS 2 (a thin adapter around :mod:`cdpr_model`).
+
+Subscribes  ``/cdpr/platform_pose``   geometry_msgs/PoseStamped
+Publishes   ``/cdpr/cable_lengths``   sensor_msgs/JointState (cable_1..m, position = lengths [m])
+            ``/cdpr/margins``         cdpr_interfaces/Margins (same stamp as the pose)
+            ``/cdpr/scene``           visualization_msgs/MarkerArray (frame, exit points, cables,
+                                      platform, obstacles; reliable + transient local)
+Serves      ``/cdpr/evaluate_pose``   cdpr_interfaces/srv/EvaluatePose
+
+Parameters (see config/model.yaml): ``robot_file`` ("" = the default robot), ``scenario``
+(obstacles shown and checked; default "icra2021"), ``frame_id`` ("cdpr_base"),
+``publish_rate`` [Hz] (how often the scene markers may be republished when the pose has
+changed; 0 = only once at start).
+
+    ros2 run cdpr_model model_node --ros-args --params-file config/model.yaml
+"""
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Point, Pose, PoseStamped
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from cdpr_interfaces.msg import Margins
+from cdpr_interfaces.srv import EvaluatePose
+
+from .errors import CdprError, PoseError
+from .margins import MarginSet
+from .poses import as_pose_batch
+from .robot import RobotModel, SingularPoseError
+
+
+def pose_to_array(pose: Pose) -> np.ndarray:
+    """geometry_msgs/Pose -> (7,) [x y z qx qy qz qw]; an all-zero quaternion means identity."""
+    q = pose.orientation
+    quat = [q.x, q.y, q.z, q.w]
+    if quat == [0.0, 0.0, 0.0, 0.0]:
+        quat = [0.0, 0.0, 0.0, 1.0]
+    p = pose.position
+    return np.array([p.x, p.y, p.z, *quat], dtype=np.float64)
+
+
+def margins_msg(ms: MarginSet, i: int, header: Header | None = None) -> Margins:
+    """Entry ``i`` of a MarginSet as a cdpr_interfaces/Margins message."""
+    msg = Margins()
+    if header is not None:
+        msg.header = header
+    msg.capacity = float(ms.capacity[i])
+    msg.capacity_raw = float(ms.capacity_raw[i])
+    msg.dexterity = float(ms.dexterity[i])
+    msg.global_index = float(ms.global_index[i])
+    msg.wrench_feasible = bool(ms.wrench_feasible[i])
+    return msg
+
+
+def _color(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def _point(v) -> Point:
+    return Point(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def _set_pose(pose: Pose, arr: np.ndarray) -> None:
+    pose.position = _point(arr[:3])
+    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (float(v) for v in arr[3:7])
+
+
+class ModelNode(Node):
+    """Publishes the kinematics and margins of each platform pose it receives."""
+
+    def __init__(self) -> None:
+        super().__init__("model_node")
+        self.declare_parameter("robot_file", "", ParameterDescriptor(
+            description="robot description YAML (config/robot/*.yaml); empty = the paper's 8-cable robot",
+            read_only=True))
+        self.declare_parameter("scenario", "icra2021", ParameterDescriptor(
+            description="scenario of config/scenarios whose obstacles are shown and checked; empty = none",
+            read_only=True))
+        self.declare_parameter("frame_id", "cdpr_base", ParameterDescriptor(
+            description="base frame of published headers and markers", read_only=True))
+        self.declare_parameter("publish_rate", 10.0, ParameterDescriptor(
+            description="max rate [Hz] of scene-marker republishing after the pose changed; 0 = once at start",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=100.0, step=0.0)]))
+        robot_file = self.get_parameter("robot_file").value
+        self.robot = RobotModel.from_yaml(robot_file) if robot_file else RobotModel.default()
+        self.frame_id = self.get_parameter("frame_id").value
+        self.scene_name = self.get_parameter("scenario").value
+        self.scene = self._load_scene(self.scene_name) if self.scene_name else None
+        self._scenes: dict[str, Any] = {} if self.scene is None else {self.scene_name: self.scene}
+        if self.scene is not None and getattr(self.scene, "start", None) is not None:
+            self._pose = np.asarray(self.scene.start, dtype=np.float64)
+        else:
+            self._pose = np.asarray(self.robot.reference_pose, dtype=np.float64)
+        self._scene_dirty = True
+
+        latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.lengths_pub = self.create_publisher(JointState, "/cdpr/cable_lengths", 10)
+        self.margins_pub = self.create_publisher(Margins, "/cdpr/margins", 10)
+        self.scene_pub = self.create_publisher(MarkerArray, "/cdpr/scene", latched)
+        self.create_subscription(PoseStamped, "/cdpr/platform_pose", self._on_pose, 10)
+        self.create_service(EvaluatePose, "/cdpr/evaluate_pose", self._on_evaluate)
+        self._publish_scene()
+        rate = float(self.get_parameter("publish_rate").value)
+        if rate > 0:
+            self.create_timer(1.0 / rate, self._on_timer)
+        self.get_logger().info(
+            f"robot '{self.robot.name}' ({self.robot.num_cables} cables, r = {self.robot.characteristic_length:.4f} m), "
+            f"scenario '{self.scene_name if self.scene is not None else '(none)'}', frame '{self.frame_id}'")
+        print("model_node ready", flush=True)
+
+    # ------------------------------------------------------------------ helpers
+    def _load_scene(self, name: str):
+        try:
+            from .scene import Scene
+        except ImportError as exc:
+            self.get_logger().warning(f"collision scene unavailable ({exc}); running without obstacles")
+            return None
+        try:
+            return Scene.load(name, self.robot)
+        except CdprError as exc:
+            self.get_logger().warning(f"cannot load scenario '{name}' ({exc}); running without obstacles")
+            return None
+
+    def _scene_for(self, name: str):
+        """Scene of a request: '' = the node's; raises CdprError(code=UNKNOWN_SCENARIO)."""
+        if not name:
+            return self.scene
+        if name not in self._scenes:
+            from .scene import Scene
+            self._scenes[name] = Scene.load(name, self.robot)
+        return self._scenes[name]
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_pose(self, msg: PoseStamped) -> None:
+        try:
+            pose = as_pose_batch(pose_to_array(msg.pose))
+            lengths = self.robot.cable_lengths(pose)[0]
+            ms = self.robot.margins(pose[0])
+        except CdprError as exc:
+            self.get_logger().warning(f"ignoring platform pose: {exc}", throttle_duration_sec=2.0)
+            return
+        header = Header(stamp=msg.header.stamp, frame_id=self.frame_id)
+        js = JointState(header=header, name=self.robot.cable_names, position=[float(v) for v in lengths])
+        self.lengths_pub.publish(js)
+        self.margins_pub.publish(margins_msg(ms, 0, header))
+        if not np.array_equal(pose[0], self._pose):
+            self._pose = pose[0]
+            self._scene_dirty = True
+
+    def _on_timer(self) -> None:
+        if self._scene_dirty:
+            self._publish_scene()
+
+    def _on_evaluate(self, request: EvaluatePose.Request, response: EvaluatePose.Response) -> EvaluatePose.Response:
+        codes = EvaluatePose.Response
+        try:
+            pose = as_pose_batch(pose_to_array(request.pose))
+            scene = self._scene_for(request.scenario)
+            lengths = self.robot.cable_lengths(pose)[0]
+            ms = self.robot.margins(pose[0])
+        except SingularPoseError as exc:
+            response.error_code, response.message = codes.SINGULAR_POSE, str(exc)
+            return response
+        except PoseError as exc:
+            response.error_code, response.message = codes.MALFORMED_REQUEST, str(exc)
+            return response
+        except CdprError as exc:
+            unknown = getattr(exc, "code", "") == "UNKNOWN_SCENARIO"
+            response.error_code = codes.UNKNOWN_SCENARIO if unknown else codes.MALFORMED_REQUEST
+            response.message = str(exc)
+            return response
+        response.cable_names = self.robot.cable_names
+        response.cable_lengths = [float(v) for v in lengths]
+        response.margins = margins_msg(ms, 0, Header(stamp=self.get_clock().now().to_msg(), frame_id=self.frame_id))
+        response.inside_frame = bool(self.robot.inside_frame(pose)[0])
+        inf = math.inf
+        if scene is None:
+            response.in_collision = False
+            response.min_cable_obstacle_clearance = response.min_platform_obstacle_clearance = inf
+            response.min_cable_cable_clearance = response.min_cable_platform_clearance = inf
+            response.message = "ok (no collision scene loaded: clearances not computed)"
+        else:
+            try:
+                cols = scene.collisions(pose[0])
+                clr = scene.clearance(pose[0])
+            except CdprError as exc:
+                response.error_code, response.message = codes.MALFORMED_REQUEST, str(exc)
+                return response
+            response.collisions = [c.label for c in cols]
+            response.in_collision = bool(cols)
+            response.min_cable_obstacle_clearance = float(clr.cable_obstacle)
+            response.min_platform_obstacle_clearance = float(clr.platform_obstacle)
+            response.min_cable_cable_clearance = float(clr.cable_cable)
+            response.min_cable_platform_clearance = float(clr.cable_platform)
+            response.message = "ok"
+        response.error_code = codes.SUCCESS
+        return response
+
+    # ------------------------------------------------------------------ markers
+    def _publish_scene(self) -> None:
+        self.scene_pub.publish(self.scene_markers(self._pose))
+        self._scene_dirty = False
+
+    def scene_markers(self, pose: np.ndarray) -> MarkerArray:
+        """Frame edges, exit points, cables and platform at ``pose``, plus the scenario's obstacles."""
+        robot = self.robot
+        stamp = self.get_clock().now().to_msg()
+        out = MarkerArray()
+
+        def marker(ns: str, mid: int, kind: int) -> Marker:
+            m = Marker()
+            m.header.frame_id = self.frame_id
+            m.header.stamp = stamp
+            m.ns, m.id, m.type, m.action = ns, mid, kind, Marker.ADD
+            m.pose.orientation.w = 1.0
+            return m
+
+        lo, hi = robot.frame_min, robot.frame_max
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        edges = [(i, j) for i in range(8) for j in range(i + 1, 8)
+                 if np.count_nonzero(corners[i] != corners[j]) == 1]
+        frame = marker("frame", 0, Marker.LINE_LIST)
+        frame.scale.x = 0.01
+        frame.color = _color(0.6, 0.6, 0.6)
+        frame.points = [_point(corners[k]) for e in edges for k in e]
+        out.markers.append(frame)
+
+        exits = marker("exit_points", 0, Marker.SPHERE_LIST)
+        exits.scale.x = exits.scale.y = exits.scale.z = 0.04
+        exits.color = _color(0.1, 0.3, 0.9)
+        exits.points = [_point(a) for a in robot.exit_points]
+        out.markers.append(exits)
+
+        cables = marker("cables", 0, Marker.LINE_LIST)
+        cables.scale.x = max(2 * robot.cable_radius, 0.004)
+        try:
+            anchors = robot.anchor_positions(pose)[0]
+            ms = robot.margins(pose)
+            feasible = bool(ms.wrench_feasible[0])
+        except CdprError:
+            anchors, feasible = robot.exit_points.copy(), False
+        cables.color = _color(0.1, 0.7, 0.1) if feasible else _color(0.9, 0.1, 0.1)
+        cables.points = [_point(p) for a, b in zip(robot.exit_points, anchors) for p in (a, b)]
+        out.markers.append(cables)
+
+        platform = marker("platform", 0, Marker.CUBE)
+        _set_pose(platform.pose, pose)
+        platform.scale.x, platform.scale.y, platform.scale.z = (float(v) for v in robot.platform_size)
+        platform.color = _color(0.9, 0.6, 0.1, 0.9)
+        out.markers.append(platform)
+
+        if self.scene is not None:
+            kinds = {"box": Marker.CUBE, "sphere": Marker.SPHERE, "cylinder": Marker.CYLINDER}
+            for k, obs in enumerate(self.scene.obstacles):
+                m = marker("obstacles", k, kinds.get(obs.shape, Marker.CUBE))
+                _set_pose(m.pose, np.asarray(obs.pose, dtype=np.float64))
+                dims = np.asarray(obs.dimensions, dtype=np.float64)
+                if obs.shape == "box":
+                    m.scale.x, m.scale.y, m.scale.z = (float(v) for v in dims[:3])
+                elif obs.shape == "sphere":
+                    m.scale.x = m.scale.y = m.scale.z = float(2 * dims[0])
+                else:  # cylinder: (height, radius)
+                    m.scale.x = m.scale.y = float(2 * dims[1])
+                    m.scale.z = float(dims[0])
+                m.color = _color(0.5, 0.35, 0.2, 0.7)
+                m.text = str(obs.id)
+                out.markers.append(m)
+        return out
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ModelNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except CdprError as exc:
+        print(f"model_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

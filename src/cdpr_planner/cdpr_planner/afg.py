@@ -1,0 +1,125 @@
+"""Artificial Field Guide sampling (paper §IV-D, eqs. 14–16) and the uniform baseline.
+
+A candidate node N = (p, Q) is drawn around a centre C (the goal with probability P_g, else a
+uniform random pose in the frame):
+
+* eq. 14: p = C(p) + D (sin ψ cos φ, sin ψ sin φ, cos ψ);
+* eq. 15: P(D) ∝ 1/D on [D_min, D_max], drawn by inverse CDF D = D_min (D_max/D_min)^U;
+* eq. 16 (under-specified in the paper, our reading): Q = slerp(C(Q), R_z(Ω_r)·C(Q), λ_r) with
+  Ω_r ~ U(0, 2π) and λ_r ~ U(0, 1), i.e. a random partial turn about the base z axis
+  (slerp takes the shorter arc, so the yaw offset is λ_r·wrap(Ω_r) ∈ (−π, π)).
+
+Direction: ``direction_mode="paper"`` keeps ψ, φ ~ U(0, 2π) as written (it concentrates
+directions near ±z); ``"sphere"`` draws uniformly on the unit sphere.
+
+Candidates are only proposals: :class:`cdpr_planner.rrt_star.AfgRrtStar` rejects those outside
+the frame, in collision or with γC below the threshold (bounded tries).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cdpr_model.poses import yaw_quaternion
+
+from .config import PlannerConfig
+from .transition import slerp
+
+
+def quat_multiply(q1: NDArray[np.float64], q2: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Hamilton product q1 ⊗ q2 of ``(..., 4)`` quaternions in (qx, qy, qz, qw) order."""
+    x1, y1, z1, w1 = np.moveaxis(q1, -1, 0)
+    x2, y2, z2, w2 = np.moveaxis(q2, -1, 0)
+    return np.stack([
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+    ], axis=-1)
+
+
+def random_quaternions(rng: np.random.Generator, n: int) -> NDArray[np.float64]:
+    """Uniformly distributed unit quaternions (Shoemake's method): ``(n, 4)``."""
+    u1, u2, u3 = rng.random((3, n))
+    a, b = np.sqrt(1.0 - u1), np.sqrt(u1)
+    q = np.stack([a * np.sin(2 * np.pi * u2), a * np.cos(2 * np.pi * u2),
+                  b * np.sin(2 * np.pi * u3), b * np.cos(2 * np.pi * u3)], axis=-1)
+    return q
+
+
+class AfgSampler:
+    """Draws candidate poses for AFG-RRT* (``sampler="afg"``) or plain RRT* (``"uniform"``).
+
+    ``frame_min``/``frame_max``: the box where platform centres are drawn [m]; ``goal``: (7,).
+    All randomness comes from ``rng`` so seeded runs are reproducible.
+    """
+
+    def __init__(self, frame_min: NDArray[np.float64], frame_max: NDArray[np.float64],
+                 goal: NDArray[np.float64], config: PlannerConfig, rng: np.random.Generator):
+        self.lo = np.asarray(frame_min, dtype=np.float64)
+        self.hi = np.asarray(frame_max, dtype=np.float64)
+        self.goal = np.asarray(goal, dtype=np.float64)
+        self.config = config
+        self.rng = rng
+        extent = float(np.max(self.hi - self.lo))
+        self.d_min = config.d_min
+        self.d_max = config.d_max if config.d_max > 0 else extent
+
+    # ------------------------------------------------------------------ pieces
+    def uniform_poses(self, n: int) -> NDArray[np.float64]:
+        """Uniform positions in the frame box and uniform orientations (yaw, or SO(3))."""
+        p = self.lo + self.rng.random((n, 3)) * (self.hi - self.lo)
+        if self.config.rotation_mode == "yaw":
+            q = yaw_quaternion(self.rng.uniform(-np.pi, np.pi, n))
+        else:
+            q = random_quaternions(self.rng, n)
+        return np.concatenate([p, q], axis=1)
+
+    def distances(self, n: int) -> NDArray[np.float64]:
+        """D on [D_min, D_max] with density ∝ 1/D (eq. 15), by inverse CDF."""
+        u = self.rng.random(n)
+        return self.d_min * (self.d_max / self.d_min) ** u
+
+    def directions(self, n: int) -> NDArray[np.float64]:
+        """Unit direction vectors of eq. 14: ``(n, 3)``."""
+        if self.config.direction_mode == "paper":
+            psi = self.rng.uniform(0.0, 2 * np.pi, n)
+            phi = self.rng.uniform(0.0, 2 * np.pi, n)
+        else:
+            psi = np.arccos(self.rng.uniform(-1.0, 1.0, n))
+            phi = self.rng.uniform(0.0, 2 * np.pi, n)
+        sp = np.sin(psi)
+        return np.stack([sp * np.cos(phi), sp * np.sin(phi), np.cos(psi)], axis=1)
+
+    def orientations(self, centre_q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Eq. 16 as interpreted above: slerp(C(Q), R_z(Ω_r) C(Q), λ_r): ``(n, 4)``."""
+        n = centre_q.shape[0]
+        omega = self.rng.uniform(0.0, 2 * np.pi, n)
+        lam = self.rng.random(n)
+        turned = quat_multiply(yaw_quaternion(omega), centre_q)
+        return slerp(centre_q, turned, lam)
+
+    # ------------------------------------------------------------------ candidates
+    def draw(self, n: int) -> NDArray[np.float64]:
+        """``n`` candidate poses ``(n, 7)`` (not yet checked for validity)."""
+        return self.draw_with_centres(n)[0]
+
+    def draw_with_centres(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """Candidates ``(n, 7)``, their AFG centres ``(n, 7)`` and whether each centre is the goal.
+
+        For ``sampler="uniform"`` the centres are the candidates themselves (D = 0); the goal
+        itself is drawn with probability ``uniform_goal_bias``.
+        """
+        if self.config.sampler == "uniform":
+            # plain RRT* keeps the usual small goal bias (OMPL's default is 0.05)
+            poses = self.uniform_poses(n)
+            is_goal = self.rng.random(n) < self.config.uniform_goal_bias
+            poses[is_goal] = self.goal
+            return poses, poses.copy(), is_goal
+        to_goal = self.rng.random(n) < self.config.goal_bias
+        centres = self.uniform_poses(n)
+        centres[to_goal] = self.goal
+        out = np.empty((n, 7))
+        out[:, :3] = centres[:, :3] + self.distances(n)[:, None] * self.directions(n)
+        out[:, 3:] = self.orientations(centres[:, 3:])
+        return out, centres, to_goal

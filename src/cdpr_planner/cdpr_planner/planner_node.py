@@ -1,0 +1,314 @@
+"""planner_node: the ``/cdpr/plan_path`` service around :class:`cdpr_planner.AfgRrtStar`.
+
+A thin adapter: messages ↔ core types, parameters, publishing. Planning runs in the service
+callback on a MultiThreadedExecutor (reentrant group), serialized FIFO by a ticket lock, so
+the executor keeps spinning (other requests get queued in order, none lost) while a plan runs.
+
+Topics (frame ``cdpr_base``):
+* ``/cdpr/planned_path`` (nav_msgs/Path, reliable, transient-local, depth 1) — last smoothed path;
+* ``/cdpr/cable_trajectory`` (trajectory_msgs/JointTrajectory, reliable, transient-local, depth 1);
+* ``/cdpr/plan_progress`` (std_msgs/String, one JSON object per message, ~``progress_rate`` Hz
+  while planning: ``{"request": n, "iterations", "tree_size", "best_cost", "elapsed"}``);
+* ``/cdpr/plan_events`` (std_msgs/String JSON, reliable, transient-local, depth 100) — each request
+  and the summary of its response, so a recorder can bag them.
+"""
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from dataclasses import asdict, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import rclpy
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Pose, PoseStamped
+from nav_msgs.msg import Path as PathMsg
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from cdpr_interfaces.msg import Margins, PlannerStats as PlannerStatsMsg
+from cdpr_interfaces.srv import PlanPath
+
+from cdpr_model import RobotModel
+from cdpr_model.errors import CdprError
+from cdpr_model.scene import Scene
+
+from .config import PlannerConfig
+from .errors import PlanErrorCode
+from .rrt_star import AfgRrtStar
+
+#: Descriptions and ranges of the planner parameters (name -> (description, range or None)).
+_PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
+    "neighbor_radius": ("D_N [m]: choose-parent / rewire radius (Table I: 0.15)", (1e-3, 10.0)),
+    "goal_tolerance": ("epsilon [m]: goal region radius (Table I: 0.15)", (1e-4, 10.0)),
+    "goal_angle_tolerance": ("delta [rad]: goal region angle (Table I: pi/16)", (1e-4, math.pi)),
+    "transition_ratio": ("lambda of the transition law (Table I: 0.05)", (1e-4, 1.0)),
+    "d_min": ("D_min [m] of the AFG distance law (Table I: 0.05)", (1e-4, 10.0)),
+    "goal_bias": ("P_g: probability that the AFG centre is the goal (Table I: 0.7)", (0.0, 1.0)),
+    "d_max": ("D_max [m]; 0 = the frame's largest extent", (0.0, 100.0)),
+    "uniform_goal_bias": ("uniform sampler: probability of drawing the goal", (0.0, 1.0)),
+    "angle_weight": ("w [m/rad] of the pose metric |dp| + w |dtheta|", (1e-4, 10.0)),
+    "min_step": ("shortest transition step [m]", (1e-4, 10.0)),
+    "max_step": ("longest transition step [m] (0 = no cap)", (0.0, 100.0)),
+    "edge_resolution": ("spacing of gammaC checks along edges [m]", (1e-4, 1.0)),
+    "capacity_threshold": ("required normalized gammaC (0 = wrench feasible)", (-1.0, 1.0)),
+    "length_weight": ("eta: cost per metre added to the margin-deficit integral", (1e-6, 100.0)),
+    "time_limit": ("default planning time limit [s]", (1e-3, 3600.0)),
+    "quaternion_tolerance": ("| |q| - 1 | beyond this is malformed", (1e-9, 0.5)),
+    "tilt_tolerance": ("tilt about x/y beyond this [rad] is malformed in yaw mode", (1e-9, 1.0)),
+    "check_step": ("dense re-check spacing of the smoothed path [m]", (1e-4, 0.1)),
+    "output_step": ("smoothed path sample spacing [m]", (1e-4, 0.5)),
+    "trajectory_rate": ("cable trajectory sampling rate [Hz]", (1.0, 10000.0)),
+    "speed_scale": ("fraction of the cable speed limits used", (1e-3, 1.0)),
+    "acceleration_scale": ("fraction of the cable acceleration limits used", (1e-3, 1.0)),
+    "sample_max_tries": ("rejection-sampling attempts per iteration", (1, 100000)),
+    "sample_batch": ("candidates checked per batch", (1, 1024)),
+    "max_iterations": ("hard iteration cap", (1, 10 ** 8)),
+    "max_refinements": ("knot-insertion rounds before a line fallback", (0, 100)),
+    "rotation_mode": ("yaw (rotation about z only, the paper) | full (6-DoF)", None),
+    "sampler": ("afg (paper) | uniform (plain RRT* baseline)", None),
+    "direction_mode": ("paper (psi, phi ~ U(0, 2 pi)) | sphere (uniform directions)", None),
+    "objective": ("default objective: combined | capacity | dexterity | length", None),
+    "anytime": ("false: stop at the first solution (paper); true: improve until time_limit", None),
+    "shortcut": ("post-processing: shortcut the raw path", None),
+    "spline": ("post-processing: fit a spline through the kept nodes", None),
+}
+
+
+def _pose_array(msg: Pose) -> np.ndarray:
+    p, q = msg.position, msg.orientation
+    return np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w], dtype=np.float64)
+
+
+def _pose_msg(row: np.ndarray) -> Pose:
+    m = Pose()
+    m.position.x, m.position.y, m.position.z = (float(v) for v in row[:3])
+    m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w = (float(v) for v in row[3:])
+    return m
+
+
+def _unset(pose: np.ndarray) -> bool:
+    """A pose the caller left out: all-zero quaternion (the .srv convention) or a
+    default-constructed geometry_msgs/Pose (origin, identity: ROS 2 defaults w to 1), which is
+    the frame's corner and never a meaningful platform pose."""
+    return bool(np.all(pose[3:] == 0.0) or np.array_equal(pose, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]))
+
+
+class PlannerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("planner_node")
+        self._declare_parameters()
+        self.robot = self._load_robot()
+        self._scenes: dict[str, Scene] = {}
+        self._group = ReentrantCallbackGroup()
+        # FIFO ticket lock: requests are served in arrival order, one plan at a time
+        self._cond = threading.Condition()
+        self._next_ticket = 0
+        self._serving = 0
+        self._request_count = 0
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        events = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_path = self.create_publisher(PathMsg, "/cdpr/planned_path", latched)
+        self.pub_traj = self.create_publisher(JointTrajectory, "/cdpr/cable_trajectory", latched)
+        self.pub_progress = self.create_publisher(String, "/cdpr/plan_progress", 10)
+        self.pub_events = self.create_publisher(String, "/cdpr/plan_events", events)
+        self.srv = self.create_service(PlanPath, "/cdpr/plan_path", self._on_plan, callback_group=self._group)
+        # load the default scenario now so the first request is not slower and errors show early
+        try:
+            self._scene(self.get_parameter("scenario").value)
+        except CdprError as exc:
+            self.get_logger().error(f"default scenario: {exc}")
+        self.get_logger().info("planner_node ready")
+        print("planner_node ready", flush=True)
+
+    # ------------------------------------------------------------------ parameters
+    def _declare_parameters(self) -> None:
+        defaults = PlannerConfig()
+        self.declare_parameter("scenario", "icra2021", ParameterDescriptor(
+            description="default scenario name (config/scenarios/<name>.yaml)"))
+        self.declare_parameter("robot_file", "", ParameterDescriptor(
+            description="robot description YAML; empty = config/robot/icra2021_8cable.yaml"))
+        self.declare_parameter("progress_rate", 2.0, ParameterDescriptor(
+            description="plan_progress messages per second while planning [Hz]",
+            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=100.0, step=0.0)]))
+        self.declare_parameter("frame_id", "cdpr_base", ParameterDescriptor(description="base frame id"))
+        for f in fields(PlannerConfig):
+            value = getattr(defaults, f.name)
+            desc, rng = _PARAM_DOC.get(f.name, (f.name, None))
+            d = ParameterDescriptor(description=desc)
+            if rng is not None and isinstance(value, float):
+                d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]), to_value=float(rng[1]), step=0.0)]
+            elif rng is not None and isinstance(value, int) and not isinstance(value, bool):
+                d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=0)]
+            self.declare_parameter(f.name, value, d)
+
+    def _config(self) -> PlannerConfig:
+        params = {f.name: self.get_parameter(f.name).value for f in fields(PlannerConfig)}
+        return PlannerConfig.from_mapping(params, source="planner_node parameters")
+
+    def _load_robot(self) -> RobotModel:
+        path = self.get_parameter("robot_file").value
+        return RobotModel.from_yaml(Path(path)) if path else RobotModel.default()
+
+    def _scene(self, name: str) -> Scene:
+        if name not in self._scenes:
+            self._scenes[name] = Scene.load(name, self.robot)
+        return self._scenes[name]
+
+    # ------------------------------------------------------------------ service
+    def _on_plan(self, request: PlanPath.Request, response: PlanPath.Response) -> PlanPath.Response:
+        with self._cond:
+            ticket = self._next_ticket
+            self._next_ticket += 1
+            self._request_count += 1
+            number = self._request_count
+            while self._serving != ticket:
+                self._cond.wait()
+        try:
+            self._event({"event": "request", "request": number, **self._request_summary(request)})
+            self._plan(request, response, number)
+        except Exception as exc:   # a node must answer; the error is in the response
+            response.error_code = int(PlanErrorCode.INTERNAL_ERROR)
+            response.message = f"internal error: {type(exc).__name__}: {exc}"
+        finally:
+            with self._cond:
+                self._serving += 1
+                self._cond.notify_all()
+        self._event({"event": "response", "request": number, "error_code": int(response.error_code),
+                     "message": response.message, "iterations": int(response.stats.iterations),
+                     "total_time": float(response.stats.total_time),
+                     "smoothed_poses": len(response.smoothed_path.poses),
+                     "trajectory_points": len(response.trajectory.points)})
+        return response
+
+    @staticmethod
+    def _request_summary(req: PlanPath.Request) -> dict[str, Any]:
+        return {"start": _pose_array(req.start).tolist(), "goal": _pose_array(req.goal).tolist(),
+                "scenario": req.scenario, "extra_obstacles": len(req.extra_obstacles), "seed": int(req.seed),
+                "time_limit": float(req.time_limit), "objective": req.objective, "anytime": bool(req.anytime)}
+
+    def _event(self, doc: dict) -> None:
+        self.pub_events.publish(String(data=json.dumps(doc, allow_nan=True)))
+
+    def _plan(self, req: PlanPath.Request, res: PlanPath.Response, number: int) -> None:
+        name = req.scenario or self.get_parameter("scenario").value
+        try:
+            scene = self._scene(name)
+        except CdprError as exc:
+            res.error_code = int(PlanErrorCode.UNKNOWN_SCENARIO)
+            res.message = str(exc)
+            return
+        if req.extra_obstacles:
+            try:
+                scene = scene.with_obstacles([self._obstacle(o, i) for i, o in enumerate(req.extra_obstacles)])
+            except (CdprError, ValueError) as exc:
+                res.error_code = int(PlanErrorCode.MALFORMED_REQUEST)
+                res.message = f"bad extra obstacle: {exc}"
+                return
+        start = _pose_array(req.start)
+        goal = _pose_array(req.goal)
+        if _unset(start):
+            start = np.asarray(scene.start, dtype=np.float64)
+        if _unset(goal):
+            goal = np.asarray(scene.goal, dtype=np.float64)
+        planner = AfgRrtStar(self.robot, scene, self._config())
+        period = 1.0 / float(self.get_parameter("progress_rate").value)
+        last = [0.0]
+
+        def progress(info: dict) -> None:
+            now = time.monotonic()
+            if now - last[0] >= period or info.get("done"):
+                last[0] = now
+                self.pub_progress.publish(String(data=json.dumps({"request": number, **info}, allow_nan=True)))
+
+        result = planner.plan(start, goal, seed=int(req.seed) or None, time_limit=float(req.time_limit) or None,
+                              objective=req.objective or None, anytime=bool(req.anytime), progress=progress)
+        self._fill(res, result)
+        if result.success:
+            self.pub_path.publish(res.smoothed_path)
+            self.pub_traj.publish(res.trajectory)
+
+    @staticmethod
+    def _obstacle(msg, index: int) -> dict:
+        dims = [float(v) for v in msg.shape.dimensions]
+        p, q = msg.pose.position, msg.pose.orientation
+        return {"id": msg.id or f"extra_{index + 1:02d}", "shape": int(msg.shape.type), "dimensions": dims,
+                "position": [p.x, p.y, p.z], "orientation": [q.x, q.y, q.z, q.w]}
+
+    def _path_msg(self, poses: np.ndarray) -> PathMsg:
+        msg = PathMsg()
+        msg.header.frame_id = self.get_parameter("frame_id").value
+        msg.header.stamp = self.get_clock().now().to_msg()
+        for row in poses:
+            ps = PoseStamped()
+            ps.header = msg.header
+            ps.pose = _pose_msg(row)
+            msg.poses.append(ps)
+        return msg
+
+    def _fill(self, res: PlanPath.Response, result) -> None:
+        res.error_code = int(result.error_code)
+        res.message = result.message
+        stats = PlannerStatsMsg()
+        for k, v in asdict(result.stats).items():
+            if hasattr(stats, k):
+                cur = getattr(stats, k)
+                setattr(stats, k, type(cur)(v) if not isinstance(cur, float) else float(v))
+        res.stats = stats
+        if result.raw_path.size:
+            res.raw_path = self._path_msg(result.raw_path)
+        if not result.success:
+            return
+        res.smoothed_path = self._path_msg(result.smoothed_path)
+        traj = result.trajectory
+        jt = JointTrajectory()
+        jt.header = res.smoothed_path.header
+        jt.joint_names = list(traj.joint_names)
+        for t, pos, vel, acc in zip(traj.times, traj.positions, traj.velocities, traj.accelerations):
+            pt = JointTrajectoryPoint()
+            pt.positions = pos.tolist()
+            pt.velocities = vel.tolist()
+            pt.accelerations = acc.tolist()
+            sec, nsec = divmod(int(round(float(t) * 1e9)), 1_000_000_000)
+            pt.time_from_start = Duration(sec=int(sec), nanosec=int(nsec))
+            jt.points.append(pt)
+        res.trajectory = jt
+        m = result.margins
+        for k in range(len(m.capacity)):
+            res.margins.append(Margins(capacity=float(m.capacity[k]), capacity_raw=float(m.capacity_raw[k]),
+                                       dexterity=float(m.dexterity[k]), global_index=float(m.global_index[k]),
+                                       wrench_feasible=bool(m.wrench_feasible[k])))
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlannerNode()
+        executor = MultiThreadedExecutor(num_threads=8)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

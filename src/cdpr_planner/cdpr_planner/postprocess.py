@@ -1,0 +1,218 @@
+"""Post-processing of the raw RRT* path (paper §IV-E): shortcut, spline, dense re-check.
+
+1. Shortcut: from the goal back, connect each kept node to the furthest earlier node reachable
+   by a valid straight motion (the paper's "rewinding").
+2. Spline: a chord-length cubic spline through the kept nodes (positions; yaw unwrapped in yaw
+   mode, ``scipy`` ``RotationSpline`` in full mode), end points kept.
+3. Dense re-check of the spline: every sample ≤ ``check_step`` apart (pose metric) must be inside
+   the frame, collision-free and have γC ≥ threshold, and the motion validator must accept each
+   straight piece between consecutive output samples (≤ ``output_step`` apart). A failing knot
+   interval first gets the raw nodes the shortcut dropped there back as knots; when there are
+   none left (or after ``max_refinements`` rounds) it falls back to the straight segment.
+   Straight segments are re-checked at the same density; a failure there is reported.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation, RotationSpline
+
+from cdpr_model.poses import yaw_of, yaw_quaternion
+
+from .transition import interpolate, pose_distance
+from .validity import ValidityModel
+
+
+class PostprocessError(RuntimeError):
+    """The smoothed path could not be made valid (maps to POSTPROCESS_FAILED)."""
+
+
+@dataclass
+class SmoothedPath:
+    """Output of :func:`smooth_path`."""
+
+    poses: NDArray[np.float64]          # (K, 7) samples ≤ output_step apart, start and goal exact
+    knot_indices: NDArray[np.int64]     # indices into the raw path of the final knots
+    linear_segments: int                # knot intervals that fell back to a straight line
+    refinements: int                    # knot-insertion rounds used
+
+
+def shortcut(path: NDArray[np.float64], checker: ValidityModel) -> list[int]:
+    """Indices of the kept raw nodes, start and goal included (ascending).
+
+    From the goal back, each kept node is joined to the furthest earlier node (lowest index)
+    whose straight motion to it is valid (:meth:`ValidityModel.furthest_valid`). Consecutive
+    raw nodes are joined by tree edges that are valid already, so they are never re-checked.
+    """
+    n = path.shape[0]
+    kept = [n - 1]
+    i = n - 1
+    while i > 0:
+        j = checker.furthest_valid(path[: i - 1], path[i]) if i >= 2 else -1
+        nxt = j if j >= 0 else i - 1
+        kept.append(nxt)
+        i = nxt
+    return kept[::-1]
+
+
+def _chord(poses: NDArray[np.float64], angle_weight: float) -> NDArray[np.float64]:
+    d = pose_distance(poses[1:], poses[:-1], angle_weight)
+    return np.concatenate([[0.0], np.cumsum(np.maximum(d, 1e-9))])
+
+
+class _Curve:
+    """Pieces over knot intervals: cubic splines over runs of 'spline' intervals, lines elsewhere."""
+
+    def __init__(self, knots: NDArray[np.float64], linear: NDArray[np.bool_], rotation_mode: str,
+                 angle_weight: float):
+        self.knots = knots
+        self.u = _chord(knots, angle_weight)
+        self.linear = linear
+        self.rotation_mode = rotation_mode
+        self.runs: list[tuple[int, int, object]] = []   # (first interval, last interval + 1, fit)
+        j = 0
+        m = len(knots) - 1
+        while j < m:
+            if linear[j]:
+                j += 1
+                continue
+            k = j
+            while k < m and not linear[k]:
+                k += 1
+            self.runs.append((j, k, self._fit(j, k)))
+            j = k
+
+    def _fit(self, j: int, k: int):
+        u = self.u[j:k + 1]
+        kn = self.knots[j:k + 1]
+        if k - j == 1:
+            return None                                  # a 2-knot run is the straight segment
+        pos = CubicSpline(u, kn[:, :3], bc_type="not-a-knot")
+        if self.rotation_mode == "yaw":
+            rot = CubicSpline(u, np.unwrap(yaw_of(kn)), bc_type="not-a-knot")
+        else:
+            rot = RotationSpline(u, Rotation.from_quat(kn[:, 3:]))
+        return pos, rot
+
+    def run_of(self, interval: int):
+        for j, k, fit in self.runs:
+            if j <= interval < k:
+                return fit
+        return None
+
+    def evaluate(self, interval: int, fractions: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Poses on knot interval ``interval`` at fractions in [0, 1]."""
+        a, b = self.knots[interval], self.knots[interval + 1]
+        fit = None if self.linear[interval] else self.run_of(interval)
+        if fit is None:
+            return interpolate(a, b, fractions)
+        pos, rot = fit
+        uu = self.u[interval] + fractions * (self.u[interval + 1] - self.u[interval])
+        out = np.empty((fractions.shape[0], 7))
+        out[:, :3] = pos(uu)
+        if self.rotation_mode == "yaw":
+            out[:, 3:] = yaw_quaternion(rot(uu))
+        else:
+            out[:, 3:] = rot(uu).as_quat()
+        out[0], out[-1] = a, b                          # keep the knots exact
+        return out
+
+
+def _sample_interval(curve: _Curve, interval: int, step: float, angle_weight: float) -> NDArray[np.float64]:
+    """Samples of one interval, consecutive ones ≤ ``step`` apart in the pose metric."""
+    span = curve.u[interval + 1] - curve.u[interval]
+    n = max(1, int(np.ceil(span / step)))
+    for _ in range(6):
+        fr = np.linspace(0.0, 1.0, n + 1)
+        pts = curve.evaluate(interval, fr)
+        gap = float(np.max(pose_distance(pts[1:], pts[:-1], angle_weight)))
+        if gap <= step * (1 + 1e-9):
+            return pts
+        n = int(np.ceil(n * gap / step)) + 1
+    return pts
+
+
+def _output_indices(count: int, stride: int) -> list[int]:
+    idx = list(range(0, count, stride))
+    if idx[-1] != count - 1:
+        idx.append(count - 1)
+    return idx
+
+
+def _intervals_valid(checker: ValidityModel, pieces: list[NDArray[np.float64]], stride: int) -> NDArray[np.bool_]:
+    """Dense check of every interval's samples at once (one state batch, one motion batch).
+
+    States: every sample. Motions: between consecutive output samples (every ``stride``-th).
+    """
+    counts = np.array([p.shape[0] for p in pieces])
+    owner = np.repeat(np.arange(len(pieces)), counts)
+    pts = np.concatenate(pieces)
+    ok_state, _, _ = checker.check_states(pts)
+    good = np.ones(len(pieces), dtype=bool)
+    good[np.unique(owner[~ok_state])] = False
+    starts, ends, m_owner = [], [], []
+    for i in np.flatnonzero(good):
+        p = pieces[i]
+        idx = _output_indices(p.shape[0], stride)
+        starts.append(p[idx[:-1]])
+        ends.append(p[idx[1:]])
+        m_owner.append(np.full(len(idx) - 1, i))
+    if starts:
+        free = checker.motions_valid(np.concatenate(starts), np.concatenate(ends))
+        good[np.unique(np.concatenate(m_owner)[~free])] = False
+    return good
+
+
+def smooth_path(raw: NDArray[np.float64], checker: ValidityModel, *, rotation_mode: str = "yaw",
+                angle_weight: float = 0.25, check_step: float = 0.005, output_step: float = 0.01,
+                max_refinements: int = 6, do_shortcut: bool = True, do_spline: bool = True) -> SmoothedPath:
+    """Shortcut + spline + dense re-check of ``raw (N, 7)`` (N ≥ 2) → :class:`SmoothedPath`.
+
+    Raises :class:`PostprocessError` when even the straight fallback fails the dense check.
+    """
+    if raw.shape[0] < 2:
+        raise PostprocessError("a raw path needs at least two poses")
+    kept = shortcut(raw, checker) if do_shortcut else list(range(raw.shape[0]))
+    stride = max(1, int(round(output_step / check_step)))
+    check = min(check_step, output_step)
+    linear_of: dict[tuple[int, int], bool] = {}          # knot pair -> forced straight
+    refinements = 0
+    while True:
+        knots = raw[kept]
+        linear = np.array([(not do_spline) or linear_of.get((kept[i], kept[i + 1]), False)
+                           for i in range(len(kept) - 1)])
+        curve = _Curve(knots, linear, rotation_mode, angle_weight)
+        pieces = [_sample_interval(curve, i, check, angle_weight) for i in range(len(kept) - 1)]
+        failed = list(np.flatnonzero(~_intervals_valid(checker, pieces, stride)))
+        if not failed:
+            break
+        new_kept = set(kept)
+        for i in failed:
+            a, b = kept[i], kept[i + 1]
+            if linear[i]:
+                if b - a > 1:
+                    new_kept.update(range(a + 1, b))     # the dropped tree nodes, as straight pieces
+                    for x in range(a, b):
+                        linear_of[(x, x + 1)] = True
+                else:
+                    raise PostprocessError(
+                        f"the straight segment between raw nodes {a} and {b} fails the dense re-check "
+                        f"(γC or collision at {check:.3g} m steps)")
+            elif b - a > 1 and refinements < max_refinements:
+                new_kept.update(range(a + 1, b))
+            else:
+                linear_of[(a, b)] = True
+        kept = sorted(new_kept)
+        refinements += 1
+        if refinements > max_refinements + len(raw) + 2:
+            raise PostprocessError("post-processing did not converge")
+    # output: every stride-th checked sample plus every knot (the motion checks used exactly these)
+    out_rows = [p[_output_indices(p.shape[0], stride)[:-1]] for p in pieces]
+    out_rows.append(pieces[-1][-1:])
+    poses = np.concatenate(out_rows)
+    poses[0], poses[-1] = raw[0], raw[-1]
+    return SmoothedPath(poses=poses, knot_indices=np.asarray(kept, dtype=np.int64),
+                        linear_segments=int(np.sum(linear)), refinements=refinements)

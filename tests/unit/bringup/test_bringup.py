@@ -1,0 +1,165 @@
+"""Process manager: readiness, stop order, escalation SIGINT→SIGTERM→SIGKILL, no orphans."""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from cdpr_bringup.bringup import (BringupError, ProcessSpec, Suite, node_command, parse_params, ros_args,
+                                  suite_specs)
+
+FAKE = textwrap.dedent("""
+    import os, signal, sys, time
+    name, mode, log = sys.argv[1], sys.argv[2], sys.argv[3]
+    def note(what):
+        with open(log, 'a') as f:
+            f.write(f'{time.monotonic():.6f} {name} {what}\\n')
+    def on_int(s, f):
+        if mode in ('normal', 'grandchild'):
+            note('SIGINT'); sys.exit(0)
+    def on_term(s, f):
+        if mode in ('normal', 'ignore_int'):
+            note('SIGTERM'); sys.exit(0)
+    signal.signal(signal.SIGINT, on_int)
+    signal.signal(signal.SIGTERM, on_term)
+    if mode == 'grandchild':
+        import subprocess
+        # a grandchild that ignores SIGINT and outlives its parent unless the group is killed
+        child = subprocess.Popen([sys.executable, '-c',
+                                  'import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); time.sleep(600)'])
+        with open(log + '.pid', 'w') as f:
+            f.write(str(child.pid))
+    if mode == 'die':
+        print('about to fail', flush=True); sys.exit(3)
+    time.sleep(0.2)
+    print(f'{name} ready', flush=True)
+    while True:
+        time.sleep(0.05)
+""")
+
+
+def spec(tmp_path: Path, name: str, mode: str = "normal", timeout: float = 10.0) -> ProcessSpec:
+    script = tmp_path / "fake.py"
+    script.write_text(FAKE)
+    return ProcessSpec(name, [sys.executable, str(script), name, mode, str(tmp_path / "log.txt")],
+                       f"{name} ready", timeout)
+
+
+def events(tmp_path: Path) -> list[tuple[str, str]]:
+    text = (tmp_path / "log.txt").read_text() if (tmp_path / "log.txt").exists() else ""
+    return [(line.split()[1], line.split()[2]) for line in text.splitlines()]
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie still answers kill(0); check its state
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split()[2] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_start_waits_for_ready_and_stops_recorder_last(tmp_path):
+    lines: list[str] = []
+    specs = [spec(tmp_path, "recorder_node"), spec(tmp_path, "model_node"), spec(tmp_path, "planner_node")]
+    suite = Suite(specs, echo=lines.append, progress=lambda s: None, log_dir=tmp_path / "logs")
+    suite.start()
+    assert all(p.ready.is_set() and p.alive() for p in suite.procs.values())
+    assert "[model_node] model_node ready" in lines
+    results = suite.stop()
+    assert [n for n, _ in events(tmp_path)] == ["planner_node", "model_node", "recorder_node"]
+    assert all(how == "SIGINT" and code == 0 for code, how in results.values())
+    assert (tmp_path / "logs" / "model_node.log").read_text().strip() == "model_node ready"
+    assert suite.stop() == results  # idempotent
+
+
+def test_escalation_to_sigterm_and_sigkill(tmp_path, monkeypatch):
+    specs = [spec(tmp_path, "a", "ignore_int"), spec(tmp_path, "b", "ignore_all")]
+    suite = Suite(specs, echo=None, progress=lambda s: None)
+    suite.start()
+    t0 = time.monotonic()
+    for p in suite.procs.values():
+        code, how = p.stop(grace_int=0.3, grace_term=0.3)
+        if p.spec.name == "a":
+            assert how == "SIGTERM" and code == 0
+        else:
+            assert how == "SIGKILL" and code == -signal.SIGKILL
+    assert time.monotonic() - t0 < 5.0
+    assert ("a", "SIGTERM") in events(tmp_path)
+
+
+def test_no_orphans(tmp_path):
+    suite = Suite([spec(tmp_path, "g", "grandchild")], echo=None, progress=lambda s: None)
+    suite.start()
+    grandchild = int((tmp_path / "log.txt.pid").read_text())
+    assert alive(grandchild)
+    suite.stop()
+    deadline = time.monotonic() + 3.0
+    while alive(grandchild) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not alive(grandchild)
+
+
+def test_exit_before_ready_is_reported_and_rest_stopped(tmp_path):
+    suite = Suite([spec(tmp_path, "ok"), spec(tmp_path, "bad", "die")], echo=None, progress=lambda s: None)
+    with pytest.raises(BringupError) as err:
+        suite.start()
+    assert "bad exited with code 3" in str(err.value) and "about to fail" in str(err.value)
+    assert not suite.procs["ok"].alive()
+    assert ("ok", "SIGINT") in events(tmp_path)
+
+
+def test_ready_timeout(tmp_path):
+    s = spec(tmp_path, "slow", timeout=0.05)
+    s.ready_line = "never printed"
+    suite = Suite([s], echo=None, progress=lambda s: None)
+    with pytest.raises(BringupError, match="not ready after"):
+        suite.start()
+    assert not suite.procs["slow"].alive()
+
+
+def test_dead_detection(tmp_path):
+    suite = Suite([spec(tmp_path, "x")], echo=None, progress=lambda s: None)
+    suite.start()
+    assert suite.dead() == []
+    os.kill(suite.procs["x"].pid, signal.SIGKILL)
+    suite.procs["x"].proc.wait(timeout=5)
+    assert suite.dead() == ["x"]
+    suite.stop()
+
+
+def test_commands_and_arguments(tmp_path, monkeypatch):
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path / "install" / "cdpr_model"))
+    exe = tmp_path / "install" / "cdpr_model" / "lib" / "cdpr_model" / "model_node"
+    exe.parent.mkdir(parents=True)
+    exe.write_text("#!/bin/sh\n")
+    exe.chmod(0o755)
+    assert node_command("model_node") == [str(exe)]
+    fallback = node_command("planner_node", python="/usr/bin/python3")
+    assert fallback[:2] == ["/usr/bin/python3", "-c"] and "cdpr_planner.planner_node" in fallback[2]
+    cfg = tmp_path / "cfg"
+    cfg.mkdir()
+    (cfg / "model.yaml").write_text("model_node:\n  ros__parameters: {}\n")
+    assert ros_args("model_node", cfg, {"a": "1"}) == ["--ros-args", "--params-file", str(cfg / "model.yaml"),
+                                                       "-p", "a:=1"]
+    assert ros_args("planner_node", cfg, {}) == ["--ros-args"]
+    specs = suite_specs(record="r1", runs_dir=tmp_path / "runs", controller=False, cfg_dir=cfg)
+    assert [s.name for s in specs] == ["recorder_node", "model_node", "planner_node"]
+    rec = specs[0].argv
+    assert f"bag_name:=r1" in rec and f"output_dir:={tmp_path / 'runs'}" in rec
+    assert [s.name for s in suite_specs(record=None, runs_dir=tmp_path, cfg_dir=cfg)] == \
+        ["model_node", "planner_node", "controller_node"]
+    assert parse_params(["controller_node:real_time_factor:=0.0"]) == {"controller_node": {"real_time_factor": "0.0"}}
+    with pytest.raises(BringupError):
+        parse_params(["nobody:x:=1"])
+    with pytest.raises(BringupError):
+        parse_params(["model_node:x=1"])

@@ -1,0 +1,257 @@
+"""Closed-loop behaviour: static hold, tracking, faults, malformed trajectories, determinism."""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pytest
+
+from cdpr_model import pose_from_xyz_yaw
+from cdpr_controller_sim import (COLLISION, MALFORMED_TRAJECTORY, OVER_TENSION, SLACK_CABLE, TRACKING_ERROR,
+                                 CablePid, ControllerConfig, ControllerSimulation, PidGains, SimpleTrajectory,
+                                 TrajectoryError, pose_trajectory, run_trajectory)
+
+
+@pytest.fixture(scope="module")
+def config() -> ControllerConfig:
+    return ControllerConfig.default()
+
+
+@pytest.fixture(scope="module")
+def free_trajectory(robot, free_waypoints):
+    return pose_trajectory(robot, free_waypoints, [2.0, 2.5], rate=100.0)
+
+
+@pytest.fixture(scope="module")
+def free_result(robot, free_trajectory, config):
+    return run_trajectory(robot, None, free_trajectory, config)
+
+
+def _stationary(robot, pose, duration: float, rate: float = 100.0) -> SimpleTrajectory:
+    times = np.arange(0.0, duration + 1e-9, 1.0 / rate)
+    poses = np.repeat(np.asarray(pose)[None], times.size, axis=0)
+    lengths = robot.cable_lengths(poses)
+    zeros = np.zeros_like(lengths)
+    return SimpleTrajectory(times, lengths, zeros, zeros.copy(), poses, list(robot.cable_names))
+
+
+def _with_cable_ramp(robot, pose, cable: int, delta: float, duration: float = 1.5) -> SimpleTrajectory:
+    """Stationary platform, but cable ``cable`` (0-based) commanded ``delta`` [m] longer (smoothstep)."""
+    tr = _stationary(robot, pose, duration)
+    s = np.clip(tr.times / 1.0, 0.0, 1.0)
+    prof = s ** 3 * (10 - 15 * s + 6 * s * s)
+    pos = tr.positions.copy()
+    pos[:, cable] += delta * prof
+    vel = np.gradient(pos, tr.times, axis=0)
+    return replace(tr, positions=pos, velocities=vel)
+
+
+# ----------------------------------------------------------------------------- static hold
+def test_static_hold_settles_after_a_disturbance(robot, start_pose, config):
+    sim = ControllerSimulation(robot, None, config)
+    sim.hold(start_pose)
+    nominal_ref = sim._hold_ref.copy()
+    x = sim.proto.x.copy()
+    x[2] -= 0.001                   # platform pushed 1 mm down: every cable stretched more
+    x[7:10] = [0.01, -0.01, 0.0]    # and moving
+    sim.proto.set_state(x)
+    sim.advance(2.0)
+    lam = sim.proto.free_lengths
+    assert np.max(np.abs(nominal_ref - lam)) <= 0.5e-3
+    # the platform is back where it was: geometric cable lengths within 0.5 mm, at rest
+    np.testing.assert_allclose(sim.proto.cable_lengths, robot.cable_lengths(start_pose)[0], atol=0.5e-3)
+    twist_2s = np.linalg.norm(sim.proto.x[7:13])
+    sim.advance(1.0)
+    assert np.linalg.norm(sim.proto.x[7:13]) < 0.5 * twist_2s    # the residual sway keeps decaying
+    t = sim.proto.tensions
+    assert np.all((t >= robot.t_min) & (t <= robot.t_max))
+
+
+def test_static_hold_without_gravity_feedforward_integrator_takes_the_weight(robot, start_pose, config):
+    cfg = replace(config, pid=replace(config.pid, gravity_feedforward=False, stretch_compensation=False))
+    sim = ControllerSimulation(robot, None, cfg)
+    sim.hold(start_pose)
+    sim.advance(3.0)
+    lam = sim.proto.free_lengths
+    target = robot.cable_lengths(start_pose)[0]
+    assert np.max(np.abs(target - lam)) <= 0.5e-3         # encoder error
+    # integral action now carries the weight: torque ≈ ρ t for the actual tensions
+    tens = sim.proto.tensions
+    np.testing.assert_allclose(-sim.pid.gains.ki * sim.pid.integral, cfg.prototype.drum_radius * tens, atol=2e-3)
+
+
+# ----------------------------------------------------------------------------- tracking
+def test_free_trajectory_tracked_within_limits(robot, free_trajectory, free_result):
+    res = free_result
+    assert res.success, [f.label for f in res.faults]
+    assert res.state_name == "SUCCEEDED"
+    assert res.tracking_error_rms <= 2e-3
+    assert res.tracking_error_max <= 5e-3
+    assert res.length_error_rms <= 2e-3 and res.length_error_max <= 5e-3
+    assert robot.t_min <= res.min_tension and res.max_tension <= robot.t_max
+    assert np.all((res.log_tensions >= robot.t_min) & (res.log_tensions <= robot.t_max))
+    # independent check of the executed path: final pose near the last waypoint (model kinematics)
+    final = res.log_poses[-1]
+    np.testing.assert_allclose(final[:3], free_trajectory.poses[-1, :3], atol=2e-3)
+    assert res.sim_time == pytest.approx(free_trajectory.times[-1] + 0.5, abs=2e-3)
+
+
+def test_comparison_of_executed_and_planned_paths(robot, free_trajectory, free_result):
+    c = free_result.comparison
+    assert c is not None and c.valid
+    assert c.max_position_deviation < 5e-3
+    planned = robot.margins(free_trajectory.poses)
+    # planned means = margins of the trajectory's poses; the executed path (< 5 mm away) is close
+    assert c.planned_mean_capacity == pytest.approx(float(np.mean(planned.capacity)), abs=2e-3)
+    assert c.planned_mean_dexterity == pytest.approx(float(np.mean(planned.dexterity)), abs=2e-3)
+    assert c.executed_mean_capacity == pytest.approx(c.planned_mean_capacity, abs=0.01)
+    assert c.executed_mean_dexterity == pytest.approx(c.planned_mean_dexterity, abs=0.01)
+    assert np.isnan(c.executed_min_cable_obstacle_clearance)      # no scene given
+
+
+def test_determinism_same_input_same_output(robot, free_trajectory, config, free_result):
+    again = run_trajectory(robot, None, free_trajectory, config, compare=False)
+    assert np.array_equal(again.log_poses, free_result.log_poses)
+    assert np.array_equal(again.log_tensions, free_result.log_tensions)
+    assert again.tracking_error_rms == free_result.tracking_error_rms
+
+
+# ----------------------------------------------------------------------------- faults
+@pytest.fixture(scope="module")
+def loose_config(config) -> ControllerConfig:
+    # The fault trajectories change one cable but not the pose: accept the inconsistency.
+    return replace(config, faults=replace(config.faults, trajectory_consistency_tolerance=0.2))
+
+
+def test_commanding_a_cable_longer_raises_slack_and_stops(robot, start_pose, loose_config):
+    tr = _with_cable_ramp(robot, start_pose, cable=4, delta=0.03)
+    res = run_trajectory(robot, None, tr, loose_config, compare=False)
+    assert not res.success and res.state_name == "FAULTED"
+    assert res.faults[0].code == SLACK_CABLE
+    assert res.faults[0].subject == "cable_5"
+    assert res.faults[0].time < 1.0               # before the ramp ends
+    # stopped safely: the reference was frozen, cable_5 stopped paying out at the fault
+    fault_t = res.faults[0].time
+    after = res.log_times > fault_t + 0.1
+    paid = res.log_lengths[after, 4]
+    assert np.ptp(paid) < 1e-3
+    assert res.sim_time < tr.times[-1]
+
+
+def test_violent_lift_raises_over_tension(robot, start_pose, config):
+    """10 cm up in 0.1 s (peak 58 m/s²): the four near cables, carrying most of the weight, exceed t_max."""
+    lift = pose_from_xyz_yaw(np.array([[1.8, 0.4, 0.1], [1.8, 0.4, 0.2]]))
+    tr = pose_trajectory(robot, lift, 0.1, rate=1000.0)
+    res = run_trajectory(robot, None, tr, config, compare=False)
+    assert res.state_name == "FAULTED"
+    assert res.faults[0].code == OVER_TENSION
+    assert res.faults[0].subject in {"cable_1", "cable_2", "cable_3", "cable_4"}
+    assert res.faults[0].value > robot.t_max
+    assert res.faults[0].time < 0.05                  # during the acceleration phase
+
+
+def test_commanding_a_cable_shorter_raises_over_tension(robot, loose_config):
+    """This suspended robot cannot raise its internal tension much (its tension null space
+    is a crossed-pair twist), so shortening one cable at the default t_max = 86 N slackens
+    its crossed partner first (see docs/controller.md). With t_max = 25 N the shortened
+    cable itself is over-tensioned."""
+    low = replace(robot, t_max=25.0)
+    pose = pose_from_xyz_yaw(np.array([1.8, 2.1, 1.2]))
+    res = run_trajectory(low, None, _with_cable_ramp(low, pose, cable=2, delta=-0.01), loose_config, compare=False)
+    assert res.faults[0].code == OVER_TENSION
+    assert res.faults[0].subject == "cable_3"
+    assert res.faults[0].value > 25.0
+    # motion stopped: the commanded shortening was frozen before its full 1 cm
+    assert res.log_lengths[-1, 2] > res.log_lengths[0, 2] - 0.0095
+
+
+def test_tracking_error_limit(robot, free_trajectory, config):
+    cfg = replace(config, faults=replace(config.faults, tracking_error_limit=1e-6))
+    res = run_trajectory(robot, None, free_trajectory, cfg, compare=False)
+    assert res.faults[0].code == TRACKING_ERROR
+    assert res.faults[0].value > 1e-6
+
+
+@dataclass
+class _Hit:
+    label: str
+
+
+class _CeilingScene:
+    """A stand-in scene whose 'obstacle' is everything above z = 0.35 m."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def collisions(self, pose):
+        self.calls += 1
+        return [_Hit("platform/box_01")] if pose[2] > 0.35 else []
+
+
+def test_collision_at_executed_pose_stops_motion(robot, free_trajectory, config):
+    scene = _CeilingScene()
+    res = run_trajectory(robot, scene, free_trajectory, config, compare=False)
+    assert res.faults[0].code == COLLISION
+    assert res.faults[0].label == "COLLISION platform/box_01"
+    # first crossing of z = 0.35 m in the executed log; the 50 Hz check catches it within 20 ms
+    crossing = res.log_times[np.argmax(res.log_poses[:, 2] > 0.35)]
+    assert crossing - 0.011 <= res.faults[0].time <= crossing + 0.021
+    assert scene.calls < res.steps / 10       # checked at ~50 Hz, not every step
+
+
+# ----------------------------------------------------------------------------- malformed
+def _malformed(robot, tr):
+    bad_names = replace(tr, joint_names=[f"c{i}" for i in range(8)])
+    wrong_count = replace(tr, positions=tr.positions[:, :7], joint_names=list(robot.cable_names)[:7])
+    times = tr.times.copy()
+    times[5] = times[4]
+    non_mono = replace(tr, times=times)
+    pos = tr.positions.copy()
+    pos[3, 2] = np.nan
+    with_nan = replace(tr, positions=pos)
+    empty = replace(tr, times=np.zeros(0), positions=np.zeros((0, 8)), velocities=np.zeros((0, 8)),
+                    accelerations=np.zeros((0, 8)), poses=np.zeros((0, 7)))
+    far = replace(tr, positions=tr.positions + 0.05)
+    return {"wrong joint names": bad_names, "wrong joint count": wrong_count, "non-monotonic time": non_mono,
+            "NaN in positions": with_nan, "empty": empty, "positions inconsistent with poses": far}
+
+
+def test_malformed_trajectories_rejected_before_motion(robot, free_trajectory, config, start_pose):
+    for reason, tr in _malformed(robot, free_trajectory).items():
+        sim = ControllerSimulation(robot, None, config)
+        sim.hold(start_pose)
+        x0 = sim.proto.x.copy()
+        with pytest.raises(TrajectoryError) as info:
+            sim.load(tr)
+        assert info.value.code == MALFORMED_TRAJECTORY
+        assert reason.split()[0].lower() in info.value.reason.lower(), (reason, info.value.reason)
+        assert sim.state == 0 and np.array_equal(sim.proto.x, x0)   # nothing moved
+
+
+def test_trajectory_not_starting_at_current_pose_rejected(robot, free_trajectory, config):
+    sim = ControllerSimulation(robot, None, config)
+    sim.hold(pose_from_xyz_yaw(np.array([1.8, 2.0, 1.0])))
+    with pytest.raises(TrajectoryError) as info:
+        sim.load(free_trajectory)
+    assert "start" in info.value.reason
+
+
+def test_run_trajectory_raises_for_malformed(robot, free_trajectory, config):
+    with pytest.raises(TrajectoryError):
+        run_trajectory(robot, None, replace(free_trajectory, joint_names=["x"] * 8), config)
+
+
+# ----------------------------------------------------------------------------- PID unit
+def test_pid_saturation_and_anti_windup():
+    gains = PidGains(kp=100.0, ki=1000.0, kd=0.0)
+    pid = CablePid(gains, 2, 1e-3, torque_limit=1.0)
+    e = np.array([-0.1, 0.0])              # cable 1 far too long -> wants to reel in hard
+    for _ in range(100):
+        tau = pid.update(e, np.zeros(2), np.array([0.5, 0.5]))
+    assert tau[0] == 1.0 and pid.saturated[0]
+    assert pid.integral[0] == pytest.approx(0.0)        # no wind-up while saturated
+    assert tau[1] == pytest.approx(0.5)                 # pure feed-forward
+    # unsaturated: τ = ff − (kp e + ki ∫e) exactly
+    pid.reset()
+    t1 = pid.update(np.array([1e-3, -2e-3]), np.zeros(2), np.zeros(2))
+    np.testing.assert_allclose(t1, [-(0.1 + 1000 * 1e-6), 0.2 + 1000 * 2e-6])
