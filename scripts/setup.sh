@@ -104,6 +104,9 @@ if [[ ! -x "$VENV/bin/python" ]]; then
     rm -f "$STAMPS/deps" "$STAMPS/build"
 fi
 VPY="$VENV/bin/python"
+# The ROS wheels put package.xml files under .venv/share: a plain `colcon build` at the root
+# (the real-Jazzy workflow) must not mistake them for workspace packages.
+[[ -f "$VENV/COLCON_IGNORE" ]] || : >"$VENV/COLCON_IGNORE"
 # The ROS wheels' bootstrapper re-executes Python with the venv's library path; a flag or a
 # library path inherited from another ROS environment would make it load foreign libraries.
 unset _ROS_WHEELS_BOOTSTRAP_COMPLETE LD_LIBRARY_PATH AMENT_PREFIX_PATH CMAKE_PREFIX_PATH \

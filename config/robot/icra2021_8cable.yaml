@@ -4,9 +4,11 @@
 # the platform (0.28 x 0.28 x 0.20 m, 5.6 kg) and the tension bounds (1 N .. 86 N), but not
 # the exit points a_i nor the anchor points b_i. The layout below is ours: a suspended
 # configuration of the family of the LS2N 8-cable robots, with two exit points near each top
-# corner (0.10 m inward along each adjacent edge) and anchors at the four top corners of the
-# platform, the two cables of a corner crossed (each goes to the platform corner diagonally
-# "across" along its own edge). See docs/robot_model.md.
+# corner (0.10 m inward along each adjacent edge) and anchors at the eight corners of the
+# platform box ("windmill"): the two cables leaving along the same frame edge go to the two
+# platform corners of that side, crossed (the one from the near end goes to the far corner),
+# one to a bottom corner and one to a top corner, so that crossed cables are never coplanar.
+# See docs/robot_model.md.
 #
 # Frames: base frame F_b at the floor corner, x along the 3.67 m side, y along the 4.24 m side
 # (so that the paper's start [1.8, 0.4, 0.1] and goal [1.8, 3.6, 0.1] lie inside), z up.

@@ -7,8 +7,8 @@
 #   * a wall of boxes across the frame (along x) between start and goal, one box high, with
 #     2-box stacks beside a one-box-wide gap ("door"): the straight start -> goal motion is
 #     blocked, the platform must climb over the wall (or go through the gap);
-#   * the door and the ends of the wall are wide enough for the platform alone, but the
-#     cables leaving the platform there cut through the stacks and wall ends: a planner that
+#   * the door is wide enough for the platform alone (8 cm each side), but the
+#     cables leaving the platform there cut through the stacks beside it: a planner that
 #     checks only the platform goes through, ours must not (tests/unit/collision);
 #   * a few stacks and single boxes near the cables' routes on both sides (clutter);
 #   * start and goal rest on the floor and are free, and so are their cables.
@@ -42,7 +42,7 @@ obstacles:
   - {id: box_08, shape: box, dimensions: [0.445, 0.445, 0.445], position: [0.5500, 0.9000, 0.2225]}
   - {id: box_09, shape: box, dimensions: [0.445, 0.445, 0.445], position: [0.5500, 0.9000, 0.6675]}
   - {id: box_10, shape: box, dimensions: [0.445, 0.445, 0.445], position: [2.9000, 0.9000, 0.2225]}
-  - {id: box_11, shape: box, dimensions: [0.445, 0.445, 0.445], position: [1.8000, 1.3000, 0.2225]}
+  - {id: box_11, shape: box, dimensions: [0.445, 0.445, 0.445], position: [1.8000, 1.4500, 0.2225]}
   - {id: box_12, shape: box, dimensions: [0.445, 0.445, 0.445], position: [3.2000, 1.4000, 0.2225]}
   # --- goal side
   - {id: box_13, shape: box, dimensions: [0.445, 0.445, 0.445], position: [0.6000, 3.2000, 0.2225]}
@@ -50,4 +50,4 @@ obstacles:
   - {id: box_15, shape: box, dimensions: [0.445, 0.445, 0.445], position: [0.6000, 3.2000, 1.1125]}
   - {id: box_16, shape: box, dimensions: [0.445, 0.445, 0.445], position: [2.9000, 3.3000, 0.2225]}
   - {id: box_17, shape: box, dimensions: [0.445, 0.445, 0.445], position: [2.9000, 3.3000, 0.6675]}
-  - {id: box_18, shape: box, dimensions: [0.445, 0.445, 0.445], position: [1.8000, 2.8000, 0.2225]}
+  - {id: box_18, shape: box, dimensions: [0.445, 0.445, 0.445], position: [1.2000, 2.8000, 0.2225]}

@@ -1,8 +1,9 @@
 # Scenario "narrow_passage": a harder variant (ours, not from the paper). A wall spans the
 # whole frame width between start and goal (no way around it), 0.89 m high, except a notch
-# 0.40 m wide and 0.445 m high. The platform (0.28 m wide) passes through the notch with
-# 6 cm on each side from a centre height of ~0.75 m; elsewhere it must climb above ~1.0 m
-# (measured with the default robot at yaw 0.1 rad). Posts (cylinders) and a ball (sphere)
+# 0.40 m wide and 0.445 m high. No way around: the platform must climb. Through the notch
+# the platform (0.28 m wide, 6 cm each side) is free from a centre height of ~0.95 m, over
+# the high parts from ~1.0 m (default robot, yaw 0); lower, the cables from its bottom
+# anchors cut the wall. Posts (cylinders) and a ball (sphere)
 # clutter the approach lanes and exercise the non-box shapes. Schema: see icra2021.yaml
 # and docs/collision.md.
 name: narrow_passage

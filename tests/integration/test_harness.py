@@ -106,7 +106,10 @@ def test_ready_line_and_early_exit_are_reported(launch):
                ready_line="never", timeout=20)
     with pytest.raises(TimeoutError, match=r"did not print 'never' within 0.5 s"):
         launch([sys.executable, "-c", "import time; time.sleep(60)"], "mute", ready_line="never", timeout=0.5)
-    assert launch.stop(proc) == -signal.SIGINT  # CPython dies of the SIGINT it did not handle
+    t0 = time.monotonic()
+    code = launch.stop(proc)
+    # CPython dies of the SIGINT it did not handle (well within the 5 s SIGINT grace).
+    assert code == -signal.SIGINT, (code, time.monotonic() - t0, proc.log_text())
 
 
 def test_teardown_kills_the_whole_group(tmp_path, ros_env):

@@ -240,8 +240,9 @@ def summarize(contents: BagContents, t_bounds: tuple[float, float] | None = None
         controller.update(final_state=None, faults=[], status_messages=0)
         notes.append("no /cdpr/controller_status: execution result unknown")
 
-    # margins
-    margin_msgs = contents.get("/cdpr/margins")
+    # margins: along the executed path = inside the trajectory's time window when it is known
+    # (the platform rests at the start before the plan arrives; those samples are not the path)
+    margin_msgs = _in_trajectory_window(contents, contents.get("/cdpr/margins"), statuses)
     exec_c = [r.msg.capacity for r in margin_msgs]
     exec_d = [r.msg.dexterity for r in margin_msgs]
     sc, sd = _stats(exec_c), _stats(exec_d)
@@ -342,16 +343,37 @@ def trajectory_start_offset(statuses: list[Recorded], joint_states: list[Recorde
     return None
 
 
+def _in_trajectory_window(contents: BagContents, msgs: list[Recorded], statuses: list[Recorded]) -> list[Recorded]:
+    """The stamped messages whose header time falls inside the last trajectory's span (all of
+    them when the trajectory or its start time is not in the bag)."""
+    trajs = contents.get("/cdpr/cable_trajectory")
+    if not trajs or not msgs:
+        return msgs
+    times, _, _ = trajectory_arrays(trajs[-1].msg)
+    t0 = trajectory_start_offset(statuses, contents.get("/cdpr/joint_states"))
+    if len(times) < 2 or t0 is None:
+        return msgs
+    inside = [r for r in msgs if times[0] - 1e-9 <= _stamp(r.msg.header) - t0 <= times[-1] + 1e-9]
+    return inside or msgs
+
+
 def _tracking(contents: BagContents, statuses: list[Recorded]) -> dict[str, Any]:
-    out: dict[str, Any] = {"bag_rms_m": None, "bag_max_m": None, "samples": 0}
+    """Desired lengths vs the geometric lengths of the executed pose (``/cdpr/cable_lengths``,
+    from the model node) or, without it, the encoder lengths of ``/cdpr/joint_states`` (which
+    include the cables' elastic stretch)."""
+    out: dict[str, Any] = {"bag_rms_m": None, "bag_max_m": None, "samples": 0, "measured_topic": None}
     trajs = contents.get("/cdpr/cable_trajectory")
     js = contents.get("/cdpr/joint_states")
-    if not trajs or not js:
+    measured_topic = "/cdpr/cable_lengths" if contents.get("/cdpr/cable_lengths") else "/cdpr/joint_states"
+    measured = contents.get(measured_topic)
+    if not trajs or not measured:
         return out
     times, pos, names = trajectory_arrays(trajs[-1].msg)
     if len(times) < 2:
         return out
-    t0 = trajectory_start_offset(statuses, js)
+    t0 = trajectory_start_offset(statuses, js or measured)
+    out["measured_topic"] = measured_topic
+    js = measured
     err = []
     for r in js:
         t = _stamp(r.msg.header) - t0

@@ -266,7 +266,9 @@ class Scene:
 
     Treat as immutable: :meth:`with_obstacles` returns a new scene. Parameters [m]:
 
-    ``safety_clearance``: surface distance below which a pair collides (all body pairs).
+    ``safety_clearance``: surface distance below which a pair collides (obstacle pairs and
+    cable/cable). ``cable_platform_clearance``: the same for a cable and the platform body
+    (default 0: no penetration; cables anchored at corners run millimetres from a face).
     ``floor_z`` / ``contact_tolerance``: the floor height and the penetration allowed for
     resting contact with the floor and the frame walls. ``shared_end_exclusion``: length
     along two cables from their shared end point that is not compared. ``anchor_exclusion``:
@@ -280,14 +282,15 @@ class Scene:
                  safety_clearance: float = 0.005, floor_z: float | None = None,
                  contact_tolerance: float = 1e-3, shared_end_exclusion: float = 0.05,
                  anchor_exclusion: float = 0.05, motion_tolerance: float = 0.002,
-                 reconstruction: bool = False, source: str = "<memory>"):
+                 cable_platform_clearance: float = 0.0, reconstruction: bool = False, source: str = "<memory>"):
         self.robot = robot
         self.name = str(name)
         self.description = str(description)
         self.reconstruction = bool(reconstruction)
         self.source = str(source)
         for key, val in (("safety_clearance", safety_clearance), ("contact_tolerance", contact_tolerance),
-                         ("shared_end_exclusion", shared_end_exclusion), ("anchor_exclusion", anchor_exclusion)):
+                         ("shared_end_exclusion", shared_end_exclusion), ("anchor_exclusion", anchor_exclusion),
+                         ("cable_platform_clearance", cable_platform_clearance)):
             if not (math.isfinite(val) and val >= 0):
                 raise ConfigError(f"{source}: {key} must be a finite number >= 0, got {val}")
         if not (math.isfinite(motion_tolerance) and motion_tolerance > 0):
@@ -297,6 +300,9 @@ class Scene:
         self.contact_tolerance = float(contact_tolerance)
         self.shared_end_exclusion = float(shared_end_exclusion)
         self.anchor_exclusion = float(anchor_exclusion)
+        # A cable leaves its anchor on a platform corner and may run along a face at a few mm:
+        # its own body gets a separate (default: zero, i.e. no penetration) clearance.
+        self.cable_platform_clearance = float(cable_platform_clearance)
         self.motion_tolerance = float(motion_tolerance)
         obstacles = list(obstacles)
         ids = [o.id for o in obstacles]
@@ -370,7 +376,7 @@ class Scene:
         coll = doc.get("collision") or {}
         if not isinstance(floor, dict) or not isinstance(coll, dict):
             raise ConfigError(f"{src}: 'floor' and 'collision' must be mappings")
-        bad = set(coll) - {"shared_end_exclusion", "anchor_exclusion", "motion_tolerance"}
+        bad = set(coll) - {"shared_end_exclusion", "anchor_exclusion", "motion_tolerance", "cable_platform_clearance"}
         if bad:
             raise ConfigError(f"{src}: collision: unknown field(s) {sorted(bad)}")
         if set(floor) - {"z", "contact_tolerance"}:
@@ -410,6 +416,7 @@ class Scene:
             shared_end_exclusion=_positive(coll, "shared_end_exclusion", 0.05, f"{src}: collision"),
             anchor_exclusion=_positive(coll, "anchor_exclusion", 0.05, f"{src}: collision"),
             motion_tolerance=_positive(coll, "motion_tolerance", 0.002, f"{src}: collision", allow_zero=False),
+            cable_platform_clearance=_positive(coll, "cable_platform_clearance", 0.0, f"{src}: collision"),
             reconstruction=bool(doc.get("reconstruction", False)),
             source=src,
         )
@@ -493,7 +500,7 @@ class Scene:
                      goal=self.goal, safety_clearance=self.safety_clearance, floor_z=self.floor_z,
                      contact_tolerance=self.contact_tolerance, shared_end_exclusion=self.shared_end_exclusion,
                      anchor_exclusion=self.anchor_exclusion, motion_tolerance=self.motion_tolerance,
-                     reconstruction=self.reconstruction, source=self.source)
+                     cable_platform_clearance=self.cable_platform_clearance, reconstruction=self.reconstruction, source=self.source)
 
     def __repr__(self) -> str:
         return f"Scene(name={self.name!r}, obstacles={len(self.obstacles)}, robot={self.robot.name!r})"
@@ -589,31 +596,39 @@ class Scene:
         valid &= np.all(self._cable_cable_gap(A, B) >= c, axis=1)
         # Cable/platform, platform frame: slab test on the box inflated by r + c, GJK on survivors.
         cp0, cp1, cvoid = self._platform_cables(poses, rot)
-        cand_cp = geo.segments_overlap_aabb(cp0, cp1, self._hp + r + c) & ~cvoid & valid[:, None]
+        cand_cp = geo.segments_overlap_aabb(cp0, cp1, self._hp + r + self.cable_platform_clearance) & ~cvoid & valid[:, None]
         work: list[tuple] = []
         if self._K:
-            # Cable/obstacle in each obstacle's frame: slab test, inflated (candidates) and bare (hits).
-            Bl = np.einsum("nmkc,kcd->nmkd", B[:, :, None, :] - self._oc, self._oR)      # (N, m, K, 3)
-            Al = np.broadcast_to(self._A_loc, Bl.shape)
-            cand = geo.segments_overlap_aabb(Al, Bl, self._oh + r + c)
+            # Cable/obstacle. Bounding spheres first (rotation-free, all pairs), then, for the few
+            # pairs left, slab tests in the obstacle's frame: inflated by r + c (candidates) and
+            # bare (a box met by the segment itself collides).
+            dc = geo.point_segment_distance(self._oc[None, None], self._A[None, :, None], B[:, :, None])
             if np.any(self._is_sphere):
-                dc = geo.point_segment_distance(np.zeros(3), Al, Bl)
                 sph_hit = self._is_sphere & (dc - self._osph_r < r + c)
                 valid &= ~np.any(sph_hit, axis=(1, 2))
-                cand &= ~self._is_sphere
-            hit = cand & self._is_box & geo.segments_overlap_aabb(Al, Bl, self._oh)
-            valid &= ~np.any(hit, axis=(1, 2))
-            cand &= ~hit & valid[:, None, None]
+            near = (dc <= self._orad + r + c) & ~self._is_sphere & valid[:, None, None]
+            qn, qi, qk = np.nonzero(near)
+            Bl = np.einsum("qc,qcd->qd", B[qn, qi] - self._oc[qk], self._oR[qk])
+            Al = self._A_loc[qi, qk]
+            keep = geo.segments_overlap_aabb(Al, Bl, self._oh[qk] + r + c)
+            hit = keep & self._is_box[qk]
+            hit[hit] = geo.segments_overlap_aabb(Al[hit], Bl[hit], self._oh[qk[hit]])
+            valid[qn[hit]] = False
+            keep &= ~hit
+            cand = (qn[keep], qi[keep], qk[keep])
             # Platform/obstacle: AABB of the platform corners in the obstacle frame.
-            cl = np.einsum("nqkc,kcd->nqkd", corners[:, :, None, :] - self._oc, self._oR)  # (N, 8, K, 3)
-            pcand = geo.boxes_aabb_overlap(cl.min(axis=1), cl.max(axis=1), self._oh + c)   # (N, K)
+            pn, pk = np.nonzero(np.linalg.norm(poses[:, None, :3] - self._oc, axis=2)
+                                <= self._rho_p + self._orad + c)
+            cl = np.einsum("nqc,ncd->nqd", corners[pn] - self._oc[pk][:, None], self._oR[pk])  # (q, 8, 3)
+            pcand = np.zeros((n, self._K), dtype=bool)
+            pcand[pn, pk] = geo.boxes_aabb_overlap(cl.min(axis=1), cl.max(axis=1), self._oh[pk] + c)
             if np.any(self._is_sphere):
                 cs = np.einsum("nji,nkj->nki", rot, self._oc[None] - poses[:, None, :3])   # centres, F_p
                 sd = geo.point_box_distance(cs, self._hp) - self._osph_r
                 valid &= ~np.any(self._is_sphere & (sd < c), axis=1)
                 pcand &= ~self._is_sphere
             pcand &= valid[:, None]
-            work = [("cable", *ix) for ix in zip(*np.nonzero(cand))]
+            work = [("cable", *ix) for ix in zip(*cand)]
             work += [("platform", *ix) for ix in zip(*np.nonzero(pcand))]
         work += [("cp", *ix) for ix in zip(*np.nonzero(cand_cp))]
         if work:
@@ -635,7 +650,7 @@ class Scene:
                 d = self._platform_distance(poses[nidx], rot[nidx], self._fcl_obs[k])
             else:
                 _, _, i = item
-                d = self._segment_distance(cp0[nidx, i], cp1[nidx, i], self._plat_local) - r
+                d = self._segment_distance(cp0[nidx, i], cp1[nidx, i], self._plat_local) - r + c - self.cable_platform_clearance
             if d < c:
                 valid[nidx] = False
 
@@ -699,8 +714,9 @@ class Scene:
         return out, rot0
 
     def _report(self, pose: Array, *, threshold: float):
-        pairs, rot = self._pair_distances(pose, prune=threshold + 1e-9)
-        hits = [(a, b, (OVERLAP if d <= 0 else d)) for a, b, d, _ in pairs if d < threshold]
+        pairs, rot = self._pair_distances(pose, prune=max(threshold, self.cable_platform_clearance) + 1e-9)
+        limit = {"cable_platform": self.cable_platform_clearance}
+        hits = [(a, b, (OVERLAP if d <= 0 else d)) for a, b, d, cls in pairs if d < limit.get(cls, threshold)]
         corners = pose[:3] + self._corners @ rot.T
         floor_gap = float(corners[:, 2].min() - self.floor_z)
         if floor_gap < -self.contact_tolerance:
@@ -847,7 +863,7 @@ class Scene:
         lam = self.anchor_exclusion / (np.maximum(l0, l1) + eps_A[:, None])
         quad = np.stack([self._b + lam[..., None] * (Ap0 - self._b), Ap0, Ap1,
                          self._b + lam[..., None] * (Ap1 - self._b)], axis=2)           # (S, m, 4, 3)
-        thr_cp = r + c + eps_A                                                          # (S,)
+        thr_cp = r + self.cable_platform_clearance + eps_A                              # (S,)
         cand_cp = geo.polygons_overlap_aabb(quad, self._hp + thr_cp[:, None, None]) & (lam < 1.0)
         cand_cp &= ok_sub[:, None]
         work: list[tuple] = []

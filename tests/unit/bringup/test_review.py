@@ -34,6 +34,7 @@ def test_review_of_complete_run(synthetic, tmp_path, capsys):
     assert s["tracking"]["bag_max_m"] == pytest.approx(0.008, rel=1e-6)
     assert s["tracking"]["samples"] in (500, 501)
     assert s["tracking"]["controller_rms_m"] == 0.0049
+    assert s["tracking"]["measured_topic"] == "/cdpr/joint_states"  # no /cdpr/cable_lengths in this bag
     # tensions: 20 + k + 10 t/T, one sample at 0.5 N
     te = s["tensions"]
     assert te["min_n"] == 0.5 and te["max_n"] == pytest.approx(37.0)

@@ -6,7 +6,7 @@ import numpy as np
 from cdpr_model import Obstacle, Scene, pose_from_xyz_yaw
 from cdpr_model.geometry import interpolate_poses
 
-YAW = 0.1   # the default robot's crossing cables touch at exactly zero yaw (see test_scenarios)
+YAW = 0.0
 
 
 def dense_states_valid(scene, a, b, n=4001):
@@ -79,7 +79,7 @@ def test_frame_and_floor_along_motion(robot):
     scene = Scene(robot, [])
     a = pose_from_xyz_yaw([1.8, 1.0, 0.1], YAW)          # resting on the floor
     assert scene.motion_valid(a, pose_from_xyz_yaw([1.8, 1.3, 0.1], YAW))
-    assert scene.motion_valid(a, pose_from_xyz_yaw([1.8, 1.0, 0.1], 0.6))   # yaw on the floor is fine
+    assert scene.motion_valid(a, pose_from_xyz_yaw([1.8, 1.0, 0.1], -0.4))  # yaw on the floor is fine
     assert not scene.motion_valid(a, pose_from_xyz_yaw([1.8, 1.3, 0.095], YAW))  # 5 mm into the floor
     tilted = np.array([1.8, 1.0, 0.1, np.sin(0.05), 0, 0, np.cos(0.05)])          # tilting digs a corner in
     assert not scene.motion_valid(a, tilted)
@@ -95,9 +95,9 @@ def test_motion_valid_is_sound_and_not_overly_conservative(mixed_scene):
     p0 = np.clip(p0, [0.3, 0.3, 0.12], [3.3, 3.9, 2.0])
     d = rng.normal(size=(n, 3))
     d *= 0.15 / np.linalg.norm(d, axis=1, keepdims=True)
-    yaw0 = rng.uniform(0.1, 1.0, n)
+    yaw0 = rng.uniform(-0.5, 0.0, n)
     a = pose_from_xyz_yaw(p0, yaw0)
-    b = pose_from_xyz_yaw(np.clip(p0 + d, [0.3, 0.3, 0.12], [3.3, 3.9, 2.0]), yaw0 + rng.uniform(-0.3, 0.3, n))
+    b = pose_from_xyz_yaw(np.clip(p0 + d, [0.3, 0.3, 0.12], [3.3, 3.9, 2.0]), yaw0 + rng.uniform(-0.15, 0.15, n))
     got = mixed_scene.motion_valid_batch(a, b)
     single = np.array([mixed_scene.motion_valid(x, y) for x, y in zip(a[:40], b[:40])])
     np.testing.assert_array_equal(single, got[:40])

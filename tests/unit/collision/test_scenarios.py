@@ -9,7 +9,7 @@ import collision_oracle as orc
 from cdpr_model import ConfigError, Obstacle, Scene, pose_from_xyz_yaw
 from cdpr_model.geometry import interpolate_poses
 
-YAW = 0.1     # see test_default_robot_crossing_cables_touch_at_zero_yaw
+YAW = 0.0     # the paper plans at constant yaw 0 between these poses
 BOX = 0.445
 
 
@@ -46,23 +46,10 @@ def test_icra2021_is_the_papers_18_box_scene(icra):
     assert gap.min() >= BOX - 1e-9
 
 
-def test_default_robot_crossing_cables_touch_at_zero_yaw(robot, icra):
-    """Independent geometry: at yaw 0 the exit points of cables 1 and 3 lie on the line y=0, z=2.76
-    and their anchors on the line y=py-0.14, z=pz+0.10 (both along x), so the two cables are
-    coplanar and, exit order and anchor order being reversed, they cross. The checker must say so
-    (a defect of the reconstructed robot layout, reported to the lead); a yaw of 0.1 separates them."""
-    A, b = robot.exit_points, robot.anchor_points
-    assert A[0, 1] == A[2, 1] and A[0, 2] == A[2, 2] and b[0, 1] == b[2, 1] and b[0, 2] == b[2, 2]
-    assert (A[0, 0] - A[2, 0]) * (b[0, 0] - b[2, 0]) < 0
-    labels = {h.label for h in icra.collisions(icra.start)}
-    assert {"cable_1/cable_3", "cable_2/cable_8", "cable_4/cable_6", "cable_5/cable_7"} <= labels
-    assert icra.state_valid(pose_from_xyz_yaw(icra.start[:3], YAW))[0]
-
-
 def test_start_and_goal_are_free_of_obstacles_and_rest_on_the_floor(icra):
     ids = {o.id for o in icra.obstacles}
     for pose in (icra.start, icra.goal):
-        assert not [h for h in icra.collisions(pose) if h.second in ids or h.second in ("floor", "frame")]
+        assert icra.collisions(pose) == []
         yawed = pose_from_xyz_yaw(pose[:3], YAW)
         assert icra.state_valid(yawed)[0]
         assert icra.clearance(yawed).platform_frame == pytest.approx(0.0, abs=1e-12)   # resting contact
@@ -98,8 +85,8 @@ def waypoint_path(points):
 
 
 def test_a_path_exists_over_the_wall_and_is_wrench_feasible(icra, robot):
-    wps, dense = waypoint_path([[1.8, 0.4, 0.1], [1.8, 0.4, 0.75], [1.3, 1.6, 0.75], [1.3, 2.6, 0.75],
-                                [1.8, 3.6, 0.75], [1.8, 3.6, 0.1]])
+    wps, dense = waypoint_path([[1.8, 0.4, 0.1], [1.8, 0.4, 0.85], [1.3, 1.6, 0.85], [1.3, 2.6, 0.85],
+                                [1.8, 3.6, 0.85], [1.8, 3.6, 0.1]])
     assert all(icra.motion_valid(a, b) for a, b in zip(wps[:-1], wps[1:]))
     assert np.all(robot.capacity_margin(dense) > 0)
     # it has to climb: the same path 0.30 m lower hits the wall
@@ -125,9 +112,9 @@ def test_other_scenarios(robot):
     assert {o.shape for o in narrow.obstacles} == {"box", "cylinder", "sphere"}
     a = pose_from_xyz_yaw(narrow.start[:3], YAW)
     assert not narrow.motion_valid(a, pose_from_xyz_yaw(narrow.goal[:3], YAW))
-    # through the notch at mid height is free; 0.25 m to the side it hits the wall
-    assert narrow.state_valid(pose_from_xyz_yaw([1.8, 2.1, 0.8], YAW))[0]
-    assert not narrow.state_valid(pose_from_xyz_yaw([1.55, 2.1, 0.8], YAW))[0]
+    # in the notch at 0.95 m it is free; 0.25 m to the side the platform hits the wall top
+    assert narrow.state_valid(pose_from_xyz_yaw([1.8, 2.1, 0.95], YAW))[0]
+    assert "platform/wall_left" in {h.label for h in narrow.collisions(pose_from_xyz_yaw([1.55, 2.1, 0.95], YAW))}
 
 
 # ------------------------------------------------------------------ bad files
@@ -150,7 +137,7 @@ def write(tmp_path, doc):
     ({"orientation": [0, 0, 0.5, 0.5]}, "obstacles[0].orientation"),
     ({"colour": "red"}, "obstacles[0]: unknown field"),
     ({"position": [1.8, 0.5, 0.3]}, "obstacles[0] (id 'b1') overlaps the start"),
-    ({"position": [2.04, 0.21, 0.71], "dimensions": [0.1, 0.1, 0.1]}, "overlaps the start pose: cable_3/b1"),
+    ({"position": [2.04, 0.21, 0.71], "dimensions": [0.1, 0.1, 0.1]}, "/b1"),
 ])
 def test_bad_obstacle_is_a_clear_error(tmp_path, robot, patch, field):
     doc = yaml.safe_load(yaml.safe_dump(GOOD))

@@ -44,9 +44,22 @@ def test_anchor_on_exit_point_raises_singular_pose(robot, regular_batch):
             assert err.value.code == "SINGULAR_POSE" and "B_3" in str(err.value)
 
 
-def test_rank_deficient_wrench_matrix_at_ceiling(robot, regular_batch):
+@pytest.fixture(scope="module")
+def top_anchored(robot):
+    """The default robot with every anchor on the platform's top face (z = +0.10)."""
+    anchors = robot.anchor_points.copy()
+    anchors[:, 2] = 0.10
+    return RobotModel.from_dict({
+        "exit_points": robot.exit_points.tolist(), "anchor_points": anchors.tolist(),
+        "frame": {"min": robot.frame_min.tolist(), "max": robot.frame_max.tolist()},
+        "platform": {"size": robot.platform_size.tolist(), "mass": robot.mass},
+        "tension": {"min": robot.t_min, "max": robot.t_max}})
+
+
+def test_rank_deficient_wrench_matrix_at_ceiling(top_anchored, regular_batch):
     """Top face at the exit points' height: all cables horizontal, no vertical force and no
     moment about x or y (W has rank 3). γD = 0, γC = −dist(weight, affine hull of Z) = −m g."""
+    robot = top_anchored
     top = robot.exit_points[0, 2] - robot.anchor_points[0, 2]
     pose = pose_from_xyz_yaw([1.8, 2.0, top])
     W = robot.wrench_matrix(pose)[0]
@@ -60,8 +73,9 @@ def test_rank_deficient_wrench_matrix_at_ceiling(robot, regular_batch):
     assert robot.dexterity_margin(pose)[0] == 0.0
 
 
-def test_near_rank_deficient_matches_qhull(robot):
+def test_near_rank_deficient_matches_qhull(top_anchored):
     """Approaching the ceiling (γD down to 1e-10): still the Qhull value, no NaN, γD decreasing."""
+    robot = top_anchored
     top = robot.exit_points[0, 2] - robot.anchor_points[0, 2]
     zs = top - np.array([1e-1, 1e-2, 1e-3, 1e-4, 1e-6, 1e-8, 1e-9])
     poses = pose_from_xyz_yaw(np.column_stack([np.full(zs.size, 1.8), np.full(zs.size, 2.0), zs]))
