@@ -23,12 +23,14 @@ planner_node:
     sampler: afg                  # afg (paper) | uniform (plain RRT* baseline)
     uniform_goal_bias: 0.05       # uniform sampler only: probability of drawing the goal itself
     sample_max_tries: 64          # rejection-sampling attempts per iteration
-    sample_batch: 4               # candidates checked per vectorized batch
+    sample_batch: 32              # candidates drawn and checked per vectorized batch
     # --- RRT*
     rotation_mode: yaw            # yaw: rotation about z only (paper) | full: 6-DoF
     angle_weight: 0.25            # w [m/rad] in the pose metric d = |Δp| + w |Δθ|
     min_step: 0.02                # shortest transition step [m] (λ·d is stretched up to it)
     max_step: 0.30                # longest transition step [m] (0 = no cap)
+    lazy_motion_checks: true      # true: motion-check new tree edges in batches (and a goal path before it is accepted); false: one by one at insertion
+    motion_check_batch: 16        # lazy mode: pending edges per batch motion check
     edge_resolution: 0.01         # spacing of γC checks along an edge [m]
     capacity_threshold: 0.0       # required normalized γC on states and edges (0 = wrench feasible)
     objective: combined           # combined | capacity | dexterity | length

@@ -1,10 +1,11 @@
-"""controller_node over DDS: publish a cable-length trajectory, receive joint states, the
-simulated pose, /clock and a final ControllerStatus with SUCCEEDED and the comparison.
+"""controller_node over DDS: publish the planner's cable-length trajectory for the default
+scenario, receive joint states, the simulated pose, /clock and a final ControllerStatus with
+SUCCEEDED and the comparison, with the node's 50 Hz collision check of the scene on.
 
-The trajectory comes from the planner library when it can plan the default scenario, else
-from the controller library's own rest-to-rest pose trajectory in free space. Expected values
-are checked against independent facts: the JointTrajectory's final point (forward-evaluated
-by the model's kinematics), the robot's tension bounds, and the published stream itself.
+The trajectory is planned in this process by the planner library (AFG-RRT*, fixed seed), as
+planner_node would. Expected values are checked against independent facts: the trajectory's
+final point and poses, the robot's tension bounds, the scene's clearances of the planned
+poses, and the published stream itself.
 """
 from __future__ import annotations
 
@@ -26,12 +27,26 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability
                      history=HistoryPolicy.KEEP_LAST)
 
 
-def _trajectory(robot: RobotModel):
-    """(times, positions, velocities, accelerations, final pose) of a short run from the start pose."""
+SEED = 1
+
+
+@pytest.fixture(scope="module")
+def planned():
+    """(robot, scene, trajectory) of the default scenario, planned once for the module."""
+    from cdpr_model import Scene
+    from cdpr_planner import AfgRrtStar, PlannerConfig
+    robot = RobotModel.default()
+    scene = Scene.default(robot)
+    result = AfgRrtStar(robot, scene, PlannerConfig()).plan(scene.start, scene.goal, seed=SEED)
+    assert result.success, f"the planner did not solve the default scenario (seed {SEED}): {result.message}"
+    return robot, scene, result.trajectory
+
+
+def _short_trajectory(robot: RobotModel):
+    """A short rest-to-rest run from the start pose (for the malformed-message test)."""
     from cdpr_controller_sim import pose_trajectory
     wps = pose_from_xyz_yaw(np.array([[1.8, 0.4, 0.1], [1.8, 0.7, 0.6], [1.6, 1.2, 0.9]]), np.array([0.0, 0.0, 0.1]))
-    tr = pose_trajectory(robot, wps, [1.5, 1.5], rate=50.0)
-    return tr
+    return pose_trajectory(robot, wps, [1.5, 1.5], rate=50.0)
 
 
 def _msg(robot: RobotModel, tr) -> JointTrajectory:
@@ -47,9 +62,9 @@ def _msg(robot: RobotModel, tr) -> JointTrajectory:
     return msg
 
 
-def test_controller_node_executes_a_trajectory(launch, node_cmd, ros_node):
-    robot = RobotModel.default()
-    tr = _trajectory(robot)
+def test_controller_node_executes_the_planned_trajectory(launch, node_cmd, ros_node, planned):
+    robot, scene, tr = planned
+    duration = float(tr.times[-1] - tr.times[0])
     joints = ros_node.collect(JointState, "/cdpr/joint_states")
     poses = ros_node.collect(PoseStamped, "/cdpr/platform_pose")
     clocks = ros_node.collect(Clock, "/clock")
@@ -57,25 +72,29 @@ def test_controller_node_executes_a_trajectory(launch, node_cmd, ros_node):
     pub = ros_node.create_publisher(JointTrajectory, "/cdpr/cable_trajectory", LATCHED)
     # Published before the node starts: transient-local delivers it once the node subscribes.
     pub.publish(_msg(robot, tr))
-    # collision_check_rate 0: in the current robot layout the crossed cable pairs (1/3, 2/8,
-    # 4/6, 5/7) are coplanar and intersect at every zero-tilt, zero-yaw pose, and the scene
-    # reports that as a cable/cable collision even at the scenario's start (see the report).
+    # Default parameters but as fast as possible: the 50 Hz collision check of the scene is on.
     launch(node_cmd("cdpr_controller_sim", "controller_node")
-           + ["--ros-args", "-p", "real_time_factor:=0.0", "-p", "collision_check_rate:=0.0"],
+           + ["--ros-args", "-p", "real_time_factor:=0.0", "-p", "collision_check_rate:=50.0"],
            "controller", ready_line="controller_node ready", timeout=60)
-    done = ros_node.spin_until(lambda: any(s.comparison_valid for s in statuses), timeout=90)
+    done = ros_node.spin_until(lambda: any(s.comparison_valid for s in statuses), timeout=120)
     assert done, f"no final status; last: {statuses[-1] if statuses else None}"
     final = next(s for s in statuses if s.comparison_valid)
-    assert final.state == ControllerStatus.STATE_SUCCEEDED and final.state_name == "SUCCEEDED"
+    assert final.state == ControllerStatus.STATE_SUCCEEDED and final.state_name == "SUCCEEDED", final.active_faults
     assert list(final.active_faults) == []
     assert final.progress == pytest.approx(1.0)
     assert 0 < final.tracking_error_rms <= 2e-3 and final.tracking_error_max <= 5e-3
     assert robot.t_min <= final.min_tension <= final.max_tension <= robot.t_max
-    assert final.sim_time == pytest.approx(tr.times[-1] + 0.5, abs=0.02)
-    # comparison: margins are in their ranges and executed ≈ planned on this gentle path
-    for planned, executed in ((final.planned_mean_capacity, final.executed_mean_capacity),
-                              (final.planned_mean_dexterity, final.executed_mean_dexterity)):
-        assert 0.0 < planned < 1.0 and executed == pytest.approx(planned, abs=0.02)
+    assert final.sim_time == pytest.approx(duration + 0.5, abs=0.02)
+    # comparison: margins in range, executed ≈ planned; clearances ≈ the scene's along the plan
+    for p_mean, e_mean in ((final.planned_mean_capacity, final.executed_mean_capacity),
+                           (final.planned_mean_dexterity, final.executed_mean_dexterity)):
+        assert 0.0 < p_mean < 1.0 and e_mean == pytest.approx(p_mean, abs=0.01)
+    cl = scene.clearances(tr.poses)
+    assert final.planned_min_cable_obstacle_clearance == pytest.approx(float(np.min(cl.cable_obstacle)), abs=2e-3)
+    assert final.planned_min_platform_obstacle_clearance == pytest.approx(float(np.min(cl.platform_obstacle)),
+                                                                          abs=2e-3)
+    assert 0.0 < final.executed_min_cable_obstacle_clearance
+    assert 0.0 < final.executed_min_platform_obstacle_clearance
     ros_node.spin_for(0.5)
     assert joints and poses and clocks
     js = joints[-1]
@@ -86,14 +105,19 @@ def test_controller_node_executes_a_trajectory(launch, node_cmd, ros_node):
     np.testing.assert_allclose([p.x, p.y, p.z], tr.poses[-1, :3], atol=3e-3)
     np.testing.assert_allclose(js.position, tr.positions[-1], atol=3e-3)
     assert all(robot.t_min <= t <= robot.t_max for t in js.effort)
+    # every published executed pose is collision-free in the scene (independent of the node's check)
+    executed = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z, m.pose.orientation.x,
+                          m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w] for m in poses])
+    assert executed.shape[0] > 100 * duration * 0.9
+    assert np.all(scene.state_valid(executed))
     # /clock is simulated time and increases
     stamps = [c.clock.sec + 1e-9 * c.clock.nanosec for c in clocks]
-    assert stamps == sorted(stamps) and stamps[-1] >= tr.times[-1]
+    assert stamps == sorted(stamps) and stamps[-1] >= duration
 
 
 def test_controller_node_rejects_a_malformed_trajectory(launch, node_cmd, ros_node):
     robot = RobotModel.default()
-    tr = _trajectory(robot)
+    tr = _short_trajectory(robot)
     msg = _msg(robot, tr)
     msg.joint_names = [f"winch_{i}" for i in range(8)]
     statuses = ros_node.collect(ControllerStatus, "/cdpr/controller_status", LATCHED)

@@ -44,12 +44,14 @@ class PlannerConfig:
     sampler: str = "afg"                   # "afg" (paper) or "uniform" (plain RRT* baseline)
     uniform_goal_bias: float = 0.05        # "uniform" sampler: probability of sampling the goal itself
     sample_max_tries: int = 64             # rejection-sampling attempts per iteration
-    sample_batch: int = 4                  # candidates drawn and checked per vectorized batch
+    sample_batch: int = 32                 # candidates drawn and checked per vectorized batch
     # --- RRT*
     rotation_mode: str = "yaw"             # "yaw": rotation about z only (paper); "full": 6-DoF
     angle_weight: float = 0.25             # w in d = ‖Δp‖ + w·|Δθ| [m/rad]
     min_step: float = 0.02                 # transition steps shorter than this are stretched to it [m]
     max_step: float = 0.30                 # and longer ones shortened to it [m] (0 = no cap)
+    lazy_motion_checks: bool = True        # motion-check tree edges in batches, not one by one (see docs)
+    motion_check_batch: int = 16           # lazy mode: check the pending edges once this many are queued
     edge_resolution: float = 0.01          # spacing of margin checks along an edge, pose metric [m]
     capacity_threshold: float = 0.0        # γC (normalized) must stay >= this on states and edges
     objective: str = "combined"            # combined | capacity | dexterity | length
@@ -101,7 +103,7 @@ class PlannerConfig:
             raise ConfigError(f"planner config: 'd_max' must be 0 (auto) or > d_min, got {self.d_max}")
         if self.max_step < 0 or (self.max_step and self.max_step < self.min_step):
             raise ConfigError(f"planner config: 'max_step' must be 0 (no cap) or >= min_step, got {self.max_step}")
-        for name in ("sample_max_tries", "sample_batch", "max_iterations"):
+        for name in ("sample_max_tries", "sample_batch", "max_iterations", "motion_check_batch"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise ConfigError(f"planner config: '{name}' must be an integer >= 1, got {v!r}")

@@ -81,6 +81,8 @@ _PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
     "direction_mode": ("paper (psi, phi ~ U(0, 2 pi)) | sphere (uniform directions)", None),
     "objective": ("default objective: combined | capacity | dexterity | length", None),
     "anytime": ("false: stop at the first solution (paper); true: improve until time_limit", None),
+    "lazy_motion_checks": ("true: motion-check new tree edges in batches and a goal path before accepting it (a failing edge prunes its subtree); false: one by one at insertion", None),
+    "motion_check_batch": ("lazy mode: pending edges per batched motion check", (1, 100000)),
     "shortcut": ("post-processing: shortcut the raw path", None),
     "spline": ("post-processing: fit a spline through the kept nodes", None),
 }

@@ -46,7 +46,14 @@ ProgressFn = Callable[[dict], None]
 
 
 class _Tree:
-    """Growable arrays of nodes: poses, parent, cost-to-come, margins, children lists."""
+    """Growable arrays of nodes: poses, parent, cost-to-come, margins, children lists.
+
+    ``verified[k]``: the edge parent → k passed the motion validator (always True for the
+    root and in eager mode). ``alive[k]`` is False once k was pruned (its edge, or one above
+    it, failed a deferred motion check); pruned nodes are never reused.
+    """
+
+    _ARRAYS = ("poses", "parent", "cost", "capacity", "dexterity", "verified", "alive")
 
     def __init__(self, capacity: int = 1024):
         self.poses = np.empty((capacity, 7))
@@ -54,18 +61,22 @@ class _Tree:
         self.cost = np.empty(capacity)
         self.capacity = np.empty(capacity)
         self.dexterity = np.empty(capacity)
+        self.verified = np.zeros(capacity, dtype=bool)
+        self.alive = np.zeros(capacity, dtype=bool)
         self.children: list[list[int]] = []
         self.n = 0
+        self.pruned = 0
 
     def _grow(self) -> None:
         cap = self.poses.shape[0] * 2
-        for name in ("poses", "parent", "cost", "capacity", "dexterity"):
+        for name in self._ARRAYS:
             old = getattr(self, name)
-            new = np.empty((cap,) + old.shape[1:], dtype=old.dtype)
+            new = np.zeros((cap,) + old.shape[1:], dtype=old.dtype)
             new[: self.n] = old[: self.n]
             setattr(self, name, new)
 
-    def add(self, pose: NDArray[np.float64], parent: int, cost: float, cap: float, dex: float) -> int:
+    def add(self, pose: NDArray[np.float64], parent: int, cost: float, cap: float, dex: float,
+            verified: bool) -> int:
         if self.n == self.poses.shape[0]:
             self._grow()
         i = self.n
@@ -74,17 +85,27 @@ class _Tree:
         self.cost[i] = cost
         self.capacity[i] = cap
         self.dexterity[i] = dex
+        self.verified[i] = verified
+        self.alive[i] = True
         self.children.append([])
         if parent >= 0:
             self.children[parent].append(i)
         self.n += 1
         return i
 
-    def reparent(self, node: int, new_parent: int, new_cost: float) -> None:
+    def distances(self, pose: NDArray[np.float64], w: float) -> NDArray[np.float64]:
+        """Pose-metric distance of every node to ``pose``; inf for pruned nodes."""
+        d = pose_distance(self.poses[: self.n], pose, w)
+        if self.pruned:
+            d[~self.alive[: self.n]] = math.inf
+        return d
+
+    def reparent(self, node: int, new_parent: int, new_cost: float, verified: bool = True) -> None:
         old = int(self.parent[node])
         if old >= 0:
             self.children[old].remove(node)
         self.parent[node] = new_parent
+        self.verified[node] = verified
         self.children[new_parent].append(node)
         delta = new_cost - self.cost[node]
         stack = [node]
@@ -93,6 +114,20 @@ class _Tree:
             self.cost[k] += delta
             stack.extend(self.children[k])
 
+    def prune(self, node: int) -> None:
+        """Remove ``node`` and its subtree (the edge into ``node`` is invalid)."""
+        parent = int(self.parent[node])
+        if parent >= 0:
+            self.children[parent].remove(node)
+        stack = [node]
+        while stack:
+            k = stack.pop()
+            if self.alive[k]:
+                self.alive[k] = False
+                self.pruned += 1
+            stack.extend(self.children[k])
+            self.children[k] = []
+
     def path_to(self, node: int) -> list[int]:
         out = []
         while node >= 0:
@@ -100,9 +135,54 @@ class _Tree:
             node = int(self.parent[node])
         return out[::-1]
 
+    @property
+    def size(self) -> int:
+        return self.n - self.pruned
+
     def snapshot(self, goal: int, rewires: int) -> TreeSnapshot:
+        """The live nodes, renumbered in insertion order (parents remapped)."""
         n = self.n
-        return TreeSnapshot(self.poses[:n].copy(), self.parent[:n].copy(), self.cost[:n].copy(), goal, rewires)
+        keep = np.flatnonzero(self.alive[:n])
+        new_index = np.full(n, -1, dtype=np.int64)
+        new_index[keep] = np.arange(keep.size)
+        par = self.parent[keep]
+        parents = np.where(par >= 0, new_index[np.maximum(par, 0)], -1)
+        g = int(new_index[goal]) if goal >= 0 else -1
+        return TreeSnapshot(self.poses[keep].copy(), parents, self.cost[keep].copy(), g, rewires)
+
+
+class _SampleQueue:
+    """Valid X_rand candidates drawn and checked in batches (one collision + one margin call).
+
+    The AFG law does not depend on the tree, so candidates can be drawn ahead; a seeded run
+    stays reproducible because the draws happen in the same order whatever the timing.
+    """
+
+    def __init__(self, sampler: AfgSampler, vm: ValidityModel, batch: int, max_tries: int):
+        self.sampler = sampler
+        self.vm = vm
+        self.batch = batch
+        self.max_tries = max_tries
+        self._rows: NDArray[np.float64] = np.empty((0, 7))
+        self._next = 0
+        self.drawn = 0
+
+    def pop(self) -> NDArray[np.float64] | None:
+        """The next valid sample, or None after ``max_tries`` candidates without one."""
+        tries = 0
+        while self._next >= self._rows.shape[0]:
+            if tries >= self.max_tries:
+                return None
+            k = min(self.batch, self.max_tries - tries)
+            cand = self.sampler.draw(k)
+            tries += k
+            self.drawn += k
+            ok, _, _ = self.vm.check_states(cand)
+            self._rows = cand[ok]
+            self._next = 0
+        row = self._rows[self._next]
+        self._next += 1
+        return row
 
 
 def _path_length(poses: NDArray[np.float64]) -> float:
@@ -199,72 +279,32 @@ class AfgRrtStar:
         return PlanErrorCode.SUCCESS, "", (cap, dex)
 
     # ------------------------------------------------------------------ the search
-    def _edge(self, vm: ValidityModel, obj: Objective, tree: _Tree, i: int, pose: NDArray[np.float64],
-              cap: float, dex: float) -> EdgeEval:
-        e = vm.edge_margins(tree.poses[i], pose, (tree.capacity[i], tree.dexterity[i], cap, dex))
-        e.cost = obj.edge_cost(e.arc, e.capacity, e.dexterity)
-        return e
-
-    def _sample_and_steer(self, vm: ValidityModel, obj: Objective, tree: _Tree, sampler: AfgSampler):
-        """Steps 1-3: a valid X_rand, X_nearest, X_new and the margins of the edge to X_new.
-
-        Returns ``(x_new, nearest, edge, γC_new, γD_new)`` or None when this iteration adds
-        nothing (no valid sample within the tries, or X_new / its margins invalid). The margin
-        checks of X_rand, X_new and the edge share one call (computed speculatively).
-        """
+    def _steer(self, tree: _Tree, x_rand: NDArray[np.float64]) -> tuple[int, NDArray[np.float64] | None]:
+        """Step 2-3: X_nearest and X_new = Transition(X_nearest, X_rand) (None if X_rand is a node)."""
         cfg = self.config
-        tries = 0
-        while tries < cfg.sample_max_tries:
-            k = min(cfg.sample_batch, cfg.sample_max_tries - tries)
-            cand = sampler.draw(k)
-            tries += k
-            idx = np.flatnonzero(vm.inside_frame(cand))
-            if idx.size:
-                idx = idx[vm.collision_free(cand[idx])]
-            for i in idx:
-                x_rand = cand[i]
-                n = tree.n
-                d_all = pose_distance(tree.poses[:n], x_rand, cfg.angle_weight)
-                nearest = int(np.argmin(d_all))
-                dist = float(d_all[nearest])
-                x_new = None
-                if dist > 1e-12:
-                    frac = cfg.transition_ratio
-                    step = frac * dist
-                    if step < cfg.min_step:
-                        frac = min(1.0, cfg.min_step / dist)
-                    elif cfg.max_step and step > cfg.max_step:
-                        frac = cfg.max_step / dist
-                    x_new = transition(tree.poses[nearest], x_rand, frac)
-                    if not (vm.inside_frame(x_new[None])[0] and vm.collision_free(x_new[None])[0]):
-                        x_new = None
-                if x_new is None:
-                    c, _ = vm.margins(x_rand[None])
-                    if c[0] >= vm.capacity_threshold:
-                        return None                  # valid sample, but no valid step from it
-                    continue
-                edge_list = [(tree.poses[nearest], x_new, (tree.capacity[nearest], tree.dexterity[nearest],
-                                                           0.0, 0.0))]
-                evals, (c, d) = vm.edges_margins(edge_list, np.stack([x_rand, x_new]))
-                if c[0] < vm.capacity_threshold:
-                    continue                         # X_rand not wrench feasible: reject, draw on
-                if c[1] < vm.capacity_threshold:
-                    return None
-                e = evals[0]
-                e.capacity[-1], e.dexterity[-1] = c[1], d[1]
-                e.margins_ok = bool(np.all(e.capacity >= vm.capacity_threshold))
-                e.cost = obj.edge_cost(e.arc, e.capacity, e.dexterity)
-                return x_new, nearest, e, float(c[1]), float(d[1])
-        return None
+        d_all = tree.distances(x_rand, cfg.angle_weight)
+        nearest = int(np.argmin(d_all))
+        dist = float(d_all[nearest])
+        if dist <= 1e-12:
+            return nearest, None
+        frac = cfg.transition_ratio
+        step = frac * dist
+        if step < cfg.min_step:
+            frac = min(1.0, cfg.min_step / dist)
+        elif cfg.max_step and step > cfg.max_step:
+            frac = cfg.max_step / dist
+        return nearest, transition(tree.poses[nearest], x_rand, frac)
 
     def _search(self, start, goal, start_m, goal_m, vm: ValidityModel, obj: Objective,
                 rng: np.random.Generator, time_limit: float, anytime: bool,
                 progress: ProgressFn | None, should_stop: Callable[[], bool] | None):
         cfg = self.config
         w = cfg.angle_weight
+        lazy = cfg.lazy_motion_checks
         tree = _Tree()
-        tree.add(start, -1, 0.0, float(start_m[0]), float(start_m[1]))
+        tree.add(start, -1, 0.0, float(start_m[0]), float(start_m[1]), True)
         sampler = AfgSampler(vm.lo, vm.hi, goal, cfg, rng)
+        queue = _SampleQueue(sampler, vm, cfg.sample_batch, cfg.sample_max_tries)
         goal_idx = -1
         rewires = 0
         iterations = 0
@@ -276,20 +316,46 @@ class AfgRrtStar:
             return (float(np.linalg.norm(pose[:3] - goal[:3])) < cfg.goal_tolerance
                     and float(rotation_angle(pose[3:], goal[3:])) < cfg.goal_angle_tolerance)
 
+        pending: list[int] = []                # lazy mode: nodes whose edge is not motion-checked yet
+
+        def verify(nodes: NDArray[np.int64]) -> None:
+            """Lazy mode: motion-check the edges into ``nodes`` in one batch; prune the subtree
+            below each edge that fails (the goal may go with it)."""
+            nonlocal goal_idx
+            todo = nodes[tree.alive[nodes] & ~tree.verified[nodes]]
+            if todo.size == 0:
+                return
+            ok = vm.motions_valid(tree.poses[tree.parent[todo]], tree.poses[todo])
+            tree.verified[todo[ok]] = True
+            for k in todo[~ok]:
+                if tree.alive[k]:
+                    tree.prune(int(k))
+            if goal_idx >= 0 and not tree.alive[goal_idx]:
+                goal_idx = -1
+
+        def verify_goal_path() -> None:
+            verify(np.asarray(tree.path_to(goal_idx), dtype=np.int64))
+
         def try_goal(node: int) -> None:
             nonlocal goal_idx
             if node == goal_idx or not in_goal_region(tree.poses[node]):
                 return
-            e = self._edge(vm, obj, tree, node, goal, gc, gd)
+            _, _, (e,), _ = vm.star_edges(tree.poses[node][None], tree.capacity[node:node + 1],
+                                          tree.dexterity[node:node + 1], goal)
+            e.capacity[-1], e.dexterity[-1] = gc, gd
+            e.margins_ok = bool(np.all(e.capacity >= vm.capacity_threshold))
+            e.cost = obj.edge_cost(e.arc, e.capacity, e.dexterity)
             c = tree.cost[node] + e.cost
             if not e.margins_ok or (goal_idx >= 0 and c >= tree.cost[goal_idx]):
                 return
-            if not vm.edge_collision_free(e, tree.poses[node], goal):
+            if not lazy and not vm.edge_collision_free(e, tree.poses[node], goal):
                 return
             if goal_idx < 0:
-                goal_idx = tree.add(goal, node, c, gc, gd)
+                goal_idx = tree.add(goal, node, c, gc, gd, not lazy)
             else:
-                tree.reparent(goal_idx, node, c)
+                tree.reparent(goal_idx, node, c, not lazy)
+            if lazy:
+                verify_goal_path()
 
         try_goal(0)
         while goal_idx < 0 or anytime:
@@ -300,63 +366,90 @@ class AfgRrtStar:
                 break
             if progress is not None and now >= next_progress:
                 next_progress = now + 0.5
-                progress({"iterations": iterations, "tree_size": tree.n,
+                progress({"iterations": iterations, "tree_size": tree.size,
                           "best_cost": float(tree.cost[goal_idx]) if goal_idx >= 0 else math.inf,
                           "elapsed": now - t0})
             iterations += 1
-            step_out = self._sample_and_steer(vm, obj, tree, sampler)
-            if step_out is None:
+            # 1. a valid X_rand (frame, collision, γC; drawn and checked in batches)
+            x_rand = queue.pop()
+            if x_rand is None:
                 continue
-            x_new, nearest, e_near, c_new, d_new = step_out
-            # 4. choose parent (lazy), margins of every edge that may matter in one call
-            n = tree.n
-            d_new_all = pose_distance(tree.poses[:n], x_new, w)
-            neighbours = np.flatnonzero(d_new_all <= cfg.neighbor_radius)
-            neighbours = neighbours[neighbours != nearest]
-            bounds = tree.cost[neighbours] + obj.lower_bound(d_new_all[neighbours])
-            near_cost = tree.cost[nearest] + e_near.cost if e_near.margins_ok else math.inf
-            lb_new = min(near_cost, float(bounds.min()) if bounds.size else math.inf)
-            parent_cand = bounds < near_cost
-            rewire_cand = (lb_new + obj.lower_bound(d_new_all[neighbours]) < tree.cost[neighbours]) \
-                & (neighbours != 0)
-            todo = neighbours[parent_cand | rewire_cand]
-            edges: dict[int, EdgeEval] = {nearest: e_near}
-            if todo.size:
-                evals, _ = vm.edges_margins(
-                    [(tree.poses[j], x_new, (tree.capacity[j], tree.dexterity[j], c_new, d_new)) for j in todo])
-                for j, e in zip(todo, evals):
+            # 2-3. X_nearest, X_new; the frame is convex and both ends are inside, so X_new is too
+            nearest, x_new = self._steer(tree, x_rand)
+            if x_new is None or not vm.collision_free(x_new[None])[0]:
+                continue
+            # 4. neighbours; margins of X_new and of every candidate edge in one call
+            d_new_all = tree.distances(x_new, w)
+            near = np.flatnonzero(d_new_all <= cfg.neighbor_radius)
+            cand = near if np.any(near == nearest) else np.append(near, nearest)
+            c_new, d_new, evals, _ = vm.star_edges(tree.poses[cand], tree.capacity[cand],
+                                                   tree.dexterity[cand], x_new)
+            if c_new < vm.capacity_threshold:
+                continue
+            edges: dict[int, EdgeEval] = {}
+            for j, e in zip(cand, evals):
+                if e.margins_ok:
                     e.cost = obj.edge_cost(e.arc, e.capacity, e.dexterity)
                     edges[int(j)] = e
-            order = sorted(((tree.cost[j] + e.cost, j) for j, e in edges.items() if e.margins_ok))
-            best_parent, best_cost = -1, math.inf
-            for c, j in order:
-                if vm.edge_collision_free(edges[j], tree.poses[j], x_new):
-                    best_parent, best_cost = j, float(c)
-                    break
-            if best_parent < 0:
+            if not edges:
                 continue
-            new = tree.add(x_new, best_parent, best_cost, c_new, d_new)
-            # 5. rewire (lazy); the new node's cost is final here
-            for k in neighbours[rewire_cand]:
-                k = int(k)
-                e = edges.get(k)
-                if k == best_parent or e is None or not e.margins_ok:
+            order = sorted((float(tree.cost[j] + e.cost), j) for j, e in edges.items())
+            # choose parent: the cheapest candidate whose motion is valid (lazy: the cheapest)
+            best_parent, best_cost = -1, math.inf
+            if lazy:
+                best_cost, best_parent = order[0]
+            else:
+                best_parent, best_cost = self._first_valid(vm, tree, edges, order, x_new)
+                if best_parent < 0:
                     continue
-                c = best_cost + e.cost                      # the edge cost is symmetric
-                if c >= tree.cost[k]:
-                    continue
-                if not vm.edge_collision_free(e, tree.poses[k], x_new):
-                    continue
-                tree.reparent(k, new, c)
-                rewires += 1
+            new = tree.add(x_new, best_parent, best_cost, c_new, d_new, not lazy)
+            if lazy:
+                pending.append(new)
+            # 5. rewire the neighbours through X_new (the edge cost is symmetric)
+            rewire = [(best_cost + edges[k].cost, k) for k in map(int, near)
+                      if k in edges and k != best_parent and k != 0
+                      and best_cost + edges[k].cost < tree.cost[k]]
+            if rewire and not lazy:
+                ks = np.array([k for _, k in rewire])
+                free = vm.motions_valid(np.repeat(x_new[None], ks.size, axis=0), tree.poses[ks])
+                rewire = [r for r, f in zip(rewire, free) if f]
+            for c, k in rewire:
+                if c < tree.cost[k]:            # an earlier rewire in this loop may have lowered it
+                    tree.reparent(k, new, c, not lazy)
+                    rewires += 1
+                    if lazy:
+                        pending.append(k)
             # 6. goal region
             try_goal(new)
+            if lazy and len(pending) >= cfg.motion_check_batch:
+                # a periodic batch keeps a bad edge from carrying a large subtree for long
+                verify(np.asarray(pending, dtype=np.int64))
+                pending.clear()
+            if lazy and goal_idx >= 0 and rewire and anytime:
+                verify_goal_path()
         elapsed = time.perf_counter() - t0
         if progress is not None:
-            progress({"iterations": iterations, "tree_size": tree.n,
+            progress({"iterations": iterations, "tree_size": tree.size,
                       "best_cost": float(tree.cost[goal_idx]) if goal_idx >= 0 else math.inf,
                       "elapsed": elapsed, "done": True})
         return tree, goal_idx, iterations, rewires, elapsed
+
+    @staticmethod
+    def _first_valid(vm: ValidityModel, tree: _Tree, edges: dict[int, EdgeEval],
+                     order: list[tuple[float, int]], x_new: NDArray[np.float64]) -> tuple[int, float]:
+        """Eager mode: the cheapest parent whose motion to X_new is valid, checking the
+        cheapest first and then the rest in one batch. ``(-1, inf)`` when none is."""
+        c0, j0 = order[0]
+        if vm.edge_collision_free(edges[j0], tree.poses[j0], x_new):
+            return j0, c0
+        rest = np.array([j for _, j in order[1:]], dtype=np.int64)
+        if rest.size == 0:
+            return -1, math.inf
+        free = vm.motions_valid(tree.poses[rest], np.repeat(x_new[None], rest.size, axis=0))
+        for (c, j), f in zip(order[1:], free):
+            if f:
+                return j, c
+        return -1, math.inf
 
     # ------------------------------------------------------------------ public API
     def plan(self, start: ArrayLike, goal: ArrayLike, *, seed: int | None = None,
@@ -422,7 +515,7 @@ class AfgRrtStar:
             start, goal, (cap[0], dex[0]), (cap[1], dex[1]), vm, obj, rng, time_limit, anytime,
             progress, should_stop)
         stats.iterations = iterations
-        stats.tree_size = tree.n
+        stats.tree_size = tree.size
         stats.planning_time = planning_time
         snapshot = tree.snapshot(goal_idx, rewires)
 
@@ -436,7 +529,7 @@ class AfgRrtStar:
             why = "time limit" if planning_time >= time_limit else "iteration limit or stop request"
             return fail(PlanErrorCode.NO_PATH_FOUND,
                         f"no path found within the {why} ({iterations} iterations, {planning_time:.3g} s, "
-                        f"tree of {tree.n} nodes)", tree=snapshot)
+                        f"tree of {tree.size} nodes)", tree=snapshot)
         raw = tree.poses[tree.path_to(goal_idx)].copy()
         stats.best_cost = float(tree.cost[goal_idx])
         stats.raw_path_nodes = raw.shape[0]

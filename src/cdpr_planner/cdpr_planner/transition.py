@@ -81,6 +81,20 @@ def interpolate(pose_from: ArrayLike, pose_to: ArrayLike, fractions: ArrayLike) 
     return out
 
 
+def interpolate_rows(starts: ArrayLike, ends: ArrayLike, fractions: ArrayLike) -> NDArray[np.float64]:
+    """Row-wise :func:`interpolate`: pose ``k`` on the motion ``starts[k] -> ends[k]`` at
+    ``fractions[k]``; all three have R rows. ``(R, 7)``. Used to sample many edges in one go."""
+    a = np.asarray(starts, dtype=np.float64)
+    b = np.asarray(ends, dtype=np.float64)
+    t = np.asarray(fractions, dtype=np.float64)
+    out = np.empty((t.shape[0], 7))
+    if t.shape[0] == 0:
+        return out
+    out[:, :3] = a[:, :3] + t[:, None] * (b[:, :3] - a[:, :3])
+    out[:, 3:] = slerp(a[:, 3:], b[:, 3:], t)
+    return out
+
+
 def rotation_angle(q1: ArrayLike, q2: ArrayLike) -> NDArray[np.float64]:
     """Angle [rad] in [0, π] of the rotation taking ``q1`` to ``q2`` (broadcasting)."""
     a = np.asarray(q1, dtype=np.float64)

@@ -18,7 +18,7 @@ from typing import Any, Callable, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from .transition import edge_fractions, interpolate
+from .transition import edge_fractions, interpolate, interpolate_rows, pose_distance
 
 StateFn = Callable[[NDArray[np.float64]], NDArray[np.bool_]]
 MotionFn = Callable[[NDArray[np.float64], NDArray[np.float64]], bool]
@@ -192,6 +192,42 @@ class ValidityModel:
             out.append(EdgeEval(length=length, arc=fr * length, capacity=c, dexterity=d,
                                 margins_ok=bool(np.all(c >= self.capacity_threshold))))
         return out, (c_all[o:o + n_extra], d_all[o:o + n_extra])
+
+    def star_edges(self, sources: NDArray[np.float64], source_capacity: NDArray[np.float64],
+                   source_dexterity: NDArray[np.float64], target: NDArray[np.float64],
+                   extra: NDArray[np.float64] | None = None
+                   ) -> tuple[float, float, list[EdgeEval], tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """Margins at ``target`` and along every edge ``sources[j] -> target``, in ONE margin call.
+
+        ``sources (J, 7)`` with known margins ``source_capacity/dexterity (J,)``; edges are
+        sampled ≤ ``edge_resolution`` apart (pose metric), as :meth:`edge_margins` does.
+        Returns ``(γC_target, γD_target, edges, (γC, γD) at extra)``. One call matters: the
+        margin model's fixed cost per call is worth tens of poses.
+        """
+        j_count = sources.shape[0]
+        lengths = pose_distance(sources, target, self.angle_weight) if j_count else np.empty(0)
+        nseg = np.maximum(1, np.ceil(lengths / self.edge_resolution - 1e-12)).astype(np.int64)
+        inner = nseg - 1
+        owner = np.repeat(np.arange(j_count), inner)
+        starts = np.concatenate([[0], np.cumsum(inner)[:-1]]) if j_count else np.empty(0, dtype=np.int64)
+        k = np.arange(owner.shape[0]) - np.repeat(starts, inner) + 1
+        frac = k / np.repeat(nseg, inner)
+        pts = interpolate_rows(sources[owner], np.broadcast_to(target, (owner.shape[0], 7)), frac)
+        n_extra = 0 if extra is None else extra.shape[0]
+        parts = [target[None], pts] + ([extra] if extra is not None else [])
+        c_all, d_all = self.margins(np.concatenate(parts))
+        ct, dt = float(c_all[0]), float(d_all[0])
+        out = []
+        o = 1
+        for j in range(j_count):
+            m = int(inner[j])
+            c = np.concatenate([[source_capacity[j]], c_all[o:o + m], [ct]])
+            d = np.concatenate([[source_dexterity[j]], d_all[o:o + m], [dt]])
+            o += m
+            arc = np.arange(m + 2) * (lengths[j] / nseg[j])
+            out.append(EdgeEval(length=float(lengths[j]), arc=arc, capacity=c, dexterity=d,
+                                margins_ok=bool(np.all(c >= self.capacity_threshold))))
+        return ct, dt, out, (c_all[o:o + n_extra], d_all[o:o + n_extra])
 
     def edge_collision_free(self, edge: EdgeEval, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
         if edge.collision_free is None:

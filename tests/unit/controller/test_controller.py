@@ -151,16 +151,45 @@ def test_violent_lift_raises_over_tension(robot, start_pose, config):
 
 
 def test_commanding_a_cable_shorter_raises_over_tension(robot, loose_config):
-    """This suspended robot cannot raise its internal tension much (its tension null space
-    is a crossed-pair twist), so shortening one cable at the default t_max = 86 N slackens
-    its crossed partner first (see docs/controller.md). With t_max = 25 N the shortened
-    cable itself is over-tensioned."""
+    """Shortening cable_3 of this suspended robot with the platform held still can only change
+    the tensions along the null space of W (the weight does not change), and that null space
+    pairs cable_3 with its crossed partner: the pull on 3 *and* 7 rises while 1 and 5 slacken
+    by about as much. At t_max = 86 N cables 1 and 5 go slack long before (≈ 14 N rest
+    tensions); with t_max lowered to 25 N the rising pair is over-tensioned first.
+
+    Oracle, independent of the simulator: the quasi-static tension change Δt = N α with
+    N α = K (J Δx − Δλ) (W Δt = 0, K = diag(EA/λ)), solved for (α, Δx) from the *measured*
+    encoder changes Δλ with the model's Jacobian and the null space of its wrench matrix."""
     low = replace(robot, t_max=25.0)
     pose = pose_from_xyz_yaw(np.array([1.8, 2.1, 1.2]))
-    res = run_trajectory(low, None, _with_cable_ramp(low, pose, cable=2, delta=-0.01), loose_config, compare=False)
+    tr = _with_cable_ramp(low, pose, cable=2, delta=-0.01)
+    res = run_trajectory(low, None, tr, loose_config, compare=False)
     assert res.faults[0].code == OVER_TENSION
-    assert res.faults[0].subject == "cable_3"
     assert res.faults[0].value > 25.0
+    fault_t = res.faults[0].time
+    # oracle: null space of W at the pose, cable stiffness EA/λ at the logged rest state
+    w = robot.wrench_matrix(pose)[0]
+    null = np.linalg.svd(w)[2][6:].T                          # (8, 2)
+    ea = loose_config.prototype.cable_ea
+    stiff = np.diag(ea / res.log_lengths[0])
+    a = np.hstack([null, -stiff @ robot.jacobian(pose)[0]])   # unknowns (α, Δx)
+    before = np.flatnonzero(res.log_times < fault_t - 0.005)
+    for k in before[10::10]:
+        dlam = res.log_lengths[k] - res.log_lengths[0]
+        sol = np.linalg.lstsq(a, -stiff @ dlam, rcond=None)[0]
+        predicted = null @ sol[:2]
+        np.testing.assert_allclose(res.log_tensions[k] - res.log_tensions[0], predicted, atol=0.5)
+    # per mm of shortening of cable_3 alone: which cables rise (the pair 3/7) and which fall (1/5)
+    unit = np.zeros(8)
+    unit[2] = -1e-3
+    per_mm = null @ np.linalg.lstsq(a, -stiff @ unit, rcond=None)[0][:2]
+    rising = {f"cable_{i + 1}" for i in np.flatnonzero(per_mm > 1.0)}
+    assert "cable_3" in rising and len(rising) == 2             # the shortened cable and its partner
+    assert res.faults[0].subject in rising
+    last = res.log_tensions[before[-1]]
+    assert all(last[int(c.split("_")[1]) - 1] > 23.0 for c in rising)   # both near the limit
+    falling = np.flatnonzero(per_mm < -1.0)
+    assert falling.size == 2 and np.all(last[falling] < res.log_tensions[0][falling] - 8.0)
     # motion stopped: the commanded shortening was frozen before its full 1 cm
     assert res.log_lengths[-1, 2] > res.log_lengths[0, 2] - 0.0095
 
