@@ -5,6 +5,7 @@ Prints a markdown table and writes bench/results/bench_collision.json. One core:
 are pinned to 1 before numpy is imported. Poses: uniform in the frame (z 0.1..2.0 m) with
 yaw in [-0.5, 0] rad ("valid-ish": the robot's own cables allow that yaw range); motions:
 0.15 m long from such poses, with a yaw change in [-0.15, 0.15] rad (half of them) or none.
+Single-call rows time one Python call per pose/motion (the planner's inner loop).
 """
 from __future__ import annotations
 
@@ -79,17 +80,27 @@ def main() -> None:
     ok1, dt = timed(lambda: [scene.motion_valid(x, y) for x, y in zip(a[:ns], b[:ns])], 1.0 if quick else 3.0)
     rows.append(dict(check="motion_valid (one per call, 0.15 m)", n=ns, per_s=ns / dt, valid_fraction=float(np.mean(ok1)),
                      us_each=1e6 * dt / ns))
+    for label, sel in (("translation only", ~rot), ("with yaw change", rot)):
+        xa, xb = a[sel][:ns], b[sel][:ns]
+        okk, dt = timed(lambda: [scene.motion_valid(x, y) for x, y in zip(xa, xb)], 1.0 if quick else 3.0)
+        rows.append(dict(check=f"motion_valid (one per call, {label})", n=len(xa), per_s=len(xa) / dt,
+                         valid_fraction=float(np.mean(okk)), us_each=1e6 * dt / len(xa)))
     # free-space motions: the planner's common case once a state is valid
     va = a[ok][:ns]
     vb = b[ok][:ns]
     if len(va):
         _, dt = timed(lambda: [scene.motion_valid(x, y) for x, y in zip(va, vb)], 1.0 if quick else 3.0)
         rows.append(dict(check="motion_valid (valid motions only)", n=len(va), per_s=len(va) / dt, us_each=1e6 * dt / len(va)))
+    narrow = Scene.load("narrow_passage", scene.robot)
+    okn, dt = timed(lambda: [narrow.motion_valid(x, y) for x, y in zip(a[:ns], b[:ns])], 1.0 if quick else 3.0)
+    rows.append(dict(check="motion_valid (one per call, narrow_passage)", n=ns, per_s=ns / dt,
+                     valid_fraction=float(np.mean(okn)), us_each=1e6 * dt / ns))
     nc = 200 if quick else 1000
     _, dt = timed(lambda: scene.clearances(P[:nc]), 0.5)
     rows.append(dict(check="clearances (exact, per pose)", n=nc, per_s=nc / dt, us_each=1e6 * dt / nc))
-    goals = {"state_valid (batched)": 10000, "motion_valid (one per call, 0.15 m)": 2000,
-             "motion_valid_batch (0.15 m)": 2000}
+    # single calls: >= 2,000/s required, 4,000/s wanted for motions (planner inner loop)
+    goals = {"state_valid (batched)": 10000, "state_valid (one pose per call)": 10000,
+             "motion_valid (one per call, 0.15 m)": 2000, "motion_valid_batch (0.15 m)": 2000}
     print("| check | n | checks/s | µs each | valid fraction | goal |")
     print("|---|---|---|---|---|---|")
     for r in rows:

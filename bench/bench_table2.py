@@ -1,21 +1,35 @@
-"""Reproduce Table II of Mishra, Métillon, Caro (ICRA 2021): N seeded AFG-RRT* runs on icra2021.
+"""Reproduce Table II of Mishra, Métillon, Caro (ICRA 2021) on icra2021, with peers and acceptance.
 
-For each variant (AFG-RRT* combined = the paper; RRT* with uniform sampling; AFG-RRT* with the
-`length` objective) and the same seeds and time budget: mean / max / std of the path-mean γC,
-γD, γ (along the smoothed path), iterations and end-to-end time (plan + post-process + timing),
-plus median / p95 time and the success rate, beside the paper's values. Runs are spread over
-2 processes. OMPL peers (RRTstar, InformedRRTstar, BITstar) are listed as skipped when the
-`ompl` package is not importable (adapters not written yet, see docs/planner.md).
+Planners, same scenario, same seeds (1..N), same time budget, first-solution mode:
 
-    python bench/bench_table2.py [--runs N] [--quick] [--time-limit S] [--scenario NAME]
+* ``afg_rrt_star`` — AFG-RRT*, combined objective γ = γC + γD (the paper's planner);
+* ``rrt_star_uniform`` — the same RRT* with uniform sampling (no AFG);
+* ``afg_rrt_star_length`` — AFG-RRT* with the ``length`` objective;
+* ``ompl_RRTstar``, ``ompl_InformedRRTstar``, ``ompl_BITstar`` — OMPL's planners (PyPI ``ompl``)
+  given our validity checker, motion validator and margin cost (``bench/_planner_ompl.py``;
+  one seeded trial per fresh process), skipped with a note when ``ompl`` is not importable.
+
+Every run is end-to-end (plan + post-process + timing; the same post-processing for all). Per
+planner: success rate; mean / max / std of path-mean γC, γD, γ (along the smoothed path),
+iterations and time, beside the paper's values; median / p95 time; path length.
+
+Acceptance (issue 5): the smoothed paths of ``afg_rrt_star`` for seeds 1..``--recheck-seeds``
+(20) are resampled at ≤ 5 mm and re-checked independently (``tests/unit/planner/path_recheck.py``:
+``Scene.state_valid``, the brute-force collision oracle, γC ≥ 0, frame); median end-to-end ≤ 1 s
+and p95 ≤ 3 s are reported as pass/fail.
+
+    python bench/bench_table2.py [--runs N] [--peer-runs M] [--quick] [--time-limit S]
+                                 [--workers W] [--recheck-seeds K] [--scenario NAME]
 
 Writes bench/results/table2.json and bench/results/table2.md.
 """
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
+import multiprocessing as mp
 import os
 import sys
 import time
@@ -25,11 +39,11 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-for sub in ("src/cdpr_model", "src/cdpr_planner"):
+for sub in ("src/cdpr_model", "src/cdpr_planner", "bench"):
     if str(REPO / sub) not in sys.path:
         sys.path.insert(0, str(REPO / sub))
 
-PAPER = {  # Table II: mean, max, std
+PAPER = {  # Table II: mean, max, std (MATLAB, 1.8 GHz i7)
     "gamma_c": (0.5542, 0.7122, 0.1104),
     "gamma_d": (0.6934, 0.8237, 0.0978),
     "gamma": (1.0941, 1.4277, 0.1507),
@@ -42,108 +56,241 @@ VARIANTS = {
     "rrt_star_uniform": {"sampler": "uniform", "objective": "combined"},
     "afg_rrt_star_length": {"sampler": "afg", "objective": "length"},
 }
+GOAL_MEDIAN_S, GOAL_P95_S = 1.0, 3.0
 
 _STATE: dict = {}
+
+
+def _load_recheck():
+    """tests/unit/planner/path_recheck.py (the independent re-check shared with the tests)."""
+    name = "_path_recheck"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, REPO / "tests/unit/planner/path_recheck.py")
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+    return sys.modules[name]
 
 
 def _init(scenario: str) -> None:
     from cdpr_model import RobotModel
     from cdpr_model.scene import Scene
-    robot = RobotModel.default()
-    _STATE["robot"] = robot
-    _STATE["scene"] = Scene.load(scenario, robot)
-
-
-def _run(job: tuple[str, int, float]) -> dict:
     from cdpr_planner import AfgRrtStar, PlannerConfig
-    variant, seed, time_limit = job
+    robot = RobotModel.default()
+    scene = Scene.load(scenario, robot)
+    _STATE["robot"], _STATE["scene"] = robot, scene
+    # warm-up (lazy imports, first-call caches) so that seed 1 is timed like the others
+    AfgRrtStar(robot, scene, PlannerConfig(max_iterations=30)).plan(scene.start, scene.goal, seed=10 ** 6)
+
+
+def _run(job: tuple[str, int, float, bool]) -> dict:
+    """One AFG-RRT*-family run; keeps the smoothed path when ``keep_path`` (for the re-check)."""
+    from cdpr_planner import AfgRrtStar, PlannerConfig
+    variant, seed, time_limit, keep_path = job
     opts = VARIANTS[variant]
     robot, scene = _STATE["robot"], _STATE["scene"]
     cfg = PlannerConfig(sampler=opts["sampler"], time_limit=time_limit)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=seed, objective=opts["objective"])
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    st = res.stats
     out = {"variant": variant, "seed": seed, "success": bool(res.success), "error_code": int(res.error_code),
-           "message": res.message, "time_s": wall, "iterations": int(res.stats.iterations)}
+           "message": res.message, "time_s": wall, "cpu_s": cpu, "iterations": int(st.iterations),
+           "planning_time": st.planning_time, "postprocess_time": st.postprocess_time,
+           "timing_time": st.timing_time, "tree_size": int(st.tree_size), "motion_checks": int(st.motion_checks),
+           "state_checks": int(st.state_checks), "margin_evaluations": int(st.margin_evaluations)}
     if res.success:
         m = res.margins
-        out.update(gamma_c=float(np.mean(m.capacity)), gamma_d=float(np.mean(m.dexterity)),
-                   gamma=float(np.mean(np.asarray(m.capacity) + np.asarray(m.dexterity))),
-                   path_length=float(res.stats.path_length), duration=float(res.stats.trajectory_duration),
-                   planning_time=res.stats.planning_time, postprocess_time=res.stats.postprocess_time,
-                   timing_time=res.stats.timing_time)
+        cap, dex = np.asarray(m.capacity, dtype=float), np.asarray(m.dexterity, dtype=float)
+        out.update(gamma_c=float(cap.mean()), gamma_d=float(dex.mean()), gamma=float((cap + dex).mean()),
+                   min_capacity=float(cap.min()), path_length=float(st.path_length),
+                   raw_path_length=float(st.raw_path_length), raw_path_nodes=int(st.raw_path_nodes),
+                   duration=float(st.trajectory_duration), best_cost=float(st.best_cost))
+        if keep_path:
+            out["smoothed_path"] = res.smoothed_path
     return out
+
+
+def _recheck(job: tuple[np.ndarray, int]) -> dict:
+    path, oracle_stride = job
+    rc = _load_recheck()
+    robot, scene = _STATE["robot"], _STATE["scene"]
+    t0 = time.perf_counter()
+    dense = rc.dense_samples(path, 0.005)
+    full = rc.recheck_path(robot, scene, dense, step=1.0, use_oracle=False)
+    orc = rc.recheck_path(robot, scene, dense[::oracle_stride], step=1.0, use_oracle=True)
+    return {"samples": full.samples, "oracle_samples": orc.samples, "state_invalid": full.state_invalid,
+            "capacity_negative": full.capacity_negative, "outside_frame": full.outside_frame,
+            "oracle_invalid": orc.oracle_invalid, "oracle_undecided": orc.oracle_undecided,
+            "min_capacity": full.min_capacity, "min_oracle_margin": orc.min_oracle_margin,
+            "passed": bool(full.passed and orc.oracle_invalid == 0), "seconds": time.perf_counter() - t0}
+
+
+def _run_peer(job: tuple[str, int, float, str]) -> dict:
+    import _planner_ompl as po
+    name, seed, time_limit, scenario = job
+    row = po.run_peer(name, seed, time_limit, scenario)
+    row.pop("smoothed_path", None)
+    return row
+
+
+def _stats(vals: np.ndarray) -> dict:
+    if vals.size == 0:
+        return {"mean": math.nan, "max": math.nan, "std": math.nan}
+    return {"mean": float(vals.mean()), "max": float(vals.max()),
+            "std": float(vals.std(ddof=1)) if vals.size > 1 else 0.0}
 
 
 def _summary(rows: list[dict]) -> dict:
     ok = [r for r in rows if r["success"]]
-    s: dict = {"runs": len(rows), "success_rate": len(ok) / max(1, len(rows))}
-    for key in ("gamma_c", "gamma_d", "gamma", "iterations", "time_s"):
-        vals = np.array([r[key] for r in ok], dtype=float)
-        s[key] = ({"mean": float(vals.mean()), "max": float(vals.max()), "std": float(vals.std(ddof=1)) if vals.size > 1 else 0.0}
-                  if vals.size else {"mean": math.nan, "max": math.nan, "std": math.nan})
-    times = np.array([r["time_s"] for r in rows], dtype=float)
+    s: dict = {"runs": len(rows), "successes": len(ok), "success_rate": len(ok) / max(1, len(rows))}
+    for key in ("gamma_c", "gamma_d", "gamma", "iterations", "time_s", "path_length", "planning_time",
+                "postprocess_time"):
+        s[key] = _stats(np.array([r[key] for r in ok if key in r], dtype=float))
+    times = np.array([r["time_s"] for r in rows], dtype=float)     # failures count with their time
     s["median_time_s"] = float(np.median(times)) if times.size else math.nan
     s["p95_time_s"] = float(np.percentile(times, 95)) if times.size else math.nan
+    cpu = np.array([r["cpu_s"] for r in rows if "cpu_s" in r], dtype=float)
+    s["median_cpu_s"] = float(np.median(cpu)) if cpu.size else math.nan
+    s["p95_cpu_s"] = float(np.percentile(cpu, 95)) if cpu.size else math.nan
     errors: dict[str, int] = {}
     for r in rows:
         if not r["success"]:
-            errors[r["message"][:120]] = errors.get(r["message"][:120], 0) + 1
+            key = r["message"][:100]
+            errors[key] = errors.get(key, 0) + 1
     s["failures"] = errors
     return s
 
 
-def _markdown(summary: dict, meta: dict) -> str:
-    lines = [f"# Table II reproduction — scenario `{meta['scenario']}`, {meta['runs']} runs, "
-             f"time limit {meta['time_limit']} s, {meta['workers']} processes", ""]
-    names = {"gamma_c": "γC", "gamma_d": "γD", "gamma": "γ", "iterations": "iterations", "time_s": "time [s]"}
-    head = "| metric | paper mean / max / std |" + "".join(f" {v} mean / max / std |" for v in summary) + ""
-    lines += [head, "|---|---|" + "---|" * len(summary)]
+def _fmt(x: dict, digits: int = 4) -> str:
+    return " / ".join("–" if not math.isfinite(x[k]) else f"{x[k]:.{digits}g}" for k in ("mean", "max", "std"))
+
+
+def _markdown(summary: dict, meta: dict, acceptance: dict) -> str:
+    lines = [f"# Table II reproduction — scenario `{meta['scenario']}`",
+             "",
+             f"{meta['runs']} seeded runs per AFG-RRT*-family planner, {meta['peer_runs']} per OMPL peer "
+             f"(seeds 1..N), time budget {meta['time_limit']:g} s, first-solution mode, {meta['workers']} "
+             f"processes, load average at start {meta['load_average']}; bench wall time {meta['wall_s']:.0f} s.",
+             "Times are end-to-end (plan + post-process + timing), wall clock. γ values are path means along the "
+             "smoothed path (the same post-processing for every planner).", ""]
+    names = {"gamma_c": "γC", "gamma_d": "γD", "gamma": "γ = γC + γD", "iterations": "iterations",
+             "time_s": "time [s]"}
+    cols = list(summary)
+    lines.append("| metric (mean / max / std) | paper | " + " | ".join(f"`{c}`" for c in cols) + " |")
+    lines.append("|---|---|" + "---|" * len(cols))
     for key, label in names.items():
         p = PAPER[key]
-        row = f"| {label} | {p[0]:.4g} / {p[1]:.4g} / {p[2]:.4g} |"
-        for v in summary.values():
-            x = v[key]
-            row += f" {x['mean']:.4g} / {x['max']:.4g} / {x['std']:.4g} |"
-        lines.append(row)
-    lines.append("| success rate | 100 % |" + "".join(f" {v['success_rate'] * 100:.0f} % |" for v in summary.values()))
-    lines.append("| median / p95 end-to-end time [s] | 826.8 / – |"
-                 + "".join(f" {v['median_time_s']:.3g} / {v['p95_time_s']:.3g} |" for v in summary.values()))
+        lines.append(f"| {label} | {p[0]:.4g} / {p[1]:.4g} / {p[2]:.4g} | "
+                     + " | ".join(_fmt(summary[c][key]) for c in cols) + " |")
+    lines.append("| path length [m] | – | " + " | ".join(_fmt(summary[c]["path_length"]) for c in cols) + " |")
+    lines.append("| success rate | 100 % | " + " | ".join(
+        f"{summary[c]['success_rate'] * 100:.0f} % ({summary[c]['successes']}/{summary[c]['runs']})" for c in cols) + " |")
+    lines.append("| median / p95 time [s] | 826.8 / – | " + " | ".join(
+        f"{summary[c]['median_time_s']:.3g} / {summary[c]['p95_time_s']:.3g}" for c in cols) + " |")
+    lines.append("| median / p95 CPU time [s] | – | " + " | ".join(
+        f"{summary[c]['median_cpu_s']:.3g} / {summary[c]['p95_cpu_s']:.3g}" for c in cols) + " |")
+    lines.append("")
+    lines.append("CPU time = the planning process's own CPU time (`time.process_time`), i.e. what the run costs "
+                 "without waiting for a core; wall time includes contention from the other worker and any "
+                 "other load on the machine.")
+    lines.append("")
+    lines.append("## Acceptance (issue 5)")
+    lines.append("")
+    for item in acceptance["items"]:
+        lines.append(f"- {'PASS' if item['pass'] else 'FAIL'} — {item['what']}: {item['value']}")
     lines.append("")
     for name, v in summary.items():
         for msg, n in v["failures"].items():
-            lines.append(f"- {name}: {n} × {msg}")
+            lines.append(f"- failures `{name}`: {n} × {msg}")
     lines.append(f"- OMPL peers: {meta['ompl']}")
     return "\n".join(lines) + "\n"
 
 
+def _acceptance(rows: list[dict], summary: dict, recheck_seeds: int, oracle_stride: int) -> dict:
+    afg = [r for r in rows if r["variant"] == "afg_rrt_star" and r["seed"] <= recheck_seeds]
+    checked = [r for r in afg if "recheck" in r]
+    failed = [r["seed"] for r in checked if not r["recheck"]["passed"]]
+    undecided = sum(r["recheck"]["oracle_undecided"] for r in checked)
+    ok_runs = sum(1 for r in afg if r["success"])
+    s = summary["afg_rrt_star"]
+    items = [
+        {"what": f"seeds 1..{len(afg)} all succeed", "pass": ok_runs == len(afg) and len(afg) > 0,
+         "value": f"{ok_runs}/{len(afg)}"},
+        {"what": (f"dense independent re-check of those smoothed paths (≤ 5 mm: Scene.state_valid + γC ≥ 0 + frame "
+                  f"on every sample; brute-force collision oracle on every {oracle_stride}. sample)"),
+         "pass": len(checked) == len(afg) and not failed,
+         "value": (f"{len(checked) - len(failed)}/{len(checked)} pass, "
+                   f"{sum(r['recheck']['samples'] for r in checked)} samples, failures at seeds {failed}, "
+                   f"{undecided} oracle-undecided samples (|margin| < 1 mm)")},
+        {"what": f"median end-to-end time ≤ {GOAL_MEDIAN_S:g} s (afg_rrt_star, {s['runs']} runs)",
+         "pass": s["median_time_s"] <= GOAL_MEDIAN_S, "value": f"{s['median_time_s']:.3f} s"},
+        {"what": f"p95 end-to-end time ≤ {GOAL_P95_S:g} s", "pass": s["p95_time_s"] <= GOAL_P95_S,
+         "value": f"{s['p95_time_s']:.3f} s"},
+        {"what": "(for reference) median / p95 CPU time of the same runs", "pass":
+         s["median_cpu_s"] <= GOAL_MEDIAN_S and s["p95_cpu_s"] <= GOAL_P95_S,
+         "value": f"{s['median_cpu_s']:.3f} s / {s['p95_cpu_s']:.3f} s"},
+    ]
+    return {"items": items, "recheck_failed_seeds": failed, "oracle_undecided": undecided}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=100)
-    ap.add_argument("--quick", action="store_true", help="5 runs per variant, 10 s limit (< 30 s)")
-    ap.add_argument("--time-limit", type=float, default=30.0)
+    ap.add_argument("--runs", type=int, default=100, help="seeded runs per AFG-RRT*-family planner")
+    ap.add_argument("--peer-runs", type=int, default=None, help="seeded runs per OMPL peer (default: --runs)")
+    ap.add_argument("--quick", action="store_true", help="3 runs, 2 per peer, 2 re-checked (< 30 s)")
+    ap.add_argument("--time-limit", type=float, default=30.0, help="time budget per run [s] (all planners)")
     ap.add_argument("--scenario", default="icra2021")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--recheck-seeds", type=int, default=20, help="afg_rrt_star seeds 1..K get the dense re-check")
+    ap.add_argument("--oracle-stride", type=int, default=1, help="brute-force oracle on every k-th 5 mm sample")
+    ap.add_argument("--no-peers", action="store_true", help="skip the OMPL peers")
     args = ap.parse_args(argv)
-    runs, limit = (5, min(args.time_limit, 3.0)) if args.quick else (args.runs, args.time_limit)
-    try:
-        import ompl  # noqa: F401
-        ompl_note = "ompl importable, but the RRTstar/InformedRRTstar/BITstar adapters are not implemented yet: skipped"
-    except ImportError:
-        ompl_note = "skipped (the `ompl` package is not importable)"
-    jobs = [(v, seed, limit) for v in VARIANTS for seed in range(1, runs + 1)]
+    if args.quick:
+        runs, peer_runs, limit, recheck, stride = 3, 2, min(args.time_limit, 5.0), 2, max(args.oracle_stride, 8)
+    else:
+        runs = args.runs
+        peer_runs = args.runs if args.peer_runs is None else args.peer_runs
+        limit, recheck, stride = args.time_limit, min(args.recheck_seeds, args.runs), args.oracle_stride
+    import _planner_ompl as po
+    why = po.ompl_available()
+    peers = [] if (why or args.no_peers or peer_runs <= 0) else list(po.PEERS)
+    ompl_note = (f"skipped ({why})" if why else "skipped (--no-peers)" if args.no_peers else
+                 f"ompl {po.ompl_version()}: "
+                 "R⁴ (x, y, z, w·β) space, our state validity (frame + Scene.state_valid + γC ≥ 0), a custom "
+                 "MotionValidator (Scene.motion_valid_batch + γC at 1 cm), our margin cost as an "
+                 "OptimizationObjective (motionCost/stateCost/motionCostHeuristic), first solution, "
+                 "default ranges, one seeded trial per process")
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.workers, initializer=_init, initargs=(args.scenario,)) as ex:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+    jobs = [(v, seed, limit, v == "afg_rrt_star" and seed <= recheck)
+            for v in VARIANTS for seed in range(1, runs + 1)]
+    ctx = mp.get_context(os.environ.get("BENCH_MP", "fork"))
+    with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx, initializer=_init,
+                             initargs=(args.scenario,)) as ex:
         rows = list(ex.map(_run, jobs, chunksize=1))
-    summary = {v: _summary([r for r in rows if r["variant"] == v]) for v in VARIANTS}
-    meta = {"scenario": args.scenario, "runs": runs, "time_limit": limit, "workers": args.workers,
-            "wall_s": time.perf_counter() - t0, "ompl": ompl_note, "paper": PAPER}
-    md = _markdown(summary, meta)
+        # the re-checks after all timed runs, so they never compete with a timed plan for a core
+        todo = [r for r in rows if "smoothed_path" in r]
+        for r, rc in zip(todo, ex.map(_recheck, [(r.pop("smoothed_path"), stride) for r in todo], chunksize=1)):
+            r["recheck"] = rc
+    if peers:
+        # a fresh process per trial: OMPL's RNG seed only takes effect before its first use
+        pjobs = [(p, seed, limit, args.scenario) for p in peers for seed in range(1, peer_runs + 1)]
+        with ctx.Pool(args.workers, maxtasksperchild=1) as pool:
+            rows += pool.map(_run_peer, pjobs, chunksize=1)
+    names = list(VARIANTS) + [f"ompl_{p}" for p in peers]
+    summary = {v: _summary([r for r in rows if r["variant"] == v]) for v in names}
+    acceptance = _acceptance(rows, summary, recheck, stride)
+    meta = {"scenario": args.scenario, "runs": runs, "peer_runs": peer_runs if peers else 0, "time_limit": limit,
+            "workers": args.workers, "wall_s": time.perf_counter() - t0, "ompl": ompl_note, "paper": PAPER,
+            "load_average": round(load, 2), "quick": bool(args.quick), "recheck_seeds": recheck,
+            "oracle_stride": stride, "cpu_count": os.cpu_count()}
+    md = _markdown(summary, meta, acceptance)
     print(md)
     out = REPO / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)
-    (out / "table2.json").write_text(json.dumps({"meta": meta, "summary": summary, "runs": rows}, indent=1,
-                                                allow_nan=True))
+    (out / "table2.json").write_text(json.dumps({"meta": meta, "summary": summary, "acceptance": acceptance,
+                                                 "runs": rows}, indent=1, allow_nan=True))
     (out / "table2.md").write_text(md)
     return 0
 

@@ -185,9 +185,9 @@ class ControllerSimulation:
         self.time = 0.0                       # simulated time since the last load() [s]
         self._k = 0                           # control step index since load()
         self._stop_step: int | None = None
-        self._ref = self._refd = self._tff = self._lref = None
-        self._hold_ref = np.zeros(self.m)
-        self._hold_tff = np.zeros(self.m)
+        self._ref = self._refd = self._tff = self._lref = self._ctl = None
+        self._n_ref = 0
+        self._set_hold(np.zeros(self.m), np.zeros(self.m))
         self._feedforward_infeasible = 0
         self._reset_stats()
         self._n_coll = (0 if cfg.faults.collision_check_rate <= 0 or scene is None
@@ -233,8 +233,7 @@ class ControllerSimulation:
         tff = self._feedforward_tensions(p, None)[0]
         self.proto.reset(p[0], rest)
         self.pid.reset()
-        self._hold_tff = tff
-        self._hold_ref = robot.cable_lengths(p)[0] * self._stretch_factor(tff)
+        self._set_hold(robot.cable_lengths(p)[0] * self._stretch_factor(tff), tff)
         self.state = STATE_IDLE
         self.faults = []
         self.trajectory = None
@@ -294,6 +293,8 @@ class ControllerSimulation:
         self._ref = np.ascontiguousarray(ref)
         self._refd = np.ascontiguousarray(refd)
         self._tauff = np.ascontiguousarray(tau_ff)
+        # What the PID reads at step k: [τ_ff | λ_ref | λ̇_ref] (see CablePid.command).
+        self._ctl = np.ascontiguousarray(np.hstack([tau_ff, ref, refd]))
         self._tff = tff
         self._lref = lref
         self._n_ref = n_steps
@@ -321,8 +322,16 @@ class ControllerSimulation:
         self._log: list[tuple] = []
         self._slack_count = np.zeros(self.m, dtype=np.int64)
         self._over_count = np.zeros(self.m, dtype=np.int64)
+        self._counting = False
         self._wall = 0.0
         self._steps = 0
+
+    def _set_hold(self, ref: NDArray[np.float64], tff: NDArray[np.float64]) -> None:
+        """Hold the free lengths ``ref`` [m] with the feed-forward tensions ``tff`` [N]."""
+        self._hold_ref = np.array(ref, dtype=np.float64)
+        self._hold_tff = np.array(tff, dtype=np.float64)
+        self._hold_ctl = np.concatenate([self._hold_tff * self.config.prototype.drum_radius, self._hold_ref,
+                                         np.zeros(self.m)])
 
     # ------------------------------------------------------------------ faults
     def _fault(self, code: str, subject: str = "", value: float = math.nan, detail: str = "") -> None:
@@ -331,17 +340,25 @@ class ControllerSimulation:
     def _stop_on_fault(self, k: int) -> None:
         """Freeze the reference at the last command and hold (the safe stop)."""
         kk = min(k, self._n_ref - 1)
-        self._hold_ref = self._ref[kk].copy()
-        self._hold_tff = self._tff[kk].copy()
+        self._set_hold(self._ref[kk], self._tff[kk])
         self.state = STATE_FAULTED
         self._stop_step = k + int(round(self.config.fault_hold_time / self.dt))
 
     def _check_collision(self) -> None:
-        hits = self.scene.collisions(self.proto.pose)
+        pose = self.proto.pose
+        quick = getattr(self.scene, "state_valid", None)
+        # The batched validity test is several times cheaper than the labelled query; the
+        # labels are only needed once something collides.
+        if quick is not None and bool(quick(pose[None])[0]):
+            return
+        hits = self.scene.collisions(pose)
         if hits:
             labels = sorted({str(getattr(h, "label", h)) for h in hits})
             for lab in labels:
                 self._fault(COLLISION, lab, detail="at the executed pose")
+        elif quick is not None:
+            # state_valid and collisions disagree: stop anyway, it is the safe side.
+            self._fault(COLLISION, "scene", detail="state_valid() reported a collision that collisions() did not list")
 
     # ------------------------------------------------------------------ stepping
     @property
@@ -360,61 +377,65 @@ class ControllerSimulation:
         return done
 
     def _run_steps(self, n: int, stop_when_finished: bool) -> int:
+        # The 1 kHz loop: attribute lookups hoisted, statistics kept in locals and stored back
+        # at the end (every exit goes through the bottom), faults handled out of line.
         proto, pid, m = self.proto, self.pid, self.m
+        command, step = pid.command, proto.step
         dt = self.dt
         t_min, t_max = self.robot.t_min, self.robot.t_max
         err_limit = self.config.faults.tracking_error_limit
         n_coll, n_log = self._n_coll, self._n_log
-        zeros = np.zeros(m)
+        ctl, n_ref = self._ctl, self._n_ref
+        log = self._log
+        sum_sq, n_err, err_max, t_lo, t_hi = self._sum_sq, self._n_err, self._err_max, self._t_lo, self._t_hi
         taken = 0
+        k = self._k
         for _ in range(n):
-            if stop_when_finished and self.finished:
-                break
-            k = self._k
-            x = proto.x
             running = self.state == STATE_RUNNING
+            if stop_when_finished and not running and self.finished:
+                break
+            x = proto.x
             if running:
-                kk = k if k < self._n_ref else self._n_ref - 1
-                e = self._ref[kk] - x[13:13 + m]
-                ed = self._refd[kk] - x[13 + m:]
-                tau_ff = self._tauff[kk]
+                tau, e, emax = command(ctl[k if k < n_ref else n_ref - 1], x[13:])
             else:
-                e = self._hold_ref - x[13:13 + m]
-                ed = zeros - x[13 + m:]
-                tau_ff = self._hold_tff * self.config.prototype.drum_radius
-            tau = pid.update(e, ed, tau_ff)
-            tens = proto.step(tau)
-            self.last_tensions = tens
-            self.last_error = e
+                tau, e, emax = command(self._hold_ctl, x[13:])
+            tens = step(tau)
             if running:
-                el = e.tolist()
-                emax = max(max(el), -min(el))
-                self._sum_sq += float(e.dot(e))
-                self._n_err += m
-                if emax > self._err_max:
-                    self._err_max = emax
+                sum_sq += e.dot(e)
+                n_err += m
+                if emax > err_max:
+                    err_max = emax
                 tl = tens.tolist()
-                lo, hi = min(tl), max(tl)
-                if lo < self._t_lo:
-                    self._t_lo = lo
-                if hi > self._t_hi:
-                    self._t_hi = hi
-                self._monitor(k, tens, lo, hi, emax, e, t_min, t_max, err_limit)
+                lo = min(tl)
+                hi = max(tl)
+                if lo < t_lo:
+                    t_lo = lo
+                if hi > t_hi:
+                    t_hi = hi
+                if lo < t_min or hi > t_max or emax > err_limit or self._counting:
+                    self.time = k * dt
+                    self._monitor(k, tens, lo, hi, emax, e, t_min, t_max, err_limit)
             if k % n_log == 0 and self.trajectory is not None and (running or (
                     self.state == STATE_FAULTED and self._stop_step is not None and k < self._stop_step)):
-                self._log.append((self.time, proto.x.copy(), tens.copy(), tau.copy()))
-            self._k = k + 1
-            self.time = self._k * dt
+                log.append((k * dt, proto.x.copy(), tens.copy(), tau.copy()))
+            k += 1
+            self._k = k
             taken += 1
             if self.state == STATE_RUNNING:
-                if n_coll and k % n_coll == 0:
+                if n_coll and (k - 1) % n_coll == 0:
+                    self.time = k * dt
                     self._check_collision()
                     if self.faults:
-                        self._stop_on_fault(k)
-                if self.state == STATE_RUNNING and self._k >= self._n_ref + self._settle_steps:
-                    self._hold_ref = self._ref[-1].copy()
-                    self._hold_tff = self._tff[-1].copy()
+                        self._stop_on_fault(k - 1)
+                if self.state == STATE_RUNNING and k >= n_ref + self._settle_steps:
+                    self._set_hold(self._ref[-1], self._tff[-1])
                     self.state = STATE_SUCCEEDED
+        self._k = k
+        self.time = k * dt
+        if taken:
+            self.last_tensions = tens
+            self.last_error = e
+        self._sum_sq, self._n_err, self._err_max, self._t_lo, self._t_hi = sum_sq, n_err, err_max, t_lo, t_hi
         self._steps += taken
         return taken
 
@@ -441,6 +462,8 @@ class ControllerSimulation:
             i = int(np.argmax(np.abs(e)))
             self._fault(TRACKING_ERROR, f"cable_{i + 1}", emax, f"|error| above {err_limit} m")
             faulted = True
+        # Debounce counters in progress: keep calling until they are back to zero.
+        self._counting = bool(self._slack_count.any() or self._over_count.any())
         if faulted:
             self._stop_on_fault(k)
 

@@ -21,10 +21,13 @@ A_i to its anchor B_i; the exit point is fixed and the cable between drum and A_
 
 Integration: classic RK4 at a fixed step ``dt``, motor torques held constant over a step
 (zero-order hold, as a digital controller does). Deterministic: no randomness, no adaptive
-step. The derivative is written for speed (the simulation must run ≫ real time at 1 kHz):
-the m cable lengths and their rates come from a single (2, 17) × (17, m) matrix product of
-pose features with constant per-cable coefficients, and the cable wrench from one (m,) ×
-(m, 16) product, the rest is scalar Python (see ``docs/controller.md``).
+step. The derivative is written for speed (the simulation must run ≫ real time at 1 kHz; for
+m = 8 numpy's per-call overhead, not arithmetic, is the cost): the stage state, the motor
+inputs and 26 pose features sit in one feature vector ``F``, and a single ``F · P`` product
+with a constant matrix ``P`` gives l², l² + κ l·l̇ (κ = C/EA), the λ terms of the tension
+law *and* every linear entry of ẋ. The cable wrench is one (m,) × (m, 16) product; the rest
+is scalar Python. The derivative returns ``(dt/2) ẋ`` (the scale is folded into the
+constants) so the RK4 stages need no extra multiplications (see ``docs/controller.md``).
 """
 from __future__ import annotations
 
@@ -86,40 +89,82 @@ class VirtualPrototype:
         self._com = com
         self._a = a
         self._bc = bc
-        # Coefficients of l² and l·l̇ as linear forms in pose features (see _features).
-        k_ab = np.einsum("ij,ik->ijk", a, bc).reshape(m, 9)             # a_i b'_iᵀ, row-major
-        phi = np.hstack([(np.sum(a * a, 1) + np.sum(bc * bc, 1))[:, None], np.ones((m, 1)), a, bc, k_ab]).T
-        # Block-diagonal so that one product gives both l² (first m) and l l̇ (last m).
-        self._phi2 = np.zeros((34, 2 * m))
-        self._phi2[:17, :m] = phi
-        self._phi2[17:, m:] = phi
-        # Wrench sums Σ w_i [1, b'_i, a_i, vec(b'_i a_iᵀ)] with w_i = t_i / l_i.
-        k_ba = np.einsum("ij,ik->ijk", bc, a).reshape(m, 9)
-        self._psi = np.hstack([np.ones((m, 1)), bc, a, k_ba]).copy()
+        n = 13 + 2 * m
+        self.n_state = n
         self._mass = float(robot.mass)
-        self._inv_mass = 1.0 / self._mass
-        self._weight = self._mass * float(robot.gravity)
         self._inertia = np.asarray(robot.inertia, dtype=np.float64)
-        self._inertia_t = tuple(self._inertia.ravel().tolist())
-        self._inertia_inv_t = tuple(np.linalg.inv(self._inertia).ravel().tolist())
+        if not np.all(np.isfinite(self._inertia)) or np.any(np.linalg.eigvalsh(self._inertia) <= 0):
+            raise ConfigError("prototype: the platform inertia must be symmetric positive definite")
         rho = p.drum_radius
         self._inv_mr = rho * rho / p.rotor_inertia                     # 1 / (J/ρ²) [1/kg]
         self._br_over_mr = p.viscous_friction / p.rotor_inertia        # (b/ρ²)/(J/ρ²) [1/s]
         self._ea = float(p.cable_ea)
         self._damp = float(p.cable_specific_damping)
-        self._stiff_coef = np.array([self._ea, self._damp])
-        self.n_state = 13 + 2 * m
-        self.x = np.zeros(self.n_state)
+        # _stage returns g = (dt/2) ẋ: every constant that scales an entry of ẋ carries dt/2.
+        g = 0.5 * p.dt
+        self._half_dt = g
+        self._ginv_mass = g / self._mass
+        self._ggravity = g * float(robot.gravity)
+        self._gquat = 0.5 * g                                          # q̇ = ½ q ⊗ ω
+        self._ginertia_inv_t = tuple((g * np.linalg.inv(self._inertia)).ravel().tolist())
+        self._inertia_t = tuple(self._inertia.ravel().tolist())
+        self._diagonal_inertia = bool(np.all(self._inertia == np.diag(np.diag(self._inertia))))
+        self._inertia_diag = tuple(np.diag(self._inertia).tolist())
+        self._ginertia_diag_inv = tuple((g / np.diag(self._inertia)).tolist())
+        # Feature vector F = [stage state x (n) | τ (m) | 1 | 26 pose features] (see _stage):
+        # τ the motor torques [N m]; features |c|², Rᵀc, R (row-major), c·v, Rᵀc × ω + Rᵀv,
+        # RΩ (row-major, Ω = skew(ω)). Z = F · P = [l² | l² + κ l l̇ | −λ − κ λ̇ | (dt/2) ẋ],
+        # κ = C/EA; the nonlinear entries of ẋ (q̇, v̇, ω̇, the tension in λ̈) are filled in after.
+        kap = self._damp / self._ea
+        nf = n + m + 1 + 26
+        e0, one, d0 = n + m + 1, n + m, 3 * m
+        k_ab = np.einsum("ij,ik->ijk", a, bc).reshape(m, 9)             # a_i b'_iᵀ, row-major
+        P = np.zeros((nf, 3 * m + n))
+        # l² = |a|² + |b'|² + |c|² − 2 a·c + 2 b'·(Rᵀc) − 2 a·R b'
+        P[one, :m] = np.sum(a * a, 1) + np.sum(bc * bc, 1)
+        P[e0, :m] = 1.0
+        P[0:3, :m] = -2.0 * a.T
+        P[e0 + 1:e0 + 4, :m] = 2.0 * bc.T
+        P[e0 + 4:e0 + 13, :m] = -2.0 * k_ab.T
+        # κ l l̇ = κ [c·v − a·v + b'·(Rᵀc × ω + Rᵀv) − a·(RΩ) b']
+        P[e0 + 13, m:2 * m] = kap
+        P[7:10, m:2 * m] = -kap * a.T
+        P[e0 + 14:e0 + 17, m:2 * m] = kap * bc.T
+        P[e0 + 17:e0 + 26, m:2 * m] = -kap * k_ab.T
+        P[:, m:2 * m] += P[:, :m]        # l² + κ l l̇, so that (l − λ) + κ (l̇ − λ̇) = that / l + block 2
+        idx = np.arange(m)
+        P[13 + idx, 2 * m + idx] = -1.0
+        P[13 + m + idx, 2 * m + idx] = -kap
+        # linear entries of (dt/2) ẋ: ċ = v, λ̇ = λ̇, λ̈ = −(ρ/J) τ − (b/J) λ̇ (+ t/(J/ρ²), added later)
+        P[7 + np.arange(3), d0 + np.arange(3)] = g
+        P[13 + m + idx, d0 + 13 + idx] = g
+        P[n + idx, d0 + 13 + m + idx] = -g * self._inv_mr / rho
+        P[13 + m + idx, d0 + 13 + m + idx] = -g * self._br_over_mr
+        self._PT = np.ascontiguousarray(P.T)                           # PT·F is a little faster than F·P
+        self._F = np.zeros(nf)
+        self._F[one] = 1.0
+        self._F_state = self._F[:n]
+        self._F_u = self._F[n:n + m]
+        self._F_feat = self._F[e0:]
+        self._F_platform = self._F[:13]
+        self._F_lambda = self._F[13:13 + m]
+        # Wrench sums EA Σ w_i [1, b'_i, a_i, vec(b'_i a_iᵀ)] with w_i = (t_i/EA) / l_i.
+        k_ba = np.einsum("ij,ik->ijk", bc, a).reshape(m, 9)
+        self._psi = self._ea * np.hstack([np.ones((m, 1)), bc, a, k_ba])
+        # Constants as arrays: numpy's array·array path is faster than array·Python-scalar.
+        self._gtension = np.full(m, g * self._ea * self._inv_mr)      # (dt/2) t/(J/ρ²) per unit t/EA
+        self._ea_m = np.full(m, self._ea)
+        self._zero_m = np.zeros(m)
+        self._third_n = np.full(n, 1.0 / 3.0)
+        self.x = np.zeros(n)
         self.x[6] = 1.0
         self.time = 0.0
         self.motor_torque = np.zeros(m)                                 # [N m], reel-in positive
-        self._tension = np.zeros(m)
+        self._tension_ea = np.zeros(m)                                  # t/EA of the last stage
         self._length = np.zeros(m)
         self._theta0 = np.zeros(m)
         self._lambda0 = np.zeros(m)
-        # Separate arrays, not rows of one matrix: writing into row views measured ~10 % slower.
-        self._k = [np.empty(self.n_state) for _ in range(4)]
-        self._xs = np.empty(self.n_state)
+        self._steps_since_normalize = 0
 
     # ------------------------------------------------------------------ state access
     @property
@@ -150,17 +195,14 @@ class VirtualPrototype:
     @property
     def tensions(self) -> NDArray[np.float64]:
         """Cable tensions [N] at the current state."""
-        self._derivative(self.x, self._zero_force(), self._k[0])
-        return self._tension.copy()
+        self._evaluate(self.x)
+        return self._tension_ea * self._ea_m
 
     @property
     def cable_lengths(self) -> NDArray[np.float64]:
         """Geometric lengths l_i [m] at the current state."""
-        self._derivative(self.x, self._zero_force(), self._k[0])
+        self._evaluate(self.x)
         return self._length.copy()
-
-    def _zero_force(self) -> NDArray[np.float64]:
-        return np.zeros(self.m)
 
     def snapshot(self) -> PrototypeState:
         t = self.tensions
@@ -202,93 +244,95 @@ class VirtualPrototype:
             self.time = float(time)
 
     # ------------------------------------------------------------------ dynamics
-    def _derivative(self, x: NDArray[np.float64], motor_force: NDArray[np.float64], out: NDArray[np.float64]) -> None:
-        """``out = ẋ`` for state ``x``; ``motor_force`` is ``(τ/ρ) / (J/ρ²)`` [m/s²].
+    def _stage(self) -> NDArray[np.float64]:
+        """``(dt/2) ẋ`` of the stage state in ``F[:n]`` under the inputs in ``F[n:n+m]``.
 
-        Also stores the tensions and geometric lengths of ``x`` in ``_tension``/``_length``.
+        Returns a view of a fresh array. Also leaves ``t/EA`` and the geometric lengths of the
+        stage state in ``_tension_ea`` / ``_length``.
         """
         m = self.m
-        cx, cy, cz, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz = x[:13].tolist()
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _quat_to_rot(qx, qy, qz, qw)
-        # Rᵀ c, Rᵀ v
-        pcx = r00 * cx + r10 * cy + r20 * cz
+        cx, cy, cz, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz = self._F_platform.tolist()
+        # Rotation of a (not necessarily unit) quaternion, explicit.
+        s = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw)
+        sx, sy, sz = qx * s, qy * s, qz * s
+        xx, yy, zz, xy, xz, yz = qx * sx, qy * sy, qz * sz, qx * sy, qx * sz, qy * sz
+        wxs, wys, wzs = qw * sx, qw * sy, qw * sz
+        r00 = 1.0 - yy - zz; r01 = xy - wzs; r02 = xz + wys
+        r10 = xy + wzs; r11 = 1.0 - xx - zz; r12 = yz - wxs
+        r20 = xz - wys; r21 = yz + wxs; r22 = 1.0 - xx - yy
+        pcx = r00 * cx + r10 * cy + r20 * cz                              # Rᵀ c
         pcy = r01 * cx + r11 * cy + r21 * cz
         pcz = r02 * cx + r12 * cy + r22 * cz
-        pvx = r00 * vx + r10 * vy + r20 * vz
-        pvy = r01 * vx + r11 * vy + r21 * vz
-        pvz = r02 * vx + r12 * vy + r22 * vz
-        # R Ω with Ω = skew(ω): column j of RΩ is R (ω × e_j)
-        o00 = r01 * wz - r02 * wy; o01 = r02 * wx - r00 * wz; o02 = r00 * wy - r01 * wx
-        o10 = r11 * wz - r12 * wy; o11 = r12 * wx - r10 * wz; o12 = r10 * wy - r11 * wx
-        o20 = r21 * wz - r22 * wy; o21 = r22 * wx - r20 * wz; o22 = r20 * wy - r21 * wx
-        # l² = |a|²+|b'|² + |c|² − 2 a·c + 2 b'·(Rᵀc) − 2 a·R b'
-        # l l̇ = c·v − a·v + b'·(Rᵀc × ω + Rᵀv) − a·(RΩ) b'
-        feats = np.array((
-            1.0, cx * cx + cy * cy + cz * cz, -2.0 * cx, -2.0 * cy, -2.0 * cz,
-            2.0 * pcx, 2.0 * pcy, 2.0 * pcz,
-            -2.0 * r00, -2.0 * r01, -2.0 * r02, -2.0 * r10, -2.0 * r11, -2.0 * r12, -2.0 * r20, -2.0 * r21, -2.0 * r22,
-            0.0, cx * vx + cy * vy + cz * vz, -vx, -vy, -vz,
-            pcy * wz - pcz * wy + pvx, pcz * wx - pcx * wz + pvy, pcx * wy - pcy * wx + pvz,
-            -o00, -o01, -o02, -o10, -o11, -o12, -o20, -o21, -o22))
-        y = feats.dot(self._phi2).reshape(2, m)      # rows: l², l l̇
-        length = np.sqrt(y[0], out=self._length)
-        y[1] /= length
-        y[0] = length
-        lam_block = x[13:].reshape(2, m)             # rows: λ, λ̇
-        y -= lam_block
-        tension = self._stiff_coef.dot(y)            # EA (l − λ) + C (l̇ − λ̇)
-        tension /= lam_block[0]
-        np.maximum(tension, 0.0, out=tension)
-        self._tension = tension
+        self._F_feat[:] = (
+            cx * cx + cy * cy + cz * cz, pcx, pcy, pcz, r00, r01, r02, r10, r11, r12, r20, r21, r22,
+            cx * vx + cy * vy + cz * vz,
+            pcy * wz - pcz * wy + r00 * vx + r10 * vy + r20 * vz,     # Rᵀc × ω + Rᵀv
+            pcz * wx - pcx * wz + r01 * vx + r11 * vy + r21 * vz,
+            pcx * wy - pcy * wx + r02 * vx + r12 * vy + r22 * vz,
+            r01 * wz - r02 * wy, r02 * wx - r00 * wz, r00 * wy - r01 * wx,   # R Ω: column j is R (ω × e_j)
+            r11 * wz - r12 * wy, r12 * wx - r10 * wz, r10 * wy - r11 * wx,
+            r21 * wz - r22 * wy, r22 * wx - r20 * wz, r20 * wy - r21 * wx)
+        z = self._PT.dot(self._F)
+        length = np.sqrt(z[:m])
+        tn = z[m:2 * m] / length                    # l + κ l̇
+        tn += z[2 * m:3 * m]                        # (l − λ) + κ (l̇ − λ̇)
+        np.maximum(tn, self._zero_m, out=tn)        # a cable cannot push
+        tn /= self._F_lambda                        # t / EA
+        self._length = length
+        self._tension_ea = tn
         s, sbx, sby, sbz, sax, say, saz, k00, k01, k02, k10, k11, k12, k20, k21, k22 = \
-            (tension / length).dot(self._psi).tolist()
-        # Σ w d = s c + R Σw b' − Σ w a ; force on the platform is minus that (+ weight).
-        mass = self._mass
-        fx = -(s * cx + r00 * sbx + r01 * sby + r02 * sbz - sax)
-        fy = -(s * cy + r10 * sbx + r11 * sby + r12 * sbz - say)
-        fz = -(s * cz + r20 * sbx + r21 * sby + r22 * sbz - saz) - self._weight
+            (tn / length).dot(self._psi).tolist()
+        # Σ t_i u_i = s c + R Σw b' − Σ w a ; the force on the platform is minus that (+ weight).
+        gm = self._ginv_mass
+        fx = -(s * cx + r00 * sbx + r01 * sby + r02 * sbz - sax) * gm
+        fy = -(s * cy + r10 * sbx + r11 * sby + r12 * sbz - say) * gm
+        fz = -(s * cz + r20 * sbx + r21 * sby + r22 * sbz - saz) * gm - self._ggravity
         # Body moment: −(Σw b') × Rᵀc + antisym(Σ w b' aᵀ R)
-        n12 = k10 * r02 + k11 * r12 + k12 * r22
-        n21 = k20 * r01 + k21 * r11 + k22 * r21
-        n20 = k20 * r00 + k21 * r10 + k22 * r20
-        n02 = k00 * r02 + k01 * r12 + k02 * r22
-        n01 = k00 * r01 + k01 * r11 + k02 * r21
-        n10 = k10 * r00 + k11 * r10 + k12 * r20
-        mx = -(sby * pcz - sbz * pcy) + (n12 - n21)
-        my = -(sbz * pcx - sbx * pcz) + (n20 - n02)
-        mz = -(sbx * pcy - sby * pcx) + (n01 - n10)
-        i00, i01, i02, i10, i11, i12, i20, i21, i22 = self._inertia_t
-        hx = i00 * wx + i01 * wy + i02 * wz
-        hy = i10 * wx + i11 * wy + i12 * wz
-        hz = i20 * wx + i21 * wy + i22 * wz
-        ex = mx - (wy * hz - wz * hy)
-        ey = my - (wz * hx - wx * hz)
-        ez = mz - (wx * hy - wy * hx)
-        j00, j01, j02, j10, j11, j12, j20, j21, j22 = self._inertia_inv_t
-        inv_m = self._inv_mass
-        out[:13] = (vx, vy, vz,
-                    0.5 * (qw * wx + qy * wz - qz * wy),
-                    0.5 * (qw * wy + qz * wx - qx * wz),
-                    0.5 * (qw * wz + qx * wy - qy * wx),
-                    -0.5 * (qx * wx + qy * wy + qz * wz),
-                    fx * inv_m, fy * inv_m, fz * inv_m,
-                    j00 * ex + j01 * ey + j02 * ez,
-                    j10 * ex + j11 * ey + j12 * ez,
-                    j20 * ex + j21 * ey + j22 * ez)
-        out[13:13 + m] = x[13 + m:]
-        # motor_force arrives already divided by the reflected rotor mass (see step)
-        lamdd = out[13 + m:]
-        np.multiply(tension, self._inv_mr, out=lamdd)
-        lamdd -= motor_force
-        lamdd -= self._br_over_mr * x[13 + m:]
+        mx = (sbz * pcy - sby * pcz) + (k10 * r02 + k11 * r12 + k12 * r22) - (k20 * r01 + k21 * r11 + k22 * r21)
+        my = (sbx * pcz - sbz * pcx) + (k20 * r00 + k21 * r10 + k22 * r20) - (k00 * r02 + k01 * r12 + k02 * r22)
+        mz = (sby * pcx - sbx * pcy) + (k00 * r01 + k01 * r11 + k02 * r21) - (k10 * r00 + k11 * r10 + k12 * r20)
+        if self._diagonal_inertia:
+            i0, i1, i2 = self._inertia_diag
+            j0, j1, j2 = self._ginertia_diag_inv
+            hx, hy, hz = i0 * wx, i1 * wy, i2 * wz
+            ax = (mx - (wy * hz - wz * hy)) * j0
+            ay = (my - (wz * hx - wx * hz)) * j1
+            az = (mz - (wx * hy - wy * hx)) * j2
+        else:
+            i00, i01, i02, i10, i11, i12, i20, i21, i22 = self._inertia_t
+            hx = i00 * wx + i01 * wy + i02 * wz
+            hy = i10 * wx + i11 * wy + i12 * wz
+            hz = i20 * wx + i21 * wy + i22 * wz
+            ex = mx - (wy * hz - wz * hy)
+            ey = my - (wz * hx - wx * hz)
+            ez = mz - (wx * hy - wy * hx)
+            j00, j01, j02, j10, j11, j12, j20, j21, j22 = self._ginertia_inv_t
+            ax = j00 * ex + j01 * ey + j02 * ez
+            ay = j10 * ex + j11 * ey + j12 * ez
+            az = j20 * ex + j21 * ey + j22 * ez
+        gq = self._gquat
+        d = 3 * m
+        z[d + 3:d + 13] = (gq * (qw * wx + qy * wz - qz * wy), gq * (qw * wy + qz * wx - qx * wz),
+                           gq * (qw * wz + qx * wy - qy * wx), -gq * (qx * wx + qy * wy + qz * wz),
+                           fx, fy, fz, ax, ay, az)
+        lam_dd = z[d + 13 + m:]                     # not `z[...] += ...`: that writes the slice back again
+        lam_dd += tn * self._gtension
+        return z[d:]
+
+    def _evaluate(self, x: NDArray[np.float64], motor_torque: NDArray[np.float64] | None = None
+                  ) -> NDArray[np.float64]:
+        """``(dt/2) ẋ`` at ``x`` (default inputs: the current torques)."""
+        self._F_u[:] = self.motor_torque if motor_torque is None else motor_torque
+        self._F_state[:] = x
+        return self._stage()
 
     def derivative(self, x: ArrayLike | None = None, motor_torque: ArrayLike | None = None) -> NDArray[np.float64]:
         """ẋ at state ``x`` (default: current) under ``motor_torque`` [N m] (default: current)."""
         xv = self.x if x is None else np.asarray(x, dtype=np.float64)
         tau = self.motor_torque if motor_torque is None else np.asarray(motor_torque, dtype=np.float64)
-        out = np.empty(self.n_state)
-        self._derivative(xv, tau * (self._inv_mr / self.params.drum_radius), out)
-        return out
+        if xv.shape != (self.n_state,) or tau.shape != (self.m,):
+            raise CdprError(f"derivative: need a state of size {self.n_state} and {self.m} torques", code="BAD_STATE")
+        return self._evaluate(xv, tau) / self._half_dt
 
     def step(self, motor_torque: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """Advance by one RK4 step ``dt`` under ``motor_torque`` [N m] (held over the step).
@@ -298,23 +342,34 @@ class VirtualPrototype:
         """
         if motor_torque is not None:
             self.motor_torque = motor_torque
-        u = self.motor_torque * (self._inv_mr / self.params.drum_radius)
-        h = self.params.dt
+        self._F_u[:] = self.motor_torque
         x = self.x
-        k1, k2, k3, k4 = self._k
-        xs = self._xs
-        self._derivative(x, u, k1)
-        t_start = self._tension
-        self._derivative(np.add(x, (0.5 * h) * k1, out=xs), u, k2)
-        self._derivative(np.add(x, (0.5 * h) * k2, out=xs), u, k3)
-        self._derivative(np.add(x, h * k3, out=xs), u, k4)
-        k2 += k3
-        k2 *= 2.0
-        k1 += k4
-        k1 += k2
-        x_new = x + (h / 6.0) * k1
-        q = x_new[3:7]
-        q /= math.sqrt(q.dot(q))              # keep the quaternion on the unit sphere
+        xs = self._F_state
+        stage = self._stage
+        # With g_i = (dt/2) k_i: x2 = x + g1, x3 = x + g2, x4 = x + 2 g3,
+        # x_new = x + (g1 + 2 g2 + 2 g3 + g4) / 3.
+        xs[:] = x
+        g1 = stage()
+        t_start = self._tension_ea * self._ea_m
+        np.add(x, g1, out=xs)
+        g2 = stage()
+        np.add(x, g2, out=xs)
+        g3 = stage()
+        np.add(x, g3, out=xs)
+        xs += g3
+        g4 = stage()
+        g2 += g3
+        g1 += g4
+        g1 += g2
+        g1 += g2
+        x_new = x + g1 * self._third_n
+        # Keep the quaternion on the unit sphere. RK4 shrinks |q| by ~(|ω| dt/2)⁶/144 per step
+        # and R is computed for any |q|, so doing it every 64 steps is plenty (and cheaper).
+        self._steps_since_normalize += 1
+        if self._steps_since_normalize >= 64:
+            q = x_new[3:7]
+            q /= math.sqrt(q.dot(q))
+            self._steps_since_normalize = 0
         self.x = x_new
-        self.time += h
+        self.time += self.params.dt
         return t_start

@@ -99,38 +99,54 @@ def segments_overlap_aabb(p0: ArrayLike, p1: ArrayLike, half: ArrayLike) -> NDAr
     return enter <= leave
 
 
+def cross(u: Array, v: Array) -> Array:
+    """Cross product over the last axis (broadcast)."""
+    ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx], axis=-1)
+
+
+def _edge_axes_map() -> Array:
+    """(3, 9) matrix M with ``f @ M`` = [e_x × f, e_y × f, e_z × f] (row-major) for edges f."""
+    eye = np.eye(3)
+    m = np.zeros((3, 9))
+    for k in range(3):
+        for j in range(3):
+            m[j, 3 * k:3 * k + 3] = np.cross(eye[k], eye[j])
+    return m
+
+
+_EDGE_AXES = _edge_axes_map()
+_EYE3 = np.eye(3)
+
+
 def polygons_overlap_aabb(verts: ArrayLike, half: ArrayLike) -> NDArray[np.bool_]:
     """Separating-axis test: planar convex polygons ``(..., V, 3)`` (box frame) vs box ``|x| <= half``.
 
     Axes: the 3 box normals, the polygon normal and the 3·V cross products of the box axes
     with the polygon edges (complete for a convex polygon against a box). Triangles are
     ``V = 3`` (Akenine-Möller's test); degenerate (zero) axes never separate, so collinear
-    or point-like polygons are handled conservatively.
+    or point-like polygons are handled conservatively. All axes are projected with one
+    matrix product (small arrays: the cost is the number of numpy calls, not the flops).
     """
     v = np.asarray(verts, dtype=np.float64)
     h = np.asarray(half, dtype=np.float64)
-    h = np.broadcast_to(h, v.shape[:-2] + (3,))
-    # Box face normals.
-    sep = np.any((v.min(axis=-2) > h) | (v.max(axis=-2) < -h), axis=-1)
-    # Polygon normal (Newell-free: cross of two edges from vertex 0 is enough for a planar polygon;
-    # use the largest of the fan normals to be robust to a degenerate first pair).
-    e = np.roll(v, -1, axis=-2) - v                                        # (..., V, 3) edges
-    n = np.cross(v[..., 1, :] - v[..., 0, :], v[..., -1, :] - v[..., 0, :])
-    pn = np.einsum("...vc,...c->...v", v, n)
-    rn = np.einsum("...c,...c->...", np.abs(n), h)
-    sep |= (pn.min(axis=-1) > rn) | (pn.max(axis=-1) < -rn)
-    # Edge x box-axis: e_x × f = (0, -f_z, f_y), e_y × f = (f_z, 0, -f_x), e_z × f = (-f_y, f_x, 0).
-    z = np.zeros(e.shape[:-1])
-    fx, fy, fz = e[..., 0], e[..., 1], e[..., 2]
-    axes = np.stack([
-        np.stack([z, -fz, fy], axis=-1),
-        np.stack([fz, z, -fx], axis=-1),
-        np.stack([-fy, fx, z], axis=-1),
-    ], axis=-2)                                                            # (..., V, 3, 3)
-    proj = np.einsum("...jkc,...wc->...jkw", axes, v)                      # (..., V, 3, V)
-    rad = np.einsum("...jkc,...c->...jk", np.abs(axes), h)
-    sep |= np.any((proj.min(axis=-1) > rad) | (proj.max(axis=-1) < -rad), axis=(-2, -1))
-    return ~sep
+    lead = v.shape[:-2]
+    nv = v.shape[-2]
+    e = np.concatenate([v[..., 1:, :], v[..., :1, :]], axis=-2) - v           # (..., V, 3) edges
+    edge_axes = (e @ _EDGE_AXES).reshape(lead + (3 * nv, 3))                  # rows e_k × f_j
+    # Polygon normal n = (v1 - v0) × (v_last - v0); n_k = (e_k × (v1 - v0)) · (v_last - v0).
+    n = edge_axes[..., 0:3, :] @ (v[..., -1, :] - v[..., 0, :])[..., None]      # (..., 3, 1)
+    axes = np.concatenate([np.broadcast_to(_EYE3, lead + (3, 3)), np.swapaxes(n, -1, -2), edge_axes], axis=-2)
+    proj = axes @ np.swapaxes(v, -1, -2)                                       # (..., 4 + 3V, V)
+    rad = (np.abs(axes) @ h[..., :, None])[..., 0]                             # (..., 4 + 3V)
+    # (reductions over a short last axis are slow in numpy: unrolled over the V vertices)
+    lo = proj[..., 0]
+    hi = lo
+    for w in range(1, nv):
+        lo = np.minimum(lo, proj[..., w])
+        hi = np.maximum(hi, proj[..., w])
+    return ~((lo > rad) | (hi < -rad)).any(axis=-1)
 
 
 def boxes_aabb_overlap(lo: ArrayLike, hi: ArrayLike, half: ArrayLike) -> NDArray[np.bool_]:

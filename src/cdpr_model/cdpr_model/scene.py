@@ -27,12 +27,15 @@ Geometry model (docs/collision.md has the full statement and the guarantees):
 Speed: a vectorized numpy broad phase (slab, separating-axis and bounding-sphere tests,
 exact-conservative) decides almost every pair; FCL's GJK is called only for pairs in the
 thin shell where the broad phase cannot decide, on FCL objects built once and moved.
-Cable/cable distances use the closed-form segment distance (exact, vectorized).
+Cable/cable distances use the closed-form segment distance (exact, vectorized). One-pose
+``state_valid`` and ``motion_valid`` have dedicated paths (``_state_one``, ``_motion_one``):
+same tests and answers as the batch code, with per-scene constants, small fixed-size arrays
+and early returns, since a single query costs the number of numpy calls, not the flops.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
@@ -260,6 +263,43 @@ def _rotation_z_to(u: Array) -> Array:
     ])
 
 
+def _rotation(pose: Array) -> Array:
+    """Rotation matrix (3, 3) of one pose's unit quaternion (scalar math: no batch overhead)."""
+    x, y, z, w = pose[3:].tolist()
+    xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
+    return np.array([[1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)],
+                     [2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)],
+                     [2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)]])
+
+
+_ONES3 = np.ones(3)
+_T9 = np.linspace(0.0, 1.0, 9)     # coarse cable/cable samples along a motion
+
+
+def _skew(w: Array) -> Array:
+    """Cross-product matrix: ``_skew(w) @ x == w × x``."""
+    x, y, z = w.tolist()
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def _relative_rotation(a: Array, b: Array) -> tuple[float, Array]:
+    """Angle [rad] and unit world axis (3,) taking pose a's orientation to b's (as
+    :func:`geometry.relative_rotation`, scalar math)."""
+    x1, y1, z1, w1 = b[3:].tolist()
+    x2, y2, z2, w2 = (-a[3:6]).tolist() + [float(a[6])]
+    rx = w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2
+    ry = w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2
+    rz = w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2
+    rw = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
+    if rw < 0.0:
+        rx, ry, rz, rw = -rx, -ry, -rz, -rw
+    s = math.sqrt(rx * rx + ry * ry + rz * rz)
+    angle = 2.0 * math.atan2(s, min(max(rw, -1.0), 1.0))
+    if s > 1e-12:
+        return angle, np.array([rx / s, ry / s, rz / s])
+    return angle, np.array([0.0, 0.0, 1.0])
+
+
 # ============================================================================ the scene
 class Scene:
     """Obstacles, floor, start and goal around a robot, with collision queries (see module doc).
@@ -362,6 +402,72 @@ class Scene:
         self._dres = fcl.DistanceResult()
         self._dres.min_distance = -math.inf          # never updated: we only use the return value
         self.fcl_calls = 0                           # narrow-phase counter (for benchmarks/profiling)
+        self._build_fast()
+
+    def _build_fast(self) -> None:
+        """Constants of the single-pose / single-motion paths (``_state_one``, ``_motion_one``).
+
+        A single query is dominated by the fixed cost of each numpy call (~0.3-2 µs on these
+        tiny arrays), so everything that does not depend on the pose is computed here once.
+        """
+        m, r, c = self._m, self._r, self.safety_clearance
+        lo = np.array(self.robot.frame_min, dtype=np.float64)
+        lo[2] = self.floor_z
+        self._lo_tol = lo - self.contact_tolerance
+        self._hi_tol = np.array(self.robot.frame_max, dtype=np.float64) + self.contact_tolerance
+        # Cable/cable by the Gram form of Ericson's closest points (segments A_i + s d_i with
+        # A fixed): every dot product comes from two (m, m) matrix products, no (P, 3) temporaries.
+        ii, kk = self._pi, self._pk
+        self._cc_lean = not bool(np.any(self._shared_a | self._shared_b))
+        self._cc_ig = np.concatenate([ii * m + ii, kk * m + kk, ii * m + kk])                  # a, e, b in G
+        self._cc_ix = np.concatenate([ii * m + ii, ii * m + kk, kk * m + ii, kk * m + kk])     # in X
+        self._cc_rr = np.sum((self._A[ii] - self._A[kk]) ** 2, axis=1)                # (P,)
+        self._cc_need2 = (c + 2.0 * r) ** 2
+        # Cable/obstacle bounding spheres: centre-to-segment distance by |OA - t d|^2.
+        K = self._K
+        self._OA = self._oc[None, :, :] - self._A[:, None, :]                           # (m, K, 3)
+        self._OA2 = np.sum(self._OA ** 2, axis=2)                                        # (m, K)
+        self._sph_thr2 = np.where(self._is_sphere, (self._osph_r + r + c) ** 2, -1.0).reshape(K)
+        self._near_thr2 = np.where(self._is_sphere, -1.0, (self._orad + r + c) ** 2).reshape(K)
+        self._plat_thr2 = ((self._rho_p + self._orad + c) ** 2).reshape(K)
+        self._cp_half = self._hp + r + self.cable_platform_clearance
+
+    def _cc_sqdist(self, dB: Array, sel: NDArray[np.intp] | None = None) -> Array:
+        """Squared distances (..., P) between the cable segments A_i -> A_i + dB_i [m^2].
+
+        Only valid when no two cables share an end point and no cable is degenerate (the
+        caller checks ``_cc_lean`` and the lengths). ``sel`` restricts to some pairs.
+        """
+        m = self._m
+        lead = dB.shape[:-2]
+        G = (dB @ np.swapaxes(dB, -1, -2)).reshape(lead + (m * m,))                    # d_i . d_k
+        X = (dB.reshape(-1, 3) @ self._A.T).reshape(lead + (m * m,))                   # d_i . A_k
+        if sel is None:
+            ig, ix, rr, P = self._cc_ig, self._cc_ix, self._cc_rr, self._pi.size
+        else:
+            P = sel.size
+            ig = self._cc_ig.reshape(3, -1)[:, sel].ravel()
+            ix = self._cc_ix.reshape(4, -1)[:, sel].ravel()
+            rr = self._cc_rr[sel]
+        g = G[..., ig]
+        x = X[..., ix]
+        a, e, b = g[..., :P], g[..., P:2 * P], g[..., 2 * P:]
+        cc = x[..., :P] - x[..., P:2 * P]                   # d_i . (A_i - A_k)
+        f = x[..., 2 * P:3 * P] - x[..., 3 * P:]            # d_k . (A_i - A_k)
+        ae = a * e
+        denom = ae - b * b
+        num = b * f - cc * e
+        par = denom <= 1e-12 * ae                           # parallel: any s is a closest point, take 0
+        if par.any():
+            s = np.where(par, 0.0, np.minimum(np.maximum(num / np.where(par, 1.0, denom), 0.0), 1.0))
+        else:
+            s = np.minimum(np.maximum(num / denom, 0.0), 1.0)
+        t = (b * s + f) / e
+        out = (t < 0.0) | (t > 1.0)
+        t = np.minimum(np.maximum(t, 0.0), 1.0)
+        s = np.where(out, np.minimum(np.maximum((b * t - cc) / a, 0.0), 1.0), s)
+        # |(A_i - A_k) + s d_i - t d_k|^2 expanded (terms ~10 m^2: error ~1e-14 m^2, i.e. 1e-12 m here)
+        return np.maximum(rr + s * (s * a + 2.0 * cc) - t * (2.0 * f - t * e + 2.0 * s * b), 0.0)
 
     @classmethod
     def from_dict(cls, doc: Any, robot: RobotModel, *, source: str = "<dict>", validate: bool = True) -> "Scene":
@@ -579,6 +685,9 @@ class Scene:
     # ------------------------------------------------------------------ state validity
     def state_valid(self, poses: ArrayLike) -> NDArray[np.bool_]:
         """Whether each pose is free of every collision: ``(N,)`` bool (batched, all pairs)."""
+        one = self._single_pose(poses)
+        if one is not None:
+            return np.array([self._state_one(one)])
         p = as_pose_batch(poses)
         out = np.empty(p.shape[0], dtype=bool)
         for s in range(0, p.shape[0], _CHUNK):
@@ -592,8 +701,7 @@ class Scene:
         corners = poses[:, None, :3] + np.einsum("nij,cj->nci", rot, self._corners)      # (N, 8, 3)
         valid = self._frame_gap(corners) >= -self.contact_tolerance
         # Cable/cable: exact closed form.
-        A = np.broadcast_to(self._A, B.shape)
-        valid &= np.all(self._cable_cable_gap(A, B) >= c, axis=1)
+        valid &= np.all(self._cc_gaps(B) >= c, axis=1)
         # Cable/platform, platform frame: slab test on the box inflated by r + c, GJK on survivors.
         cp0, cp1, cvoid = self._platform_cables(poses, rot)
         cand_cp = geo.segments_overlap_aabb(cp0, cp1, self._hp + r + self.cable_platform_clearance) & ~cvoid & valid[:, None]
@@ -634,6 +742,98 @@ class Scene:
         if work:
             self._narrow_states(poses, rot, B, cp0, cp1, work, valid)
         return valid
+
+    # ------------------------------------------------------------------ single-pose fast path
+    @staticmethod
+    def _single_pose(p: ArrayLike) -> Array | None:
+        """A validated ``(7,)`` pose (unit quaternion), or None when ``p`` is not one pose.
+
+        Same acceptance and normalisation as :func:`as_pose_batch`, without its array
+        machinery; anything it would reject is handed to it for the error message.
+        """
+        arr = np.asarray(p, dtype=np.float64)
+        if arr.shape == (1, 7):
+            arr = arr[0]
+        elif arr.shape != (7,):
+            return None
+        x = arr.tolist()
+        norm = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
+        if not (math.isfinite(sum(x)) and abs(norm - 1.0) <= QUATERNION_TOLERANCE):
+            return as_pose_batch(arr)[0]          # raises PoseError, or handles an overflowing sum
+        out = arr.copy()
+        out[3:] /= norm
+        return out
+
+    def _state_one(self, pose: Array) -> bool:
+        """:meth:`state_valid` of one validated pose: the same tests as ``_state_valid_chunk``,
+        cheapest and most often failing first, each a few calls on small fixed-size arrays."""
+        c, r = self.safety_clearance, self._r
+        pos = pose[:3]
+        rot = _rotation(pose)
+        # Frame and floor: the box's extreme corners are p -/+ |R| h.
+        ext = np.abs(rot) @ self._hp
+        if (pos - ext < self._lo_tol).any() or (pos + ext > self._hi_tol).any():
+            return False
+        B = self._b @ rot.T + pos                                                 # (m, 3)
+        dB = B - self._A
+        work: list[tuple] = []
+        if self._K:
+            # Cable/obstacle: distance from each obstacle centre to each cable.
+            len2 = np.einsum("mc,mc->m", dB, dB)[:, None]
+            proj = np.einsum("mkc,mc->mk", self._OA, dB)
+            t = np.minimum(np.maximum(proj / len2, 0.0), 1.0)
+            dist2 = self._OA2 - t * (2.0 * proj - t * len2)                       # (m, K)
+            if (dist2 < self._sph_thr2).any():                                     # spheres: exact
+                return False
+            near = dist2 <= self._near_thr2
+            if near.any():
+                qi, qk = np.nonzero(near)
+                Bl = np.einsum("qc,qcd->qd", B[qi] - self._oc[qk], self._oR[qk])
+                Al = self._A_loc[qi, qk]
+                keep = geo.segments_overlap_aabb(Al, Bl, self._oh[qk] + r + c)
+                hit = keep & self._is_box[qk]
+                if hit.any() and geo.segments_overlap_aabb(Al[hit], Bl[hit], self._oh[qk[hit]]).any():
+                    return False                  # the bare segment meets a box
+                work += [("cable", 0, int(i), int(k)) for i, k in zip(qi[keep], qk[keep])]
+            # Platform/obstacle: bounding spheres, then corners' AABB in the obstacle frame.
+            dpo = pos - self._oc
+            pk = np.nonzero(np.einsum("kc,kc->k", dpo, dpo) <= self._plat_thr2)[0]
+            if pk.size:
+                sph = self._is_sphere[pk]
+                if sph.any():
+                    ks = pk[sph]
+                    cs = (self._oc[ks] - pos) @ rot                                 # centres in F_p
+                    if (geo.point_box_distance(cs, self._hp) - self._osph_r[ks] < c).any():
+                        return False
+                    pk = pk[~sph]
+                if pk.size:
+                    corners = self._corners @ rot.T + pos
+                    cl = np.einsum("qc,kcd->kqd", corners, self._oR[pk]) - np.einsum(
+                        "kc,kcd->kd", self._oc[pk], self._oR[pk])[:, None]
+                    pc = geo.boxes_aabb_overlap(cl.min(axis=1), cl.max(axis=1), self._oh[pk] + c)
+                    work += [("platform", 0, int(k)) for k in pk[pc]]
+        # Cable/platform (platform frame): face-separation first, slab test on the rest.
+        Ap = (self._A - pos) @ rot                                                # R^T (A - p)
+        v = Ap - self._b
+        length = np.sqrt(np.einsum("mc,mc->m", v, v))
+        cp0 = self._b + (self.anchor_exclusion / np.maximum(length, 1e-12))[:, None] * v
+        h = self._cp_half
+        sep = ((np.minimum(cp0, Ap) > h) | (np.maximum(cp0, Ap) < -h)).any(axis=1) | (length <= self.anchor_exclusion)
+        if not sep.all():
+            ic = np.nonzero(~sep)[0]
+            ic = ic[geo.segments_overlap_aabb(cp0[ic], Ap[ic], h)]
+            work += [("cp", 0, int(i)) for i in ic]
+        # Cable/cable: exact closed form.
+        if self._cc_lean and float(np.einsum("mc,mc->m", dB, dB).min()) > 1e-12:
+            if self._cc_sqdist(dB).min() < self._cc_need2:
+                return False
+        elif not np.all(self._cable_cable_gap(self._A, B) >= c):
+            return False
+        if work:
+            valid = np.ones(1, dtype=bool)
+            self._narrow_states(pose[None], rot[None], B[None], cp0[None], Ap[None], work, valid)
+            return bool(valid[0])
+        return True
 
     def _narrow_states(self, poses, rot, B, cp0, cp1, work, valid) -> None:
         """FCL/GJK on the broad-phase survivors; stops early per pose once invalid."""
@@ -778,7 +978,11 @@ class Scene:
     # ------------------------------------------------------------------ motion validity
     def motion_valid(self, pose_a: ArrayLike, pose_b: ArrayLike) -> bool:
         """Whether the whole motion ``a -> b`` (lerp + slerp) is collision-free (see docs)."""
-        return bool(self.motion_valid_batch(pose_a, pose_b)[0])
+        a = self._single_pose(pose_a)
+        b = self._single_pose(pose_b)
+        if a is None or b is None:
+            return bool(self.motion_valid_batch(pose_a, pose_b)[0])
+        return self._motion_one(a, b)
 
     def motion_valid_batch(self, starts: ArrayLike, ends: ArrayLike) -> NDArray[np.bool_]:
         """:meth:`motion_valid` for ``M`` motions at once (vectorized broad phase): ``(M,)`` bool."""
@@ -922,6 +1126,179 @@ class Scene:
                 ok[owner[s]] = False
         return ok
 
+    # ------------------------------------------------------------------ single-motion fast path
+    def _motion_one(self, a: Array, b: Array) -> bool:
+        """:meth:`motion_valid` of one motion between validated poses.
+
+        The same sets, thresholds, sub-motions and cable/cable samples as ``_motions_chunk``
+        (so both give the same answers), computed on the ``n + 1`` sub-motion end poses only
+        once each, with whole-motion broad phases first: obstacles whose bounding sphere is
+        farther than the swept platform's reach (ρ_p from the centre's segment) are dropped,
+        quads separated by a platform face skip the separating-axis test.
+        """
+        tol, c, r = self.motion_tolerance, self.safety_clearance, self._r
+        pa, pb = a[:3], b[:3]
+        angle, axis = _relative_rotation(a, b)
+        delta = pb - pa
+        dp = math.sqrt(float(delta @ delta))
+        # Sub-motions (same rule as _subdivide).
+        if angle > 0.0:
+            rho_a = max(float(np.sqrt(((self._A - pa) ** 2) @ _ONES3).max()),
+                        float(np.sqrt(((self._A - pb) ** 2) @ _ONES3).max()))
+            n = max(1, math.ceil(math.sqrt((rho_a * angle ** 2 + 2 * angle * dp) / (8 * tol)) - 1e-12))
+        else:
+            rho_a, n = 0.0, 1
+        th, dps = angle / n, dp / n
+        eps_rot = th * th / 8.0
+        eps_A = (rho_a * th * th + 2 * th * dps) / 8.0
+        frac = np.arange(n + 1) / n
+        P = pa + frac[:, None] * delta                                            # (n+1, 3)
+        rot_a = _rotation(a)
+        if angle > 0.0:
+            # slerp = rotation by φ = angle·f about the fixed axis: Rodrigues on R_a
+            K = _skew(axis)
+            KR = K @ rot_a
+            phi = (angle * frac)[:, None, None]
+            R = rot_a + np.sin(phi) * KR + (1.0 - np.cos(phi)) * (K @ KR)             # (n+1, 3, 3)
+        else:
+            R = np.broadcast_to(rot_a, (n + 1, 3, 3))
+        # Frame and floor: extreme corners p -/+ |R| h; rotation adds ρ_p θ² |ω × e| / 8.
+        ext = np.abs(R) @ self._hp                                                 # (n+1, 3)
+        dev = (self._rho_p * eps_rot) * np.sqrt(np.clip(1.0 - axis * axis, 0.0, 1.0))
+        if ((P - ext).min(axis=0) - dev < self._lo_tol).any() or ((P + ext).max(axis=0) + dev > self._hi_tol).any():
+            return False
+        B = self._b @ np.swapaxes(R, -1, -2) + P[:, None, :]                       # (n+1, m, 3)
+        work: list[tuple] = []
+        if self._K:
+            # Cable/obstacle: triangle (A_i, B_i(s), B_i(s+1)); bounding sphere grown by the motion.
+            B0, B1 = B[:-1], B[1:]
+            dB0 = B0 - self._A                                                     # (n, m, 3)
+            thr = r + c + eps_rot * self._rho_b                                    # (m,)
+            mv = B1 - B0
+            move = np.sqrt((mv * mv) @ _ONES3)                                     # (n, m)
+            len2 = ((dB0 * dB0) @ _ONES3)[..., None]
+            proj = (self._OA[None] @ dB0[..., None])[..., 0]                       # (n, m, K)
+            t = np.minimum(np.maximum(proj / len2, 0.0), 1.0)
+            dist2 = self._OA2 - t * (2.0 * proj - t * len2)
+            lim = self._orad + (thr + move)[..., None]
+            near = dist2 <= lim * lim
+            if near.any():
+                s_i, m_i, k_i = np.nonzero(near)
+                tri = np.stack([self._A[m_i], B0[s_i, m_i], B1[s_i, m_i]], axis=1) - self._oc[k_i][:, None]
+                tri = tri @ self._oR[k_i]
+                thr_q = thr[m_i]
+                cand = geo.polygons_overlap_aabb(tri, self._oh[k_i] + thr_q[:, None])
+                hb = cand & self._is_box[k_i]
+                if hb.any() and geo.polygons_overlap_aabb(tri[hb], self._oh[k_i[hb]]).any():
+                    return False
+                work += [("tri", int(s), int(i), int(k), float(q))
+                         for s, i, k, q in zip(s_i[cand], m_i[cand], k_i[cand], thr_q[cand])]
+            # Platform/obstacle: every platform point stays within ρ_p of the segment pa -> pb.
+            thr_p = c + self._rho_p * eps_rot
+            OP = self._oc - pa
+            dd = dp * dp
+            tt = np.minimum(np.maximum((OP @ delta) / dd, 0.0), 1.0) if dd > 0 else np.zeros(self._K)
+            diff = OP - tt[:, None] * delta
+            lim_p = self._rho_p + self._orad + thr_p
+            pk = np.nonzero((diff * diff) @ _ONES3 <= lim_p * lim_p)[0]
+            if pk.size:
+                C = self._corners @ np.swapaxes(R, -1, -2) + P[:, None, :]          # (n+1, 8, 3)
+                cl = C[None] @ self._oR[pk][:, None] - (self._oc[pk][:, None] @ self._oR[pk])[:, None]
+                lo, hi = cl.min(axis=2), cl.max(axis=2)                              # (kp, n+1, 3)
+                lo = np.minimum(lo[:, :-1], lo[:, 1:])
+                hi = np.maximum(hi[:, :-1], hi[:, 1:])
+                pc = geo.boxes_aabb_overlap(lo, hi, self._oh[pk][:, None] + thr_p)   # (kp, n)
+                hull = np.concatenate([C[:-1], C[1:]], axis=1)                      # (n, 16, 3)
+                work += [("hull", hull[s], int(pk[j]), thr_p) for j, s in zip(*np.nonzero(pc))]
+        # Cable/platform (platform frame): the truncated cable sweeps a trapezoid.
+        Ap = (self._A - P[:, None, :]) @ R                                          # (n+1, m, 3)
+        v = Ap - self._b
+        ln = np.sqrt((v * v) @ _ONES3)                                              # (n+1, m)
+        lam = (self.anchor_exclusion / (np.maximum(ln[:-1], ln[1:]) + eps_A))[..., None]
+        Ap0, Ap1 = Ap[:-1], Ap[1:]
+        q0 = self._b + lam * (Ap0 - self._b)
+        q3 = self._b + lam * (Ap1 - self._b)
+        h = self._hp + (r + self.cable_platform_clearance + eps_A)
+        vmin = np.minimum(np.minimum(q0, q3), np.minimum(Ap0, Ap1))
+        vmax = np.maximum(np.maximum(q0, q3), np.maximum(Ap0, Ap1))
+        sep = ((vmin > h) | (vmax < -h)).any(axis=-1) | (lam[..., 0] >= 1.0)          # (n, m)
+        if not sep.all():
+            s_i, m_i = np.nonzero(~sep)
+            quad = np.stack([q0[s_i, m_i], Ap0[s_i, m_i], Ap1[s_i, m_i], q3[s_i, m_i]], axis=1)
+            cand = geo.polygons_overlap_aabb(quad, h)
+            thr_cp = r + self.cable_platform_clearance + eps_A
+            work += [("quad", quad[j], thr_cp) for j in np.nonzero(cand)[0]]
+        # Cable/cable: samples with a Lipschitz margin (same samples as _cable_cable_motion).
+        if not self._cable_cable_motion_one(a, b, angle, axis, dp, rot_a):
+            return False
+        for item in work:
+            kind = item[0]
+            if kind == "tri":
+                _, s, i, k, q = item
+                verts = np.stack([self._A[i], B[s, i], B[s + 1, i]])
+                if np.linalg.norm(verts[2] - verts[1]) < 1e-9:
+                    d = self._segment_distance(verts[0], verts[1], self._fcl_obs[k])
+                else:
+                    d = self._convex_distance(verts, self._fcl_obs[k])
+            elif kind == "hull":
+                _, verts, k, q = item
+                d = self._convex_distance(verts, self._fcl_obs[k])
+            else:
+                _, verts, q = item
+                d = self._convex_distance(verts, self._plat_local)
+            if d < q:
+                return False
+        return True
+
+    def _cable_cable_motion_one(self, a: Array, b: Array, angle: float, axis: Array, dp: float,
+                                rot_a: Array) -> bool:
+        """``_cable_cable_motion`` for one motion (same samples, margins and refinement)."""
+        v = dp + angle * self._rho_b                                                # (m,)
+        if self._shared_a.any() or self._shared_b.any():
+            e = self.shared_end_exclusion
+            la = self.robot.cable_lengths(a)[0]
+            lb = self.robot.cable_lengths(b)[0]
+            lmin = np.minimum(la, lb) - 0.5 * v
+            shared = self._shared_b | self._shared_a
+            L = (v[self._pi] * np.where(shared, 1.0 + e / np.maximum(lmin[self._pi], 1e-3), 1.0)
+                 + v[self._pk] * np.where(shared, 1.0 + e / np.maximum(lmin[self._pk], 1e-3), 1.0))
+        else:
+            L = v[self._pi] + v[self._pk]
+        need = self.safety_clearance
+        gap = self._gaps_along(a, b, angle, axis, rot_a, _T9)                        # (9, P)
+        gmin = gap.min(axis=0)
+        if gmin.min() < need:
+            return False
+        if float(L.max()) <= 0.0:
+            return True
+        unsure = gmin < need + L * (0.5 / (_T9.size - 1))
+        if not unsure.any():
+            return True
+        nt = int(math.ceil(float(L.max()) / (2.0 * self.motion_tolerance))) + 1
+        tt = np.linspace(0.0, 1.0, max(nt, 9))
+        pairs = np.nonzero(unsure)[0]
+        g = self._gaps_along(a, b, angle, axis, rot_a, tt, pairs)
+        return not bool(np.any(g.min(axis=0) < need + L[pairs] * (0.5 / (tt.size - 1))))
+
+    def _gaps_along(self, a: Array, b: Array, angle: float, axis: Array, rot_a: Array, ts: Array,
+                    pairs: NDArray[np.intp] | None = None) -> Array:
+        """Cable/cable surface distances (T, P) at the fractions ``ts`` of the motion a -> b."""
+        P = (a[:3] - self._A)[None] + (ts[:, None] * (b[:3] - a[:3]))[:, None]       # p(t) - A_i
+        Rb = self._b @ rot_a.T                                                         # (m, 3)
+        if angle > 0.0:
+            # R(t) b = Rb + sin φ ω×Rb + (1 - cos φ) ω×(ω×Rb)  (Rodrigues, φ = angle·t)
+            Kt = _skew(axis).T
+            U1 = Rb @ Kt
+            phi = (angle * ts)[:, None, None]
+            dB = P + (Rb + np.sin(phi) * U1 + (1.0 - np.cos(phi)) * (U1 @ Kt))
+        else:
+            dB = P + Rb
+        if self._cc_lean and float(((dB * dB) @ _ONES3).min()) > 1e-12:
+            return np.sqrt(self._cc_sqdist(dB, pairs)) - 2.0 * self._r
+        B = dB + self._A
+        gap = self._cable_cable_gap(np.broadcast_to(self._A, B.shape), B)
+        return gap if pairs is None else gap[:, pairs]
+
     def _cable_cable_motion(self, a: Array, b: Array, angle: Array, dp: Array, active: NDArray[np.bool_]):
         """Cable/cable along each motion: samples with a Lipschitz margin (conservative).
 
@@ -971,5 +1348,11 @@ class Scene:
         poses = geo.interpolate_poses(a, b, ts)                                        # (M, T, 7)
         flat = poses.reshape(-1, 7)
         _, B = self._geometry(flat)
-        A = np.broadcast_to(self._A, B.shape)
-        return self._cable_cable_gap(A, B).reshape(a.shape[0], ts.size, -1)
+        return self._cc_gaps(B).reshape(a.shape[0], ts.size, -1)
+
+    def _cc_gaps(self, B: Array) -> Array:
+        """Cable/cable surface distances (N, P) [m] for anchors ``B`` (N, m, 3)."""
+        dB = B - self._A
+        if self._cc_lean and float(((dB * dB) @ _ONES3).min()) > 1e-12:
+            return np.sqrt(self._cc_sqdist(dB)) - 2.0 * self._r
+        return self._cable_cable_gap(np.broadcast_to(self._A, B.shape), B)

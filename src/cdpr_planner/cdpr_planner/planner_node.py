@@ -100,6 +100,25 @@ def _pose_msg(row: np.ndarray) -> Pose:
     return m
 
 
+def _finite(v: float) -> float | None:
+    """JSON has no NaN/inf: non-finite numbers become null."""
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _finite_list(a: np.ndarray) -> list[float | None]:
+    return [_finite(v) for v in np.asarray(a, dtype=np.float64).ravel()]
+
+
+def _stats_dict(msg: PlannerStatsMsg) -> dict[str, Any]:
+    """Every field of a PlannerStats message (non-finite floats as null)."""
+    out: dict[str, Any] = {}
+    for name in msg.get_fields_and_field_types():
+        v = getattr(msg, name)
+        out[name] = _finite(v) if isinstance(v, float) else v
+    return out
+
+
 def _unset(pose: np.ndarray) -> bool:
     """A pose the caller left out: all-zero quaternion (the .srv convention) or a
     default-constructed geometry_msgs/Pose (origin, identity: ROS 2 defaults w to 1), which is
@@ -179,9 +198,10 @@ class PlannerNode(Node):
             number = self._request_count
             while self._serving != ticket:
                 self._cond.wait()
+        query = self._request_summary(request)
         try:
-            self._event({"event": "request", "request": number, **self._request_summary(request)})
-            self._plan(request, response, number)
+            self._event({"event": "request", "request": number, **query})
+            self._plan(request, response, number, query)
         except Exception as exc:   # a node must answer; the error is in the response
             response.error_code = int(PlanErrorCode.INTERNAL_ERROR)
             response.message = f"internal error: {type(exc).__name__}: {exc}"
@@ -189,23 +209,28 @@ class PlannerNode(Node):
             with self._cond:
                 self._serving += 1
                 self._cond.notify_all()
-        self._event({"event": "response", "request": number, "error_code": int(response.error_code),
-                     "message": response.message, "iterations": int(response.stats.iterations),
-                     "total_time": float(response.stats.total_time),
+        self._event({"event": "response", "request": number, "query": query,
+                     "error_code": int(response.error_code), "message": response.message,
+                     "stats": _stats_dict(response.stats),
+                     "iterations": int(response.stats.iterations), "total_time": _finite(response.stats.total_time),
                      "smoothed_poses": len(response.smoothed_path.poses),
                      "trajectory_points": len(response.trajectory.points)})
         return response
 
     @staticmethod
     def _request_summary(req: PlanPath.Request) -> dict[str, Any]:
-        return {"start": _pose_array(req.start).tolist(), "goal": _pose_array(req.goal).tolist(),
+        return {"start": _finite_list(_pose_array(req.start)), "goal": _finite_list(_pose_array(req.goal)),
                 "scenario": req.scenario, "extra_obstacles": len(req.extra_obstacles), "seed": int(req.seed),
-                "time_limit": float(req.time_limit), "objective": req.objective, "anytime": bool(req.anytime)}
+                "time_limit": _finite(req.time_limit), "objective": req.objective, "anytime": bool(req.anytime)}
 
     def _event(self, doc: dict) -> None:
-        self.pub_events.publish(String(data=json.dumps(doc, allow_nan=True)))
+        try:
+            data = json.dumps(doc, allow_nan=False)
+        except ValueError:          # a stray non-finite number: still publish (as NaN tokens)
+            data = json.dumps(doc, allow_nan=True)
+        self.pub_events.publish(String(data=data))
 
-    def _plan(self, req: PlanPath.Request, res: PlanPath.Response, number: int) -> None:
+    def _plan(self, req: PlanPath.Request, res: PlanPath.Response, number: int, query: dict) -> None:
         name = req.scenario or self.get_parameter("scenario").value
         try:
             scene = self._scene(name)
@@ -226,6 +251,7 @@ class PlannerNode(Node):
             start = np.asarray(scene.start, dtype=np.float64)
         if _unset(goal):
             goal = np.asarray(scene.goal, dtype=np.float64)
+        query.update(scenario_used=name, start_used=_finite_list(start), goal_used=_finite_list(goal))
         planner = AfgRrtStar(self.robot, scene, self._config())
         period = 1.0 / float(self.get_parameter("progress_rate").value)
         last = [0.0]
@@ -234,7 +260,8 @@ class PlannerNode(Node):
             now = time.monotonic()
             if now - last[0] >= period or info.get("done"):
                 last[0] = now
-                self.pub_progress.publish(String(data=json.dumps({"request": number, **info}, allow_nan=True)))
+                doc = {"request": number, **{k: (_finite(v) if isinstance(v, float) else v) for k, v in info.items()}}
+                self.pub_progress.publish(String(data=json.dumps(doc)))
 
         result = planner.plan(start, goal, seed=int(req.seed) or None, time_limit=float(req.time_limit) or None,
                               objective=req.objective or None, anytime=bool(req.anytime), progress=progress)

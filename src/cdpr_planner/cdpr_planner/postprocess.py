@@ -4,9 +4,9 @@
    by a valid straight motion (the paper's "rewinding").
 2. Spline: a chord-length cubic spline through the kept nodes (positions; yaw unwrapped in yaw
    mode, ``scipy`` ``RotationSpline`` in full mode), end points kept.
-3. Dense re-check of the spline: every sample ≤ ``check_step`` apart (pose metric) must be inside
-   the frame, collision-free and have γC ≥ threshold, and the motion validator must accept each
-   straight piece between consecutive output samples (≤ ``output_step`` apart). A failing knot
+3. Dense re-check of the output polyline (spline samples ≤ ``output_step`` apart, moved along
+   by lerp + slerp): every sample inside the frame and collision-free, γC ≥ threshold at points
+   ≤ ``check_step`` apart (pose metric), and the motion validator must accept each piece. A failing knot
    interval first gets the raw nodes the shortcut dropped there back as knots; when there are
    none left (or after ``max_refinements`` rounds) it falls back to the straight segment.
    Straight segments are re-checked at the same density; a failure there is reported.
@@ -22,7 +22,7 @@ from scipy.spatial.transform import Rotation, RotationSpline
 
 from cdpr_model.poses import yaw_of, yaw_quaternion
 
-from .transition import interpolate, pose_distance
+from .transition import interpolate, interpolate_rows, pose_distance
 from .validity import ValidityModel
 
 
@@ -135,34 +135,41 @@ def _sample_interval(curve: _Curve, interval: int, step: float, angle_weight: fl
     return pts
 
 
-def _output_indices(count: int, stride: int) -> list[int]:
-    idx = list(range(0, count, stride))
-    if idx[-1] != count - 1:
-        idx.append(count - 1)
-    return idx
+def _intervals_valid(checker: ValidityModel, pieces: list[NDArray[np.float64]], substeps: int) -> NDArray[np.bool_]:
+    """Dense check of every interval's polyline at once (one state, one margin, one motion call).
 
-
-def _intervals_valid(checker: ValidityModel, pieces: list[NDArray[np.float64]], stride: int) -> NDArray[np.bool_]:
-    """Dense check of every interval's samples at once (one state batch, one motion batch).
-
-    States: every sample. Motions: between consecutive output samples (every ``stride``-th).
+    ``pieces[i]``: the output samples of knot interval i (consecutive ones ≤ ``output_step``
+    apart). The output path is the polyline through them, moved along by lerp + slerp — the
+    motion model the validator certifies — so: collision states at the samples (a cheap
+    filter), γC at the samples and at ``substeps - 1`` points inside every piece (spacing ≤
+    ``check_step``), and the motion validator on every piece.
     """
     counts = np.array([p.shape[0] for p in pieces])
     owner = np.repeat(np.arange(len(pieces)), counts)
     pts = np.concatenate(pieces)
-    ok_state, _, _ = checker.check_states(pts)
     good = np.ones(len(pieces), dtype=bool)
-    good[np.unique(owner[~ok_state])] = False
-    starts, ends, m_owner = [], [], []
-    for i in np.flatnonzero(good):
-        p = pieces[i]
-        idx = _output_indices(p.shape[0], stride)
-        starts.append(p[idx[:-1]])
-        ends.append(p[idx[1:]])
-        m_owner.append(np.full(len(idx) - 1, i))
-    if starts:
-        free = checker.motions_valid(np.concatenate(starts), np.concatenate(ends))
-        good[np.unique(np.concatenate(m_owner)[~free])] = False
+    free = checker.inside_frame(pts)
+    free[free] = checker.collision_free(pts[free])
+    good[np.unique(owner[~free])] = False
+    # pieces of the still-good intervals: rows (k, k+1) within one interval
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    last = first + counts - 1
+    is_start = np.ones(pts.shape[0], dtype=bool)
+    is_start[last] = False
+    starts = np.flatnonzero(is_start & good[owner])
+    if starts.size == 0:
+        return good
+    fr = np.arange(1, substeps) / substeps
+    rows = np.repeat(starts, fr.size)
+    mids = interpolate_rows(pts[rows], pts[rows + 1], np.tile(fr, starts.size))
+    probe = np.concatenate([pts[good[owner]], mids])
+    probe_owner = np.concatenate([owner[good[owner]], owner[rows]])
+    cap, _ = checker.margins(probe)
+    good[np.unique(probe_owner[cap < checker.capacity_threshold])] = False
+    starts = starts[good[owner[starts]]]
+    if starts.size:
+        ok = checker.motions_valid(pts[starts], pts[starts + 1])
+        good[np.unique(owner[starts[~ok]])] = False
     return good
 
 
@@ -176,8 +183,7 @@ def smooth_path(raw: NDArray[np.float64], checker: ValidityModel, *, rotation_mo
     if raw.shape[0] < 2:
         raise PostprocessError("a raw path needs at least two poses")
     kept = shortcut(raw, checker) if do_shortcut else list(range(raw.shape[0]))
-    stride = max(1, int(round(output_step / check_step)))
-    check = min(check_step, output_step)
+    substeps = max(1, int(np.ceil(output_step / check_step - 1e-9)))
     linear_of: dict[tuple[int, int], bool] = {}          # knot pair -> forced straight
     refinements = 0
     while True:
@@ -185,8 +191,8 @@ def smooth_path(raw: NDArray[np.float64], checker: ValidityModel, *, rotation_mo
         linear = np.array([(not do_spline) or linear_of.get((kept[i], kept[i + 1]), False)
                            for i in range(len(kept) - 1)])
         curve = _Curve(knots, linear, rotation_mode, angle_weight)
-        pieces = [_sample_interval(curve, i, check, angle_weight) for i in range(len(kept) - 1)]
-        failed = list(np.flatnonzero(~_intervals_valid(checker, pieces, stride)))
+        pieces = [_sample_interval(curve, i, output_step, angle_weight) for i in range(len(kept) - 1)]
+        failed = list(np.flatnonzero(~_intervals_valid(checker, pieces, substeps)))
         if not failed:
             break
         new_kept = set(kept)
@@ -200,7 +206,7 @@ def smooth_path(raw: NDArray[np.float64], checker: ValidityModel, *, rotation_mo
                 else:
                     raise PostprocessError(
                         f"the straight segment between raw nodes {a} and {b} fails the dense re-check "
-                        f"(γC or collision at {check:.3g} m steps)")
+                        f"(collision, or γC at {output_step / substeps:.3g} m steps)")
             elif b - a > 1 and refinements < max_refinements:
                 new_kept.update(range(a + 1, b))
             else:
@@ -209,8 +215,8 @@ def smooth_path(raw: NDArray[np.float64], checker: ValidityModel, *, rotation_mo
         refinements += 1
         if refinements > max_refinements + len(raw) + 2:
             raise PostprocessError("post-processing did not converge")
-    # output: every stride-th checked sample plus every knot (the motion checks used exactly these)
-    out_rows = [p[_output_indices(p.shape[0], stride)[:-1]] for p in pieces]
+    # output: exactly the checked polyline (each knot once)
+    out_rows = [p[:-1] for p in pieces]
     out_rows.append(pieces[-1][-1:])
     poses = np.concatenate(out_rows)
     poses[0], poses[-1] = raw[0], raw[-1]

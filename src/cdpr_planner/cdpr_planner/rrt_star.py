@@ -3,19 +3,29 @@
 One iteration (an *iteration* is one sample drawn, accepted or not, as in the paper's Table II):
 
 1. X_rand from the AFG sampler (or uniform), rejected until inside the frame, collision-free and
-   γC ≥ threshold (bounded tries, batched so the checks are vectorized);
+   γC ≥ threshold. The sampler does not depend on the tree, so candidates are drawn and checked
+   ``sample_batch`` at a time (one collision call, one margin call) and queued;
 2. X_nearest by the pose metric d = ‖Δp‖ + w·Δθ (vectorized over the tree arrays);
 3. X_new = Transition(X_nearest, X_rand, λ) (eqs. 12–13); steps shorter than ``min_step`` are
    stretched to it (never past X_rand) and longer than ``max_step`` shortened, because with
    λ = 0.05 a sample close to the tree would otherwise add millimetre steps that cost checks and
-   nodes without exploring;
-4. choose-parent among the neighbours within D_N (and X_nearest), sorted by the lazy lower
-   bound cost(X) + η·d; an edge is evaluated (margins along it, then the motion validator) only
-   while the bound can still beat the best parent found;
-5. rewire the neighbours through X_new, lazily again; a rewired node's subtree costs are updated;
+   nodes without exploring. X_new must be collision-free (one state check);
+4. choose-parent among the neighbours within D_N (and X_nearest): γC/γD at X_new and along every
+   candidate edge (``edge_resolution``) in ONE margin call; edges with γC < threshold anywhere
+   are out; the parent is the candidate of least cost-to-come + edge cost;
+5. rewire the neighbours through X_new when that lowers their cost (subtree costs updated);
 6. if X_new is in the goal region (‖Δp‖ < ε and Δθ < δ) connect it to the exact goal pose by a
    checked edge. First-solution mode stops there (the paper); anytime mode keeps improving until
    the time or iteration limit, and the goal node gets rewired like any other.
+
+Motion (collision) checks of edges. ``lazy_motion_checks=False`` (Algorithm 1 literally): the
+cheapest parent is motion-checked at insertion (then the others, in one batch, if it fails) and
+the rewire edges in one batch. ``True`` (default): new edges are queued and motion-checked
+``motion_check_batch`` at a time, and all unchecked edges of a goal path before it is accepted;
+an edge that fails prunes its subtree (those nodes are dropped; nothing else changes). On the
+default scenario < 1 % of edges between valid states fail, so this keeps the search of the
+eager mode while paying the motion validator's per-call overhead once per batch. The returned
+raw path is always fully motion-checked.
 
 Every run stops at ``time_limit`` or ``max_iterations``. All randomness comes from one
 ``numpy.random.Generator`` seeded by the request: a seeded run is bit-for-bit reproducible
@@ -571,7 +581,7 @@ class AfgRrtStar:
                           raw_path=raw, smoothed_path=path, trajectory=trajectory, margins=margins,
                           stats=stats, knots=raw[smoothed.knot_indices], tree=snapshot)
 
-    def _clearance_stats(self, path: NDArray[np.float64], stats: PlannerStats, max_poses: int = 100) -> None:
+    def _clearance_stats(self, path: NDArray[np.float64], stats: PlannerStats, max_poses: int = 40) -> None:
         """Minimum clearances along (a subsample of) the smoothed path, when the scene offers them."""
         scene = self.scene
         if scene is None or not hasattr(scene, "clearances"):

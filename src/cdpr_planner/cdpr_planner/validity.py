@@ -239,9 +239,14 @@ class ValidityModel:
         """Index of the first row of ``sources (J, 7)`` whose straight motion to ``target`` is
         fully valid, or -1. Used by the shortcut: sources ordered furthest first.
 
-        Stages, each vectorized over the remaining candidates: γC on a coarse scan (one margin
-        call), the collision motion check (one batch call), then γC at ``edge_resolution`` in
-        order until one passes.
+        Stages, each vectorized over the remaining candidates and cheapest first: γC on a
+        coarse scan (one margin call); collision states at the midpoint, then the quarter
+        points, ... down to ``coarse_step`` (one state call per level: most blocked long
+        motions die at the first levels); the motion validator on the survivors in order, in
+        batches of 1, 2, 4, ... (the first survivor usually passes, and long motions are
+        expensive to check), stopping at the first batch with a valid motion; γC at
+        ``edge_resolution`` on that one. The answer is the same as checking
+        every candidate in order; the filters only skip motion checks that must fail.
         """
         j_all = sources.shape[0]
         if j_all == 0:
@@ -261,12 +266,28 @@ class ValidityModel:
         idx = np.flatnonzero(ok)
         if idx.size == 0:
             return -1
-        free = self.motions_valid(sources[idx], np.repeat(target[None], idx.size, axis=0))
-        for j in idx[free]:
-            fr, _ = edge_fractions(sources[j], target, self.edge_resolution, self.angle_weight)
-            c, _ = self.margins(interpolate(sources[j], target, fr))
-            if np.all(c >= self.capacity_threshold):
-                return int(j)
+        lengths = pose_distance(sources[idx], target, self.angle_weight)
+        level = 1
+        while idx.size and np.any(lengths / 2 ** level >= coarse_step):
+            # fractions (2k+1)/2^level: the points not sampled at the coarser levels
+            fr = (2.0 * np.arange(2 ** (level - 1)) + 1.0) / 2 ** level
+            rows = np.repeat(np.arange(idx.size), fr.size)
+            pts = interpolate_rows(sources[idx[rows]], np.broadcast_to(target, (rows.size, 7)),
+                                   np.tile(fr, idx.size))
+            free = self.collision_free(pts).reshape(idx.size, fr.size).all(axis=1)
+            idx, lengths = idx[free], lengths[free]
+            level += 1
+        g, group = 0, 1
+        while g < idx.size:
+            chunk = idx[g:g + group]
+            g += group
+            group *= 2
+            free = self.motions_valid(sources[chunk], np.repeat(target[None], chunk.size, axis=0))
+            for j in chunk[free]:
+                fr, _ = edge_fractions(sources[j], target, self.edge_resolution, self.angle_weight)
+                c, _ = self.margins(interpolate(sources[j], target, fr))
+                if np.all(c >= self.capacity_threshold):
+                    return int(j)
         return -1
 
     def segment_valid(self, a: NDArray[np.float64], b: NDArray[np.float64], coarse_step: float = 0.1) -> bool:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from cdpr_model import Obstacle, Scene, pose_from_xyz_yaw
 from cdpr_model.geometry import interpolate_poses
@@ -99,8 +100,9 @@ def test_motion_valid_is_sound_and_not_overly_conservative(mixed_scene):
     a = pose_from_xyz_yaw(p0, yaw0)
     b = pose_from_xyz_yaw(np.clip(p0 + d, [0.3, 0.3, 0.12], [3.3, 3.9, 2.0]), yaw0 + rng.uniform(-0.15, 0.15, n))
     got = mixed_scene.motion_valid_batch(a, b)
-    single = np.array([mixed_scene.motion_valid(x, y) for x, y in zip(a[:40], b[:40])])
-    np.testing.assert_array_equal(single, got[:40])
+    single = np.array([mixed_scene.motion_valid(x, y) for x, y in zip(a, b)])   # one-motion path
+    np.testing.assert_array_equal(single[:40], got[:40])
+    np.testing.assert_array_equal(single, got)
     ts = np.linspace(0, 1, 301)
     dense_ok = np.array([mixed_scene.state_valid(interpolate_poses(x, y, ts)).all() for x, y in zip(a, b)])
     assert not np.any(got & ~dense_ok), "motion_valid accepted a motion with a colliding state"
@@ -115,3 +117,88 @@ def test_motion_valid_is_sound_and_not_overly_conservative(mixed_scene):
     roomy = (clear > 0.012) & (frame > 0.012)
     assert roomy.sum() >= 10
     assert np.all(got[:200][roomy])
+
+
+def test_single_motions_with_tilt_are_sound(mixed_scene):
+    """One-motion path with tilting rotations (Rodrigues sub-motions): never accepts a motion
+    whose dense sampling collides; accepts those with a margin above the tolerances."""
+    rng = np.random.default_rng(11)
+    n = 200
+    centres = np.array([o.pose[:3] for o in mixed_scene.obstacles])
+    p0 = np.clip(centres[rng.integers(0, len(centres), n)] + rng.normal(0, 0.35, (n, 3)), [0.3, 0.3, 0.15], [3.3, 3.9, 2.0])
+    d = rng.normal(size=(n, 3))
+    d *= rng.uniform(0.0, 0.2, (n, 1)) / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def tilted(yaw):
+        axis = rng.normal(size=(n, 3))
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        ang = rng.uniform(0.0, 0.25, n)
+        q = np.concatenate([np.sin(ang / 2)[:, None] * axis, np.cos(ang / 2)[:, None]], 1)
+        z = np.stack([np.zeros(n), np.zeros(n), np.sin(yaw / 2), np.cos(yaw / 2)], 1)
+        x1, y1, z1, w1 = q.T                                  # q * z (Hamilton), written out
+        x2, y2, z2, w2 = z.T
+        return np.stack([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2], 1)
+
+    yaw = rng.uniform(-0.5, 0.0, n)
+    a = np.concatenate([p0, tilted(yaw)], 1)
+    b = np.concatenate([np.clip(p0 + d, [0.3, 0.3, 0.15], [3.3, 3.9, 2.0]), tilted(yaw + rng.uniform(-0.2, 0.2, n))], 1)
+    got = np.array([mixed_scene.motion_valid(x, y) for x, y in zip(a, b)])
+    np.testing.assert_array_equal(got, mixed_scene.motion_valid_batch(a, b))
+    ts = np.linspace(0, 1, 301)
+    dense_ok = np.array([mixed_scene.state_valid(interpolate_poses(x, y, ts)).all() for x, y in zip(a, b)])
+    assert not np.any(got & ~dense_ok), "motion_valid accepted a motion with a colliding state"
+    assert 0.1 < got.mean() < 0.9
+    # (61 samples overestimate the minimum by < 4 mm here; the checks add <= 2 mm to thresholds)
+    roomy = np.zeros(n, dtype=bool)
+    for j, (x, y) in enumerate(zip(a, b)):
+        cl = mixed_scene.clearances(interpolate_poses(x, y, ts[::5]))
+        body = np.minimum.reduce([cl.cable_obstacle, cl.platform_obstacle, cl.cable_cable]) - mixed_scene.safety_clearance
+        roomy[j] = min(body.min(), cl.cable_platform.min(), cl.platform_frame.min()) > 0.008
+    assert roomy.sum() >= 10
+    assert np.all(got[roomy])
+
+
+def test_single_calls_validate_poses(icra):
+    from cdpr_model import PoseError
+    good = pose_from_xyz_yaw([1.8, 1.0, 1.0], 0.2)
+    for bad in ([1.8, 1.0, np.nan, 0, 0, 0, 1], [1.8, 1.0, 1.0, 0, 0, 0, 0.5], [1.8, 1.0, 1.0, 0, 0, 1], [[1.0] * 7] * 2):
+        with pytest.raises(PoseError):
+            if np.shape(bad) != (2, 7):
+                icra.state_valid(bad)
+            icra.motion_valid(good, bad)
+    # a quaternion off unit by less than the tolerance is renormalized, as in batches
+    scaled = good.copy()
+    scaled[3:] *= 1.0005
+    assert icra.state_valid(scaled)[0] == icra.state_valid(np.stack([good, good]))[0]
+    far = pose_from_xyz_yaw([1.8, 1.15, 1.0], 0.1)
+    assert icra.motion_valid(good, far) == icra.motion_valid(scaled, far) == icra.motion_valid_batch(good, far)[0]
+    assert icra.state_valid([good.tolist()]).shape == (1,)
+
+
+def test_shared_anchor_robot_single_calls(mixed_scene):
+    """Two cables per anchor (the paper's arrangement): the shared-end code paths of the single
+    calls agree with the batch calls and are sound against dense sampling."""
+    import yaml
+    from cdpr_model import RobotModel
+    from cdpr_model.paths import config_path
+    doc = yaml.safe_load(config_path("robot", "icra2021_8cable.yaml").read_text())
+    doc["anchor_points"] = [doc["anchor_points"][j] for j in (0, 1, 1, 0, 4, 5, 5, 4)]   # cables of two corners share
+    robot = RobotModel.from_dict(doc)
+    scene = Scene(robot, mixed_scene.obstacles)
+    assert scene._shared_b.sum() == 4
+    rng = np.random.default_rng(5)
+    n = 150
+    p0 = rng.uniform([0.4, 0.4, 0.15], [3.2, 3.8, 1.8], (n, 3))
+    d = rng.normal(size=(n, 3))
+    d *= 0.15 / np.linalg.norm(d, axis=1, keepdims=True)
+    yaw0 = rng.uniform(-0.5, 0.5, n)
+    a = pose_from_xyz_yaw(p0, yaw0)
+    b = pose_from_xyz_yaw(p0 + d, yaw0 + np.where(rng.random(n) < 0.5, rng.uniform(-0.3, 0.3, n), 0.0))
+    np.testing.assert_array_equal([scene.state_valid(p)[0] for p in a], scene.state_valid(a))
+    got = np.array([scene.motion_valid(x, y) for x, y in zip(a, b)])
+    np.testing.assert_array_equal(got, scene.motion_valid_batch(a, b))
+    ts = np.linspace(0, 1, 301)
+    dense_ok = np.array([scene.state_valid(interpolate_poses(x, y, ts)).all() for x, y in zip(a, b)])
+    assert not np.any(got & ~dense_ok)
+    assert 0.2 < got.mean() < 0.95

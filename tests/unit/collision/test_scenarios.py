@@ -112,9 +112,85 @@ def test_other_scenarios(robot):
     assert {o.shape for o in narrow.obstacles} == {"box", "cylinder", "sphere"}
     a = pose_from_xyz_yaw(narrow.start[:3], YAW)
     assert not narrow.motion_valid(a, pose_from_xyz_yaw(narrow.goal[:3], YAW))
-    # in the notch at 0.95 m it is free; 0.25 m to the side the platform hits the wall top
-    assert narrow.state_valid(pose_from_xyz_yaw([1.8, 2.1, 0.95], YAW))[0]
-    assert "platform/wall_left" in {h.label for h in narrow.collisions(pose_from_xyz_yaw([1.55, 2.1, 0.95], YAW))}
+
+
+# ------------------------------------------------------------------ narrow_passage
+WALL_Y, WALL_T = 2.12, 0.10                       # wall slab y in [2.07, 2.17]
+WINDOW_X, WINDOW_Z = (0.78, 2.86), (0.98, 1.52)   # the only opening
+# hand-made path at x = 1.8, yaw 0: (y, z) in the middle of the free band of heights
+PASSAGE = [[0.4, 0.1], [0.5, 0.181], [0.6, 0.214], [0.7, 0.245], [0.8, 0.31], [0.9, 0.384], [1.0, 0.456],
+           [1.1, 0.528], [1.2, 0.601], [1.3, 0.673], [1.4, 0.746], [1.5, 0.819], [1.6, 0.89], [1.7, 0.964],
+           [1.8, 1.036], [1.9, 1.108], [2.0, 1.151], [2.1, 1.181], [2.2, 1.163], [2.3, 1.131], [2.4, 1.065],
+           [2.5, 0.993], [2.6, 0.919], [2.7, 0.848], [2.8, 0.775], [2.9, 0.703], [3.0, 0.63], [3.1, 0.558],
+           [3.2, 0.485], [3.3, 0.413], [3.4, 0.34], [3.5, 0.268], [3.6, 0.1]]
+
+
+def slab_crossings(robot, pose):
+    """Independent of the library: points where the cables cross the wall's two faces (plane
+    intersections of the segments exit point -> anchor, anchors from the oracle's rotation)."""
+    R = orc.quat_to_matrix(pose[3:])
+    B = pose[:3] + robot.anchor_points @ R.T
+    pts = []
+    for face in (WALL_Y - WALL_T / 2, WALL_Y + WALL_T / 2):
+        for a, b in zip(robot.exit_points, B):
+            t = (face - b[1]) / (a[1] - b[1])
+            if 0.0 <= t <= 1.0:
+                pts.append(b + t * (a - b))
+    return np.array(pts)
+
+
+@pytest.fixture(scope="module")
+def narrow(robot):
+    return Scene.load("narrow_passage", robot)
+
+
+def test_narrow_passage_wall_is_closed_except_the_window(narrow):
+    """Points of the wall slab below its top are inside a board unless they are in the window."""
+    x, z = np.meshgrid(np.linspace(0.013, 3.657, 90), np.linspace(0.011, 2.39, 60))
+    pts = np.stack([x.ravel(), np.full(x.size, WALL_Y + 0.031), z.ravel()], axis=1)
+    inside = np.zeros(len(pts), dtype=bool)
+    for ob in narrow.obstacles:
+        inside |= orc.shape_distance(pts, ob.shape, ob.dimensions, ob.pose) == 0.0
+    in_window = ((pts[:, 0] > WINDOW_X[0]) & (pts[:, 0] < WINDOW_X[1])
+                 & (pts[:, 2] > WINDOW_Z[0]) & (pts[:, 2] < WINDOW_Z[1]))
+    np.testing.assert_array_equal(inside, ~in_window)
+
+
+def test_narrow_passage_has_a_path_through_the_window(narrow, robot):
+    wps, dense = waypoint_path([[1.8, y, z] for y, z in PASSAGE])
+    assert all(narrow.motion_valid(a, b) for a, b in zip(wps[:-1], wps[1:]))
+    assert np.all(robot.capacity_margin(dense) > 0)
+    # the independent reason: every cable crossing the wall does it inside the window
+    r = robot.cable_radius
+    for pose in dense[::7]:
+        pts = slab_crossings(robot, pose)
+        assert len(pts) >= 4
+        assert np.all((pts[:, 0] - r > WINDOW_X[0]) & (pts[:, 0] + r < WINDOW_X[1]))
+        assert np.all((pts[:, 2] - r > WINDOW_Z[0]) & (pts[:, 2] + r < WINDOW_Z[1]))
+
+
+def test_narrow_passage_is_narrow(narrow, robot):
+    """Only a few centimetres of height are free in front of the wall, and the cables fill
+    most of the window there; the same path 6 cm lower or higher collides."""
+    wps, _ = waypoint_path([[1.8, y, z] for y, z in PASSAGE])
+    for dz, board in ((-0.06, "wall_low"), (0.06, "wall_high")):
+        moved = wps.copy()
+        moved[3:-3, 2] += dz
+        assert not all(narrow.motion_valid(a, b) for a, b in zip(moved[:-1], moved[1:]))
+        bottleneck = moved[PASSAGE.index([1.9, 1.108])]
+        labels = {h.label for h in narrow.collisions(bottleneck)}
+        assert labels and all(lab.endswith("/" + board) for lab in labels), labels
+    # at y = 1.9 the four far cables span (independent crossing points) most of the window height
+    pose = pose_from_xyz_yaw([1.8, 1.9, 1.108], YAW)
+    pts = slab_crossings(robot, pose)
+    span = np.ptp(pts[:, 2]) + 2 * (robot.cable_radius + narrow.safety_clearance)
+    assert 0.8 * (WINDOW_Z[1] - WINDOW_Z[0]) < span < WINDOW_Z[1] - WINDOW_Z[0]
+    zs = np.arange(0.9, 1.4, 0.005)
+    free = narrow.state_valid(pose_from_xyz_yaw(np.stack([np.full(zs.size, 1.8), np.full(zs.size, 1.9), zs], 1), YAW))
+    assert 0.02 < np.ptp(zs[free]) < 0.12
+    # the platform cannot rise before it moves forward: the far cables then hit the top board
+    assert not narrow.motion_valid(narrow.start, pose_from_xyz_yaw([1.8, 0.4, 0.4], YAW))
+    assert {h.label.split("/")[1] for h in narrow.collisions(pose_from_xyz_yaw([1.8, 0.4, 0.4], YAW))} == {"wall_high"}
 
 
 # ------------------------------------------------------------------ bad files

@@ -167,3 +167,18 @@ def test_collisions_agree_with_state_valid_and_name_pairs(mixed_scene, data):
     # every pair class shows up among the sampled collisions
     for cls in ("cable/box", "cable/ball", "cable/cyl", "platform/box", "cable/cable", "cable/platform"):
         assert cls in labels, (cls, labels)
+
+
+def test_single_pose_calls_match_oracle(mixed_scene, data):
+    """The one-pose path of state_valid (its own code) against the same oracle."""
+    poses, ora = data
+    c = mixed_scene.safety_clearance
+    po = np.nan_to_num(ora["platform_obstacle"], nan=WINDOW)
+    margin = np.minimum.reduce([ora["cable_obstacle"] - c, po - c, ora["cable_cable"] - c,
+                                ora["cable_platform"] - mixed_scene.cable_platform_clearance,
+                                ora["platform_frame"] + mixed_scene.contact_tolerance])
+    decided = np.abs(margin) > RES
+    single = np.array([mixed_scene.state_valid(p)[0] for p in poses])
+    np.testing.assert_array_equal(single[decided], margin[decided] > 0)
+    # a (1, 7) array takes the same path
+    assert [mixed_scene.state_valid(p[None])[0] for p in poses[:50]] == single[:50].tolist()

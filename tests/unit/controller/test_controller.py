@@ -228,6 +228,36 @@ def test_collision_at_executed_pose_stops_motion(robot, free_trajectory, config)
     assert scene.calls < res.steps / 10       # checked at ~50 Hz, not every step
 
 
+class _CeilingSceneWithQuickCheck(_CeilingScene):
+    """The same ceiling, plus the batched ``state_valid`` of cdpr_model.Scene."""
+
+    def __init__(self, list_hits: bool = True):
+        super().__init__()
+        self.quick_calls = 0
+        self.list_hits = list_hits
+
+    def state_valid(self, poses):
+        self.quick_calls += 1
+        return np.asarray(poses)[:, 2] <= 0.35
+
+    def collisions(self, pose):
+        return super().collisions(pose) if self.list_hits else []
+
+
+def test_collision_check_uses_state_valid_and_lists_only_on_a_hit(robot, free_trajectory, config):
+    scene = _CeilingSceneWithQuickCheck()
+    res = run_trajectory(robot, scene, free_trajectory, config, compare=False)
+    assert res.faults[0].code == COLLISION and res.faults[0].label == "COLLISION platform/box_01"
+    crossing = res.log_times[np.argmax(res.log_poses[:, 2] > 0.35)]
+    assert crossing - 0.011 <= res.faults[0].time <= crossing + 0.021
+    assert scene.calls == 1                                  # the labelled query only once, at the hit
+    assert scene.quick_calls == pytest.approx(res.faults[0].time * 50, abs=2)
+    # if the two queries disagree the controller still stops (the safe side)
+    res = run_trajectory(robot, _CeilingSceneWithQuickCheck(list_hits=False), free_trajectory, config, compare=False)
+    assert res.faults[0].code == COLLISION and res.faults[0].subject == "scene"
+    assert res.state_name == "FAULTED"
+
+
 # ----------------------------------------------------------------------------- malformed
 def _malformed(robot, tr):
     bad_names = replace(tr, joint_names=[f"c{i}" for i in range(8)])
@@ -284,3 +314,30 @@ def test_pid_saturation_and_anti_windup():
     pid.reset()
     t1 = pid.update(np.array([1e-3, -2e-3]), np.zeros(2), np.zeros(2))
     np.testing.assert_allclose(t1, [-(0.1 + 1000 * 1e-6), 0.2 + 1000 * 2e-6])
+
+
+def test_pid_command_from_references_and_measurements_is_the_pid_law():
+    """command() takes [τ_ff, λ_ref, λ̇_ref] and [λ, λ̇]; checked against the law written out."""
+    rng = np.random.default_rng(3)
+    m, dt = 8, 1e-3
+    gains = PidGains(kp=150.0, ki=1500.0, kd=3.0)
+    pid = CablePid(gains, m, dt, torque_limit=4.0)
+    integral = np.zeros(m)
+    for _ in range(5):
+        ff, ref = rng.uniform(0.1, 1.0, m), rng.uniform(1.0, 4.0, m)
+        refd, lam_d = rng.normal(0, 0.1, m), rng.normal(0, 0.1, m)
+        lam = ref + rng.normal(0, 1e-3, m)
+        tau, e, emax = pid.command(np.concatenate([ff, ref, refd]), np.concatenate([lam, lam_d]))
+        err = ref - lam
+        integral = integral + err * dt
+        expected = ff - (gains.kp * err + gains.ki * integral + gains.kd * (refd - lam_d))
+        np.testing.assert_allclose(e, err, atol=1e-15)
+        assert emax == pytest.approx(np.max(np.abs(err)), abs=1e-15)
+        np.testing.assert_allclose(tau, expected, atol=1e-12)
+        np.testing.assert_allclose(pid.integral, integral, atol=1e-15)
+    # saturated: clipped at the limit, and the integrator of a winding-up cable is frozen
+    before = pid.integral
+    tau, _, _ = pid.command(np.concatenate([np.full(m, 10.0), np.full(m, 2.0), np.zeros(m)]),
+                            np.concatenate([np.full(m, 2.001), np.zeros(m)]))
+    assert np.all(tau == 4.0) and np.all(pid.saturated)
+    np.testing.assert_array_equal(pid.integral, before)

@@ -152,3 +152,32 @@ def test_bad_parameters_and_tensions_raise(robot):
         proto.reset(pose_from_xyz_yaw(np.array([1.8, 1.5, 1.0])), [1.0, 2.0])
     with pytest.raises(CdprError):
         proto.reset(pose_from_xyz_yaw(np.array([1.8, 1.5, 1.0])), np.full(8, np.nan))
+
+
+@pytest.mark.parametrize("tilted_inertia", [False, True])
+def test_accelerations_match_newton_euler_with_the_model_wrench_matrix(robot, tilted_inertia):
+    """v̇ and ω̇ against Newton–Euler written with the model's raw wrench matrix (force on the
+    platform −W t about its centre, = the CoM here), for the box inertia (diagonal: the fast
+    path) and for the same inertia expressed in tilted axes (full 3×3: the general path)."""
+    from cdpr_model import rotation_matrices
+    if tilted_inertia:
+        rot = rotation_matrices(np.array([[0.3, -0.2, 0.1, 0.9]]) / np.linalg.norm([0.3, -0.2, 0.1, 0.9]))[0]
+        robot = replace(robot, inertia=rot @ np.asarray(robot.inertia) @ rot.T)
+        assert abs(robot.inertia[0, 1]) > 1e-4
+    proto = VirtualPrototype(robot)
+    x = _random_state(proto, pose_from_xyz_yaw(np.array([1.7, 2.3, 1.1]), 0.4), 11, speed=2.0)
+    xd = proto.derivative()
+    pose = proto.pose
+    t = proto.tensions
+    assert np.all(t > 0)
+    wrench = -robot.wrench_matrix(pose, homogenized=False)[0] @ t
+    r = rotation_matrices(pose[None, 3:])[0]
+    inertia = np.asarray(robot.inertia)
+    omega = x[10:13]
+    np.testing.assert_allclose(xd[7:10], wrench[:3] / robot.mass + [0.0, 0.0, -robot.gravity], atol=1e-9)
+    expected = np.linalg.solve(inertia, r.T @ wrench[3:] - np.cross(omega, inertia @ omega))
+    np.testing.assert_allclose(xd[10:13], expected, rtol=1e-9, atol=1e-9)
+    # quaternion rate ½ q ⊗ (ω, 0) with ω in F_p (Hamilton product, x y z w order)
+    qv, qw = x[3:6], x[6]
+    np.testing.assert_allclose(xd[3:6], 0.5 * (qw * omega + np.cross(qv, omega)), atol=1e-12)
+    assert xd[6] == pytest.approx(-0.5 * qv @ omega, abs=1e-12)

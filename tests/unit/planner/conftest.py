@@ -6,12 +6,16 @@ without any planner code.
 """
 from __future__ import annotations
 
+import sys
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from cdpr_model import RobotModel
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))     # `import path_recheck` (importlib mode)
 
 START = np.array([1.8, 0.4, 0.1, 0.0, 0.0, 0.0, 1.0])
 GOAL = np.array([1.8, 3.6, 0.1, 0.0, 0.0, 0.0, 1.0])

@@ -1,0 +1,233 @@
+"""OMPL peers (RRTstar, InformedRRTstar, BITstar from PyPI `ompl`) on our model, for bench_table2.
+
+Same problem as AFG-RRT*: our validity (frame + `Scene.state_valid` + γC ≥ 0), our motion
+model and checks, our margin cost; only the search differs.
+
+* **Space**: R⁴ = (x, y, z, w·β) with w = `angle_weight` (0.25 m/rad) so OMPL's Euclidean
+  metric ≈ our pose metric; β ∈ [−π, π] as a real (no wrap). R⁴ and not R³×SO(2) because
+  InformedRRTstar/BITstar reject compound spaces (see /work/shared/notes/ompl-python.md), and
+  it is the same space for all three peers. Poses are yaw-only (the paper's mode).
+* **State validity**: a Python callable: frame bounds (the space bounds), `Scene.state_valid`,
+  then γC ≥ threshold (`cdpr_model.margins`, one pose per call: OMPL asks one state at a time).
+* **Motion validity**: a custom `ob.MotionValidator` (the bindings allow it): the R⁴ segment is
+  the motion lerp(position) + linear β; pieces with |Δβ| ≤ π/2 are exactly our lerp + shortest
+  slerp motions, so it calls `Scene.motion_valid_batch` on those pieces, plus γC ≥ threshold at
+  `edge_resolution` (1 cm) along it — exactly the checks AFG-RRT* makes on an edge.
+* **Objective**: an `ob.OptimizationObjective` subclass: `motionCost` = our edge cost
+  (`cdpr_planner.Objective`: ∫(γ_max − γ) ds + η L on the same 1 cm samples, cached per edge),
+  `stateCost` = γ_max − γ (deficit rate), `motionCostHeuristic` = η·d (our admissible bound).
+  The cost threshold is +inf: **first-solution mode**, plus a termination condition that
+  polls `bestCost()` (exactSolnPlannerTerminationCondition does not stop RRTstar/BITstar).
+* **Goal**: OMPL's goal state with threshold ε (0.15, R⁴ distance); the path is then joined to
+  the exact goal pose by a checked motion (as AFG-RRT* does), else the run counts as failed.
+* Post-processing and timing: our `smooth_path` + `time_parameterize`, the same as AFG-RRT*,
+  so "end-to-end" means the same thing for every planner.
+* **Seeds**: `ou.RNG.setSeed(seed)` before any OMPL RNG exists, so one trial per fresh process.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+PEERS = ("RRTstar", "InformedRRTstar", "BITstar")
+
+
+def ompl_available() -> str:
+    """'' when the `ompl` package is installed, else the reason. Does not import it: the
+    parent of the trial processes must not touch OMPL's RNG before they fork."""
+    import importlib.util
+    if importlib.util.find_spec("ompl") is None:
+        return "the `ompl` package is not installed (pip install -r requirements/bench.txt)"
+    return ""
+
+
+def ompl_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("ompl")
+    except PackageNotFoundError:
+        return "?"
+
+
+def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, objective: str = "combined") -> dict:
+    """One seeded OMPL trial (call in a fresh process). Returns the bench row."""
+    from ompl import base as ob, geometric as og, util as ou
+
+    import cdpr_model.margins as mg
+    from cdpr_model import RobotModel
+    from cdpr_model.poses import yaw_quaternion
+    from cdpr_model.scene import Scene
+    from cdpr_planner import Objective, PlannerConfig, ValidityModel, smooth_path, time_parameterize
+    from cdpr_planner.postprocess import PostprocessError
+    from cdpr_planner.transition import edge_fractions, interpolate
+
+    ou.setLogLevel(ou.LOG_ERROR)
+    ou.RNG.setSeed(int(seed))
+    robot = RobotModel.default()
+    scene = Scene.load(scenario, robot)
+    cfg = PlannerConfig()
+    w = cfg.angle_weight
+    thr = cfg.capacity_threshold
+    obj = Objective(objective, cfg.length_weight)
+    counters = {"state_checks": 0, "motion_checks": 0, "margin_evaluations": 0, "cost_calls": 0}
+
+    def to_pose(s) -> np.ndarray:
+        return np.concatenate([[s[0], s[1], s[2]], yaw_quaternion(s[3] / w)])
+
+    def gamma_c(poses: np.ndarray) -> np.ndarray:
+        counters["margin_evaluations"] += poses.shape[0]
+        return np.asarray(mg.capacity_margin(robot, poses), dtype=float)
+
+    space = ob.RealVectorStateSpace(4)
+    bounds = ob.RealVectorBounds(4)
+    for i in range(3):
+        bounds.setLow(i, float(robot.frame_min[i]))
+        bounds.setHigh(i, float(robot.frame_max[i]))
+    bounds.setLow(3, -math.pi * w)
+    bounds.setHigh(3, math.pi * w)
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+
+    def state_valid(s) -> bool:
+        counters["state_checks"] += 1
+        p = to_pose(s)[None]
+        if not si.satisfiesBounds(s):
+            return False
+        if not bool(scene.state_valid(p)[0]):
+            return False
+        return bool(gamma_c(p)[0] >= thr)
+
+    def motion_pieces(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """R⁴ segment a → b (x y z w·β) as pose pairs with |Δβ| ≤ π/2 (shortest slerp = linear β)."""
+        n = max(1, int(math.ceil(abs(b[3] - a[3]) / w / (math.pi / 2))))
+        t = np.linspace(0.0, 1.0, n + 1)
+        pts = a[None] + t[:, None] * (b - a)[None]
+        poses = np.concatenate([pts[:, :3], yaw_quaternion(pts[:, 3] / w)], axis=1)
+        return poses[:-1], poses[1:]
+
+    def edge_samples(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Poses along the R⁴ segment every ≤ edge_resolution (pose metric) and their arc [m]."""
+        s0, s1 = motion_pieces(a, b)
+        pts, arc, base = [], [], 0.0
+        for k, (pa, pb) in enumerate(zip(s0, s1)):
+            fr, length = edge_fractions(pa, pb, cfg.edge_resolution, w)
+            fr = fr if k == 0 else fr[1:]
+            pts.append(interpolate(pa, pb, fr))
+            arc.append(base + fr * length)
+            base += length
+        return np.concatenate(pts), np.concatenate(arc)
+
+    cache: dict[tuple, tuple[bool, float]] = {}
+
+    def edge_eval(s1, s2) -> tuple[bool, float]:
+        a = np.array([s1[i] for i in range(4)])
+        b = np.array([s2[i] for i in range(4)])
+        key = (tuple(a), tuple(b)) if tuple(a) <= tuple(b) else (tuple(b), tuple(a))
+        hit = cache.get(key)
+        if hit is not None:
+            return hit
+        poses, arc = edge_samples(a, b)
+        counters["margin_evaluations"] += poses.shape[0]
+        ms = mg.margins(robot, poses)
+        cap = np.asarray(ms.capacity, dtype=float)
+        ok = bool(np.all(cap >= thr))
+        cost = obj.edge_cost(arc, cap, np.asarray(ms.dexterity, dtype=float))
+        cache[key] = (ok, cost)
+        return ok, cost
+
+    class MotionValidator(ob.MotionValidator):
+        def checkMotion(self, s1, s2, *args):
+            counters["motion_checks"] += 1
+            ok, _ = edge_eval(s1, s2)
+            if not ok:
+                return False
+            a = np.array([s1[i] for i in range(4)])
+            b = np.array([s2[i] for i in range(4)])
+            p0, p1 = motion_pieces(a, b)
+            return bool(np.all(scene.motion_valid_batch(p0, p1)))
+
+    class MarginObjective(ob.OptimizationObjective):
+        def stateCost(self, s):
+            ms = mg.margins(robot, to_pose(s)[None])
+            return ob.Cost(float(max(0.0, obj.gamma_max - obj.index(ms.capacity, ms.dexterity)[0])))
+
+        def motionCost(self, s1, s2):
+            counters["cost_calls"] += 1
+            return ob.Cost(float(edge_eval(s1, s2)[1]))
+
+        def motionCostHeuristic(self, s1, s2):
+            return ob.Cost(float(obj.lower_bound(si.distance(s1, s2))))
+
+    si.setStateValidityChecker(state_valid)
+    mv = MotionValidator(si)
+    si.setMotionValidator(mv)
+    si.setup()
+    pdef = ob.ProblemDefinition(si)
+    start, goal = si.allocState(), si.allocState()
+    for st, pose in ((start, scene.start), (goal, scene.goal)):
+        yaw = 2.0 * math.atan2(pose[5], pose[6])
+        for i, v in enumerate([pose[0], pose[1], pose[2], w * yaw]):
+            st[i] = float(v)
+    pdef.setStartAndGoalStates(start, goal, cfg.goal_tolerance)
+    objective_o = MarginObjective(si) if objective != "length" else ob.PathLengthOptimizationObjective(si)
+    objective_o.setCostThreshold(ob.Cost(math.inf))          # any solution satisfies: first-solution mode
+    pdef.setOptimizationObjective(objective_o)
+    planner = getattr(og, planner_name)(si)
+    planner.setProblemDefinition(pdef)
+    planner.setup()
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    deadline = t0 + time_limit
+    ptc = ob.PlannerTerminationCondition(
+        lambda: time.perf_counter() >= deadline or math.isfinite(planner.bestCost().value()))
+    status = planner.solve(ptc)
+    solve_time = time.perf_counter() - t0
+    row: dict[str, Any] = {"variant": f"ompl_{planner_name}", "seed": int(seed), "success": False,
+                           "planning_time": solve_time, "status": str(status), **counters}
+    if not pdef.hasExactSolution():
+        row.update(error_code=10, message=f"OMPL {planner_name}: no exact solution ({status}) in {time_limit:g} s",
+                   time_s=time.perf_counter() - t0)
+        return row
+    path = pdef.getSolutionPath()
+    states = np.array([[path.getState(k)[i] for i in range(4)] for k in range(path.getStateCount())])
+    # the R⁴ path as poses, split where |Δβ| > π/2 so each piece is one of our motions
+    pieces = [motion_pieces(a, b) for a, b in zip(states[:-1], states[1:])]
+    raw = np.concatenate([pieces[0][0][:1]] + [p1 for _, p1 in pieces])
+    raw[0] = scene.start
+    vm = ValidityModel.from_model(robot, scene, capacity_threshold=thr, angle_weight=w,
+                                  edge_resolution=cfg.edge_resolution)
+    if not np.allclose(raw[-1], scene.goal):
+        if not vm.segment_valid(raw[-1], scene.goal):
+            row.update(error_code=10, message=f"OMPL {planner_name}: the goal-region state cannot join the exact goal",
+                       time_s=time.perf_counter() - t0)
+            return row
+        raw = np.concatenate([raw, scene.goal[None]])
+    t1 = time.perf_counter()
+    try:
+        sm = smooth_path(raw, vm, rotation_mode=cfg.rotation_mode, angle_weight=w, check_step=cfg.check_step,
+                         output_step=cfg.output_step, max_refinements=cfg.max_refinements)
+    except PostprocessError as exc:
+        row.update(error_code=11, message=f"post-processing failed: {exc}", time_s=time.perf_counter() - t0)
+        return row
+    post = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    traj = time_parameterize(robot, sm.poses, rate=cfg.trajectory_rate, speed_scale=cfg.speed_scale,
+                             acceleration_scale=cfg.acceleration_scale, angle_weight=w)
+    timing = time.perf_counter() - t2
+    total = time.perf_counter() - t0
+    row["cpu_s"] = time.process_time() - c0
+    ms = mg.margins(robot, sm.poses)
+    cap, dex = np.asarray(ms.capacity, dtype=float), np.asarray(ms.dexterity, dtype=float)
+    raw_len = float(np.sum(np.linalg.norm(np.diff(raw[:, :3], axis=0), axis=1)))
+    row.update(success=True, error_code=0, message="ok", time_s=total, iterations=int(planner.numIterations())
+               if hasattr(planner, "numIterations") else -1,
+               gamma_c=float(cap.mean()), gamma_d=float(dex.mean()), gamma=float((cap + dex).mean()),
+               min_capacity=float(cap.min()),
+               path_length=float(np.sum(np.linalg.norm(np.diff(sm.poses[:, :3], axis=0), axis=1))),
+               raw_path_length=raw_len, raw_path_nodes=int(raw.shape[0]), duration=float(traj.duration),
+               postprocess_time=post, timing_time=timing, best_cost=float(planner.bestCost().value()),
+               smoothed_path=sm.poses)
+    return row
