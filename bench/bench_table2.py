@@ -21,7 +21,8 @@ and p95 ≤ 3 s are reported as pass/fail.
     python bench/bench_table2.py [--runs N] [--peer-runs M] [--quick] [--time-limit S]
                                  [--workers W] [--recheck-seeds K] [--scenario NAME]
 
-Writes bench/results/table2.json and bench/results/table2.md.
+Writes bench/results/table2.json and table2.md (``--quick``: table2_quick.json / .md, so a smoke
+run never overwrites the full table).
 """
 from __future__ import annotations
 
@@ -289,9 +290,10 @@ def main(argv: list[str] | None = None) -> int:
     print(md)
     out = REPO / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)
-    (out / "table2.json").write_text(json.dumps({"meta": meta, "summary": summary, "acceptance": acceptance,
+    stem = "table2_quick" if args.quick else "table2"     # a smoke run never overwrites the full table
+    (out / f"{stem}.json").write_text(json.dumps({"meta": meta, "summary": summary, "acceptance": acceptance,
                                                  "runs": rows}, indent=1, allow_nan=True))
-    (out / "table2.md").write_text(md)
+    (out / f"{stem}.md").write_text(md)
     return 0
 
 

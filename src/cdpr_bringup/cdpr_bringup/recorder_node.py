@@ -190,8 +190,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"recorder_node bag: {node.bag.path}", flush=True)
         while not stop["flag"] and rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.05)
-        # Drain what already arrived before closing (messages sent just before the signal).
-        deadline = time.monotonic() + 0.3
+        # Drain what already arrived before closing (messages sent just before the signal), and
+        # pick up a latched topic whose publisher was discovered late: transient-local samples are
+        # delivered only after the subscription matched, which takes a few hundred ms under load.
+        node.discover()
+        deadline = time.monotonic() + 0.8
         while time.monotonic() < deadline and rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.02)
     finally:

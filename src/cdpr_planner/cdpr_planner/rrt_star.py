@@ -20,9 +20,11 @@ One iteration (an *iteration* is one sample drawn, accepted or not, as in the pa
 
 Motion (collision) checks of edges. ``lazy_motion_checks=False`` (Algorithm 1 literally): the
 cheapest parent is motion-checked at insertion (then the others, in one batch, if it fails) and
-the rewire edges in one batch. ``True`` (default): new edges are queued and motion-checked
-``motion_check_batch`` at a time, and all unchecked edges of a goal path before it is accepted;
-an edge that fails prunes its subtree (those nodes are dropped; nothing else changes). On the
+the rewire edges in one batch. ``True`` (default): insertion edges are queued and motion-checked
+``motion_check_batch`` at a time, and all unchecked edges of a path before the goal is joined
+to it; an edge that fails prunes its subtree (those nodes are dropped; nothing else changes).
+Rewires replace checked edges, so before one X_new's path is checked and the rewire motions are
+checked in one batch (both modes): a goal path, once accepted, stays fully checked. On the
 default scenario < 1 % of edges between valid states fail, so this keeps the search of the
 eager mode while paying the motion validator's per-call overhead once per batch. The returned
 raw path is always fully motion-checked.
@@ -343,9 +345,6 @@ class AfgRrtStar:
             if goal_idx >= 0 and not tree.alive[goal_idx]:
                 goal_idx = -1
 
-        def verify_goal_path() -> None:
-            verify(np.asarray(tree.path_to(goal_idx), dtype=np.int64))
-
         def try_goal(node: int) -> None:
             nonlocal goal_idx
             if node == goal_idx or not in_goal_region(tree.poses[node]):
@@ -358,14 +357,17 @@ class AfgRrtStar:
             c = tree.cost[node] + e.cost
             if not e.margins_ok or (goal_idx >= 0 and c >= tree.cost[goal_idx]):
                 return
-            if not lazy and not vm.edge_collision_free(e, tree.poses[node], goal):
+            if lazy:
+                # the path to the goal must be fully checked before it is accepted
+                verify(np.asarray(tree.path_to(node), dtype=np.int64))
+                if not tree.alive[node]:
+                    return
+            if not vm.edge_collision_free(e, tree.poses[node], goal):
                 return
             if goal_idx < 0:
-                goal_idx = tree.add(goal, node, c, gc, gd, not lazy)
+                goal_idx = tree.add(goal, node, c, gc, gd, True)
             else:
-                tree.reparent(goal_idx, node, c, not lazy)
-            if lazy:
-                verify_goal_path()
+                tree.reparent(goal_idx, node, c, True)
 
         try_goal(0)
         while goal_idx < 0 or anytime:
@@ -415,28 +417,30 @@ class AfgRrtStar:
             new = tree.add(x_new, best_parent, best_cost, c_new, d_new, not lazy)
             if lazy:
                 pending.append(new)
-            # 5. rewire the neighbours through X_new (the edge cost is symmetric)
+            # 5. rewire the neighbours through X_new (the edge cost is symmetric). A rewire
+            # replaces a checked edge, so in lazy mode X_new's own path is checked first and the
+            # rewire motions in both modes (one batch): a goal path, once fully checked, stays so.
             rewire = [(best_cost + edges[k].cost, k) for k in map(int, near)
                       if k in edges and k != best_parent and k != 0
                       and best_cost + edges[k].cost < tree.cost[k]]
-            if rewire and not lazy:
+            if rewire and lazy:
+                verify(np.asarray(tree.path_to(new), dtype=np.int64))
+                if not tree.alive[new]:
+                    rewire = []
+            if rewire:
                 ks = np.array([k for _, k in rewire])
                 free = vm.motions_valid(np.repeat(x_new[None], ks.size, axis=0), tree.poses[ks])
                 rewire = [r for r, f in zip(rewire, free) if f]
             for c, k in rewire:
                 if c < tree.cost[k]:            # an earlier rewire in this loop may have lowered it
-                    tree.reparent(k, new, c, not lazy)
+                    tree.reparent(k, new, c, True)
                     rewires += 1
-                    if lazy:
-                        pending.append(k)
             # 6. goal region
             try_goal(new)
             if lazy and len(pending) >= cfg.motion_check_batch:
                 # a periodic batch keeps a bad edge from carrying a large subtree for long
                 verify(np.asarray(pending, dtype=np.int64))
                 pending.clear()
-            if lazy and goal_idx >= 0 and rewire and anytime:
-                verify_goal_path()
         elapsed = time.perf_counter() - t0
         if progress is not None:
             progress({"iterations": iterations, "tree_size": tree.size,

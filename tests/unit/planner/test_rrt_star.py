@@ -211,3 +211,9 @@ def test_lazy_motion_checks_prune_bad_edges_and_return_valid_paths(robot, endpoi
         else:
             assert len(pruned) == n_lazy
         n_lazy = len(pruned)
+    # anytime + lazy: rewiring after the first solution never breaks the accepted goal path
+    res = AfgRrtStar(robot, None, PlannerConfig(anytime=True, max_iterations=1500, time_limit=30.0),
+                     state_validity=world.state_valid, motion_validity=world.motion_valid,
+                     margin_function=world.margins).plan(*endpoints, seed=1)
+    assert res.success and res.tree.rewires > 0, res.message
+    assert all(world.motion_valid(a, b) for a, b in zip(res.raw_path[:-1], res.raw_path[1:]))
