@@ -1,6 +1,7 @@
 """Cable-length trajectories: the type the controller consumes, and test trajectories.
 
-The planner's ``CableTrajectory`` (``cdpr_planner``) is accepted as is: any object with
+The shared :class:`cdpr_model.trajectory.CableTrajectory` (what the planner returns) is the
+native type; any object with
 ``times (T,)`` [s], ``positions (T, m)`` [m], ``velocities (T, m)`` [m/s], ``accelerations
 (T, m)`` [m/s²], ``poses (T, 7)`` and ``joint_names`` satisfies :class:`TrajectoryLike`.
 :func:`pose_trajectory` builds one from a pose path (rest-to-rest quintic timing), used by
@@ -8,7 +9,6 @@ the tests and by the node when no planner is around.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from cdpr_model import RobotModel, as_pose_batch, rotation_matrices
 from cdpr_model.errors import CdprError
+from cdpr_model.trajectory import CableTrajectory
 
 
 @runtime_checkable
@@ -28,20 +29,8 @@ class TrajectoryLike(Protocol):
     joint_names: Sequence[str]
 
 
-@dataclass(frozen=True)
-class SimpleTrajectory:
-    """A plain :class:`TrajectoryLike` (same fields as the planner's ``CableTrajectory``)."""
-
-    times: NDArray[np.float64]
-    positions: NDArray[np.float64]
-    velocities: NDArray[np.float64]
-    accelerations: NDArray[np.float64]
-    poses: NDArray[np.float64]
-    joint_names: list[str] = field(default_factory=list)
-
-    @property
-    def duration(self) -> float:
-        return float(self.times[-1] - self.times[0]) if len(self.times) else 0.0
+#: The controller's own name for the shared :class:`cdpr_model.trajectory.CableTrajectory`.
+SimpleTrajectory = CableTrajectory
 
 
 def quintic_profile(tau: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:

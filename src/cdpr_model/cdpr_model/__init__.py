@@ -11,3 +11,5 @@ __all__ = [
 ]
 __all__ += ["Clearance", "Collision", "Obstacle", "Scene"]
 __all__ += ["MarginSet", "capacity_margin", "dexterity_margin"]
+from .trajectory import CableTrajectory
+__all__ += ["CableTrajectory"]

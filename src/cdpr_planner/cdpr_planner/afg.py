@@ -20,22 +20,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from cdpr_model.geometry import quaternion_multiply
 from cdpr_model.poses import yaw_quaternion
 
 from .config import PlannerConfig
 from .transition import slerp
-
-
-def quat_multiply(q1: NDArray[np.float64], q2: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Hamilton product q1 ⊗ q2 of ``(..., 4)`` quaternions in (qx, qy, qz, qw) order."""
-    x1, y1, z1, w1 = np.moveaxis(q1, -1, 0)
-    x2, y2, z2, w2 = np.moveaxis(q2, -1, 0)
-    return np.stack([
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-    ], axis=-1)
 
 
 def random_quaternions(rng: np.random.Generator, n: int) -> NDArray[np.float64]:
@@ -96,7 +85,7 @@ class AfgSampler:
         n = centre_q.shape[0]
         omega = self.rng.uniform(0.0, 2 * np.pi, n)
         lam = self.rng.random(n)
-        turned = quat_multiply(yaw_quaternion(omega), centre_q)
+        turned = quaternion_multiply(yaw_quaternion(omega), centre_q)
         return slerp(centre_q, turned, lam)
 
     # ------------------------------------------------------------------ candidates

@@ -18,36 +18,17 @@ from the inverse kinematics at those poses (so they match ``robot.cable_lengths`
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from cdpr_model.trajectory import CableTrajectory
+
 from .transition import pose_distance, slerp
 
 #: |l'| below this is treated as this (keeps the bounds finite and the pairwise formula valid).
 _MIN_DERIVATIVE = 1e-9
-
-
-@dataclass
-class CableTrajectory:
-    """Cable-length trajectory: joints ``cable_1..cable_m``.
-
-    ``times (T,)`` [s] from 0; ``positions (T, m)`` cable lengths [m]; ``velocities (T, m)``
-    [m/s]; ``accelerations (T, m)`` [m/s²]; ``poses (T, 7)`` platform poses at those times.
-    """
-
-    times: NDArray[np.float64]
-    positions: NDArray[np.float64]
-    velocities: NDArray[np.float64]
-    accelerations: NDArray[np.float64]
-    poses: NDArray[np.float64]
-    joint_names: list[str] = field(default_factory=list)
-
-    @property
-    def duration(self) -> float:
-        return float(self.times[-1]) if self.times.size else 0.0
 
 
 def _pose_at(grid: NDArray[np.float64], s_grid: NDArray[np.float64], s: NDArray[np.float64]) -> NDArray[np.float64]:
