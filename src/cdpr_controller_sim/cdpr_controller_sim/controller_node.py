@@ -50,7 +50,7 @@ DEFAULT_START = (1.8, 0.4, 0.1)
 # name: (description, range or None); defaults come from config/controller.yaml
 _DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "robot_file": ("robot description YAML; empty = config/robot/icra2021_8cable.yaml", None),
-    "scenario": ("scenario name in config/scenarios (obstacles, start pose)", None),
+    "scenario": ("scenario name in config/scenarios (obstacles, start pose); 'none' = no obstacles and no collision monitoring", None),
     "real_time_factor": ("simulated seconds per wall second; 0 = as fast as possible", (0.0, 1000.0)),
     "joint_state_rate": ("rate of /cdpr/joint_states and /cdpr/platform_pose [Hz, sim time]", (1.0, 1000.0)),
     "status_rate": ("rate of /cdpr/controller_status and /diagnostics [Hz, sim time]", (0.1, 100.0)),
@@ -164,12 +164,16 @@ class ControllerNode(Node):
         return out
 
     def _load_scene(self, name: str) -> Any:
-        try:
-            from cdpr_model import Scene  # type: ignore[attr-defined]
-            return Scene.load(name, self.robot)
-        except Exception as exc:  # noqa: BLE001 - run without collision checks rather than not at all
-            self.get_logger().warning(f"scenario '{name}' unavailable ({exc}); no collision checks or clearances")
+        """The named scenario; ``none`` runs without obstacles and without collision monitoring.
+
+        An unknown name is a configuration error (the node exits with a clear message): a safety
+        monitor must not silently switch itself off because of a typo.
+        """
+        if name.lower() == "none":
+            self.get_logger().warning("scenario 'none': no obstacles, no collision monitoring, no clearances")
             return None
+        from cdpr_model import Scene
+        return Scene.load(name, self.robot)
 
     # ------------------------------------------------------------------ input
     def _on_trajectory(self, msg: JointTrajectory) -> None:
