@@ -130,3 +130,16 @@ def test_controller_node_rejects_a_malformed_trajectory(launch, node_cmd, ros_no
     st = next(s for s in statuses if s.state == ControllerStatus.STATE_FAULTED)
     assert any(f.startswith("MALFORMED_TRAJECTORY") and "joint names" in f for f in st.active_faults), st.active_faults
     assert not st.comparison_valid
+
+
+def test_unknown_scenario_stops_the_node_with_a_clear_error(ros_env, node_cmd):
+    """A typo in the scenario must not start a controller whose collision monitor is off."""
+    import subprocess
+
+    proc = subprocess.run(node_cmd("cdpr_controller_sim", "controller_node")
+                          + ["--ros-args", "-p", "scenario:=no_such_scene"],
+                          env=ros_env, capture_output=True, text=True, timeout=60)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2, out
+    assert "unknown scenario 'no_such_scene'" in out and "icra2021" in out, out
+    assert "Traceback" not in out and "controller_node ready" not in out, out
