@@ -84,15 +84,28 @@ def pose(ts, xyz):
                 orientation=make(ts, "geometry_msgs/msg/Quaternion", w=1.0))
 
 
-PLAN_STATS = {"seed": 7, "objective": "combined", "iterations": 321, "tree_size": 150, "planning_time": 1.25,
-              "postprocess_time": 0.2, "timing_time": 0.05, "total_time": 1.5, "path_length": 3.2,
+PLAN_STATS = {"seed": 7, "objective": "combined", "iterations": 321, "tree_size": 150, "state_checks": 4000,
+              "motion_checks": 900, "margin_evaluations": 12000, "planning_time": 1.25, "postprocess_time": 0.2,
+              "timing_time": 0.05, "total_time": 1.5, "best_cost": 6.5, "raw_path_nodes": 40,
+              "smoothed_path_nodes": 6, "raw_path_length": 3.5, "path_length": 3.2,
               "trajectory_duration": DURATION, "mean_capacity": 0.31, "min_capacity": 0.12,
-              "mean_dexterity": 0.09, "min_dexterity": 0.05, "min_cable_obstacle_clearance": 0.041,
-              "min_platform_obstacle_clearance": 0.25, "min_cable_cable_clearance": 0.03}
+              "mean_dexterity": 0.09, "min_dexterity": 0.05, "mean_global_index": 0.40,
+              "min_cable_obstacle_clearance": 0.041, "min_platform_obstacle_clearance": 0.25,
+              "min_cable_cable_clearance": 0.03}
+START = [1.8, 0.4, 0.1, 0.0, 0.0, 0.0, 1.0]
+GOAL = [1.8, 3.6, 0.1, 0.0, 0.0, 0.0, 1.0]
+# as planner_node publishes it: the request, then what was used
+PLAN_QUERY = {"start": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], "goal": GOAL, "scenario": "", "extra_obstacles": 0,
+              "seed": 7, "time_limit": 0.0, "objective": "", "anytime": False, "scenario_used": "icra2021",
+              "start_used": START, "goal_used": GOAL}
+GEO_OFFSETS = np.array([-0.0001 * (k + 1) for k in range(M)])   # /cdpr/cable_lengths - desired [m]
+TRAJ_POINTS = 51
 
 
-def write_run(ts, bag: Path, topics: set[str] | None = None, finalize: bool = True) -> dict[str, Any]:
-    """Write a synthetic successful run; ``topics`` limits which topics are written."""
+def write_run(ts, bag: Path, topics: set[str] | None = None, finalize: bool = True,
+              cable_lengths: bool = False) -> dict[str, Any]:
+    """Write a synthetic successful run; ``topics`` limits which topics are written;
+    ``cable_lengths`` adds the model node's ``/cdpr/cable_lengths`` (desired + GEO_OFFSETS)."""
     def want(t: str) -> bool:
         return topics is None or t in topics
 
@@ -109,13 +122,16 @@ def write_run(ts, bag: Path, topics: set[str] | None = None, finalize: bool = Tr
         w.write(topic, bytes(ts.serialize_cdr(msg, msgtype)), now[0])
 
     S = "std_msgs/msg/String"
-    put("/cdpr/plan_events", S, make(ts, S, data=json.dumps({"event": "request", "request": {"goal": [1.8, 3.6, 0.1]}})), True)
-    put("/cdpr/plan_events", S, make(ts, S, data=json.dumps({"event": "response", "response": {
-        "error_code": 0, "message": "path found", "stats": PLAN_STATS}})), True)
+    req = {k: v for k, v in PLAN_QUERY.items() if not k.endswith("_used")}
+    put("/cdpr/plan_events", S, make(ts, S, data=json.dumps({"event": "request", "request": 1, **req})), True)
+    put("/cdpr/plan_events", S, make(ts, S, data=json.dumps({
+        "event": "response", "request": 1, "query": PLAN_QUERY, "error_code": 0, "message": "path found",
+        "stats": PLAN_STATS, "iterations": PLAN_STATS["iterations"], "total_time": PLAN_STATS["total_time"],
+        "smoothed_poses": 33, "trajectory_points": TRAJ_POINTS})), True)
     line = np.array([[1.8, 0.4 + 3.2 * s, 0.1] for s in np.linspace(0, 1, 33)])
     ps = [make(ts, "geometry_msgs/msg/PoseStamped", header=header(ts, 0.0), pose=pose(ts, p)) for p in line]
     put("/cdpr/planned_path", "nav_msgs/msg/Path", make(ts, "nav_msgs/msg/Path", header=header(ts, 0.0), poses=ps), True)
-    times = np.linspace(0.0, DURATION, 51)
+    times = np.linspace(0.0, DURATION, TRAJ_POINTS)
     pts = []
     for t in times:
         sec = math.floor(t)
@@ -147,6 +163,10 @@ def write_run(ts, bag: Path, topics: set[str] | None = None, finalize: bool = Tr
                  position=np.array([desired_length(k, t) for k in range(M)]) + OFFSETS,
                  velocity=np.full(M, 0.04), effort=effort))
         n_js += 1
+        if cable_lengths and i % 2 == 0:
+            put("/cdpr/cable_lengths", "sensor_msgs/msg/JointState",
+                make(ts, "sensor_msgs/msg/JointState", header=header(ts, simt), name=names,
+                     position=np.array([desired_length(k, t) for k in range(M)]) + GEO_OFFSETS))
         if i % 10 == 0:
             xyz = [1.8, 0.4 + 3.2 * t / DURATION, 0.1]
             put("/cdpr/platform_pose", "geometry_msgs/msg/PoseStamped",
@@ -181,13 +201,17 @@ class _Synthetic:
     DURATION = DURATION
     OFFSETS = OFFSETS
     PLAN_STATS = PLAN_STATS
+    PLAN_QUERY = PLAN_QUERY
+    GEO_OFFSETS = GEO_OFFSETS
+    TRAJ_POINTS = TRAJ_POINTS
     M = M
 
     def __init__(self, ts):
         self.ts = ts
 
-    def write_run(self, bag: Path, topics: set[str] | None = None, finalize: bool = True) -> dict[str, Any]:
-        return write_run(self.ts, bag, topics, finalize)
+    def write_run(self, bag: Path, topics: set[str] | None = None, finalize: bool = True,
+                  cable_lengths: bool = False) -> dict[str, Any]:
+        return write_run(self.ts, bag, topics, finalize, cable_lengths)
 
 
 @pytest.fixture
