@@ -1,13 +1,22 @@
 """planner_node over real DDS: the one-line request plans the default scenario and publishes the
 path and the trajectory; each error code comes back from a crafted bad request and the node keeps
-serving afterwards; /cdpr/plan_events carries the request and the full PlannerStats."""
+serving afterwards; /cdpr/plan_events carries the request and the full PlannerStats. Concurrent
+requests are all answered (FIFO) while the executor keeps serving other services and progress
+flows; SIGINT during a plan exits cleanly; anytime mode uses its time budget and never ends
+worse than the first solution of the same seed."""
 import json
 import math
+import os
+import signal
+import subprocess
+import time
 
 import pytest
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from cdpr_interfaces.msg import Obstacle, PlannerStats
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters
 from cdpr_interfaces.srv import PlanPath
 from nav_msgs.msg import Path
 from shape_msgs.msg import SolidPrimitive
@@ -15,6 +24,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+QUEUE_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def _req(x=1.8, y=3.6, z=0.1, q=(0.0, 0.0, 0.0, 1.0), start=None, **kw):
@@ -37,10 +47,37 @@ def _box(id_, xyz, dims=(0.6, 0.6, 0.6)):
 
 
 @pytest.fixture
-def planner(launch, node_cmd, ros_node):
-    launch(node_cmd("cdpr_planner", "planner_node"), "planner", ready_line="planner_node ready", timeout=60)
+def planner_proc(launch, node_cmd):
+    return launch(node_cmd("cdpr_planner", "planner_node"), "planner", ready_line="planner_node ready", timeout=60)
+
+
+@pytest.fixture
+def planner(planner_proc, ros_node):
     client = ros_node.create_client(PlanPath, "/cdpr/plan_path")
     return lambda req, timeout=90: ros_node.call_service(client, req, timeout=timeout)
+
+
+def _send_all(ros_node, client, requests):
+    """Send ``requests`` back to back (async); return the futures and a ``seen(indices)``
+    predicate for ``spin_until`` that records in ``seen.at[i]`` when future ``i`` was first
+    seen done (monotonic s). Polled rather than done callbacks: rclpy runs those as executor
+    tasks, later and newest first, which would blur the order."""
+    ros_node.wait_for_service(client)
+    futures = [client.call_async(req) for req in requests]
+
+    def seen(indices=range(len(futures))) -> bool:
+        now = time.monotonic()
+        for i, f in enumerate(futures):
+            if f.done() and i not in seen.at:
+                seen.at[i] = now
+        return all(i in seen.at for i in indices)
+    seen.at = {}
+    return futures, seen
+
+
+def _progress_docs(msgs, request_number):
+    docs = [json.loads(m.data) for m in msgs]
+    return [d for d in docs if d["request"] == request_number]
 
 
 def test_one_line_request_plans_and_publishes(planner, ros_node):
@@ -114,3 +151,116 @@ def test_each_error_code_and_still_serving(planner, ros_node):
     responses = [d for d in map(lambda m: json.loads(m.data), events) if d["event"] == "response"]
     assert [d["error_code"] for d in responses] == [c for _, c in cases] + [R.SUCCESS]
     assert all(set(d["stats"]) == set(PlannerStats.get_fields_and_field_types()) for d in responses)
+
+
+def test_concurrent_requests_all_answered_while_executor_serves(planner, ros_node):
+    """A burst at once: a 2 s anytime plan, two first-solution plans and twelve malformed
+    requests (more than the executor has threads). Every one is answered, first come first
+    served, each with its own seed; while the long plan runs the node's parameter service
+    answers promptly, and progress messages of that plan arrive."""
+    progress = ros_node.collect(String, "/cdpr/plan_progress", 50)
+    events = ros_node.collect(String, "/cdpr/plan_events", LATCHED)
+    # 15 calls in flight: the client's response queue must hold them all (the services default,
+    # KEEP_LAST 10, would drop the oldest answers of the burst of quick MALFORMED responses)
+    client = ros_node.create_client(PlanPath, "/cdpr/plan_path", qos_profile=QUEUE_ALL)
+    params = ros_node.create_client(GetParameters, "/planner_node/get_parameters")
+    ros_node.wait_for_service(params)
+    assert ros_node.spin_until(lambda: ros_node.count_publishers("/cdpr/plan_progress") > 0, timeout=10)
+    R = PlanPath.Response
+    bad_seeds = list(range(101, 113))
+    requests = ([_req(seed=21, anytime=True, time_limit=2.0), _req(seed=22), _req(seed=23)]
+                + [_req(y=float("nan"), seed=s) for s in bad_seeds])
+    n = len(requests)
+    t_sent = time.monotonic()
+    futures, seen = _send_all(ros_node, client, requests)
+    # while the long plan runs: get_parameters answers within a short time, again and again
+    latencies = []
+    while not seen([0]) and time.monotonic() - t_sent < 10.0:
+        t = time.monotonic()
+        pf = params.call_async(GetParameters.Request(names=["goal_bias", "neighbor_radius"]))
+        assert ros_node.spin_until(lambda: (seen([]), pf.done())[1], timeout=2.0), \
+            "get_parameters not answered within 2 s during a plan"
+        if seen([0]):
+            break
+        latencies.append(time.monotonic() - t)
+        values = pf.result().values
+        assert [v.type for v in values] == [ParameterType.PARAMETER_DOUBLE] * 2
+        assert [v.double_value for v in values] == [0.7, 0.15]            # Table I: P_g, D_N
+        ros_node.spin_until(lambda: seen([0]), timeout=0.1)
+    assert len(latencies) >= 5, latencies            # a 2 s plan leaves room for many calls
+    assert max(latencies) < 1.0, latencies
+    assert ros_node.spin_until(seen, timeout=60), f"answered: {sorted(seen.at)} of {n}"
+    responses = [f.result() for f in futures]
+    assert [r.error_code for r in responses] == [R.SUCCESS] * 3 + [R.MALFORMED_REQUEST] * len(bad_seeds), \
+        [r.message for r in responses]
+    assert [r.stats.seed for r in responses] == [21, 22, 23] + bad_seeds
+    assert all(len(r.smoothed_path.poses) > 10 for r in responses[:3])
+    assert responses[0].stats.planning_time >= 2.0 > responses[1].stats.planning_time
+    # one plan at a time, in arrival order: the node took each request up after answering the
+    # one before (request/response events alternate) and nothing is answered before the long plan
+    assert seen.at[0] - t_sent >= 2.0 and all(seen.at[i] >= seen.at[0] for i in range(1, n))
+    assert ros_node.spin_until(lambda: len(events) >= 2 * n, timeout=10)
+    docs = [json.loads(m.data) for m in events]
+    assert [(d["event"], d["request"]) for d in docs] == [(e, k) for k in range(1, n + 1) for e in ("request", "response")]
+    assert [d["seed"] for d in docs if d["event"] == "request"] == [21, 22, 23] + bad_seeds
+    # progress while the long plan (request 1) ran: JSON with growing iterations, the last one
+    # marked done and agreeing with the response
+    assert ros_node.spin_until(lambda: any(d.get("done") for d in _progress_docs(progress, 3)), timeout=10)
+    long_docs = _progress_docs(progress, 1)
+    assert len(long_docs) >= 3, long_docs             # ~2 Hz for 2 s plus the final one
+    assert all(isinstance(d["iterations"], int) and isinstance(d["tree_size"], int) for d in long_docs)
+    its = [d["iterations"] for d in long_docs]
+    elapsed = [d["elapsed"] for d in long_docs]
+    assert its == sorted(its) and its[0] > 0 and elapsed == sorted(elapsed)
+    assert long_docs[-1].get("done") is True and not any(d.get("done") for d in long_docs[:-1])
+    assert long_docs[-1]["iterations"] == responses[0].stats.iterations
+    assert long_docs[-1]["best_cost"] == pytest.approx(responses[0].stats.best_cost)
+    # every progress message belongs to one of the three plans (malformed requests never plan)
+    assert {json.loads(m.data)["request"] for m in progress} == {1, 2, 3}
+
+
+def test_sigint_during_plan_exits_cleanly(planner_proc, ros_node):
+    """Ctrl-C while a long plan runs and another waits in the queue: exit code 0 within a few
+    seconds and no traceback in the log."""
+    progress = ros_node.collect(String, "/cdpr/plan_progress", 50)
+    client = ros_node.create_client(PlanPath, "/cdpr/plan_path")
+    assert ros_node.spin_until(lambda: ros_node.count_publishers("/cdpr/plan_progress") > 0, timeout=10)
+    futures, _ = _send_all(ros_node, client, [_req(seed=31, anytime=True, time_limit=30.0),
+                                              _req(seed=32, anytime=True, time_limit=30.0)])
+    # the first plan is under way (and has found its first solution: ~0.5 s at the paper's settings)
+    assert ros_node.spin_until(lambda: any(d["elapsed"] > 1.0 for d in _progress_docs(progress, 1)), timeout=15)
+    assert not futures[0].done() and not futures[1].done()
+    t0 = time.monotonic()
+    os.killpg(planner_proc.pid, signal.SIGINT)       # what Ctrl-C on `ros2 run` delivers
+    try:
+        code = planner_proc.wait(timeout=10.0)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"planner_node still running 10 s after SIGINT; log:\n{planner_proc.log_text()}")
+    took = time.monotonic() - t0
+    log = planner_proc.log_text()
+    assert code == 0, log
+    assert took < 3.0, (took, log)
+    for bad in ("Traceback", "Exception", "exception", "Error:", "[ERROR]", "[WARN]"):
+        assert bad not in log, log
+
+
+def test_anytime_uses_the_budget_and_improves_on_first_solution(planner, ros_node):
+    """anytime with a 2 s limit: SUCCESS, planning time ≈ the limit, best cost ≤ the first-solution
+    cost of the same seed (the search is deterministic per seed, anytime only goes on longer),
+    and the best cost in the progress stream never increases."""
+    progress = ros_node.collect(String, "/cdpr/plan_progress", 50)
+    assert ros_node.spin_until(lambda: ros_node.count_publishers("/cdpr/plan_progress") > 0, timeout=10)
+    first = planner(_req(seed=41))
+    assert first.error_code == PlanPath.Response.SUCCESS, first.message
+    assert first.stats.planning_time < 2.0           # first-solution mode stops well before the budget below
+    best = planner(_req(seed=41, anytime=True, time_limit=2.0))
+    assert best.error_code == PlanPath.Response.SUCCESS, best.message
+    assert best.stats.seed == 41
+    assert 1.5 <= best.stats.planning_time <= 3.0, best.stats.planning_time
+    assert best.stats.iterations > first.stats.iterations
+    assert math.isfinite(first.stats.best_cost) and first.stats.best_cost > 0
+    assert best.stats.best_cost <= first.stats.best_cost + 1e-9, (best.stats.best_cost, first.stats.best_cost)
+    assert ros_node.spin_until(lambda: any(d.get("done") for d in _progress_docs(progress, 2)), timeout=10)
+    costs = [d["best_cost"] for d in _progress_docs(progress, 2) if d["best_cost"] is not None]
+    assert costs and all(b <= a + 1e-12 for a, b in zip(costs, costs[1:])), costs
+    assert costs[0] <= first.stats.best_cost + 1e-9 and costs[-1] == pytest.approx(best.stats.best_cost)

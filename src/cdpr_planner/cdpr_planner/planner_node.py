@@ -1,8 +1,15 @@
 """planner_node: the ``/cdpr/plan_path`` service around :class:`cdpr_planner.AfgRrtStar`.
 
 A thin adapter: messages ↔ core types, parameters, publishing. Planning runs in the service
-callback on a MultiThreadedExecutor (reentrant group), serialized FIFO by a ticket lock, so
-the executor keeps spinning (other requests get queued in order, none lost) while a plan runs.
+callback on a MultiThreadedExecutor. The service has its own mutually exclusive callback group,
+so one plan runs at a time on one executor thread while the other threads keep serving the
+parameter services and the rest. Requests that arrive during a plan wait, in arrival order, in
+the service's request queue (reliable, KEEP_ALL history: none is dropped) and are taken up one
+by one. A waiting request holds no thread, so no burst of requests can starve the executor.
+
+Shutdown (SIGINT / context shutdown): the running search stops at its next iteration (the
+planner's ``should_stop``), nothing is published any more, and ``main`` waits for that callback
+to return before destroying the node, so Ctrl-C during a plan exits promptly with code 0.
 
 Topics (frame ``cdpr_base``):
 * ``/cdpr/planned_path`` (nav_msgs/Path, reliable, transient-local, depth 1) — last smoothed path;
@@ -25,10 +32,10 @@ from typing import Any
 import numpy as np
 
 import rclpy
-from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 from builtin_interfaces.msg import Duration
@@ -47,6 +54,15 @@ from cdpr_model.scene import Scene
 from .config import PlannerConfig
 from .errors import PlanErrorCode
 from .rrt_star import AfgRrtStar
+
+#: Executor threads: one for the plan in progress, the others for everything else (parameter
+#: services, a second node in the same process); waiting plan requests need none.
+EXECUTOR_THREADS = 4
+
+#: How long ``main`` waits at shutdown for the running plan callback to return [s]. The search
+#: stops within one iteration (milliseconds); an anytime plan that already has a solution still
+#: post-processes and times it (≈ 0.1–0.3 s) before returning.
+SHUTDOWN_TIMEOUT = 5.0
 
 #: Descriptions and ranges of the planner parameters (name -> (description, range or None)).
 _PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
@@ -132,11 +148,9 @@ class PlannerNode(Node):
         self._declare_parameters()
         self.robot = self._load_robot()
         self._scenes: dict[str, Scene] = {}
-        self._group = ReentrantCallbackGroup()
-        # FIFO ticket lock: requests are served in arrival order, one plan at a time
-        self._cond = threading.Condition()
-        self._next_ticket = 0
-        self._serving = 0
+        # one plan at a time; the next request stays in the service queue until this group is free
+        self._plan_group = MutuallyExclusiveCallbackGroup()
+        self._stopping = threading.Event()
         self._request_count = 0
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -146,7 +160,12 @@ class PlannerNode(Node):
         self.pub_traj = self.create_publisher(JointTrajectory, "/cdpr/cable_trajectory", latched)
         self.pub_progress = self.create_publisher(String, "/cdpr/plan_progress", 10)
         self.pub_events = self.create_publisher(String, "/cdpr/plan_events", events)
-        self.srv = self.create_service(PlanPath, "/cdpr/plan_path", self._on_plan, callback_group=self._group)
+        # KEEP_ALL: requests queued behind a long plan are never overwritten (a KEEP_LAST depth
+        # of 10, the services default, would drop the oldest of a larger burst)
+        requests = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.VOLATILE)
+        self.srv = self.create_service(PlanPath, "/cdpr/plan_path", self._on_plan, qos_profile=requests,
+                                       callback_group=self._plan_group)
         # load the default scenario now so the first request is not slower and errors show early
         try:
             self._scene(self.get_parameter("scenario").value)
@@ -189,15 +208,43 @@ class PlannerNode(Node):
             self._scenes[name] = Scene.load(name, self.robot)
         return self._scenes[name]
 
+    # ------------------------------------------------------------------ shutdown
+    def stopping(self) -> bool:
+        """True once :meth:`stop` was called or the ROS context is shut down (e.g. by SIGINT)."""
+        return self._stopping.is_set() or not self.context.ok()
+
+    def stop(self, timeout: float = SHUTDOWN_TIMEOUT) -> bool:
+        """Abort the plan in progress and refuse new ones, then wait up to ``timeout`` [s] until
+        the plan callback has returned and rclpy has sent (or dropped) its response, so the
+        node can be destroyed under no running callback. True if it has."""
+        self._stopping.set()
+        deadline = time.monotonic() + timeout
+        # the group is busy from the take of a request until its response is sent
+        while not self._plan_group.can_execute(self.srv):
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
+    def _publish(self, pub, msg) -> None:
+        """Publish, except once shutting down: then the context may be gone, and a message
+        nobody will act on is not worth a traceback."""
+        if self.stopping():
+            return
+        try:
+            pub.publish(msg)
+        except Exception:
+            if not self.stopping():
+                raise
+
     # ------------------------------------------------------------------ service
     def _on_plan(self, request: PlanPath.Request, response: PlanPath.Response) -> PlanPath.Response:
-        with self._cond:
-            ticket = self._next_ticket
-            self._next_ticket += 1
-            self._request_count += 1
-            number = self._request_count
-            while self._serving != ticket:
-                self._cond.wait()
+        if self.stopping():
+            response.error_code = int(PlanErrorCode.INTERNAL_ERROR)
+            response.message = "planner_node is shutting down"
+            return response
+        self._request_count += 1     # only this group's one callback at a time touches it
+        number = self._request_count
         query = self._request_summary(request)
         try:
             self._event({"event": "request", "request": number, **query})
@@ -205,10 +252,6 @@ class PlannerNode(Node):
         except Exception as exc:   # a node must answer; the error is in the response
             response.error_code = int(PlanErrorCode.INTERNAL_ERROR)
             response.message = f"internal error: {type(exc).__name__}: {exc}"
-        finally:
-            with self._cond:
-                self._serving += 1
-                self._cond.notify_all()
         self._event({"event": "response", "request": number, "query": query,
                      "error_code": int(response.error_code), "message": response.message,
                      "stats": _stats_dict(response.stats),
@@ -228,7 +271,7 @@ class PlannerNode(Node):
             data = json.dumps(doc, allow_nan=False)
         except ValueError:          # a stray non-finite number: still publish (as NaN tokens)
             data = json.dumps(doc, allow_nan=True)
-        self.pub_events.publish(String(data=data))
+        self._publish(self.pub_events, String(data=data))
 
     def _plan(self, req: PlanPath.Request, res: PlanPath.Response, number: int, query: dict) -> None:
         name = req.scenario or self.get_parameter("scenario").value
@@ -261,14 +304,15 @@ class PlannerNode(Node):
             if now - last[0] >= period or info.get("done"):
                 last[0] = now
                 doc = {"request": number, **{k: (_finite(v) if isinstance(v, float) else v) for k, v in info.items()}}
-                self.pub_progress.publish(String(data=json.dumps(doc)))
+                self._publish(self.pub_progress, String(data=json.dumps(doc)))
 
         result = planner.plan(start, goal, seed=int(req.seed) or None, time_limit=float(req.time_limit) or None,
-                              objective=req.objective or None, anytime=bool(req.anytime), progress=progress)
+                              objective=req.objective or None, anytime=bool(req.anytime), progress=progress,
+                              should_stop=self.stopping)
         self._fill(res, result)
         if result.success:
-            self.pub_path.publish(res.smoothed_path)
-            self.pub_traj.publish(res.trajectory)
+            self._publish(self.pub_path, res.smoothed_path)
+            self._publish(self.pub_traj, res.trajectory)
 
     @staticmethod
     def _obstacle(msg, index: int) -> dict:
@@ -325,18 +369,25 @@ class PlannerNode(Node):
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = None
+    executor = None
     try:
         node = PlannerNode()
-        executor = MultiThreadedExecutor(num_threads=8)
+        executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        try:
+            if node is not None and not node.stop():
+                node.get_logger().warning(f"a plan callback was still running {SHUTDOWN_TIMEOUT} s after shutdown")
+            if executor is not None:
+                executor.shutdown(timeout_sec=1.0)
+            if node is not None:
+                node.destroy_node()
+        except KeyboardInterrupt:   # a second Ctrl-C while shutting down: just go
+            pass
+        rclpy.try_shutdown()
 
 
 if __name__ == "__main__":
