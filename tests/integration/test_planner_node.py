@@ -264,3 +264,16 @@ def test_anytime_uses_the_budget_and_improves_on_first_solution(planner, ros_nod
     costs = [d["best_cost"] for d in _progress_docs(progress, 2) if d["best_cost"] is not None]
     assert costs and all(b <= a + 1e-12 for a, b in zip(costs, costs[1:])), costs
     assert costs[0] <= first.stats.best_cost + 1e-9 and costs[-1] == pytest.approx(best.stats.best_cost)
+
+
+def test_bad_start_parameters_stop_the_node_with_a_clear_error(ros_env, node_cmd):
+    """A typo in the default scenario or the robot file is reported at start (exit code 2), not
+    by failing every later goal-only request."""
+    for param, expected in (("scenario:=no_such_scene", "unknown scenario 'no_such_scene'"),
+                            ("robot_file:=/nonexistent/robot.yaml", "robot file not found")):
+        proc = subprocess.run(node_cmd("cdpr_planner", "planner_node") + ["--ros-args", "-p", param],
+                              env=ros_env, capture_output=True, text=True, timeout=60)
+        out = proc.stdout + proc.stderr
+        assert proc.returncode == 2, out
+        assert expected in out, out
+        assert "Traceback" not in out and "planner_node ready" not in out, out

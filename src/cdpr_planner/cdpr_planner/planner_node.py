@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import threading
 import time
 from dataclasses import asdict, fields
@@ -166,11 +167,10 @@ class PlannerNode(Node):
                               durability=DurabilityPolicy.VOLATILE)
         self.srv = self.create_service(PlanPath, "/cdpr/plan_path", self._on_plan, qos_profile=requests,
                                        callback_group=self._plan_group)
-        # load the default scenario now so the first request is not slower and errors show early
-        try:
-            self._scene(self.get_parameter("scenario").value)
-        except CdprError as exc:
-            self.get_logger().error(f"default scenario: {exc}")
+        # load the default scenario now so the first request is not slower, and so that a typo in
+        # the parameter stops the node at start (main() exits with code 2 and the message)
+        # instead of failing every goal-only request later
+        self._scene(self.get_parameter("scenario").value)
         self.get_logger().info("planner_node ready")
         print("planner_node ready", flush=True)
 
@@ -377,6 +377,9 @@ def main(args: list[str] | None = None) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except CdprError as exc:   # bad robot file or default scenario: a clear message, no traceback
+        print(f"planner_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
+        raise SystemExit(2) from None
     finally:
         try:
             if node is not None and not node.stop():
