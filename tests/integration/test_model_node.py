@@ -119,3 +119,13 @@ def test_scene_markers_latched(model_node, ros_node):
     exits = next(m for m in got[-1].markers if m.ns == "exit_points")
     np.testing.assert_allclose([[p.x, p.y, p.z] for p in exits.points], robot.exit_points)
     assert sum(m.ns == "obstacles" for m in got[-1].markers) == len(Scene.load("icra2021", robot).obstacles)
+
+
+def test_unknown_scenario_stops_the_node_with_a_clear_error(ros_env, node_cmd):
+    import subprocess
+
+    proc = subprocess.run(node_cmd("cdpr_model", "model_node") + ["--ros-args", "-p", "scenario:=no_such_scene"],
+                          env=ros_env, capture_output=True, text=True, timeout=60)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2, out
+    assert "unknown scenario 'no_such_scene'" in out and "Traceback" not in out, out

@@ -122,16 +122,12 @@ class ModelNode(Node):
 
     # ------------------------------------------------------------------ helpers
     def _load_scene(self, name: str):
-        try:
-            from .scene import Scene
-        except ImportError as exc:
-            self.get_logger().warning(f"collision scene unavailable ({exc}); running without obstacles")
+        """The node's scenario; '' = none. An unknown name raises (main exits with code 2): the
+        node's evaluate_pose answers and markers would otherwise silently omit every obstacle."""
+        if not name:
             return None
-        try:
-            return Scene.load(name, self.robot)
-        except CdprError as exc:
-            self.get_logger().warning(f"cannot load scenario '{name}' ({exc}); running without obstacles")
-            return None
+        from .scene import Scene
+        return Scene.load(name, self.robot)
 
     def _scene_for(self, name: str):
         """Scene of a request: '' = the node's; raises CdprError(code=UNKNOWN_SCENARIO)."""
