@@ -2,6 +2,6 @@
 model_node:
   ros__parameters:
     robot_file: ""          # robot YAML; "" = config/robot/icra2021_8cable.yaml (the paper's robot, reconstructed)
-    scenario: "icra2021"    # config/scenarios/<name>.yaml: obstacles shown in /cdpr/scene and checked by evaluate_pose
+    scenario: "icra2021"    # config/scenarios/<name>.yaml: obstacles shown in /cdpr/scene and checked by evaluate_pose; "" = none; unknown name = exit with an error
     frame_id: "cdpr_base"   # frame of the published headers and markers
     publish_rate: 10.0      # [Hz] max rate of /cdpr/scene republishing after the pose changed; 0 = once at start
