@@ -12,10 +12,9 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from cdpr_model.errors import ConfigError
-from cdpr_model.paths import config_path
+from cdpr_model.paths import config_path, read_yaml
 
 
 @dataclass(frozen=True)
@@ -154,12 +153,7 @@ class ControllerConfig:
     def from_yaml(cls, path: str | Path, *, node_name: str = "controller_node") -> "ControllerConfig":
         """Load ``config/controller.yaml`` (the ROS parameter file)."""
         path = Path(path)
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"controller config not found: {path}") from None
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+        doc = read_yaml(path, "controller config")
         return cls.from_parameters(parameters_from_document(doc, node_name, str(path)), source=str(path))
 
     @classmethod

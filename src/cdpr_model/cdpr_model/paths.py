@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
+
+import yaml
 
 from .errors import ConfigError
 
@@ -31,3 +34,14 @@ def config_dir() -> Path:
 
 def config_path(*parts: str) -> Path:
     return config_dir().joinpath(*parts)
+
+
+def read_yaml(path: str | Path, what: str) -> Any:
+    """Parse a YAML file; a missing file or bad YAML is a :class:`ConfigError` naming ``what`` and the path."""
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{what} not found: {path}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None

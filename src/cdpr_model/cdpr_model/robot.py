@@ -17,13 +17,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
 from . import margins as _margins
 from .errors import CdprError, ConfigError, PoseError
-from .paths import config_path
+from .paths import config_path, read_yaml
 from .poses import as_pose_batch, rotation_matrices
 
 #: Cable shorter than this [m] is a degenerate configuration (anchor at its exit point).
@@ -177,15 +176,7 @@ class RobotModel:
     @classmethod
     def from_yaml(cls, path: str | Path) -> "RobotModel":
         """Load and validate a robot description (see ``config/robot/icra2021_8cable.yaml``)."""
-        path = Path(path)
-        src = str(path)
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"robot file not found: {src}") from None
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{src}: not valid YAML: {exc}") from None
-        return cls.from_dict(doc, source=src)
+        return cls.from_dict(read_yaml(path, "robot file"), source=str(Path(path)))
 
     @classmethod
     def from_dict(cls, doc: Any, *, source: str = "<dict>") -> "RobotModel":

@@ -11,9 +11,9 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
 
 from cdpr_model.errors import ConfigError
+from cdpr_model.paths import read_yaml
 
 #: Objectives the planner understands (edge costs in :mod:`cdpr_planner.cost`).
 OBJECTIVES = ("combined", "capacity", "dexterity", "length")
@@ -156,12 +156,7 @@ class PlannerConfig:
     def from_yaml(cls, path: str | Path, node_name: str = "planner_node") -> "PlannerConfig":
         """Read the ``<node_name>: ros__parameters:`` section of a ROS 2 parameter file."""
         path = Path(path)
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"planner parameter file not found: {path}") from None
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+        doc = read_yaml(path, "planner parameter file")
         if not isinstance(doc, dict):
             raise ConfigError(f"{path}: expected a mapping at the top level")
         section = doc.get(node_name, doc.get("/**"))
