@@ -3,8 +3,9 @@
     python bench/bench_margins.py [--quick]
 
 Prints a markdown table and writes bench/results/bench_margins.json. Goals (issue 3):
-≥ 100,000 poses/s batched, ≤ 50 µs per single pose. The Qhull oracle (convex hull of the
-2^m zonotope vertices) is timed for comparison.
+≥ 100,000 poses/s batched, ≤ 50 µs per single pose; for the planner's small batches
+(γC + γD of N poses in one ``margins`` call): ≤ 150 µs for N = 16 and ≤ 300 µs for N = 40.
+The Qhull oracle (convex hull of the 2^m zonotope vertices) is timed for comparison.
 """
 from __future__ import annotations
 
@@ -30,6 +31,11 @@ sys.path.insert(0, str(ROOT / "src" / "cdpr_model"))
 from cdpr_model import RobotModel  # noqa: E402
 from cdpr_model import margins as mg  # noqa: E402
 from cdpr_model.poses import pose_from_xyz_yaw  # noqa: E402
+
+
+#: Small-batch sizes timed per call (the planner evaluates 10–40 poses at a time) and goals [µs].
+SMALL_SIZES = (1, 4, 16, 40, 100)
+SMALL_GOALS = {16: 150, 40: 300}
 
 
 def workspace_poses(robot: RobotModel, n: int, seed: int = 0) -> np.ndarray:
@@ -87,6 +93,22 @@ def main(argv: list[str] | None = None) -> dict:
         lat.append(time.perf_counter() - t0)
     lat = np.array(lat) * 1e6
 
+    # Small batches: latency of one margins() call on N poses (N = 1 as a (1, 7) batch).
+    small = {}
+    calls = 400 if args.quick else 2000
+    for size in SMALL_SIZES:
+        batches = [poses[i * size:(i + 1) * size] for i in range(calls)] if size * calls <= n_batch else \
+            [poses[(i * size) % (n_batch - size):][:size] for i in range(calls)]
+        for b in batches[:20]:
+            robot.margins(b)
+        per_call = []
+        for _ in range(repeat + 2):
+            t0 = time.perf_counter()
+            for b in batches:
+                robot.margins(b)
+            per_call.append((time.perf_counter() - t0) / len(batches))
+        small[size] = min(per_call) * 1e6
+
     W = robot.wrench_matrix(poses[:n_qhull])
     tasks = robot.homogenized_task_wrenches()
     t0 = time.perf_counter()
@@ -106,7 +128,9 @@ def main(argv: list[str] | None = None) -> dict:
         "single_pose_p90_us": float(np.percentile(lat, 90)),
         "qhull_oracle_ms_per_pose": t_qhull * 1e3,
         "qhull_max_rel_error": err,
+        "small_batch_us_per_call": {str(k): v for k, v in small.items()},
         "goal_batch_poses_per_s": 100_000, "goal_single_pose_us": 50,
+        "goal_small_batch_us_per_call": {str(k): v for k, v in SMALL_GOALS.items()},
         "feasible_share": float(ms.wrench_feasible.mean()),
         "python": platform.python_version(), "numpy": np.__version__, "quick": args.quick,
     }
@@ -119,6 +143,9 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"| share of poses on the SVD path | {slow_share:.2%} | |")
     print(f"| single pose `margins` (median / p90) | {res['single_pose_median_us']:.1f} / "
           f"{res['single_pose_p90_us']:.1f} µs | ≤ 50 µs |")
+    for size, us in small.items():
+        goal = f"≤ {SMALL_GOALS[size]} µs" if size in SMALL_GOALS else ""
+        print(f"| `margins` of {size} poses, one call | {us:.1f} µs ({us / size:.1f} µs/pose) | {goal} |")
     print(f"| Qhull oracle (2^{robot.num_cables} vertices) | {res['qhull_oracle_ms_per_pose']:.1f} ms/pose | |")
     print(f"| max rel. error vs Qhull ({n_qhull} poses) | {err:.1e} | ≤ 1e-9 |")
     out = ROOT / "bench" / "results" / "bench_margins.json"

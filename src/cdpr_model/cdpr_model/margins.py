@@ -56,7 +56,13 @@ Two paths give the same numbers: a reference path on stacked arrays using one SV
 path that lays the poses of a chunk along the last axis ("structure of arrays") and does the
 6 × 6 algebra (Cholesky of W Wᵀ, triangular solves, null space by pivoted Cholesky of the
 projector onto it) with vector operations across poses; numpy's per-matrix LAPACK calls on
-6 × 6 blocks are slower than that.
+6 × 6 blocks are slower than that for large batches. That path costs a few hundred numpy
+calls per chunk, so for small batches (2..``STACKED_BATCH`` poses, m = 8: the planner's
+10–40 pose calls) a third path does the same algebra on stacked ``(n, 6, 8)`` arrays with
+about forty calls: W from one matrix product of per-robot constants with the products
+``q_a q_b p̄_c``, batched LAPACK (eigenvalues, Cholesky, triangular inverse) for γD and
+``(W Wᵀ)⁻¹W``, and the Gale vectors of all 56 facet pairs gathered from the wedge of two
+pivoted columns of the null projector.
 """
 from __future__ import annotations
 
@@ -93,6 +99,9 @@ GALE_MIN_DEXTERITY = 1e-5
 CHUNK = 2048
 #: Batches of at most this many poses take the SVD path (less call overhead).
 SMALL_BATCH = 8
+#: Batches of 2 to this many poses (m = 8) take the stacked small-batch path; above it the
+#: structure-of-arrays fast path is faster (measured crossover ≈ 130–150 poses).
+STACKED_BATCH = 128
 
 
 @dataclass(frozen=True)
@@ -529,6 +538,169 @@ def _single_pose(robot: "RobotModel", pose: NDArray[np.float64]) -> tuple[float,
     return float(_fmin(s, axis=None)), dex, False
 
 
+# ----------------------------------------------------------------------------- small batches
+def _quadratic_rotation() -> NDArray[np.float64]:
+    """``C (4, 4, 3, 3)`` with ``|q|² R[r, c] = Σ_ab C[a, b, r, c] q_a q_b``, R the rotation of q/|q|.
+
+    q = (x, y, z, w) of any norm. On the diagonal ``|q|² − 2(y² + z²) = w² + x² − y² − z²``,
+    so every entry of |q|² R is a quadratic form in q, and |q|² R b is linear in the 16
+    products ``q_a q_b``.
+    """
+    x, y, z, w = range(4)
+    C = np.zeros((4, 4, 3, 3))
+    for a, b, r_, c_, v in ((w, w, 0, 0, 1), (x, x, 0, 0, 1), (y, y, 0, 0, -1), (z, z, 0, 0, -1),
+                            (w, w, 1, 1, 1), (x, x, 1, 1, -1), (y, y, 1, 1, 1), (z, z, 1, 1, -1),
+                            (w, w, 2, 2, 1), (x, x, 2, 2, -1), (y, y, 2, 2, -1), (z, z, 2, 2, 1),
+                            (x, y, 0, 1, 1), (w, z, 0, 1, -1), (x, z, 0, 2, 1), (w, y, 0, 2, 1),
+                            (x, y, 1, 0, 1), (w, z, 1, 0, 1), (y, z, 1, 2, 1), (w, x, 1, 2, -1),
+                            (x, z, 2, 0, 1), (w, y, 2, 0, -1), (y, z, 2, 1, 1), (w, x, 2, 1, 1)):
+        C[a, b, r_, c_] += v
+        if a != b:                                      # 2 q_a q_b = q_a q_b + q_b q_a
+            C[b, a, r_, c_] += v
+    return C
+
+
+class _StackConsts:
+    """Per-robot constants of the small-batch path (m = 8), built on first use."""
+
+    def __init__(self, robot: "RobotModel") -> None:
+        m = robot.num_cables
+        tab = _facet_table(m)
+        # W as a linear map of the 64 products q_a q_b p̄_c, p̄ = (x, y, z, 1), scaled by |q|²
+        # (which the column normalization removes, so q need not be normalized first):
+        #   v_i |q|² = R b_i |q|² + (p − a_i) Σ_a q_a²,   (R b_i × v_i) |q|² = R b_i |q|² × (p − a_i).
+        rb = np.einsum("abrc,ic->abri", _quadratic_rotation(), robot.anchor_points)    # (4, 4, 3, m)
+        eps = np.zeros((3, 3, 3))
+        eps[0, 1, 2] = eps[1, 2, 0] = eps[2, 0, 1] = 1.0
+        eps[0, 2, 1] = eps[2, 1, 0] = eps[1, 0, 2] = -1.0
+        pa = np.zeros((4, 3, m))                                # p − a_i as p̄ @ pa
+        pa[:3] = np.eye(3)[:, :, None]
+        pa[3] = -robot.exit_points.T
+        H = np.zeros((4, 4, 4, 6, m))                           # [a, b, c, row of W, cable]
+        H[:, :, 3, :3] = rb
+        for a in range(4):
+            H[a, a, :, :3] += pa
+        H[:, :, :, 3:] = np.einsum("rst,absi,cti->abcri", eps, rb, pa) / robot.characteristic_length
+        # One more column gives |q|² = Σ_a q_a q_a · 1, for the unit-norm check.
+        qnorm = np.zeros((4, 4, 4))
+        qnorm[range(4), range(4), 3] = 1.0
+        self.H = np.ascontiguousarray(np.hstack([H.reshape(64, 6 * m), qnorm.reshape(64, 1)]))
+        self.ones = np.ones((STACKED_BATCH, 1))
+        self.eye = np.eye(m)
+        # Gale vector y of facet pair k, entry t_i of T_k: (−1)^i pl(T_k∖t_i), pl(a, b) = P[a, b]
+        # for P = c1 c2ᵀ − c2 c1ᵀ (c1, c2 spanning the null space). (−1)^i = −1 is read from
+        # the transposed entry, and entries off T from P[0, 0], which is exactly 0.
+        K = tab.complements.shape[0]
+        gidx = np.zeros((K, m), dtype=np.intp)
+        S = tab.plucker_subsets
+        for i in range(3):
+            a, b = S[tab.plucker_index[i], 0], S[tab.plucker_index[i], 1]
+            gidx[np.arange(K), tab.complements[:, i]] = np.where(tab.sign[i] > 0, a * m + b, b * m + a)
+        self.gidx = np.ascontiguousarray(gidx.T).ravel()        # (m, K) flat: Gale vectors as columns
+        inc = np.zeros((m * m, K))                              # 1 where pair a < b lies in T_k
+        for k, T in enumerate(tab.complements):
+            for a, b in combinations(T, 2):
+                inc[a * m + b, k] = 1.0
+        self.half = 0.5 * (robot.t_max - robot.t_min)
+        self.half_pairs = self.half * inc                        # |P| @ this = (Δ/2) Σ_j |y_j|
+        self.task = robot.homogenized_task_wrenches()           # (k, 6)
+        self.t_mid = 0.5 * (robot.t_max + robot.t_min)
+        self.rows = np.arange(STACKED_BATCH)
+
+
+_stack_cache: "weakref.WeakKeyDictionary[RobotModel, _StackConsts]" = weakref.WeakKeyDictionary()
+
+try:
+    from numpy._core.multiarray import c_einsum as _einsum   # np.einsum minus its Python wrapper
+except ImportError:  # pragma: no cover
+    _einsum = np.einsum
+
+try:
+    # The gufuncs behind np.linalg.eigvalsh / inv / cholesky, without their wrappers (~3 µs each); a
+    # failure gives NaN (→ the SVD path) instead of an exception, under errstate("ignore").
+    _eigvalsh = _ul.eigvalsh_lo            # type: ignore[name-defined]
+    _inv = _ul.inv                          # type: ignore[name-defined]
+    _cholesky = _ul.cholesky_lo             # type: ignore[name-defined]
+except NameError:  # pragma: no cover - numpy without the private module
+    _eigvalsh = _inv = _cholesky = None
+
+
+def _stacked_path(robot: "RobotModel", p: NDArray[np.float64]
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]] | None:
+    """Small batches, m = 8: the fast path's algebra on stacked ``(n, ·, ·)`` arrays.
+
+    The structure-of-arrays fast path makes a few hundred numpy calls per chunk whatever n;
+    here about forty calls on stacked arrays (batched 6 × 6 LAPACK kernels, matrix products)
+    do all n poses. Same formulas: γD from the eigenvalues of W Wᵀ, Gale vectors from the
+    null projector Π = I − Wᵀ(W Wᵀ)⁻¹W. ``p``: float64 ``(n, 7)`` poses, not yet validated.
+    Returns γC_raw [N], γD and a redo flag (ill-conditioned or non-finite: the caller
+    recomputes those on the SVD path; None if there are none), or None for anything unusual — a NaN/inf, a
+    quaternion off unit norm, a cable of zero length — which the general path then reports.
+    """
+    cst = _stack_cache.get(robot)
+    if cst is None:
+        cst = _stack_cache[robot] = _StackConsts(robot)
+    n = p.shape[0]
+    if n > cst.rows.size:                                    # STACKED_BATCH raised after first use
+        cst.rows, cst.ones = np.arange(n), np.ones((n, 1))
+    q = p[:, 3:]
+    pbar = np.concatenate((p[:, :3], cst.ones[:n]), axis=1)
+    feat = (q[:, :, None, None] * (q[:, :, None] * pbar[:, None, :])[:, None]).reshape(n, 64)
+    out = feat @ cst.H
+    W = out[:, :48].reshape(n, 6, 8)                         # |q|² W with unnormalized columns
+    l2 = _einsum("nim,nim->nm", W[:, :3], W[:, :3])          # |q|⁴ l_i²
+    # A NaN or inf anywhere in p makes l2 or |q|² non-finite; then, and for a quaternion off
+    # unit norm or a cable of zero length, the general path gives the precise error.
+    if not (float(np.maximum.reduce(np.abs(np.sqrt(out[:, 48]) - 1.0))) <= QUATERNION_TOLERANCE
+            and math.isfinite(float(np.add.reduce(l2, axis=None)))
+            and float(np.minimum.reduce(l2, axis=None)) >= 1.01 * MIN_CABLE_LENGTH_SQ):   # |q|⁴ ≤ 1.004
+        return None
+    W = W / np.sqrt(l2)[:, None, :]
+    J = W.transpose(0, 2, 1).copy()                          # contiguous operands keep matmul on BLAS
+    G = W @ J
+    ev = _eigvalsh(G, signature="d->d")
+    dex = np.sqrt(ev[:, 0] / ev[:, 5])                      # NaN if ev[0] < 0: redone below
+    # X = (W Wᵀ)⁻¹ W through the Cholesky factor, X = L⁻ᵀ (L⁻¹ W): about 10× less rounding
+    # error than through (W Wᵀ)⁻¹ itself near γD = 0.01 (κ(L) = 1/γD, κ(W Wᵀ) = 1/γD²).
+    Li = _inv(_cholesky(G, signature="d->d"), signature="d->d")
+    X = Li.transpose(0, 2, 1).copy() @ (Li @ W)
+    # Two pivoted columns c1, c2 of the rank-2 projector Π span the null space, and
+    # c1 ∧ c2 = √μ (n0 ∧ n1) for an orthonormal basis (n0, n1), μ the 2 × 2 principal minor
+    # of Π on the pivots: the same Plücker coordinates as the pivoted Cholesky of the fast path.
+    Pi = cst.eye - J @ X
+    rows = cst.rows[:n]
+    diag = Pi.diagonal(axis1=1, axis2=2)
+    j1 = np.argmax(diag, axis=1)
+    c1 = Pi[rows, j1]
+    minor = diag * diag[rows, j1][:, None] - c1 * c1
+    j2 = np.argmax(minor, axis=1)
+    P = c1[:, :, None] * Pi[rows, j2][:, None, :]
+    P = (P - P.transpose(0, 2, 1)).reshape(n, 64)          # √μ pl(a, b) at a·m + b
+    # √μ · Gale vectors as columns, (n, m, K); take() keeps the result C-ordered (fancy
+    # indexing would put the pose axis innermost and push the matmul below off BLAS).
+    Y = P.take(cst.gidx, axis=1).reshape(n, 8, -1)
+    h = np.abs(P) @ cst.half_pairs                           # (Δ/2) Σ_j |y_j|: the 3 pairs of each T
+    if robot._pose_dependent_task:  # type: ignore[attr-defined]
+        tw = robot.homogenized_task_wrenches_at(p)[0] @ X     # (n, k, m): w_eᵀ X = τᵀ
+    else:
+        tw = cst.task @ X
+    # One product gives the unnormalized normals n = (W Wᵀ)⁻¹ W y, as X y, and
+    # y·(t_mid 1 − τ) = n·(c − w_e), τ the minimum-norm tensions of each task wrench.
+    ZE = np.concatenate((X, cst.t_mid - tw), axis=1) @ Y     # (n, 6 + k, K)
+    qn = _einsum("nck,nck->nk", ZE[:, :6], ZE[:, :6])
+    num = h[:, None, :] - np.abs(ZE[:, 6:])
+    # Dependent generators: Σ|y| < FACET_TOLERANCE for the orthonormal basis, i.e. h < tol·√μ·Δ/2;
+    # μ ≤ 1 (a principal minor of a projector), so nothing is degenerate if min h ≥ tol·Δ/2.
+    tol = FACET_TOLERANCE * cst.half
+    if not float(np.minimum.reduce(h, axis=None)) >= tol:      # NaN (a pose to redo) included
+        degenerate = h < tol * np.sqrt(minor[rows, j2])[:, None]
+        num[np.broadcast_to(degenerate[:, None, :], num.shape)] = np.inf
+    raw = np.minimum.reduce((num / np.sqrt(qn)[:, None, :]).reshape(n, -1), axis=1)
+    if float(np.minimum.reduce(dex)) >= FAST_PATH_MIN_DEXTERITY and math.isfinite(float(np.add.reduce(raw))):
+        return raw, dex, None                                # (a NaN in dex fails the first test)
+    return raw, dex, ~(dex >= FAST_PATH_MIN_DEXTERITY) | ~np.isfinite(raw)
+
+
 # ----------------------------------------------------------------------------- kernels on W
 def hsm_capacity(W: ArrayLike, task_wrenches: ArrayLike, t_min: float, t_max: float) -> NDArray[np.float64]:
     """Raw capacity margin γC [units of W·t] of wrench matrices ``(6, m)``/``(N, 6, m)``.
@@ -588,20 +760,43 @@ def _task_for(robot: "RobotModel", p: NDArray[np.float64]) -> tuple[NDArray[np.f
 
 
 def _evaluate(robot: "RobotModel", poses: ArrayLike
-              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    if (type(poses) is np.ndarray and poses.shape == (7,) and poses.dtype == np.float64
-            and robot.num_cables == 8 and not robot._pose_dependent_task):  # type: ignore[attr-defined]
-        one = _single_pose(robot, poses)
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_] | None]:
+    """γC_raw, γD and the rank-deficiency flags (None: no pose is rank-deficient) at ``poses``."""
+    if (type(poses) is np.ndarray and (poses.shape == (7,) or poses.shape == (1, 7))
+            and poses.dtype == np.float64 and robot.num_cables == 8
+            and not robot._pose_dependent_task):  # type: ignore[attr-defined]
+        one = _single_pose(robot, poses.reshape(7))
         if one is not None:
             return np.array([one[0]]), np.array([one[1]]), np.array([one[2]])
+    if (type(poses) is np.ndarray and poses.ndim == 2 and 1 < poses.shape[0] <= STACKED_BATCH
+            and poses.shape[1] == 7 and poses.dtype == np.float64 and robot.num_cables == 8
+            and _inv is not None):
+        with np.errstate(all="ignore"):   # ill-conditioned poses are flagged and redone below
+            got = _stacked_path(robot, poses)
+        if got is not None:
+            raw, dex, redo = got
+            if redo is None:
+                return raw, dex, None
+            flat = np.zeros(raw.shape[0], dtype=bool)
+            if redo.any():
+                idx = np.flatnonzero(redo)
+                task, per_pose = _task_for(robot, poses[idx])
+                tk = task if per_pose else np.broadcast_to(task[None], (idx.size,) + task.shape)
+                raw[idx], dex[idx], flat[idx] = _svd_path(robot.wrench_matrix(poses[idx]), tk,
+                                                          robot.t_min, robot.t_max)
+            return raw, dex, flat
     p = as_pose_batch(poses)
     n = p.shape[0]
     m = robot.num_cables
+    if n == 1 and m == 8 and not robot._pose_dependent_task:  # type: ignore[attr-defined]
+        one = _single_pose(robot, p[0])
+        if one is not None:
+            return np.array([one[0]]), np.array([one[1]]), np.array([one[2]])
     t_min, t_max = robot.t_min, robot.t_max
+    task, per_pose = _task_for(robot, p)
     raw = np.empty(n)
     dex = np.empty(n)
     flat = np.zeros(n, dtype=bool)
-    task, per_pose = _task_for(robot, p)
     if n <= SMALL_BATCH or not (7 <= m <= 9):
         for lo in range(0, n, CHUNK):
             hi = min(lo + CHUNK, n)
@@ -645,8 +840,11 @@ def margins(robot: "RobotModel", poses: ArrayLike) -> MarginSet:
     """γC (normalized and raw), γD, γ = γC + γD and wrench feasibility at once."""
     raw, dex, flat = _evaluate(robot, poses)
     cap = raw / robot.capacity_normalization
+    feasible = raw >= 0.0
+    if flat is not None:
+        feasible &= ~flat
     return MarginSet(capacity=cap, capacity_raw=raw, dexterity=dex, global_index=cap + dex,
-                     wrench_feasible=(raw >= 0.0) & ~flat)
+                     wrench_feasible=feasible)
 
 
 __all__ = ["MarginSet", "capacity_margin", "dexterity_margin", "margins", "hsm_capacity", "dexterity_of",
