@@ -8,6 +8,8 @@
   <license>Apache-2.0</license>
 
   <exec_depend>cdpr_model</exec_depend>
+  <exec_depend>launch</exec_depend>      <!-- only for launch/cdpr.launch.py on a real Jazzy install -->
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>cdpr_planner</exec_depend>
   <exec_depend>cdpr_controller_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>

@@ -6,6 +6,7 @@ PACKAGE = "cdpr_bringup"
 DATA_FILES = [
     ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
     ("share/" + PACKAGE, ["package.xml"]),
+    ("share/" + PACKAGE + "/launch", ["launch/cdpr.launch.py"]),   # ros2 launch (real Jazzy installs)
 ]
 
 

@@ -1,0 +1,37 @@
+"""ros2 launch cdpr_bringup cdpr.launch.py [record:=true] [bag_name:=NAME] [scenario:=icra2021]
+
+For a real ROS 2 Jazzy install (the PyPI wheels used by `make demo` have no `launch` package;
+there `bringup` / `demo` of cdpr_bringup do the same job). Starts model_node, planner_node,
+controller_node and, with record:=true, recorder_node, each with its parameter file from
+share/cdpr_model/config/. Then plan with
+  ros2 service call /cdpr/plan_path cdpr_interfaces/srv/PlanPath \
+    "{goal: {position: {x: 1.8, y: 3.6, z: 0.1}, orientation: {w: 1.0}}}"
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    config = os.path.join(get_package_share_directory("cdpr_model"), "config")
+    scenario = LaunchConfiguration("scenario")
+    return LaunchDescription([
+        DeclareLaunchArgument("scenario", default_value="icra2021",
+                              description="scenario of config/scenarios for all nodes"),
+        DeclareLaunchArgument("record", default_value="false", description="record the run to runs/<bag_name>"),
+        DeclareLaunchArgument("bag_name", default_value="", description="bag directory name ('' = timestamp)"),
+        Node(package="cdpr_model", executable="model_node", name="model_node", output="screen",
+             parameters=[os.path.join(config, "model.yaml"), {"scenario": scenario}]),
+        Node(package="cdpr_planner", executable="planner_node", name="planner_node", output="screen",
+             parameters=[os.path.join(config, "planner.yaml"), {"scenario": scenario}]),
+        Node(package="cdpr_controller_sim", executable="controller_node", name="controller_node", output="screen",
+             parameters=[os.path.join(config, "controller.yaml"), {"scenario": scenario}]),
+        Node(package="cdpr_bringup", executable="recorder_node", name="recorder_node", output="screen",
+             parameters=[os.path.join(config, "recorder.yaml"), {"bag_name": LaunchConfiguration("bag_name")}],
+             condition=IfCondition(LaunchConfiguration("record"))),
+    ])
