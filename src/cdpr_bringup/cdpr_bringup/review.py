@@ -610,6 +610,12 @@ def _fmt_xyz(pose: Any) -> str:
     return "[" + ", ".join(f"{float(v):.3f}" for v in pose[:3]) + "]"
 
 
+def _margin_text(d: dict) -> str:
+    """``gammaC mean .. min .., gammaD mean .. min ..`` of a margins block of the summary."""
+    return (f"gammaC mean {_fmt(d['mean_capacity'])} min {_fmt(d['min_capacity'])}, "
+            f"gammaD mean {_fmt(d['mean_dexterity'])} min {_fmt(d['min_dexterity'])}")
+
+
 def format_summary(s: dict[str, Any]) -> str:
     """Human-readable text of :func:`summarize`'s result."""
     b, p, c = s["bag"], s["planning"], s["controller"]
@@ -637,18 +643,14 @@ def format_summary(s: dict[str, Any]) -> str:
         lines.append(f"                     message: {p['message']}")
     m = s["margins"]
     mp = m["planned"]
-    lines.append(f"  margins planned  : gammaC mean {_fmt(mp['mean_capacity'])} min {_fmt(mp['min_capacity'])}, "
-                 f"gammaD mean {_fmt(mp['mean_dexterity'])} min {_fmt(mp['min_dexterity'])}, "
+    lines.append(f"  margins planned  : {_margin_text(mp)}, "
                  f"gamma mean {_fmt(mp.get('mean_global_index'))} (planner statistics)")
     if m.get("planned_path"):
         pp = m["planned_path"]
-        lines.append(f"                     recomputed at the {pp['samples']} poses of /cdpr/planned_path: gammaC mean "
-                     f"{_fmt(pp['mean_capacity'])} min {_fmt(pp['min_capacity'])}, gammaD mean "
-                     f"{_fmt(pp['mean_dexterity'])} min {_fmt(pp['min_dexterity'])}")
+        lines.append(f"                     recomputed at the {pp['samples']} poses of /cdpr/planned_path: "
+                     f"{_margin_text(pp)}")
     ex_m = m["executed"]
-    lines.append(f"  margins executed : gammaC mean {_fmt(ex_m['mean_capacity'])} min "
-                 f"{_fmt(ex_m['min_capacity'])}, gammaD mean {_fmt(ex_m['mean_dexterity'])} "
-                 f"min {_fmt(ex_m['min_dexterity'])} ({ex_m['samples']} samples"
+    lines.append(f"  margins executed : {_margin_text(ex_m)} ({ex_m['samples']} samples"
                  f"{', ' + ex_m['source'] if ex_m.get('source') else ''})")
     t = s["tracking"]
     lines.append(f"  tracking error   : controller rms {_fmt_mm(t.get('controller_rms_m'))} max "
