@@ -18,6 +18,7 @@ motion with ``MALFORMED_TRAJECTORY: <reason>`` in the status.
 from __future__ import annotations
 
 import math
+import sys
 import threading
 import time
 from pathlib import Path
@@ -360,7 +361,7 @@ def main(args: list[str] | None = None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except CdprError as exc:
-        print(f"controller_node: {exc}", flush=True)
+        print(f"controller_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
         raise SystemExit(2) from None
     finally:
         if node is not None:
