@@ -157,54 +157,5 @@ def boxes_aabb_overlap(lo: ArrayLike, hi: ArrayLike, half: ArrayLike) -> NDArray
     return np.all((lo_ <= h) & (hi_ >= -h), axis=-1)
 
 
-# ---------------------------------------------------------------------------- rotations / motion
-def quaternion_multiply(q1: ArrayLike, q2: ArrayLike) -> Array:
-    """Hamilton product of quaternions (qx, qy, qz, qw), broadcast over ``(..., 4)``."""
-    a = np.asarray(q1, dtype=np.float64)
-    b = np.asarray(q2, dtype=np.float64)
-    x1, y1, z1, w1 = np.moveaxis(a, -1, 0)
-    x2, y2, z2, w2 = np.moveaxis(b, -1, 0)
-    return np.stack([
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-    ], axis=-1)
-
-
-def relative_rotation(qa: ArrayLike, qb: ArrayLike) -> tuple[Array, Array]:
-    """Angle [rad] and unit world axis of the shortest rotation taking ``qa`` to ``qb``.
-
-    ``qb = exp(angle · axis) qa`` with the axis in the base frame; the axis is +z when the
-    angle is (numerically) zero. Shapes ``(..., 4) -> (...), (..., 3)``.
-    """
-    a = np.asarray(qa, dtype=np.float64)
-    b = np.asarray(qb, dtype=np.float64)
-    conj = a * np.array([-1.0, -1.0, -1.0, 1.0])
-    rel = quaternion_multiply(b, conj)                     # world-frame delta: b = rel * a
-    rel = np.where(rel[..., 3:4] < 0.0, -rel, rel)         # shortest arc
-    s = np.linalg.norm(rel[..., :3], axis=-1)
-    angle = 2.0 * np.arctan2(s, np.clip(rel[..., 3], -1.0, 1.0))
-    axis = np.where(s[..., None] > 1e-12, rel[..., :3] / np.maximum(s, 1e-300)[..., None],
-                    np.array([0.0, 0.0, 1.0]))
-    return angle, axis
-
-
-def interpolate_poses(pose_a: ArrayLike, pose_b: ArrayLike, ts: ArrayLike) -> Array:
-    """Poses along the motion ``a -> b`` at fractions ``ts`` in [0, 1]: ``(..., T, 7)``.
-
-    Position: linear interpolation. Orientation: spherical linear interpolation along the
-    shortest arc (constant angular velocity about a fixed base-frame axis). This is the
-    motion model that :meth:`cdpr_model.Scene.motion_valid` certifies; planners should move
-    with the same interpolation. ``pose_a``/``pose_b`` are ``(..., 7)``.
-    """
-    a = np.asarray(pose_a, dtype=np.float64)
-    b = np.asarray(pose_b, dtype=np.float64)
-    t = np.asarray(ts, dtype=np.float64)
-    angle, axis = relative_rotation(a[..., 3:], b[..., 3:])
-    tt = t.reshape((1,) * (a.ndim - 1) + (-1,))             # (..., T)
-    pos = a[..., None, :3] + tt[..., None] * (b[..., None, :3] - a[..., None, :3])
-    half = 0.5 * angle[..., None] * tt                      # (..., T)
-    dq = np.concatenate([np.sin(half)[..., None] * axis[..., None, :], np.cos(half)[..., None]], axis=-1)
-    quat = quaternion_multiply(dq, a[..., None, 3:])
-    return np.concatenate([pos, quat], axis=-1)
+# Rotation and pose-motion helpers live in rotations.py; re-exported here for existing callers.
+from .rotations import interpolate_poses, quaternion_multiply, relative_rotation  # noqa: E402,F401

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import PoseError
+from .rotations import rotation_matrices, tilt_of, yaw_of, yaw_quaternion  # noqa: F401 (re-exported)
 
 #: Relative tolerance on |q| - 1 beyond which a quaternion is rejected, not renormalized.
 QUATERNION_TOLERANCE = 1e-3
@@ -42,33 +43,8 @@ def as_pose_batch(poses: ArrayLike, *, tolerance: float = QUATERNION_TOLERANCE) 
     return out
 
 
-def rotation_matrices(quaternions: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(N, 4)`` unit quaternions (qx, qy, qz, qw) -> ``(N, 3, 3)`` rotation matrices."""
-    q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz = x * y, x * z, y * z
-    wx, wy, wz = w * x, w * y, w * z
-    rot = np.empty((q.shape[0], 3, 3))
-    rot[:, 0, 0] = 1 - 2 * (yy + zz)
-    rot[:, 0, 1] = 2 * (xy - wz)
-    rot[:, 0, 2] = 2 * (xz + wy)
-    rot[:, 1, 0] = 2 * (xy + wz)
-    rot[:, 1, 1] = 1 - 2 * (xx + zz)
-    rot[:, 1, 2] = 2 * (yz - wx)
-    rot[:, 2, 0] = 2 * (xz - wy)
-    rot[:, 2, 1] = 2 * (yz + wx)
-    rot[:, 2, 2] = 1 - 2 * (xx + yy)
-    return rot
 
 
-def yaw_quaternion(beta: ArrayLike) -> NDArray[np.float64]:
-    """Rotation by ``beta`` [rad] about z -> ``(..., 4)`` quaternion (qx, qy, qz, qw)."""
-    b = np.asarray(beta, dtype=np.float64)
-    out = np.zeros(b.shape + (4,))
-    out[..., 2] = np.sin(b / 2)
-    out[..., 3] = np.cos(b / 2)
-    return out
 
 
 def pose_from_xyz_yaw(xyz: ArrayLike, beta: ArrayLike = 0.0) -> NDArray[np.float64]:
@@ -76,18 +52,3 @@ def pose_from_xyz_yaw(xyz: ArrayLike, beta: ArrayLike = 0.0) -> NDArray[np.float
     p = np.asarray(xyz, dtype=np.float64)
     q = yaw_quaternion(np.broadcast_to(np.asarray(beta, dtype=np.float64), p.shape[:-1]))
     return np.concatenate([p, q], axis=-1)
-
-
-def yaw_of(poses: ArrayLike) -> NDArray[np.float64]:
-    """Rotation angle about z [rad] of poses whose rotation is about z only."""
-    arr = np.asarray(poses, dtype=np.float64)
-    return 2.0 * np.arctan2(arr[..., 5], arr[..., 6])
-
-
-def tilt_of(poses: ArrayLike) -> NDArray[np.float64]:
-    """Angle [rad] between the platform's z axis and the base z axis (0 = rotation about z only)."""
-    arr = np.asarray(poses, dtype=np.float64).reshape(-1, 7)
-    q = arr[:, 3:] / np.linalg.norm(arr[:, 3:], axis=1, keepdims=True)
-    # z axis of the platform in F_b: third column of R
-    zz = 1 - 2 * (q[:, 0] ** 2 + q[:, 1] ** 2)
-    return np.arccos(np.clip(zz, -1.0, 1.0))

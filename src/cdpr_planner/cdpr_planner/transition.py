@@ -6,58 +6,10 @@ arc (the sign of Q₂ is flipped when Q₁·Q₂ < 0, since Q and −Q are the s
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-#: Below this angle Ω [rad] slerp is replaced by normalized lerp (sin Ω → 0).
-_SLERP_EPS = 1e-9
-
-
-def slerp(q1: ArrayLike, q2: ArrayLike, lam: ArrayLike) -> NDArray[np.float64]:
-    """Spherical linear interpolation (eq. 13) of unit quaternions ``(qx, qy, qz, qw)``.
-
-    ``q1``, ``q2``: ``(4,)`` or ``(N, 4)`` (broadcast together); ``lam``: scalar or ``(K,)``.
-    Scalar ``lam`` returns the shape of the broadcast quaternions; ``(K,)`` with ``(4,)``
-    quaternions returns ``(K, 4)``, with ``(N, 4)`` (N == K) interpolates row-wise.
-    """
-    a = np.asarray(q1, dtype=np.float64)
-    b = np.asarray(q2, dtype=np.float64)
-    t = np.asarray(lam, dtype=np.float64)
-    if a.ndim == 1 and b.ndim == 1 and t.ndim <= 1:
-        return _slerp_pair(a, b, t)
-    a, b = np.broadcast_arrays(a, b)
-    if t.ndim == 1 and a.ndim == 1:
-        a = np.broadcast_to(a, (t.shape[0], 4))
-        b = np.broadcast_to(b, (t.shape[0], 4))
-    dot = np.sum(a * b, axis=-1)
-    sign = np.where(dot < 0.0, -1.0, 1.0)
-    b = b * sign[..., None]
-    dot = np.clip(dot * sign, -1.0, 1.0)
-    omega = np.arccos(dot)
-    so = np.sin(omega)
-    small = so < _SLERP_EPS
-    safe = np.where(small, 1.0, so)
-    w1 = np.where(small, 1.0 - t, np.sin((1.0 - t) * omega) / safe)
-    w2 = np.where(small, t, np.sin(t * omega) / safe)
-    out = w1[..., None] * a + w2[..., None] * b
-    return out / np.linalg.norm(out, axis=-1, keepdims=True)
-
-
-def _slerp_pair(a: NDArray[np.float64], b: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Fast path of :func:`slerp` for one pair of quaternions (the planner's hot case)."""
-    dot = float(a @ b)
-    if dot < 0.0:
-        b, dot = -b, -dot
-    omega = math.acos(min(dot, 1.0))
-    so = math.sin(omega)
-    if so < _SLERP_EPS:
-        w1, w2 = 1.0 - t, t
-    else:
-        w1, w2 = np.sin((1.0 - t) * omega) / so, np.sin(t * omega) / so
-    out = np.multiply.outer(w1, a) + np.multiply.outer(w2, b)
-    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+from cdpr_model.rotations import slerp  # noqa: F401 (eq. 13; re-exported)
 
 
 def transition(pose_from: ArrayLike, pose_to: ArrayLike, lam: float) -> NDArray[np.float64]:

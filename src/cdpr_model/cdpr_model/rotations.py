@@ -1,0 +1,157 @@
+"""The one home of rotation code: quaternions (ROS order qx, qy, qz, qw), rotation matrices,
+slerp and the lerp + slerp pose motion.
+
+Every other module imports these; none writes its own quaternion -> matrix or slerp.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+#: Below this angle Ω [rad] slerp is replaced by normalized lerp (sin Ω → 0).
+_SLERP_EPS = 1e-9
+
+
+def rotation_matrices(quaternions: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(N, 4)`` unit quaternions (qx, qy, qz, qw) -> ``(N, 3, 3)`` rotation matrices."""
+    q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    rot = np.empty((q.shape[0], 3, 3))
+    rot[:, 0, 0] = 1 - 2 * (yy + zz)
+    rot[:, 0, 1] = 2 * (xy - wz)
+    rot[:, 0, 2] = 2 * (xz + wy)
+    rot[:, 1, 0] = 2 * (xy + wz)
+    rot[:, 1, 1] = 1 - 2 * (xx + zz)
+    rot[:, 1, 2] = 2 * (yz - wx)
+    rot[:, 2, 0] = 2 * (xz - wy)
+    rot[:, 2, 1] = 2 * (yz + wx)
+    rot[:, 2, 2] = 1 - 2 * (xx + yy)
+    return rot
+
+
+def yaw_quaternion(beta: ArrayLike) -> NDArray[np.float64]:
+    """Rotation by ``beta`` [rad] about z -> ``(..., 4)`` quaternion (qx, qy, qz, qw)."""
+    b = np.asarray(beta, dtype=np.float64)
+    out = np.zeros(b.shape + (4,))
+    out[..., 2] = np.sin(b / 2)
+    out[..., 3] = np.cos(b / 2)
+    return out
+
+
+def yaw_of(poses: ArrayLike) -> NDArray[np.float64]:
+    """Rotation angle about z [rad] of poses whose rotation is about z only."""
+    arr = np.asarray(poses, dtype=np.float64)
+    return 2.0 * np.arctan2(arr[..., 5], arr[..., 6])
+
+
+def tilt_of(poses: ArrayLike) -> NDArray[np.float64]:
+    """Angle [rad] between the platform's z axis and the base z axis (0 = rotation about z only)."""
+    arr = np.asarray(poses, dtype=np.float64).reshape(-1, 7)
+    q = arr[:, 3:] / np.linalg.norm(arr[:, 3:], axis=1, keepdims=True)
+    # z axis of the platform in F_b: third column of R
+    zz = 1 - 2 * (q[:, 0] ** 2 + q[:, 1] ** 2)
+    return np.arccos(np.clip(zz, -1.0, 1.0))
+
+
+def quaternion_multiply(q1: ArrayLike, q2: ArrayLike) -> Array:
+    """Hamilton product of quaternions (qx, qy, qz, qw), broadcast over ``(..., 4)``."""
+    a = np.asarray(q1, dtype=np.float64)
+    b = np.asarray(q2, dtype=np.float64)
+    x1, y1, z1, w1 = np.moveaxis(a, -1, 0)
+    x2, y2, z2, w2 = np.moveaxis(b, -1, 0)
+    return np.stack([
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+    ], axis=-1)
+
+
+def relative_rotation(qa: ArrayLike, qb: ArrayLike) -> tuple[Array, Array]:
+    """Angle [rad] and unit world axis of the shortest rotation taking ``qa`` to ``qb``.
+
+    ``qb = exp(angle · axis) qa`` with the axis in the base frame; the axis is +z when the
+    angle is (numerically) zero. Shapes ``(..., 4) -> (...), (..., 3)``.
+    """
+    a = np.asarray(qa, dtype=np.float64)
+    b = np.asarray(qb, dtype=np.float64)
+    conj = a * np.array([-1.0, -1.0, -1.0, 1.0])
+    rel = quaternion_multiply(b, conj)                     # world-frame delta: b = rel * a
+    rel = np.where(rel[..., 3:4] < 0.0, -rel, rel)         # shortest arc
+    s = np.linalg.norm(rel[..., :3], axis=-1)
+    angle = 2.0 * np.arctan2(s, np.clip(rel[..., 3], -1.0, 1.0))
+    axis = np.where(s[..., None] > 1e-12, rel[..., :3] / np.maximum(s, 1e-300)[..., None],
+                    np.array([0.0, 0.0, 1.0]))
+    return angle, axis
+
+
+def slerp(q1: ArrayLike, q2: ArrayLike, lam: ArrayLike) -> NDArray[np.float64]:
+    """Spherical linear interpolation (eq. 13) of unit quaternions ``(qx, qy, qz, qw)``.
+
+    ``q1``, ``q2``: ``(4,)`` or ``(N, 4)`` (broadcast together); ``lam``: scalar or ``(K,)``.
+    Scalar ``lam`` returns the shape of the broadcast quaternions; ``(K,)`` with ``(4,)``
+    quaternions returns ``(K, 4)``, with ``(N, 4)`` (N == K) interpolates row-wise.
+    """
+    a = np.asarray(q1, dtype=np.float64)
+    b = np.asarray(q2, dtype=np.float64)
+    t = np.asarray(lam, dtype=np.float64)
+    if a.ndim == 1 and b.ndim == 1 and t.ndim <= 1:
+        return _slerp_pair(a, b, t)
+    a, b = np.broadcast_arrays(a, b)
+    if t.ndim == 1 and a.ndim == 1:
+        a = np.broadcast_to(a, (t.shape[0], 4))
+        b = np.broadcast_to(b, (t.shape[0], 4))
+    dot = np.sum(a * b, axis=-1)
+    sign = np.where(dot < 0.0, -1.0, 1.0)
+    b = b * sign[..., None]
+    dot = np.clip(dot * sign, -1.0, 1.0)
+    omega = np.arccos(dot)
+    so = np.sin(omega)
+    small = so < _SLERP_EPS
+    safe = np.where(small, 1.0, so)
+    w1 = np.where(small, 1.0 - t, np.sin((1.0 - t) * omega) / safe)
+    w2 = np.where(small, t, np.sin(t * omega) / safe)
+    out = w1[..., None] * a + w2[..., None] * b
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def _slerp_pair(a: NDArray[np.float64], b: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Fast path of :func:`slerp` for one pair of quaternions (the planner's hot case)."""
+    dot = float(a @ b)
+    if dot < 0.0:
+        b, dot = -b, -dot
+    omega = math.acos(min(dot, 1.0))
+    so = math.sin(omega)
+    if so < _SLERP_EPS:
+        w1, w2 = 1.0 - t, t
+    else:
+        w1, w2 = np.sin((1.0 - t) * omega) / so, np.sin(t * omega) / so
+    out = np.multiply.outer(w1, a) + np.multiply.outer(w2, b)
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def interpolate_poses(pose_a: ArrayLike, pose_b: ArrayLike, ts: ArrayLike) -> Array:
+    """Poses along the motion ``a -> b`` at fractions ``ts`` in [0, 1]: ``(..., T, 7)``.
+
+    Position: linear interpolation. Orientation: spherical linear interpolation along the
+    shortest arc (constant angular velocity about a fixed base-frame axis). This is the
+    motion model that :meth:`cdpr_model.Scene.motion_valid` certifies; planners should move
+    with the same interpolation. ``pose_a``/``pose_b`` are ``(..., 7)``.
+    """
+    a = np.asarray(pose_a, dtype=np.float64)
+    b = np.asarray(pose_b, dtype=np.float64)
+    t = np.asarray(ts, dtype=np.float64)
+    angle, axis = relative_rotation(a[..., 3:], b[..., 3:])
+    tt = t.reshape((1,) * (a.ndim - 1) + (-1,))             # (..., T)
+    pos = a[..., None, :3] + tt[..., None] * (b[..., None, :3] - a[..., None, :3])
+    half = 0.5 * angle[..., None] * tt                      # (..., T)
+    dq = np.concatenate([np.sin(half)[..., None] * axis[..., None, :], np.cos(half)[..., None]], axis=-1)
+    quat = quaternion_multiply(dq, a[..., None, 3:])
+    return np.concatenate([pos, quat], axis=-1)
