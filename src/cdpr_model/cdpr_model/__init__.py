@@ -2,7 +2,9 @@
 from .errors import CdprError, ConfigError, PoseError
 from .poses import as_pose_batch, pose_from_xyz_yaw, rotation_matrices, yaw_of, yaw_quaternion
 from .robot import RobotModel, SingularPoseError
-from .scene import Clearance, Collision, Obstacle, Scene
+from .collision import Clearance, Collision
+from .scenario import Obstacle
+from .scene import Scene
 from .margins import MarginSet, capacity_margin, dexterity_margin  # module cdpr_model.margins stays importable
 
 __all__ = [

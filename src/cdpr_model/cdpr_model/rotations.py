@@ -16,24 +16,31 @@ Array = NDArray[np.float64]
 _SLERP_EPS = 1e-9
 
 
-def rotation_matrices(quaternions: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(N, 4)`` unit quaternions (qx, qy, qz, qw) -> ``(N, 3, 3)`` rotation matrices."""
-    q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+def _matrix_entries(x, y, z, w):
+    """The 9 entries (row-major) of the rotation matrix of the unit quaternion (x, y, z, w):
+    floats or arrays (the one quaternion -> matrix formula of the tree)."""
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz = x * y, x * z, y * z
     wx, wy, wz = w * x, w * y, w * z
-    rot = np.empty((q.shape[0], 3, 3))
-    rot[:, 0, 0] = 1 - 2 * (yy + zz)
-    rot[:, 0, 1] = 2 * (xy - wz)
-    rot[:, 0, 2] = 2 * (xz + wy)
-    rot[:, 1, 0] = 2 * (xy + wz)
-    rot[:, 1, 1] = 1 - 2 * (xx + zz)
-    rot[:, 1, 2] = 2 * (yz - wx)
-    rot[:, 2, 0] = 2 * (xz - wy)
-    rot[:, 2, 1] = 2 * (yz + wx)
-    rot[:, 2, 2] = 1 - 2 * (xx + yy)
-    return rot
+    return (1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
+            2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
+            2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy))
+
+
+def rotation_matrices(quaternions: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(N, 4)`` unit quaternions (qx, qy, qz, qw) -> ``(N, 3, 3)`` rotation matrices."""
+    q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
+    rot = np.empty((q.shape[0], 9))
+    for j, entry in enumerate(_matrix_entries(q[:, 0], q[:, 1], q[:, 2], q[:, 3])):
+        rot[:, j] = entry
+    return rot.reshape(-1, 3, 3)
+
+
+def rotation_matrix(quaternion: ArrayLike) -> NDArray[np.float64]:
+    """One unit quaternion ``(4,)`` -> ``(3, 3)`` (scalar math: no batch overhead, for the
+    single-query paths of the collision checker)."""
+    x, y, z, w = np.asarray(quaternion, dtype=np.float64).tolist()
+    return np.array(_matrix_entries(x, y, z, w)).reshape(3, 3)
 
 
 def yaw_quaternion(beta: ArrayLike) -> NDArray[np.float64]:
@@ -60,18 +67,19 @@ def tilt_of(poses: ArrayLike) -> NDArray[np.float64]:
     return np.arccos(np.clip(zz, -1.0, 1.0))
 
 
+def _hamilton(x1, y1, z1, w1, x2, y2, z2, w2):
+    """Components of the Hamilton product (x1, y1, z1, w1) (x2, y2, z2, w2): floats or arrays."""
+    return (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
+
+
 def quaternion_multiply(q1: ArrayLike, q2: ArrayLike) -> Array:
     """Hamilton product of quaternions (qx, qy, qz, qw), broadcast over ``(..., 4)``."""
     a = np.asarray(q1, dtype=np.float64)
     b = np.asarray(q2, dtype=np.float64)
-    x1, y1, z1, w1 = np.moveaxis(a, -1, 0)
-    x2, y2, z2, w2 = np.moveaxis(b, -1, 0)
-    return np.stack([
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-    ], axis=-1)
+    return np.stack(_hamilton(*np.moveaxis(a, -1, 0), *np.moveaxis(b, -1, 0)), axis=-1)
 
 
 def relative_rotation(qa: ArrayLike, qb: ArrayLike) -> tuple[Array, Array]:
@@ -90,6 +98,43 @@ def relative_rotation(qa: ArrayLike, qb: ArrayLike) -> tuple[Array, Array]:
     axis = np.where(s[..., None] > 1e-12, rel[..., :3] / np.maximum(s, 1e-300)[..., None],
                     np.array([0.0, 0.0, 1.0]))
     return angle, axis
+
+
+def relative_rotation_one(qa: ArrayLike, qb: ArrayLike) -> tuple[float, Array]:
+    """:func:`relative_rotation` of one pair of quaternions ``(4,)`` (scalar math, for the
+    single-query paths): ``(angle, axis (3,))``."""
+    x1, y1, z1, w1 = np.asarray(qb, dtype=np.float64).tolist()
+    x2, y2, z2, w2 = np.asarray(qa, dtype=np.float64).tolist()
+    rx, ry, rz, rw = _hamilton(x1, y1, z1, w1, -x2, -y2, -z2, w2)
+    if rw < 0.0:
+        rx, ry, rz, rw = -rx, -ry, -rz, -rw
+    s = math.sqrt(rx * rx + ry * ry + rz * rz)
+    angle = 2.0 * math.atan2(s, min(max(rw, -1.0), 1.0))
+    if s > 1e-12:
+        return angle, np.array([rx / s, ry / s, rz / s])
+    return angle, np.array([0.0, 0.0, 1.0])
+
+
+def rotate_quaternions(q: ArrayLike, axis: ArrayLike, angle: ArrayLike) -> Array:
+    """``q`` turned by ``angle`` [rad] about the world ``axis`` (unit): ``exp(angle·axis) q``.
+
+    Broadcasts ``q (..., 4)``, ``axis (..., 3)``, ``angle (...)``. With ``angle = f·θ`` this is
+    the slerp from ``q`` at the fraction ``f`` of a rotation by θ about ``axis``.
+    """
+    half = 0.5 * np.asarray(angle, dtype=np.float64)
+    dq = np.concatenate([np.sin(half)[..., None] * axis, np.cos(half)[..., None]], axis=-1)
+    return quaternion_multiply(dq, q)
+
+
+def rotate_matrices(rot: Array, axis: Array, angles: Array) -> Array:
+    """The rotation matrix ``rot (3, 3)`` turned by each of ``angles (T,)`` [rad] about the
+    world unit ``axis (3,)`` (Rodrigues): ``(T, 3, 3)``, the matrix form of
+    :func:`rotate_quaternions` for one orientation."""
+    x, y, z = np.asarray(axis, dtype=np.float64).tolist()
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])          # K v = axis × v
+    KR = K @ rot
+    phi = np.asarray(angles, dtype=np.float64)[:, None, None]
+    return rot + np.sin(phi) * KR + (1.0 - np.cos(phi)) * (K @ KR)
 
 
 def slerp(q1: ArrayLike, q2: ArrayLike, lam: ArrayLike) -> NDArray[np.float64]:
@@ -151,7 +196,5 @@ def interpolate_poses(pose_a: ArrayLike, pose_b: ArrayLike, ts: ArrayLike) -> Ar
     angle, axis = relative_rotation(a[..., 3:], b[..., 3:])
     tt = t.reshape((1,) * (a.ndim - 1) + (-1,))             # (..., T)
     pos = a[..., None, :3] + tt[..., None] * (b[..., None, :3] - a[..., None, :3])
-    half = 0.5 * angle[..., None] * tt                      # (..., T)
-    dq = np.concatenate([np.sin(half)[..., None] * axis[..., None, :], np.cos(half)[..., None]], axis=-1)
-    quat = quaternion_multiply(dq, a[..., None, 3:])
+    quat = rotate_quaternions(a[..., None, 3:], axis[..., None, :], angle[..., None] * tt)
     return np.concatenate([pos, quat], axis=-1)

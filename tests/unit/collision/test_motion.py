@@ -186,7 +186,7 @@ def test_shared_anchor_robot_single_calls(mixed_scene):
     doc["anchor_points"] = [doc["anchor_points"][j] for j in (0, 1, 1, 0, 4, 5, 5, 4)]   # cables of two corners share
     robot = RobotModel.from_dict(doc)
     scene = Scene(robot, mixed_scene.obstacles)
-    assert scene._shared_b.sum() == 4
+    assert scene.model.shared_b.sum() == 4
     rng = np.random.default_rng(5)
     n = 150
     p0 = rng.uniform([0.4, 0.4, 0.15], [3.2, 3.8, 1.8], (n, 3))

@@ -1,0 +1,311 @@
+"""Motion validity: is the whole motion ``a -> b`` (position lerp + orientation slerp, the
+motion of :func:`cdpr_model.rotations.interpolate_poses`) collision-free? (docs/collision.md)
+
+* Translations are checked exactly on swept convex sets (a cable's triangle, the platform's
+  16-corner hull, a truncated cable's trapezoid in the platform frame) with GJK; rotations
+  are split into sub-motions whose deviation from the straight chords is bounded, and the
+  bound is added to the thresholds (:func:`subdivide`).
+* Cable/cable along a motion: samples with a Lipschitz margin (:func:`cable_cable_motion_ok`,
+  one implementation, called per motion by both paths below).
+
+Two implementations of the swept-set tests, because a single query costs the number of
+numpy calls (a batch of one through :func:`motions_valid` takes ~4x as long as
+:func:`motion_valid_one`): :func:`motions_valid` vectorizes over motions and sub-motions;
+:func:`motion_valid_one` works on the ``n + 1`` sub-motion end poses of one motion with
+whole-motion early outs. Same sets, thresholds, sub-motions and cable/cable samples, so the
+same answers: ``tests/unit/collision/test_twins.py`` pins them together.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import geometry as geo
+from ..rotations import (relative_rotation, relative_rotation_one, rotate_matrices, rotate_quaternions,
+                         rotation_matrices, rotation_matrix)
+from .model import ONES3, CollisionModel
+
+Array = NDArray[np.float64]
+
+#: Motions per vectorized chunk (each has several sub-motions).
+CHUNK = 128
+_T9 = np.linspace(0.0, 1.0, 9)     # coarse cable/cable samples along a motion
+
+
+def motions_valid(g: CollisionModel, a: Array, b: Array) -> NDArray[np.bool_]:
+    """Whether each motion ``a[j] -> b[j]`` between validated poses ``(M, 7)`` is free: ``(M,)``."""
+    out = np.empty(a.shape[0], dtype=bool)
+    for s in range(0, a.shape[0], CHUNK):
+        out[s:s + CHUNK] = _motions_chunk(g, a[s:s + CHUNK], b[s:s + CHUNK])
+    return out
+
+
+def subdivide(g: CollisionModel, a: Array, b: Array):
+    """Split motions into sub-motions with bounded rotation; returns sub-motion data.
+
+    For a sub-motion with rotation angle θ_s about a fixed axis and translation Δp_s,
+    every platform point deviates from the straight chord between its end positions by
+    at most ρ θ_s² / 8 (ρ = distance to the rotation axis through the platform centre),
+    and the exit point seen from the platform by at most (ρ_A θ_s² + 2 θ_s |Δp_s|) / 8.
+    The number of sub-motions makes the largest of these <= ``motion_tolerance``.
+    """
+    tol = g.motion_tolerance
+    angle, axis = relative_rotation(a[:, 3:], b[:, 3:])
+    dp = np.linalg.norm(b[:, :3] - a[:, :3], axis=1)
+    rho_a = np.maximum(np.linalg.norm(g.A[None] - a[:, None, :3], axis=2).max(axis=1),
+                       np.linalg.norm(g.A[None] - b[:, None, :3], axis=2).max(axis=1))
+    nsub = np.maximum(1, np.ceil(np.sqrt((rho_a * angle ** 2 + 2 * angle * dp) / (8 * tol)) - 1e-12)).astype(int)
+    owner = np.repeat(np.arange(a.shape[0]), nsub)
+    j = np.concatenate([np.arange(n) for n in nsub])
+    f0 = j / nsub[owner]
+    f1 = (j + 1) / nsub[owner]
+    # Sub-motion end poses on the exact lerp/slerp path (per-row fractions).
+    pos0 = a[owner, :3] + f0[:, None] * (b[owner, :3] - a[owner, :3])
+    pos1 = a[owner, :3] + f1[:, None] * (b[owner, :3] - a[owner, :3])
+    q0 = rotate_quaternions(a[owner, 3:], axis[owner], angle[owner] * f0)
+    q1 = rotate_quaternions(a[owner, 3:], axis[owner], angle[owner] * f1)
+    th = angle[owner] / nsub[owner]
+    dps = dp[owner] / nsub[owner]
+    eps_rot = th ** 2 / 8.0                              # per unit radius
+    eps_A = (rho_a[owner] * th ** 2 + 2 * th * dps) / 8.0
+    # Half-space deviation of a rotating point along base axis e: ρ θ² |ω × e| / 8.
+    perp = np.sqrt(np.clip(1.0 - axis[owner] ** 2, 0.0, 1.0))   # (S, 3) |ω × e_x|, |ω × e_y|, |ω × e_z|
+    return (np.concatenate([pos0, q0], 1), np.concatenate([pos1, q1], 1), owner,
+            eps_rot, eps_A, perp, angle, axis, dp)
+
+
+def _narrow_hit(g: CollisionModel, kind: str, verts: Array, k: int, thr: float) -> bool:
+    """GJK on one swept set: a cable's triangle (A_i, B_i(s), B_i(s+1)) or the platform's
+    hull vs obstacle ``k``, or a truncated cable's trapezoid vs the platform box."""
+    if kind == "tri":
+        return g.triangle_distance(verts[0], verts[1], verts[2], g.fcl_obs[k]) < thr
+    if kind == "hull":
+        return g.convex_distance(verts, g.fcl_obs[k]) < thr
+    return g.convex_distance(verts, g.plat_local) < thr
+
+
+def _motions_chunk(g: CollisionModel, a: Array, b: Array) -> NDArray[np.bool_]:
+    M = a.shape[0]
+    c, r = g.safety_clearance, g.r
+    P0, P1, owner, eps_rot, eps_A, perp, angle, axis, dp = subdivide(g, a, b)
+    S = P0.shape[0]
+    R0, B0 = g.anchors(P0)
+    R1, B1 = g.anchors(P1)
+    ok_sub = np.ones(S, dtype=bool)
+    # Frame and floor: the translated hull's corners are the 16 end corners (half-spaces);
+    # rotation adds at most ρ_p θ² |ω × n| / 8 along a wall normal n.
+    C0 = P0[:, None, :3] + np.einsum("sij,cj->sci", R0, g.corners)
+    C1 = P1[:, None, :3] + np.einsum("sij,cj->sci", R1, g.corners)
+    corners = np.concatenate([C0, C1], axis=1)                                     # (S, 16, 3)
+    dev = (g.rho_p * eps_rot)[:, None] * perp                                      # (S, 3)
+    ok_sub &= np.all(corners.min(axis=1) - dev >= g.lo_tol, axis=1)
+    ok_sub &= np.all(corners.max(axis=1) + dev <= g.hi_tol, axis=1)
+    # Cable/platform (platform frame): truncated cable sweeps a convex trapezoid.
+    Ap0 = np.einsum("sji,smj->smi", R0, g.A[None] - P0[:, None, :3])
+    Ap1 = np.einsum("sji,smj->smi", R1, g.A[None] - P1[:, None, :3])
+    l0 = np.linalg.norm(Ap0 - g.b, axis=2)
+    l1 = np.linalg.norm(Ap1 - g.b, axis=2)
+    lam = g.anchor_exclusion / (np.maximum(l0, l1) + eps_A[:, None])
+    quad = np.stack([g.b + lam[..., None] * (Ap0 - g.b), Ap0, Ap1,
+                     g.b + lam[..., None] * (Ap1 - g.b)], axis=2)                  # (S, m, 4, 3)
+    thr_cp = r + g.cable_platform_clearance + eps_A                                # (S,)
+    cand_cp = geo.polygons_overlap_aabb(quad, g.hp + thr_cp[:, None, None]) & (lam < 1.0)
+    cand_cp &= ok_sub[:, None]
+    work: list[tuple] = []
+    if g.K:
+        # Cable/obstacle: triangle (A_i, B_i(P0), B_i(P1)); prefilter by the bounding sphere.
+        eps_b = eps_rot[:, None] * g.rho_b                                         # (S, m)
+        thr = r + c + eps_b                                                        # (S, m)
+        move = np.linalg.norm(B1 - B0, axis=2)                                     # (S, m)
+        dcent = geo.point_segment_distance(g.oc[None, None], g.A[None, :, None], B0[:, :, None])
+        near = dcent <= (g.orad + (thr + move)[..., None])                          # (S, m, K)
+        near &= ok_sub[:, None, None]
+        s_i, m_i, k_i = np.nonzero(near)
+        if s_i.size:
+            tri = np.stack([g.A[m_i], B0[s_i, m_i], B1[s_i, m_i]], axis=1) - g.oc[k_i][:, None]
+            tri = np.einsum("qvc,qcd->qvd", tri, g.oR[k_i])
+            thr_q = thr[s_i, m_i]
+            cand = geo.polygons_overlap_aabb(tri, g.oh[k_i] + thr_q[:, None])
+            hit = cand & g.is_box[k_i] & geo.polygons_overlap_aabb(tri, g.oh[k_i])
+            if np.any(hit):
+                ok_sub[s_i[hit]] = False
+            keep = cand & ~hit
+            work += [("tri", int(s), int(i), int(k), float(t))
+                     for s, i, k, t in zip(s_i[keep], m_i[keep], k_i[keep], thr_q[keep])]
+        # Platform/obstacle: hull of the 16 corners, AABB in the obstacle frame.
+        cl = np.einsum("sqkc,kcd->sqkd", corners[:, :, None, :] - g.oc, g.oR)
+        thr_p = c + g.rho_p * eps_rot                                              # (S,)
+        pcand = geo.boxes_aabb_overlap(cl.min(axis=1), cl.max(axis=1), g.oh + thr_p[:, None, None])
+        pcand &= ok_sub[:, None]
+        work += [("hull", int(s), -1, int(k), float(thr_p[s])) for s, k in zip(*np.nonzero(pcand))]
+    work += [("quad", int(s), int(i), -1, float(thr_cp[s])) for s, i in zip(*np.nonzero(cand_cp))]
+    ok = np.ones(M, dtype=bool)
+    np.logical_and.at(ok, owner, ok_sub)
+    # Cable/cable: sampled with a Lipschitz margin (cheap, numpy) before any GJK call.
+    if ok.any():
+        rot_a = rotation_matrices(a[:, 3:])
+        for j in np.nonzero(ok)[0]:
+            ok[j] = cable_cable_motion_ok(g, a[j], b[j], float(angle[j]), axis[j], float(dp[j]), rot_a[j])
+    for kind, s, i, k, t in work:
+        if not ok[owner[s]]:
+            continue
+        if kind == "tri":
+            verts = (g.A[i], B0[s, i], B1[s, i])
+        elif kind == "hull":
+            verts = corners[s]
+        else:
+            verts = quad[s, i]
+        if _narrow_hit(g, kind, verts, k, t):
+            ok[owner[s]] = False
+    return ok
+
+
+def motion_valid_one(g: CollisionModel, a: Array, b: Array) -> bool:
+    """Whether the motion between validated poses ``a``, ``b`` ``(7,)`` is free.
+
+    The same sets, thresholds, sub-motions and cable/cable samples as :func:`motions_valid`
+    (so both give the same answers), computed on the ``n + 1`` sub-motion end poses only
+    once each, with whole-motion broad phases first: obstacles whose bounding sphere is
+    farther than the swept platform's reach (ρ_p from the centre's segment) are dropped,
+    quads separated by a platform face skip the separating-axis test.
+    """
+    tol, c, r = g.motion_tolerance, g.safety_clearance, g.r
+    pa, pb = a[:3], b[:3]
+    angle, axis = relative_rotation_one(a[3:], b[3:])
+    delta = pb - pa
+    dp = math.sqrt(float(delta @ delta))
+    # Sub-motions (same rule as subdivide).
+    if angle > 0.0:
+        rho_a = max(float(np.sqrt(((g.A - pa) ** 2) @ ONES3).max()),
+                    float(np.sqrt(((g.A - pb) ** 2) @ ONES3).max()))
+        n = max(1, math.ceil(math.sqrt((rho_a * angle ** 2 + 2 * angle * dp) / (8 * tol)) - 1e-12))
+    else:
+        rho_a, n = 0.0, 1
+    th, dps = angle / n, dp / n
+    eps_rot = th * th / 8.0
+    eps_A = (rho_a * th * th + 2 * th * dps) / 8.0
+    frac = np.arange(n + 1) / n
+    P = pa + frac[:, None] * delta                                            # (n+1, 3)
+    rot_a = rotation_matrix(a[3:])
+    if angle > 0.0:
+        R = rotate_matrices(rot_a, axis, angle * frac)                        # (n+1, 3, 3): slerp
+    else:
+        R = np.broadcast_to(rot_a, (n + 1, 3, 3))
+    # Frame and floor: extreme corners p -/+ |R| h; rotation adds ρ_p θ² |ω × e| / 8.
+    ext = np.abs(R) @ g.hp                                                     # (n+1, 3)
+    dev = (g.rho_p * eps_rot) * np.sqrt(np.clip(1.0 - axis * axis, 0.0, 1.0))
+    if ((P - ext).min(axis=0) - dev < g.lo_tol).any() or ((P + ext).max(axis=0) + dev > g.hi_tol).any():
+        return False
+    B = g.b @ np.swapaxes(R, -1, -2) + P[:, None, :]                           # (n+1, m, 3)
+    work: list[tuple] = []
+    if g.K:
+        # Cable/obstacle: triangle (A_i, B_i(s), B_i(s+1)); bounding sphere grown by the motion.
+        B0, B1 = B[:-1], B[1:]
+        dB0 = B0 - g.A                                                         # (n, m, 3)
+        thr = r + c + eps_rot * g.rho_b                                        # (m,)
+        mv = B1 - B0
+        move = np.sqrt((mv * mv) @ ONES3)                                      # (n, m)
+        len2 = ((dB0 * dB0) @ ONES3)[..., None]
+        proj = (g.OA[None] @ dB0[..., None])[..., 0]                           # (n, m, K)
+        t = np.minimum(np.maximum(proj / len2, 0.0), 1.0)
+        dist2 = g.OA2 - t * (2.0 * proj - t * len2)
+        lim = g.orad + (thr + move)[..., None]
+        near = dist2 <= lim * lim
+        if near.any():
+            s_i, m_i, k_i = np.nonzero(near)
+            tri = np.stack([g.A[m_i], B0[s_i, m_i], B1[s_i, m_i]], axis=1) - g.oc[k_i][:, None]
+            tri = tri @ g.oR[k_i]
+            thr_q = thr[m_i]
+            cand = geo.polygons_overlap_aabb(tri, g.oh[k_i] + thr_q[:, None])
+            hb = cand & g.is_box[k_i]
+            if hb.any() and geo.polygons_overlap_aabb(tri[hb], g.oh[k_i[hb]]).any():
+                return False
+            work += [("tri", (g.A[i], B[s, i], B[s + 1, i]), int(k), float(q))
+                     for s, i, k, q in zip(s_i[cand], m_i[cand], k_i[cand], thr_q[cand])]
+        # Platform/obstacle: every platform point stays within ρ_p of the segment pa -> pb.
+        thr_p = c + g.rho_p * eps_rot
+        OP = g.oc - pa
+        dd = dp * dp
+        tt = np.minimum(np.maximum((OP @ delta) / dd, 0.0), 1.0) if dd > 0 else np.zeros(g.K)
+        diff = OP - tt[:, None] * delta
+        lim_p = g.rho_p + g.orad + thr_p
+        pk = np.nonzero((diff * diff) @ ONES3 <= lim_p * lim_p)[0]
+        if pk.size:
+            C = g.corners @ np.swapaxes(R, -1, -2) + P[:, None, :]               # (n+1, 8, 3)
+            cl = C[None] @ g.oR[pk][:, None] - (g.oc[pk][:, None] @ g.oR[pk])[:, None]
+            lo, hi = cl.min(axis=2), cl.max(axis=2)                              # (kp, n+1, 3)
+            lo = np.minimum(lo[:, :-1], lo[:, 1:])
+            hi = np.maximum(hi[:, :-1], hi[:, 1:])
+            pc = geo.boxes_aabb_overlap(lo, hi, g.oh[pk][:, None] + thr_p)       # (kp, n)
+            hull = np.concatenate([C[:-1], C[1:]], axis=1)                      # (n, 16, 3)
+            work += [("hull", hull[s], int(pk[j]), thr_p) for j, s in zip(*np.nonzero(pc))]
+    # Cable/platform (platform frame): the truncated cable sweeps a trapezoid.
+    Ap = (g.A - P[:, None, :]) @ R                                              # (n+1, m, 3)
+    v = Ap - g.b
+    ln = np.sqrt((v * v) @ ONES3)                                               # (n+1, m)
+    lam = (g.anchor_exclusion / (np.maximum(ln[:-1], ln[1:]) + eps_A))[..., None]
+    Ap0, Ap1 = Ap[:-1], Ap[1:]
+    q0 = g.b + lam * (Ap0 - g.b)
+    q3 = g.b + lam * (Ap1 - g.b)
+    h = g.hp + (r + g.cable_platform_clearance + eps_A)
+    vmin = np.minimum(np.minimum(q0, q3), np.minimum(Ap0, Ap1))
+    vmax = np.maximum(np.maximum(q0, q3), np.maximum(Ap0, Ap1))
+    sep = ((vmin > h) | (vmax < -h)).any(axis=-1) | (lam[..., 0] >= 1.0)          # (n, m)
+    if not sep.all():
+        s_i, m_i = np.nonzero(~sep)
+        quad = np.stack([q0[s_i, m_i], Ap0[s_i, m_i], Ap1[s_i, m_i], q3[s_i, m_i]], axis=1)
+        cand = geo.polygons_overlap_aabb(quad, h)
+        thr_cp = r + g.cable_platform_clearance + eps_A
+        work += [("quad", quad[j], -1, thr_cp) for j in np.nonzero(cand)[0]]
+    # Cable/cable: samples with a Lipschitz margin (the same function as the batch path).
+    if not cable_cable_motion_ok(g, a, b, angle, axis, dp, rot_a):
+        return False
+    return not any(_narrow_hit(g, kind, verts, k, q) for kind, verts, k, q in work)
+
+
+def cable_cable_motion_ok(g: CollisionModel, a: Array, b: Array, angle: float, axis: Array, dp: float,
+                          rot_a: Array) -> bool:
+    """Cable/cable along one motion ``a -> b`` (rotation ``angle`` about ``axis``, translation
+    ``dp``, ``rot_a`` = R(a)): samples with a Lipschitz margin (conservative).
+
+    A point of cable i moves at most v_i = |Δp| + θ |b_i| per unit of the motion parameter
+    (the shared-end truncation point at most v_i (1 + e / l_min)); so between samples h
+    apart the pair distance drops by at most (v_i + v_k) h / 2 below the sampled values.
+    A coarse pass with 9 samples decides most pairs; only the rest are resampled so that
+    the margin is <= ``motion_tolerance``.
+    """
+    v = dp + angle * g.rho_b                                                    # (m,)
+    if g.cc_lean:
+        L = v[g.pi] + v[g.pk]
+    else:
+        e = g.shared_end_exclusion
+        la = g.robot.cable_lengths(a)[0]
+        lb = g.robot.cable_lengths(b)[0]
+        lmin = np.minimum(la, lb) - 0.5 * v
+        L = (v[g.pi] * np.where(g.shared, 1.0 + e / np.maximum(lmin[g.pi], 1e-3), 1.0)
+             + v[g.pk] * np.where(g.shared, 1.0 + e / np.maximum(lmin[g.pk], 1e-3), 1.0))
+    need = g.safety_clearance
+    gap = _gaps_along(g, a, b, angle, axis, rot_a, _T9)                          # (9, P)
+    gmin = gap.min(axis=0)
+    if gmin.min() < need:
+        return False
+    if float(L.max()) <= 0.0:
+        return True
+    unsure = gmin < need + L * (0.5 / (_T9.size - 1))
+    if not unsure.any():
+        return True
+    nt = int(math.ceil(float(L.max()) / (2.0 * g.motion_tolerance))) + 1
+    tt = np.linspace(0.0, 1.0, max(nt, 9))
+    pairs = np.nonzero(unsure)[0]
+    gp = _gaps_along(g, a, b, angle, axis, rot_a, tt, pairs)
+    return not bool(np.any(gp.min(axis=0) < need + L[pairs] * (0.5 / (tt.size - 1))))
+
+
+def _gaps_along(g: CollisionModel, a: Array, b: Array, angle: float, axis: Array, rot_a: Array, ts: Array,
+                pairs: NDArray[np.intp] | None = None) -> Array:
+    """Cable/cable surface distances (T, P) at the fractions ``ts`` of the motion a -> b."""
+    R = rotate_matrices(rot_a, axis, angle * ts) if angle > 0.0 else rot_a[None]   # slerp, (T, 3, 3)
+    dB = (g.b @ np.swapaxes(R, -1, -2) + (a[:3] - g.A)) + (ts[:, None] * (b[:3] - a[:3]))[:, None]
+    return g.cc_gaps(dB + g.A, dB, pairs)
