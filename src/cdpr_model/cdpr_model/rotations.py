@@ -126,15 +126,23 @@ def rotate_quaternions(q: ArrayLike, axis: ArrayLike, angle: ArrayLike) -> Array
     return quaternion_multiply(dq, q)
 
 
-def rotate_matrices(rot: Array, axis: Array, angles: Array) -> Array:
-    """The rotation matrix ``rot (3, 3)`` turned by each of ``angles (T,)`` [rad] about the
-    world unit ``axis (3,)`` (Rodrigues): ``(T, 3, 3)``, the matrix form of
-    :func:`rotate_quaternions` for one orientation."""
-    x, y, z = np.asarray(axis, dtype=np.float64).tolist()
-    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])          # K v = axis × v
-    KR = K @ rot
-    phi = np.asarray(angles, dtype=np.float64)[:, None, None]
-    return rot + np.sin(phi) * KR + (1.0 - np.cos(phi)) * (K @ KR)
+def rotate_vectors(v: ArrayLike, axis: ArrayLike, angles: ArrayLike) -> Array:
+    """Vectors ``v (..., n, 3)`` turned by each of ``angles (..., T)`` [rad] about the world
+    unit ``axis (..., 3)`` (Rodrigues): ``(..., T, n, 3)``, the vector form of
+    :func:`rotate_quaternions`. (For a rotation matrix R, ``rotate_vectors(R.T, ...)`` gives
+    the transposed turned matrices.)"""
+    v = np.asarray(v, dtype=np.float64)
+    Kt = (np.asarray(axis, dtype=np.float64) @ _SKEW_T).reshape(v.shape[:-2] + (3, 3))   # x @ Kt = axis × x
+    u1 = (v @ Kt)[..., None, :, :]
+    u2 = u1 @ Kt[..., None, :, :]
+    phi = np.asarray(angles, dtype=np.float64)[..., None, None]
+    return v[..., None, :, :] + np.sin(phi) * u1 + (1.0 - np.cos(phi)) * u2
+
+
+#: ``(w @ _SKEW_T).reshape(3, 3)`` is the transposed cross-product matrix of ``w``: ``x @ it = w × x``.
+_SKEW_T = np.array([[0, 0, 0, 0, 0, 1, 0, -1, 0],
+                    [0, 0, -1, 0, 0, 0, 1, 0, 0],
+                    [0, 1, 0, -1, 0, 0, 0, 0, 0]], dtype=np.float64)
 
 
 def slerp(q1: ArrayLike, q2: ArrayLike, lam: ArrayLike) -> NDArray[np.float64]:

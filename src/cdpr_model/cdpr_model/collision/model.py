@@ -195,11 +195,13 @@ class CollisionModel:
         d = geo.segment_segment_distance(Bi, Ai, Bk, Ak) - 2.0 * self.r
         return np.where(void, np.inf, d)
 
-    def cc_gaps(self, B: Array, dB: Array, pairs: NDArray[np.intp] | None = None) -> Array:
-        """Cable/cable surface distances (..., P) [m] for anchors ``B`` (..., m, 3) and
-        ``dB = B - A``, restricted to ``pairs`` if given. The Gram form when it applies."""
+    def cc_gaps(self, dB: Array, pairs: NDArray[np.intp] | None = None, B: Array | None = None) -> Array:
+        """Cable/cable surface distances (..., P) [m] of the cables ``A_i -> B_i = A_i + dB_i``
+        (``dB (..., m, 3)``; ``B`` if already known), restricted to ``pairs`` if given. The Gram
+        form when it applies, else the general segment/segment routine."""
         if self.cc_lean and float(((dB * dB) @ ONES3).min()) > 1e-12:
             return np.sqrt(self.cc_sqdist(dB, pairs)) - 2.0 * self.r
+        B = dB + self.A if B is None else B
         gap = self.cable_cable_gap(np.broadcast_to(self.A, B.shape), B)
         return gap if pairs is None else gap[..., pairs]
 

@@ -5,8 +5,8 @@ motion of :func:`cdpr_model.rotations.interpolate_poses`) collision-free? (docs/
   16-corner hull, a truncated cable's trapezoid in the platform frame) with GJK; rotations
   are split into sub-motions whose deviation from the straight chords is bounded, and the
   bound is added to the thresholds (:func:`subdivide`).
-* Cable/cable along a motion: samples with a Lipschitz margin (:func:`cable_cable_motion_ok`,
-  one implementation, called per motion by both paths below).
+* Cable/cable along a motion: samples with a Lipschitz margin (:func:`cable_cable_motions_ok`,
+  one implementation, vectorized over motions, used by both paths below).
 
 Two implementations of the swept-set tests, because a single query costs the number of
 numpy calls (a batch of one through :func:`motions_valid` takes ~4x as long as
@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import geometry as geo
-from ..rotations import (relative_rotation, relative_rotation_one, rotate_matrices, rotate_quaternions,
+from ..rotations import (relative_rotation, relative_rotation_one, rotate_quaternions, rotate_vectors,
                          rotation_matrices, rotation_matrix)
 from .model import ONES3, CollisionModel
 
@@ -71,7 +71,7 @@ def subdivide(g: CollisionModel, a: Array, b: Array):
     eps_rot = th ** 2 / 8.0                              # per unit radius
     eps_A = (rho_a[owner] * th ** 2 + 2 * th * dps) / 8.0
     # Half-space deviation of a rotating point along base axis e: ρ θ² |ω × e| / 8.
-    perp = np.sqrt(np.clip(1.0 - axis[owner] ** 2, 0.0, 1.0))   # (S, 3) |ω × e_x|, |ω × e_y|, |ω × e_z|
+    perp = np.sqrt(np.maximum(1.0 - axis[owner] ** 2, 0.0))     # (S, 3) |ω × e_x|, |ω × e_y|, |ω × e_z|
     return (np.concatenate([pos0, q0], 1), np.concatenate([pos1, q1], 1), owner,
             eps_rot, eps_A, perp, angle, axis, dp)
 
@@ -144,10 +144,10 @@ def _motions_chunk(g: CollisionModel, a: Array, b: Array) -> NDArray[np.bool_]:
     ok = np.ones(M, dtype=bool)
     np.logical_and.at(ok, owner, ok_sub)
     # Cable/cable: sampled with a Lipschitz margin (cheap, numpy) before any GJK call.
-    if ok.any():
-        rot_a = rotation_matrices(a[:, 3:])
-        for j in np.nonzero(ok)[0]:
-            ok[j] = cable_cable_motion_ok(g, a[j], b[j], float(angle[j]), axis[j], float(dp[j]), rot_a[j])
+    idx = np.nonzero(ok)[0]
+    if idx.size:
+        ok[idx] = cable_cable_motions_ok(g, a[idx], b[idx], angle[idx], axis[idx], dp[idx],
+                                         rotation_matrices(a[idx, 3:]))
     for kind, s, i, k, t in work:
         if not ok[owner[s]]:
             continue
@@ -190,15 +190,16 @@ def motion_valid_one(g: CollisionModel, a: Array, b: Array) -> bool:
     P = pa + frac[:, None] * delta                                            # (n+1, 3)
     rot_a = rotation_matrix(a[3:])
     if angle > 0.0:
-        R = rotate_matrices(rot_a, axis, angle * frac)                        # (n+1, 3, 3): slerp
+        Rt = rotate_vectors(rot_a.T, axis, angle * frac)                      # (n+1, 3, 3): slerp, R^T
     else:
-        R = np.broadcast_to(rot_a, (n + 1, 3, 3))
+        Rt = rot_a.T[None]                                                    # (1, 3, 3), broadcast
+    R = Rt.transpose(0, 2, 1)
     # Frame and floor: extreme corners p -/+ |R| h; rotation adds ρ_p θ² |ω × e| / 8.
     ext = np.abs(R) @ g.hp                                                     # (n+1, 3)
-    dev = (g.rho_p * eps_rot) * np.sqrt(np.clip(1.0 - axis * axis, 0.0, 1.0))
+    dev = (g.rho_p * eps_rot) * np.sqrt(np.maximum(1.0 - axis * axis, 0.0))
     if ((P - ext).min(axis=0) - dev < g.lo_tol).any() or ((P + ext).max(axis=0) + dev > g.hi_tol).any():
         return False
-    B = g.b @ np.swapaxes(R, -1, -2) + P[:, None, :]                           # (n+1, m, 3)
+    B = g.b @ Rt + P[:, None, :]                                               # (n+1, m, 3)
     work: list[tuple] = []
     if g.K:
         # Cable/obstacle: triangle (A_i, B_i(s), B_i(s+1)); bounding sphere grown by the motion.
@@ -233,7 +234,7 @@ def motion_valid_one(g: CollisionModel, a: Array, b: Array) -> bool:
         lim_p = g.rho_p + g.orad + thr_p
         pk = np.nonzero((diff * diff) @ ONES3 <= lim_p * lim_p)[0]
         if pk.size:
-            C = g.corners @ np.swapaxes(R, -1, -2) + P[:, None, :]               # (n+1, 8, 3)
+            C = g.corners @ Rt + P[:, None, :]                                   # (n+1, 8, 3)
             cl = C[None] @ g.oR[pk][:, None] - (g.oc[pk][:, None] @ g.oR[pk])[:, None]
             lo, hi = cl.min(axis=2), cl.max(axis=2)                              # (kp, n+1, 3)
             lo = np.minimum(lo[:, :-1], lo[:, 1:])
@@ -260,15 +261,16 @@ def motion_valid_one(g: CollisionModel, a: Array, b: Array) -> bool:
         thr_cp = r + g.cable_platform_clearance + eps_A
         work += [("quad", quad[j], -1, thr_cp) for j in np.nonzero(cand)[0]]
     # Cable/cable: samples with a Lipschitz margin (the same function as the batch path).
-    if not cable_cable_motion_ok(g, a, b, angle, axis, dp, rot_a):
+    if not cable_cable_motions_ok(g, a[None], b[None], np.array([angle]), axis[None], np.array([dp]), rot_a[None])[0]:
         return False
     return not any(_narrow_hit(g, kind, verts, k, q) for kind, verts, k, q in work)
 
 
-def cable_cable_motion_ok(g: CollisionModel, a: Array, b: Array, angle: float, axis: Array, dp: float,
-                          rot_a: Array) -> bool:
-    """Cable/cable along one motion ``a -> b`` (rotation ``angle`` about ``axis``, translation
-    ``dp``, ``rot_a`` = R(a)): samples with a Lipschitz margin (conservative).
+def cable_cable_motions_ok(g: CollisionModel, a: Array, b: Array, angle: Array, axis: Array, dp: Array,
+                           rot_a: Array) -> NDArray[np.bool_]:
+    """Cable/cable along motions ``a -> b`` ``(M, 7)`` (rotation ``angle (M,)`` about ``axis
+    (M, 3)``, translation length ``dp (M,)``, ``rot_a (M, 3, 3)`` = R(a)): samples with a
+    Lipschitz margin (conservative). ``(M,)`` bool.
 
     A point of cable i moves at most v_i = |Δp| + θ |b_i| per unit of the motion parameter
     (the shared-end truncation point at most v_i (1 + e / l_min)); so between samples h
@@ -276,36 +278,39 @@ def cable_cable_motion_ok(g: CollisionModel, a: Array, b: Array, angle: float, a
     A coarse pass with 9 samples decides most pairs; only the rest are resampled so that
     the margin is <= ``motion_tolerance``.
     """
-    v = dp + angle * g.rho_b                                                    # (m,)
+    v = dp[:, None] + angle[:, None] * g.rho_b                                  # (M, m)
     if g.cc_lean:
-        L = v[g.pi] + v[g.pk]
+        L = v[:, g.pi] + v[:, g.pk]
     else:
         e = g.shared_end_exclusion
-        la = g.robot.cable_lengths(a)[0]
-        lb = g.robot.cable_lengths(b)[0]
-        lmin = np.minimum(la, lb) - 0.5 * v
-        L = (v[g.pi] * np.where(g.shared, 1.0 + e / np.maximum(lmin[g.pi], 1e-3), 1.0)
-             + v[g.pk] * np.where(g.shared, 1.0 + e / np.maximum(lmin[g.pk], 1e-3), 1.0))
+        lmin = np.minimum(g.robot.cable_lengths(a), g.robot.cable_lengths(b)) - 0.5 * v
+        L = (v[:, g.pi] * np.where(g.shared, 1.0 + e / np.maximum(lmin[:, g.pi], 1e-3), 1.0)
+             + v[:, g.pk] * np.where(g.shared, 1.0 + e / np.maximum(lmin[:, g.pk], 1e-3), 1.0))   # (M, P)
     need = g.safety_clearance
-    gap = _gaps_along(g, a, b, angle, axis, rot_a, _T9)                          # (9, P)
-    gmin = gap.min(axis=0)
-    if gmin.min() < need:
-        return False
-    if float(L.max()) <= 0.0:
-        return True
-    unsure = gmin < need + L * (0.5 / (_T9.size - 1))
-    if not unsure.any():
-        return True
-    nt = int(math.ceil(float(L.max()) / (2.0 * g.motion_tolerance))) + 1
-    tt = np.linspace(0.0, 1.0, max(nt, 9))
-    pairs = np.nonzero(unsure)[0]
-    gp = _gaps_along(g, a, b, angle, axis, rot_a, tt, pairs)
-    return not bool(np.any(gp.min(axis=0) < need + L[pairs] * (0.5 / (tt.size - 1))))
+    # The motions' frames, shared by both passes: p(t) + R(t) b - A = base + t Δp + R(t) b.
+    Rb = g.b @ rot_a.transpose(0, 2, 1)                                           # (M, m, 3) R(a) b
+    base = (a[:, None, :3] - g.A)[:, None]                                         # (M, 1, m, 3)
+    delta = (b[:, :3] - a[:, :3])[:, None, None]                                   # (M, 1, 1, 3)
+    rotating = bool(angle.any())
+    gmin = _gaps_along(g, Rb, base, delta, axis, angle, rotating, _T9).min(axis=1)  # (M, P)
+    good = gmin.min(axis=1) >= need                                               # the samples themselves
+    unsure = (gmin < need + L * (0.5 / (_T9.size - 1))) & good[:, None]
+    for q in np.nonzero(unsure.any(axis=1))[0]:
+        Lq = L[q]
+        if float(Lq.max()) <= 0.0:                                                 # no motion
+            continue
+        nt = max(int(math.ceil(float(Lq.max()) / (2.0 * g.motion_tolerance))) + 1, 9)
+        tt = np.arange(nt) / (nt - 1)                                              # (np.linspace is slower)
+        pairs = np.nonzero(unsure[q])[0]
+        sl = slice(q, q + 1)
+        gp = _gaps_along(g, Rb[sl], base[sl], delta[sl], axis[sl], angle[sl], rotating, tt, pairs)[0]   # (T, p)
+        good[q] = not bool(np.any(gp.min(axis=0) < need + Lq[pairs] * (0.5 / (nt - 1))))
+    return good
 
 
-def _gaps_along(g: CollisionModel, a: Array, b: Array, angle: float, axis: Array, rot_a: Array, ts: Array,
-                pairs: NDArray[np.intp] | None = None) -> Array:
-    """Cable/cable surface distances (T, P) at the fractions ``ts`` of the motion a -> b."""
-    R = rotate_matrices(rot_a, axis, angle * ts) if angle > 0.0 else rot_a[None]   # slerp, (T, 3, 3)
-    dB = (g.b @ np.swapaxes(R, -1, -2) + (a[:3] - g.A)) + (ts[:, None] * (b[:3] - a[:3]))[:, None]
-    return g.cc_gaps(dB + g.A, dB, pairs)
+def _gaps_along(g: CollisionModel, Rb: Array, base: Array, delta: Array, axis: Array, angle: Array,
+                rotating: bool, ts: Array, pairs: NDArray[np.intp] | None = None) -> Array:
+    """Cable/cable surface distances (M, T, P) at the fractions ``ts (T,)`` of the motions
+    (frames as in :func:`cable_cable_motions_ok`; ``rotating``: some angle is not 0)."""
+    R_b = rotate_vectors(Rb, axis, angle[:, None] * ts) if rotating else Rb[:, None]   # slerp, (M, T, m, 3)
+    return g.cc_gaps(R_b + (base + ts[:, None, None] * delta), pairs)

@@ -64,7 +64,7 @@ def _states_chunk(g: CollisionModel, poses: Array) -> NDArray[np.bool_]:
     corners = poses[:, None, :3] + np.einsum("nij,cj->nci", rot, g.corners)          # (N, 8, 3)
     valid = g.frame_gap(corners) >= -g.contact_tolerance
     # Cable/cable: exact closed form.
-    valid &= np.all(g.cc_gaps(B, B - g.A) >= c, axis=1)
+    valid &= np.all(g.cc_gaps(B - g.A, B=B) >= c, axis=1)
     # Cable/platform, platform frame: slab test on the box inflated by r + c, GJK on survivors.
     cp0, cp1, cvoid = g.platform_cables(poses, rot)
     cand_cp = geo.segments_overlap_aabb(cp0, cp1, g.cp_half) & ~cvoid & valid[:, None]
