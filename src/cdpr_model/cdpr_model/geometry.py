@@ -99,13 +99,6 @@ def segments_overlap_aabb(p0: ArrayLike, p1: ArrayLike, half: ArrayLike) -> NDAr
     return enter <= leave
 
 
-def cross(u: Array, v: Array) -> Array:
-    """Cross product over the last axis (broadcast)."""
-    ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
-    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack([uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx], axis=-1)
-
-
 def _edge_axes_map() -> Array:
     """(3, 9) matrix M with ``f @ M`` = [e_x × f, e_y × f, e_z × f] (row-major) for edges f."""
     eye = np.eye(3)
