@@ -54,6 +54,9 @@ class Scene:
     length along a cable from its anchor that is not compared with the platform.
     ``motion_tolerance``: bound on the extra clearance demanded by the motion checks
     (rotation subdivision and cable/cable sampling), see docs/collision.md.
+
+    ``model`` is the :class:`~cdpr_model.collision.CollisionModel` the queries run on (bodies
+    as arrays, FCL objects); ``fcl_calls`` counts its narrow-phase calls.
     """
 
     def __init__(self, robot: RobotModel, obstacles: Sequence[Obstacle] = (), *, name: str = "scene",
