@@ -43,6 +43,20 @@ def rotation_matrix(quaternion: ArrayLike) -> NDArray[np.float64]:
     return np.array(_matrix_entries(x, y, z, w)).reshape(3, 3)
 
 
+def rotation_z_to(u: NDArray[np.float64]) -> NDArray[np.float64]:
+    """A rotation matrix ``(3, 3)`` whose third column is the unit vector ``u (3,)`` (or ``-u``:
+    for symmetric bodies along z, e.g. the collision checker's capsules)."""
+    if u[2] < 0:
+        u = -u
+    x, y, z = u
+    k = 1.0 / (1.0 + z)
+    return np.array([
+        [1.0 - k * x * x, -k * x * y, x],
+        [-k * x * y, 1.0 - k * y * y, y],
+        [-x, -y, z],
+    ])
+
+
 def yaw_quaternion(beta: ArrayLike) -> NDArray[np.float64]:
     """Rotation by ``beta`` [rad] about z -> ``(..., 4)`` quaternion (qx, qy, qz, qw)."""
     b = np.asarray(beta, dtype=np.float64)

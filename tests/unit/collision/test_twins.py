@@ -183,3 +183,10 @@ def test_rotation_fast_paths_match_batch_forms():
     np.testing.assert_allclose(Rt.transpose(0, 1, 3, 2), rotations.rotation_matrices(quats).reshape(200, 7, 3, 3),
                                atol=1e-12)
     np.testing.assert_allclose(quats[:, -1] * np.sign(np.sum(quats[:, -1] * p, axis=1))[:, None], p, atol=1e-12)
+    # the capsule frame of the narrow phase: an orthonormal matrix whose z column is +-u
+    u = rng.normal(size=(50, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    for x in u:
+        m = rotations.rotation_z_to(x)
+        np.testing.assert_allclose(m.T @ m, np.eye(3), atol=1e-12)
+        assert abs(np.linalg.det(m) - 1.0) < 1e-12 and abs(abs(m[:, 2] @ x) - 1.0) < 1e-12

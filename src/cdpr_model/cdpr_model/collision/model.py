@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from .. import geometry as geo
 from ..robot import RobotModel
-from ..rotations import rotation_matrices
+from ..rotations import rotation_matrices, rotation_z_to
 from ..scenario import Obstacle
 
 Array = NDArray[np.float64]
@@ -34,19 +34,6 @@ Array = NDArray[np.float64]
 _KIND = {"box": 0, "sphere": 1, "cylinder": 2}
 #: ``(v * v) @ ONES3`` = squared norms over the last axis (one call, faster than einsum/sum).
 ONES3 = np.ones(3)
-
-
-def _rotation_z_to(u: Array) -> Array:
-    """A rotation matrix whose third column is the unit vector ``u`` (capsules are symmetric)."""
-    if u[2] < 0:
-        u = -u
-    x, y, z = u
-    k = 1.0 / (1.0 + z)
-    return np.array([
-        [1.0 - k * x * x, -k * x * y, x],
-        [-k * x * y, 1.0 - k * y * y, y],
-        [-x, -y, z],
-    ])
 
 
 class CollisionModel:
@@ -130,7 +117,7 @@ class CollisionModel:
         d = b - a
         length = float(np.linalg.norm(d))
         self._cap.lz = length
-        self._cap_obj.setTransform(fcl.Transform(_rotation_z_to(d / length), 0.5 * (a + b)))
+        self._cap_obj.setTransform(fcl.Transform(rotation_z_to(d / length), 0.5 * (a + b)))
         self.fcl_calls += 1
         return max(float(fcl.distance(self._cap_obj, obj, self._dreq, self._dres)), 0.0)
 
