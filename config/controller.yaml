@@ -7,7 +7,7 @@
 controller_node:
   ros__parameters:
     # ---- node ------------------------------------------------------------------------------
-    robot_file: ""              # robot description; "" = config/robot/icra2021_8cable.yaml
+    robot_file: ""              # robot description; "" = config/robot/icra2021_8cable.yaml; or a name of config/robot/, a YAML path, caspr:<robot>_bodies.xml (docs/robot_model.md)
     scenario: "icra2021"        # config/scenarios/<name>.yaml: obstacles + start pose (held until a trajectory arrives); "none" = no obstacles, no collision monitoring; unknown name = exit with an error
     real_time_factor: 4.0       # simulated seconds per wall second; 0 = as fast as possible
     joint_state_rate: 100.0     # /cdpr/joint_states and /cdpr/platform_pose [Hz, sim time]

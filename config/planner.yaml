@@ -7,7 +7,7 @@ planner_node:
   ros__parameters:
     # --- node only (ignored by PlannerConfig)
     scenario: icra2021            # default scenario (config/scenarios/<name>.yaml)
-    robot_file: ""                # "" = config/robot/icra2021_8cable.yaml
+    robot_file: ""                # "" = config/robot/icra2021_8cable.yaml; or a name of config/robot/ (cogiro, ipanema1, caroca, ...), a YAML path, caspr:<robot>_bodies.xml (docs/robot_model.md)
     progress_rate: 2.0            # /cdpr/plan_progress messages per second while planning [Hz]
     frame_id: cdpr_base
     # --- Table I

@@ -118,7 +118,8 @@ class ControllerNode(Node):
         params = {n: self.get_parameter(n).value for n in _DESCRIPTIONS if self.has_parameter(n)}
         self.config = ControllerConfig.from_parameters(params, source="controller_node parameters")
         robot_file = str(params.get("robot_file") or "")
-        self.robot = RobotModel.from_yaml(robot_file) if robot_file else RobotModel.default()
+        from cdpr_model.robot_files import load_robot
+        self.robot = load_robot(robot_file)
         self.scene = self._load_scene(str(params.get("scenario") or "icra2021"))
         start = getattr(self.scene, "start", None)
         self.start_pose = np.asarray(start, dtype=np.float64) if start is not None else \

@@ -38,6 +38,7 @@ from .errors import CdprError, PoseError
 from .margins import MarginSet
 from .poses import as_pose_batch
 from .robot import RobotModel, SingularPoseError
+from .robot_files import load_robot
 
 
 def pose_to_array(pose: Pose) -> np.ndarray:
@@ -93,7 +94,7 @@ class ModelNode(Node):
             description="max rate [Hz] of scene-marker republishing after the pose changed; 0 = once at start",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=100.0, step=0.0)]))
         robot_file = self.get_parameter("robot_file").value
-        self.robot = RobotModel.from_yaml(robot_file) if robot_file else RobotModel.default()
+        self.robot = load_robot(robot_file)
         self.frame_id = self.get_parameter("frame_id").value
         self.scene_name = self.get_parameter("scenario").value
         self.scene = self._load_scene(self.scene_name) if self.scene_name else None

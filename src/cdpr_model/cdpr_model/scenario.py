@@ -31,7 +31,7 @@ SHAPES: dict[str, int] = {"box": 3, "sphere": 1, "cylinder": 2}
 _SOLID_PRIMITIVE_TYPES = {1: "box", 2: "sphere", 3: "cylinder"}   # shape_msgs/SolidPrimitive.type
 
 _TOP_KEYS = {"name", "description", "reconstruction", "safety_clearance", "floor", "collision",
-             "start", "goal", "obstacles"}
+             "start", "goal", "obstacles", "robot"}
 _COLLISION_KEYS = {"shared_end_exclusion", "anchor_exclusion", "motion_tolerance", "cable_platform_clearance"}
 _FLOOR_KEYS = {"z", "contact_tolerance"}
 _OBSTACLE_KEYS = {"id", "shape", "dimensions", "position", "orientation", "yaw"}

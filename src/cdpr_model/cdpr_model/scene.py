@@ -113,6 +113,11 @@ class Scene:
     @classmethod
     def from_dict(cls, doc: Any, robot: RobotModel, *, source: str = "<dict>", validate: bool = True) -> "Scene":
         """Build from a parsed scenario document (schema: docs/collision.md)."""
+        meant_for = doc.get("robot") if isinstance(doc, dict) else None
+        if meant_for is not None and str(meant_for) != robot.name:
+            raise ConfigError(f"{source}: this scenario is for robot '{meant_for}' (its poses are in that robot's "
+                              f"frame), not for '{robot.name}'; set robot_file: {meant_for}",
+                              code="SCENARIO_ROBOT_MISMATCH")
         scene = cls(robot, **parse_scenario(doc, source))
         if validate:
             scene._validate_endpoints()

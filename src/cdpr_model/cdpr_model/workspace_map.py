@@ -1,7 +1,7 @@
 """Workspace maps of the margins on a plane (paper Fig. 6 and Fig. 7).
 
     workspace_map [--plane xz|yz|xy] [--offset M] [--resolution M] [--yaw RAD]
-                  [--robot FILE] [--out DIR]
+                  [--robot NAME|FILE|caspr:BODIES] [--caspr BODIES CABLES] [--out DIR]
 
 Writes ``capacity_<plane>.png`` (iso-contours of the normalized γC, Fig. 6a),
 ``dexterity_<plane>.png`` (γD, Fig. 6b), ``feasible_<plane>.png`` (the wrench-feasible region
@@ -67,7 +67,11 @@ def compute_map(robot: RobotModel, plane: str = "xz", offset: float | None = Non
     half = robot.platform_size / 2
     lo = robot.frame_min + half
     hi = robot.frame_max - half
-    hi[2] = min(hi[2], float(robot.exit_points[:, 2].min()) - robot.platform_size[2])
+    # under the lowest *upper* exit point (fully constrained robots also have exits near the floor)
+    z = robot.exit_points[:, 2]
+    upper = z[z > 0.5 * (robot.frame_min[2] + robot.frame_max[2])]
+    if upper.size:
+        hi[2] = min(hi[2], float(upper.min()) - robot.platform_size[2])
     if offset is None:
         offset = float(0.5 * (robot.frame_min[iw] + robot.frame_max[iw]))
     if not np.isfinite(offset):
@@ -155,13 +159,21 @@ def main(argv: list[str] | None = None) -> int:
                     help="position of the plane along its normal axis [m] (default: frame centre)")
     ap.add_argument("--resolution", type=float, default=0.05, help="grid step [m] (default 0.05)")
     ap.add_argument("--yaw", type=float, default=0.0, help="platform yaw β [rad] (default 0)")
-    ap.add_argument("--robot", type=Path, default=None, help="robot YAML (default: the paper's robot)")
+    ap.add_argument("--robot", default=None,
+                    help="robot: a name of config/robot/ (e.g. cogiro), a YAML file or caspr:<bodies.xml> "
+                         "(default: the paper's robot)")
+    ap.add_argument("--caspr", nargs=2, metavar=("BODIES", "CABLES"), default=None,
+                    help="a CASPR SCDM model: <robot>_bodies.xml <robot>_cables.xml")
     ap.add_argument("--out", type=Path, default=Path("workspace_maps"), help="output directory")
     args = ap.parse_args(argv)
     try:
-        robot = RobotModel.from_yaml(args.robot) if args.robot else RobotModel.default()
+        if args.caspr and args.robot:
+            raise ConfigError("give either --robot or --caspr, not both")
+        from .robot_files import load_robot
+        robot = load_robot(f"caspr:{args.caspr[0]},{args.caspr[1]}" if args.caspr else (args.robot or ""))
         wmap = compute_map(robot, args.plane, args.offset, args.resolution, args.yaw)
-        start_goal = (np.array([1.8, 0.4, 0.1]), np.array([1.8, 3.6, 0.1])) if args.robot is None else None
+        start_goal = (np.array([1.8, 0.4, 0.1]), np.array([1.8, 3.6, 0.1])) \
+            if robot.name == RobotModel.default().name else None
         paths = draw_maps(wmap, robot, args.out, start_goal)
     except (ConfigError, CdprError) as exc:
         print(f"workspace_map: error [{exc.code}]: {exc}", file=sys.stderr)

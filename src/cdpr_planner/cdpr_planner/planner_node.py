@@ -200,8 +200,8 @@ class PlannerNode(Node):
         return PlannerConfig.from_mapping(params, source="planner_node parameters")
 
     def _load_robot(self) -> RobotModel:
-        path = self.get_parameter("robot_file").value
-        return RobotModel.from_yaml(Path(path)) if path else RobotModel.default()
+        from cdpr_model.robot_files import load_robot
+        return load_robot(self.get_parameter("robot_file").value)
 
     def _scene(self, name: str) -> Scene:
         if name not in self._scenes:

@@ -8,6 +8,8 @@ import yaml
 import collision_oracle as orc
 from cdpr_model import ConfigError, Obstacle, Scene, pose_from_xyz_yaw
 from cdpr_model.geometry import interpolate_poses
+from cdpr_model.paths import config_path
+from cdpr_model.robot_files import load_robot
 
 YAW = 0.0     # the paper plans at constant yaw 0 between these poses
 BOX = 0.445
@@ -17,7 +19,8 @@ def test_available_and_load(robot):
     names = Scene.available()
     assert {"icra2021", "empty", "narrow_passage"} <= set(names)
     for name in names:
-        sc = Scene.load(name, robot)
+        meant_for = yaml.safe_load(config_path("scenarios", name + ".yaml").read_text()).get("robot")
+        sc = Scene.load(name, load_robot(meant_for) if meant_for else robot)
         assert sc.name == name and sc.start.shape == (7,) and sc.goal.shape == (7,)
     with pytest.raises(ConfigError) as err:
         Scene.load("no_such_scene", robot)

@@ -1,0 +1,115 @@
+"""Every robot of the library: margin throughput and a plan on its empty scenario, one core.
+
+    python bench/bench_robots.py [--quick]
+
+For each robot of ``config/robot/`` (issue 15: ≥ 50,000 poses/s of γC + γD batched for
+each): batched margins on 20,000 (quick: 5,000) workspace poses, best of 3, with the default
+robot timed in the same run as the reference; then first-solution plans on the robot's
+``<name>_empty`` scenario (seeds 1–3, quick: 1) with end-to-end time, length and mean margins.
+Prints a markdown table and writes bench/results/bench_robots.json.
+"""
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
+             "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_var] = "1"          # one core, set before numpy loads its BLAS
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+for _pkg in ("cdpr_model", "cdpr_planner"):
+    sys.path.insert(0, str(ROOT / "src" / _pkg))
+
+from cdpr_model import Scene  # noqa: E402
+from cdpr_model.poses import pose_from_xyz_yaw  # noqa: E402
+from cdpr_model.robot_files import available_robots, load_robot  # noqa: E402
+
+SCENARIO = {"icra2021_8cable": "empty"}           # the others: <name>_empty
+
+
+def workspace_poses(robot, n: int, seed: int = 0) -> np.ndarray:
+    """Yaw-only poses (|β| ≤ π/4) in the lower two thirds of the frame, the platform inside it."""
+    rng = np.random.default_rng(seed)
+    half = robot.platform_size / 2
+    lo, hi = robot.frame_min + half, robot.frame_max - half
+    hi = hi.copy()
+    hi[2] = lo[2] + 2.0 / 3.0 * (hi[2] - lo[2])
+    return pose_from_xyz_yaw(rng.uniform(lo, hi, (n, 3)), rng.uniform(-np.pi / 4, np.pi / 4, n))
+
+
+def margin_rate(robot, n: int) -> tuple[float, float]:
+    poses = workspace_poses(robot, n)
+    robot.margins(poses[:100])                                   # warm caches
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        ms = robot.margins(poses)
+        best = min(best, time.perf_counter() - t0)
+    return n / best, float(np.mean(ms.capacity >= 0))
+
+
+def plans(robot, scenario: str, seeds: list[int]) -> list[dict]:
+    from cdpr_planner import AfgRrtStar, PlannerConfig
+    scene = Scene.load(scenario, robot)
+    rows = []
+    for seed in seeds:
+        t0 = time.perf_counter()
+        res = AfgRrtStar(robot, scene, PlannerConfig()).plan(scene.start, scene.goal, seed=seed, time_limit=60.0)
+        wall = time.perf_counter() - t0
+        row = {"seed": seed, "success": bool(res.success), "wall_s": wall, "message": res.message}
+        if res.success:
+            p = res.smoothed_path
+            ms = robot.margins(p)
+            row.update(length_m=float(np.sum(np.linalg.norm(np.diff(p[:, :3], axis=0), axis=1))),
+                       mean_capacity=float(ms.capacity.mean()), mean_capacity_raw=float(ms.capacity_raw.mean()),
+                       mean_dexterity=float(ms.dexterity.mean()), duration_s=float(res.trajectory.times[-1]))
+        rows.append(row)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    n = 5_000 if args.quick else 20_000
+    seeds = [1] if args.quick else [1, 2, 3]
+    load = os.getloadavg()[0]
+    out = {"python": platform.python_version(), "load_1min": load, "poses": n, "robots": {}}
+    print(f"| robot | m | margins [poses/s] | vs default | feasible share | plans ok | median plan [s] | "
+          f"mean length [m] | mean γC (norm.) | mean γC [N] | mean γD |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    ref = None
+    for name in ["icra2021_8cable"] + [r for r in available_robots() if r != "icra2021_8cable"]:
+        robot = load_robot(name)
+        scenario = SCENARIO.get(name, f"{name}_empty")
+        if scenario not in Scene.available():
+            continue
+        rate, share = margin_rate(robot, n)
+        ref = rate if ref is None else ref
+        rows = plans(robot, scenario, seeds)
+        ok = [r for r in rows if r["success"]]
+        med = float(np.median([r["wall_s"] for r in rows]))
+        avg = (lambda k: float(np.mean([r[k] for r in ok])) if ok else float("nan"))
+        out["robots"][name] = {"cables": robot.num_cables, "margins_per_s": rate, "feasible_share": share,
+                               "scenario": scenario, "plans": rows}
+        print(f"| {name} | {robot.num_cables} | {rate:,.0f} | {rate / ref:.2f} | {share:.2f} | {len(ok)}/{len(rows)} | "
+              f"{med:.2f} | {avg('length_m'):.2f} | {avg('mean_capacity'):.3f} | {avg('mean_capacity_raw'):.1f} | "
+              f"{avg('mean_dexterity'):.3f} |")
+    print(f"\nload average (1 min) at start: {load:.2f}; Python {out['python']}")
+    dest = ROOT / "bench" / "results"
+    dest.mkdir(parents=True, exist_ok=True)
+    (dest / "bench_robots.json").write_text(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
