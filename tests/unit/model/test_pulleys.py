@@ -1,0 +1,102 @@
+"""Swivelling exit pulleys (cdpr_model.pulleys) against independent computations."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cdpr_model import CdprError
+from cdpr_model.pulleys import Pulleys
+from cdpr_model.robot_files import load_robot
+from cdpr_model.rotations import rotation_matrices
+
+
+def _brute_length(d, e, rho, b, samples=50_001):
+    """Shortest cable from the entry line through D (travelling along e) over the pulley to B:
+    min over the leaving angle of arc + straight span that does not enter the disk, on a fine
+    grid (no closed form)."""
+    rel = b - d
+    w = rel - (rel @ e) * e
+    w /= np.linalg.norm(w)
+    m = d + rho * w
+    phi = np.linspace(-np.pi, np.pi, samples)                    # leaving angle in the pulley plane
+    pts = m + rho * (np.cos(phi)[:, None] * w + np.sin(phi)[:, None] * e)
+    arc = rho * (np.pi - phi)                                    # wrapped from D (phi = pi), direction of travel
+    total = arc + np.linalg.norm(b - pts, axis=1)
+    # a taut cable never cuts through the pulley: the span must not point into the disk
+    total[np.einsum("ij,ij->i", b - pts, pts - m) < -1e-12] = np.inf
+    k = int(np.argmin(total))
+    return total[k], pts[k]
+
+
+def _caroca_pulleys(robot, radius=0.045):
+    return Pulleys.build(robot.exit_points, [0.0, 0.0, 1.0], radius)
+
+
+def test_length_and_leaving_point_equal_the_shortest_wrapped_path():
+    robot = load_robot("caroca")
+    pul = _caroca_pulleys(robot)
+    rng = np.random.default_rng(5)
+    pos = rng.uniform([-1.0, -2.5, 0.3], [1.0, 2.5, 2.5], (10, 3))
+    anchors = pos[:, None, :] + robot.anchor_points[None]
+    geo = pul.geometry(anchors)
+    for n in range(pos.shape[0]):
+        for i in range(robot.num_cables):
+            length, point = _brute_length(pul.entry_points[i], pul.axes[i], pul.radii[i], anchors[n, i])
+            assert geo.lengths[n, i] == pytest.approx(length, abs=1e-8)
+            np.testing.assert_allclose(geo.leave_points[n, i], point, atol=2e-5)   # grid resolution
+    # the span leaves the pulley tangentially: (C - M) ⊥ (B - C); cables from the top wrap > 90°
+    assert np.all(geo.wraps > np.pi / 2) and np.all(geo.wraps < 3 * np.pi / 2)
+    np.testing.assert_allclose(np.linalg.norm(geo.vectors, axis=-1), geo.spans, rtol=1e-12)
+
+
+def test_pulley_lengths_exceed_the_point_model_by_a_bounded_amount():
+    robot = load_robot("caroca")
+    pul = _caroca_pulleys(robot)
+    pose = np.array([0.2, 0.5, 1.2, 0, 0, 0, 1.0])
+    b = robot.anchor_positions(pose)
+    point = robot.cable_lengths(pose)[0]
+    geo = pul.geometry(b)
+    # the wrapped path from D is longer than the straight line D-B, but by less than half a turn
+    assert np.all(geo.lengths[0] > point) and np.all(geo.lengths[0] - point < np.pi * 0.045)
+
+
+def test_length_derivative_is_the_pulley_wrench_direction():
+    """dl/dp = u and dl/dθ = R b × u with u from the moving leaving point C (finite differences)."""
+    robot = load_robot("caroca")
+    pul = _caroca_pulleys(robot, radius=0.08)
+    rng = np.random.default_rng(9)
+    h = 1e-6
+    for _ in range(10):
+        p = rng.uniform([-0.8, -2.0, 0.4], [0.8, 2.0, 2.2])
+        ax = rng.normal(size=3)
+        ax /= np.linalg.norm(ax)
+        th = rng.uniform(-0.4, 0.4)
+        q = np.array([*(ax * np.sin(th / 2)), np.cos(th / 2)])
+        rot = rotation_matrices(q[None])[0]
+        rb = robot.anchor_points @ rot.T
+
+        def lengths(dp, dw):
+            dr = np.eye(3) + np.array([[0, -dw[2], dw[1]], [dw[2], 0, -dw[0]], [-dw[1], dw[0], 0]])
+            return pul.geometry((p + dp + rb @ dr.T)[None]).lengths[0]
+
+        geo = pul.geometry((p + rb)[None])
+        u = geo.vectors[0] / geo.spans[0][:, None]
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = h
+            fd_t = (lengths(e, np.zeros(3)) - lengths(-e, np.zeros(3))) / (2 * h)
+            fd_r = (lengths(np.zeros(3), e) - lengths(np.zeros(3), -e)) / (2 * h)
+            np.testing.assert_allclose(fd_t, u[:, k], atol=1e-7)
+            np.testing.assert_allclose(fd_r, np.cross(rb, u)[:, k], atol=1e-7)
+
+
+def test_degenerate_anchor_positions_are_clear_errors():
+    pul = Pulleys.build(np.zeros((8, 3)), [0.0, 0.0, 1.0], 0.05)
+    with pytest.raises(CdprError, match="swivel axis"):
+        pul.geometry(np.tile([0.0, 0.0, -1.0], (1, 8, 1)))
+    with pytest.raises(CdprError, match="inside pulley"):
+        pul.geometry(np.tile([0.05, 0.0, 0.01], (1, 8, 1)))
+    with pytest.raises(CdprError):
+        Pulleys.build(np.zeros((8, 3)), [0.0, 0.0, 0.0], 0.05)
+    with pytest.raises(CdprError):
+        Pulleys.build(np.zeros((8, 3)), [0.0, 0.0, 1.0], -0.05)
