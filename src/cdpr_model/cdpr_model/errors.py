@@ -27,3 +27,7 @@ class PoseError(CdprError):
     """A pose is malformed: wrong shape, NaN/inf, zero or non-unit quaternion."""
 
     code = "BAD_POSE"
+
+
+class PoseOutOfRangeError(PoseError):
+    """A finite pose far outside the robot's frame (orders of magnitude): malformed input."""

@@ -20,13 +20,21 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
-from . import margins as _margins
-from .errors import CdprError, ConfigError, PoseError
+from . import margins as _margins  # one way: margins never imports robot
+from .errors import CdprError, ConfigError, PoseError, PoseOutOfRangeError
 from .paths import config_path, read_yaml
-from .poses import as_pose_batch, rotation_matrices
+from .poses import as_pose_batch
+from .rotations import rotation_matrices
 
 #: Cable shorter than this [m] is a degenerate configuration (anchor at its exit point).
 MIN_CABLE_LENGTH = 1e-6
+#: A platform position farther than this many frame diagonals from the frame box is rejected
+#: (PoseOutOfRangeError): beyond the frame by orders of magnitude, such numbers are malformed
+#: input, and near |x| ~ 1e154 squaring them overflows.
+MAX_POSE_OFFSET = 1e3
+
+
+_YZX, _ZXY = np.array([1, 2, 0]), np.array([2, 0, 1])
 
 
 class SingularPoseError(CdprError):
@@ -171,6 +179,8 @@ class RobotModel:
         elif not (math.isfinite(r) and r > 0):
             raise ConfigError(f"{src}: field 'characteristic_length' must be positive, got {r}")
         object.__setattr__(self, "_r", float(r))
+        object.__setattr__(self, "_anchors_t", np.ascontiguousarray(self.anchor_points.T))
+        object.__setattr__(self, "_exits_t", np.ascontiguousarray(self.exit_points.T))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -287,20 +297,36 @@ class RobotModel:
         return 2.0 * self.characteristic_length * self.t_max
 
     # ------------------------------------------------------------------ kinematics
+    def checked_poses(self, poses: ArrayLike) -> NDArray[np.float64]:
+        """:func:`as_pose_batch` plus the range check: a position farther than ``MAX_POSE_OFFSET``
+        frame diagonals from the frame box raises :class:`PoseOutOfRangeError` (a PoseError)."""
+        p = as_pose_batch(poses)
+        lo, hi = self.frame_min, self.frame_max
+        limit = MAX_POSE_OFFSET * float(np.linalg.norm(hi - lo))
+        out = np.maximum(lo - p[:, :3], p[:, :3] - hi).max(axis=1)
+        if not out.max() <= limit:
+            i = int(np.argmax(out))
+            raise PoseOutOfRangeError(
+                f"pose {i}: position {p[i, :3].tolist()} is far outside the frame "
+                f"(more than {limit:.3g} m beyond it, {MAX_POSE_OFFSET:g} frame diagonals)")
+        return p
+
     def anchor_positions(self, poses: ArrayLike) -> NDArray[np.float64]:
         """World positions of the anchors B_i: ``(N, m, 3)`` = p + R b_i."""
-        p = as_pose_batch(poses)
+        p = self.checked_poses(poses)
         rot = rotation_matrices(p[:, 3:])
         return p[:, None, :3] + np.einsum("nij,mj->nmi", rot, self.anchor_points)
 
-    def _cable_geometry(self, poses: ArrayLike):
-        p = as_pose_batch(poses)
-        rot = rotation_matrices(p[:, 3:])
-        rb = np.einsum("nij,mj->nmi", rot, self.anchor_points)         # R b_i, (N, m, 3)
-        vec = p[:, None, :3] + rb - self.exit_points[None]              # A_i -> B_i
-        lengths = np.linalg.norm(vec, axis=2)
-        if np.any(lengths < MIN_CABLE_LENGTH):
-            n, i = np.argwhere(lengths < MIN_CABLE_LENGTH)[0]
+    def _cable_geometry(self, p: NDArray[np.float64]):
+        """R b_i, cable vectors A_i → B_i (both ``(N, 3, m)``, component-major) and lengths ``(N, m)``.
+
+        ``p``: poses from :meth:`checked_poses`.
+        """
+        rb = rotation_matrices(p[:, 3:]) @ self._anchors_t                # R b_i
+        vec = rb + (p[:, :3, None] - self._exits_t)
+        lengths = np.sqrt(np.einsum("nim,nim->nm", vec, vec))
+        if not lengths.min() >= MIN_CABLE_LENGTH:
+            n, i = np.argwhere(~(lengths >= MIN_CABLE_LENGTH))[0]
             raise SingularPoseError(
                 f"pose {int(n)}: anchor B_{int(i) + 1} coincides with exit point A_{int(i) + 1}; "
                 "cable direction undefined")
@@ -308,21 +334,28 @@ class RobotModel:
 
     def cable_lengths(self, poses: ArrayLike) -> NDArray[np.float64]:
         """Cable lengths l_i [m] by loop closure (eq. 1): ``(N, m)``."""
-        return self._cable_geometry(poses)[2]
+        return self._cable_geometry(self.checked_poses(poses))[2]
 
     def cable_directions(self, poses: ArrayLike) -> NDArray[np.float64]:
         """Unit vectors u_i from A_i to B_i in F_b: ``(N, m, 3)``."""
-        _, vec, lengths = self._cable_geometry(poses)
-        return vec / lengths[..., None]
+        _, vec, lengths = self._cable_geometry(self.checked_poses(poses))
+        return (vec / lengths[:, None, :]).transpose(0, 2, 1)
 
     def wrench_matrix(self, poses: ArrayLike, *, homogenized: bool = True) -> NDArray[np.float64]:
         """Wrench matrix W (eq. 3): ``(N, 6, m)``; moment rows divided by r when ``homogenized``."""
-        rb, vec, lengths = self._cable_geometry(poses)
-        u = vec / lengths[..., None]
-        mom = np.cross(rb, u)
+        return self._wrench_matrix(self.checked_poses(poses), homogenized)
+
+    def _wrench_matrix(self, p: NDArray[np.float64], homogenized: bool = True) -> NDArray[np.float64]:
+        """:meth:`wrench_matrix` of poses already through :meth:`checked_poses`."""
+        rb, vec, lengths = self._cable_geometry(p)
+        W = np.empty((vec.shape[0], 6, vec.shape[2]))
+        u = np.divide(vec, lengths[:, None, :], out=W[:, :3])
+        # (R b_i) × u_i, component by component
+        mom = rb[:, _YZX] * u[:, _ZXY] - rb[:, _ZXY] * u[:, _YZX]
         if homogenized:
-            mom = mom / self.characteristic_length
-        return np.concatenate([u, mom], axis=2).transpose(0, 2, 1)
+            mom *= 1.0 / self.characteristic_length
+        W[:, 3:] = mom
+        return W
 
     def jacobian(self, poses: ArrayLike) -> NDArray[np.float64]:
         """Kinematic Jacobian J = Wᵀ (eq. 9): ``(N, m, 6)``."""
@@ -334,17 +367,18 @@ class RobotModel:
         return np.all((p[:, :3] >= self.frame_min) & (p[:, :3] <= self.frame_max), axis=1)
 
     # ------------------------------------------------------------------ margins (paper §III)
-    def capacity_margin(self, poses: ArrayLike, normalized: bool = True) -> NDArray[np.float64]:
+    def capacity_margin(self, poses: ArrayLike, normalized: bool = True,
+                        wrench_space: str = "full") -> NDArray[np.float64]:
         """γC by the Hyperplane Shifting Method: ``(N,)``; see :mod:`cdpr_model.margins`."""
-        return _margins.capacity_margin(self, poses, normalized=normalized)
+        return _margins.capacity_margin(self, poses, normalized=normalized, wrench_space=wrench_space)
 
     def dexterity_margin(self, poses: ArrayLike) -> NDArray[np.float64]:
         """γD = 1/κ(J), J = Wᵀ: ``(N,)``."""
         return _margins.dexterity_margin(self, poses)
 
-    def margins(self, poses: ArrayLike):
+    def margins(self, poses: ArrayLike, wrench_space: str = "full") -> "_margins.MarginSet":
         """γC (normalized and raw) and γD at once, sharing the wrench matrices."""
-        return _margins.margins(self, poses)
+        return _margins.margins(self, poses, wrench_space=wrench_space)
 
 
 def characteristic_length_by_isotropy(exit_points: NDArray[np.float64], anchor_points: NDArray[np.float64],

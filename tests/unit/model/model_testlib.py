@@ -70,5 +70,6 @@ def qhull_capacity(W: np.ndarray, tasks: np.ndarray, t_min: float, t_max: float)
     corners = np.array(list(itertools.product((t_min, t_max), repeat=m)))
     hull = ConvexHull(corners @ W.T)
     eq = hull.equations                        # unit outward normals: a·x + b <= 0 inside
-    s = -(tasks @ eq[:, :6].T + eq[:, 6])     # (k, F)
+    d = W.shape[0]                             # 6 (full) or 4 (task space)
+    s = -(np.atleast_2d(tasks) @ eq[:, :d].T + eq[:, d])     # (k, F)
     return float(s.min())
