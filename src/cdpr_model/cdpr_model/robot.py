@@ -261,6 +261,16 @@ class RobotModel:
         return self._r  # type: ignore[attr-defined]
 
     @property
+    def position_limit(self) -> float:
+        """Largest distance [m] of a pose's position beyond the frame box (``MAX_POSE_OFFSET`` diagonals)."""
+        return MAX_POSE_OFFSET * float(np.linalg.norm(self.frame_max - self.frame_min))
+
+    @property
+    def min_cable_length(self) -> float:
+        """Cables shorter than this [m] make a pose singular (``MIN_CABLE_LENGTH``)."""
+        return MIN_CABLE_LENGTH
+
+    @property
     def cable_names(self) -> list[str]:
         return [f"cable_{i + 1}" for i in range(self.num_cables)]
 
@@ -301,9 +311,8 @@ class RobotModel:
         """:func:`as_pose_batch` plus the range check: a position farther than ``MAX_POSE_OFFSET``
         frame diagonals from the frame box raises :class:`PoseOutOfRangeError` (a PoseError)."""
         p = as_pose_batch(poses)
-        lo, hi = self.frame_min, self.frame_max
-        limit = MAX_POSE_OFFSET * float(np.linalg.norm(hi - lo))
-        out = np.maximum(lo - p[:, :3], p[:, :3] - hi).max(axis=1)
+        limit = self.position_limit
+        out = np.maximum(self.frame_min - p[:, :3], p[:, :3] - self.frame_max).max(axis=1)
         if not out.max() <= limit:
             i = int(np.argmax(out))
             raise PoseOutOfRangeError(

@@ -42,6 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import CdprError
 from ..poses import as_pose_batch
 from .batched import FAST_PATH_MIN_DEXTERITY, batched_kernel, gram_dexterity
+from .small import SMALL_BATCH, small_kernel
 from .reference import (CHUNK, FACET_TOLERANCE, GALE_MIN_DEXTERITY, RANK_TOLERANCE, dexterity_of, facet_count,
                         facet_table, hsm_capacity, reference_kernel, zonotope_facets)
 
@@ -52,8 +53,8 @@ if TYPE_CHECKING:  # pragma: no cover
 WRENCH_SPACES = ("full", "task")
 #: Rows of the homogenized wrench [fx, fy, fz, mx/r, my/r, mz/r] in the task space (yaw mode).
 TASK_ROWS = (0, 1, 2, 5)
-#: Kept for callers of the former single module: every batch size takes the same path now.
-STACKED_BATCH = 128
+#: Largest batch of the fast small-batch kernel (name kept from the former module).
+STACKED_BATCH = SMALL_BATCH
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,21 @@ def _evaluate(robot: "RobotModel", poses: ArrayLike, wrench_space: str = "full"
               ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """γC_raw, γD (6-D) and the rank-deficiency flags at ``poses``."""
     rows = task_rows(wrench_space)
+    if (rows is None and robot.num_cables == 8 and type(poses) is np.ndarray and poses.dtype == np.float64
+            and poses.shape[-1] == 7 and (poses.ndim == 1 or (poses.ndim == 2 and poses.shape[0] <= SMALL_BATCH))):
+        with np.errstate(all="ignore"):                   # unusual poses give None; flagged ones are redone
+            got = small_kernel(robot, poses.reshape(-1, 7))
+        if got is not None:
+            raw, dex, redo = got
+            flat = np.zeros(raw.shape[0], dtype=bool)
+            if redo.any():
+                idx = np.flatnonzero(redo)
+                p = robot.checked_poses(poses.reshape(-1, 7)[idx])
+                task, per_pose = robot.homogenized_task_wrenches_at(p)
+                tk = task if per_pose else np.broadcast_to(task[None], (idx.size,) + task.shape)
+                raw[idx], dex[idx], flat[idx] = reference_kernel(robot._wrench_matrix(p), tk, robot.t_min,
+                                                                 robot.t_max)
+            return raw, dex, flat
     p = robot.checked_poses(poses)
     n, m = p.shape[0], robot.num_cables
     tab = facet_table(m, 6 if rows is None else len(rows))

@@ -167,18 +167,19 @@ def hsm_from_gale(pl: Array, X: Array, W: Array, task: Array, tab: FacetTable,
     the distance is taken on ``c − w_e`` directly: near a singularity the tension-space form
     ``y·(t_c − τ)`` cancels huge terms (τ ~ |w_e|/σ_min).
     """
-    n, _, m = W.shape
+    n = W.shape[0]
     half = 0.5 * (t_max - t_min)
     Y = pl.take(tab.gather, axis=1) * tab.gsign              # (n, K, m) Gale vectors y
-    h = np.abs(Y).sum(axis=2)                                # Σ_j |y_j|
+    h = np.add.reduce(np.abs(Y), axis=2)                     # Σ_j |y_j|
     nv = Y @ X.transpose(0, 2, 1)                            # (n, K, r)
-    q = np.einsum("nkj,nkj->nk", nv, nv)
-    c = W.sum(axis=2) * (0.5 * (t_max + t_min))              # (n, r) centre of the zonotope
+    q = np.add.reduce(nv * nv, axis=2)
+    c = np.add.reduce(W, axis=2) * (0.5 * (t_max + t_min))   # (n, r) centre of the zonotope
     dd = np.abs(nv @ (c[:, None, :] - task).transpose(0, 2, 1))   # (n, K, k)
     with np.errstate(divide="ignore", invalid="ignore"):
         s = (half * h[..., None] - dd) / np.sqrt(q)[..., None]
-    s[h < FACET_TOLERANCE] = np.inf
-    return s.reshape(n, -1).min(axis=1)
+    if not np.minimum.reduce(h, axis=None) >= FACET_TOLERANCE:
+        s[h < FACET_TOLERANCE] = np.inf
+    return np.minimum.reduce(s.reshape(n, -1), axis=1)
 
 
 # ----------------------------------------------------------------------------- reference kernel
