@@ -33,6 +33,7 @@ planner_node:
     motion_check_batch: 16        # lazy mode: pending edges per batch motion check
     edge_resolution: 0.01         # spacing of γC checks along an edge [m]
     capacity_threshold: 0.0       # required normalized γC on states and edges (0 = wrench feasible)
+    wrench_space: full            # γC in the full 6-D wrench space | task (fx, fy, fz, mz: the paper's 4-DOF)
     objective: combined           # combined | capacity | dexterity | length
     length_weight: 0.1            # η: cost per metre added to the margin-deficit integral
     anytime: false                # false: stop at the first solution (paper)

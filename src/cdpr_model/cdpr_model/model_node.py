@@ -7,7 +7,8 @@ Publishes   ``/cdpr/cable_lengths``   sensor_msgs/JointState (cable_1..m, positi
                                       platform, obstacles; reliable + transient local)
 Serves      ``/cdpr/evaluate_pose``   cdpr_interfaces/srv/EvaluatePose
 
-Parameters (see config/model.yaml): ``robot_file`` ("" = the default robot), ``scenario``
+Parameters (see config/model.yaml): ``robot_file`` ("" = the default robot), ``wrench_space``
+(γC in "full" 6-D or "task" fx, fy, fz, mz), ``scenario``
 (obstacles shown and checked; default "icra2021"), ``frame_id`` ("cdpr_base"),
 ``publish_rate`` [Hz] (how often the scene markers may be republished when the pose has
 changed; 0 = only once at start).
@@ -35,7 +36,7 @@ from cdpr_interfaces.msg import Margins
 from cdpr_interfaces.srv import EvaluatePose
 
 from .errors import CdprError, PoseError
-from .margins import MarginSet
+from .margins import MarginSet, task_rows
 from .poses import as_pose_batch
 from .robot import RobotModel, SingularPoseError
 from .robot_files import load_robot
@@ -61,6 +62,7 @@ def margins_msg(ms: MarginSet, i: int, header: Header | None = None) -> Margins:
     msg.dexterity = float(ms.dexterity[i])
     msg.global_index = float(ms.global_index[i])
     msg.wrench_feasible = bool(ms.wrench_feasible[i])
+    msg.wrench_space = str(getattr(ms, "wrench_space", "full"))
     return msg
 
 
@@ -93,6 +95,10 @@ class ModelNode(Node):
         self.declare_parameter("publish_rate", 10.0, ParameterDescriptor(
             description="max rate [Hz] of scene-marker republishing after the pose changed; 0 = once at start",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=100.0, step=0.0)]))
+        self.declare_parameter("wrench_space", "full", ParameterDescriptor(
+            description="wrench space of the capacity margin: full (6-D) | task (fx, fy, fz, mz)", read_only=True))
+        self.wrench_space = self.get_parameter("wrench_space").value
+        task_rows(self.wrench_space)                      # an unknown value stops the node at start (code 2)
         robot_file = self.get_parameter("robot_file").value
         self.robot = load_robot(robot_file)
         self.frame_id = self.get_parameter("frame_id").value
@@ -144,7 +150,7 @@ class ModelNode(Node):
         try:
             pose = as_pose_batch(pose_to_array(msg.pose))
             lengths = self.robot.cable_lengths(pose)[0]
-            ms = self.robot.margins(pose[0])
+            ms = self.robot.margins(pose[0], wrench_space=self.wrench_space)
         except CdprError as exc:
             self.get_logger().warning(f"ignoring platform pose: {exc}", throttle_duration_sec=2.0)
             return
@@ -166,7 +172,7 @@ class ModelNode(Node):
             pose = as_pose_batch(pose_to_array(request.pose))
             scene = self._scene_for(request.scenario)
             lengths = self.robot.cable_lengths(pose)[0]
-            ms = self.robot.margins(pose[0])
+            ms = self.robot.margins(pose[0], wrench_space=self.wrench_space)
         except SingularPoseError as exc:
             response.error_code, response.message = codes.SINGULAR_POSE, str(exc)
             return response
@@ -244,7 +250,7 @@ class ModelNode(Node):
         cables.scale.x = max(2 * robot.cable_radius, 0.004)
         try:
             anchors = robot.anchor_positions(pose)[0]
-            ms = robot.margins(pose)
+            ms = robot.margins(pose, wrench_space=self.wrench_space)
             feasible = bool(ms.wrench_feasible[0])
         except CdprError:
             anchors, feasible = robot.exit_points.copy(), False

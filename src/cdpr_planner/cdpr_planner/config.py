@@ -19,6 +19,8 @@ from cdpr_model.paths import read_yaml
 OBJECTIVES = ("combined", "capacity", "dexterity", "length")
 ROTATION_MODES = ("yaw", "full")
 SAMPLERS = ("afg", "uniform")
+#: Wrench spaces of the capacity margin (cdpr_model.margins.WRENCH_SPACES).
+WRENCH_SPACES = ("full", "task")
 DIRECTION_MODES = ("paper", "sphere")
 
 #: Parameters of ``planner_node`` that are not planner settings (ignored by ``from_yaml``).
@@ -54,6 +56,7 @@ class PlannerConfig:
     motion_check_batch: int = 16           # lazy mode: check the pending edges once this many are queued
     edge_resolution: float = 0.01          # spacing of margin checks along an edge, pose metric [m]
     capacity_threshold: float = 0.0        # γC (normalized) must stay >= this on states and edges
+    wrench_space: str = "full"             # γC in "full" (6-D) or "task" (fx, fy, fz, mz) wrench space
     objective: str = "combined"            # combined | capacity | dexterity | length
     length_weight: float = 0.1             # η: cost per metre added to the margin deficit integral
     anytime: bool = False                  # False: stop at the first solution (paper)
@@ -115,6 +118,8 @@ class PlannerConfig:
             raise ConfigError(f"planner config: 'sampler' must be one of {SAMPLERS}, got {self.sampler!r}")
         if self.direction_mode not in DIRECTION_MODES:
             raise ConfigError(f"planner config: 'direction_mode' must be one of {DIRECTION_MODES}, got {self.direction_mode!r}")
+        if self.wrench_space not in WRENCH_SPACES:
+            raise ConfigError(f"planner config: 'wrench_space' must be one of {WRENCH_SPACES}, got {self.wrench_space!r}")
         # objective is validated per request (an unknown one is a request error, not a config error)
         if not math.isfinite(self.capacity_threshold):
             raise ConfigError("planner config: 'capacity_threshold' must be finite")

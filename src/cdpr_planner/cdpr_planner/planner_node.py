@@ -21,6 +21,7 @@ Topics (frame ``cdpr_base``):
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import sys
@@ -97,6 +98,7 @@ _PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
     "sampler": ("afg (paper) | uniform (plain RRT* baseline)", None),
     "direction_mode": ("paper (psi, phi ~ U(0, 2 pi)) | sphere (uniform directions)", None),
     "objective": ("default objective: combined | capacity | dexterity | length", None),
+    "wrench_space": ("wrench space of the capacity margin: full (6-D) | task (fx, fy, fz, mz)", None),
     "anytime": ("false: stop at the first solution (paper); true: improve until time_limit", None),
     "lazy_motion_checks": ("true: motion-check new tree edges in batches and a goal path before accepting it (a failing edge prunes its subtree); false: one by one at insertion", None),
     "motion_check_batch": ("lazy mode: pending edges per batched motion check", (1, 100000)),
@@ -295,7 +297,9 @@ class PlannerNode(Node):
         if _unset(goal):
             goal = np.asarray(scene.goal, dtype=np.float64)
         query.update(scenario_used=name, start_used=_finite_list(start), goal_used=_finite_list(goal))
-        planner = AfgRrtStar(self.robot, scene, self._config())
+        cfg = self._config()
+        planner = AfgRrtStar(self.robot, scene, cfg,
+                             margin_function=functools.partial(self.robot.margins, wrench_space=cfg.wrench_space))
         period = 1.0 / float(self.get_parameter("progress_rate").value)
         last = [0.0]
 
@@ -363,7 +367,8 @@ class PlannerNode(Node):
         for k in range(len(m.capacity)):
             res.margins.append(Margins(capacity=float(m.capacity[k]), capacity_raw=float(m.capacity_raw[k]),
                                        dexterity=float(m.dexterity[k]), global_index=float(m.global_index[k]),
-                                       wrench_feasible=bool(m.wrench_feasible[k])))
+                                       wrench_feasible=bool(m.wrench_feasible[k]),
+                                       wrench_space=str(getattr(m, "wrench_space", "full"))))
 
 
 def main(args: list[str] | None = None) -> None:
