@@ -20,6 +20,11 @@ and p95 ≤ 3 s are reported as pass/fail.
 
     python bench/bench_table2.py [--runs N] [--peer-runs M] [--quick] [--time-limit S]
                                  [--workers W] [--recheck-seeds K] [--scenario NAME]
+                                 [--wrench-space full|task]
+
+``--wrench-space task``: the AFG-RRT* family plans and reports γC in the task wrench space
+(fx, fy, fz, mz, the paper's "4-DOF"); the OMPL peers stay in the full 6-D space (noted in the
+table). Results go to table2_task.* then.
 
 Writes bench/results/table2.json and table2.md (``--quick``: table2_quick.json / .md, so a smoke
 run never overwrites the full table).
@@ -27,6 +32,7 @@ run never overwrites the full table).
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib.util
 import json
 import math
@@ -73,13 +79,13 @@ def _load_recheck():
     return sys.modules[name]
 
 
-def _init(scenario: str) -> None:
+def _init(scenario: str, wrench_space: str = "full") -> None:
     from cdpr_model import RobotModel
     from cdpr_model.scene import Scene
     from cdpr_planner import AfgRrtStar, PlannerConfig
     robot = RobotModel.default()
     scene = Scene.load(scenario, robot)
-    _STATE["robot"], _STATE["scene"] = robot, scene
+    _STATE["robot"], _STATE["scene"], _STATE["wrench_space"] = robot, scene, wrench_space
     # warm-up (lazy imports, first-call caches) so that seed 1 is timed like the others
     AfgRrtStar(robot, scene, PlannerConfig(max_iterations=30)).plan(scene.start, scene.goal, seed=10 ** 6)
 
@@ -90,9 +96,11 @@ def _run(job: tuple[str, int, float, bool]) -> dict:
     variant, seed, time_limit, keep_path = job
     opts = VARIANTS[variant]
     robot, scene = _STATE["robot"], _STATE["scene"]
-    cfg = PlannerConfig(sampler=opts["sampler"], time_limit=time_limit)
+    ws = _STATE.get("wrench_space", "full")
+    cfg = PlannerConfig(sampler=opts["sampler"], time_limit=time_limit, wrench_space=ws)
+    margin_fn = functools.partial(robot.margins, wrench_space=ws)
     t0, c0 = time.perf_counter(), time.process_time()
-    res = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=seed, objective=opts["objective"])
+    res = AfgRrtStar(robot, scene, cfg, margin_function=margin_fn).plan(scene.start, scene.goal, seed=seed, objective=opts["objective"])
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     st = res.stats
     out = {"variant": variant, "seed": seed, "success": bool(res.success), "error_code": int(res.error_code),
@@ -174,7 +182,10 @@ def _markdown(summary: dict, meta: dict, acceptance: dict) -> str:
              f"(seeds 1..N), time budget {meta['time_limit']:g} s, first-solution mode, {meta['workers']} "
              f"processes, load average at start {meta['load_average']}; bench wall time {meta['wall_s']:.0f} s.",
              "Times are end-to-end (plan + post-process + timing), wall clock. γ values are path means along the "
-             "smoothed path (the same post-processing for every planner).", ""]
+             "smoothed path (the same post-processing for every planner).",
+             f"γC wrench space: `{meta.get('wrench_space', 'full')}` for the AFG-RRT* family"
+             + (" (OMPL peers: full 6-D)" if meta.get("wrench_space", "full") != "full" else " (6-D, all planners)")
+             + "; normalized by 2·r·t_max as in the paper.", ""]
     names = {"gamma_c": "γC", "gamma_d": "γD", "gamma": "γ = γC + γD", "iterations": "iterations",
              "time_s": "time [s]"}
     cols = list(summary)
@@ -246,6 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--recheck-seeds", type=int, default=20, help="afg_rrt_star seeds 1..K get the dense re-check")
     ap.add_argument("--oracle-stride", type=int, default=1, help="brute-force oracle on every k-th 5 mm sample")
     ap.add_argument("--no-peers", action="store_true", help="skip the OMPL peers")
+    ap.add_argument("--wrench-space", choices=("full", "task"), default="full",
+                    help="γC space of the AFG-RRT* family (peers: always full)")
     args = ap.parse_args(argv)
     if args.quick:
         runs, peer_runs, limit, recheck, stride = 3, 2, min(args.time_limit, 5.0), 2, max(args.oracle_stride, 8)
@@ -268,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
             for v in VARIANTS for seed in range(1, runs + 1)]
     ctx = mp.get_context(os.environ.get("BENCH_MP", "fork"))
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx, initializer=_init,
-                             initargs=(args.scenario,)) as ex:
+                             initargs=(args.scenario, args.wrench_space)) as ex:
         rows = list(ex.map(_run, jobs, chunksize=1))
         # the re-checks after all timed runs, so they never compete with a timed plan for a core
         todo = [r for r in rows if "smoothed_path" in r]
@@ -285,12 +298,15 @@ def main(argv: list[str] | None = None) -> int:
     meta = {"scenario": args.scenario, "runs": runs, "peer_runs": peer_runs if peers else 0, "time_limit": limit,
             "workers": args.workers, "wall_s": time.perf_counter() - t0, "ompl": ompl_note, "paper": PAPER,
             "load_average": round(load, 2), "quick": bool(args.quick), "recheck_seeds": recheck,
-            "oracle_stride": stride, "cpu_count": os.cpu_count()}
+            "oracle_stride": stride, "cpu_count": os.cpu_count(),
+            "wrench_space": args.wrench_space}
     md = _markdown(summary, meta, acceptance)
     print(md)
     out = REPO / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)
     stem = "table2_quick" if args.quick else "table2"     # a smoke run never overwrites the full table
+    if args.wrench_space != "full":
+        stem += "_" + args.wrench_space
     (out / f"{stem}.json").write_text(json.dumps({"meta": meta, "summary": summary, "acceptance": acceptance,
                                                  "runs": rows}, indent=1, allow_nan=True))
     (out / f"{stem}.md").write_text(md)
