@@ -1,8 +1,11 @@
 """Throughput of the margins γC (HSM) + γD on the default 8-cable robot, single core.
 
-    python bench/bench_margins.py [--quick]
+    python bench/bench_margins.py [--quick] [--compare-old DIR]
 
-Prints a markdown table and writes bench/results/bench_margins.json. Goals (issue 3):
+Prints a markdown table and writes bench/results/bench_margins.json. ``--compare-old DIR``: DIR
+is another checkout (e.g. an older commit); its ``src/cdpr_model/cdpr_model`` is copied to a
+temporary package and timed in the same run, interleaved with this tree (CPU time per call, so
+that other load on the machine weighs less), for single pose, 16 poses and batched. Goals (issue 3):
 ≥ 100,000 poses/s batched, ≤ 50 µs per single pose; for the planner's small batches
 (γC + γD of N poses in one ``margins`` call): ≤ 150 µs for N = 16 and ≤ 300 µs for N = 40.
 The Qhull oracle (convex hull of the 2^m zonotope vertices) is timed for comparison.
@@ -16,10 +19,13 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS
     os.environ[_var] = "1"          # one core, set before numpy loads its BLAS
 
 import argparse  # noqa: E402
+import importlib  # noqa: E402
 import itertools  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
+import shutil  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -62,9 +68,55 @@ def qhull_capacity(W: np.ndarray, tasks: np.ndarray, t_min: float, t_max: float)
     return float((-(tasks @ eq[:, :6].T + eq[:, 6])).min())
 
 
+def _cpu_per_call(fn, calls: list, repeat: int) -> float:
+    """Best-of-``repeat`` CPU time [µs] per call of ``fn`` over ``calls``."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.process_time()
+        for c in calls:
+            fn(c)
+        best = min(best, time.process_time() - t0)
+    return best / len(calls) * 1e6
+
+
+def compare_old(old_dir: Path, poses: np.ndarray, quick: bool) -> dict:
+    """Old vs this tree, the same poses, interleaved rounds: per-call CPU µs and batched poses/s."""
+    src = old_dir / "src" / "cdpr_model" / "cdpr_model"
+    tmp = Path(tempfile.mkdtemp(prefix="bench_margins_old_"))
+    shutil.copytree(src, tmp / "cdpr_model_old")
+    os.environ.setdefault("CDPR_CONFIG_DIR", str(ROOT / "config"))
+    sys.path.insert(0, str(tmp))
+    try:
+        old = importlib.import_module("cdpr_model_old")
+        robots = {"old": old.RobotModel.default(), "new": RobotModel.default()}
+        n_batch = 20_000 if quick else 100_000
+        calls = 300 if quick else 2000
+        singles = list(poses[:calls])
+        sixteen = [poses[i * 16:(i + 1) * 16] for i in range(calls // 2)]
+        big = poses[:n_batch]
+        out: dict = {k: {"single_us": [], "16_us": [], "batched_poses_per_s": []} for k in robots}
+        for _ in range(2 if quick else 3):                           # interleaved rounds
+            for name, rb in robots.items():
+                rb.margins(big[:2000])
+                out[name]["single_us"].append(_cpu_per_call(rb.margins, singles, 2))
+                out[name]["16_us"].append(_cpu_per_call(rb.margins, sixteen, 2))
+                out[name]["batched_poses_per_s"].append(n_batch / (_cpu_per_call(rb.margins, [big], 1) * 1e-6))
+        diff = np.abs(robots["old"].margins(big[:5000]).capacity_raw - robots["new"].margins(big[:5000]).capacity_raw)
+        res = {name: {"single_us": min(v["single_us"]), "16_us": min(v["16_us"]),
+                      "batched_poses_per_s": max(v["batched_poses_per_s"])} for name, v in out.items()}
+        res["max_abs_capacity_raw_difference"] = float(diff.max())
+        res["old_dir"] = str(old_dir)
+        return res
+    finally:
+        sys.path.remove(str(tmp))
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (< 30 s)")
+    ap.add_argument("--compare-old", type=Path, default=None, metavar="DIR",
+                    help="another checkout to time against this tree in the same run")
     args = ap.parse_args(argv)
     robot = RobotModel.default()
     n_batch = 20_000 if args.quick else 200_000
@@ -77,6 +129,7 @@ def main(argv: list[str] | None = None) -> dict:
     t_batch = best_of(lambda: robot.margins(poses), repeat)
     ms = robot.margins(poses)
     t_cap = best_of(lambda: robot.capacity_margin(poses), 1)
+    t_task = best_of(lambda: robot.margins(poses, wrench_space="task"), 1)
     t_dex = best_of(lambda: robot.dexterity_margin(poses), 1)
     t_kin = best_of(lambda: robot.cable_lengths(poses), repeat)
 
@@ -121,6 +174,7 @@ def main(argv: list[str] | None = None) -> dict:
         "batch_poses": n_batch,
         "batch_margins_poses_per_s": n_batch / t_batch,
         "batch_capacity_only_poses_per_s": n_batch / t_cap,
+        "batch_margins_task_space_poses_per_s": n_batch / t_task,
         "batch_dexterity_only_poses_per_s": n_batch / t_dex,
         "batch_cable_lengths_poses_per_s": n_batch / t_kin,
         "svd_path_share": slow_share,
@@ -133,11 +187,15 @@ def main(argv: list[str] | None = None) -> dict:
         "goal_small_batch_us_per_call": {str(k): v for k, v in SMALL_GOALS.items()},
         "feasible_share": float(ms.wrench_feasible.mean()),
         "python": platform.python_version(), "numpy": np.__version__, "quick": args.quick,
+        "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
     }
+    if args.compare_old is not None:
+        res["compare_old"] = compare_old(args.compare_old.resolve(), poses, args.quick)
     print("| measure | value | goal |")
     print("|---|---|---|")
     print(f"| γC+γD batched (`margins`, N={n_batch}) | {res['batch_margins_poses_per_s']:,.0f} poses/s | ≥ 100,000 |")
     print(f"| γC only batched | {res['batch_capacity_only_poses_per_s']:,.0f} poses/s | |")
+    print(f"| γC (task space) + γD batched | {res['batch_margins_task_space_poses_per_s']:,.0f} poses/s | |")
     print(f"| γD only batched (SVD) | {res['batch_dexterity_only_poses_per_s']:,.0f} poses/s | |")
     print(f"| cable lengths batched | {res['batch_cable_lengths_poses_per_s']:,.0f} poses/s | |")
     print(f"| share of poses on the SVD path | {slow_share:.2%} | |")
@@ -148,6 +206,17 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"| `margins` of {size} poses, one call | {us:.1f} µs ({us / size:.1f} µs/pose) | {goal} |")
     print(f"| Qhull oracle (2^{robot.num_cables} vertices) | {res['qhull_oracle_ms_per_pose']:.1f} ms/pose | |")
     print(f"| max rel. error vs Qhull ({n_qhull} poses) | {err:.1e} | ≤ 1e-9 |")
+    print(f"\nLoad average at the end: {res['load_average']}.")
+    if "compare_old" in res:
+        c = res["compare_old"]
+        print(f"\nSame run, CPU time, interleaved rounds, old = {c['old_dir']}:\n")
+        print("| measure | old | new | new / old |")
+        print("|---|---|---|---|")
+        for key, label in (("single_us", "single pose [µs/call]"), ("16_us", "16 poses [µs/call]"),
+                           ("batched_poses_per_s", "batched [poses/s]")):
+            o, nw = c["old"][key], c["new"][key]
+            print(f"| {label} | {o:,.1f} | {nw:,.1f} | {nw / o:.2f} |")
+        print(f"\nLargest |Δ capacity_raw| old vs new on 5,000 poses: {c['max_abs_capacity_raw_difference']:.1e} N.")
     out = ROOT / "bench" / "results" / "bench_margins.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(res, indent=2) + "\n")

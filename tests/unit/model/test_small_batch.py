@@ -171,3 +171,13 @@ def test_off_centre_mass_in_a_small_batch(robot):
     assert per_pose
     oracle = np.array([qhull_capacity(W[i], task[i], off.t_min, off.t_max) for i in range(5)])
     _close(off.margins(poses).capacity_raw, oracle)
+
+
+def test_fast_and_general_kernels_agree(robot, mixed_poses):
+    """The 8-cable fast kernel (float64 arrays) and the general batched kernel (any m, here forced)
+    give the same margins on the mixed poses, ill-conditioned ones included."""
+    fast = robot.margins(mixed_poses)
+    raw, dex, flat = mg._evaluate_general(robot, mixed_poses, None)
+    np.testing.assert_allclose(fast.capacity_raw, raw, rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(fast.dexterity, dex, rtol=1e-11, atol=1e-14)
+    assert not flat.any()

@@ -24,9 +24,11 @@ Layout
 ------
 :mod:`.reference` — the formulas (Gale-duality facet normals, one SVD per pose), also the home
 of the kernels on W (:func:`hsm_capacity`, :func:`dexterity_of`, :func:`zonotope_facets`);
-:mod:`.batched` — the same formulas with Cholesky algebra for well-conditioned poses. Every
-call goes through :func:`_evaluate`: the batched kernel on chunks of poses, the reference
-kernel for the poses it flags (γD < ``FAST_PATH_MIN_DEXTERITY``).
+:mod:`.batched` — the same formulas with Cholesky algebra for well-conditioned poses, any m and
+either wrench space; :mod:`.fast` — the same algebra specialized to the common case (8 cables,
+full space: the default robot, the planner's calls), with W from one matrix product. Every call
+goes through :func:`_evaluate`: the fast or the batched kernel on chunks of poses, then the
+reference kernel for the poses they flag (γD < ``FAST_PATH_MIN_DEXTERITY``).
 Errors: NaN/inf pose, bad quaternion, wrong shape, a position far outside the frame:
 :class:`cdpr_model.errors.PoseError`; an anchor on its exit point:
 :class:`cdpr_model.robot.SingularPoseError`.
@@ -42,7 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import CdprError
 from ..poses import as_pose_batch
 from .batched import FAST_PATH_MIN_DEXTERITY, batched_kernel, gram_dexterity
-from .small import SMALL_BATCH, small_kernel
+from .fast import FAST_CHUNK, fast_kernel
 from .reference import (CHUNK, FACET_TOLERANCE, GALE_MIN_DEXTERITY, RANK_TOLERANCE, dexterity_of, facet_count,
                         facet_table, hsm_capacity, reference_kernel, zonotope_facets)
 
@@ -53,8 +55,9 @@ if TYPE_CHECKING:  # pragma: no cover
 WRENCH_SPACES = ("full", "task")
 #: Rows of the homogenized wrench [fx, fy, fz, mx/r, my/r, mz/r] in the task space (yaw mode).
 TASK_ROWS = (0, 1, 2, 5)
-#: Largest batch of the fast small-batch kernel (name kept from the former module).
-STACKED_BATCH = SMALL_BATCH
+#: Poses per call of the fast kernel (name kept from the former module, where it was the
+#: largest "small batch").
+STACKED_BATCH = FAST_CHUNK
 
 
 @dataclass(frozen=True)
@@ -100,20 +103,44 @@ def _evaluate(robot: "RobotModel", poses: ArrayLike, wrench_space: str = "full"
     """γC_raw, γD (6-D) and the rank-deficiency flags at ``poses``."""
     rows = task_rows(wrench_space)
     if (rows is None and robot.num_cables == 8 and type(poses) is np.ndarray and poses.dtype == np.float64
-            and poses.shape[-1] == 7 and (poses.ndim == 1 or (poses.ndim == 2 and poses.shape[0] <= SMALL_BATCH))):
-        with np.errstate(all="ignore"):                   # unusual poses give None; flagged ones are redone
-            got = small_kernel(robot, poses.reshape(-1, 7))
+            and poses.shape[-1:] == (7,) and poses.ndim <= 2):
+        got = _evaluate_fast(robot, poses.reshape(-1, 7))
         if got is not None:
-            raw, dex, redo = got
-            flat = np.zeros(raw.shape[0], dtype=bool)
-            if redo.any():
-                idx = np.flatnonzero(redo)
-                p = robot.checked_poses(poses.reshape(-1, 7)[idx])
-                task, per_pose = robot.homogenized_task_wrenches_at(p)
-                tk = task if per_pose else np.broadcast_to(task[None], (idx.size,) + task.shape)
-                raw[idx], dex[idx], flat[idx] = reference_kernel(robot._wrench_matrix(p), tk, robot.t_min,
-                                                                 robot.t_max)
-            return raw, dex, flat
+            return got
+    return _evaluate_general(robot, poses, rows)
+
+
+def _evaluate_fast(robot: "RobotModel", p: NDArray[np.float64]
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]] | None:
+    """The fast kernel chunk by chunk, the reference kernel for the poses it flags; None: use the general path."""
+    n = p.shape[0]
+    if n <= FAST_CHUNK:
+        with np.errstate(all="ignore"):                   # unusual poses give None; flagged ones are redone
+            got = fast_kernel(robot, p)
+        if got is None:
+            return None
+        raw, dex, redo = got
+    else:
+        raw, dex, redo = np.empty(n), np.empty(n), np.empty(n, dtype=bool)
+        with np.errstate(all="ignore"):
+            for lo in range(0, n, FAST_CHUNK):
+                got = fast_kernel(robot, p[lo:lo + FAST_CHUNK])
+                if got is None:
+                    return None
+                raw[lo:lo + FAST_CHUNK], dex[lo:lo + FAST_CHUNK], redo[lo:lo + FAST_CHUNK] = got
+    flat = np.zeros(n, dtype=bool)
+    if redo.any():
+        idx = np.flatnonzero(redo)
+        q = robot.checked_poses(p[idx])
+        task, per_pose = robot.homogenized_task_wrenches_at(q)
+        tk = task if per_pose else np.broadcast_to(task[None], (idx.size,) + task.shape)
+        raw[idx], dex[idx], flat[idx] = reference_kernel(robot._wrench_matrix(q), tk, robot.t_min, robot.t_max)
+    return raw, dex, flat
+
+
+def _evaluate_general(robot: "RobotModel", poses: ArrayLike, rows: tuple[int, ...] | None
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """Any robot and wrench space: the batched kernel on chunks, the reference kernel for flagged poses."""
     p = robot.checked_poses(poses)
     n, m = p.shape[0], robot.num_cables
     tab = facet_table(m, 6 if rows is None else len(rows))
@@ -131,6 +158,7 @@ def _evaluate(robot: "RobotModel", poses: ArrayLike, wrench_space: str = "full"
             r_c, d_c, redo = batched_kernel(Ws, tk, t_min, t_max, tab)
             if rows is not None:                          # γD stays that of the 6-D W
                 d_c = gram_dexterity(W @ W.transpose(0, 2, 1))
+        if rows is not None:
             low = ~(d_c >= FAST_PATH_MIN_DEXTERITY)
             if low.any():
                 d_c[low] = dexterity_of(W[low])

@@ -1,8 +1,11 @@
-"""Fast small-batch kernel: the planner's calls of 1–``SMALL_BATCH`` poses on an 8-cable robot, full wrench space.
+"""Fast kernel for the common case: 8 cables, full wrench space, chunks of up to ``FAST_CHUNK`` poses.
 
-The batched kernel spends most of a small call on per-call overhead (pose validation, rotation
-matrices, cable geometry: ~60 numpy calls before any margin). Here W comes from a single
-matrix product and the margins from about forty numpy calls for all n poses:
+The general batched kernel spends most of a small call on per-call overhead (pose validation,
+rotation matrices, cable geometry: ~60 numpy calls before any margin), and on large batches
+its generic null-space and facet stages cost more than this specialization. Here W comes from a
+single matrix product and the margins from about forty numpy calls for all n poses of a chunk
+(measured: the planner's 16-pose calls at parity with the former private-numpy code, large
+batches ~1.4× the general kernel):
 
 * W as a linear map of the 64 products ``q_a q_b p̄_c`` (p̄ = (x, y, z, 1)), scaled by |q|²,
   which the column normalization removes: ``|q|² v_i = (|q|² R) b_i + (p − a_i) Σ_a q_a²`` and
@@ -12,13 +15,14 @@ matrix product and the margins from about forty numpy calls for all n poses:
 * The algebra of :mod:`.batched` (γD from eigvalsh of W Wᵀ, X = (W Wᵀ)⁻¹ W by Cholesky) with the
   null space (d = 2) spanned by two pivoted columns of the projector Π = I − Wᵀ X: their wedge
   ``c1 ∧ c2 = √μ (n0 ∧ n1)`` (μ the 2 × 2 principal minor of Π on the pivots) gives the
-  Plücker coordinates of an orthonormal basis after one division; the facet stage is
-  :func:`.reference.hsm_from_gale`.
+  Plücker coordinates of an orthonormal basis up to that scale; the facet stage
+  (:func:`_facets`) is :func:`.reference.hsm_from_gale` arranged for fewer calls.
 
 Anything unusual — NaN/inf, a quaternion off unit norm, a cable of zero length, a position far
 outside the frame — returns None and the caller takes the general path, which raises the precise
 error; ill-conditioned poses are flagged for the reference kernel as in :mod:`.batched`.
-test_small_batch pins this kernel to the reference kernel and to Qhull at every batch size.
+test_small_batch pins this kernel to the reference kernel and to Qhull at every batch size, and
+test_capacity_oracle the whole batched path.
 """
 from __future__ import annotations
 
@@ -32,15 +36,15 @@ from numpy.typing import NDArray
 from ..poses import QUATERNION_TOLERANCE
 from ..rotations import rotation_matrices
 from .batched import FAST_PATH_MIN_DEXTERITY
-from .reference import GALE_MIN_DEXTERITY, facet_table, hsm_from_gale, plucker
+from .reference import FACET_TOLERANCE, GALE_MIN_DEXTERITY, facet_table
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import RobotModel
 
 Array = NDArray[np.float64]
 
-#: Largest batch this kernel takes (measured: above ~100–150 poses the batched kernel is as fast).
-SMALL_BATCH = 128
+#: Poses per call of the kernel (measured best for large batches: 64–128; keeps the working set in cache).
+FAST_CHUNK = 128
 #: Up to this many poses the kernel takes one SVD per pose instead of the Cholesky algebra (measured).
 SVD_BATCH = 2
 
@@ -84,11 +88,22 @@ class _Consts:
         qnorm = np.zeros((4, 4, 4))
         qnorm[range(4), range(4), 3] = 1.0                        # Σ_a q_a q_a · 1 = |q|²
         self.H = np.ascontiguousarray(np.hstack([H.reshape(64, 6 * m), qnorm.reshape(64, 1)]))
-        S = self.tab.plucker_subsets
-        self.pair_index = S[:, 0] * m + S[:, 1]                   # Plücker coordinate (a, b) in P (m × m)
+        # Gale vector of facet k, entry t: gsign · pl(subset gather[k, t]); pl(a, b) = P[a, b] for
+        # a < b and −pl = P[b, a], so the sign is a transposition; entries off T read P[0, 0] = 0.
+        S, tab = self.tab.plucker_subsets, self.tab
+        a, b = S[tab.gather, 0], S[tab.gather, 1]                 # (K, m)
+        gidx = np.where(tab.gsign > 0, a * m + b, np.where(tab.gsign < 0, b * m + a, 0))
+        self.gidx = np.ascontiguousarray(gidx.T).ravel()          # (m, K) flat: Gale vectors as columns
+        self.half = 0.5 * (robot.t_max - robot.t_min)
+        self.half_pairs = np.zeros((m * m, len(tab.complements)))  # |P| @ this = (Δ/2) Σ_j |y_j|
+        for k, T in enumerate(tab.complements):
+            for i in range(len(T)):
+                for j in range(i + 1, len(T)):
+                    self.half_pairs[T[i] * m + T[j], k] = self.half
+        self.t_mid = 0.5 * (robot.t_max + robot.t_min)
         self.eye = np.eye(m)
-        self.ones = np.ones((SMALL_BATCH, 1))
-        self.rows = np.arange(SMALL_BATCH)
+        self.ones = np.ones((FAST_CHUNK, 1))
+        self.rows = np.arange(FAST_CHUNK)
         self.task = robot.homogenized_task_wrenches()             # (k, 6)
         # |x_j| ≤ max_abs implies the position is within robot.checked_poses' range; beyond it
         # the general path decides (and raises PoseOutOfRangeError when it is far out).
@@ -100,8 +115,8 @@ class _Consts:
 _cache: "weakref.WeakKeyDictionary[RobotModel, _Consts]" = weakref.WeakKeyDictionary()
 
 
-def small_kernel(robot: "RobotModel", p: Array) -> tuple[Array, Array, NDArray[np.bool_]] | None:
-    """γC_raw, γD and a redo flag for float64 poses ``p (n, 7)`` (not validated), n ≤ SMALL_BATCH.
+def fast_kernel(robot: "RobotModel", p: Array) -> tuple[Array, Array, NDArray[np.bool_]] | None:
+    """γC_raw, γD and a redo flag for float64 poses ``p (n, 7)`` (not validated), n ≤ FAST_CHUNK.
 
     None: something unusual (see the module doc); the caller takes the general path.
     Run under ``np.errstate(all="ignore")``.
@@ -115,23 +130,21 @@ def small_kernel(robot: "RobotModel", p: Array) -> tuple[Array, Array, NDArray[n
     feat = (q[:, :, None, None] * (q[:, :, None] * pbar[:, None, :])[:, None]).reshape(n, 64)
     out = feat @ cst.H
     W = out[:, :48].reshape(n, 6, 8)                              # |q|² W, columns not normalized
-    l2 = np.einsum("nim,nim->nm", W[:, :3], W[:, :3])             # |q|⁴ l_i²
+    W3 = W[:, :3]
+    l2 = np.add.reduce(W3 * W3, axis=1)                           # |q|⁴ l_i²
     if not (float(_max(np.abs(np.sqrt(out[:, 48]) - 1.0), axis=None)) <= QUATERNION_TOLERANCE
             and float(_max(np.abs(p[:, :3]), axis=None)) <= cst.max_abs
             and math.isfinite(float(np.add.reduce(l2, axis=None)))
             and float(_min(l2, axis=None)) >= cst.min_l2):
         return None
     W = W / np.sqrt(l2)[:, None, :]
-    if robot._pose_dependent_task:  # type: ignore[attr-defined]
-        task = robot.homogenized_task_wrenches_at(p)[0]
-    else:
-        task = np.broadcast_to(cst.task, (n,) + cst.task.shape)
     if n <= SVD_BATCH:
         # One SVD per pose is cheaper than eigvalsh + cholesky + inv for a pose or two.
         U, sv, Vt = np.linalg.svd(W, full_matrices=True)
         dex = sv[:, 5] / sv[:, 0]
         X = (U / sv[:, None, :]) @ Vt[:, :6, :]
-        raw = hsm_from_gale(plucker(Vt[:, 6:, :], cst.tab), X, W, task, cst.tab, robot.t_min, robot.t_max)
+        P = Vt[:, 6, :, None] * Vt[:, 7, None, :]                  # orthonormal null basis: μ = 1
+        raw = _facets(robot, cst, p, (P - P.transpose(0, 2, 1)).reshape(n, 64), X, np.ones(n))
         return raw, dex, ~(dex >= GALE_MIN_DEXTERITY) | ~np.isfinite(raw)
     J = W.transpose(0, 2, 1).copy()                               # contiguous operands keep matmul on BLAS
     G = W @ J
@@ -141,8 +154,7 @@ def small_kernel(robot: "RobotModel", p: Array) -> tuple[Array, Array, NDArray[n
         return None
     dex = np.sqrt(np.maximum(ev[:, 0], 0.0) / ev[:, 5])
     ok = dex >= FAST_PATH_MIN_DEXTERITY
-    good = bool(ok.all())
-    if not good:
+    if not ok.all():
         G = np.where(ok[:, None, None], G, np.eye(6))             # keeps cholesky from raising
     Li = np.linalg.inv(np.linalg.cholesky(G))
     X = Li.transpose(0, 2, 1).copy() @ (Li @ W)                   # (W Wᵀ)⁻¹ W
@@ -154,8 +166,31 @@ def small_kernel(robot: "RobotModel", p: Array) -> tuple[Array, Array, NDArray[n
     minor = diag * diag[rows, j1][:, None] - c1 * c1              # 2 × 2 principal minors with j1
     j2 = np.argmax(minor, axis=1)
     P = c1[:, :, None] * Pi[rows, j2][:, None, :]
-    P = (P - P.transpose(0, 2, 1)).reshape(n, 64)
-    pl = P.take(cst.pair_index, axis=1) / np.sqrt(minor[rows, j2])[:, None]
-    raw = hsm_from_gale(pl, X, W, task, cst.tab, robot.t_min, robot.t_max)
-    redo = ~ok | ~np.isfinite(raw)
-    return raw, dex, redo
+    raw = _facets(robot, cst, p, (P - P.transpose(0, 2, 1)).reshape(n, 64), X, np.sqrt(minor[rows, j2]))
+    return raw, dex, ~ok | ~np.isfinite(raw)
+
+
+def _facets(robot: "RobotModel", cst: _Consts, p: Array, P: Array, X: Array, scale: Array) -> Array:
+    """γC_raw from ``P (n, 64)`` = scale · (Plücker coordinates of an orthonormal null basis) at a·m + b.
+
+    The formulas of :func:`.reference.hsm_from_gale`, arranged for few calls: the Gale vectors
+    as columns gathered straight from the antisymmetric P (signs by transposition), Σ|y| as one
+    product, and the normals ``n = X y`` together with ``y·(t_mid 1 − τ) = n·(c − w_e)`` (τ the
+    minimum-norm tensions of w_e) as another. Every term is linear in y, so the scale cancels
+    except in the degeneracy test.
+    """
+    n = P.shape[0]
+    Y = P.take(cst.gidx, axis=1).reshape(n, 8, -1)                # (n, m, K)
+    h = np.abs(P) @ cst.half_pairs                                # (Δ/2) Σ_j |y_j|
+    if robot._pose_dependent_task:  # type: ignore[attr-defined]
+        tw = robot.homogenized_task_wrenches_at(p)[0] @ X         # (n, k, m) = τᵀ
+    else:
+        tw = cst.task @ X
+    ZE = np.concatenate((X, cst.t_mid - tw), axis=1) @ Y          # (n, 6 + k, K)
+    qn = np.add.reduce(ZE[:, :6] * ZE[:, :6], axis=1)
+    num = h[:, None, :] - np.abs(ZE[:, 6:])
+    tol = FACET_TOLERANCE * cst.half
+    if not float(_min(h, axis=None)) >= tol * float(_min(scale)):
+        degenerate = h < tol * scale[:, None]
+        num[np.broadcast_to(degenerate[:, None, :], num.shape)] = np.inf
+    return _min((num / np.sqrt(qn)[:, None, :]).reshape(n, -1), axis=1)
