@@ -42,7 +42,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import CdprError
-from ..poses import as_pose_batch
 from .batched import FAST_PATH_MIN_DEXTERITY, batched_kernel, gram_dexterity
 from .fast import FAST_CHUNK, fast_kernel
 from .reference import (CHUNK, FACET_TOLERANCE, GALE_MIN_DEXTERITY, RANK_TOLERANCE, dexterity_of, facet_count,
@@ -180,10 +179,10 @@ def capacity_margin(robot: "RobotModel", poses: ArrayLike, normalized: bool = Tr
 
 def dexterity_margin(robot: "RobotModel", poses: ArrayLike) -> NDArray[np.float64]:
     """γD = 1/κ(J), J = Wᵀ (homogenized, 6-D) at poses ``(7,)``/``(N, 7)`` → ``(N,)`` in [0, 1]."""
-    p = as_pose_batch(poses)
+    p = robot.checked_poses(poses)
     out = np.empty(p.shape[0])
     for lo in range(0, p.shape[0], CHUNK):
-        out[lo:lo + CHUNK] = dexterity_of(robot.wrench_matrix(p[lo:lo + CHUNK]))
+        out[lo:lo + CHUNK] = dexterity_of(robot._wrench_matrix(p[lo:lo + CHUNK]))
     return out
 
 
