@@ -12,7 +12,9 @@ batches ~1.4× the general kernel):
   ``|q|² (R b_i × v_i) = (|q|² R) b_i × (p − a_i)``, with ``|q|² R(q/|q|)`` a quadratic form in q.
   Its coefficients are read off :func:`cdpr_model.rotations.rotation_matrices` by polarization
   (no second quaternion formula). One more column gives |q|² for the unit-norm check.
-* The algebra of :mod:`.batched` (γD from eigvalsh of W Wᵀ, X = (W Wᵀ)⁻¹ W by Cholesky) with the
+* The algebra of :mod:`.batched` (γD from eigvalsh of W Wᵀ), except ``X = (W Wᵀ)⁻¹ W`` by one
+  LU solve (fewer calls than Cholesky + inverse; relative error ≲ ε/γD² ≤ 2e-12 on the poses it
+  keeps, γD ≥ ``FAST_PATH_MIN_DEXTERITY``), with the
   null space (d = 2) spanned by two pivoted columns of the projector Π = I − Wᵀ X: their wedge
   ``c1 ∧ c2 = √μ (n0 ∧ n1)`` (μ the 2 × 2 principal minor of Π on the pivots) gives the
   Plücker coordinates of an orthonormal basis up to that scale; the facet stage
@@ -45,7 +47,7 @@ Array = NDArray[np.float64]
 
 #: Poses per call of the kernel (measured best for large batches: 64–128; keeps the working set in cache).
 FAST_CHUNK = 128
-#: Up to this many poses the kernel takes one SVD per pose instead of the Cholesky algebra (measured).
+#: Up to this many poses the kernel takes one SVD per pose instead of eigvalsh + solve (measured).
 SVD_BATCH = 2
 
 _max, _min = np.maximum.reduce, np.minimum.reduce
@@ -139,7 +141,7 @@ def fast_kernel(robot: "RobotModel", p: Array) -> tuple[Array, Array, NDArray[np
         return None
     W = W / np.sqrt(l2)[:, None, :]
     if n <= SVD_BATCH:
-        # One SVD per pose is cheaper than eigvalsh + cholesky + inv for a pose or two.
+        # One SVD per pose is cheaper than eigvalsh + solve and the projector for a pose or two.
         U, sv, Vt = np.linalg.svd(W, full_matrices=True)
         dex = sv[:, 5] / sv[:, 0]
         X = (U / sv[:, None, :]) @ Vt[:, :6, :]
@@ -155,9 +157,8 @@ def fast_kernel(robot: "RobotModel", p: Array) -> tuple[Array, Array, NDArray[np
     dex = np.sqrt(np.maximum(ev[:, 0], 0.0) / ev[:, 5])
     ok = dex >= FAST_PATH_MIN_DEXTERITY
     if not ok.all():
-        G = np.where(ok[:, None, None], G, np.eye(6))             # keeps cholesky from raising
-    Li = np.linalg.inv(np.linalg.cholesky(G))
-    X = Li.transpose(0, 2, 1).copy() @ (Li @ W)                   # (W Wᵀ)⁻¹ W
+        G = np.where(ok[:, None, None], G, np.eye(6))             # keeps solve from raising
+    X = np.linalg.solve(G, W)                                     # (W Wᵀ)⁻¹ W (LU: one LAPACK call)
     Pi = cst.eye - J @ X
     rows = cst.rows[:n]
     diag = Pi.diagonal(axis1=1, axis2=2)
