@@ -313,7 +313,7 @@ class RobotModel:
         p = as_pose_batch(poses)
         limit = self.position_limit
         out = np.maximum(self.frame_min - p[:, :3], p[:, :3] - self.frame_max).max(axis=1)
-        if not out.max() <= limit:
+        if out.size and not out.max() <= limit:
             i = int(np.argmax(out))
             raise PoseOutOfRangeError(
                 f"pose {i}: position {p[i, :3].tolist()} is far outside the frame "
@@ -334,7 +334,7 @@ class RobotModel:
         rb = rotation_matrices(p[:, 3:]) @ self._anchors_t                # R b_i
         vec = rb + (p[:, :3, None] - self._exits_t)
         lengths = np.sqrt(np.einsum("nim,nim->nm", vec, vec))
-        if not lengths.min() >= MIN_CABLE_LENGTH:
+        if lengths.size and not lengths.min() >= MIN_CABLE_LENGTH:
             n, i = np.argwhere(~(lengths >= MIN_CABLE_LENGTH))[0]
             raise SingularPoseError(
                 f"pose {int(n)}: anchor B_{int(i) + 1} coincides with exit point A_{int(i) + 1}; "

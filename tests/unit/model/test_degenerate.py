@@ -121,3 +121,13 @@ def test_kernel_input_errors():
         mg.hsm_capacity(np.ones((6, 8)), np.zeros(6), 86, 1)
     with pytest.raises(CdprError, match="NaN"):
         mg.hsm_capacity(np.ones((6, 8)), [0, 0, np.nan, 0, 0, 0], 1, 86)
+
+
+def test_empty_batches_give_empty_results(robot):
+    empty = np.zeros((0, 7))
+    for ws in ("full", "task"):
+        ms = robot.margins(empty, wrench_space=ws)
+        assert len(ms) == 0 and ms.capacity.shape == ms.dexterity.shape == (0,)
+    assert robot.capacity_margin(empty).shape == (0,) and robot.dexterity_margin(empty).shape == (0,)
+    assert robot.cable_lengths(empty).shape == (0, robot.num_cables)
+    assert robot.wrench_matrix(empty).shape == (0, 6, robot.num_cables)

@@ -113,6 +113,8 @@ def _evaluate_fast(robot: "RobotModel", p: NDArray[np.float64]
                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]] | None:
     """The fast kernel chunk by chunk, the reference kernel for the poses it flags; None: use the general path."""
     n = p.shape[0]
+    if n == 0:
+        return None
     if n <= FAST_CHUNK:
         with np.errstate(all="ignore"):                   # unusual poses give None; flagged ones are redone
             got = fast_kernel(robot, p)
