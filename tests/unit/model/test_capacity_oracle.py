@@ -128,3 +128,18 @@ def test_zonotope_facets_match_hull():
         assert match.any()
         np.testing.assert_allclose(b[match], -eq[6], rtol=1e-9, atol=1e-9)
     assert np.all(corners @ A.T <= b + 1e-9)
+
+
+def test_task_space_capacity_equals_qhull(oracle_results):
+    """wrench_space="task": the same poses against Qhull of the 2^m vertices projected on (fx, fy, fz, mz)."""
+    rows = list(mg.TASK_ROWS)
+    signs = []
+    for m, kind, robot, poses, W, oracle, batch, single in oracle_results:
+        tasks = robot.homogenized_task_wrenches()[:, rows]
+        want = np.array([qhull_capacity(w[rows], tasks, robot.t_min, robot.t_max) for w in W])
+        got = robot.margins(poses, wrench_space="task").capacity_raw
+        err = np.abs(got - want) / np.maximum(np.abs(want), 1.0)
+        assert err.max() <= REL, (m, kind, int(err.argmax()), got[err.argmax()], want[err.argmax()])
+        signs.append(np.sign(want))
+    signs = np.concatenate(signs)
+    assert (signs > 0).sum() >= 60 and (signs < 0).sum() >= 20
