@@ -1,10 +1,11 @@
-"""The small-batch path of the margins (2..STACKED_BATCH poses, m = 8) against independent oracles.
+"""The fast kernel of the margins (m = 8, chunks of STACKED_BATCH poses) against independent oracles.
 
 γC: the Qhull facets of all 2^8 zonotope vertices (a few poses; 0.08 s each) and, for many
 poses, the LP-free SVD kernel ``hsm_capacity`` on ``wrench_matrix`` (itself checked against
-Qhull in test_capacity_oracle). γD: 1/cond(Wᵀ) from numpy's SVD. Every batch size routes
-through a different path (single pose, SVD, stacked, structure-of-arrays); a pose's margins
-must not depend on which one, nor on the other poses of its batch.
+Qhull in test_capacity_oracle). γD: 1/cond(Wᵀ) from numpy's SVD. Batch sizes take different
+branches (one SVD per pose for 1–2 poses, eigvalsh + solve above, several chunks above
+STACKED_BATCH, the reference kernel for ill-conditioned poses, the general kernel for other
+array types); a pose's margins must not depend on which one, nor on the other poses of its batch.
 """
 from __future__ import annotations
 
@@ -79,7 +80,7 @@ def test_small_batch_equals_qhull(robot, mixed_poses):
 
 
 def test_a_pose_does_not_depend_on_its_batch(robot, mixed_poses):
-    """Alone, in a batch of 16 (stacked), of 8 (SVD) or of 200 (structure of arrays): the same margins."""
+    """Alone, in a batch of 16, 8, 40 or 2, or in the whole 203: the same margins."""
     full = robot.margins(mixed_poses)
     for lo, n in ((0, 16), (16, 8), (24, 40), (100, 2)):
         part = robot.margins(mixed_poses[lo:lo + n])
