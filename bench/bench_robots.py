@@ -76,6 +76,36 @@ def plans(robot, scenario: str, seeds: list[int]) -> list[dict]:
     return rows
 
 
+def pulley_effect(seeds: list[int]) -> list[dict]:
+    """CAROCA planned on point exits, evaluated on its 45 mm swivelling pulleys (CASPR's set):
+    what the model the planner ignores changes along the same path (the paper's §V-B gap)."""
+    from cdpr_planner import AfgRrtStar, PlannerConfig
+    from cdpr_model.pulleys import Pulleys
+    robot = load_robot("caroca")
+    with_p = robot.with_pulleys(Pulleys.build(robot.exit_points, [0.0, 0.0, 1.0], 0.045))
+    scene = Scene.load("caroca_empty", robot)
+    rows = []
+    print("\n| CAROCA seed | mean γC point / pulleys | min γC point / pulleys | mean γD point / pulleys | "
+          "cable length difference [mm] min–max |")
+    print("|---|---|---|---|---|")
+    for seed in seeds:
+        res = AfgRrtStar(robot, scene, PlannerConfig()).plan(scene.start, scene.goal, seed=seed, time_limit=60.0)
+        if not res.success:
+            continue
+        p = res.smoothed_path
+        a, b = robot.margins(p), with_p.margins(p)
+        dl = (with_p.cable_lengths(p) - robot.cable_lengths(p)) * 1e3
+        row = {"seed": seed, "mean_capacity": [float(a.capacity.mean()), float(b.capacity.mean())],
+               "min_capacity": [float(a.capacity.min()), float(b.capacity.min())],
+               "mean_dexterity": [float(a.dexterity.mean()), float(b.dexterity.mean())],
+               "length_difference_mm": [float(dl.min()), float(dl.max())]}
+        rows.append(row)
+        print(f"| {seed} | {row['mean_capacity'][0]:.4f} / {row['mean_capacity'][1]:.4f} | "
+              f"{row['min_capacity'][0]:.4f} / {row['min_capacity'][1]:.4f} | "
+              f"{row['mean_dexterity'][0]:.4f} / {row['mean_dexterity'][1]:.4f} | {dl.min():.1f}–{dl.max():.1f} |")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -104,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {name} | {robot.num_cables} | {rate:,.0f} | {rate / ref:.2f} | {share:.2f} | {len(ok)}/{len(rows)} | "
               f"{med:.2f} | {avg('length_m'):.2f} | {avg('mean_capacity'):.3f} | {avg('mean_capacity_raw'):.1f} | "
               f"{avg('mean_dexterity'):.3f} |")
+    out["pulleys"] = pulley_effect(seeds)
     print(f"\nload average (1 min) at start: {load:.2f}; Python {out['python']}")
     dest = ROOT / "bench" / "results"
     dest.mkdir(parents=True, exist_ok=True)

@@ -8,7 +8,8 @@
 # commented "Small Platform" (30 kg, inertia diag(1.078, 0.82, 1.341) kg m^2), whose centre of
 # mass (0, 0, -0.0738) m is given relative to the joint frame = our P.
 # tension.min: CASPR gives 0 N; we keep 1 % of t_max (10 N) so that a "feasible" cable is taut.
-# CASPR also has a "with_rotating_pulleys" set: swivelling exit pulleys of radius 45 mm.
+# CASPR also has a "with_rotating_pulleys" set: swivelling exit pulleys of radius 45 mm about
+# the vertical (the `pulleys:` section below; off by default, see docs/robot_model.md).
 # Cable speed/acceleration limits: ours (conservative defaults).
 name: caroca
 frame:
@@ -47,6 +48,10 @@ cable:
   radius: 0.002          # for collision checks [m]
   max_speed: 0.5         # per cable [m/s]
   max_acceleration: 1.0  # per cable [m/s^2]
+pulleys:                # swivelling exit pulleys (cdpr_model.pulleys); entry points = exit_points
+  radius: 0.045          # [m]
+  axis: [0.0, 0.0, 1.0]  # direction of travel of the cable into the pulley (CASPR cable_entry_vector)
+  enabled: false         # the simulator does not model pulleys yet: plan on point exits
 gravity: 9.81
 characteristic_length: null   # by isotropy at the reference pose (docs/robot_model.md)
 reference_pose: null          # frame centre at mid height, identity orientation

@@ -12,7 +12,7 @@ with equilibrium (eq. 2) ``W t = w_e``, ``w_e`` the external (here: gravity) wre
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +24,7 @@ from . import margins as _margins  # one way: margins never imports robot
 from .errors import CdprError, ConfigError, PoseError, PoseOutOfRangeError
 from .paths import config_path, read_yaml
 from .poses import as_pose_batch
+from .pulleys import Pulleys
 from .rotations import rotation_matrices
 
 #: Cable shorter than this [m] is a degenerate configuration (anchor at its exit point).
@@ -108,6 +109,8 @@ class RobotModel:
     #: Task wrench polytope vertices (k, 6) in raw units [N, N m]; None = the platform's weight.
     task_wrench_vertices: NDArray[np.float64] | None = None
     source: str = "<memory>"
+    #: Swivelling exit pulleys (entry points = ``exit_points``); None = point exits (the paper's model).
+    pulleys: Pulleys | None = None
 
     def __post_init__(self) -> None:
         src = self.source
@@ -179,6 +182,10 @@ class RobotModel:
         elif not (math.isfinite(r) and r > 0):
             raise ConfigError(f"{src}: field 'characteristic_length' must be positive, got {r}")
         object.__setattr__(self, "_r", float(r))
+        if self.pulleys is not None:
+            if not isinstance(self.pulleys, Pulleys) or self.pulleys.entry_points.shape != (m, 3) \
+                    or not np.array_equal(self.pulleys.entry_points, self.exit_points):
+                raise ConfigError(f"{src}: field 'pulleys' must describe the m exit points' pulleys")
         object.__setattr__(self, "_anchors_t", np.ascontiguousarray(self.anchor_points.T))
         object.__setattr__(self, "_exits_t", np.ascontiguousarray(self.exit_points.T))
 
@@ -218,6 +225,7 @@ class RobotModel:
                else np.zeros(3))
         fmin = _array(frame, "min", (3,), src + ": frame") if "min" in frame else exit_points.min(axis=0) * 0
         fmax = _array(frame, "max", (3,), src + ": frame") if "max" in frame else exit_points.max(axis=0)
+        pulleys = _pulleys(doc.get("pulleys"), exit_points, src)
         tw = doc.get("task_wrenches")
         task = None if tw is None else _array(doc, "task_wrenches", (None, 6), src)
         r = doc.get("characteristic_length")
@@ -243,7 +251,12 @@ class RobotModel:
                                                                           "characteristic_length", src),
             task_wrench_vertices=task,
             source=src,
+            pulleys=pulleys,
         )
+
+    def with_pulleys(self, pulleys: Pulleys | None) -> "RobotModel":
+        """The same robot with the given exit pulleys (None: point exits, the paper's model)."""
+        return replace(self, pulleys=pulleys)
 
     @classmethod
     def default(cls) -> "RobotModel":
@@ -327,11 +340,20 @@ class RobotModel:
         return p[:, None, :3] + np.einsum("nij,mj->nmi", rot, self.anchor_points)
 
     def _cable_geometry(self, p: NDArray[np.float64]):
-        """R b_i, cable vectors A_i → B_i (both ``(N, 3, m)``, component-major) and lengths ``(N, m)``.
+        """R b_i, the straight cable spans A_i → B_i (both ``(N, 3, m)``, component-major), the
+        cable lengths ``(N, m)`` and the span lengths ``(N, m)``.
 
+        With pulleys the span starts at the moving leaving point C_i and the length adds the
+        wrapped arc (:mod:`cdpr_model.pulleys`); without, spans and lengths are the same.
         ``p``: poses from :meth:`checked_poses`.
         """
         rb = rotation_matrices(p[:, 3:]) @ self._anchors_t                # R b_i
+        if self.pulleys is not None:
+            try:
+                geo = self.pulleys.geometry((rb + p[:, :3, None]).transpose(0, 2, 1))
+            except CdprError as exc:
+                raise SingularPoseError(str(exc)) from None
+            return rb, np.ascontiguousarray(geo.vectors.transpose(0, 2, 1)), geo.lengths, geo.spans
         vec = rb + (p[:, :3, None] - self._exits_t)
         lengths = np.sqrt(np.einsum("nim,nim->nm", vec, vec))
         if lengths.size and not lengths.min() >= MIN_CABLE_LENGTH:
@@ -339,16 +361,16 @@ class RobotModel:
             raise SingularPoseError(
                 f"pose {int(n)}: anchor B_{int(i) + 1} coincides with exit point A_{int(i) + 1}; "
                 "cable direction undefined")
-        return rb, vec, lengths
+        return rb, vec, lengths, lengths
 
     def cable_lengths(self, poses: ArrayLike) -> NDArray[np.float64]:
         """Cable lengths l_i [m] by loop closure (eq. 1): ``(N, m)``."""
         return self._cable_geometry(self.checked_poses(poses))[2]
 
     def cable_directions(self, poses: ArrayLike) -> NDArray[np.float64]:
-        """Unit vectors u_i from A_i to B_i in F_b: ``(N, m, 3)``."""
-        _, vec, lengths = self._cable_geometry(self.checked_poses(poses))
-        return (vec / lengths[:, None, :]).transpose(0, 2, 1)
+        """Unit vectors u_i from A_i (with pulleys: the leaving point C_i) to B_i in F_b: ``(N, m, 3)``."""
+        _, vec, _, spans = self._cable_geometry(self.checked_poses(poses))
+        return (vec / spans[:, None, :]).transpose(0, 2, 1)
 
     def wrench_matrix(self, poses: ArrayLike, *, homogenized: bool = True) -> NDArray[np.float64]:
         """Wrench matrix W (eq. 3): ``(N, 6, m)``; moment rows divided by r when ``homogenized``."""
@@ -356,9 +378,9 @@ class RobotModel:
 
     def _wrench_matrix(self, p: NDArray[np.float64], homogenized: bool = True) -> NDArray[np.float64]:
         """:meth:`wrench_matrix` of poses already through :meth:`checked_poses`."""
-        rb, vec, lengths = self._cable_geometry(p)
+        rb, vec, _, spans = self._cable_geometry(p)
         W = np.empty((vec.shape[0], 6, vec.shape[2]))
-        u = np.divide(vec, lengths[:, None, :], out=W[:, :3])
+        u = np.divide(vec, spans[:, None, :], out=W[:, :3])
         # (R b_i) × u_i, component by component
         mom = rb[:, _YZX] * u[:, _ZXY] - rb[:, _ZXY] * u[:, _YZX]
         if homogenized:
@@ -388,6 +410,24 @@ class RobotModel:
     def margins(self, poses: ArrayLike, wrench_space: str = "full") -> "_margins.MarginSet":
         """γC (normalized and raw) and γD at once, sharing the wrench matrices."""
         return _margins.margins(self, poses, wrench_space=wrench_space)
+
+
+def _pulleys(doc: Any, exit_points: NDArray[np.float64], src: str) -> Pulleys | None:
+    """The optional ``pulleys:`` section: ``{radius: ρ | [ρ_i], axis: [x, y, z] | [[...], ...],
+    enabled: true}``; the entry points are the exit points. None when absent or not enabled."""
+    if doc is None:
+        return None
+    if not isinstance(doc, dict) or set(doc) - {"radius", "axis", "enabled"} or "radius" not in doc:
+        raise ConfigError(f"{src}: field 'pulleys' must be a mapping with 'radius' and optional 'axis', 'enabled'")
+    if not bool(doc.get("enabled", True)):
+        return None
+    m = exit_points.shape[0]
+    try:
+        radius = np.broadcast_to(np.asarray(doc["radius"], dtype=np.float64), (m,))
+        axis = np.broadcast_to(np.asarray(doc.get("axis", [0.0, 0.0, 1.0]), dtype=np.float64), (m, 3))
+        return Pulleys.build(exit_points, axis, radius)
+    except (ValueError, TypeError, CdprError) as exc:
+        raise ConfigError(f"{src}: field 'pulleys': {exc}") from None
 
 
 def characteristic_length_by_isotropy(exit_points: NDArray[np.float64], anchor_points: NDArray[np.float64],

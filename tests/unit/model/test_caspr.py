@@ -140,6 +140,11 @@ def test_pulley_cable_sets_and_conservative_bounds(tmp_path):
     cm = read_caspr(bodies, cable_set="pulleys")
     assert len(cm.pulleys) == 8 and cm.pulleys[3].radius == 0.05 and cm.pulleys[3].cable == 3
     np.testing.assert_allclose(cm.robot().exit_points, EXITS)
+    pul = cm.robot().pulleys                          # the robot plans on the pulley kinematics
+    np.testing.assert_allclose(pul.radii, 0.05) and np.testing.assert_allclose(pul.axes, np.tile([0, 0, 1.0], (8, 1)))
+    plain = read_caspr(bodies.parent / "t_bodies.xml", cable_set="pulleys").robot().with_pulleys(None)
+    pose = np.array([0.1, -0.2, 1.0, 0, 0, 0, 1.0])
+    assert np.all(cm.robot().cable_lengths(pose) > plain.cable_lengths(pose))
     assert cm.robot().t_max == 400.0 and "differ" in cm.description["notes"][0]
 
 

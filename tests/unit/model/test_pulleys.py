@@ -100,3 +100,62 @@ def test_degenerate_anchor_positions_are_clear_errors():
         Pulleys.build(np.zeros((8, 3)), [0.0, 0.0, 0.0], 0.05)
     with pytest.raises(CdprError):
         Pulleys.build(np.zeros((8, 3)), [0.0, 0.0, 1.0], -0.05)
+
+
+def _robot_with_pulleys(radius=0.045):
+    robot = load_robot("caroca")
+    return robot.with_pulleys(Pulleys.build(robot.exit_points, [0.0, 0.0, 1.0], radius))
+
+
+def test_robot_model_with_pulleys_uses_the_wrapped_lengths_and_moving_exits():
+    robot = _robot_with_pulleys()
+    point = load_robot("caroca")
+    assert point.pulleys is None and robot.pulleys is not None
+    rng = np.random.default_rng(2)
+    poses = np.zeros((30, 7))
+    poses[:, :3] = rng.uniform([-0.8, -2.0, 0.4], [0.8, 2.0, 2.2], (30, 3))
+    yaw = rng.uniform(-0.3, 0.3, 30)
+    poses[:, 5], poses[:, 6] = np.sin(yaw / 2), np.cos(yaw / 2)
+    geo = robot.pulleys.geometry(point.anchor_positions(poses))
+    np.testing.assert_allclose(robot.cable_lengths(poses), geo.lengths, atol=1e-12)
+    u = robot.cable_directions(poses)
+    np.testing.assert_allclose(u, geo.vectors / geo.spans[..., None], atol=1e-12)
+    # Jacobian rows are the derivatives of the (wrapped) lengths: J = W^T, raw units
+    J = robot.wrench_matrix(poses, homogenized=False).transpose(0, 2, 1)
+    h = 1e-6
+    for k in range(3):
+        dp = np.zeros(7)
+        dp[k] = h
+        fd = (robot.cable_lengths(poses + dp) - robot.cable_lengths(poses - dp)) / (2 * h)
+        np.testing.assert_allclose(fd, J[:, :, k], atol=1e-7)
+    # a rotation about z by ±h
+    def yawed(s):
+        out = poses.copy()
+        out[:, 5], out[:, 6] = np.sin((yaw + s) / 2), np.cos((yaw + s) / 2)
+        return out
+    fd = (robot.cable_lengths(yawed(h)) - robot.cable_lengths(yawed(-h))) / (2 * h)
+    np.testing.assert_allclose(fd, J[:, :, 5], atol=1e-7)
+    # the margins use the pulley W (the fast 8-cable kernel is bypassed): HSM on W from the model
+    from cdpr_model.margins import hsm_capacity
+    W = robot.wrench_matrix(poses[:5])
+    direct = hsm_capacity(W, robot.homogenized_task_wrenches(), robot.t_min, robot.t_max)
+    np.testing.assert_allclose(robot.margins(poses[:5]).capacity_raw, direct, rtol=1e-9, atol=1e-9)
+    assert not np.allclose(point.margins(poses[:5]).capacity_raw, direct, rtol=1e-6)
+
+
+def test_pulley_section_of_a_robot_file(tmp_path):
+    import yaml
+    from cdpr_model import ConfigError, RobotModel
+    from cdpr_model.paths import config_path
+    doc = yaml.safe_load(config_path("robot", "caroca.yaml").read_text())
+    assert doc["pulleys"]["enabled"] is False and RobotModel.from_dict(doc).pulleys is None
+    doc["pulleys"]["enabled"] = True
+    robot = RobotModel.from_dict(doc)
+    np.testing.assert_allclose(robot.pulleys.radii, 0.045)
+    np.testing.assert_allclose(robot.pulleys.axes, np.tile([0.0, 0.0, 1.0], (8, 1)))
+    doc["pulleys"]["radius"] = [0.05] * 7
+    with pytest.raises(ConfigError, match="pulleys"):
+        RobotModel.from_dict(doc)
+    doc["pulleys"] = {"radius": 0.05, "colour": "red"}
+    with pytest.raises(ConfigError, match="pulleys"):
+        RobotModel.from_dict(doc)

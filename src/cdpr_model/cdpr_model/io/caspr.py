@@ -16,8 +16,9 @@ GitHub) describes a robot with two XML files:
 This reader supports the spatial single-rigid-body models (SCDM, one ``link_rigid`` with a
 6-DoF joint such as ``SPATIAL_EULER_XYZ`` / ``SPATIAL_QUATERNION``, parent 0 at the origin),
 ideal straight cables from the base to the platform, and, for cable sets with
-``<base_rotating_pulley>`` exit points, the pulley's fixed location as the exit point (the
-pulley radius and axis are reported in :attr:`CasprModel.pulleys`). Anything else — several
+``<base_rotating_pulley>`` exit points, swivelling exit pulleys (:mod:`cdpr_model.pulleys`:
+the fixed location is the entry point D_i = our exit point, ``cable_entry_vector`` the axis,
+``pulley_radius`` ρ_i; also listed in :attr:`CasprModel.pulleys`). Anything else — several
 links, cables routed through intermediate links, joints with fewer DoF, cable types other
 than ``cable_ideal`` — is a :class:`~cdpr_model.errors.ConfigError` that says what is not
 supported.
@@ -274,6 +275,10 @@ def read_caspr(bodies: str | Path, cables: str | Path | None = None, *, cable_se
                      "center_of_mass": com.tolist()},
         "tension": {"min": float(fmin.max()), "max": float(fmax.min())},
     }
+    if pulleys:
+        if len(pulleys) != exits.shape[0]:
+            raise ConfigError(f"{cables}: cable set {set_id!r} mixes pulley and point exits; not supported")
+        desc["pulleys"] = {"radius": [p.radius for p in pulleys], "axis": [p.entry_vector.tolist() for p in pulleys]}
     if notes:
         desc["notes"] = notes
     for key, val in (overrides or {}).items():

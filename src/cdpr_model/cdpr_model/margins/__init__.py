@@ -101,7 +101,7 @@ def _evaluate(robot: "RobotModel", poses: ArrayLike, wrench_space: str = "full"
               ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """γC_raw, γD (6-D) and the rank-deficiency flags at ``poses``."""
     rows = task_rows(wrench_space)
-    if (rows is None and robot.num_cables == 8 and type(poses) is np.ndarray and poses.dtype == np.float64
+    if (rows is None and robot.num_cables == 8 and robot.pulleys is None and type(poses) is np.ndarray and poses.dtype == np.float64
             and poses.shape[-1:] == (7,) and poses.ndim <= 2):
         got = _evaluate_fast(robot, poses.reshape(-1, 7))
         if got is not None:
