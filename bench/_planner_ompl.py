@@ -14,7 +14,7 @@ model and checks, our margin cost; only the search differs.
   slerp motions, so it calls `Scene.motion_valid_batch` on those pieces, plus γC ≥ threshold at
   `edge_resolution` (1 cm) along it — exactly the checks AFG-RRT* makes on an edge.
 * **Objective**: an `ob.OptimizationObjective` subclass: `motionCost` = our edge cost
-  (`cdpr_planner.Objective`: ∫(γ_max − γ) ds + η L on the same 1 cm samples, cached per edge),
+  (`cdpr_planner.make_objective`: ∫(γ_max − γ) ds + η L on the same 1 cm samples, cached per edge),
   `stateCost` = γ_max − γ (deficit rate), `motionCostHeuristic` = η·d (our admissible bound).
   The cost threshold is +inf: **first-solution mode**, plus a termination condition that
   polls `bestCost()` (exactSolnPlannerTerminationCondition does not stop RRTstar/BITstar).
@@ -60,8 +60,8 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     from cdpr_model import RobotModel
     from cdpr_model.poses import yaw_quaternion
     from cdpr_model.scene import Scene
-    from cdpr_planner import Objective, PlannerConfig, ValidityModel, smooth_path, time_parameterize
-    from cdpr_planner.postprocess import PostprocessError
+    from cdpr_planner import PlannerConfig, ValidityModel, make_objective, smooth_path, time_parameterize
+    from cdpr_planner.postprocess import PostprocessError, furthest_valid
     from cdpr_planner.transition import edge_fractions, interpolate
 
     ou.setLogLevel(ou.LOG_ERROR)
@@ -71,7 +71,7 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     cfg = PlannerConfig()
     w = cfg.angle_weight
     thr = cfg.capacity_threshold
-    obj = Objective(objective, cfg.length_weight)
+    obj = make_objective(objective, cfg.length_weight)
     counters = {"state_checks": 0, "motion_checks": 0, "margin_evaluations": 0, "cost_calls": 0}
 
     def to_pose(s) -> np.ndarray:
@@ -200,7 +200,7 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     vm = ValidityModel.from_model(robot, scene, capacity_threshold=thr, angle_weight=w,
                                   edge_resolution=cfg.edge_resolution)
     if not np.allclose(raw[-1], scene.goal):
-        if not vm.segment_valid(raw[-1], scene.goal):
+        if furthest_valid(vm, raw[-1][None], scene.goal) != 0:
             row.update(error_code=10, message=f"OMPL {planner_name}: the goal-region state cannot join the exact goal",
                        time_s=time.perf_counter() - t0)
             return row

@@ -47,6 +47,14 @@ planner_node:
     check_step: 0.005             # dense re-check spacing of the smoothed path [m]
     output_step: 0.01             # spacing of the smoothed path samples [m]
     max_refinements: 6            # knot-insertion rounds before a segment falls back to a line
+    # --- path optimizer (margin objectives; `length` keeps the shortest path; docs/planner.md)
+    optimize: true                # raise the objective's margin index along the smoothed path
+    optimize_length_slack: 0.2    # κ: optimized length <= (1 + κ) x the unoptimized length
+    optimize_length_weight: 0.1   # w: maximize mean γ − w (L/L0 − 1)
+    optimize_waypoints: 3         # interior waypoints the optimizer moves (at least)
+    optimize_probe_step: 0.1      # spacing of the optimizer's margin probes [m]
+    optimize_max_iterations: 15   # SLSQP iterations
+    optimize_capacity_margin: 0.02  # probes keep γC >= capacity_threshold + this
     # --- time parameterization
     trajectory_rate: 100.0        # cable trajectory sampling rate [Hz]
     speed_scale: 0.95             # fraction of the cable speed limit used

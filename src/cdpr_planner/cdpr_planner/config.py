@@ -68,6 +68,14 @@ class PlannerConfig:
     check_step: float = 0.005              # dense re-check spacing of the smoothed path [m]
     output_step: float = 0.01              # spacing of smoothed_path samples [m]
     max_refinements: int = 6               # knot-insertion rounds before a segment falls back to a line
+    # --- path optimizer (margin objectives only; `length` keeps the shortest path), see optimize.py
+    optimize: bool = True                  # raise the objective's margin index along the smoothed path
+    optimize_length_slack: float = 0.2     # κ: optimized length <= (1 + κ) x the unoptimized length
+    optimize_length_weight: float = 0.1    # w: maximize mean γ − w (L/L0 − 1) (margin/length weight)
+    optimize_waypoints: int = 3            # interior waypoints the optimizer moves (at least)
+    optimize_probe_step: float = 0.1       # spacing of the optimizer's margin probes [m]
+    optimize_max_iterations: int = 15      # SLSQP iterations
+    optimize_capacity_margin: float = 0.02  # probes keep γC >= capacity_threshold + this
     # --- time parameterization
     trajectory_rate: float = 100.0         # sampling rate of the cable trajectory [Hz]
     speed_scale: float = 0.95              # fraction of each cable's max speed the timing may use
@@ -86,7 +94,7 @@ class PlannerConfig:
 
         for name in ("neighbor_radius", "goal_tolerance", "goal_angle_tolerance", "d_min",
                      "angle_weight", "min_step", "edge_resolution", "length_weight", "time_limit",
-                     "check_step", "output_step", "trajectory_rate",
+                     "check_step", "output_step", "trajectory_rate", "optimize_probe_step",
                      "quaternion_tolerance", "tilt_tolerance"):
             positive(name)
         if not (0.0 < self.transition_ratio <= 1.0):
@@ -103,7 +111,12 @@ class PlannerConfig:
             raise ConfigError(f"planner config: 'd_max' must be 0 (auto) or > d_min, got {self.d_max}")
         if self.max_step < 0 or (self.max_step and self.max_step < self.min_step):
             raise ConfigError(f"planner config: 'max_step' must be 0 (no cap) or >= min_step, got {self.max_step}")
-        for name in ("sample_max_tries", "sample_batch", "max_iterations", "motion_check_batch"):
+        for name in ("optimize_length_slack", "optimize_length_weight", "optimize_capacity_margin"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"planner config: '{name}' must be a number >= 0, got {v!r}")
+        for name in ("sample_max_tries", "sample_batch", "max_iterations", "motion_check_batch",
+                     "optimize_waypoints", "optimize_max_iterations"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise ConfigError(f"planner config: '{name}' must be an integer >= 1, got {v!r}")

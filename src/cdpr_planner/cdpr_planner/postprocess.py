@@ -1,7 +1,8 @@
 """Post-processing of the raw RRT* path (paper §IV-E): shortcut, spline, dense re-check.
 
 1. Shortcut: from the goal back, connect each kept node to the furthest earlier node reachable
-   by a valid straight motion (the paper's "rewinding").
+   by a valid straight motion (the paper's "rewinding"); under a margin objective only when the
+   straight motion does not cost more than the raw sub-path it replaces (cost-aware).
 2. Spline: a chord-length cubic spline through the kept nodes (positions; yaw unwrapped in yaw
    mode, ``scipy`` ``RotationSpline`` in full mode), end points kept.
 3. Dense re-check of the output polyline (spline samples ≤ ``output_step`` apart, moved along
@@ -20,9 +21,10 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from cdpr_model.poses import yaw_of, yaw_quaternion
+from cdpr_model.rotations import yaw_of, yaw_quaternion
 
-from .transition import interpolate, interpolate_rows, pose_distance
+from .transition import edge_fractions, interpolate, interpolate_rows, pose_distance
+from .interfaces import Objective
 from .validity import ValidityModel
 
 
@@ -40,19 +42,122 @@ class SmoothedPath:
     refinements: int                    # knot-insertion rounds used
 
 
-def shortcut(path: NDArray[np.float64], checker: ValidityModel) -> list[int]:
+def furthest_valid(checker: ValidityModel, sources: NDArray[np.float64], target: NDArray[np.float64],
+                   coarse_step: float = 0.1) -> int:
+    """Index of the first row of ``sources (J, 7)`` whose straight motion to ``target`` is
+    fully valid, or -1. Used by the shortcut: sources ordered furthest first.
+
+    Stages, each vectorized over the remaining candidates and cheapest first: γC on a
+    coarse scan (one margin call); collision states at the midpoint, then the quarter
+    points, ... down to ``coarse_step`` (one state call per level: most blocked long
+    motions die at the first levels); the motion validator on the survivors in order, in
+    batches of 1, 2, 4, ... (the first survivor usually passes, and long motions are
+    expensive to check), stopping at the first batch with a valid motion; γC at
+    ``edge_resolution`` on that one. The answer is the same as checking
+    every candidate in order; the filters only skip motion checks that must fail.
+    """
+    j_all = sources.shape[0]
+    if j_all == 0:
+        return -1
+    inside = checker.inside_frame(sources) & bool(checker.inside_frame(target[None])[0])
+    pieces, owners = [], []
+    for j in np.flatnonzero(inside):
+        fr, _ = edge_fractions(sources[j], target, coarse_step, checker.angle_weight)
+        if fr.shape[0] > 2:
+            pieces.append(interpolate(sources[j], target, fr[1:-1]))
+            owners.append(np.full(fr.shape[0] - 2, j))
+    ok = inside.copy()
+    if pieces:
+        c, _ = checker.margins(np.concatenate(pieces))
+        bad = np.concatenate(owners)[c < checker.capacity_threshold]
+        ok[bad] = False
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return -1
+    lengths = pose_distance(sources[idx], target, checker.angle_weight)
+    level = 1
+    while idx.size and np.any(lengths / 2 ** level >= coarse_step):
+        # fractions (2k+1)/2^level: the points not sampled at the coarser levels
+        fr = (2.0 * np.arange(2 ** (level - 1)) + 1.0) / 2 ** level
+        rows = np.repeat(np.arange(idx.size), fr.size)
+        pts = interpolate_rows(sources[idx[rows]], np.broadcast_to(target, (rows.size, 7)),
+                               np.tile(fr, idx.size))
+        free = checker.collision_free(pts).reshape(idx.size, fr.size).all(axis=1)
+        idx, lengths = idx[free], lengths[free]
+        level += 1
+    g, group = 0, 1
+    while g < idx.size:
+        chunk = idx[g:g + group]
+        g += group
+        group *= 2
+        free = checker.motions_valid(sources[chunk], np.repeat(target[None], chunk.size, axis=0))
+        for j in chunk[free]:
+            fr, _ = edge_fractions(sources[j], target, checker.edge_resolution, checker.angle_weight)
+            c, _ = checker.margins(interpolate(sources[j], target, fr))
+            if np.all(c >= checker.capacity_threshold):
+                return int(j)
+    return -1
+
+
+def path_edge_costs(path: NDArray[np.float64], checker: ValidityModel, objective: Objective) -> NDArray[np.float64]:
+    """Cost of every edge ``path[k] -> path[k+1]`` under ``objective`` (margins at
+    ``edge_resolution``, one margin call): ``(N-1,)``."""
+    n = path.shape[0]
+    parts, meta = [], []
+    for a, b in zip(path[:-1], path[1:]):
+        fr, length = edge_fractions(a, b, checker.edge_resolution, checker.angle_weight)
+        parts.append(interpolate(a, b, fr))
+        meta.append((fr.shape[0], fr * length))
+    if n < 2:
+        return np.empty(0)
+    cap, dex = checker.margins(np.concatenate(parts))
+    out = np.empty(n - 1)
+    o = 0
+    for k, (m, arc) in enumerate(meta):
+        out[k] = objective.edge_cost(arc, cap[o:o + m], dex[o:o + m])
+        o += m
+    return out
+
+
+def straight_cost(a: NDArray[np.float64], b: NDArray[np.float64], checker: ValidityModel,
+                  objective: Objective) -> float:
+    """Cost of the straight edge a → b under ``objective`` (margins at ``edge_resolution``)."""
+    fr, length = edge_fractions(a, b, checker.edge_resolution, checker.angle_weight)
+    cap, dex = checker.margins(interpolate(a, b, fr))
+    return float(objective.edge_cost(fr * length, cap, dex))
+
+
+def shortcut(path: NDArray[np.float64], checker: ValidityModel, objective: Objective | None = None) -> list[int]:
     """Indices of the kept raw nodes, start and goal included (ascending).
 
-    From the goal back, each kept node is joined to the furthest earlier node (lowest index)
-    whose straight motion to it is valid (:meth:`ValidityModel.furthest_valid`). Consecutive
-    raw nodes are joined by tree edges that are valid already, so they are never re-checked.
+    From the goal back, each kept node i is joined to the furthest earlier node j (lowest index)
+    whose straight motion to it is valid (:func:`furthest_valid`). With a margin ``objective``
+    (one whose :attr:`~cdpr_planner.interfaces.Objective.shapes_path` is True) the shortcut is
+    *cost-aware*: j → i is taken only when its cost under the objective is not above the cost of
+    the raw sub-path j … i it replaces; otherwise the next valid candidate closer to i is tried.
+    ``None`` or the ``length`` objective keep visibility only (under a metric cost a straight
+    segment is never dearer than the sub-path it replaces). Consecutive raw nodes are joined by
+    tree edges that are valid already, so they are never re-checked.
     """
     n = path.shape[0]
+    cost_aware = objective is not None and objective.shapes_path
+    cum = None
+    if cost_aware and n > 2:
+        cum = np.concatenate([[0.0], np.cumsum(path_edge_costs(path, checker, objective))])
     kept = [n - 1]
     i = n - 1
     while i > 0:
-        j = checker.furthest_valid(path[: i - 1], path[i]) if i >= 2 else -1
-        nxt = j if j >= 0 else i - 1
+        nxt = i - 1
+        lo = 0
+        while i >= 2 and lo < i - 1:
+            j = furthest_valid(checker, path[lo: i - 1], path[i])
+            if j < 0:
+                break
+            j += lo
+            if cum is None or straight_cost(path[j], path[i], checker, objective) <= (cum[i] - cum[j]) * (1 + 1e-12):
+                nxt = j
+                break
+            lo = j + 1
         kept.append(nxt)
         i = nxt
     return kept[::-1]
@@ -175,14 +280,17 @@ def _intervals_valid(checker: ValidityModel, pieces: list[NDArray[np.float64]], 
 
 def smooth_path(raw: NDArray[np.float64], checker: ValidityModel, *, rotation_mode: str = "yaw",
                 angle_weight: float = 0.25, check_step: float = 0.005, output_step: float = 0.01,
-                max_refinements: int = 6, do_shortcut: bool = True, do_spline: bool = True) -> SmoothedPath:
+                max_refinements: int = 6, do_shortcut: bool = True, do_spline: bool = True,
+                objective: Objective | None = None) -> SmoothedPath:
     """Shortcut + spline + dense re-check of ``raw (N, 7)`` (N ≥ 2) → :class:`SmoothedPath`.
+
+    ``objective``: the planning objective, for the cost-aware shortcut (:func:`shortcut`).
 
     Raises :class:`PostprocessError` when even the straight fallback fails the dense check.
     """
     if raw.shape[0] < 2:
         raise PostprocessError("a raw path needs at least two poses")
-    kept = shortcut(raw, checker) if do_shortcut else list(range(raw.shape[0]))
+    kept = shortcut(raw, checker, objective) if do_shortcut else list(range(raw.shape[0]))
     substeps = max(1, int(np.ceil(output_step / check_step - 1e-9)))
     linear_of: dict[tuple[int, int], bool] = {}          # knot pair -> forced straight
     refinements = 0

@@ -43,6 +43,9 @@ class PlannerStats:
     min_cable_obstacle_clearance: float = float("nan")
     min_platform_obstacle_clearance: float = float("nan")
     min_cable_cable_clearance: float = float("nan")
+    # path optimizer (not in the ROS message): SLSQP iterations, and whether its path was kept
+    optimizer_iterations: int = 0
+    optimized: bool = False
 
 
 @dataclass

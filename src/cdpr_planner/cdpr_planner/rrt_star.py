@@ -1,6 +1,8 @@
 """AFG-RRT* (paper §IV, Algorithm 1) with margin-based costs, post-processing and timing.
 
-One iteration (an *iteration* is one sample drawn, accepted or not, as in the paper's Table II):
+One iteration (an *iteration* is one valid X_rand popped from the sample queue — or one round
+of ``sample_max_tries`` candidates without a valid one — whether or not it adds a node: the loop
+count of Algorithm 1, as in the paper's Table II):
 
 1. X_rand from the AFG sampler (or uniform), rejected until inside the frame, collision-free and
    γC ≥ threshold. The sampler does not depend on the tree, so candidates are drawn and checked
@@ -32,6 +34,12 @@ raw path is always fully motion-checked.
 Every run stops at ``time_limit`` or ``max_iterations``. All randomness comes from one
 ``numpy.random.Generator`` seeded by the request: a seeded run is bit-for-bit reproducible
 (the time limit only decides *when* to stop, never what is computed).
+
+The pieces are OMPL-style seams (:mod:`cdpr_planner.interfaces`): a ``StateValidator`` and a
+``MotionValidator`` (collisions), an ``Objective`` (:mod:`cdpr_planner.objectives`), a
+``Sampler`` (:mod:`cdpr_planner.samplers`); the loop itself is
+:class:`cdpr_planner.search.RrtStarSearch`, post-processing :mod:`cdpr_planner.postprocess`
+and :mod:`cdpr_planner.optimize`.
 """
 from __future__ import annotations
 
@@ -42,159 +50,24 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cdpr_model.poses import tilt_of
+from cdpr_model.rotations import tilt_of
 
-from .afg import AfgSampler
 from .config import OBJECTIVES, PlannerConfig
-from .cost import Objective
 from .errors import PlanErrorCode
-from .postprocess import PostprocessError, smooth_path
-from .result import PlannerStats, PlanResult, TreeSnapshot
+from .interfaces import (MotionValidator, Objective, SamplerFactory, StateValidator, as_motion_validator,
+                         as_state_validator)
+from .objectives import make_objective
+from .optimize import ClearanceProxy, optimize_path
+from .postprocess import PostprocessError, SmoothedPath, smooth_path
+from .result import PlannerStats, PlanResult
+from .samplers import make_sampler
+from .search import ProgressFn, RrtStarSearch, SampleQueue
 from .timing import time_parameterize
-from .transition import pose_distance, rotation_angle, transition
-from .validity import EdgeEval, MarginFn, MotionFn, StateFn, ValidityModel
+from .tree import Tree
+from .validity import MarginFn, MotionFn, StateFn, ValidityModel
 
-ProgressFn = Callable[[dict], None]
-
-
-class _Tree:
-    """Growable arrays of nodes: poses, parent, cost-to-come, margins, children lists.
-
-    ``verified[k]``: the edge parent → k passed the motion validator (always True for the
-    root and in eager mode). ``alive[k]`` is False once k was pruned (its edge, or one above
-    it, failed a deferred motion check); pruned nodes are never reused.
-    """
-
-    _ARRAYS = ("poses", "parent", "cost", "capacity", "dexterity", "verified", "alive")
-
-    def __init__(self, capacity: int = 1024):
-        self.poses = np.empty((capacity, 7))
-        self.parent = np.full(capacity, -1, dtype=np.int64)
-        self.cost = np.empty(capacity)
-        self.capacity = np.empty(capacity)
-        self.dexterity = np.empty(capacity)
-        self.verified = np.zeros(capacity, dtype=bool)
-        self.alive = np.zeros(capacity, dtype=bool)
-        self.children: list[list[int]] = []
-        self.n = 0
-        self.pruned = 0
-
-    def _grow(self) -> None:
-        cap = self.poses.shape[0] * 2
-        for name in self._ARRAYS:
-            old = getattr(self, name)
-            new = np.zeros((cap,) + old.shape[1:], dtype=old.dtype)
-            new[: self.n] = old[: self.n]
-            setattr(self, name, new)
-
-    def add(self, pose: NDArray[np.float64], parent: int, cost: float, cap: float, dex: float,
-            verified: bool) -> int:
-        if self.n == self.poses.shape[0]:
-            self._grow()
-        i = self.n
-        self.poses[i] = pose
-        self.parent[i] = parent
-        self.cost[i] = cost
-        self.capacity[i] = cap
-        self.dexterity[i] = dex
-        self.verified[i] = verified
-        self.alive[i] = True
-        self.children.append([])
-        if parent >= 0:
-            self.children[parent].append(i)
-        self.n += 1
-        return i
-
-    def distances(self, pose: NDArray[np.float64], w: float) -> NDArray[np.float64]:
-        """Pose-metric distance of every node to ``pose``; inf for pruned nodes."""
-        d = pose_distance(self.poses[: self.n], pose, w)
-        if self.pruned:
-            d[~self.alive[: self.n]] = math.inf
-        return d
-
-    def reparent(self, node: int, new_parent: int, new_cost: float, verified: bool = True) -> None:
-        old = int(self.parent[node])
-        if old >= 0:
-            self.children[old].remove(node)
-        self.parent[node] = new_parent
-        self.verified[node] = verified
-        self.children[new_parent].append(node)
-        delta = new_cost - self.cost[node]
-        stack = [node]
-        while stack:                      # propagate the cost change to the whole subtree
-            k = stack.pop()
-            self.cost[k] += delta
-            stack.extend(self.children[k])
-
-    def prune(self, node: int) -> None:
-        """Remove ``node`` and its subtree (the edge into ``node`` is invalid)."""
-        parent = int(self.parent[node])
-        if parent >= 0:
-            self.children[parent].remove(node)
-        stack = [node]
-        while stack:
-            k = stack.pop()
-            if self.alive[k]:
-                self.alive[k] = False
-                self.pruned += 1
-            stack.extend(self.children[k])
-            self.children[k] = []
-
-    def path_to(self, node: int) -> list[int]:
-        out = []
-        while node >= 0:
-            out.append(node)
-            node = int(self.parent[node])
-        return out[::-1]
-
-    @property
-    def size(self) -> int:
-        return self.n - self.pruned
-
-    def snapshot(self, goal: int, rewires: int) -> TreeSnapshot:
-        """The live nodes, renumbered in insertion order (parents remapped)."""
-        n = self.n
-        keep = np.flatnonzero(self.alive[:n])
-        new_index = np.full(n, -1, dtype=np.int64)
-        new_index[keep] = np.arange(keep.size)
-        par = self.parent[keep]
-        parents = np.where(par >= 0, new_index[np.maximum(par, 0)], -1)
-        g = int(new_index[goal]) if goal >= 0 else -1
-        return TreeSnapshot(self.poses[keep].copy(), parents, self.cost[keep].copy(), g, rewires)
-
-
-class _SampleQueue:
-    """Valid X_rand candidates drawn and checked in batches (one collision + one margin call).
-
-    The AFG law does not depend on the tree, so candidates can be drawn ahead; a seeded run
-    stays reproducible because the draws happen in the same order whatever the timing.
-    """
-
-    def __init__(self, sampler: AfgSampler, vm: ValidityModel, batch: int, max_tries: int):
-        self.sampler = sampler
-        self.vm = vm
-        self.batch = batch
-        self.max_tries = max_tries
-        self._rows: NDArray[np.float64] = np.empty((0, 7))
-        self._next = 0
-        self.drawn = 0
-
-    def pop(self) -> NDArray[np.float64] | None:
-        """The next valid sample, or None after ``max_tries`` candidates without one."""
-        tries = 0
-        while self._next >= self._rows.shape[0]:
-            if tries >= self.max_tries:
-                return None
-            k = min(self.batch, self.max_tries - tries)
-            cand = self.sampler.draw(k)
-            tries += k
-            self.drawn += k
-            ok, _, _ = self.vm.check_states(cand)
-            self._rows = cand[ok]
-            self._next = 0
-        row = self._rows[self._next]
-        self._next += 1
-        return row
+_Tree = Tree                 # historical names (tests spy on the tree's methods)
+_SampleQueue = SampleQueue
 
 
 def _path_length(poses: NDArray[np.float64]) -> float:
@@ -207,31 +80,54 @@ class AfgRrtStar:
     """The AFG-RRT* planner: ``AfgRrtStar(robot, scene, config).plan(start, goal, seed=...)``.
 
     ``robot``: a :class:`cdpr_model.RobotModel`; ``scene``: a :class:`cdpr_model.Scene` (or
-    anything with ``state_valid``/``motion_valid``, or None when both callables are given).
-    ``state_validity(poses (N,7)) -> (N,) bool`` and ``motion_validity(a, b) -> bool`` check
-    collisions; ``margin_function(poses) -> MarginSet`` gives γC (normalized) and γD.
+    anything with ``state_valid``/``motion_valid``, or None when both validators are given).
+    Seams (:mod:`cdpr_planner.interfaces`), each optional:
+
+    * ``state_validator``: a :class:`StateValidator` (or ``state_validity(poses (N,7)) -> (N,)
+      bool``), collisions only; default ``scene.state_valid``;
+    * ``motion_validator``: a :class:`MotionValidator` (or ``motion_validity(a, b) -> bool``);
+      default ``scene.motion_valid`` batched by ``scene.motion_valid_batch``;
+    * ``margin_function(poses) -> MarginSet`` gives γC (normalized) and γD; default ``robot.margins``;
+    * ``sampler_factory(frame_min, frame_max, goal, config, rng) -> Sampler``; default
+      :func:`cdpr_planner.samplers.make_sampler` (``config.sampler``: afg | uniform).
+
+    The objective is chosen per request: ``plan(..., objective="combined" | an Objective)``.
     """
 
     def __init__(self, robot: Any, scene: Any = None, config: PlannerConfig | None = None, *,
-                 state_validity: StateFn | None = None, motion_validity: MotionFn | None = None,
-                 margin_function: MarginFn | None = None):
+                 state_validity: StateFn | StateValidator | None = None,
+                 motion_validity: MotionFn | MotionValidator | None = None,
+                 margin_function: MarginFn | None = None,
+                 state_validator: StateValidator | None = None,
+                 motion_validator: MotionValidator | None = None,
+                 sampler_factory: SamplerFactory | None = None):
         self.robot = robot
         self.scene = scene
         self.config = config if config is not None else PlannerConfig()
-        if state_validity is None:
+        state = state_validator if state_validator is not None else state_validity
+        motion = motion_validator if motion_validator is not None else motion_validity
+        if state is None:
             if scene is None:
-                raise ValueError("AfgRrtStar needs a scene or a state_validity callable")
-            state_validity = scene.state_valid
-        if motion_validity is None:
+                raise ValueError("AfgRrtStar needs a scene or a state validator")
+            state = scene.state_valid
+        if motion is None:
             if scene is None:
-                raise ValueError("AfgRrtStar needs a scene or a motion_validity callable")
-            motion_validity = scene.motion_valid
-        self._state_fn = state_validity
-        self._motion_fn = motion_validity
-        # a batched motion check is used by post-processing when the default scene offers one
-        self._motion_batch_fn = (getattr(scene, "motion_valid_batch", None)
-                                 if scene is not None and motion_validity == getattr(scene, "motion_valid", None) else None)
+                raise ValueError("AfgRrtStar needs a scene or a motion validator")
+            # the scene's batched motion check serves every batch (lazy edges, shortcut, re-check)
+            motion = as_motion_validator(scene.motion_valid, getattr(scene, "motion_valid_batch", None))
+        self.state_validator: StateValidator = as_state_validator(state)
+        self.motion_validator: MotionValidator = as_motion_validator(motion)
         self._margin_fn = margin_function if margin_function is not None else robot.margins
+        self.sampler_factory: SamplerFactory = sampler_factory if sampler_factory is not None else make_sampler
+        self._proxy: ClearanceProxy | None = None     # the optimizer's clearance stand-in (built lazily)
+
+    def validity_model(self) -> ValidityModel:
+        """The frame + collision + γC model this planner checks states and edges with."""
+        cfg = self.config
+        return ValidityModel(self.robot.frame_min, self.robot.frame_max, self.state_validator,
+                             self.motion_validator, self._margin_fn,
+                             capacity_threshold=cfg.capacity_threshold, angle_weight=cfg.angle_weight,
+                             edge_resolution=cfg.edge_resolution)
 
     # ------------------------------------------------------------------ request checks
     def _parse_pose(self, pose: ArrayLike, which: str) -> tuple[NDArray[np.float64] | None, str]:
@@ -290,190 +186,16 @@ class AfgRrtStar:
                               f"workspace (γC = {cap[k]:.4g} < {vm.capacity_threshold:g})"), ()
         return PlanErrorCode.SUCCESS, "", (cap, dex)
 
-    # ------------------------------------------------------------------ the search
-    def _steer(self, tree: _Tree, x_rand: NDArray[np.float64]) -> tuple[int, NDArray[np.float64] | None]:
-        """Step 2-3: X_nearest and X_new = Transition(X_nearest, X_rand) (None if X_rand is a node)."""
-        cfg = self.config
-        d_all = tree.distances(x_rand, cfg.angle_weight)
-        nearest = int(np.argmin(d_all))
-        dist = float(d_all[nearest])
-        if dist <= 1e-12:
-            return nearest, None
-        frac = cfg.transition_ratio
-        step = frac * dist
-        if step < cfg.min_step:
-            frac = min(1.0, cfg.min_step / dist)
-        elif cfg.max_step and step > cfg.max_step:
-            frac = cfg.max_step / dist
-        return nearest, transition(tree.poses[nearest], x_rand, frac)
-
-    def _search(self, start, goal, start_m, goal_m, vm: ValidityModel, obj: Objective,
-                rng: np.random.Generator, time_limit: float, anytime: bool,
-                progress: ProgressFn | None, should_stop: Callable[[], bool] | None):
-        cfg = self.config
-        w = cfg.angle_weight
-        lazy = cfg.lazy_motion_checks
-        tree = _Tree()
-        tree.add(start, -1, 0.0, float(start_m[0]), float(start_m[1]), True)
-        sampler = AfgSampler(vm.lo, vm.hi, goal, cfg, rng)
-        queue = _SampleQueue(sampler, vm, cfg.sample_batch, cfg.sample_max_tries)
-        goal_idx = -1
-        rewires = 0
-        iterations = 0
-        t0 = time.perf_counter()
-        next_progress = t0 + 0.5
-        gc, gd = float(goal_m[0]), float(goal_m[1])
-
-        def in_goal_region(pose: NDArray[np.float64]) -> bool:
-            return (float(np.linalg.norm(pose[:3] - goal[:3])) < cfg.goal_tolerance
-                    and float(rotation_angle(pose[3:], goal[3:])) < cfg.goal_angle_tolerance)
-
-        pending: list[int] = []                # lazy mode: nodes whose edge is not motion-checked yet
-
-        def verify(nodes: NDArray[np.int64]) -> None:
-            """Lazy mode: motion-check the edges into ``nodes`` in one batch; prune the subtree
-            below each edge that fails (the goal may go with it)."""
-            nonlocal goal_idx
-            todo = nodes[tree.alive[nodes] & ~tree.verified[nodes]]
-            if todo.size == 0:
-                return
-            ok = vm.motions_valid(tree.poses[tree.parent[todo]], tree.poses[todo])
-            tree.verified[todo[ok]] = True
-            for k in todo[~ok]:
-                if tree.alive[k]:
-                    tree.prune(int(k))
-            if goal_idx >= 0 and not tree.alive[goal_idx]:
-                goal_idx = -1
-
-        def try_goal(node: int) -> None:
-            nonlocal goal_idx
-            if node == goal_idx or not in_goal_region(tree.poses[node]):
-                return
-            _, _, (e,), _ = vm.star_edges(tree.poses[node][None], tree.capacity[node:node + 1],
-                                          tree.dexterity[node:node + 1], goal)
-            e.capacity[-1], e.dexterity[-1] = gc, gd
-            e.margins_ok = bool(np.all(e.capacity >= vm.capacity_threshold))
-            e.cost = obj.edge_cost(e.arc, e.capacity, e.dexterity)
-            c = tree.cost[node] + e.cost
-            if not e.margins_ok or (goal_idx >= 0 and c >= tree.cost[goal_idx]):
-                return
-            if lazy:
-                # the path to the goal must be fully checked before it is accepted
-                verify(np.asarray(tree.path_to(node), dtype=np.int64))
-                if not tree.alive[node]:
-                    return
-            if not vm.edge_collision_free(e, tree.poses[node], goal):
-                return
-            if goal_idx < 0:
-                goal_idx = tree.add(goal, node, c, gc, gd, True)
-            else:
-                tree.reparent(goal_idx, node, c, True)
-
-        try_goal(0)
-        while goal_idx < 0 or anytime:
-            now = time.perf_counter()
-            if iterations >= cfg.max_iterations or now - t0 >= time_limit:
-                break
-            if should_stop is not None and should_stop():
-                break
-            if progress is not None and now >= next_progress:
-                next_progress = now + 0.5
-                progress({"iterations": iterations, "tree_size": tree.size,
-                          "best_cost": float(tree.cost[goal_idx]) if goal_idx >= 0 else math.inf,
-                          "elapsed": now - t0})
-            iterations += 1
-            # 1. a valid X_rand (frame, collision, γC; drawn and checked in batches)
-            x_rand = queue.pop()
-            if x_rand is None:
-                continue
-            # 2-3. X_nearest, X_new; the frame is convex and both ends are inside, so X_new is too
-            nearest, x_new = self._steer(tree, x_rand)
-            if x_new is None or not vm.collision_free(x_new[None])[0]:
-                continue
-            # 4. neighbours; margins of X_new and of every candidate edge in one call
-            d_new_all = tree.distances(x_new, w)
-            near = np.flatnonzero(d_new_all <= cfg.neighbor_radius)
-            cand = near if np.any(near == nearest) else np.append(near, nearest)
-            c_new, d_new, evals, _ = vm.star_edges(tree.poses[cand], tree.capacity[cand],
-                                                   tree.dexterity[cand], x_new)
-            if c_new < vm.capacity_threshold:
-                continue
-            edges: dict[int, EdgeEval] = {}
-            for j, e in zip(cand, evals):
-                if e.margins_ok:
-                    e.cost = obj.edge_cost(e.arc, e.capacity, e.dexterity)
-                    edges[int(j)] = e
-            if not edges:
-                continue
-            order = sorted((float(tree.cost[j] + e.cost), j) for j, e in edges.items())
-            # choose parent: the cheapest candidate whose motion is valid (lazy: the cheapest)
-            best_parent, best_cost = -1, math.inf
-            if lazy:
-                best_cost, best_parent = order[0]
-            else:
-                best_parent, best_cost = self._first_valid(vm, tree, edges, order, x_new)
-                if best_parent < 0:
-                    continue
-            new = tree.add(x_new, best_parent, best_cost, c_new, d_new, not lazy)
-            if lazy:
-                pending.append(new)
-            # 5. rewire the neighbours through X_new (the edge cost is symmetric). A rewire
-            # replaces a checked edge, so in lazy mode X_new's own path is checked first and the
-            # rewire motions in both modes (one batch): a goal path, once fully checked, stays so.
-            rewire = [(best_cost + edges[k].cost, k) for k in map(int, near)
-                      if k in edges and k != best_parent and k != 0
-                      and best_cost + edges[k].cost < tree.cost[k]]
-            if rewire and lazy:
-                verify(np.asarray(tree.path_to(new), dtype=np.int64))
-                if not tree.alive[new]:
-                    rewire = []
-            if rewire:
-                ks = np.array([k for _, k in rewire])
-                free = vm.motions_valid(np.repeat(x_new[None], ks.size, axis=0), tree.poses[ks])
-                rewire = [r for r, f in zip(rewire, free) if f]
-            for c, k in rewire:
-                if c < tree.cost[k]:            # an earlier rewire in this loop may have lowered it
-                    tree.reparent(k, new, c, True)
-                    rewires += 1
-            # 6. goal region
-            try_goal(new)
-            if lazy and len(pending) >= cfg.motion_check_batch:
-                # a periodic batch keeps a bad edge from carrying a large subtree for long
-                verify(np.asarray(pending, dtype=np.int64))
-                pending.clear()
-        elapsed = time.perf_counter() - t0
-        if progress is not None:
-            progress({"iterations": iterations, "tree_size": tree.size,
-                      "best_cost": float(tree.cost[goal_idx]) if goal_idx >= 0 else math.inf,
-                      "elapsed": elapsed, "done": True})
-        return tree, goal_idx, iterations, rewires, elapsed
-
-    @staticmethod
-    def _first_valid(vm: ValidityModel, tree: _Tree, edges: dict[int, EdgeEval],
-                     order: list[tuple[float, int]], x_new: NDArray[np.float64]) -> tuple[int, float]:
-        """Eager mode: the cheapest parent whose motion to X_new is valid, checking the
-        cheapest first and then the rest in one batch. ``(-1, inf)`` when none is."""
-        c0, j0 = order[0]
-        if vm.edge_collision_free(edges[j0], tree.poses[j0], x_new):
-            return j0, c0
-        rest = np.array([j for _, j in order[1:]], dtype=np.int64)
-        if rest.size == 0:
-            return -1, math.inf
-        free = vm.motions_valid(tree.poses[rest], np.repeat(x_new[None], rest.size, axis=0))
-        for (c, j), f in zip(order[1:], free):
-            if f:
-                return j, c
-        return -1, math.inf
-
     # ------------------------------------------------------------------ public API
     def plan(self, start: ArrayLike, goal: ArrayLike, *, seed: int | None = None,
-             time_limit: float | None = None, objective: str | None = None,
+             time_limit: float | None = None, objective: str | Objective | None = None,
              anytime: bool | None = None, progress: ProgressFn | None = None,
              should_stop: Callable[[], bool] | None = None) -> PlanResult:
         """Plan start → goal (poses ``(7,)`` x y z qx qy qz qw) and time the result.
 
         ``seed``: None or 0 draws a random seed (reported in ``stats.seed``, as in PlanPath);
-        ``time_limit`` [s], ``objective`` and ``anytime`` default to the config. ``progress`` is
+        ``time_limit`` [s], ``objective`` (a name in ``OBJECTIVES`` or an :class:`Objective`
+        instance) and ``anytime`` default to the config. ``progress`` is
         called about twice a second with ``{iterations, tree_size, best_cost, elapsed}``;
         ``should_stop()`` returning True aborts the search (treated like the time limit).
         Never raises for bad input: failures come back as ``error_code`` + ``message``.
@@ -484,8 +206,9 @@ class AfgRrtStar:
         if seed is None or int(seed) == 0:
             seed = int(np.random.SeedSequence().entropy % (2 ** 32 - 1)) + 1
         stats.seed = int(seed)
-        objective = cfg.objective if not objective else str(objective)
-        stats.objective = objective
+        if not isinstance(objective, Objective):
+            objective = cfg.objective if not objective else str(objective)
+        stats.objective = objective.name if isinstance(objective, Objective) else objective
         time_limit = cfg.time_limit if not time_limit else float(time_limit)
         anytime = cfg.anytime if anytime is None else bool(anytime)
         try:
@@ -496,7 +219,7 @@ class AfgRrtStar:
             return PlanResult.failure(PlanErrorCode.INTERNAL_ERROR,
                                       f"internal error: {type(exc).__name__}: {exc}", stats)
 
-    def _plan(self, start_in, goal_in, stats: PlannerStats, objective: str, time_limit: float,
+    def _plan(self, start_in, goal_in, stats: PlannerStats, objective: str | Objective, time_limit: float,
               anytime: bool, progress, should_stop, t_start: float) -> PlanResult:
         cfg = self.config
 
@@ -512,22 +235,24 @@ class AfgRrtStar:
             return fail(PlanErrorCode.MALFORMED_REQUEST, msg)
         if not (math.isfinite(time_limit) and time_limit > 0):
             return fail(PlanErrorCode.MALFORMED_REQUEST, f"time_limit must be positive, got {time_limit}")
-        if objective not in OBJECTIVES:
+        if isinstance(objective, Objective):
+            obj = objective
+        elif objective not in OBJECTIVES:
             return fail(PlanErrorCode.UNKNOWN_OBJECTIVE,
                         f"unknown objective {objective!r}; expected one of {', '.join(OBJECTIVES)}")
-        obj = Objective(objective, cfg.length_weight)
-        vm = ValidityModel(self.robot.frame_min, self.robot.frame_max, self._state_fn, self._motion_fn,
-                           self._margin_fn, capacity_threshold=cfg.capacity_threshold,
-                           angle_weight=cfg.angle_weight, edge_resolution=cfg.edge_resolution,
-                           motion_valid_batch=self._motion_batch_fn)
+        else:
+            obj = make_objective(objective, cfg.length_weight)
+        vm = self.validity_model()
         code, msg, end_margins = self._check_endpoints(start, goal, vm)
         if code != PlanErrorCode.SUCCESS:
             return fail(code, msg)
         cap, dex = end_margins
         rng = np.random.default_rng(stats.seed)
-        tree, goal_idx, iterations, rewires, planning_time = self._search(
-            start, goal, (cap[0], dex[0]), (cap[1], dex[1]), vm, obj, rng, time_limit, anytime,
-            progress, should_stop)
+        sampler = self.sampler_factory(vm.lo, vm.hi, goal, cfg, rng)
+        search = RrtStarSearch(cfg, vm, obj, sampler, start, goal, (cap[0], dex[0]), (cap[1], dex[1]))
+        out = search.run(time_limit, anytime, progress, should_stop)
+        tree, goal_idx, iterations, rewires, planning_time = (out.tree, out.goal_index, out.iterations,
+                                                              out.rewires, out.elapsed)
         stats.iterations = iterations
         stats.tree_size = tree.size
         stats.planning_time = planning_time
@@ -550,15 +275,15 @@ class AfgRrtStar:
         stats.raw_path_length = _path_length(raw)
         t1 = time.perf_counter()
         try:
-            smoothed = smooth_path(raw, vm, rotation_mode=cfg.rotation_mode, angle_weight=cfg.angle_weight,
-                                   check_step=cfg.check_step, output_step=cfg.output_step,
-                                   max_refinements=cfg.max_refinements, do_shortcut=cfg.shortcut,
-                                   do_spline=cfg.spline)
+            smoothed = smooth_path(raw, vm, objective=obj, **self._smooth_kwargs())
         except PostprocessError as exc:
             counters()
             stats.postprocess_time = time.perf_counter() - t1
             return fail(PlanErrorCode.POSTPROCESS_FAILED, f"post-processing failed: {exc}",
                         raw_path=raw, tree=snapshot)
+        knots = raw[smoothed.knot_indices]
+        if cfg.optimize and obj.shapes_path:
+            smoothed, knots = self._optimized(smoothed, knots, vm, obj, stats)
         path = smoothed.poses
         margins = vm.margin_set(path)
         stats.postprocess_time = time.perf_counter() - t1
@@ -583,7 +308,39 @@ class AfgRrtStar:
                                    f"{smoothed.knot_indices.size} knots, {stats.path_length:.3f} m, "
                                    f"{trajectory.duration:.2f} s trajectory"),
                           raw_path=raw, smoothed_path=path, trajectory=trajectory, margins=margins,
-                          stats=stats, knots=raw[smoothed.knot_indices], tree=snapshot)
+                          stats=stats, knots=knots, tree=snapshot)
+
+    def _smooth_kwargs(self) -> dict[str, Any]:
+        cfg = self.config
+        return dict(rotation_mode=cfg.rotation_mode, angle_weight=cfg.angle_weight, check_step=cfg.check_step,
+                    output_step=cfg.output_step, max_refinements=cfg.max_refinements,
+                    do_shortcut=cfg.shortcut, do_spline=cfg.spline)
+
+    def _optimized(self, smoothed: SmoothedPath, knots: NDArray[np.float64], vm: ValidityModel,
+                   obj: Objective, stats: PlannerStats) -> tuple[SmoothedPath, NDArray[np.float64]]:
+        """The optimizer's best candidate that passes the exact dense re-check, else the input."""
+        cfg = self.config
+        if self._proxy is None and ClearanceProxy.available(self.robot, self.scene):
+            self._proxy = ClearanceProxy(self.robot, self.scene)
+        opt = optimize_path(smoothed.poses, vm, obj, knots=knots, clearance=self._proxy or None,
+                            length_slack=cfg.optimize_length_slack,
+                            length_weight=cfg.optimize_length_weight, n_waypoints=cfg.optimize_waypoints,
+                            probe_step=cfg.optimize_probe_step, max_iterations=cfg.optimize_max_iterations,
+                            capacity_margin=cfg.optimize_capacity_margin, rotation_mode=cfg.rotation_mode,
+                            angle_weight=cfg.angle_weight)
+        stats.optimizer_iterations = opt.iterations
+        kwargs = self._smooth_kwargs()
+        kwargs.update(do_shortcut=False, max_refinements=0)
+        for cand in opt.candidates:
+            try:
+                checked = smooth_path(cand, vm, **kwargs)
+            except PostprocessError:
+                continue
+            if checked.linear_segments:      # the spline failed somewhere: not the optimized curve
+                continue
+            stats.optimized = True
+            return checked, cand[checked.knot_indices]
+        return smoothed, knots
 
     def _clearance_stats(self, path: NDArray[np.float64], stats: PlannerStats, max_poses: int = 40) -> None:
         """Minimum clearances along (a subsample of) the smoothed path, when the scene offers them."""

@@ -1,9 +1,12 @@
-"""State validity, motion validity and margin evaluation as separate, swappable pieces.
+"""The planner's validity model: frame box + collision validators + wrench feasibility.
 
-OMPL keeps ``StateValidityChecker``, ``MotionValidator`` and the objective apart; so do we. The
-defaults come from the real model: :meth:`cdpr_model.Scene.state_valid` /
-:meth:`~cdpr_model.Scene.motion_valid` for collisions and :meth:`cdpr_model.RobotModel.margins`
-for γC and γD. Tests and other planners inject their own callables.
+OMPL keeps ``StateValidityChecker``, ``MotionValidator`` and the objective apart; so do we
+(:mod:`cdpr_planner.interfaces`). :class:`ValidityModel` composes a
+:class:`~cdpr_planner.interfaces.StateValidator` and a
+:class:`~cdpr_planner.interfaces.MotionValidator` (collisions; defaults
+:meth:`cdpr_model.Scene.state_valid` / :meth:`~cdpr_model.Scene.motion_valid_batch`) with the
+frame box and a margin function (default :meth:`cdpr_model.RobotModel.margins`), batches the
+margin calls and counts the work. The shortcut's search lives in :mod:`cdpr_planner.postprocess`.
 
 A state is valid when the platform centre is inside the frame, it is collision-free and its
 normalized capacity margin γC is at least ``capacity_threshold`` (wrench feasibility, γC ≥ 0).
@@ -18,7 +21,8 @@ from typing import Any, Callable, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from .transition import edge_fractions, interpolate, interpolate_rows, pose_distance
+from .interfaces import MotionValidator, StateValidator, as_motion_validator, as_state_validator
+from .transition import interpolate_rows, pose_distance
 
 StateFn = Callable[[NDArray[np.float64]], NDArray[np.bool_]]
 MotionFn = Callable[[NDArray[np.float64], NDArray[np.float64]], bool]
@@ -58,20 +62,21 @@ class EdgeEval:
 class ValidityModel:
     """Frame + collision + wrench-feasibility checks with work counters.
 
-    ``frame_min``/``frame_max`` [m] bound the platform centre; ``state_valid(poses (N,7)) ->
-    (N,) bool`` and ``motion_valid(a (7,), b (7,)) -> bool`` check collisions only;
-    ``margin_fn(poses) -> obj`` with ``.capacity`` (normalized γC) and ``.dexterity`` ``(N,)``.
+    ``frame_min``/``frame_max`` [m] bound the platform centre; ``state_valid`` (a
+    :class:`StateValidator`, or ``fn(poses (N,7)) -> (N,) bool``) and ``motion_valid`` (a
+    :class:`MotionValidator`, or ``fn(a (7,), b (7,)) -> bool``, batched by
+    ``motion_valid_batch`` when given) check collisions only; ``margin_fn(poses) -> obj`` with
+    ``.capacity`` (normalized γC) and ``.dexterity`` ``(N,)``.
     """
 
     def __init__(self, frame_min: NDArray[np.float64], frame_max: NDArray[np.float64],
-                 state_valid: StateFn, motion_valid: MotionFn, margin_fn: MarginFn, *,
-                 capacity_threshold: float = 0.0, angle_weight: float = 0.25,
+                 state_valid: StateValidator | StateFn, motion_valid: MotionValidator | MotionFn,
+                 margin_fn: MarginFn, *, capacity_threshold: float = 0.0, angle_weight: float = 0.25,
                  edge_resolution: float = 0.01, motion_valid_batch: MotionBatchFn | None = None):
         self.lo = np.asarray(frame_min, dtype=np.float64)
         self.hi = np.asarray(frame_max, dtype=np.float64)
-        self._state_valid = state_valid
-        self._motion_valid = motion_valid
-        self._motion_batch = motion_valid_batch
+        self.state_validator = as_state_validator(state_valid)
+        self.motion_validator = as_motion_validator(motion_valid, motion_valid_batch)
         self._margin_fn = margin_fn
         self.capacity_threshold = float(capacity_threshold)
         self.angle_weight = float(angle_weight)
@@ -91,7 +96,7 @@ class ValidityModel:
 
     def collision_free(self, poses: NDArray[np.float64]) -> NDArray[np.bool_]:
         self.counters.state_checks += poses.shape[0]
-        return np.asarray(self._state_valid(poses), dtype=bool).reshape(poses.shape[0])
+        return np.asarray(self.state_validator.valid(poses), dtype=bool).reshape(poses.shape[0])
 
     def margins(self, poses: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(γC normalized, γD) at ``poses (N, 7)``."""
@@ -108,8 +113,7 @@ class ValidityModel:
         return self._margin_fn(poses)
 
     def motion_valid(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
-        self.counters.motion_checks += 1
-        return bool(self._motion_valid(a, b))
+        return bool(self.motions_valid(a[None], b[None])[0])
 
     def motions_valid(self, starts: NDArray[np.float64], ends: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Motion validity of M motions ``starts[k] -> ends[k]`` (one vectorized call if available)."""
@@ -117,9 +121,7 @@ class ValidityModel:
         if m == 0:
             return np.zeros(0, dtype=bool)
         self.counters.motion_checks += m
-        if self._motion_batch is not None:
-            return np.asarray(self._motion_batch(starts, ends), dtype=bool).reshape(m)
-        return np.array([bool(self._motion_valid(a, b)) for a, b in zip(starts, ends)], dtype=bool)
+        return np.asarray(self.motion_validator.valid(starts, ends), dtype=bool).reshape(m)
 
     # ------------------------------------------------------------------ states
     def check_states(self, poses: NDArray[np.float64]
@@ -144,55 +146,6 @@ class ValidityModel:
         return ok, cap, dex
 
     # ------------------------------------------------------------------ edges
-    def edge_margins(self, a: NDArray[np.float64], b: NDArray[np.float64],
-                     end_margins: tuple[float, float, float, float] | None = None) -> EdgeEval:
-        """Margins along a → b. ``end_margins`` = (γC_a, γD_a, γC_b, γD_b) if already known.
-
-        The end points must already be inside the frame; the frame is a box, hence convex, and
-        positions are interpolated linearly, so the whole edge is inside too.
-        """
-        fr, length = edge_fractions(a, b, self.edge_resolution, self.angle_weight)
-        if end_margins is None:
-            c, d = self.margins(interpolate(a, b, fr))
-        else:
-            ci, di = self.margins(interpolate(a, b, fr[1:-1]))
-            c = np.concatenate([[end_margins[0]], ci, [end_margins[2]]])
-            d = np.concatenate([[end_margins[1]], di, [end_margins[3]]])
-        ok = bool(np.all(c >= self.capacity_threshold))
-        return EdgeEval(length=length, arc=fr * length, capacity=c, dexterity=d, margins_ok=ok)
-
-    def edges_margins(self, edges: list[tuple[NDArray[np.float64], NDArray[np.float64],
-                                              tuple[float, float, float, float]]],
-                      extra: NDArray[np.float64] | None = None
-                      ) -> tuple[list[EdgeEval], tuple[NDArray[np.float64], NDArray[np.float64]]]:
-        """Margins along several edges (and at ``extra`` poses) with a single margin call.
-
-        Each edge is ``(a, b, (γC_a, γD_a, γC_b, γD_b))`` with known end margins. Returns the
-        edge evaluations and ``(γC, γD)`` at ``extra`` (empty arrays when None). One call
-        matters: the model's per-call overhead dominates for the few poses of a short edge.
-        """
-        parts = []
-        meta = []
-        for a, b, _ in edges:
-            fr, length = edge_fractions(a, b, self.edge_resolution, self.angle_weight)
-            parts.append(interpolate(a, b, fr[1:-1]))
-            meta.append((fr, length))
-        n_extra = 0 if extra is None else extra.shape[0]
-        if extra is not None:
-            parts.append(extra)
-        allp = np.concatenate(parts) if parts else np.empty((0, 7))
-        c_all, d_all = self.margins(allp)
-        out = []
-        o = 0
-        for (a, b, em), (fr, length) in zip(edges, meta):
-            k = fr.shape[0] - 2
-            c = np.concatenate([[em[0]], c_all[o:o + k], [em[2]]])
-            d = np.concatenate([[em[1]], d_all[o:o + k], [em[3]]])
-            o += k
-            out.append(EdgeEval(length=length, arc=fr * length, capacity=c, dexterity=d,
-                                margins_ok=bool(np.all(c >= self.capacity_threshold))))
-        return out, (c_all[o:o + n_extra], d_all[o:o + n_extra])
-
     def star_edges(self, sources: NDArray[np.float64], source_capacity: NDArray[np.float64],
                    source_dexterity: NDArray[np.float64], target: NDArray[np.float64],
                    extra: NDArray[np.float64] | None = None
@@ -200,7 +153,7 @@ class ValidityModel:
         """Margins at ``target`` and along every edge ``sources[j] -> target``, in ONE margin call.
 
         ``sources (J, 7)`` with known margins ``source_capacity/dexterity (J,)``; edges are
-        sampled ≤ ``edge_resolution`` apart (pose metric), as :meth:`edge_margins` does.
+        sampled ≤ ``edge_resolution`` apart (pose metric).
         Returns ``(γC_target, γD_target, edges, (γC, γD) at extra)``. One call matters: the
         margin model's fixed cost per call is worth tens of poses.
         """
@@ -233,77 +186,3 @@ class ValidityModel:
         if edge.collision_free is None:
             edge.collision_free = self.motion_valid(a, b)
         return edge.collision_free
-
-    def furthest_valid(self, sources: NDArray[np.float64], target: NDArray[np.float64],
-                       coarse_step: float = 0.1) -> int:
-        """Index of the first row of ``sources (J, 7)`` whose straight motion to ``target`` is
-        fully valid, or -1. Used by the shortcut: sources ordered furthest first.
-
-        Stages, each vectorized over the remaining candidates and cheapest first: γC on a
-        coarse scan (one margin call); collision states at the midpoint, then the quarter
-        points, ... down to ``coarse_step`` (one state call per level: most blocked long
-        motions die at the first levels); the motion validator on the survivors in order, in
-        batches of 1, 2, 4, ... (the first survivor usually passes, and long motions are
-        expensive to check), stopping at the first batch with a valid motion; γC at
-        ``edge_resolution`` on that one. The answer is the same as checking
-        every candidate in order; the filters only skip motion checks that must fail.
-        """
-        j_all = sources.shape[0]
-        if j_all == 0:
-            return -1
-        inside = self.inside_frame(sources) & bool(self.inside_frame(target[None])[0])
-        pieces, owners = [], []
-        for j in np.flatnonzero(inside):
-            fr, _ = edge_fractions(sources[j], target, coarse_step, self.angle_weight)
-            if fr.shape[0] > 2:
-                pieces.append(interpolate(sources[j], target, fr[1:-1]))
-                owners.append(np.full(fr.shape[0] - 2, j))
-        ok = inside.copy()
-        if pieces:
-            c, _ = self.margins(np.concatenate(pieces))
-            bad = np.concatenate(owners)[c < self.capacity_threshold]
-            ok[bad] = False
-        idx = np.flatnonzero(ok)
-        if idx.size == 0:
-            return -1
-        lengths = pose_distance(sources[idx], target, self.angle_weight)
-        level = 1
-        while idx.size and np.any(lengths / 2 ** level >= coarse_step):
-            # fractions (2k+1)/2^level: the points not sampled at the coarser levels
-            fr = (2.0 * np.arange(2 ** (level - 1)) + 1.0) / 2 ** level
-            rows = np.repeat(np.arange(idx.size), fr.size)
-            pts = interpolate_rows(sources[idx[rows]], np.broadcast_to(target, (rows.size, 7)),
-                                   np.tile(fr, idx.size))
-            free = self.collision_free(pts).reshape(idx.size, fr.size).all(axis=1)
-            idx, lengths = idx[free], lengths[free]
-            level += 1
-        g, group = 0, 1
-        while g < idx.size:
-            chunk = idx[g:g + group]
-            g += group
-            group *= 2
-            free = self.motions_valid(sources[chunk], np.repeat(target[None], chunk.size, axis=0))
-            for j in chunk[free]:
-                fr, _ = edge_fractions(sources[j], target, self.edge_resolution, self.angle_weight)
-                c, _ = self.margins(interpolate(sources[j], target, fr))
-                if np.all(c >= self.capacity_threshold):
-                    return int(j)
-        return -1
-
-    def segment_valid(self, a: NDArray[np.float64], b: NDArray[np.float64], coarse_step: float = 0.1) -> bool:
-        """Full validity of a long straight segment (shortcuts), failing fast.
-
-        Stages: a coarse γC scan, the collision motion check, then γC at ``edge_resolution``.
-        """
-        fr, length = edge_fractions(a, b, coarse_step, self.angle_weight)
-        poses = interpolate(a, b, fr)
-        if not np.all(self.inside_frame(poses[[0, -1]])):
-            return False
-        c, _ = self.margins(poses[1:-1])
-        if np.any(c < self.capacity_threshold):
-            return False
-        if not self.motion_valid(a, b):
-            return False
-        fr_f, _ = edge_fractions(a, b, self.edge_resolution, self.angle_weight)
-        c, _ = self.margins(interpolate(a, b, fr_f))
-        return bool(np.all(c >= self.capacity_threshold))

@@ -3,7 +3,7 @@ import numpy as np
 from scipy import stats
 
 from cdpr_model.poses import tilt_of, yaw_of
-from cdpr_planner import AfgSampler, PlannerConfig
+from cdpr_planner import PlannerConfig, make_sampler
 
 LO = np.zeros(3)
 HI = np.array([3.67, 4.24, 2.76])
@@ -11,7 +11,7 @@ GOAL = np.array([1.8, 3.6, 0.1, 0.0, 0.0, 0.0, 1.0])
 
 
 def _sampler(seed=0, **cfg):
-    return AfgSampler(LO, HI, GOAL, PlannerConfig(**cfg), np.random.default_rng(seed))
+    return make_sampler(LO, HI, GOAL, PlannerConfig(**cfg), np.random.default_rng(seed))
 
 
 def test_goal_bias_frequency():

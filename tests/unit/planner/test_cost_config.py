@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 from cdpr_model.errors import ConfigError
-from cdpr_planner import Objective, PlanErrorCode, PlannerConfig
+from cdpr_planner import PlanErrorCode, PlannerConfig, make_objective
 
 REPO = Path(__file__).resolve().parents[3]
 
 
 @pytest.mark.parametrize("name", ["combined", "capacity", "dexterity", "length"])
 def test_edge_cost_positive_and_additive(name):
-    obj = Objective(name, 0.1)
+    obj = make_objective(name, 0.1)
     rng = np.random.default_rng(0)
     for _ in range(20):
         arc = np.linspace(0.0, rng.uniform(0.01, 1.0), 21)
@@ -35,19 +35,19 @@ def test_edge_cost_positive_and_additive(name):
 
 
 def test_combined_prefers_high_margin_edges():
-    obj = Objective("combined", 0.1)
+    obj = make_objective("combined", 0.1)
     arc = np.linspace(0, 1, 11)
     low = obj.edge_cost(arc, np.full(11, 0.2), np.full(11, 0.5))
     high = obj.edge_cost(arc, np.full(11, 0.6), np.full(11, 0.5))
     longer_high = obj.edge_cost(arc * 1.2, np.full(11, 0.6), np.full(11, 0.5))
     assert high < low
     assert longer_high < low          # 20 % longer but 0.4 more γ is still better
-    assert Objective("length").edge_cost(arc, np.full(11, 0.2), np.full(11, 0.5)) == 1.0
+    assert make_objective("length").edge_cost(arc, np.full(11, 0.2), np.full(11, 0.5)) == 1.0
 
 
 def test_unknown_objective_rejected():
     with pytest.raises(ValueError):
-        Objective("speed")
+        make_objective("speed")
 
 
 def test_planner_yaml_holds_table_one():

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from cdpr_planner import Objective, PlanErrorCode
+from cdpr_planner import PlanErrorCode, make_objective
 from cdpr_planner import rrt_star as rrt_mod
 from cdpr_planner.transition import edge_fractions, interpolate
 
@@ -22,7 +22,7 @@ def test_finds_a_valid_path_and_tree_costs_are_consistent(world, make_planner, e
     assert res.success and res.error_code == PlanErrorCode.SUCCESS, res.message
     assert np.array_equal(res.raw_path[0], start) and np.allclose(res.raw_path[-1], goal)
     tree = res.tree
-    obj = Objective("combined", 0.1)
+    obj = make_objective("combined", 0.1)
     # cost-to-come = parent's cost + independently recomputed edge cost, for every node
     for k in range(1, tree.poses.shape[0]):
         p = tree.parents[k]
@@ -89,7 +89,7 @@ def test_combined_objective_prefers_high_margin_paths(world_cls, make_planner, e
             return 0.1 + 0.5 / (1.0 + np.exp(-(p[:, 0] - 2.2) / 0.15))
 
     band = Band(centre=(10.0, 10.0, 10.0))
-    obj = Objective("combined", 0.1)
+    obj = make_objective("combined", 0.1)
 
     def mean_gamma(path):
         fr_paths = [interpolate(a, b, edge_fractions(a, b, 0.005, 0.25)[0]) for a, b in zip(path[:-1], path[1:])]

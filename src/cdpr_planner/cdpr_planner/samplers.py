@@ -1,4 +1,4 @@
-"""Artificial Field Guide sampling (paper §IV-D, eqs. 14–16) and the uniform baseline.
+"""Samplers: Artificial Field Guide sampling (paper §IV-D, eqs. 14–16) and the uniform baseline.
 
 A candidate node N = (p, Q) is drawn around a centre C (the goal with probability P_g, else a
 uniform random pose in the frame):
@@ -12,19 +12,20 @@ uniform random pose in the frame):
 Direction: ``direction_mode="paper"`` keeps ψ, φ ~ U(0, 2π) as written (it concentrates
 directions near ±z); ``"sphere"`` draws uniformly on the unit sphere.
 
-Candidates are only proposals: :class:`cdpr_planner.rrt_star.AfgRrtStar` rejects those outside
-the frame, in collision or with γC below the threshold (bounded tries).
+Both classes implement :class:`cdpr_planner.interfaces.Sampler`; :func:`make_sampler` picks one
+from ``PlannerConfig.sampler`` (and is the default ``sampler_factory`` of
+:class:`cdpr_planner.AfgRrtStar`). Candidates are only proposals: the planner rejects those
+outside the frame, in collision or with γC below the threshold (bounded tries).
 """
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
 
-from cdpr_model.geometry import quaternion_multiply
-from cdpr_model.poses import yaw_quaternion
+from cdpr_model.rotations import quaternion_multiply, slerp, yaw_quaternion
+
 
 from .config import PlannerConfig
-from .transition import slerp
 
 
 def random_quaternions(rng: np.random.Generator, n: int) -> NDArray[np.float64]:
@@ -36,12 +37,8 @@ def random_quaternions(rng: np.random.Generator, n: int) -> NDArray[np.float64]:
     return q
 
 
-class AfgSampler:
-    """Draws candidate poses for AFG-RRT* (``sampler="afg"``) or plain RRT* (``"uniform"``).
-
-    ``frame_min``/``frame_max``: the box where platform centres are drawn [m]; ``goal``: (7,).
-    All randomness comes from ``rng`` so seeded runs are reproducible.
-    """
+class _BoxSampler:
+    """Shared pieces: the frame box, the goal, the config and the generator."""
 
     def __init__(self, frame_min: NDArray[np.float64], frame_max: NDArray[np.float64],
                  goal: NDArray[np.float64], config: PlannerConfig, rng: np.random.Generator):
@@ -50,11 +47,7 @@ class AfgSampler:
         self.goal = np.asarray(goal, dtype=np.float64)
         self.config = config
         self.rng = rng
-        extent = float(np.max(self.hi - self.lo))
-        self.d_min = config.d_min
-        self.d_max = config.d_max if config.d_max > 0 else extent
 
-    # ------------------------------------------------------------------ pieces
     def uniform_poses(self, n: int) -> NDArray[np.float64]:
         """Uniform positions in the frame box and uniform orientations (yaw, or SO(3))."""
         p = self.lo + self.rng.random((n, 3)) * (self.hi - self.lo)
@@ -63,6 +56,40 @@ class AfgSampler:
         else:
             q = random_quaternions(self.rng, n)
         return np.concatenate([p, q], axis=1)
+
+    def draw(self, n: int) -> NDArray[np.float64]:
+        """``n`` candidate poses ``(n, 7)`` (not yet checked for validity)."""
+        return self.draw_with_centres(n)[0]
+
+    def draw_with_centres(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        raise NotImplementedError
+
+
+class UniformSampler(_BoxSampler):
+    """Plain RRT* (``sampler="uniform"``): uniform poses in the frame; the goal itself with
+    probability ``uniform_goal_bias`` (OMPL's RRT* default is 0.05)."""
+
+    def draw_with_centres(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """Candidates, their 'centres' (the candidates themselves, D = 0) and the goal flags."""
+        poses = self.uniform_poses(n)
+        is_goal = self.rng.random(n) < self.config.uniform_goal_bias
+        poses[is_goal] = self.goal
+        return poses, poses.copy(), is_goal
+
+
+class AfgSampler(_BoxSampler):
+    """Draws AFG-RRT* candidate poses (``sampler="afg"``, eqs. 14–16).
+
+    ``frame_min``/``frame_max``: the box where platform centres are drawn [m]; ``goal``: (7,).
+    All randomness comes from ``rng`` so seeded runs are reproducible.
+    """
+
+    def __init__(self, frame_min: NDArray[np.float64], frame_max: NDArray[np.float64],
+                 goal: NDArray[np.float64], config: PlannerConfig, rng: np.random.Generator):
+        super().__init__(frame_min, frame_max, goal, config, rng)
+        extent = float(np.max(self.hi - self.lo))
+        self.d_min = config.d_min
+        self.d_max = config.d_max if config.d_max > 0 else extent
 
     def distances(self, n: int) -> NDArray[np.float64]:
         """D on [D_min, D_max] with density ∝ 1/D (eq. 15), by inverse CDF."""
@@ -88,23 +115,8 @@ class AfgSampler:
         turned = quaternion_multiply(yaw_quaternion(omega), centre_q)
         return slerp(centre_q, turned, lam)
 
-    # ------------------------------------------------------------------ candidates
-    def draw(self, n: int) -> NDArray[np.float64]:
-        """``n`` candidate poses ``(n, 7)`` (not yet checked for validity)."""
-        return self.draw_with_centres(n)[0]
-
     def draw_with_centres(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-        """Candidates ``(n, 7)``, their AFG centres ``(n, 7)`` and whether each centre is the goal.
-
-        For ``sampler="uniform"`` the centres are the candidates themselves (D = 0); the goal
-        itself is drawn with probability ``uniform_goal_bias``.
-        """
-        if self.config.sampler == "uniform":
-            # plain RRT* keeps the usual small goal bias (OMPL's default is 0.05)
-            poses = self.uniform_poses(n)
-            is_goal = self.rng.random(n) < self.config.uniform_goal_bias
-            poses[is_goal] = self.goal
-            return poses, poses.copy(), is_goal
+        """Candidates ``(n, 7)``, their AFG centres ``(n, 7)`` and whether each centre is the goal."""
         to_goal = self.rng.random(n) < self.config.goal_bias
         centres = self.uniform_poses(n)
         centres[to_goal] = self.goal
@@ -112,3 +124,12 @@ class AfgSampler:
         out[:, :3] = centres[:, :3] + self.distances(n)[:, None] * self.directions(n)
         out[:, 3:] = self.orientations(centres[:, 3:])
         return out, centres, to_goal
+
+
+SAMPLER_CLASSES = {"afg": AfgSampler, "uniform": UniformSampler}
+
+
+def make_sampler(frame_min: NDArray[np.float64], frame_max: NDArray[np.float64], goal: NDArray[np.float64],
+                 config: PlannerConfig, rng: np.random.Generator) -> AfgSampler | UniformSampler:
+    """The sampler named by ``config.sampler`` (a :data:`cdpr_planner.interfaces.SamplerFactory`)."""
+    return SAMPLER_CLASSES[config.sampler](frame_min, frame_max, goal, config, rng)

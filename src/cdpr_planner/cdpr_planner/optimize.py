@@ -1,0 +1,379 @@
+"""Local path optimizer: raise the margins along the smoothed path (issue 11, part 2).
+
+The shortcut and the spline keep the path short; under a margin objective that throws away what
+the search was asked for. This step moves the spline's interior waypoints to raise the mean of
+the objective's index γ (``combined``: γC + γD, ``capacity``: γC, ``dexterity``: γD) along the
+path, trading a bounded amount of length:
+
+    maximize   mean_s γ(s) − w · (L / L₀ − 1)
+    subject to L ≤ (1 + κ) · L₀,   γC(s) ≥ threshold + γC_margin at every probe,
+               waypoints inside the frame,
+
+with L₀ the length of the unoptimized smoothed path, κ = ``optimize_length_slack`` and
+w = ``optimize_length_weight`` (the margin/length weight). Variables: the positions of
+``optimize_waypoints`` interior waypoints, initialised evenly along the unoptimized path
+(orientations stay those of the path there); the curve is the chord-length cubic spline through
+start, waypoints and goal, as post-processing builds it. Solver: scipy's SLSQP, with the
+gradient of the objective and of every constraint by forward differences computed in ONE margin
+call per iteration (the base curve and its 3·M perturbations, probes ≈ ``optimize_probe_step``
+apart): the margin model's fixed cost per call dominates, so one call of ~1,000 poses costs
+about as much as a few small ones.
+
+Clearance is not differentiated: ``Scene.state_valid`` (clearance ≥ the scene's safety
+distance) is checked on the optimized curve's probes, and the step is halved towards the
+unoptimized path until they are free (:func:`optimize_path` returns these candidates best
+first). The caller then runs the exact dense re-check (:func:`cdpr_planner.postprocess.smooth_path`)
+on a candidate and falls back to the unoptimized path when none passes.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import CubicSpline
+from scipy.optimize import minimize
+from scipy.spatial.transform import Rotation, RotationSpline
+
+from cdpr_model.rotations import rotation_matrices, yaw_of, yaw_quaternion
+
+from .interfaces import Objective
+from .validity import ValidityModel
+
+__all__ = ["ClearanceProxy", "OptimizeResult", "optimize_path", "path_measures"]
+
+
+@dataclass
+class OptimizeResult:
+    """Outcome of :func:`optimize_path`. ``candidates``: waypoint sets ``(M+2, 7)`` (start and
+    goal included), best first; empty when nothing better than the input was found."""
+
+    candidates: list[NDArray[np.float64]] = field(default_factory=list)
+    iterations: int = 0
+    mean_index_before: float = float("nan")
+    mean_index_after: float = float("nan")
+    length_before: float = float("nan")
+    length_after: float = float("nan")
+    time: float = 0.0
+    message: str = ""
+    rejected: list[str] = field(default_factory=list)    # why steps were not candidates
+
+
+class _Budget(Exception):
+    """The optimizer's evaluation budget is used up."""
+
+
+def _arc(positions: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(positions, axis=0), axis=1))])
+
+
+def path_measures(poses: NDArray[np.float64], index: NDArray[np.float64]) -> tuple[float, float]:
+    """(length [m], arc-length mean of ``index``) of a polyline of poses (trapezoid rule)."""
+    ds = np.linalg.norm(np.diff(poses[:, :3], axis=0), axis=1)
+    length = float(ds.sum())
+    if length <= 0:
+        return 0.0, float(np.mean(index))
+    return length, float(np.sum(0.5 * (index[1:] + index[:-1]) * ds) / length)
+
+
+class ClearanceProxy:
+    """A cheap, differentiable stand-in for the scene's clearance, for the optimizer only.
+
+    For each pose, the smallest of (all in metres):
+
+    * platform–obstacle: the signed distance from the platform centre to the obstacle's box
+      inflated by the platform's extent along the obstacle's axes (|R_oᵀ R_p| h_p) — the
+      Minkowski sum of the two boxes, exact for parallel boxes and conservative otherwise;
+    * cable–obstacle: for every cable A_i → B_i and obstacle, the signed distance to the box of
+      the cable point closest to the box centre;
+    * platform–floor: the lowest platform corner's height above the floor.
+
+    Obstacles are taken as their bounding boxes (``Obstacle.pose`` / ``half_extents``: exact for
+    boxes, conservative for spheres and cylinders). Cable–cable contact is ignored, so the proxy
+    is never the last word: the exact dense re-check is. Built from public attributes only
+    (``scene.obstacles``, ``scene.floor_z``, ``robot.exit_points``, ``robot.anchor_positions``,
+    ``robot.platform_size``).
+    """
+
+    def __init__(self, robot, scene, obstacles: list | None = None):
+        self.robot, self.scene = robot, scene
+        obs = list(getattr(scene, "obstacles", [])) if obstacles is None else list(obstacles)
+        self.obstacles = obs
+        self.n_obs = len(obs)
+        self.centre = np.array([o.pose[:3] for o in obs]).reshape(-1, 3)               # (O, 3)
+        self.rot = np.array([o.rotation for o in obs]).reshape(-1, 3, 3)               # obstacle -> base
+        self.half = np.array([o.half_extents for o in obs]).reshape(-1, 3)             # (O, 3)
+        self.floor_z = float(getattr(scene, "floor_z", -np.inf))
+        self.exit = np.asarray(robot.exit_points, dtype=np.float64)                    # (m, 3)
+        self.h_p = 0.5 * np.asarray(robot.platform_size, dtype=np.float64)
+        self.corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * self.h_p
+
+    @classmethod
+    def available(cls, robot, scene) -> bool:
+        return (scene is not None and hasattr(scene, "obstacles") and hasattr(robot, "exit_points")
+                and hasattr(robot, "anchor_positions") and hasattr(robot, "platform_size"))
+
+    def near(self, poses: NDArray[np.float64], radius: float) -> "ClearanceProxy":
+        """The same proxy restricted to the obstacles within ``radius`` [m] of the robot at
+        ``poses`` (what a local optimization can reach); the floor always stays."""
+        if self.n_obs == 0:
+            return self
+        d = self.per_obstacle(poses).min(axis=0)
+        return ClearanceProxy(self.robot, self.scene, [o for o, dk in zip(self.obstacles, d) if dk < radius])
+
+    @staticmethod
+    def _box_sd(local: NDArray[np.float64], half: NDArray[np.float64]) -> NDArray[np.float64]:
+        q = np.abs(local) - half
+        qx, qy, qz = q[..., 0], q[..., 1], q[..., 2]
+        outside = np.sqrt(np.maximum(qx, 0.0) ** 2 + np.maximum(qy, 0.0) ** 2 + np.maximum(qz, 0.0) ** 2)
+        return outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0.0)
+
+    def per_obstacle(self, poses: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Smallest signed distance of platform and cables to each obstacle: ``(N, O)``."""
+        p = poses[:, :3]
+        rot_p = rotation_matrices(poses[:, 3:])                                        # (N, 3, 3)
+        # platform: centre vs the obstacle inflated by the platform's extent in its frame
+        rel = np.einsum("oji,noj->noi", self.rot, p[:, None, :] - self.centre[None])   # (N, O, 3) local
+        m = np.abs(np.einsum("oji,njk->noik", self.rot, rot_p))                        # |R_oᵀ R_p|
+        infl = self.half[None] + np.einsum("noik,k->noi", m, self.h_p)
+        plat = self._box_sd(rel, infl)
+        # cables: the point of each cable closest to each obstacle's centre
+        b = self.robot.anchor_positions(poses)                                         # (N, m, 3)
+        d = b - self.exit[None]                                                        # (N, m, 3)
+        ac = self.centre[None, None] - self.exit[None, :, None]                        # (1, m, O, 3)
+        t = np.clip(np.einsum("nmk,nmok->nmo", d, np.broadcast_to(ac, d.shape[:2] + ac.shape[2:]))
+                    / np.maximum(np.einsum("nmk,nmk->nm", d, d), 1e-12)[..., None], 0.0, 1.0)
+        pts = self.exit[None, :, None] + t[..., None] * d[:, :, None]                  # (N, m, O, 3)
+        local = np.einsum("oji,nmoj->nmoi", self.rot, pts - self.centre[None, None])
+        cab = self._box_sd(local, self.half[None, None]).min(axis=1)                   # (N, O)
+        return np.minimum(plat, cab)
+
+    def __call__(self, poses: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Proxy clearance [m] of each pose: ``(N,)``."""
+        rot = rotation_matrices(poses[:, 3:])
+        low = poses[:, 2] + np.einsum("nj,kj->nk", rot[:, 2], self.corners).min(axis=1)
+        floor = low - self.floor_z
+        if self.n_obs == 0:
+            return floor
+        return np.minimum(self.per_obstacle(poses).min(axis=1), floor)
+
+
+class _CurveModel:
+    """Waypoint positions ``x (3M,)`` → probe poses along the spline (start and goal fixed)."""
+
+    def __init__(self, start: NDArray[np.float64], goal: NDArray[np.float64], quats: NDArray[np.float64],
+                 n_probes: int, rotation_mode: str, angle_weight: float):
+        self.start, self.goal = start, goal
+        self.quats = quats                     # (M+2, 4) orientations of start, waypoints, goal
+        self.rotation_mode = rotation_mode
+        self.w = angle_weight
+        self.t = np.linspace(0.0, 1.0, n_probes)
+        if rotation_mode == "yaw":
+            self.yaw = np.unwrap(yaw_of(np.concatenate([np.zeros((quats.shape[0], 3)), quats], axis=1)))
+
+    def knots(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        pos = np.concatenate([self.start[None, :3], x.reshape(-1, 3), self.goal[None, :3]])
+        return np.concatenate([pos, self.quats], axis=1)
+
+    def probes(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        kn = self.knots(x)
+        dp = np.linalg.norm(np.diff(kn[:, :3], axis=0), axis=1)
+        if self.rotation_mode == "yaw":
+            dth = np.abs(np.diff(self.yaw))
+        else:
+            r = Rotation.from_quat(kn[:, 3:])
+            dth = (r[1:] * r[:-1].inv()).magnitude()
+        u = np.concatenate([[0.0], np.cumsum(np.maximum(dp + self.w * dth, 1e-9))])
+        uu = self.t * u[-1]
+        out = np.empty((uu.shape[0], 7))
+        out[:, :3] = CubicSpline(u, kn[:, :3], bc_type="not-a-knot")(uu)
+        if self.rotation_mode == "yaw":
+            out[:, 3:] = yaw_quaternion(CubicSpline(u, self.yaw, bc_type="not-a-knot")(uu))
+        else:
+            out[:, 3:] = RotationSpline(u, Rotation.from_quat(kn[:, 3:]))(uu).as_quat()
+        out[0], out[-1] = kn[0], kn[-1]
+        return out
+
+
+def _resample(path: NDArray[np.float64], fractions: NDArray[np.float64], rotation_mode: str) -> NDArray[np.float64]:
+    """Poses of the polyline ``path`` at arc-length ``fractions`` (positions lerp, orientation
+    of the nearest sample in full mode, interpolated yaw in yaw mode)."""
+    s = _arc(path[:, :3])
+    target = fractions * s[-1]
+    out = np.empty((fractions.shape[0], 7))
+    for k in range(3):
+        out[:, k] = np.interp(target, s, path[:, k])
+    if rotation_mode == "yaw":
+        out[:, 3:] = yaw_quaternion(np.interp(target, s, np.unwrap(yaw_of(path))))
+    else:
+        idx = np.clip(np.searchsorted(s, target), 0, path.shape[0] - 1)
+        out[:, 3:] = path[idx, 3:]
+    return out
+
+
+def _initial_waypoints(path: NDArray[np.float64], knots: NDArray[np.float64] | None, n: int,
+                       rotation_mode: str) -> NDArray[np.float64]:
+    """Interior waypoints to start from: the path's own interior knots (so the initial curve is
+    the input spline itself: a step of zero is the already-checked path), plus points in the
+    middle of the longest knot intervals until there are ``n``."""
+    if knots is None or knots.shape[0] < 2:
+        knots = path[[0, -1]]
+    s = _arc(path[:, :3])
+    # arc position of every knot on the path (nearest sample)
+    at = [float(s[int(np.argmin(np.linalg.norm(path[:, :3] - k[:3], axis=1)))]) for k in knots]
+    at = sorted(set([0.0, s[-1]] + at))
+    while len(at) - 2 < n:
+        gaps = np.diff(at)
+        g = int(np.argmax(gaps))
+        at.insert(g + 1, at[g] + 0.5 * gaps[g])
+    inner = np.asarray(at[1:-1]) / s[-1]
+    return _resample(path, inner, rotation_mode)
+
+
+def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: Objective, *,
+                  knots: NDArray[np.float64] | None = None, clearance: ClearanceProxy | None = None,
+                  clearance_target: float = 0.02, clearance_radius: float = 0.4,
+                  length_slack: float = 0.2, length_weight: float = 0.1, n_waypoints: int = 3,
+                  probe_step: float = 0.1, max_iterations: int = 15, capacity_margin: float = 0.02,
+                  fd_step: float = 2e-3, rotation_mode: str = "yaw", angle_weight: float = 0.25,
+                  backtrack: int = 3) -> OptimizeResult:
+    """Waypoint sets that raise ``objective.index`` along the smoothed ``path (K, 7)``.
+
+    See the module docstring for the problem. Returns candidates best first (the optimum, then
+    steps halved towards the input ``backtrack`` times), keeping only those whose probes are all
+    collision-free (``checker.collision_free``) and inside the frame; the caller re-checks them
+    exactly. Never raises for a degenerate input: an empty candidate list means "keep the path".
+    """
+    t0 = time.perf_counter()
+    res = OptimizeResult()
+    if path.shape[0] < 3 or not objective.shapes_path or n_waypoints < 1:
+        res.message = "nothing to optimize"
+        return res
+    start, goal = path[0], path[-1]
+    init = _initial_waypoints(path, knots, int(n_waypoints), rotation_mode)
+    m = init.shape[0]
+    quats = np.concatenate([start[None, 3:], init[:, 3:], goal[None, 3:]])
+    length0 = float(_arc(path[:, :3])[-1])
+    if length0 <= 1e-6:
+        res.message = "degenerate path"
+        return res
+    n_probes = max(2 * (m + 2), int(np.ceil(length0 * (1 + length_slack) / probe_step)) + 1)
+    model = _CurveModel(start, goal, quats, n_probes, rotation_mode, angle_weight)
+    if clearance is not None:
+        clearance = clearance.near(path[:: max(1, path.shape[0] // 40)], clearance_radius)
+    x0 = init[:, :3].reshape(-1)
+    nx = x0.size
+    thr = checker.capacity_threshold + capacity_margin
+    lo = np.tile(checker.lo + 1e-3, m)
+    hi = np.tile(checker.hi - 1e-3, m)
+
+    # the input's own measure (the reference the optimum must beat); the optimizer maximizes the
+    # mean relative gain of the objective's index terms (combined: γC and γD, each relative to
+    # its own mean on the input, so the smaller γC is not swamped by γD)
+    c_in, d_in = checker.margins(path)
+    ref = np.array([max(path_measures(path, t)[1], 0.05) for t in objective.index_terms(c_in, d_in)])
+    res.length_before, res.mean_index_before = path_measures(path, objective.index(c_in, d_in))
+
+    def measure(probes: NDArray[np.float64], cap: NDArray[np.float64], dex: NDArray[np.float64]):
+        """J (to minimize), constraints g (≥ 0 wanted), mean index, length — batched over the
+        leading axis of ``probes (B, P, 7)``."""
+        terms = np.stack(objective.index_terms(cap, dex))                       # (T, B, P)
+        ds = np.linalg.norm(np.diff(probes[:, :, :3], axis=1), axis=2)          # (B, P-1)
+        length = ds.sum(axis=1)
+        means = np.sum(0.5 * (terms[..., 1:] + terms[..., :-1]) * ds, axis=-1) / length   # (T, B)
+        j = -np.mean(means / ref[:, None], axis=0) + length_weight * (length / length0 - 1.0)
+        parts = [((1.0 + length_slack) * length0 - length)[:, None], cap[:, 1:-1] - thr]
+        if clearance is not None:
+            b = probes.shape[0]
+            parts.append(clearance(probes[:, 1:-1].reshape(-1, 7)).reshape(b, -1) - clearance_target)
+        return j, np.concatenate(parts, axis=1), length
+
+    def batch(xs: NDArray[np.float64]):
+        probes = np.stack([model.probes(xi) for xi in xs])                      # (B, P, 7)
+        cap, dex = checker.margins(probes.reshape(-1, 7))                        # ONE margin call
+        b = xs.shape[0]
+        return (*measure(probes, cap.reshape(b, -1), dex.reshape(b, -1)), probes)
+
+    calls = [0]
+    max_calls = 3 * int(max_iterations) + 5           # SLSQP's line searches add evaluations
+    vcache: dict[bytes, tuple] = {}
+    gcache: dict[bytes, tuple] = {}
+    best: list = [np.inf, x0.copy()]                   # best feasible (J, x) seen
+    relax = np.zeros(0)
+
+    def value(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        key = x.tobytes()
+        if key not in vcache:
+            calls[0] += 1
+            if calls[0] > max_calls:
+                raise _Budget
+            j, g, _, _ = batch(x[None])
+            g = g[0].copy()
+            if relax.size:
+                g[1:] -= relax
+                if j[0] < best[0] and np.all(g >= -1e-9):
+                    best[0], best[1] = float(j[0]), x.copy()
+            vcache.clear()
+            vcache[key] = (float(j[0]), g)
+        return vcache[key]
+
+    def grad(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """∇J and the constraints' Jacobian by forward differences, in one margin call."""
+        key = x.tobytes()
+        if key not in gcache:
+            calls[0] += 1
+            if calls[0] > max_calls:
+                raise _Budget
+            j, g, _, _ = batch(np.vstack([x, x + fd_step * np.eye(nx)]))
+            gcache.clear()
+            gcache[key] = ((j[1:] - j[0]) / fd_step, ((g[1:] - g[0]) / fd_step).T)
+        return gcache[key]
+
+    # interior probes whose γC (or proxy clearance) is already below its bound keep that value
+    # as their bound: the input was valid; the optimum must not make them worse
+    _, g0, _, _ = batch(x0[None])
+    relax = np.minimum(g0[0, 1:], 0.0)
+    n_cap = n_probes - 2
+    best[0] = value(x0)[0]
+
+    try:
+        sol = minimize(lambda x: value(x)[0], x0, jac=lambda x: grad(x)[0], method="SLSQP",
+                       bounds=list(zip(lo, hi)),
+                       constraints=[{"type": "ineq", "fun": lambda x: value(x)[1], "jac": lambda x: grad(x)[1]}],
+                       options={"maxiter": int(max_iterations), "ftol": 1e-5})
+        x_opt = np.clip(np.asarray(sol.x, dtype=np.float64), lo, hi)
+        res.iterations = int(sol.nit)
+        res.message = str(sol.message)
+    except _Budget:
+        x_opt = best[1]
+        res.iterations = int(max_iterations)
+        res.message = f"evaluation budget ({max_calls} calls) used up; best feasible point kept"
+    except (ValueError, np.linalg.LinAlgError) as exc:      # a degenerate curve: keep the path
+        res.message = f"SLSQP failed: {exc}"
+        res.time = time.perf_counter() - t0
+        return res
+    j_in = float(batch(x0[None])[0][0])
+    # the optimum, then steps halved towards the input: keep those that satisfy the constraints,
+    # improve the measure and whose probes are inside the frame and collision-free
+    for k in range(backtrack + 1):
+        x = x0 + (x_opt - x0) * (1.0 - k / (backtrack + 1))
+        j, g, length, probes = batch(x[None])
+        cap, dex = checker.margins(probes[0])
+        mean = path_measures(probes[0], objective.index(cap, dex))[1]
+        if k == 0:
+            res.mean_index_after, res.length_after = mean, float(length[0])
+        if g[0, 0] < -1e-9:
+            res.rejected.append("length")
+        elif np.any(g[0, 1:1 + n_cap] - relax[:n_cap] < -1e-9):
+            res.rejected.append("capacity")
+        elif j[0] >= j_in - 1e-4:
+            res.rejected.append("no gain")
+        elif not (np.all(checker.inside_frame(probes[0])) and np.all(checker.collision_free(probes[0]))):
+            res.rejected.append("collision")
+        else:
+            res.candidates.append(model.knots(x))
+    if not res.candidates:
+        res.message += " (no feasible improvement)"
+    res.time = time.perf_counter() - t0
+    return res

@@ -1,0 +1,279 @@
+"""The AFG-RRT* search loop (Algorithm 1) as an object with explicit state.
+
+:class:`RrtStarSearch` holds the tree, the goal node, the edges still to motion-check and the
+counters; :meth:`RrtStarSearch.run` grows the tree until the first solution (or, anytime, the
+limit). The steps are methods — :meth:`~RrtStarSearch.step` (one iteration),
+:meth:`~RrtStarSearch.steer`, :meth:`~RrtStarSearch.verify`, :meth:`~RrtStarSearch.try_goal` —
+so a reader (or a test) can drive the search one iteration at a time, OMPL-style
+(``Planner::solve`` + a termination condition). See :mod:`cdpr_planner.rrt_star` for the
+algorithm's description and :class:`cdpr_planner.AfgRrtStar` for the request around it.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .config import PlannerConfig
+from .interfaces import Objective, Sampler
+from .transition import rotation_angle, transition
+from .tree import Tree
+from .validity import EdgeEval, ValidityModel
+
+ProgressFn = Callable[[dict], None]
+
+
+class SampleQueue:
+    """Valid X_rand candidates drawn and checked in batches (one collision + one margin call).
+
+    The AFG law does not depend on the tree, so candidates can be drawn ahead; a seeded run
+    stays reproducible because the draws happen in the same order whatever the timing.
+    """
+
+    def __init__(self, sampler: Sampler, vm: ValidityModel, batch: int, max_tries: int):
+        self.sampler = sampler
+        self.vm = vm
+        self.batch = batch
+        self.max_tries = max_tries
+        self._rows: NDArray[np.float64] = np.empty((0, 7))
+        self._next = 0
+        self.drawn = 0
+
+    def pop(self) -> NDArray[np.float64] | None:
+        """The next valid sample, or None after ``max_tries`` candidates without one."""
+        tries = 0
+        while self._next >= self._rows.shape[0]:
+            if tries >= self.max_tries:
+                return None
+            k = min(self.batch, self.max_tries - tries)
+            cand = np.asarray(self.sampler.draw(k), dtype=np.float64)
+            tries += k
+            self.drawn += k
+            ok, _, _ = self.vm.check_states(cand)
+            self._rows = cand[ok]
+            self._next = 0
+        row = self._rows[self._next]
+        self._next += 1
+        return row
+
+
+@dataclass
+class SearchOutcome:
+    """What :meth:`RrtStarSearch.run` returns."""
+
+    tree: Tree
+    goal_index: int          # -1 when the goal was not reached
+    iterations: int
+    rewires: int
+    elapsed: float           # [s]
+
+
+class RrtStarSearch:
+    """One search: ``RrtStarSearch(cfg, vm, objective, sampler, start, goal, start_m, goal_m).run(...)``.
+
+    ``start_m``/``goal_m`` = (γC, γD) at the end points (already checked valid). State:
+    ``tree``, ``goal_index``, ``pending`` (lazy mode: nodes whose edge is not motion-checked
+    yet), ``iterations``, ``rewires``.
+    """
+
+    def __init__(self, config: PlannerConfig, vm: ValidityModel, objective: Objective, sampler: Sampler,
+                 start: NDArray[np.float64], goal: NDArray[np.float64],
+                 start_m: tuple[float, float], goal_m: tuple[float, float]):
+        self.cfg = config
+        self.vm = vm
+        self.obj = objective
+        self.goal = goal
+        self.goal_m = (float(goal_m[0]), float(goal_m[1]))
+        self.lazy = config.lazy_motion_checks
+        self.tree = Tree()
+        self.tree.add(start, -1, 0.0, float(start_m[0]), float(start_m[1]), True)
+        self.queue = SampleQueue(sampler, vm, config.sample_batch, config.sample_max_tries)
+        self.goal_index = -1
+        self.pending: list[int] = []
+        self.iterations = 0
+        self.rewires = 0
+
+    # ------------------------------------------------------------------ pieces
+    def in_goal_region(self, pose: NDArray[np.float64]) -> bool:
+        cfg = self.cfg
+        return (float(np.linalg.norm(pose[:3] - self.goal[:3])) < cfg.goal_tolerance
+                and float(rotation_angle(pose[3:], self.goal[3:])) < cfg.goal_angle_tolerance)
+
+    def steer(self, x_rand: NDArray[np.float64]) -> tuple[int, NDArray[np.float64] | None]:
+        """Step 2-3: X_nearest and X_new = Transition(X_nearest, X_rand) (None if X_rand is a node)."""
+        cfg = self.cfg
+        d_all = self.tree.distances(x_rand, cfg.angle_weight)
+        nearest = int(np.argmin(d_all))
+        dist = float(d_all[nearest])
+        if dist <= 1e-12:
+            return nearest, None
+        frac = cfg.transition_ratio
+        step = frac * dist
+        if step < cfg.min_step:
+            frac = min(1.0, cfg.min_step / dist)
+        elif cfg.max_step and step > cfg.max_step:
+            frac = cfg.max_step / dist
+        return nearest, transition(self.tree.poses[nearest], x_rand, frac)
+
+    def verify(self, nodes: NDArray[np.int64]) -> None:
+        """Lazy mode: motion-check the edges into ``nodes`` in one batch; prune the subtree
+        below each edge that fails (the goal may go with it)."""
+        tree = self.tree
+        todo = nodes[tree.alive[nodes] & ~tree.verified[nodes]]
+        if todo.size == 0:
+            return
+        ok = self.vm.motions_valid(tree.poses[tree.parent[todo]], tree.poses[todo])
+        tree.verified[todo[ok]] = True
+        for k in todo[~ok]:
+            if tree.alive[k]:
+                tree.prune(int(k))
+        if self.goal_index >= 0 and not tree.alive[self.goal_index]:
+            self.goal_index = -1
+
+    def try_goal(self, node: int) -> None:
+        """Step 6: join ``node`` to the exact goal when it is in the goal region and that
+        improves the goal's cost (the path is fully motion-checked first)."""
+        tree, vm, goal = self.tree, self.vm, self.goal
+        if node == self.goal_index or not self.in_goal_region(tree.poses[node]):
+            return
+        gc, gd = self.goal_m
+        _, _, (e,), _ = vm.star_edges(tree.poses[node][None], tree.capacity[node:node + 1],
+                                      tree.dexterity[node:node + 1], goal)
+        e.capacity[-1], e.dexterity[-1] = gc, gd
+        e.margins_ok = bool(np.all(e.capacity >= vm.capacity_threshold))
+        e.cost = self.obj.edge_cost(e.arc, e.capacity, e.dexterity)
+        c = tree.cost[node] + e.cost
+        if not e.margins_ok or (self.goal_index >= 0 and c >= tree.cost[self.goal_index]):
+            return
+        if self.lazy:
+            # the path to the goal must be fully checked before it is accepted
+            self.verify(np.asarray(tree.path_to(node), dtype=np.int64))
+            if not tree.alive[node]:
+                return
+        if not vm.edge_collision_free(e, tree.poses[node], goal):
+            return
+        if self.goal_index < 0:
+            self.goal_index = tree.add(goal, node, c, gc, gd, True)
+        else:
+            tree.reparent(self.goal_index, node, c, True)
+
+    def first_valid(self, edges: dict[int, EdgeEval], order: list[tuple[float, int]],
+                    x_new: NDArray[np.float64]) -> tuple[int, float]:
+        """Eager mode: the cheapest parent whose motion to X_new is valid, checking the
+        cheapest first and then the rest in one batch. ``(-1, inf)`` when none is."""
+        tree, vm = self.tree, self.vm
+        c0, j0 = order[0]
+        if vm.edge_collision_free(edges[j0], tree.poses[j0], x_new):
+            return j0, c0
+        rest = np.array([j for _, j in order[1:]], dtype=np.int64)
+        if rest.size == 0:
+            return -1, math.inf
+        free = vm.motions_valid(tree.poses[rest], np.repeat(x_new[None], rest.size, axis=0))
+        for (c, j), f in zip(order[1:], free):
+            if f:
+                return j, c
+        return -1, math.inf
+
+    def rewire(self, new: int, best_parent: int, best_cost: float, near: NDArray[np.int64],
+               edges: dict[int, EdgeEval]) -> None:
+        """Step 5: rewire the neighbours through X_new (the edge cost is symmetric). A rewire
+        replaces a checked edge, so in lazy mode X_new's own path is checked first and the
+        rewire motions in both modes (one batch): a goal path, once fully checked, stays so."""
+        tree = self.tree
+        x_new = tree.poses[new]
+        todo = [(best_cost + edges[k].cost, k) for k in map(int, near)
+                if k in edges and k != best_parent and k != 0
+                and best_cost + edges[k].cost < tree.cost[k]]
+        if todo and self.lazy:
+            self.verify(np.asarray(tree.path_to(new), dtype=np.int64))
+            if not tree.alive[new]:
+                todo = []
+        if todo:
+            ks = np.array([k for _, k in todo])
+            free = self.vm.motions_valid(np.repeat(x_new[None], ks.size, axis=0), tree.poses[ks])
+            todo = [r for r, f in zip(todo, free) if f]
+        for c, k in todo:
+            if c < tree.cost[k]:            # an earlier rewire in this loop may have lowered it
+                tree.reparent(k, new, c, True)
+                self.rewires += 1
+
+    # ------------------------------------------------------------------ one iteration
+    def step(self) -> None:
+        """One iteration of Algorithm 1 (one valid X_rand popped, or a failed sampling round)."""
+        cfg, vm, tree = self.cfg, self.vm, self.tree
+        self.iterations += 1
+        # 1. a valid X_rand (frame, collision, γC; drawn and checked in batches)
+        x_rand = self.queue.pop()
+        if x_rand is None:
+            return
+        # 2-3. X_nearest, X_new; the frame is convex and both ends are inside, so X_new is too
+        nearest, x_new = self.steer(x_rand)
+        if x_new is None or not vm.collision_free(x_new[None])[0]:
+            return
+        # 4. neighbours; margins of X_new and of every candidate edge in one call
+        d_new_all = tree.distances(x_new, cfg.angle_weight)
+        near = np.flatnonzero(d_new_all <= cfg.neighbor_radius)
+        cand = near if np.any(near == nearest) else np.append(near, nearest)
+        c_new, d_new, evals, _ = vm.star_edges(tree.poses[cand], tree.capacity[cand],
+                                               tree.dexterity[cand], x_new)
+        if c_new < vm.capacity_threshold:
+            return
+        edges: dict[int, EdgeEval] = {}
+        for j, e in zip(cand, evals):
+            if e.margins_ok:
+                e.cost = self.obj.edge_cost(e.arc, e.capacity, e.dexterity)
+                edges[int(j)] = e
+        if not edges:
+            return
+        order = sorted((float(tree.cost[j] + e.cost), j) for j, e in edges.items())
+        # choose parent: the cheapest candidate whose motion is valid (lazy: the cheapest)
+        if self.lazy:
+            best_cost, best_parent = order[0]
+        else:
+            best_parent, best_cost = self.first_valid(edges, order, x_new)
+            if best_parent < 0:
+                return
+        new = tree.add(x_new, best_parent, best_cost, c_new, d_new, not self.lazy)
+        if self.lazy:
+            self.pending.append(new)
+        # 5. rewire
+        self.rewire(new, best_parent, best_cost, near, edges)
+        # 6. goal region
+        self.try_goal(new)
+        if self.lazy and len(self.pending) >= cfg.motion_check_batch:
+            # a periodic batch keeps a bad edge from carrying a large subtree for long
+            self.verify(np.asarray(self.pending, dtype=np.int64))
+            self.pending.clear()
+
+    # ------------------------------------------------------------------ the loop
+    def best_cost(self) -> float:
+        return float(self.tree.cost[self.goal_index]) if self.goal_index >= 0 else math.inf
+
+    def run(self, time_limit: float, anytime: bool, progress: ProgressFn | None = None,
+            should_stop: Callable[[], bool] | None = None) -> SearchOutcome:
+        """Grow the tree until a solution (``anytime``: until the limit), ``time_limit`` [s],
+        ``max_iterations`` or ``should_stop()``. ``progress`` gets a dict about twice a second."""
+        cfg = self.cfg
+        t0 = time.perf_counter()
+        next_progress = t0 + 0.5
+        self.try_goal(0)
+        while self.goal_index < 0 or anytime:
+            now = time.perf_counter()
+            if self.iterations >= cfg.max_iterations or now - t0 >= time_limit:
+                break
+            if should_stop is not None and should_stop():
+                break
+            if progress is not None and now >= next_progress:
+                next_progress = now + 0.5
+                progress({"iterations": self.iterations, "tree_size": self.tree.size,
+                          "best_cost": self.best_cost(), "elapsed": now - t0})
+            self.step()
+        elapsed = time.perf_counter() - t0
+        if progress is not None:
+            progress({"iterations": self.iterations, "tree_size": self.tree.size,
+                      "best_cost": self.best_cost(), "elapsed": elapsed, "done": True})
+        return SearchOutcome(self.tree, self.goal_index, self.iterations, self.rewires, elapsed)
