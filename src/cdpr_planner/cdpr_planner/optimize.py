@@ -216,13 +216,17 @@ def _initial_waypoints(path: NDArray[np.float64], knots: NDArray[np.float64] | N
                        rotation_mode: str) -> NDArray[np.float64]:
     """Interior waypoints to start from: the path's own interior knots (so the initial curve is
     the input spline itself: a step of zero is the already-checked path), plus points in the
-    middle of the longest knot intervals until there are ``n``."""
+    middle of the longest knot intervals until there are ``n``; at most ``2n``."""
     if knots is None or knots.shape[0] < 2:
         knots = path[[0, -1]]
     s = _arc(path[:, :3])
     # arc position of every knot on the path (nearest sample)
     at = [float(s[int(np.argmin(np.linalg.norm(path[:, :3] - k[:3], axis=1)))]) for k in knots]
     at = sorted(set([0.0, s[-1]] + at))
+    if len(at) - 2 > 2 * n:
+        # many knots (a winding path): 2n of them, evenly picked, keep the cost per iteration bounded
+        inner = at[1:-1]
+        at = [0.0] + [inner[int(k)] for k in np.linspace(0, len(inner) - 1, 2 * n).round()] + [s[-1]]
     while len(at) - 2 < n:
         gaps = np.diff(at)
         g = int(np.argmax(gaps))
