@@ -44,7 +44,7 @@ for sub in ("src/cdpr_model", "src/cdpr_planner", "bench"):
     if str(REPO / sub) not in sys.path:
         sys.path.insert(0, str(REPO / sub))
 
-PAPER = {  # Table II: mean, max, std (MATLAB, 1.8 GHz i7)
+PAPER = {  # Table II: mean, max, std (MATLAB, Intel i7-7500U @ 2.70 GHz, §V)
     "gamma_c": (0.5542, 0.7122, 0.1104),
     "gamma_d": (0.6934, 0.8237, 0.0978),
     "gamma": (1.0941, 1.4277, 0.1507),
@@ -90,7 +90,8 @@ def _run(job: tuple[str, int, float, bool]) -> dict:
     variant, seed, time_limit, keep_path = job
     opts = VARIANTS[variant]
     robot, scene = _STATE["robot"], _STATE["scene"]
-    cfg = PlannerConfig(sampler=opts["sampler"], time_limit=time_limit)
+    # the paper's pipeline: shortcut + spline, no path optimizer (that one is measured by bench_pareto)
+    cfg = PlannerConfig(sampler=opts["sampler"], time_limit=time_limit, optimize=False)
     t0, c0 = time.perf_counter(), time.process_time()
     res = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=seed, objective=opts["objective"])
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -187,7 +188,7 @@ def _markdown(summary: dict, meta: dict, acceptance: dict) -> str:
     lines.append("| path length [m] | – | " + " | ".join(_fmt(summary[c]["path_length"]) for c in cols) + " |")
     lines.append("| success rate | 100 % | " + " | ".join(
         f"{summary[c]['success_rate'] * 100:.0f} % ({summary[c]['successes']}/{summary[c]['runs']})" for c in cols) + " |")
-    lines.append("| median / p95 time [s] | 826.8 / – | " + " | ".join(
+    lines.append("| median / p95 time [s] | – (mean 826.8) | " + " | ".join(
         f"{summary[c]['median_time_s']:.3g} / {summary[c]['p95_time_s']:.3g}" for c in cols) + " |")
     lines.append("| median / p95 CPU time [s] | – | " + " | ".join(
         f"{summary[c]['median_cpu_s']:.3g} / {summary[c]['p95_cpu_s']:.3g}" for c in cols) + " |")

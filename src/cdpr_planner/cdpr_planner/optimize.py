@@ -1,29 +1,34 @@
 """Local path optimizer: raise the margins along the smoothed path (issue 11, part 2).
 
 The shortcut and the spline keep the path short; under a margin objective that throws away what
-the search was asked for. This step moves the spline's interior waypoints to raise the mean of
-the objective's index γ (``combined``: γC + γD, ``capacity``: γC, ``dexterity``: γD) along the
-path, trading a bounded amount of length:
+the search was asked for. This step moves the spline's interior waypoints to raise the margins
+the objective rewards along the path, trading a bounded amount of length:
 
-    maximize   mean_s γ(s) − w · (L / L₀ − 1)
+    maximize   (1/T) Σ_t mean_s(term_t) / mean_s⁰(term_t)  −  w · (L / L₀ − 1)
     subject to L ≤ (1 + κ) · L₀,   γC(s) ≥ threshold + γC_margin at every probe,
-               waypoints inside the frame,
+               proxy clearance ≥ ``clearance_target`` at every probe, waypoints in the frame,
 
-with L₀ the length of the unoptimized smoothed path, κ = ``optimize_length_slack`` and
-w = ``optimize_length_weight`` (the margin/length weight). Variables: the positions of
-``optimize_waypoints`` interior waypoints, initialised evenly along the unoptimized path
-(orientations stay those of the path there); the curve is the chord-length cubic spline through
-start, waypoints and goal, as post-processing builds it. Solver: scipy's SLSQP, with the
-gradient of the objective and of every constraint by forward differences computed in ONE margin
-call per iteration (the base curve and its 3·M perturbations, probes ≈ ``optimize_probe_step``
-apart): the margin model's fixed cost per call dominates, so one call of ~1,000 poses costs
-about as much as a few small ones.
+with L₀ the length of the unoptimized smoothed path, κ = ``optimize_length_slack``,
+w = ``optimize_length_weight`` (the margin/length weight) and the terms
+:meth:`Objective.index_terms` — γC for ``capacity``, γD for ``dexterity``, and γC and γD
+separately for ``combined`` — each relative to its mean on the unoptimized path (mean⁰), so
+γC (≈ half of γD here) is not swamped by γD. Probes whose γC or proxy clearance is already
+below its bound on the input keep their input value as the bound.
 
-Clearance is not differentiated: ``Scene.state_valid`` (clearance ≥ the scene's safety
-distance) is checked on the optimized curve's probes, and the step is halved towards the
-unoptimized path until they are free (:func:`optimize_path` returns these candidates best
-first). The caller then runs the exact dense re-check (:func:`cdpr_planner.postprocess.smooth_path`)
-on a candidate and falls back to the unoptimized path when none passes.
+Variables: the positions of the interior waypoints — the input spline's own knots, plus
+mid-points of the longest intervals up to ``n_waypoints`` (at most 2·``n_waypoints``; the
+orientations stay those of the path there) — so a zero step is the already-checked path. The
+curve is the chord-length cubic spline through start, waypoints and goal, as post-processing
+builds it. Solver: scipy's SLSQP; the gradients of the objective and of every constraint come
+from forward differences computed in ONE margin call per iteration (the curve and its 3·M
+perturbations, probes ≈ ``probe_step`` apart): the margin model's fixed cost per call dominates.
+
+Clearance is not differentiated exactly: :class:`ClearanceProxy` (closed-form distances to the
+obstacles' boxes) stands in during the optimization, ``Scene.state_valid`` is called on the
+result's probes, and the step is shortened towards the input until they pass
+(:func:`optimize_path` returns these candidates best first). The caller then runs the exact
+dense re-check (:func:`cdpr_planner.postprocess.smooth_path`) on a candidate and falls back to
+the unoptimized path when none passes.
 """
 from __future__ import annotations
 
@@ -242,12 +247,14 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
                   probe_step: float = 0.1, max_iterations: int = 15, capacity_margin: float = 0.02,
                   fd_step: float = 2e-3, rotation_mode: str = "yaw", angle_weight: float = 0.25,
                   backtrack: int = 3) -> OptimizeResult:
-    """Waypoint sets that raise ``objective.index`` along the smoothed ``path (K, 7)``.
+    """Waypoint sets that raise the objective's margins along the smoothed ``path (K, 7)``.
 
-    See the module docstring for the problem. Returns candidates best first (the optimum, then
-    steps halved towards the input ``backtrack`` times), keeping only those whose probes are all
-    collision-free (``checker.collision_free``) and inside the frame; the caller re-checks them
-    exactly. Never raises for a degenerate input: an empty candidate list means "keep the path".
+    See the module docstring for the problem. ``knots``: the input spline's knots (start the
+    waypoints there); ``clearance``: a :class:`ClearanceProxy` (None: no clearance constraint).
+    Returns candidates best first (the optimum, then the step shortened to ¾, ½, ¼ for
+    ``backtrack`` = 3), keeping only those that satisfy the constraints, improve the measure and
+    whose probes are inside the frame and collision-free (``checker.collision_free``); the
+    caller re-checks them exactly. Never raises for a degenerate input: an empty candidate list means "keep the path".
     """
     t0 = time.perf_counter()
     res = OptimizeResult()
