@@ -5,7 +5,8 @@ AFG-RRT* (first-solution mode, default parameters, cost-aware shortcut + path op
 (``optimize_length_weight`` w), seeds 1..N, on each scenario. Every smoothed path is measured
 the same way, independently of the planner: resampled at 1 cm (tests/unit/planner/path_recheck's
 own interpolation), γC normalized by the paper's 2·r·t̄ in the full 6-D wrench space
-(``robot.margins``), γD, γ = γC + γD; min γC over the interior 10–90 % of arc length; length;
+(``robot.margins``), γD, γ = γC + γD (time limit 120 s, so that a busy machine does not turn
+into failures); min γC over the interior 10–90 % of arc length; length;
 CPU and wall time end to end; and a dense re-check at 5 mm (``Scene.state_valid`` and γC ≥ 0 on
 every sample; the brute-force oracle runs in bench_table2 and the unit tests).
 
@@ -68,7 +69,8 @@ def _run(job: tuple[str, str, dict, int]) -> dict:
     from cdpr_planner import AfgRrtStar, PlannerConfig
     label, objective, changes, seed = job
     robot, scene = _STATE["robot"], _STATE["scene"]
-    planner = AfgRrtStar(robot, scene, PlannerConfig(**changes))
+    # a generous time limit: this bench measures paths, not speed, and must survive a busy machine
+    planner = AfgRrtStar(robot, scene, PlannerConfig(time_limit=120.0, **changes))
     c0, t0 = time.process_time(), time.perf_counter()
     res = planner.plan(scene.start, scene.goal, seed=seed, objective=objective)
     cpu, wall = time.process_time() - c0, time.perf_counter() - t0
