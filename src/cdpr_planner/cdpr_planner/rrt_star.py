@@ -43,6 +43,7 @@ and :mod:`cdpr_planner.optimize`.
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import Any, Callable
@@ -87,7 +88,8 @@ class AfgRrtStar:
       bool``), collisions only; default ``scene.state_valid``;
     * ``motion_validator``: a :class:`MotionValidator` (or ``motion_validity(a, b) -> bool``);
       default ``scene.motion_valid`` batched by ``scene.motion_valid_batch``;
-    * ``margin_function(poses) -> MarginSet`` gives γC (normalized) and γD; default ``robot.margins``;
+    * ``margin_function(poses) -> MarginSet`` gives γC (normalized) and γD; default ``robot.margins``
+      in ``config.wrench_space``;
     * ``sampler_factory(frame_min, frame_max, goal, config, rng) -> Sampler``; default
       :func:`cdpr_planner.samplers.make_sampler` (``config.sampler``: afg | uniform).
 
@@ -117,7 +119,10 @@ class AfgRrtStar:
             motion = as_motion_validator(scene.motion_valid, getattr(scene, "motion_valid_batch", None))
         self.state_validator: StateValidator = as_state_validator(state)
         self.motion_validator: MotionValidator = as_motion_validator(motion)
-        self._margin_fn = margin_function if margin_function is not None else robot.margins
+        if margin_function is None:
+            ws = getattr(self.config, "wrench_space", "full")
+            margin_function = robot.margins if ws == "full" else functools.partial(robot.margins, wrench_space=ws)
+        self._margin_fn = margin_function
         self.sampler_factory: SamplerFactory = sampler_factory if sampler_factory is not None else make_sampler
         self._proxy: ClearanceProxy | None = None     # the optimizer's clearance stand-in (built lazily)
 

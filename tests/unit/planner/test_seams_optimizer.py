@@ -216,3 +216,17 @@ def test_optimizer_candidates_that_pass_its_filters_are_still_rechecked(real):
     assert full.success
     dense = pr.dense_samples(full.smoothed_path, 0.005)
     assert np.all(scene.state_valid(dense)) and np.all(robot.capacity_margin(dense) >= 0.0)
+
+
+def test_config_wrench_space_reaches_the_default_margin_function():
+    """Without an injected margin function the planner evaluates γC in config.wrench_space."""
+    from cdpr_model import RobotModel, Scene
+    from cdpr_planner import AfgRrtStar, PlannerConfig
+    robot = RobotModel.default()
+    scene = Scene.default(robot)
+    poses = np.array([[1.8, 2.0, 0.8, 0, 0, 0, 1.0], [1.0, 1.0, 1.2, 0, 0, 0, 1.0]])
+    for ws in ("full", "task"):
+        vm = AfgRrtStar(robot, scene, PlannerConfig(wrench_space=ws)).validity_model()
+        cap, _ = vm.margins(poses)
+        np.testing.assert_allclose(cap, robot.capacity_margin(poses, wrench_space=ws), rtol=1e-12)
+    assert not np.allclose(robot.capacity_margin(poses, wrench_space="task"), robot.capacity_margin(poses))
