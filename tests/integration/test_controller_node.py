@@ -46,7 +46,7 @@ def _short_trajectory(robot: RobotModel):
     """A short rest-to-rest run from the start pose (for the malformed-message test)."""
     from cdpr_controller_sim import pose_trajectory
     wps = pose_from_xyz_yaw(np.array([[1.8, 0.4, 0.1], [1.8, 0.7, 0.6], [1.6, 1.2, 0.9]]), np.array([0.0, 0.0, 0.1]))
-    return pose_trajectory(robot, wps, [1.5, 1.5], rate=50.0)
+    return pose_trajectory(robot, wps, [2.5, 2.5], rate=50.0)
 
 
 def _msg(robot: RobotModel, tr) -> JointTrajectory:

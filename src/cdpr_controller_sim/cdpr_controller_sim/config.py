@@ -54,6 +54,9 @@ class FaultLimits:
     collision_check_rate: float = 50.0    # [Hz]; 0 disables the check
     trajectory_start_tolerance: float = 0.005        # first point vs current lengths [m]
     trajectory_consistency_tolerance: float = 0.01   # positions vs lengths of poses [m]
+    max_trajectory_duration: float = 600.0           # longer trajectories are refused [s]
+    limit_tolerance: float = 0.1          # speeds/accelerations may exceed the robot's limits by this fraction; inf = off
+    collision_recovery: bool = True       # after a COLLISION, accept a trajectory that does not reduce clearance
 
 
 @dataclass(frozen=True)
@@ -94,7 +97,10 @@ class ControllerConfig:
         for name, value in non_negative.items():
             if not (math.isfinite(value) and value >= 0):
                 raise ConfigError(f"controller config: {name} must be >= 0 and finite, got {value}")
-        for name in ("tracking_error_limit", "trajectory_start_tolerance", "trajectory_consistency_tolerance"):
+        if not self.faults.limit_tolerance >= 0:       # inf = no speed/acceleration/length check
+            raise ConfigError(f"controller config: limit_tolerance must be >= 0, got {self.faults.limit_tolerance}")
+        for name in ("tracking_error_limit", "trajectory_start_tolerance", "trajectory_consistency_tolerance",
+                     "max_trajectory_duration"):
             value = getattr(self.faults, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"controller config: {name} must be positive, got {value}")

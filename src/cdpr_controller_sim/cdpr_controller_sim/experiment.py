@@ -5,8 +5,8 @@ prototype with the cable-length PID, watch for faults, and compare executed vs p
 trajectory, advance by some simulated time, report status); :func:`run_trajectory` runs one
 trajectory to completion and returns an :class:`ExperimentResult`.
 
-Reference generation (all precomputed for every control instant when a trajectory is
-loaded, so the 1 kHz loop only indexes arrays):
+Reference generation (computed for windows of ``REFERENCE_WINDOW`` control instants, so the
+1 kHz loop only indexes arrays and memory does not grow with the trajectory's duration):
 
 * desired geometric lengths ``l_ref`` and rates by cubic Hermite interpolation of the
   trajectory's positions/velocities, accelerations linearly;
@@ -16,6 +16,16 @@ loaded, so the 1 kHz loop only indexes arrays):
 * encoder reference ``λ_ref = l_ref / (1 + t_ff/EA)`` (``stretch_compensation``), i.e. the
   free length that stretches to ``l_ref`` under ``t_ff``;
 * feed-forward torque ``τ_ff = ρ t_ff − (J/ρ) λ̈_ref − (b/ρ) λ̇_ref`` (reel-in positive).
+
+Safe stop: on any fault the controller holds the *measured* pose (the geometric lengths of
+the executed pose with the feed-forward tensions there), not the last reference, and keeps
+monitoring tensions, tracking error and collisions (as while running).
+
+Collision recovery: after a ``COLLISION`` fault a trajectory that starts where the platform
+is may be loaded when ``FaultLimits.collision_recovery`` is on and its planned poses never get
+closer to collision than the start (by more than ``RECOVERY_TOLERANCE``); while the executed
+pose is still in collision the check then faults only if the clearance decreases, and normal
+checking resumes once the pose is collision-free.
 """
 from __future__ import annotations
 
@@ -31,14 +41,31 @@ from cdpr_model import RobotModel, as_pose_batch, rotation_matrices
 from cdpr_model.errors import CdprError
 
 from .config import ControllerConfig
-from .faults import (COLLISION, OVER_TENSION, SLACK_CABLE, TRACKING_ERROR, CheckedTrajectory, Fault,
-                     validate_trajectory)
+from .faults import (COLLISION, INTERNAL_ERROR, OVER_TENSION, SLACK_CABLE, TRACKING_ERROR, CheckedTrajectory,
+                     Fault, TrajectoryError, validate_trajectory)
 from .pid import CablePid
 from .prototype import VirtualPrototype
 from .tension import distribute, gravity_wrenches, raw_wrench_matrices
 
 STATE_IDLE, STATE_RUNNING, STATE_SUCCEEDED, STATE_FAULTED = 0, 1, 2, 3
 STATE_NAMES = {STATE_IDLE: "IDLE", STATE_RUNNING: "RUNNING", STATE_SUCCEEDED: "SUCCEEDED", STATE_FAULTED: "FAULTED"}
+
+#: Control instants of references computed at a time (memory ∝ this, not the duration).
+REFERENCE_WINDOW = 2048
+#: Recorded executed-path samples kept; beyond, every other one is dropped and the rate halved.
+MAX_LOG_SAMPLES = 50_000
+#: A recovery trajectory may lose this much clearance [m] against its start (numerical slack).
+RECOVERY_TOLERANCE = 0.002
+
+
+def clearance_metric(scene: Any, poses: ArrayLike) -> NDArray[np.float64]:
+    """Smallest clearance [m] of the body pairs and of the platform to floor/frame at
+    ``poses (N, 7)`` (``-1`` = overlap); the quantity a collision recovery must not decrease."""
+    c = scene.clearances(as_pose_batch(poses))
+    vals = [np.asarray(getattr(c, name), dtype=np.float64) for name in
+            ("cable_obstacle", "platform_obstacle", "cable_cable", "cable_platform", "platform_frame")
+            if getattr(c, name, None) is not None]
+    return np.minimum.reduce([np.atleast_1d(v) for v in vals])
 
 
 # ---------------------------------------------------------------------------------- comparison
@@ -185,14 +212,18 @@ class ControllerSimulation:
         self.time = 0.0                       # simulated time since the last load() [s]
         self._k = 0                           # control step index since load()
         self._stop_step: int | None = None
-        self._ref = self._refd = self._tff = self._lref = self._ctl = None
+        self._ctl = None
+        self._win0 = self._win1 = 0
         self._n_ref = 0
+        self._recovering = False
+        self._recovery_floor = -math.inf
         self._set_hold(np.zeros(self.m), np.zeros(self.m))
         self._feedforward_infeasible = 0
         self._reset_stats()
         self._n_coll = (0 if cfg.faults.collision_check_rate <= 0 or scene is None
                         else max(1, int(round(1.0 / (cfg.faults.collision_check_rate * self.dt)))))
-        self._n_log = max(1, int(round(1.0 / (cfg.log_rate * self.dt))))
+        self._n_log0 = max(1, int(round(1.0 / (cfg.log_rate * self.dt))))
+        self._n_log = self._n_log0
         self._slack_steps = int(math.ceil(cfg.faults.slack_debounce / self.dt - 1e-9))
         self._over_steps = int(math.ceil(cfg.faults.over_tension_debounce / self.dt - 1e-9))
         self.last_tensions = np.zeros(self.m)
@@ -248,8 +279,12 @@ class ControllerSimulation:
         current = self.proto.cable_lengths
         checked = validate_trajectory(self.robot, trajectory,
                                       consistency_tolerance=cfg.faults.trajectory_consistency_tolerance,
-                                      start_lengths=current, start_tolerance=cfg.faults.trajectory_start_tolerance)
+                                      start_lengths=current, start_tolerance=cfg.faults.trajectory_start_tolerance,
+                                      max_duration=cfg.faults.max_trajectory_duration,
+                                      limit_tolerance=cfg.faults.limit_tolerance)
+        recovering, floor = self._recovery_check(checked)
         self._prepare_references(checked)
+        self._recovering, self._recovery_floor = recovering, floor
         self.trajectory = checked
         self.state = STATE_RUNNING
         self.faults = []
@@ -259,10 +294,51 @@ class ControllerSimulation:
         self._reset_stats()
         return checked
 
+    def _recovery_check(self, tr: CheckedTrajectory) -> tuple[bool, float]:
+        """(recovery run?, clearance floor) for a trajectory about to be loaded.
+
+        A recovery run is one that starts in collision (the measured pose fails the scene's
+        check): allowed only with ``collision_recovery`` and when no planned pose has less
+        clearance than the start minus :data:`RECOVERY_TOLERANCE`; otherwise refused.
+        """
+        if self.scene is None or self._n_coll == 0 or not self._in_collision(self.proto.pose):
+            return False, -math.inf
+        if not self.config.faults.collision_recovery:
+            raise TrajectoryError("the platform is in collision and collision_recovery is off: no trajectory "
+                                  "is accepted", reason="in collision, recovery off")
+        start = float(clearance_metric(self.scene, self.proto.pose[None])[0])
+        floor = start - RECOVERY_TOLERANCE
+        planned = clearance_metric(self.scene, tr.poses)
+        valid = np.array([not self._in_collision(p) for p in tr.poses], dtype=bool)
+        worse = (~valid) & (planned < floor)
+        if np.any(worse):
+            k = int(np.argmax(worse))
+            raise TrajectoryError(
+                f"recovery trajectory: planned pose {k} has clearance {planned[k] * 1000:.1f} mm, less than the "
+                f"{start * 1000:.1f} mm at the start (the platform is in collision; a recovery must not get closer)",
+                reason="recovery reduces clearance")
+        return True, floor
+
     def _prepare_references(self, tr: CheckedTrajectory) -> None:
-        cfg, dt, m = self.config, self.dt, self.m
+        cfg, dt = self.config, self.dt
         n_steps = int(math.ceil(tr.duration / dt - 1e-9)) + 1
-        tk = np.minimum(np.arange(n_steps) * dt, tr.duration)
+        times = tr.times
+        # Feed-forward tensions at the knots, then linear in time.
+        acc = None
+        if cfg.pid.inertial_feedforward and times.size >= 3:
+            rot = rotation_matrices(tr.poses[:, 3:])
+            com = tr.poses[:, :3] + rot @ np.asarray(self.robot.center_of_mass, dtype=np.float64)
+            acc = np.gradient(np.gradient(com, times, axis=0), times, axis=0)
+        self._tff_knots = self._feedforward_tensions(tr.poses, acc)
+        self._ref_traj = tr
+        self._n_ref = n_steps
+        self._settle_steps = int(round(cfg.settle_time / dt))
+        self._load_window(0)
+
+    def _references(self, steps: NDArray[np.intp]) -> tuple[NDArray[np.float64], ...]:
+        """``(λ_ref, λ̇_ref, τ_ff, t_ff, l_ref)`` at control instants ``steps`` of the loaded trajectory."""
+        cfg, dt, tr = self.config, self.dt, self._ref_traj
+        tk = np.minimum(np.asarray(steps) * dt, tr.duration)
         times = tr.times
         idx = np.clip(np.searchsorted(times, tk, side="right") - 1, 0, times.size - 2)
         h = (times[idx + 1] - times[idx])[:, None]
@@ -274,13 +350,7 @@ class ControllerSimulation:
         lrefd = ((6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * v0 + (-6 * s2 + 6 * s) * p1 + (3 * s2 - 2 * s) * v1) / h
         a0, a1 = tr.accelerations[idx], tr.accelerations[idx + 1]
         lrefdd = a0 + s * (a1 - a0)
-        # Feed-forward tensions at the knots, then linear in time.
-        acc = None
-        if cfg.pid.inertial_feedforward and times.size >= 3:
-            rot = rotation_matrices(tr.poses[:, 3:])
-            com = tr.poses[:, :3] + rot @ np.asarray(self.robot.center_of_mass, dtype=np.float64)
-            acc = np.gradient(np.gradient(com, times, axis=0), times, axis=0)
-        tff_knots = self._feedforward_tensions(tr.poses, acc)
+        tff_knots = self._tff_knots
         tff = tff_knots[idx] + s * (tff_knots[idx + 1] - tff_knots[idx])
         f = self._stretch_factor(tff)
         ref = lref * f
@@ -290,15 +360,15 @@ class ControllerSimulation:
         tau_ff = p.drum_radius * tff
         if cfg.pid.winch_feedforward:
             tau_ff = tau_ff - (p.rotor_inertia / p.drum_radius) * refdd - (p.viscous_friction / p.drum_radius) * refd
-        self._ref = np.ascontiguousarray(ref)
-        self._refd = np.ascontiguousarray(refd)
-        self._tauff = np.ascontiguousarray(tau_ff)
+        return ref, refd, tau_ff, tff, lref
+
+    def _load_window(self, k0: int) -> None:
+        """References for the control instants ``k0 .. k0 + REFERENCE_WINDOW - 1``."""
+        k1 = min(k0 + REFERENCE_WINDOW, self._n_ref)
+        ref, refd, tau_ff, _, _ = self._references(np.arange(k0, k1))
         # What the PID reads at step k: [τ_ff | λ_ref | λ̇_ref] (see CablePid.command).
         self._ctl = np.ascontiguousarray(np.hstack([tau_ff, ref, refd]))
-        self._tff = tff
-        self._lref = lref
-        self._n_ref = n_steps
-        self._settle_steps = int(round(cfg.settle_time / dt))
+        self._win0, self._win1 = k0, k1
 
     def reject(self, error: CdprError) -> None:
         """Record a trajectory refused before motion (``MALFORMED_TRAJECTORY``): the state
@@ -334,31 +404,78 @@ class ControllerSimulation:
                                          np.zeros(self.m)])
 
     # ------------------------------------------------------------------ faults
-    def _fault(self, code: str, subject: str = "", value: float = math.nan, detail: str = "") -> None:
-        self.faults.append(Fault(code=code, time=self.time, subject=subject, value=value, detail=detail))
-
     def _stop_on_fault(self, k: int) -> None:
-        """Freeze the reference at the last command and hold (the safe stop)."""
-        kk = min(k, self._n_ref - 1)
-        self._set_hold(self._ref[kk], self._tff[kk])
+        """The safe stop: hold the measured pose (FAULTED); monitoring goes on."""
+        self._hold_measured()
         self.state = STATE_FAULTED
+        self._recovering = False
         self._stop_step = k + int(round(self.config.fault_hold_time / self.dt))
 
-    def _check_collision(self) -> None:
+    def _hold_measured(self) -> None:
+        """Hold the executed pose: its geometric lengths (stretch-compensated) with the
+        feed-forward tensions there. Keeps the previous hold if the state is not finite."""
+        pose = self.proto.pose
+        if not np.all(np.isfinite(pose)):
+            return
+        saved = self._feedforward_infeasible
+        try:
+            tff = self._feedforward_tensions(pose[None], None)[0]
+            ref = self.robot.cable_lengths(pose[None])[0] * self._stretch_factor(tff)
+        except CdprError:
+            return
+        finally:
+            self._feedforward_infeasible = saved
+        if np.all(np.isfinite(ref)) and np.all(np.isfinite(tff)):
+            self._set_hold(ref, tff)
+
+    def _add_fault(self, code: str, subject: str = "", value: float = math.nan, detail: str = "") -> bool:
+        """Record a fault unless one with the same label is already active; True if new."""
+        f = Fault(code=code, time=self.time, subject=subject, value=value, detail=detail)
+        if any(g.label == f.label for g in self.faults):
+            return False
+        self.faults.append(f)
+        return True
+
+    def internal_fault(self, detail: str) -> None:
+        """Record an ``INTERNAL_ERROR`` fault (e.g. an exception in the node's loop) and hold."""
+        self._add_fault(INTERNAL_ERROR, detail=detail)
+        self._stop_on_fault(self._k)
+
+    def _in_collision(self, pose: NDArray[np.float64]) -> bool:
+        quick = getattr(self.scene, "state_valid", None)
+        if quick is not None:
+            return not bool(quick(pose[None])[0])
+        return bool(self.scene.collisions(pose))
+
+    def _check_collision(self) -> bool:
+        """Check the executed pose; True if a new COLLISION fault was recorded."""
         pose = self.proto.pose
         quick = getattr(self.scene, "state_valid", None)
         # The batched validity test is several times cheaper than the labelled query; the
         # labels are only needed once something collides.
         if quick is not None and bool(quick(pose[None])[0]):
-            return
+            self._recovering = False          # out of collision: normal checking from now on
+            return False
+        if self._recovering:
+            c = float(clearance_metric(self.scene, pose[None])[0])
+            if c >= self._recovery_floor:
+                return False
+            return self._add_fault(COLLISION, "recovery", c,
+                                   f"clearance {c * 1000:.1f} mm fell below the recovery start "
+                                   f"({(self._recovery_floor + RECOVERY_TOLERANCE) * 1000:.1f} mm)")
+        if self.state == STATE_FAULTED and any(f.code == COLLISION for f in self.faults):
+            return False                      # already stopped in collision, labels reported
         hits = self.scene.collisions(pose)
+        new = False
         if hits:
             labels = sorted({str(getattr(h, "label", h)) for h in hits})
             for lab in labels:
-                self._fault(COLLISION, lab, detail="at the executed pose")
+                new |= self._add_fault(COLLISION, lab, detail="at the executed pose")
         elif quick is not None:
             # state_valid and collisions disagree: stop anyway, it is the safe side.
-            self._fault(COLLISION, "scene", detail="state_valid() reported a collision that collisions() did not list")
+            new = self._add_fault(COLLISION, "scene",
+                                  detail="state_valid() reported a collision that collisions() did not list")
+        return new
 
     # ------------------------------------------------------------------ stepping
     @property
@@ -386,6 +503,7 @@ class ControllerSimulation:
         err_limit = self.config.faults.tracking_error_limit
         n_coll, n_log = self._n_coll, self._n_log
         ctl, n_ref = self._ctl, self._n_ref
+        win0, win1 = self._win0, self._win1
         log = self._log
         sum_sq, n_err, err_max, t_lo, t_hi = self._sum_sq, self._n_err, self._err_max, self._t_lo, self._t_hi
         taken = 0
@@ -396,40 +514,48 @@ class ControllerSimulation:
                 break
             x = proto.x
             if running:
-                tau, e, emax = command(ctl[k if k < n_ref else n_ref - 1], x[13:])
+                kk = k if k < n_ref else n_ref - 1
+                if not win0 <= kk < win1:
+                    self._load_window(kk)
+                    ctl, win0, win1 = self._ctl, self._win0, self._win1
+                tau, e, emax = command(ctl[kk - win0], x[13:])
             else:
                 tau, e, emax = command(self._hold_ctl, x[13:])
             tens = step(tau)
+            tl = tens.tolist()
+            lo = min(tl)
+            hi = max(tl)
             if running:
                 sum_sq += e.dot(e)
                 n_err += m
                 if emax > err_max:
                     err_max = emax
-                tl = tens.tolist()
-                lo = min(tl)
-                hi = max(tl)
                 if lo < t_lo:
                     t_lo = lo
                 if hi > t_hi:
                     t_hi = hi
-                if lo < t_min or hi > t_max or emax > err_limit or self._counting:
-                    self.time = k * dt
-                    self._monitor(k, tens, lo, hi, emax, e, t_min, t_max, err_limit)
+            # Monitoring while running and after a fault: a safe stop must stay safe.
+            if (running or self.state == STATE_FAULTED) and (
+                    lo < t_min or hi > t_max or emax > err_limit or self._counting or not emax == emax):
+                self.time = k * dt
+                self._monitor(k, tens, lo, hi, emax, e, t_min, t_max, err_limit)
             if k % n_log == 0 and self.trajectory is not None and (running or (
                     self.state == STATE_FAULTED and self._stop_step is not None and k < self._stop_step)):
                 log.append((k * dt, proto.x.copy(), tens.copy(), tau.copy()))
+                if len(log) >= MAX_LOG_SAMPLES:
+                    log[:] = log[::2]            # bounded memory: halve the recording rate
+                    self._n_log = n_log = 2 * n_log
             k += 1
             self._k = k
             taken += 1
-            if self.state == STATE_RUNNING:
-                if n_coll and (k - 1) % n_coll == 0:
-                    self.time = k * dt
-                    self._check_collision()
-                    if self.faults:
-                        self._stop_on_fault(k - 1)
-                if self.state == STATE_RUNNING and k >= n_ref + self._settle_steps:
-                    self._set_hold(self._ref[-1], self._tff[-1])
-                    self.state = STATE_SUCCEEDED
+            if n_coll and (k - 1) % n_coll == 0 and self.state in (STATE_RUNNING, STATE_FAULTED):
+                self.time = k * dt
+                if self._check_collision() and self.state != STATE_FAULTED:
+                    self._stop_on_fault(k - 1)
+            if self.state == STATE_RUNNING and k >= n_ref + self._settle_steps:
+                ref, _, _, tff, _ = self._references(np.array([n_ref - 1]))
+                self._set_hold(ref[0], tff[0])
+                self.state = STATE_SUCCEEDED
         self._k = k
         self.time = k * dt
         if taken:
@@ -446,25 +572,22 @@ class ControllerSimulation:
             below = tens < t_min
             self._slack_count = np.where(below, self._slack_count + 1, 0)
             for i in np.flatnonzero(self._slack_count > self._slack_steps):
-                self._fault(SLACK_CABLE, f"cable_{i + 1}", float(tens[i]), f"tension below t_min = {t_min} N")
-                faulted = True
+                faulted |= self._add_fault(SLACK_CABLE, f"cable_{i + 1}", float(tens[i]), f"tension below t_min = {t_min} N")
         elif self._slack_count.any():
             self._slack_count[:] = 0
         if hi > t_max:
             above = tens > t_max
             self._over_count = np.where(above, self._over_count + 1, 0)
             for i in np.flatnonzero(self._over_count > self._over_steps):
-                self._fault(OVER_TENSION, f"cable_{i + 1}", float(tens[i]), f"tension above t_max = {t_max} N")
-                faulted = True
+                faulted |= self._add_fault(OVER_TENSION, f"cable_{i + 1}", float(tens[i]), f"tension above t_max = {t_max} N")
         elif self._over_count.any():
             self._over_count[:] = 0
-        if emax > err_limit:
-            i = int(np.argmax(np.abs(e)))
-            self._fault(TRACKING_ERROR, f"cable_{i + 1}", emax, f"|error| above {err_limit} m")
-            faulted = True
+        if not emax <= err_limit:                     # also NaN: the simulation diverged
+            i = int(np.argmax(np.nan_to_num(np.abs(e), nan=np.inf)))
+            faulted |= self._add_fault(TRACKING_ERROR, f"cable_{i + 1}", emax, f"|error| above {err_limit} m")
         # Debounce counters in progress: keep calling until they are back to zero.
         self._counting = bool(self._slack_count.any() or self._over_count.any())
-        if faulted:
+        if faulted and self.state != STATE_FAULTED:    # already holding the measured pose otherwise
             self._stop_on_fault(k)
 
     # ------------------------------------------------------------------ reporting
@@ -508,7 +631,7 @@ class ControllerSimulation:
         geo_rms = geo_max = math.nan
         if lt.size:
             kk = np.minimum(np.round(lt / self.dt).astype(np.intp), self._n_ref - 1)
-            diff = self._lref[kk] - self.robot.cable_lengths(poses)
+            diff = self._references(kk)[4] - self.robot.cable_lengths(poses)
             geo_rms = float(np.sqrt(np.mean(diff ** 2)))
             geo_max = float(np.max(np.abs(diff)))
         comparison = None

@@ -1,8 +1,11 @@
 """Faults of the simulated controller, and the trajectory validation done before motion.
 
 Codes (strings, stable): ``SLACK_CABLE``, ``OVER_TENSION``, ``COLLISION``,
-``TRACKING_ERROR``, ``MALFORMED_TRAJECTORY``. A fault's :attr:`Fault.label` is what
-``ControllerStatus.active_faults`` carries, e.g. ``"SLACK_CABLE cable_3"``.
+``TRACKING_ERROR``, ``MALFORMED_TRAJECTORY``, ``INTERNAL_ERROR``. A fault's
+:attr:`Fault.label` is what ``ControllerStatus.active_faults`` carries, e.g.
+``"SLACK_CABLE cable_3"``. Refusals that are not faults (a trajectory arriving while another
+runs, a stale latched one) are the node's business: ``BUSY``, ``STALE_TRAJECTORY`` (see
+``docs/controller.md``).
 """
 from __future__ import annotations
 
@@ -20,7 +23,14 @@ OVER_TENSION = "OVER_TENSION"
 COLLISION = "COLLISION"
 TRACKING_ERROR = "TRACKING_ERROR"
 MALFORMED_TRAJECTORY = "MALFORMED_TRAJECTORY"
-FAULT_CODES = (SLACK_CABLE, OVER_TENSION, COLLISION, TRACKING_ERROR, MALFORMED_TRAJECTORY)
+INTERNAL_ERROR = "INTERNAL_ERROR"
+FAULT_CODES = (SLACK_CABLE, OVER_TENSION, COLLISION, TRACKING_ERROR, MALFORMED_TRAJECTORY, INTERNAL_ERROR)
+
+#: Default of ``FaultLimits.max_trajectory_duration`` [s].
+DEFAULT_MAX_DURATION = 600.0
+#: Default of ``FaultLimits.limit_tolerance``: speeds/accelerations may exceed the robot's
+#: limits by this fraction (the planner uses 95 % of them).
+DEFAULT_LIMIT_TOLERANCE = 0.1
 
 
 class TrajectoryError(CdprError):
@@ -76,16 +86,71 @@ def _field(traj: Any, name: str) -> NDArray[np.float64]:
         raise TrajectoryError(f"trajectory '{name}' is not numeric", reason=f"non-numeric {name}") from None
 
 
+def cable_length_range(robot: RobotModel) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per-cable ``(lo, hi)`` [m] of the lengths the robot can have with the platform's
+    reference point inside its frame box: ``hi`` = farthest box corner + ``|b_i|``, ``lo`` = 0
+    (a cable may be arbitrarily short near its exit point)."""
+    lo_box, hi_box = np.asarray(robot.frame_min), np.asarray(robot.frame_max)
+    corners = np.array([[x, y, z] for x in (lo_box[0], hi_box[0]) for y in (lo_box[1], hi_box[1])
+                        for z in (lo_box[2], hi_box[2])])
+    far = np.max(np.linalg.norm(corners[None, :, :] - robot.exit_points[:, None, :], axis=2), axis=1)
+    return np.zeros(robot.num_cables), far + np.linalg.norm(robot.anchor_points, axis=1)
+
+
+def check_limits(robot: RobotModel, times: NDArray[np.float64], positions: NDArray[np.float64],
+                 velocities: NDArray[np.float64], accelerations: NDArray[np.float64], *,
+                 max_duration: float = DEFAULT_MAX_DURATION, tolerance: float = DEFAULT_LIMIT_TOLERANCE) -> None:
+    """Refuse joint data outside the robot's limits (raise :class:`TrajectoryError`).
+
+    Columns in the robot's cable order; ``velocities``/``accelerations`` may be empty.
+    Checked, in this order: duration ``times[-1] − times[0]`` ≤ ``max_duration`` [s]
+    (reason ``duration over the cap``); lengths in :func:`cable_length_range` (``length out of
+    range``); ``|velocities|`` and the finite-difference rates of ``positions`` ≤
+    ``cable_max_speed · (1 + tolerance)`` (``speed over the limit``); ``|accelerations|`` ≤
+    ``cable_max_acceleration · (1 + tolerance)`` (``acceleration over the limit``).
+    Inputs must already be finite and ``times`` strictly increasing.
+    """
+    _check_duration(times, max_duration)
+    _, hi = cable_length_range(robot)
+    over = positions > hi[None, :]
+    if np.any(over):
+        k, i = np.unravel_index(int(np.argmax(positions - hi[None, :])), positions.shape)
+        raise TrajectoryError(f"cable_{i + 1} length {positions[k, i]:.6g} m at point {k} is beyond the "
+                              f"{hi[i]:.3f} m the frame allows", reason="length out of range")
+    factor = 1.0 + tolerance
+    vmax = robot.cable_max_speed * factor
+    rates = np.diff(positions, axis=0) / np.diff(times)[:, None]
+    for label, arr in (("velocity", velocities), ("length rate between points", rates)):
+        if arr.size:
+            ratio = np.abs(arr) / vmax[None, :]
+            if np.max(ratio) > 1.0:
+                k, i = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+                raise TrajectoryError(
+                    f"cable_{i + 1} {label} {arr[k, i]:.6g} m/s at point {k} exceeds max_speed "
+                    f"{robot.cable_max_speed[i]:g} m/s (+{tolerance:.0%})", reason="speed over the limit")
+    if accelerations.size:
+        ratio = np.abs(accelerations) / (robot.cable_max_acceleration * factor)[None, :]
+        if np.max(ratio) > 1.0:
+            k, i = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+            raise TrajectoryError(
+                f"cable_{i + 1} acceleration {accelerations[k, i]:.6g} m/s² at point {k} exceeds "
+                f"max_acceleration {robot.cable_max_acceleration[i]:g} m/s² (+{tolerance:.0%})",
+                reason="acceleration over the limit")
+
+
 def validate_trajectory(robot: RobotModel, traj: Any, *, consistency_tolerance: float = 0.01,
-                        start_lengths: Sequence[float] | None = None, start_tolerance: float = 0.005
-                        ) -> CheckedTrajectory:
+                        start_lengths: Sequence[float] | None = None, start_tolerance: float = 0.005,
+                        max_duration: float = DEFAULT_MAX_DURATION,
+                        limit_tolerance: float | None = DEFAULT_LIMIT_TOLERANCE) -> CheckedTrajectory:
     """Check a :class:`~.trajectory.TrajectoryLike` against ``robot``; raise :class:`TrajectoryError`.
 
     Rejected: wrong joint names or count, empty, non-monotonic or non-finite times, NaN/inf
     anywhere, shape mismatches, missing or malformed poses, cable lengths inconsistent with
     the poses by more than ``consistency_tolerance`` [m], and (when ``start_lengths`` is
     given) a first point farther than ``start_tolerance`` [m] from the current lengths.
-    ``velocities``/``accelerations`` may be empty (then taken as derived / zero).
+    ``velocities``/``accelerations`` may be empty (then taken as derived / zero). The robot's
+    limits are checked by :func:`check_limits` (``limit_tolerance=None`` skips the speed,
+    acceleration and length checks, not the duration cap).
     """
     m = robot.num_cables
     names = getattr(traj, "joint_names", None)
@@ -133,6 +198,11 @@ def validate_trajectory(robot: RobotModel, traj: Any, *, consistency_tolerance: 
     positions = positions[:, order]
     velocities = velocities[:, order] if velocities.size else np.gradient(positions, times, axis=0)
     accelerations = accelerations[:, order] if accelerations.size else np.zeros_like(positions)
+    if limit_tolerance is None:
+        _check_duration(times, max_duration)
+    else:
+        check_limits(robot, times, positions, velocities, accelerations, max_duration=max_duration,
+                     tolerance=limit_tolerance)
     try:
         expected = robot.cable_lengths(poses)
     except CdprError as exc:
@@ -155,3 +225,10 @@ def validate_trajectory(robot: RobotModel, traj: Any, *, consistency_tolerance: 
                              velocities=np.ascontiguousarray(velocities),
                              accelerations=np.ascontiguousarray(accelerations), poses=poses,
                              joint_names=tuple(robot.cable_names), time_offset=t0)
+
+
+def _check_duration(times: NDArray[np.float64], max_duration: float) -> None:
+    duration = float(times[-1] - times[0])
+    if not duration <= max_duration:
+        raise TrajectoryError(f"trajectory lasts {duration:.6g} s, more than max_trajectory_duration = "
+                              f"{max_duration:g} s", reason="duration over the cap")

@@ -19,7 +19,8 @@ def config() -> ControllerConfig:
 
 @pytest.fixture(scope="module")
 def free_trajectory(robot, free_waypoints):
-    return pose_trajectory(robot, free_waypoints, [2.0, 2.5], rate=100.0)
+    # within the robot's limits (peak cable speed 0.47 m/s < 0.5, acceleration 0.32 m/s² < 1)
+    return pose_trajectory(robot, free_waypoints, [3.5, 4.5], rate=100.0)
 
 
 @pytest.fixture(scope="module")
@@ -142,7 +143,11 @@ def test_violent_lift_raises_over_tension(robot, start_pose, config):
     """10 cm up in 0.1 s (peak 58 m/s²): the four near cables, carrying most of the weight, exceed t_max."""
     lift = pose_from_xyz_yaw(np.array([[1.8, 0.4, 0.1], [1.8, 0.4, 0.2]]))
     tr = pose_trajectory(robot, lift, 0.1, rate=1000.0)
-    res = run_trajectory(robot, None, tr, config, compare=False)
+    with pytest.raises(TrajectoryError, match="acceleration|speed"):     # the validator refuses it ...
+        run_trajectory(robot, None, tr, config, compare=False)
+    # ... so the fault monitor is tested with the robot's speed/acceleration checks off
+    unlimited = replace(config, faults=replace(config.faults, limit_tolerance=float("inf")))
+    res = run_trajectory(robot, None, tr, unlimited, compare=False)
     assert res.state_name == "FAULTED"
     assert res.faults[0].code == OVER_TENSION
     assert res.faults[0].subject in {"cable_1", "cable_2", "cable_3", "cable_4"}
@@ -251,7 +256,9 @@ def test_collision_check_uses_state_valid_and_lists_only_on_a_hit(robot, free_tr
     crossing = res.log_times[np.argmax(res.log_poses[:, 2] > 0.35)]
     assert crossing - 0.011 <= res.faults[0].time <= crossing + 0.021
     assert scene.calls == 1                                  # the labelled query only once, at the hit
-    assert scene.quick_calls == pytest.approx(res.faults[0].time * 50, abs=2)
+    # 50 Hz while running and, since the safe stop keeps monitoring, during the hold after it
+    assert scene.quick_calls == pytest.approx(res.sim_time * 50, abs=2)
+    assert res.sim_time == pytest.approx(res.faults[0].time + config.fault_hold_time, abs=0.01)
     # if the two queries disagree the controller still stops (the safe side)
     res = run_trajectory(robot, _CeilingSceneWithQuickCheck(list_hits=False), free_trajectory, config, compare=False)
     assert res.faults[0].code == COLLISION and res.faults[0].subject == "scene"
