@@ -14,6 +14,7 @@ controller_node:
     status_rate: 10.0           # /cdpr/controller_status and /diagnostics [Hz, sim time]
     clock_rate: 100.0           # /clock [Hz, sim time]
     frame_id: "cdpr_base"       # frame of /cdpr/platform_pose
+    execute_latched_trajectory: false  # run a trajectory published before this node started (a latched one of an earlier session)? false = refuse it (STALE_TRAJECTORY)
 
     # ---- integration / control ---------------------------------------------------------------
     control_rate: 1000.0        # PID and RK4 step rate [Hz] (>= 1000); dt = 1/control_rate
@@ -45,6 +46,9 @@ controller_node:
     collision_check_rate: 50.0  # collision check of the executed pose [Hz]; 0 = off
     trajectory_start_tolerance: 0.005        # first point vs current cable lengths [m]
     trajectory_consistency_tolerance: 0.01   # trajectory positions vs lengths of its poses [m]
+    max_trajectory_duration: 600.0  # longer trajectories are refused (MALFORMED_TRAJECTORY: duration over the cap) [s]
+    limit_tolerance: 0.1        # cable speeds/accelerations (and length rates) may exceed the robot's max_speed/max_acceleration by this fraction; .inf = no check
+    collision_recovery: true    # after a COLLISION: accept a trajectory from the collided pose whose clearance never decreases (see docs/controller.md)
 
     # ---- run / report ------------------------------------------------------------------------
     settle_time: 0.5            # hold the final point this long before SUCCEEDED [s]

@@ -72,9 +72,11 @@ def test_controller_node_executes_the_planned_trajectory(launch, node_cmd, ros_n
     pub = ros_node.create_publisher(JointTrajectory, "/cdpr/cable_trajectory", LATCHED)
     # Published before the node starts: transient-local delivers it once the node subscribes.
     pub.publish(_msg(robot, tr))
-    # Default parameters but as fast as possible: the 50 Hz collision check of the scene is on.
+    # Default parameters but as fast as possible: the 50 Hz collision check of the scene is on;
+    # the trajectory was latched before the node started, so it must be asked to run it.
     launch(node_cmd("cdpr_controller_sim", "controller_node")
-           + ["--ros-args", "-p", "real_time_factor:=0.0", "-p", "collision_check_rate:=50.0"],
+           + ["--ros-args", "-p", "real_time_factor:=0.0", "-p", "collision_check_rate:=50.0",
+              "-p", "execute_latched_trajectory:=true"],
            "controller", ready_line="controller_node ready", timeout=60)
     done = ros_node.spin_until(lambda: any(s.comparison_valid for s in statuses), timeout=120)
     assert done, f"no final status; last: {statuses[-1] if statuses else None}"

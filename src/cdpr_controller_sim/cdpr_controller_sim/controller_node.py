@@ -11,9 +11,16 @@ the executed-vs-planned comparison), ``/diagnostics`` and ``/clock`` (sim time).
 
 The simulation runs in its own thread, paced at ``real_time_factor`` simulated seconds per
 wall second (0 = as fast as possible); stamps are simulated time. While no trajectory runs
-the platform holds the scenario's start pose (or the last commanded point). A trajectory
-arriving while another one runs is refused (logged); a malformed one is refused before
-motion with ``MALFORMED_TRAJECTORY: <reason>`` in the status.
+the platform holds the scenario's start pose (or the last commanded point).
+
+Refusals, each logged and counted in ``ControllerStatus.trajectories_refused`` with the text
+in ``last_refusal``: a trajectory arriving while another one runs (``BUSY``; the running one
+goes on); one published before this node started (``STALE_TRAJECTORY``: a latched message of
+an earlier session; executed only with ``execute_latched_trajectory: true``); a malformed one
+(``MALFORMED_TRAJECTORY: <reason>``, also the state FAULTED with that fault when nothing runs;
+limits: see :func:`~cdpr_controller_sim.faults.check_limits`). An unexpected exception in a
+callback or in the simulation loop is logged and becomes an ``INTERNAL_ERROR`` fault (the
+platform holds its measured pose); the node keeps running. Ctrl-C exits with code 0.
 """
 from __future__ import annotations
 
@@ -83,10 +90,19 @@ _DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "fault_hold_time": ("recording of the safe stop after a fault [s]", (0.0, 100.0)),
     "log_rate": ("executed-path recording rate [Hz]", (1.0, 1000.0)),
     "comparison_max_samples": ("poses per path in the executed-vs-planned comparison", None),
+    "max_trajectory_duration": ("longer trajectories are refused (MALFORMED_TRAJECTORY) [s]", (1e-3, 1e7)),
+    "limit_tolerance": ("speeds/accelerations may exceed the robot's limits by this fraction", (0.0, 10.0)),
+    "collision_recovery": ("after a COLLISION, accept a trajectory that does not reduce clearance", None),
+    "execute_latched_trajectory": ("execute a trajectory published before this node started "
+                                   "(default false: refused as STALE_TRAJECTORY)", None),
 }
 
 _FALLBACK = {"robot_file": "", "scenario": "icra2021", "real_time_factor": 4.0, "joint_state_rate": 100.0,
-             "status_rate": 10.0, "clock_rate": 100.0, "frame_id": "cdpr_base"}
+             "status_rate": 10.0, "clock_rate": 100.0, "frame_id": "cdpr_base", "execute_latched_trajectory": False}
+
+#: Refusal codes of the node (besides the core's MALFORMED_TRAJECTORY).
+BUSY = "BUSY"
+STALE_TRAJECTORY = "STALE_TRAJECTORY"
 
 
 def _file_defaults() -> dict[str, Any]:
@@ -106,6 +122,7 @@ def _stamp(t: float) -> TimeMsg:
 class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("controller_node")
+        self._start_ns = time.time_ns()       # DDS source timestamps are wall-clock ns
         defaults = {**_FALLBACK, **self._config_defaults(), **_file_defaults()}
         for name, (desc, rng) in _DESCRIPTIONS.items():
             value = defaults.get(name)
@@ -139,6 +156,11 @@ class ControllerNode(Node):
         self._stop = threading.Event()
         self._reported = True
         self._final_comparison: PathComparison | None = None
+        self.execute_latched = bool(params.get("execute_latched_trajectory", False))
+        self.refused = 0
+        self.last_refusal = ""
+        self._pending_stale = ""
+        self._loop_errors = 0
 
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -178,26 +200,63 @@ class ControllerNode(Node):
         return Scene.load(name, self.robot)
 
     # ------------------------------------------------------------------ input
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
+    def _on_trajectory(self, msg: JointTrajectory, info: Any) -> None:
+        try:
+            stale = ""
+            src = info.get("source_timestamp") if isinstance(info, dict) else None
+            if src and int(src) < self._start_ns and not self.execute_latched:
+                age = (self._start_ns - int(src)) * 1e-9
+                stale = (f"{STALE_TRAJECTORY}: published {age:.1f} s before this node started (a latched "
+                         f"trajectory of an earlier session); set execute_latched_trajectory to run it")
+            with self._lock:
+                self._pending = msg
+                self._pending_stale = stale
+        except Exception as exc:  # noqa: BLE001 - the callback boundary
+            self._internal(f"trajectory callback: {type(exc).__name__}: {exc}")
+
+    def _refuse(self, text: str) -> None:
+        self.refused += 1
+        self.last_refusal = text
+        self.get_logger().warning(f"trajectory refused: {text}")
+
+    def _internal(self, text: str) -> None:
+        if not rclpy.ok(context=self.context):
+            return
+        self.get_logger().error(text, throttle_duration_sec=1.0)
         with self._lock:
-            self._pending = msg
+            self.sim.internal_fault(text[:300])
+        try:
+            self._publish_status(final=False)
+        except Exception:  # noqa: BLE001 - reporting must not fail the boundary
+            pass
 
     def _start_pending(self) -> None:
         msg, self._pending = self._pending, None
+        stale, self._pending_stale = self._pending_stale, ""
         if msg is None:
             return
+        if stale:
+            self._refuse(stale)
+            self._publish_status(final=False)
+            return
         if self.sim.state == STATE_RUNNING:
-            self.get_logger().warning("trajectory refused: another one is running")
+            self._refuse(f"{BUSY}: another trajectory is running ({self.sim.progress:.0%} done); "
+                         f"{len(msg.points)} points ignored")
+            self._publish_status(final=False)
             return
         try:
             traj = self._to_trajectory(msg)
             checked = self.sim.load(traj)
         except CdprError as exc:
             self.sim.reject(exc)
-            self.get_logger().error(f"trajectory rejected: {exc}")
+            reason = getattr(exc, "reason", "")
+            self._refuse(f"{getattr(exc, 'code', 'MALFORMED_TRAJECTORY')}: {reason}: {exc}" if reason else str(exc))
             self._final_comparison = None
             self._publish_status(final=False)
             return
+        except Exception as exc:
+            self._refuse(f"INTERNAL_ERROR: {type(exc).__name__}: {exc}")
+            raise                                  # the loop's boundary records the fault
         self._reported = False
         self._final_comparison = None
         self.get_logger().info(f"executing a trajectory of {len(checked.times)} points, {checked.duration:.2f} s")
@@ -225,6 +284,19 @@ class ControllerNode(Node):
             raise TrajectoryError(str(exc), reason="ragged points") from None
         if n and pos.shape[0] != n:
             raise TrajectoryError("trajectory points have no positions", reason="missing positions")
+        names = [str(x) for x in msg.joint_names]
+        if n >= 2 and sorted(names) == sorted(self.robot.cable_names) and len(set(names)) == m:
+            # The robot's limits before forward kinematics (absurd numbers are refused here).
+            from .faults import check_limits
+            order = [names.index(c) for c in self.robot.cable_names]
+            finite = all(np.all(np.isfinite(a)) for a in (times, pos, vel, acc))
+            if finite and np.all(np.diff(times) > 0):
+                f = self.config.faults
+                tol = f.limit_tolerance
+                if math.isfinite(tol):
+                    check_limits(self.robot, times, pos[:, order], vel[:, order] if vel.size else vel,
+                                 acc[:, order] if acc.size else acc, max_duration=f.max_trajectory_duration,
+                                 tolerance=tol)
         try:
             return trajectory_from_lengths(self.robot, times, pos, vel, acc, list(msg.joint_names), self.sim.proto.pose)
         except CdprError as exc:
@@ -234,8 +306,8 @@ class ControllerNode(Node):
     def _loop(self) -> None:
         wall0 = time.monotonic()
         sim0 = 0
-        try:
-            while not self._stop.is_set() and rclpy.ok(context=self.context):
+        while not self._stop.is_set() and rclpy.ok(context=self.context):
+            try:
                 with self._lock:
                     if self._pending is not None:
                         self._start_pending()
@@ -259,14 +331,18 @@ class ControllerNode(Node):
                         wall0, sim0 = time.monotonic(), steps     # do not sprint to catch up
                 else:
                     time.sleep(0)
-        except Exception as exc:  # noqa: BLE001 - report, do not die silently in a thread
-            if rclpy.ok(context=self.context):
-                self.get_logger().error(f"simulation thread stopped: {type(exc).__name__}: {exc}")
+                self._loop_errors = 0
+            except Exception as exc:  # noqa: BLE001 - the loop's boundary: report, hold, go on
+                if self._stop.is_set() or not rclpy.ok(context=self.context):
+                    return                    # shutting down: publishers may already be invalid
+                self._loop_errors += 1
+                self._internal(f"simulation loop: {type(exc).__name__}: {exc}")
+                time.sleep(min(1.0, 0.01 * self._loop_errors))     # no busy loop on a persistent error
 
     def _finish_run(self) -> None:
+        self._reported = True                      # once, even if the summary below fails
         result: ExperimentResult = self.sim.result(compare=True)
         self._final_comparison = result.comparison
-        self._reported = True
         c = result.comparison
         text = (f"run {result.state_name}: tracking RMS {result.tracking_error_rms * 1e3:.3f} mm, "
                 f"max {result.tracking_error_max * 1e3:.3f} mm, tensions {result.min_tension:.2f}..{result.max_tension:.2f} N")
@@ -318,6 +394,8 @@ class ControllerNode(Node):
         msg.min_tension = float(st.min_tension)
         msg.max_tension = float(st.max_tension)
         msg.active_faults = list(st.active_faults)
+        msg.trajectories_refused = int(self.refused)
+        msg.last_refusal = self.last_refusal
         c = self._final_comparison
         if c is not None and self._reported:
             msg.comparison_valid = bool(c.valid)
@@ -364,11 +442,16 @@ def main(args: list[str] | None = None) -> None:
     except CdprError as exc:
         print(f"controller_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
         raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
+    except Exception:  # noqa: BLE001 - during Ctrl-C the context may already be invalid
         if rclpy.ok():
-            rclpy.shutdown()
+            raise
+    finally:
+        try:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        except Exception:  # noqa: BLE001 - shutting down anyway
+            pass
 
 
 if __name__ == "__main__":

@@ -15,7 +15,10 @@ float64 tracking_error_max  # max |l_desired - l_measured| over cables and time 
 float64 min_tension       # over cables and time [N]
 float64 max_tension       # [N]
 string[] active_faults    # e.g. "SLACK_CABLE cable_3", "OVER_TENSION cable_1", "COLLISION cable_2/box_07",
-                          # "TRACKING_ERROR", "MALFORMED_TRAJECTORY: <reason>"
+                          # "TRACKING_ERROR", "MALFORMED_TRAJECTORY: <reason>", "INTERNAL_ERROR"
+uint32 trajectories_refused  # trajectories refused since the node started (malformed, busy, stale)
+string last_refusal       # the latest refusal, e.g. "BUSY: another trajectory is running",
+                          # "STALE_TRAJECTORY: ...", "MALFORMED_TRAJECTORY: <reason>: <detail>"; "" = none
 
 # End-of-run comparison of the executed path with the planned one (paper §V-B), valid when
 # state is SUCCEEDED or FAULTED after motion. Clearances are minima along the path [m].

@@ -5,7 +5,17 @@ Publishes   ``/cdpr/cable_lengths``   sensor_msgs/JointState (cable_1..m, positi
             ``/cdpr/margins``         cdpr_interfaces/Margins (same stamp as the pose)
             ``/cdpr/scene``           visualization_msgs/MarkerArray (frame, exit points, cables,
                                       platform, obstacles; reliable + transient local)
+            ``/diagnostics``          diagnostic_msgs/DiagnosticArray (an ERROR entry when a
+                                      callback failed or an input was refused)
 Serves      ``/cdpr/evaluate_pose``   cdpr_interfaces/srv/EvaluatePose
+
+Reliability: every callback runs inside one boundary (:meth:`ModelNode._guarded`): an
+unexpected exception is logged, published on ``/diagnostics`` and (for the service) answered
+with ``INTERNAL_ERROR``; the node keeps spinning. Poses farther than
+:data:`~cdpr_model.robot.MAX_POSE_OFFSET` frame diagonals outside the frame are malformed
+input (``MALFORMED_REQUEST``, via :meth:`RobotModel.checked_poses`; ignored with a warning on
+the topic). Callbacks that fire while the context shuts down (Ctrl-C) return quietly; the exit
+code is 0.
 
 Parameters (see config/model.yaml): ``robot_file`` ("" = the default robot), ``wrench_space``
 (γC in "full" 6-D or "task" fx, fy, fz, mz), ``scenario``
@@ -17,12 +27,15 @@ changed; 0 = only once at start).
 """
 from __future__ import annotations
 
+import functools
 import math
 import sys
-from typing import Any
+import traceback
+from typing import Any, Callable
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
@@ -37,7 +50,6 @@ from cdpr_interfaces.srv import EvaluatePose
 
 from .errors import CdprError, PoseError
 from .margins import MarginSet, task_rows
-from .poses import as_pose_batch
 from .robot import RobotModel, SingularPoseError
 from .robot_files import load_robot
 
@@ -116,16 +128,54 @@ class ModelNode(Node):
         self.lengths_pub = self.create_publisher(JointState, "/cdpr/cable_lengths", 10)
         self.margins_pub = self.create_publisher(Margins, "/cdpr/margins", 10)
         self.scene_pub = self.create_publisher(MarkerArray, "/cdpr/scene", latched)
-        self.create_subscription(PoseStamped, "/cdpr/platform_pose", self._on_pose, 10)
-        self.create_service(EvaluatePose, "/cdpr/evaluate_pose", self._on_evaluate)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.errors = 0                     # exceptions caught by the callback boundary
+        self.create_subscription(PoseStamped, "/cdpr/platform_pose", self._guarded(self._on_pose), 10)
+        self.create_service(EvaluatePose, "/cdpr/evaluate_pose", self._guarded(self._on_evaluate, service=True))
         self._publish_scene()
         rate = float(self.get_parameter("publish_rate").value)
         if rate > 0:
-            self.create_timer(1.0 / rate, self._on_timer)
+            self.create_timer(1.0 / rate, self._guarded(self._on_timer))
         self.get_logger().info(
             f"robot '{self.robot.name}' ({self.robot.num_cables} cables, r = {self.robot.characteristic_length:.4f} m), "
             f"scenario '{self.scene_name if self.scene is not None else '(none)'}', frame '{self.frame_id}'")
         print("model_node ready", flush=True)
+
+    # ------------------------------------------------------------------ callback boundary
+    def _guarded(self, fn: Callable[..., Any], *, service: bool = False) -> Callable[..., Any]:
+        """``fn`` inside the node's one error boundary (see the module docstring)."""
+        @functools.wraps(fn)
+        def wrapper(*args: Any) -> Any:
+            try:
+                return fn(*args)
+            except Exception as exc:  # noqa: BLE001 - the boundary: log, diagnose, answer, keep spinning
+                if not rclpy.ok(context=self.context):
+                    return args[-1] if service else None       # shutting down: nothing to report to
+                self.errors += 1
+                text = f"{fn.__name__}: {type(exc).__name__}: {exc}"
+                self.get_logger().error(f"{text}\n{traceback.format_exc(limit=4)}", throttle_duration_sec=1.0)
+                self._diagnose(DiagnosticStatus.ERROR, text)
+                if service:
+                    response = args[-1]
+                    response.error_code = EvaluatePose.Response.INTERNAL_ERROR
+                    response.message = f"internal error: {type(exc).__name__}: {exc}"
+                    return response
+                return None
+        return wrapper
+
+    def _diagnose(self, level: bytes, message: str) -> None:
+        try:
+            st = DiagnosticStatus(level=level, name="cdpr_model: model_node", message=message[:500],
+                                  hardware_id="model", values=[KeyValue(key="errors", value=str(self.errors))])
+            arr = DiagnosticArray(status=[st])
+            arr.header.stamp = self.get_clock().now().to_msg()
+            self.diag_pub.publish(arr)
+        except Exception:  # noqa: BLE001 - a diagnostic must never take the node down
+            pass
+
+    def _validated_pose(self, pose: Pose) -> np.ndarray:
+        """A message pose as a validated ``(1, 7)`` batch (raises PoseError: malformed/absurd)."""
+        return self.robot.checked_poses(pose_to_array(pose))
 
     # ------------------------------------------------------------------ helpers
     def _load_scene(self, name: str):
@@ -148,11 +198,12 @@ class ModelNode(Node):
     # ------------------------------------------------------------------ callbacks
     def _on_pose(self, msg: PoseStamped) -> None:
         try:
-            pose = as_pose_batch(pose_to_array(msg.pose))
+            pose = self._validated_pose(msg.pose)
             lengths = self.robot.cable_lengths(pose)[0]
             ms = self.robot.margins(pose[0], wrench_space=self.wrench_space)
         except CdprError as exc:
             self.get_logger().warning(f"ignoring platform pose: {exc}", throttle_duration_sec=2.0)
+            self._diagnose(DiagnosticStatus.WARN, f"ignored platform pose: {exc}")
             return
         header = Header(stamp=msg.header.stamp, frame_id=self.frame_id)
         js = JointState(header=header, name=self.robot.cable_names, position=[float(v) for v in lengths])
@@ -169,7 +220,7 @@ class ModelNode(Node):
     def _on_evaluate(self, request: EvaluatePose.Request, response: EvaluatePose.Response) -> EvaluatePose.Response:
         codes = EvaluatePose.Response
         try:
-            pose = as_pose_batch(pose_to_array(request.pose))
+            pose = self._validated_pose(request.pose)
             scene = self._scene_for(request.scenario)
             lengths = self.robot.cable_lengths(pose)[0]
             ms = self.robot.margins(pose[0], wrench_space=self.wrench_space)
@@ -294,10 +345,16 @@ def main(args: list[str] | None = None) -> int:
     except CdprError as exc:
         print(f"model_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
         return 2
+    except Exception:  # noqa: BLE001 - during Ctrl-C the context may already be invalid
+        if rclpy.ok():
+            raise
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        except Exception:  # noqa: BLE001 - shutting down anyway
+            pass
     return 0
 
 
