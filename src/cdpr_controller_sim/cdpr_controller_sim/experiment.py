@@ -25,7 +25,9 @@ Collision recovery: after a ``COLLISION`` fault a trajectory that starts where t
 is may be loaded when ``FaultLimits.collision_recovery`` is on and its planned poses never get
 closer to collision than the start (by more than ``RECOVERY_TOLERANCE``); while the executed
 pose is still in collision the check then faults only if the clearance decreases, and normal
-checking resumes once the pose is collision-free.
+checking resumes once the pose is collision-free. "Closer" means: a colliding pair that did not
+collide at the start, or a smaller :func:`clearance_metric`; the trajectory must end
+collision-free.
 """
 from __future__ import annotations
 
@@ -217,6 +219,7 @@ class ControllerSimulation:
         self._n_ref = 0
         self._recovering = False
         self._recovery_floor = -math.inf
+        self._recovery_labels: frozenset[str] = frozenset()
         self._set_hold(np.zeros(self.m), np.zeros(self.m))
         self._feedforward_infeasible = 0
         self._reset_stats()
@@ -282,9 +285,9 @@ class ControllerSimulation:
                                       start_lengths=current, start_tolerance=cfg.faults.trajectory_start_tolerance,
                                       max_duration=cfg.faults.max_trajectory_duration,
                                       limit_tolerance=cfg.faults.limit_tolerance)
-        recovering, floor = self._recovery_check(checked)
+        recovering, floor, labels = self._recovery_check(checked)
         self._prepare_references(checked)
-        self._recovering, self._recovery_floor = recovering, floor
+        self._recovering, self._recovery_floor, self._recovery_labels = recovering, floor, labels
         self.trajectory = checked
         self.state = STATE_RUNNING
         self.faults = []
@@ -294,30 +297,43 @@ class ControllerSimulation:
         self._reset_stats()
         return checked
 
-    def _recovery_check(self, tr: CheckedTrajectory) -> tuple[bool, float]:
-        """(recovery run?, clearance floor) for a trajectory about to be loaded.
+    def _labels(self, pose: NDArray[np.float64]) -> frozenset[str]:
+        return frozenset(str(getattr(h, "label", h)) for h in self.scene.collisions(pose))
+
+    def _recovery_check(self, tr: CheckedTrajectory) -> tuple[bool, float, frozenset[str]]:
+        """(recovery run?, clearance floor, colliding pairs at the start) for a trajectory
+        about to be loaded.
 
         A recovery run is one that starts in collision (the measured pose fails the scene's
-        check): allowed only with ``collision_recovery`` and when no planned pose has less
-        clearance than the start minus :data:`RECOVERY_TOLERANCE`; otherwise refused.
+        check). It is allowed only with ``collision_recovery``, when its last planned pose is
+        collision-free and every planned pose still in collision collides with no pair that
+        does not collide at the start and has at least the start's clearance minus
+        :data:`RECOVERY_TOLERANCE`; anything else is refused before motion.
         """
+        none: tuple[bool, float, frozenset[str]] = (False, -math.inf, frozenset())
         if self.scene is None or self._n_coll == 0 or not self._in_collision(self.proto.pose):
-            return False, -math.inf
+            return none
         if not self.config.faults.collision_recovery:
             raise TrajectoryError("the platform is in collision and collision_recovery is off: no trajectory "
                                   "is accepted", reason="in collision, recovery off")
-        start = float(clearance_metric(self.scene, self.proto.pose[None])[0])
+        here = self.proto.pose
+        start = float(clearance_metric(self.scene, here[None])[0])
+        labels = self._labels(here)
         floor = start - RECOVERY_TOLERANCE
+        if self._in_collision(tr.poses[-1]):
+            raise TrajectoryError("recovery trajectory: its last pose is still in collision (a recovery must end "
+                                  "collision-free)", reason="recovery ends in collision")
         planned = clearance_metric(self.scene, tr.poses)
-        valid = np.array([not self._in_collision(p) for p in tr.poses], dtype=bool)
-        worse = (~valid) & (planned < floor)
-        if np.any(worse):
-            k = int(np.argmax(worse))
-            raise TrajectoryError(
-                f"recovery trajectory: planned pose {k} has clearance {planned[k] * 1000:.1f} mm, less than the "
-                f"{start * 1000:.1f} mm at the start (the platform is in collision; a recovery must not get closer)",
-                reason="recovery reduces clearance")
-        return True, floor
+        for k, pose in enumerate(tr.poses):
+            if not self._in_collision(pose):
+                continue
+            new = self._labels(pose) - labels
+            if new or planned[k] < floor:
+                what = f"new colliding pairs {sorted(new)}" if new else \
+                    f"clearance {planned[k] * 1000:.1f} mm < {start * 1000:.1f} mm at the start"
+                raise TrajectoryError(f"recovery trajectory: planned pose {k} gets closer to collision ({what}); "
+                                      "a recovery from a collision must not", reason="recovery reduces clearance")
+        return True, floor, labels
 
     def _prepare_references(self, tr: CheckedTrajectory) -> None:
         cfg, dt = self.config, self.dt
@@ -458,11 +474,12 @@ class ControllerSimulation:
             return False
         if self._recovering:
             c = float(clearance_metric(self.scene, pose[None])[0])
-            if c >= self._recovery_floor:
+            new = self._labels(pose) - self._recovery_labels
+            if c >= self._recovery_floor and not new:
                 return False
             return self._add_fault(COLLISION, "recovery", c,
-                                   f"clearance {c * 1000:.1f} mm fell below the recovery start "
-                                   f"({(self._recovery_floor + RECOVERY_TOLERANCE) * 1000:.1f} mm)")
+                                   f"recovery got closer to collision: clearance {c * 1000:.1f} mm (start "
+                                   f"{(self._recovery_floor + RECOVERY_TOLERANCE) * 1000:.1f} mm), new pairs {sorted(new)}")
         if self.state == STATE_FAULTED and any(f.code == COLLISION for f in self.faults):
             return False                      # already stopped in collision, labels reported
         hits = self.scene.collisions(pose)
