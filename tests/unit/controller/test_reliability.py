@@ -16,8 +16,8 @@ from cdpr_model import Scene, pose_from_xyz_yaw
 from cdpr_model.errors import PoseError
 from cdpr_controller_sim import (COLLISION, TRACKING_ERROR, ControllerConfig, ControllerSimulation, SimpleTrajectory,
                                  TrajectoryError, pose_trajectory, run_trajectory)
-from cdpr_controller_sim.experiment import STATE_FAULTED, STATE_SUCCEEDED, clearance_metric
-from cdpr_controller_sim.faults import cable_length_range
+from cdpr_controller_sim import experiment, faults
+from cdpr_controller_sim.experiment import STATE_FAULTED, STATE_SUCCEEDED
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +85,7 @@ def test_position_jumps_accelerations_and_lengths_are_checked(robot, start_pose,
     with pytest.raises(TrajectoryError, match="length rate") as info:
         sim.load(slow)
     # lengths beyond anything the frame allows (the bound: farthest frame corner + |b_i|)
-    _, hi = cable_length_range(robot)
+    _, hi = faults.cable_length_range(robot)
     corner_far = np.max(np.linalg.norm(np.array([[x, y, z] for x in (0, 3.67) for y in (0, 4.24) for z in (0, 2.76)])
                                        [None] - robot.exit_points[:, None], axis=2), axis=1)
     np.testing.assert_allclose(hi, corner_far + np.linalg.norm(robot.anchor_points, axis=1))
@@ -181,7 +181,6 @@ def test_a_2_pow_31_s_hold_is_refused_and_memory_does_not_grow_with_duration(rob
 
 
 def test_long_runs_keep_a_bounded_recording(robot, start_pose, config, monkeypatch):
-    from cdpr_controller_sim import experiment
     monkeypatch.setattr(experiment, "MAX_LOG_SAMPLES", 500)      # instead of running for hours
     sim = ControllerSimulation(robot, None, replace(config, log_rate=1000.0))
     sim.hold(start_pose)
@@ -234,14 +233,14 @@ def test_after_a_collision_a_back_out_trajectory_runs(robot, boxed, start_pose, 
     """Issue 10 item 11: the back-out faulted at once (its start is inside the clearance)."""
     sim = _collide(robot, boxed, start_pose, config)
     here = sim.proto.pose.copy()
-    c0 = float(clearance_metric(boxed, here[None])[0])
+    c0 = float(experiment.clearance_metric(boxed, here[None])[0])
     back = pose_trajectory(robot, np.vstack([here, start_pose]), 3.0, rate=100.0)
     sim.load(back)
     sim.advance(back.times[-1] + 1.0, stop_when_finished=False)
     assert sim.state == STATE_SUCCEEDED, [f.label for f in sim.faults]
     assert boxed.state_valid(sim.proto.pose[None])[0]
     np.testing.assert_allclose(sim.proto.pose[:3], start_pose[:3], atol=3e-3)
-    assert float(clearance_metric(boxed, sim.proto.pose[None])[0]) > c0
+    assert float(experiment.clearance_metric(boxed, sim.proto.pose[None])[0]) > c0
 
 
 def test_a_recovery_that_gets_closer_is_refused_and_recovery_can_be_switched_off(robot, boxed, start_pose, config):
