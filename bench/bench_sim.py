@@ -61,7 +61,7 @@ def bench_closed_loop(robot: RobotModel, scene, seconds: float, label: str, wayp
     if waypoints is None:
         waypoints = pose_from_xyz_yaw(np.array([[1.8, 0.4, 0.1], [1.8, 0.8, 0.7], [1.4, 1.8, 1.1]]),
                                       np.array([0.0, 0.05, 0.2]))
-    half = max(seconds / 2 - 0.25, 3.0)      # gentle enough to run to the end
+    half = max(seconds / 2 - 0.25, 4.5)      # within the cable speed limit (the controller refuses faster)
     tr = pose_trajectory(robot, waypoints, [half, half], rate=100.0)
     cfg = ControllerConfig.default()
 

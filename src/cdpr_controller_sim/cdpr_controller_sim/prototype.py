@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cdpr_model import RobotModel, as_pose_batch
+from cdpr_model.rotations import rotation_matrix
 from cdpr_model.errors import CdprError, ConfigError
 
 from .config import PrototypeParams
@@ -54,17 +55,6 @@ class PrototypeState:
     free_length_rates: NDArray[np.float64]   # (m,) λ̇ [m/s]
     tensions: NDArray[np.float64]        # (m,) [N]
     cable_lengths: NDArray[np.float64]   # (m,) geometric l [m]
-
-
-def _quat_to_rot(qx: float, qy: float, qz: float, qw: float) -> tuple[float, ...]:
-    """Row-major rotation matrix of a (not necessarily unit) quaternion."""
-    s = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw)
-    xx, yy, zz = qx * qx * s, qy * qy * s, qz * qz * s
-    xy, xz, yz = qx * qy * s, qx * qz * s, qy * qz * s
-    wx, wy, wz = qw * qx * s, qw * qy * s, qw * qz * s
-    return (1.0 - yy - zz, xy - wz, xz + wy,
-            xy + wz, 1.0 - xx - zz, yz - wx,
-            xz - wy, yz + wx, 1.0 - xx - yy)
 
 
 class VirtualPrototype:
@@ -172,7 +162,7 @@ class VirtualPrototype:
         """Platform pose ``(7,)``: reference point P = c − R c_p, and the unit quaternion."""
         x = self.x
         q = x[3:7] / math.sqrt(float(x[3:7] @ x[3:7]))
-        rot = np.array(_quat_to_rot(*q.tolist())).reshape(3, 3)
+        rot = rotation_matrix(q)
         out = np.empty(7)
         out[:3] = x[:3] - rot @ self._com
         out[3:] = q
@@ -223,7 +213,7 @@ class VirtualPrototype:
         if t.shape != (self.m,) or not np.all(np.isfinite(t)) or np.any(t < 0):
             raise CdprError(f"reset: need {self.m} finite non-negative tensions, got {t.tolist()}", code="BAD_TENSIONS")
         lengths = self.robot.cable_lengths(p)[0]
-        rot = np.array(_quat_to_rot(*p[3:].tolist())).reshape(3, 3)
+        rot = rotation_matrix(p[3:])
         x = np.zeros(self.n_state)
         x[:3] = p[:3] + rot @ self._com
         x[3:7] = p[3:]

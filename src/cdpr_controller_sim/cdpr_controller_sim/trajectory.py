@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from cdpr_model import RobotModel, as_pose_batch, rotation_matrices
 from cdpr_model.errors import CdprError
+from cdpr_model.rotations import quaternion_multiply
 from cdpr_model.trajectory import CableTrajectory
 
 
@@ -109,13 +110,6 @@ def pose_trajectory(robot: RobotModel, waypoints: ArrayLike, durations: ArrayLik
                             poses=poses, joint_names=list(robot.cable_names))
 
 
-def _quat_mul(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Hamilton product of (N, 4) quaternions (qx, qy, qz, qw)."""
-    av, aw = a[:, :3], a[:, 3:]
-    bv, bw = b[:, :3], b[:, 3:]
-    return np.hstack([aw * bv + bw * av + np.cross(av, bv), aw * bw - np.sum(av * bv, axis=1, keepdims=True)])
-
-
 def forward_kinematics(robot: RobotModel, lengths: ArrayLike, initial_pose: ArrayLike, *,
                        tolerance: float = 1e-9, max_iterations: int = 50) -> NDArray[np.float64]:
     """Poses ``(N, 7)`` whose cable lengths are ``lengths (N, m)`` [m] (Gauss–Newton).
@@ -146,7 +140,7 @@ def forward_kinematics(robot: RobotModel, lengths: ArrayLike, initial_pose: Arra
         ang = np.linalg.norm(rv, axis=1, keepdims=True)
         axis = rv / np.maximum(ang, 1e-300)
         dq = np.hstack([axis * np.sin(ang / 2), np.cos(ang / 2)])
-        q = _quat_mul(dq, poses[:, 3:])
+        q = quaternion_multiply(dq, poses[:, 3:])
         poses[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True)
     if not res < tolerance * 10:
         raise CdprError(f"forward_kinematics did not converge (max length residual {res:.3g} m)", code="FK_FAILED")
