@@ -91,7 +91,7 @@ _DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "log_rate": ("executed-path recording rate [Hz]", (1.0, 1000.0)),
     "comparison_max_samples": ("poses per path in the executed-vs-planned comparison", None),
     "max_trajectory_duration": ("longer trajectories are refused (MALFORMED_TRAJECTORY) [s]", (1e-3, 1e7)),
-    "limit_tolerance": ("speeds/accelerations may exceed the robot's limits by this fraction", (0.0, 10.0)),
+    "limit_tolerance": ("speeds/accelerations may exceed the robot's limits by this fraction; .inf = no check", None),
     "collision_recovery": ("after a COLLISION, accept a trajectory that does not reduce clearance", None),
     "execute_latched_trajectory": ("execute a trajectory published before this node started "
                                    "(default false: refused as STALE_TRAJECTORY)", None),
