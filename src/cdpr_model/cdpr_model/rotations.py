@@ -57,20 +57,6 @@ def rotation_z_to(u: NDArray[np.float64]) -> NDArray[np.float64]:
     ])
 
 
-def rotation_matrix(quaternion: ArrayLike) -> NDArray[np.float64]:
-    """One unit quaternion (qx, qy, qz, qw) -> ``(3, 3)`` rotation matrix.
-
-    The scalar fast path of :func:`rotation_matrices` (same formula, ≈ 10× cheaper for one
-    pose: the simulator calls it every executed-pose query)."""
-    x, y, z, w = np.asarray(quaternion, dtype=np.float64).reshape(4).tolist()
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz = x * y, x * z, y * z
-    wx, wy, wz = w * x, w * y, w * z
-    return np.array([[1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)],
-                     [2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)],
-                     [2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)]])
-
-
 def yaw_quaternion(beta: ArrayLike) -> NDArray[np.float64]:
     """Rotation by ``beta`` [rad] about z -> ``(..., 4)`` quaternion (qx, qy, qz, qw)."""
     b = np.asarray(beta, dtype=np.float64)
