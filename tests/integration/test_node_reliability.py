@@ -106,7 +106,7 @@ def test_model_node_absurd_poses_are_malformed_and_the_node_keeps_serving(model_
         pub.publish(_pose_msg(bad))
         ros_node.spin_for(0.1)
     client = ros_node.create_client(EvaluatePose, "/cdpr/evaluate_pose")
-    for xyz in ((1e200, 0.4, 0.1), (1e308, 1e308, 1e308), (-1e155, 2.0, 1.0), (60.0 + 3.67 + 55.0, 2.0, 1.0)):
+    for xyz in ((1e200, 0.4, 0.1), (1e308, 1e308, 1e308), (-1e155, 2.0, 1.0), (3.67 + 1e4, 2.0, 1.0)):
         res = ros_node.call_service(client, _request(*xyz), timeout=30)
         assert res.error_code == codes.MALFORMED_REQUEST, (xyz, res.error_code, res.message)
         assert "outside the frame" in res.message and not res.cable_lengths

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from cdpr_model import RobotModel
 from cdpr_model.errors import CdprError
-from cdpr_model.poses import FAR_OUTSIDE_DIAGONALS, check_near_frame
+from cdpr_model.robot import MAX_POSE_OFFSET
 from cdpr_controller_sim import (MALFORMED_TRAJECTORY, ControllerConfig, ControllerSimulation, SimpleTrajectory,
                                  TrajectoryError, pose_trajectory)
 
@@ -117,7 +117,7 @@ def test_controller_load_answers_a_checked_trajectory_or_a_documented_refusal(go
 
 @st.composite
 def poses(draw):
-    xyz = [draw(st.one_of(st.floats(-3.0, 8.0), wild)) for _ in range(3)]
+    xyz = [draw(st.one_of(st.floats(-3.0, 8.0), wild, st.floats(-1e4, 1e4))) for _ in range(3)]
     q = draw(st.one_of(st.just([0.0, 0.0, 0.0, 1.0]),
                        st.lists(st.floats(-1, 1), min_size=4, max_size=4),
                        st.lists(wild, min_size=4, max_size=4)))
@@ -133,7 +133,7 @@ def test_model_evaluate_answers_finite_numbers_or_a_documented_error():
     @given(p=poses())
     def check(p):
         try:
-            batch = check_near_frame(p, ROBOT.frame_min, ROBOT.frame_max)
+            batch = ROBOT.checked_poses(p)
             lengths = ROBOT.cable_lengths(batch)
             ms = ROBOT.margins(batch[0])
         except CdprError as exc:
@@ -141,16 +141,15 @@ def test_model_evaluate_answers_finite_numbers_or_a_documented_error():
             counts["error"] += 1
             return
         counts["ok"] += 1
-        outside = np.linalg.norm(np.maximum(np.maximum(ROBOT.frame_min - batch[0, :3], batch[0, :3] - ROBOT.frame_max), 0))
-        assert outside <= FAR_OUTSIDE_DIAGONALS * diag
+        outside = np.max(np.maximum(ROBOT.frame_min - batch[0, :3], batch[0, :3] - ROBOT.frame_max))
+        assert outside <= MAX_POSE_OFFSET * diag
         assert np.all(np.isfinite(lengths)) and np.all(lengths >= 0)
         for v in (ms.capacity, ms.dexterity, ms.global_index):
             assert np.all(np.isfinite(v))
 
     check()
     assert counts["ok"] > 10 and counts["error"] > 10, counts
-    np.testing.assert_allclose(ROBOT.cable_lengths(check_near_frame(START, ROBOT.frame_min, ROBOT.frame_max))[0],
-                               START_LENGTHS)
+    np.testing.assert_allclose(ROBOT.cable_lengths(ROBOT.checked_poses(START))[0], START_LENGTHS)
 
 
 def test_limits_of_a_config_with_checks_off_still_refuse_non_finite_numbers(good):
