@@ -35,6 +35,7 @@ controller_node:
     kd: 3.0                     # [N m s / m]
     gravity_feedforward: true   # add ρ t_ff, t_ff a feasible tension distribution of the weight
     inertial_feedforward: true  # t_ff also balances −M a of the planned acceleration
+    planned_tension_feedforward: true   # t_ff = the trajectory's planned tensions (JointTrajectory effort) when present
     winch_feedforward: true     # add −(J/ρ) λ̈_ref − (b/ρ) λ̇_ref (rotor inertia and friction)
     stretch_compensation: true  # encoder reference λ_ref = l_ref / (1 + t_ff / EA)
     feedforward_reference_tension: 0.0   # t_ref of the distribution [N]; 0 = (t_min + t_max) / 2

@@ -39,6 +39,7 @@ class PidGains:
     kd: float = 3.0         # [N m s / m]
     gravity_feedforward: bool = True     # + ρ t_ff, t_ff a feasible distribution of the weight
     inertial_feedforward: bool = True    # t_ff also balances M a of the planned CoM acceleration
+    planned_tension_feedforward: bool = True   # t_ff = the trajectory's planned tensions (efforts) when it has them
     winch_feedforward: bool = True       # + (J/ρ) λ̈_ref + (b/ρ) λ̇_ref
     stretch_compensation: bool = True    # λ_ref = l_ref / (1 + t_ff / EA)
     feedforward_reference_tension: float = 0.0   # t_ref of the distribution [N]; 0 = mid of the bounds

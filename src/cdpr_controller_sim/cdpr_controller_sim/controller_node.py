@@ -76,6 +76,7 @@ _DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "kd": ("PID derivative gain [N m s / m]", (0.0, 1e5)),
     "gravity_feedforward": ("add rho * t_ff, a feasible tension distribution of the weight", None),
     "inertial_feedforward": ("t_ff also balances -M a of the planned acceleration", None),
+    "planned_tension_feedforward": ("t_ff = the trajectory's planned tensions (effort) when it carries them", None),
     "winch_feedforward": ("add the rotor inertia and friction feed-forward", None),
     "stretch_compensation": ("encoder reference l_ref / (1 + t_ff / EA)", None),
     "feedforward_reference_tension": ("reference tension of the distribution [N]; 0 = mid of the bounds", (0.0, 1e4)),

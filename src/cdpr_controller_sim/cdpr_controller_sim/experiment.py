@@ -257,14 +257,21 @@ class ControllerSimulation:
         return 1.0 / (1.0 + tff / self.config.prototype.cable_ea)
 
     # ------------------------------------------------------------------ modes
-    def hold(self, pose: ArrayLike) -> None:
-        """Reset the prototype to static equilibrium at ``pose`` and hold it there (IDLE)."""
+    def hold(self, pose: ArrayLike, reference_tensions: ArrayLike | None = None) -> None:
+        """Reset the prototype to static equilibrium at ``pose`` and hold it there (IDLE).
+
+        ``reference_tensions`` (m,) [N], e.g. a trajectory's first planned tensions: the
+        equilibrium distribution closest to them is used (with ``planned_tension_feedforward``)."""
         p = as_pose_batch(pose)
         robot = self.robot
+        t_ref: Any = self.config.pid.feedforward_reference_tension or None
+        planned = reference_tensions is not None and self.config.pid.planned_tension_feedforward
+        if planned:
+            t_ref = np.clip(np.asarray(reference_tensions, dtype=np.float64).reshape(-1), robot.t_min, robot.t_max)
         # The physical equilibrium always balances the weight, whatever the feed-forward settings.
         rest = distribute(raw_wrench_matrices(robot, p), gravity_wrenches(robot, p), robot.t_min, robot.t_max,
-                          self.config.pid.feedforward_reference_tension or None).tensions[0]
-        tff = self._feedforward_tensions(p, None)[0]
+                          t_ref).tensions[0]
+        tff = rest.copy() if planned and self.config.pid.gravity_feedforward else self._feedforward_tensions(p, None)[0]
         self.proto.reset(p[0], rest)
         self.pid.reset()
         self._set_hold(robot.cable_lengths(p)[0] * self._stretch_factor(tff), tff)
@@ -339,13 +346,18 @@ class ControllerSimulation:
         cfg, dt = self.config, self.dt
         n_steps = int(math.ceil(tr.duration / dt - 1e-9)) + 1
         times = tr.times
-        # Feed-forward tensions at the knots, then linear in time.
-        acc = None
-        if cfg.pid.inertial_feedforward and times.size >= 3:
-            rot = rotation_matrices(tr.poses[:, 3:])
-            com = tr.poses[:, :3] + rot @ np.asarray(self.robot.center_of_mass, dtype=np.float64)
-            acc = np.gradient(np.gradient(com, times, axis=0), times, axis=0)
-        self._tff_knots = self._feedforward_tensions(tr.poses, acc)
+        # Feed-forward tensions at the knots, then linear in time: the planned tensions when the
+        # trajectory carries them (and the feed-forward is on), else a distribution of our own.
+        if tr.efforts is not None and cfg.pid.gravity_feedforward and cfg.pid.planned_tension_feedforward:
+            self._tff_knots = np.clip(tr.efforts, self.robot.t_min, self.robot.t_max)
+            self._feedforward_infeasible = 0
+        else:
+            acc = None
+            if cfg.pid.inertial_feedforward and times.size >= 3:
+                rot = rotation_matrices(tr.poses[:, 3:])
+                com = tr.poses[:, :3] + rot @ np.asarray(self.robot.center_of_mass, dtype=np.float64)
+                acc = np.gradient(np.gradient(com, times, axis=0), times, axis=0)
+            self._tff_knots = self._feedforward_tensions(tr.poses, acc)
         self._ref_traj = tr
         self._n_ref = n_steps
         self._settle_steps = int(round(cfg.settle_time / dt))
@@ -712,7 +724,16 @@ def run_trajectory(robot: RobotModel, scene: Any, trajectory: Any, config: Contr
         # Let the validator produce the precise reason.
         validate_trajectory(robot, trajectory)
         raise CdprError("trajectory has no usable first pose", code="MALFORMED_TRAJECTORY")
-    sim.hold(start[0])
+    efforts = getattr(trajectory, "efforts", None)
+    first = None
+    if efforts is not None and np.size(efforts):
+        first = np.asarray(efforts, dtype=np.float64)[0]
+        names = list(getattr(trajectory, "joint_names", robot.cable_names))
+        if sorted(names) == sorted(robot.cable_names) and first.shape == (robot.num_cables,):
+            first = first[[names.index(c) for c in robot.cable_names]]
+        else:
+            first = None                  # malformed: the validator reports it in load()
+    sim.hold(start[0], first)
     checked = sim.load(trajectory)
     total = checked.duration + sim.config.settle_time + sim.config.fault_hold_time + 2 * sim.dt
     sim.advance(total)

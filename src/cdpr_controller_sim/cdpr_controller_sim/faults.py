@@ -71,6 +71,7 @@ class CheckedTrajectory:
     poses: NDArray[np.float64]          # (T, 7)
     joint_names: tuple[str, ...]
     time_offset: float                  # the original times[0] [s]
+    efforts: NDArray[np.float64] | None = None   # (T, m) planned tensions [N], or None
 
     @property
     def duration(self) -> float:
@@ -220,11 +221,26 @@ def validate_trajectory(robot: RobotModel, traj: Any, *, consistency_tolerance: 
             raise TrajectoryError(
                 f"trajectory starts {off.max() * 1000:.1f} mm (cable_{int(np.argmax(off)) + 1}) away from the "
                 f"current cable lengths (tolerance {start_tolerance * 1000:.1f} mm)", reason="does not start at current pose")
+    efforts = getattr(traj, "efforts", None)
+    if efforts is not None:
+        efforts = _field(traj, "efforts")
+        if efforts.size == 0:
+            efforts = None
+        elif efforts.shape != (times.size, m):
+            raise TrajectoryError(f"efforts must be ({times.size}, {m}) or empty, got {efforts.shape}",
+                                  reason="efforts shape")
+        elif not np.all(np.isfinite(efforts)):
+            raise TrajectoryError("trajectory efforts contain NaN or inf", reason="NaN in efforts")
+        elif np.any(efforts < 0):
+            raise TrajectoryError("planned tensions (efforts) must be >= 0: a cable cannot push",
+                                  reason="negative effort")
+        else:
+            efforts = np.ascontiguousarray(efforts[:, order])
     t0 = float(times[0])
     return CheckedTrajectory(times=times - t0, positions=np.ascontiguousarray(positions),
                              velocities=np.ascontiguousarray(velocities),
                              accelerations=np.ascontiguousarray(accelerations), poses=poses,
-                             joint_names=tuple(robot.cable_names), time_offset=t0)
+                             joint_names=tuple(robot.cable_names), time_offset=t0, efforts=efforts)
 
 
 def _check_duration(times: NDArray[np.float64], max_duration: float) -> None:

@@ -17,7 +17,9 @@ class CableTrajectory:
 
     ``times (T,)`` [s], increasing (the planner's start at 0); ``positions (T, m)`` cable
     lengths [m]; ``velocities (T, m)`` [m/s]; ``accelerations (T, m)`` [m/s²];
-    ``poses (T, 7)`` platform poses at those times (x y z qx qy qz qw); ``joint_names``.
+    ``poses (T, 7)`` platform poses at those times (x y z qx qy qz qw); ``joint_names``;
+    ``efforts (T, m)`` the planned cable tensions [N] (``JointTrajectory.points[].effort``), or
+    ``None`` when the producer planned none (the controller then distributes its own).
     """
 
     times: NDArray[np.float64]
@@ -26,6 +28,7 @@ class CableTrajectory:
     accelerations: NDArray[np.float64]
     poses: NDArray[np.float64]
     joint_names: list[str] = field(default_factory=list)
+    efforts: NDArray[np.float64] | None = None
 
     @property
     def duration(self) -> float:
