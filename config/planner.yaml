@@ -7,7 +7,7 @@ planner_node:
   ros__parameters:
     # --- node only (ignored by PlannerConfig)
     scenario: icra2021            # default scenario (config/scenarios/<name>.yaml)
-    robot_file: ""                # "" = config/robot/icra2021_8cable.yaml; or a name of config/robot/ (cogiro, ipanema1, caroca, ...), a YAML path, caspr:<robot>_bodies.xml (docs/robot_model.md)
+    robot_file: ""                # "" = config/robot/icra2021_8cable.yaml; or a name of config/robot/ (cogiro, ipanema1, caroca, icra2021_8cable_fast = fast winches, ...), a YAML path, caspr:<robot>_bodies.xml (docs/robot_model.md)
     progress_rate: 2.0            # /cdpr/plan_progress messages per second while planning [Hz]
     frame_id: cdpr_base
     # --- Table I
@@ -60,3 +60,8 @@ planner_node:
     trajectory_rate: 100.0        # cable trajectory sampling rate [Hz]
     speed_scale: 0.95             # fraction of the cable speed limit used
     acceleration_scale: 0.95      # fraction of the cable acceleration limit used
+    timing_method: toppra         # toppra: TOPP-RA under cable limits + tension bounds (platform dynamics) | kinematic: cable limits only (old)
+    tension_margin: 0.5           # planned tensions stay in [t_min + margin, t_max - margin] [N]
+    tension_speed_margin: 1.0     # the margin grows by this * (path speed)^2 [N s^2/m^2]
+    timing_smoothing: 0.1         # moving-average window of the time law: continuous acceleration [s]
+    timing_grid_step: 0.01        # TOPP-RA grid spacing along the path (pose metric) [m]

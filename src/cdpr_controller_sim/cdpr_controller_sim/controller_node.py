@@ -281,6 +281,7 @@ class ControllerNode(Node):
             pos = block("positions")
             vel = block("velocities")
             acc = block("accelerations")
+            eff = block("effort")
         except CdprError as exc:
             raise TrajectoryError(str(exc), reason="ragged points") from None
         if n and pos.shape[0] != n:
@@ -299,7 +300,8 @@ class ControllerNode(Node):
                                  acc[:, order] if acc.size else acc, max_duration=f.max_trajectory_duration,
                                  tolerance=tol)
         try:
-            return trajectory_from_lengths(self.robot, times, pos, vel, acc, list(msg.joint_names), self.sim.proto.pose)
+            return trajectory_from_lengths(self.robot, times, pos, vel, acc, list(msg.joint_names), self.sim.proto.pose,
+                                           efforts=eff if eff.size else None)
         except CdprError as exc:
             raise TrajectoryError(f"cannot recover poses from the cable lengths: {exc}", reason="unreachable lengths") from None
 

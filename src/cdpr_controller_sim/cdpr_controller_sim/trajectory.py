@@ -148,10 +148,11 @@ def forward_kinematics(robot: RobotModel, lengths: ArrayLike, initial_pose: Arra
 
 
 def trajectory_from_lengths(robot: RobotModel, times: ArrayLike, positions: ArrayLike, velocities: ArrayLike,
-                            accelerations: ArrayLike, joint_names: Sequence[str], initial_pose: ArrayLike
-                            ) -> SimpleTrajectory:
+                            accelerations: ArrayLike, joint_names: Sequence[str], initial_pose: ArrayLike,
+                            efforts: ArrayLike | None = None) -> SimpleTrajectory:
     """A :class:`SimpleTrajectory` from joint-space data only (e.g. a ``JointTrajectory``
-    message), with the poses recovered by :func:`forward_kinematics`. Joint order is kept;
+    message), with the poses recovered by :func:`forward_kinematics`; ``efforts`` = the planned
+    tensions [N] when the message carries them. Joint order is kept;
     values are not validated here (see :func:`~.faults.validate_trajectory`)."""
     names = list(joint_names)
     pos = np.asarray(positions, dtype=np.float64)
@@ -163,4 +164,5 @@ def trajectory_from_lengths(robot: RobotModel, times: ArrayLike, positions: Arra
     return SimpleTrajectory(times=np.asarray(times, dtype=np.float64), positions=pos,
                             velocities=np.asarray(velocities, dtype=np.float64),
                             accelerations=np.asarray(accelerations, dtype=np.float64), poses=poses,
-                            joint_names=names)
+                            joint_names=names,
+                            efforts=None if efforts is None else np.asarray(efforts, dtype=np.float64))

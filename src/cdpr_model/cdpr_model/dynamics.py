@@ -151,7 +151,13 @@ def available_wrench_facets(w_mats: ArrayLike, lo: ArrayLike | float, hi: ArrayL
     idx = np.arange(d + 1)
     for k in range(d + 1):
         minor = rows_s[:, :, idx != k, :]
-        lam_s[..., k] = (-1.0) ** k * (np.linalg.det(minor) if d > 1 else minor[..., 0, 0])
+        if d == 1:
+            det = minor[..., 0, 0]
+        elif d == 2:                     # m = 8, the usual case: explicit 2 x 2 determinants
+            det = minor[..., 0, 0] * minor[..., 1, 1] - minor[..., 0, 1] * minor[..., 1, 0]
+        else:
+            det = np.linalg.det(minor)
+        lam_s[..., k] = (-1.0) ** k * det
     f = np.einsum("nsk,nskj->nsj", lam_s, pinv[:, subsets, :])               # λ_Sᵀ W⁺_S, (N, S, 6)
     norm = np.linalg.norm(f, axis=2)
     good = norm > 1e-12 * np.max(norm, axis=1, keepdims=True)

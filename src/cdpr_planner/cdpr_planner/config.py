@@ -22,6 +22,7 @@ SAMPLERS = ("afg", "uniform")
 #: Wrench spaces of the capacity margin (cdpr_model.margins.WRENCH_SPACES).
 WRENCH_SPACES = ("full", "task")
 DIRECTION_MODES = ("paper", "sphere")
+TIMING_METHODS = ("toppra", "kinematic")
 
 #: Parameters of ``planner_node`` that are not planner settings (ignored by ``from_yaml``).
 NODE_ONLY_KEYS = frozenset({
@@ -83,6 +84,11 @@ class PlannerConfig:
     trajectory_rate: float = 100.0         # sampling rate of the cable trajectory [Hz]
     speed_scale: float = 0.95              # fraction of each cable's max speed the timing may use
     acceleration_scale: float = 0.95       # fraction of each cable's max acceleration
+    timing_method: str = "toppra"          # "toppra": cable limits + tension bounds (dynamics); "kinematic": cable limits only (old)
+    tension_margin: float = 0.5            # planned tensions stay in [t_min + margin, t_max − margin] [N]
+    tension_speed_margin: float = 1.0      # β: the margin grows by β ṡ² with the path speed ṡ [N s²/m²]
+    timing_smoothing: float = 0.1          # moving-average window of the time law (continuous acceleration) [s]
+    timing_grid_step: float = 0.01         # TOPP-RA grid spacing along the path [m]
 
     def __post_init__(self) -> None:
         self.validate()
@@ -106,6 +112,13 @@ class PlannerConfig:
             raise ConfigError(f"planner config: 'uniform_goal_bias' must be in [0, 1], got {self.uniform_goal_bias}")
         if not (0.0 <= self.goal_bias <= 1.0):
             raise ConfigError(f"planner config: 'goal_bias' must be in [0, 1], got {self.goal_bias}")
+        if self.timing_method not in TIMING_METHODS:
+            raise ConfigError(f"planner config: 'timing_method' must be one of {TIMING_METHODS}, got {self.timing_method!r}")
+        for name in ("tension_margin", "tension_speed_margin", "timing_smoothing"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"planner config: '{name}' must be a number >= 0, got {v!r}")
+        positive("timing_grid_step")
         for name in ("speed_scale", "acceleration_scale"):
             v = getattr(self, name)
             if not (0.0 < v <= 1.0):

@@ -24,3 +24,4 @@ class PlanErrorCode(IntEnum):
     NO_PATH_FOUND = 10             # time or iteration limit reached without a solution
     POSTPROCESS_FAILED = 11
     INTERNAL_ERROR = 12
+    TIMING_INFEASIBLE = 13         # no time law keeps a tension distribution within the margins

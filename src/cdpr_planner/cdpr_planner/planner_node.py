@@ -28,7 +28,7 @@ import sys
 import threading
 import time
 from dataclasses import asdict, fields
-from pathlib import Path
+
 from typing import Any
 
 import numpy as np
@@ -90,6 +90,11 @@ _PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
     "trajectory_rate": ("cable trajectory sampling rate [Hz]", (1.0, 10000.0)),
     "speed_scale": ("fraction of the cable speed limits used", (1e-3, 1.0)),
     "acceleration_scale": ("fraction of the cable acceleration limits used", (1e-3, 1.0)),
+    "timing_method": ("toppra (cable limits + tension bounds through the dynamics) | kinematic (cable limits only)", None),
+    "tension_margin": ("planned tensions within [t_min + margin, t_max - margin] [N]", (0.0, 1e4)),
+    "tension_speed_margin": ("margin growth with the path speed squared [N s^2/m^2]", (0.0, 1e4)),
+    "timing_smoothing": ("moving-average window of the time law [s]", (0.0, 10.0)),
+    "timing_grid_step": ("TOPP-RA grid spacing along the path [m]", (1e-4, 1.0)),
     "sample_max_tries": ("rejection-sampling attempts per iteration", (1, 100000)),
     "sample_batch": ("candidates checked per batch", (1, 1024)),
     "max_iterations": ("hard iteration cap", (1, 10 ** 8)),
@@ -182,7 +187,7 @@ class PlannerNode(Node):
         self.declare_parameter("scenario", "icra2021", ParameterDescriptor(
             description="default scenario name (config/scenarios/<name>.yaml)"))
         self.declare_parameter("robot_file", "", ParameterDescriptor(
-            description="robot description YAML; empty = config/robot/icra2021_8cable.yaml"))
+            description="robot description YAML (a path, or a name in config/robot); empty = icra2021_8cable"))
         self.declare_parameter("progress_rate", 2.0, ParameterDescriptor(
             description="plan_progress messages per second while planning [Hz]",
             floating_point_range=[FloatingPointRange(from_value=0.1, to_value=100.0, step=0.0)]))
@@ -354,11 +359,14 @@ class PlannerNode(Node):
         jt = JointTrajectory()
         jt.header = res.smoothed_path.header
         jt.joint_names = list(traj.joint_names)
-        for t, pos, vel, acc in zip(traj.times, traj.positions, traj.velocities, traj.accelerations):
+        efforts = traj.efforts if traj.efforts is not None else [None] * len(traj.times)
+        for t, pos, vel, acc, eff in zip(traj.times, traj.positions, traj.velocities, traj.accelerations, efforts):
             pt = JointTrajectoryPoint()
             pt.positions = pos.tolist()
             pt.velocities = vel.tolist()
             pt.accelerations = acc.tolist()
+            if eff is not None:
+                pt.effort = eff.tolist()       # planned tensions [N]
             sec, nsec = divmod(int(round(float(t) * 1e9)), 1_000_000_000)
             pt.time_from_start = Duration(sec=int(sec), nanosec=int(nsec))
             jt.points.append(pt)

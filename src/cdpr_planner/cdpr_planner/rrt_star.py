@@ -63,7 +63,7 @@ from .postprocess import PostprocessError, SmoothedPath, smooth_path
 from .result import PlannerStats, PlanResult
 from .samplers import make_sampler
 from .search import ProgressFn, RrtStarSearch, SampleQueue
-from .timing import time_parameterize
+from .timing import TimingInfeasibleError, time_parameterize
 from .tree import Tree
 from .validity import MarginFn, MotionFn, StateFn, ValidityModel
 
@@ -300,9 +300,16 @@ class AfgRrtStar:
         stats.mean_dexterity, stats.min_dexterity = float(dexv.mean()), float(dexv.min())
         stats.mean_global_index = float((capv + dexv).mean())
         t2 = time.perf_counter()
-        trajectory = time_parameterize(self.robot, path, rate=cfg.trajectory_rate,
-                                       speed_scale=cfg.speed_scale, acceleration_scale=cfg.acceleration_scale,
-                                       angle_weight=cfg.angle_weight)
+        try:
+            trajectory = time_parameterize(self.robot, path, rate=cfg.trajectory_rate,
+                                           speed_scale=cfg.speed_scale, acceleration_scale=cfg.acceleration_scale,
+                                           angle_weight=cfg.angle_weight, method=cfg.timing_method,
+                                           tension_margin=cfg.tension_margin, speed_margin=cfg.tension_speed_margin,
+                                           smoothing_time=cfg.timing_smoothing, grid_step=cfg.timing_grid_step)
+        except TimingInfeasibleError as exc:
+            counters()
+            stats.timing_time = time.perf_counter() - t2
+            return fail(PlanErrorCode.TIMING_INFEASIBLE, f"timing failed: {exc}", raw_path=raw, tree=snapshot)
         stats.timing_time = time.perf_counter() - t2
         stats.trajectory_duration = trajectory.duration
         self._clearance_stats(path, stats)

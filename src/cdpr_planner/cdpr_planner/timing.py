@@ -24,10 +24,16 @@
 speed and acceleration limits only (finite-difference l', l''); kept as the baseline that shows
 why the dynamics matter (its trajectories can make cables go slack on fast winches).
 
-Both methods sample the result at ``rate`` Hz with s̈ constant per grid interval (exact s(t),
-ṡ(t)); poses by lerp + slerp between the path samples (the path the planner checked), cable
-lengths from the inverse kinematics at those poses, and the planned tensions
-(``CableTrajectory.efforts``) a distribution of the dynamics demand at every sample.
+Both sample the result at ``rate`` Hz from the exact s(t), ṡ(t) of a law with s̈ constant per
+grid interval; toppra's law is then smoothed by a moving average over ``smoothing_time``
+(continuous acceleration: a bang-bang law's steps of acceleration, hence of tension, would
+ring the elastic cables). Poses: on the C² path for toppra (it passes through every checked
+sample and departs from the straight pieces between them by < h²κ/8, ≈ 20 µm at 1 cm
+sampling), by lerp + slerp between the samples for ``kinematic``; cable lengths from the
+inverse kinematics at those poses; the planned tensions (``CableTrajectory.efforts``) a
+distribution of the dynamics demand at every sample, inside ``[t_min + margin + β ṡ²,
+t_max − margin − β ṡ²]`` where possible (β = ``speed_margin``: a reserve for the tracking
+error, which grows with speed).
 """
 from __future__ import annotations
 
@@ -132,9 +138,14 @@ class PlatformPath:
         class _CablePath(tp.interpolator.AbstractGeometricPath):
             platform = outer
 
+            _cache: tuple[bytes, tuple] | None = None
+
             def __call__(self, path_positions, order=0):
                 s = np.atleast_1d(np.asarray(path_positions, dtype=np.float64))
-                out = outer.cable_derivatives(s)[order]
+                key = s.tobytes()
+                if self._cache is None or self._cache[0] != key:     # toppra asks for the grid 3 times
+                    self._cache = (key, outer.cable_derivatives(s))
+                out = self._cache[1][order]
                 return out[0] if np.ndim(path_positions) == 0 else out
 
             @property
@@ -148,15 +159,38 @@ class PlatformPath:
         return _CablePath()
 
 
+def _prune_rows(f, g, a, b, c, u_abs, x_hi):
+    """Drop the rows ``F_r v ≤ g_r`` that hold on the whole box |s̈| ≤ u_abs, 0 ≤ ṡ² ≤ x_hi of
+    each grid point (the cable limits already confine (s̈, ṡ²) to it), then pack the rest into
+    as few rows as the worst grid point needs (padding rows 0 ≤ 1): toppra's per-stage LPs get
+    ≈ 10× fewer rows, with the same feasible set."""
+    alpha = np.einsum("nkj,nj->nk", f, a)
+    beta = np.einsum("nkj,nj->nk", f, b)
+    gamma = np.einsum("nkj,nj->nk", f, c) - g
+    worst = gamma + np.abs(alpha) * u_abs[:, None] + np.maximum(beta, 0.0) * x_hi[:, None]
+    keep = worst > -1e-9 * (1.0 + np.abs(g))
+    count = keep.sum(axis=1)
+    k = max(1, int(count.max()))
+    order = np.argsort(~keep, axis=1, kind="stable")[:, :k]                 # kept rows first
+    f_out = np.take_along_axis(f, order[..., None], axis=1)
+    g_out = np.take_along_axis(g, order, axis=1)
+    pad = np.arange(k)[None, :] >= count[:, None]
+    f_out[pad] = 0.0
+    g_out[pad] = 1.0
+    return f_out, g_out
+
+
 def tension_constraint(robot: Any, lo: float, hi: float, speed_margin: float = 0.0,
-                       facets: tuple[NDArray[np.float64], ...] | None = None):
+                       facets: tuple[NDArray[np.float64], ...] | None = None,
+                       box: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None):
     """toppra canonical linear constraint: a tension distribution exists in
     ``[lo + β ṡ², hi − β ṡ²]`` (β = ``speed_margin`` [N s²/m²]).
 
     v = (a s̈ + b ṡ² + c, ṡ²) ∈ R⁷ and ``[F | β Σ|λ|] v ≤ g``: narrowing the tension box by
     β ṡ² lowers each facet offset by β ṡ² Σ_S |λ_i| (see ``available_wrench_facets``), so
     the speed-dependent margin stays linear in (s̈, ṡ²). ``facets`` = (F, g, shrink) already
-    computed at the grid points."""
+    computed at the grid points; ``box`` = (|s̈| max, ṡ² max) per grid point from the cable
+    limits, to drop rows that cannot be active."""
     tp = _toppra()
     from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate
 
@@ -181,8 +215,10 @@ def tension_constraint(robot: Any, lo: float, hi: float, speed_margin: float = 0
             n = len(gridpoints)
             zero, one = np.zeros((n, 1)), np.ones((n, 1))
             f7 = np.concatenate([f, (speed_margin * shrink)[..., None]], axis=2)
-            return canlinear_colloc_to_interpolate(np.hstack([a, zero]), np.hstack([b, one]), np.hstack([c, zero]),
-                                                   f7, g, None, None, gridpoints, identical=False)
+            a7, b7, c7 = np.hstack([a, zero]), np.hstack([b, one]), np.hstack([c, zero])
+            if box is not None:
+                f7, g = _prune_rows(f7, g, a7, b7, c7, *box)
+            return canlinear_colloc_to_interpolate(a7, b7, c7, f7, g, None, None, gridpoints, identical=False)
 
     return TensionConstraint()
 
@@ -205,11 +241,17 @@ def _toppra_profile(robot: Any, plat: PlatformPath, vmax, amax, lo: float, hi: f
             f"no tension distribution in [{lo:g}, {hi:g}] N holds the platform at rest at s = {grid[k]:.3f} m "
             f"(pose {np.round(poses[k, :3], 4).tolist()}): lower the tension margin or change the path")
     path = plat.toppra_path()
+    # (s̈, ṡ²) box per grid point implied by the cable limits: ṡ² ≤ min (v/|l'|)², and any one
+    # cable bounds |s̈| by (a + |l''| ṡ²_max)/|l'| (the tightest over the cables is kept).
+    dl = np.maximum(np.abs(path(grid, 1)), _MIN_DERIVATIVE)
+    ddl = np.abs(path(grid, 2))
+    x_hi = np.min((vmax[None, :] / dl) ** 2, axis=1)
+    u_abs = np.min((amax[None, :] + ddl * x_hi[:, None]) / dl, axis=1)
     constraints = [
         tp.constraint.JointVelocityConstraint(np.column_stack([-vmax, vmax])),
         tp.constraint.JointAccelerationConstraint(np.column_stack([-amax, amax]),
                                                   discretization_scheme=tp.constraint.DiscretizationType.Interpolation),
-        tension_constraint(robot, lo, hi, speed_margin, (f, g, shrink)),
+        tension_constraint(robot, lo, hi, speed_margin, (f, g, shrink), (u_abs, x_hi)),
     ]
     algo = tp.algorithm.TOPPRA(constraints, path, gridpoints=grid, solver_wrapper="seidel")
     _, sd, _ = algo.compute_parameterization(0.0, 0.0)
@@ -386,7 +428,9 @@ def time_parameterize(robot: Any, poses: NDArray[np.float64], *, rate: float = 1
         grid = s
         u, dl_k, ddl_k = _kinematic_profile(robot.cable_lengths(poses), s, vmax, amax)
     times, s_t, s_dot, s_ddot, k = _sample(grid, u, rate, smoothing_time if method == "toppra" else 0.0)
-    traj_poses = _pose_at(poses, s, s_t)
+    # toppra: poses on the C² path the derivatives and tensions belong to (through every checked
+    # sample, < h²κ/8 ≈ 20 µm off the straight pieces between them); kinematic: the polyline (as before)
+    traj_poses = plat.pose(s_t) if method == "toppra" else _pose_at(poses, s, s_t)
     positions = robot.cable_lengths(traj_poses)
     if method == "toppra":
         _, dl_t, ddl_t = plat.cable_derivatives(s_t, traj_poses)
