@@ -43,7 +43,7 @@ EXPECTED_TOPICS = {
 PLAN_ERROR_NAMES = {0: "SUCCESS", 1: "MALFORMED_REQUEST", 2: "UNKNOWN_SCENARIO", 3: "UNKNOWN_OBJECTIVE",
                     4: "START_OUTSIDE_FRAME", 5: "GOAL_OUTSIDE_FRAME", 6: "START_IN_COLLISION",
                     7: "GOAL_IN_COLLISION", 8: "START_NOT_WRENCH_FEASIBLE", 9: "GOAL_NOT_WRENCH_FEASIBLE",
-                    10: "NO_PATH_FOUND", 11: "POSTPROCESS_FAILED", 12: "INTERNAL_ERROR"}
+                    10: "NO_PATH_FOUND", 11: "POSTPROCESS_FAILED", 12: "INTERNAL_ERROR", 13: "TIMING_INFEASIBLE"}
 CONTROLLER_STATES = {0: "IDLE", 1: "RUNNING", 2: "SUCCEEDED", 3: "FAULTED"}
 
 
@@ -713,7 +713,8 @@ def write_plots(contents: BagContents, summary: dict[str, Any], out_dir: Path) -
 
     written: list[str] = []
     for name, fn in (("scene_3d.png", _plot_scene), ("margins.png", _plot_margins),
-                     ("cable_lengths.png", _plot_cable_lengths), ("tensions.png", _plot_tensions)):
+                     ("cable_lengths.png", _plot_cable_lengths), ("tensions.png", _plot_tensions),
+                     *_planned_tensions_plot(contents)):
         try:
             fn(contents, summary, out_dir, plt)
         except Exception as exc:  # noqa: BLE001 - the summary and the other plots matter more
@@ -722,6 +723,12 @@ def write_plots(contents: BagContents, summary: dict[str, Any], out_dir: Path) -
             continue
         written.append(name)
     return written
+
+
+def _planned_tensions_plot(contents: BagContents) -> tuple:
+    """planned_tensions.png (issue 13) when the trajectory carries planned tensions, else nothing."""
+    from .tension_plot import has_planned_tensions, plot_planned_vs_executed
+    return (("planned_tensions.png", plot_planned_vs_executed),) if has_planned_tensions(contents) else ()
 
 
 def _plot_scene(contents: BagContents, summary: dict[str, Any], out_dir: Path, plt: Any) -> None:
