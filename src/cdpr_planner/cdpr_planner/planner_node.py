@@ -56,6 +56,7 @@ from cdpr_model.scene import Scene
 from .config import PlannerConfig
 from .errors import PlanErrorCode
 from .rrt_star import AfgRrtStar
+from .timing import preload as preload_timing
 
 #: Executor threads: one for the plan in progress, the others for everything else (parameter
 #: services, a second node in the same process); waiting plan requests need none.
@@ -178,6 +179,7 @@ class PlannerNode(Node):
         # the parameter stops the node at start (main() exits with code 2 and the message)
         # instead of failing every goal-only request later
         self._scene(self.get_parameter("scenario").value)
+        preload_timing()        # import toppra (and the matplotlib it pulls in) now, not in the first plan
         self.get_logger().info("planner_node ready")
         print("planner_node ready", flush=True)
 

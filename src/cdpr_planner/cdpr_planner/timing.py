@@ -69,8 +69,13 @@ class TimingInfeasibleError(CdprError):
 
 # ---------------------------------------------------------------------------------- geometric path
 def _toppra():
-    import toppra  # deferred: importing toppra costs ≈ 0.2 s, and only timing needs it
+    import toppra  # deferred: toppra imports matplotlib.pyplot, which costs ≈ 0.5-1 s
     return toppra
+
+
+def preload() -> None:
+    """Import toppra now (a long-running node calls this at start so its first plan is not slower)."""
+    _toppra()
 
 
 class PlatformPath:

@@ -58,3 +58,17 @@ def test_wrong_effort_shape_is_rejected(robot, slow_move):
     with pytest.raises(TrajectoryError) as info:
         run_trajectory(robot, None, _with_efforts(slow_move, np.ones((3, 8))), ControllerConfig.default())
     assert info.value.reason == "efforts shape"
+
+
+def test_joint_space_trajectory_keeps_its_efforts(robot, slow_move):
+    """What controller_node builds from a JointTrajectory message (effort = planned tensions)."""
+    from cdpr_controller_sim.trajectory import trajectory_from_lengths
+    eff = np.full(slow_move.positions.shape, 12.0)
+    tr = trajectory_from_lengths(robot, slow_move.times, slow_move.positions, slow_move.velocities,
+                                 slow_move.accelerations, list(slow_move.joint_names), slow_move.poses[0],
+                                 efforts=eff)
+    np.testing.assert_array_equal(tr.efforts, eff)
+    np.testing.assert_allclose(tr.poses[:, :3], slow_move.poses[:, :3], atol=1e-6)
+    plain = trajectory_from_lengths(robot, slow_move.times, slow_move.positions, slow_move.velocities,
+                                    slow_move.accelerations, list(slow_move.joint_names), slow_move.poses[0])
+    assert plain.efforts is None
