@@ -36,21 +36,6 @@ def config_path(*parts: str) -> Path:
     return config_dir().joinpath(*parts)
 
 
-def robot_file(name: str | Path) -> Path:
-    """A robot description file: ``name`` itself when it exists (absolute, or relative to the
-    working directory), else ``config/robot/<name>`` (``.yaml`` added when missing), so
-    ``robot_file: icra2021_8cable_fast`` and ``config/robot/icra2021_8cable_fast.yaml`` both
-    work from any directory. A name found nowhere is returned as given (loading then reports it)."""
-    path = Path(name)
-    if path.is_file():
-        return path
-    try:
-        cand = config_path("robot", path.name if path.suffix else path.name + ".yaml")
-    except ConfigError:
-        return path
-    return cand if cand.is_file() else path
-
-
 def read_yaml(path: str | Path, what: str) -> Any:
     """Parse a YAML file; a missing file or bad YAML is a :class:`ConfigError` naming ``what`` and the path."""
     path = Path(path)

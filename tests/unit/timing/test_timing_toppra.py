@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from cdpr_model import Scene, yaw_quaternion
 from cdpr_model.dynamics import cable_wrench_demand
-from cdpr_model.paths import config_path, robot_file
+from cdpr_model.robot_files import load_robot
 from cdpr_planner import AfgRrtStar, PlanErrorCode, PlannerConfig, time_parameterize
 from cdpr_planner.timing import TimingInfeasibleError
 from cdpr_planner.transition import interpolate
@@ -107,7 +107,11 @@ def test_kinematic_method_keeps_the_old_timing(robot):
         time_parameterize(robot, path, method="magic")
 
 
-def test_robot_file_resolves_names_in_config_robot():
-    assert robot_file("icra2021_8cable_fast") == config_path("robot", "icra2021_8cable_fast.yaml")
-    assert robot_file("config/robot/icra2021_8cable_fast.yaml").name == "icra2021_8cable_fast.yaml"
-    assert robot_file("/nonexistent/robot.yaml").as_posix() == "/nonexistent/robot.yaml"
+def test_fast_robot_is_picked_by_name_with_only_the_winches_changed(robot):
+    fast = load_robot("icra2021_8cable_fast")        # what robot_file:=icra2021_8cable_fast loads
+    assert fast.name == "icra2021_8cable_fast"
+    np.testing.assert_array_equal(fast.cable_max_speed, 2.0)
+    np.testing.assert_array_equal(fast.cable_max_acceleration, 8.0)
+    for name in ("exit_points", "anchor_points", "inertia", "center_of_mass"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(robot, name))
+    assert (fast.mass, fast.t_min, fast.t_max) == (robot.mass, robot.t_min, robot.t_max)
