@@ -122,6 +122,17 @@ class PlatformPath:
         """Cable lengths l, l'(s), l''(s) ``(N, m)`` (exact for the spline; ``poses`` overrides x(s))."""
         s = np.atleast_1d(np.asarray(s, dtype=np.float64))
         x = self.pose(s) if poses is None else poses
+        if getattr(self.robot, "pulleys", None) is not None:
+            # exit pulleys: the leaving point moves with the pose; use the model's own lengths,
+            # derivatives by central differences along the spline (h = 0.1 mm of path)
+            h = 1e-4
+            lo_s, hi_s = np.clip(s - h, 0.0, self.length), np.clip(s + h, 0.0, self.length)
+            mid = self.robot.cable_lengths(x)
+            a, b = self.robot.cable_lengths(self.pose(lo_s)), self.robot.cable_lengths(self.pose(hi_s))
+            span = (hi_s - lo_s)[:, None]
+            l1 = (b - a) / span
+            l2 = (b - 2.0 * self.robot.cable_lengths(self.pose(0.5 * (lo_s + hi_s))) + a) / (0.5 * span) ** 2
+            return mid, l1, l2
         d1, d2 = self.twist_derivatives(s)
         from cdpr_model.rotations import rotation_matrices
         rb = np.einsum("nij,mj->nmi", rotation_matrices(x[:, 3:]), self._b)          # R b_i

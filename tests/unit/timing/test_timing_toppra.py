@@ -11,6 +11,8 @@ from scipy.spatial.transform import Rotation
 
 from cdpr_model import Scene, yaw_quaternion
 from cdpr_model.dynamics import cable_wrench_demand
+from cdpr_model import RobotModel
+from cdpr_model.paths import config_path
 from cdpr_model.robot_files import load_robot
 from cdpr_planner import AfgRrtStar, PlanErrorCode, PlannerConfig, time_parameterize
 from cdpr_planner.timing import TimingInfeasibleError
@@ -115,3 +117,21 @@ def test_fast_robot_is_picked_by_name_with_only_the_winches_changed(robot):
     for name in ("exit_points", "anchor_points", "inertia", "center_of_mass"):
         np.testing.assert_array_equal(getattr(fast, name), getattr(robot, name))
     assert (fast.mass, fast.t_min, fast.t_max) == (robot.mass, robot.t_min, robot.t_max)
+
+
+def test_robot_with_exit_pulleys_gets_consistent_speeds():
+    """CAROCA has swivelling exit pulleys: lengths come from the model, speeds match them."""
+    import yaml
+    doc = yaml.safe_load(config_path("robot", "caroca.yaml").read_text())
+    doc["pulleys"]["enabled"] = True
+    robot = RobotModel.from_dict(doc, source="caroca with pulleys")
+    assert robot.pulleys is not None
+    c = 0.5 * (robot.frame_min + robot.frame_max)
+    a = np.array([c[0] - 0.4, c[1] - 0.8, c[2] - 0.3, *yaw_quaternion(0.0)])
+    b = np.array([c[0] + 0.4, c[1] + 0.8, c[2] + 0.2, *yaw_quaternion(0.2)])
+    tr = time_parameterize(robot, interpolate(a, b, np.linspace(0, 1, 200)))
+    np.testing.assert_allclose(tr.positions, robot.cable_lengths(tr.poses), atol=1e-12)
+    v_fd = np.diff(tr.positions, axis=0) / np.diff(tr.times)[:, None]
+    mid = 0.5 * (tr.velocities[:-1] + tr.velocities[1:])
+    assert np.max(np.abs(mid - v_fd)) < 0.02 * np.max(robot.cable_max_speed)
+    assert np.all(np.abs(v_fd) <= 1.01 * robot.cable_max_speed)
