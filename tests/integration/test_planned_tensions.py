@@ -39,7 +39,8 @@ def test_fast_robot_plan_carries_tensions_and_executes_without_slack(launch, nod
     joints = ros_node.collect(JointState, "/cdpr/joint_states")
     statuses = ros_node.collect(ControllerStatus, "/cdpr/controller_status", LATCHED)
     launch(node_cmd("cdpr_controller_sim", "controller_node")
-           + ["--ros-args", "-p", "robot_file:=icra2021_8cable_fast", "-p", "real_time_factor:=0.0"],
+           + ["--ros-args", "-p", "robot_file:=icra2021_8cable_fast", "-p", "real_time_factor:=0.0",
+              "-p", "execute_latched_trajectory:=true"],
            "controller", ready_line="controller_node ready", timeout=90)
     done = ros_node.spin_until(lambda: any(s.comparison_valid for s in statuses), timeout=120)
     assert done, f"no final status; last: {statuses[-1] if statuses else None}"
