@@ -23,6 +23,12 @@ model and checks, our margin cost; only the search differs.
 * Post-processing and timing: our `smooth_path` + `time_parameterize`, the same as AFG-RRT*,
   so "end-to-end" means the same thing for every planner.
 * **Seeds**: `ou.RNG.setSeed(seed)` before any OMPL RNG exists, so one trial per fresh process.
+* **Anytime** (``anytime=True``, bench_convergence): the cost threshold is 0 (never met), the
+  termination condition is the time limit only, and every call of it records ``bestCost()``
+  when it changed: ``cost_history`` = [(t [s], cost)]. ``goal_threshold`` (default ε) sets the
+  goal state's tolerance; bench_convergence uses 1e-9 (the exact goal, as AFG-RRT*'s costs are
+  those of paths ending at the exact goal). ``postprocess=False`` skips smoothing and timing.
+* **Scenes**: ``scenario`` is a spec of ``bench/_scenes.py`` (a scenario name or ``clutter:SEED``).
 """
 from __future__ import annotations
 
@@ -52,14 +58,15 @@ def ompl_version() -> str:
         return "?"
 
 
-def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, objective: str = "combined") -> dict:
+def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, objective: str = "combined",
+             anytime: bool = False, goal_threshold: float | None = None, postprocess: bool = True) -> dict:
     """One seeded OMPL trial (call in a fresh process). Returns the bench row."""
     from ompl import base as ob, geometric as og, util as ou
 
     import cdpr_model.margins as mg
     from cdpr_model import RobotModel
     from cdpr_model.poses import yaw_quaternion
-    from cdpr_model.scene import Scene
+    from _scenes import load_scene
     from cdpr_planner import PlannerConfig, ValidityModel, make_objective, smooth_path, time_parameterize
     from cdpr_planner.postprocess import PostprocessError, furthest_valid
     from cdpr_planner.transition import edge_fractions, interpolate
@@ -67,7 +74,7 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     ou.setLogLevel(ou.LOG_ERROR)
     ou.RNG.setSeed(int(seed))
     robot = RobotModel.default()
-    scene = Scene.load(scenario, robot)
+    scene = load_scene(scenario, robot)
     cfg = PlannerConfig()
     w = cfg.angle_weight
     thr = cfg.capacity_threshold
@@ -171,9 +178,10 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
         yaw = 2.0 * math.atan2(pose[5], pose[6])
         for i, v in enumerate([pose[0], pose[1], pose[2], w * yaw]):
             st[i] = float(v)
-    pdef.setStartAndGoalStates(start, goal, cfg.goal_tolerance)
+    pdef.setStartAndGoalStates(start, goal, cfg.goal_tolerance if goal_threshold is None else goal_threshold)
     objective_o = MarginObjective(si) if objective != "length" else ob.PathLengthOptimizationObjective(si)
-    objective_o.setCostThreshold(ob.Cost(math.inf))          # any solution satisfies: first-solution mode
+    # first-solution mode: any solution satisfies; anytime: none does (costs are > 0)
+    objective_o.setCostThreshold(ob.Cost(0.0 if anytime else math.inf))
     pdef.setOptimizationObjective(objective_o)
     planner = getattr(og, planner_name)(si)
     planner.setProblemDefinition(pdef)
@@ -181,12 +189,21 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
 
     t0, c0 = time.perf_counter(), time.process_time()
     deadline = t0 + time_limit
-    ptc = ob.PlannerTerminationCondition(
-        lambda: time.perf_counter() >= deadline or math.isfinite(planner.bestCost().value()))
+    history: list[tuple[float, float]] = []
+
+    def stop() -> bool:
+        now = time.perf_counter()
+        c = planner.bestCost().value()
+        if math.isfinite(c) and (not history or c < history[-1][1]):
+            history.append((now - t0, float(c)))
+        return now >= deadline or (not anytime and math.isfinite(c))
+
+    ptc = ob.PlannerTerminationCondition(stop)
     status = planner.solve(ptc)
     solve_time = time.perf_counter() - t0
     row: dict[str, Any] = {"variant": f"ompl_{planner_name}", "seed": int(seed), "success": False,
-                           "planning_time": solve_time, "status": str(status), **counters}
+                           "planning_time": solve_time, "status": str(status), "cost_history": history,
+                           **counters}
     if not pdef.hasExactSolution():
         row.update(error_code=10, message=f"OMPL {planner_name}: no exact solution ({status}) in {time_limit:g} s",
                    time_s=time.perf_counter() - t0)
@@ -197,6 +214,16 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     pieces = [motion_pieces(a, b) for a, b in zip(states[:-1], states[1:])]
     raw = np.concatenate([pieces[0][0][:1]] + [p1 for _, p1 in pieces])
     raw[0] = scene.start
+    if not postprocess:
+        final = float(planner.bestCost().value())
+        if not history or final < history[-1][1]:
+            history.append((solve_time, final))
+        row.update(success=True, error_code=0, message="ok", time_s=time.perf_counter() - t0,
+                   best_cost=final, raw_path_nodes=int(raw.shape[0]),
+                   raw_path_length=float(np.sum(np.linalg.norm(np.diff(raw[:, :3], axis=0), axis=1))),
+                   goal_gap=float(np.linalg.norm(raw[-1, :3] - scene.goal[:3])),
+                   iterations=int(planner.numIterations()) if hasattr(planner, "numIterations") else -1)
+        return row
     vm = ValidityModel.from_model(robot, scene, capacity_threshold=thr, angle_weight=w,
                                   edge_resolution=cfg.edge_resolution)
     if not np.allclose(raw[-1], scene.goal):
