@@ -26,7 +26,8 @@ model and checks, our margin cost; only the search differs.
 * **Anytime** (``anytime=True``, bench_convergence): the cost threshold is 0 (never met), the
   termination condition is the time limit only, and every call of it records ``bestCost()``
   when it changed: ``cost_history`` = [(t [s], cost)]. ``goal_threshold`` (default ε) sets the
-  goal state's tolerance; bench_convergence uses 1e-9 (the exact goal, as AFG-RRT*'s costs are
+  goal state's tolerance; ``clock="cpu"`` makes the time limit and the history's times this
+  process's CPU time (``time.process_time``) instead of wall time; bench_convergence uses 1e-9 (the exact goal, as AFG-RRT*'s costs are
   those of paths ending at the exact goal). ``postprocess=False`` skips smoothing and timing.
 * **Scenes**: ``scenario`` is a spec of ``bench/_scenes.py`` (a scenario name or ``clutter:SEED``).
 """
@@ -59,7 +60,8 @@ def ompl_version() -> str:
 
 
 def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, objective: str = "combined",
-             anytime: bool = False, goal_threshold: float | None = None, postprocess: bool = True) -> dict:
+             anytime: bool = False, goal_threshold: float | None = None, postprocess: bool = True,
+             clock: str = "wall") -> dict:
     """One seeded OMPL trial (call in a fresh process). Returns the bench row."""
     from ompl import base as ob, geometric as og, util as ou
 
@@ -190,13 +192,15 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     t0, c0 = time.perf_counter(), time.process_time()
     deadline = t0 + time_limit
     history: list[tuple[float, float]] = []
+    tick = time.process_time if clock == "cpu" else time.perf_counter
+    k0 = tick()
 
     def stop() -> bool:
-        now = time.perf_counter()
+        now = tick()
         c = planner.bestCost().value()
         if math.isfinite(c) and (not history or c < history[-1][1]):
-            history.append((now - t0, float(c)))
-        return now >= deadline or (not anytime and math.isfinite(c))
+            history.append((now - k0, float(c)))
+        return now - k0 >= time_limit or (not anytime and math.isfinite(c))
 
     ptc = ob.PlannerTerminationCondition(stop)
     status = planner.solve(ptc)
@@ -217,7 +221,7 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     if not postprocess:
         final = float(planner.bestCost().value())
         if not history or final < history[-1][1]:
-            history.append((solve_time, final))
+            history.append((tick() - k0, final))
         row.update(success=True, error_code=0, message="ok", time_s=time.perf_counter() - t0,
                    best_cost=final, raw_path_nodes=int(raw.shape[0]),
                    raw_path_length=float(np.sum(np.linalg.norm(np.diff(raw[:, :3], axis=0), axis=1))),

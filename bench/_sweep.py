@@ -44,6 +44,14 @@ _PATHS = [str(REPO / "src" / p) for p in ("cdpr_model", "cdpr_planner", "cdpr_co
     + [str(REPO / "bench")]
 
 
+#: Ray start-up waits (a raylet gives up on its agents after ~15 s by default; on a loaded
+#: 2-core machine they can take longer)
+_SLOW_START = {"RAY_agent_register_timeout_ms": "180000", "RAY_raylet_start_wait_time_s": "180"}
+#: a local instance binds to loopback only: Ray turns 127.0.0.1 into the host's reachable address
+#: unless its "cluster" mode is off (the switch Ray uses on macOS/Windows)
+_LOOPBACK = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+
+
 class SweepTimeout(RuntimeError):
     """The sweep did not finish within its time bound."""
 
@@ -145,8 +153,20 @@ class Sweep:
             if self.address:
                 ray.init(address=self.address, runtime_env=env, log_to_driver=False)
             else:
-                ray.init(num_cpus=self.workers, include_dashboard=False, _node_ip_address="127.0.0.1",
-                         runtime_env=env, log_to_driver=False)
+                # a loaded machine starts its agents slowly: wait longer than Ray's defaults
+                for k, v in {**_SLOW_START, **_LOOPBACK}.items():
+                    os.environ.setdefault(k, v)
+                # Ray gives its raylet a fixed 30 s to register; on an overloaded machine that can
+                # fail: try a bounded number of times
+                for attempt in range(3):
+                    try:
+                        ray.init(num_cpus=self.workers, include_dashboard=False, _node_ip_address="127.0.0.1",
+                                 runtime_env=env, log_to_driver=False)
+                        break
+                    except Exception:
+                        ray.shutdown()
+                        if attempt == 2:
+                            raise
                 self._started_ray = True
         self._ray = ray
         return ray

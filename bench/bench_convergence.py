@@ -9,7 +9,9 @@ Planners, same scenes, same seeds, same checks, same objective (``combined``: âˆ
   fresh process, goal = the exact goal state (our planner's costs are those of paths ending at
   the exact goal too).
 
-Each run searches for ``--time-limit`` seconds (anytime; no early stop) and records every
+Each run searches for ``--time-limit`` seconds of the process's CPU time (``--clock cpu``, the
+default: the machine is shared, and a planner's CPU time does not depend on the others' load;
+``--clock wall`` for wall time) in anytime mode (no early stop) and records every
 improvement of the best cost (AfgRrtStar: the goal node's cost-to-come, read from the tree after
 each change; OMPL: ``bestCost()`` polled by the termination condition). Scenes: ``icra2021``,
 ``narrow_passage``, ``shelf`` (goal on a tray 1.85 m up) and the ``clutter`` family (12 boxes,
@@ -58,9 +60,11 @@ class _Recorder:
         self.goal: np.ndarray | None = None
         self.reset(None)
 
+    clock = staticmethod(time.process_time)
+
     def reset(self, tree) -> None:
         self.tree = tree
-        self.t0 = time.perf_counter()
+        self.t0 = self.clock()
         self.goal_idx = -1
         self.history: list[tuple[float, float]] = []
 
@@ -70,7 +74,7 @@ class _Recorder:
             return
         c = float(t.cost[self.goal_idx]) if t.alive[self.goal_idx] else math.inf
         if not self.history or c != self.history[-1][1]:
-            self.history.append((time.perf_counter() - self.t0, c))
+            self.history.append((self.clock() - self.t0, c))
 
 
 REC = _Recorder()
@@ -138,15 +142,28 @@ def _scene_spec(family: str, seed: int) -> str:
     return f"clutter:{seed}" if family == "clutter" else family
 
 
-def run_ours(job: tuple[str, str, int, float]) -> dict:
+def run_ours(job: tuple) -> dict:
     from cdpr_planner import AfgRrtStar, PlannerConfig
-    variant, family, seed, limit = job
+    variant, family, seed, limit, clock = job
     robot = _STATE["robot"]
     scene = _scene(_scene_spec(family, seed))
-    cfg = PlannerConfig(sampler=OURS[variant], time_limit=limit, max_iterations=10 ** 7)
+    REC.clock = staticmethod(time.process_time if clock == "cpu" else time.perf_counter)
+    tick = REC.clock
+    # cpu clock: the search stops at `limit` s of this process's CPU time (should_stop, polled every
+    # iteration); the wall limit is only a backstop
+    cfg = PlannerConfig(sampler=OURS[variant], time_limit=limit if clock == "wall" else 100 * limit + 120,
+                        max_iterations=10 ** 7, shortcut=False, spline=False)   # the curve is the search's
     REC.goal = scene.goal.copy()
-    res = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=seed, anytime=True)
-    hist = [(t, c) for t, c in REC.history if t <= res.stats.planning_time + 1e-3]
+    box: dict = {}
+
+    def should_stop() -> bool:
+        if "k0" not in box:
+            box["k0"] = tick()
+        return tick() - box["k0"] >= limit
+
+    res = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=seed, anytime=True,
+                                             should_stop=should_stop if clock == "cpu" else None)
+    hist = [(t, c) for t, c in REC.history if t <= limit + 0.05]
     row = {"planner": variant, "scene": family, "seed": seed, "success": bool(res.success),
            "message": res.message[:120], "iterations": int(res.stats.iterations),
            "tree_size": int(res.stats.tree_size), "planning_time": float(res.stats.planning_time),
@@ -158,11 +175,11 @@ def run_ours(job: tuple[str, str, int, float]) -> dict:
     return row
 
 
-def run_peer(job: tuple[str, str, int, float]) -> dict:
+def run_peer(job: tuple) -> dict:
     import _planner_ompl as po
-    name, family, seed, limit = job
+    name, family, seed, limit, clock = job
     row = po.run_peer(name, seed, limit, _scene_spec(family, seed), anytime=True, goal_threshold=1e-9,
-                      postprocess=False)
+                      postprocess=False, clock=clock)
     out = {"planner": f"ompl_{name}", "scene": family, "seed": seed, "success": bool(row["success"]),
            "message": row.get("message", "")[:120], "iterations": int(row.get("iterations", -1)),
            "planning_time": float(row["planning_time"]), "cost_history": row["cost_history"]}
@@ -214,7 +231,9 @@ def _fmt3(v: list[float], digits: int = 3) -> str:
 def _markdown(summary: dict, meta: dict) -> str:
     lim = meta["time_limit"]
     lines = [f"# Convergence in anytime mode ({'quick' if meta['quick'] else 'full'} run)", "",
-             f"{meta['runs']} seeds per planner and scene, {lim:g} s per run (anytime), objective `combined`; "
+             f"{meta['runs']} seeds per planner and scene, {lim:g} s of {meta['clock']} time per run (anytime; "
+             f"{'CPU time = the planning process own, so the figures do not depend on the machine load' if meta['clock'] == 'cpu' else 'wall clock'}), "
+             "objective `combined`; "
              f"backend {meta['backend']}; load average at start {meta['load_average']} on {meta['cpu_count']} CPUs "
              f"(other jobs running); bench wall time {meta['wall_s']:.0f} s. Cost = the best solution's cost "
              "(raw path, before post-processing) â€” median [interquartile range] over all runs, an unsolved run "
@@ -241,7 +260,7 @@ def _markdown(summary: dict, meta: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _plot(rows: list[dict], scenes: list[str], planners: list[str], limit: float, path: Path) -> str:
+def _plot(rows: list[dict], scenes: list[str], planners: list[str], limit: float, path: Path, clock: str) -> str:
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -273,7 +292,7 @@ def _plot(rows: list[dict], scenes: list[str], planners: list[str], limit: float
         ax.set_ylabel("best cost (median, IQR)")
         ax.grid(alpha=0.3)
         ax2.set_ylabel("solved [%]")
-        ax2.set_xlabel("wall time [s]")
+        ax2.set_xlabel(f"{clock} time [s]")
         ax2.set_ylim(-3, 103)
         ax2.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
@@ -290,6 +309,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenes", default=",".join(SCENES), help=f"comma-separated, from {SCENES} or any scenario")
     ap.add_argument("--planners", default=",".join(list(OURS) + [f"ompl_{p}" for p in PEERS]))
     ap.add_argument("--quick", action="store_true", help="2 seeds, 2 s per run")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="budget and curves in the process's CPU time (default: robust to a shared, loaded "
+                         "machine) or in wall time")
     ap.add_argument("--timeout", type=float, default=None, help="bound on the whole sweep [s] (default: generous)")
     add_backend_args(ap)
     args = ap.parse_args(argv)
@@ -300,13 +322,13 @@ def main(argv: list[str] | None = None) -> int:
     why = po.ompl_available()
     if why:
         planners = [p for p in planners if not p.startswith("ompl_")]
-    ours = [(p, sc, seed, limit) for p in planners if p in OURS for sc in scenes for seed in range(1, runs + 1)]
-    peers = [(p[5:], sc, seed, limit) for p in planners if p.startswith("ompl_")
+    ours = [(p, sc, seed, limit, args.clock) for p in planners if p in OURS for sc in scenes for seed in range(1, runs + 1)]
+    peers = [(p[5:], sc, seed, limit, args.clock) for p in planners if p.startswith("ompl_")
              for sc in scenes for seed in range(1, runs + 1)]
     t0 = time.perf_counter()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     # a generous bound: every run's budget plus set-up and post-processing, at the worker count
-    bound = args.timeout or (60.0 + (len(ours) + len(peers)) * (limit + 8.0) / max(1, args.workers))
+    bound = args.timeout or (600.0 + (len(ours) + len(peers)) * 40 * (limit + 8.0) / max(1, args.workers))
     with Sweep.from_args(args) as sw:
         # jobs sorted by scene so a worker's scene cache hits
         rows = sw.map(run_ours, sorted(ours, key=lambda j: (j[1], j[2], j[0])), init=_init, timeout=bound)
@@ -319,10 +341,10 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     meta = {"runs": runs, "time_limit": limit, "scenes": scenes, "planners": planners, "backend": backend,
             "load_average": round(load, 2), "cpu_count": os.cpu_count(), "wall_s": time.perf_counter() - t0,
-            "quick": bool(args.quick), "stem": stem,
+            "quick": bool(args.quick), "stem": stem, "clock": args.clock,
             "ompl": f"skipped ({why})" if why else f"ompl {po.ompl_version()}, default planner settings",
             "recorder_mismatch": sum(1 for r in rows if r.get("recorder_ok") is False)}
-    meta["plot"] = _plot(rows, scenes, planners, limit, out / f"{stem}.png")
+    meta["plot"] = _plot(rows, scenes, planners, limit, out / f"{stem}.png", args.clock)
     md = _markdown(summary, meta)
     print(md)
     (out / f"{stem}.json").write_text(json.dumps({"meta": meta, "summary": summary, "runs": rows}, indent=1,

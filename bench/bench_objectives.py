@@ -8,6 +8,7 @@ limit and reports, per objective, the path means of γC, γD, γ along the smoot
 length, the iterations and the success rate.
 
     python bench/bench_objectives.py [--runs N] [--time-limit S] [--workers W] [--quick]
+                                     [--backend local|ray] [--address A]
 
 Writes bench/results/objectives.json and objectives.md (``--quick``: objectives_quick.*).
 """
@@ -15,19 +16,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
-import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-for sub in ("src/cdpr_model", "src/cdpr_planner"):
+for sub in ("src/cdpr_model", "src/cdpr_planner", "bench"):
     if str(REPO / sub) not in sys.path:
         sys.path.insert(0, str(REPO / sub))
+
+from _sweep import Sweep, add_backend_args  # noqa: E402
 
 OBJECTIVES = ("combined", "capacity", "dexterity", "length")
 _STATE: dict = {}
@@ -64,17 +64,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=20, help="seeds 1..N per objective")
     ap.add_argument("--time-limit", type=float, default=3.0, help="anytime budget per run [s]")
-    ap.add_argument("--workers", type=int, default=2)
+    add_backend_args(ap)
     ap.add_argument("--scenario", default="icra2021")
     ap.add_argument("--quick", action="store_true", help="2 seeds, 1 s each")
     args = ap.parse_args(argv)
     runs, limit = (2, 1.0) if args.quick else (args.runs, args.time_limit)
     t0 = time.perf_counter()
     jobs = [(o, seed, limit) for o in OBJECTIVES for seed in range(1, runs + 1)]
-    ctx = mp.get_context(os.environ.get("BENCH_MP", "fork"))
-    with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx, initializer=_init,
-                             initargs=(args.scenario,)) as ex:
-        rows = list(ex.map(_run, jobs, chunksize=1))
+    with Sweep.from_args(args) as sw:
+        rows = sw.map(_run, jobs, init=_init, initargs=(args.scenario,))
     lines = [f"# Objectives in anytime mode — scenario `{args.scenario}`", "",
              f"{runs} seeds per objective, anytime time limit {limit:g} s, {args.workers} processes; "
              f"bench wall time {time.perf_counter() - t0:.0f} s. Path means along the smoothed path "

@@ -21,10 +21,12 @@ and p95 ≤ 3 s are reported as pass/fail.
     python bench/bench_table2.py [--runs N] [--peer-runs M] [--quick] [--time-limit S]
                                  [--workers W] [--recheck-seeds K] [--scenario NAME]
                                  [--wrench-space full|task]
+                                 [--backend local|ray] [--address auto|HOST:PORT|ray://HOST:PORT]
 
 ``--wrench-space task``: the AFG-RRT* family plans and reports γC in the task wrench space
 (fx, fy, fz, mz, the paper's "4-DOF"); the OMPL peers stay in the full 6-D space (noted in the
-table). Results go to table2_task.* then.
+table). Results go to table2_task.* then. ``--backend ray`` runs the sweep as Ray tasks
+(bench/_sweep.py; docs/bench.md: on a cluster).
 
 Writes bench/results/table2.json and table2.md (``--quick``: table2_quick.json / .md, so a smoke
 run never overwrites the full table).
@@ -36,11 +38,9 @@ import functools
 import importlib.util
 import json
 import math
-import multiprocessing as mp
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +64,8 @@ VARIANTS = {
     "afg_rrt_star_length": {"sampler": "afg", "objective": "length"},
 }
 GOAL_MEDIAN_S, GOAL_P95_S = 1.0, 3.0
+
+from _sweep import Sweep, add_backend_args  # noqa: E402
 
 _STATE: dict = {}
 
@@ -254,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="3 runs, 2 per peer, 2 re-checked (< 30 s)")
     ap.add_argument("--time-limit", type=float, default=30.0, help="time budget per run [s] (all planners)")
     ap.add_argument("--scenario", default="icra2021")
-    ap.add_argument("--workers", type=int, default=2)
+    add_backend_args(ap)
     ap.add_argument("--recheck-seeds", type=int, default=20, help="afg_rrt_star seeds 1..K get the dense re-check")
     ap.add_argument("--oracle-stride", type=int, default=1, help="brute-force oracle on every k-th 5 mm sample")
     ap.add_argument("--no-peers", action="store_true", help="skip the OMPL peers")
@@ -280,24 +282,24 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     jobs = [(v, seed, limit, v == "afg_rrt_star" and seed <= recheck)
             for v in VARIANTS for seed in range(1, runs + 1)]
-    ctx = mp.get_context(os.environ.get("BENCH_MP", "fork"))
-    with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx, initializer=_init,
-                             initargs=(args.scenario, args.wrench_space)) as ex:
-        rows = list(ex.map(_run, jobs, chunksize=1))
+    with Sweep.from_args(args) as sw:
+        rows = sw.map(_run, jobs, init=_init, initargs=(args.scenario, args.wrench_space))
         # the re-checks after all timed runs, so they never compete with a timed plan for a core
         todo = [r for r in rows if "smoothed_path" in r]
-        for r, rc in zip(todo, ex.map(_recheck, [(r.pop("smoothed_path"), stride) for r in todo], chunksize=1)):
+        checks = sw.map(_recheck, [(r.pop("smoothed_path"), stride) for r in todo], init=_init,
+                        initargs=(args.scenario, args.wrench_space))
+        for r, rc in zip(todo, checks):
             r["recheck"] = rc
-    if peers:
-        # a fresh process per trial: OMPL's RNG seed only takes effect before its first use
-        pjobs = [(p, seed, limit, args.scenario) for p in peers for seed in range(1, peer_runs + 1)]
-        with ctx.Pool(args.workers, maxtasksperchild=1) as pool:
-            rows += pool.map(_run_peer, pjobs, chunksize=1)
+        if peers:
+            # a fresh process per trial: OMPL's RNG seed only takes effect before its first use
+            pjobs = [(p, seed, limit, args.scenario) for p in peers for seed in range(1, peer_runs + 1)]
+            rows += sw.map(_run_peer, pjobs, fresh_process=True)
+        backend = sw.describe()
     names = list(VARIANTS) + [f"ompl_{p}" for p in peers]
     summary = {v: _summary([r for r in rows if r["variant"] == v]) for v in names}
     acceptance = _acceptance(rows, summary, recheck, stride)
     meta = {"scenario": args.scenario, "runs": runs, "peer_runs": peer_runs if peers else 0, "time_limit": limit,
-            "workers": args.workers, "wall_s": time.perf_counter() - t0, "ompl": ompl_note, "paper": PAPER,
+            "workers": args.workers, "backend": backend, "wall_s": time.perf_counter() - t0, "ompl": ompl_note, "paper": PAPER,
             "load_average": round(load, 2), "quick": bool(args.quick), "recheck_seeds": recheck,
             "oracle_stride": stride, "cpu_count": os.cpu_count(),
             "wrench_space": args.wrench_space}

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# make bench: install the optional bench extras (requirements/bench.txt: OMPL) once, then run
-# every bench/bench_*.py in the project environment. BENCH_ARGS (e.g. --quick) go to each
+# make bench: install the optional bench extras (requirements/bench.txt: OMPL, Ray) once, run the
+# bench's own checks (pytest bench/tests), then every bench/bench_*.py in the project environment. BENCH_ARGS (e.g. --quick) go to each
 # script. Results: bench/results/<name>.json. Exit status 1 if any script failed.
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -20,13 +20,19 @@ if [[ ! -f "$STAMPS/bench-deps" || "$(cat "$STAMPS/bench-deps")" != "$key" ]]; t
     fi
 fi
 
+failed=()
+# the bench's own checks first (bench/tests: the sweep runner on Ray); they need the extras above
+echo "[bench] === pytest bench/tests"
+if ! scripts/in_env.sh python -m pytest bench/tests -q -p no:cacheprovider --timeout=1800; then
+    failed+=("bench/tests")
+fi
+
 shopt -s nullglob
 scripts=(bench/bench_*.py)
 if ((${#scripts[@]} == 0)); then
     echo "[bench] no bench/bench_*.py scripts yet"
     exit 0
 fi
-failed=()
 for script in "${scripts[@]}"; do
     echo "[bench] === $script ${BENCH_ARGS:-}"
     # shellcheck disable=SC2086
