@@ -144,6 +144,10 @@ class Sweep:
     def _ray_init(self):
         if self._ray is not None:
             return self._ray
+        if not self.address:
+            # before Ray is imported: it reads its cluster switch (loopback or not) at import time
+            for k, v in {**_SLOW_START, **_LOOPBACK}.items():
+                os.environ.setdefault(k, v)
         try:
             import ray
         except ImportError as exc:
@@ -153,9 +157,9 @@ class Sweep:
             if self.address:
                 ray.init(address=self.address, runtime_env=env, log_to_driver=False)
             else:
-                # a loaded machine starts its agents slowly: wait longer than Ray's defaults
-                for k, v in {**_SLOW_START, **_LOOPBACK}.items():
-                    os.environ.setdefault(k, v)
+                # Ray was imported earlier in this process (its switch already read): set it here
+                from ray._private import ray_constants
+                ray_constants.ENABLE_RAY_CLUSTER = False
                 # Ray gives its raylet a fixed 30 s to register; on an overloaded machine that can
                 # fail: try a bounded number of times
                 for attempt in range(3):

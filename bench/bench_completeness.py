@@ -3,7 +3,8 @@
 The query set (``bench/_reachability.completeness_queries``, seed ``--query-seed``): positions
 uniform in the frame box, yaw uniform in [−π, π), kept when collision-free and wrench feasible
 (γC ≥ 0) in ``--scenario`` (default ``icra2021``), start = the scenario's start. Each query is
-planned by AfgRrtStar (first-solution mode, ``--time-limit`` 10 s, seed = query number) for each
+planned by AfgRrtStar (first-solution mode, ``--time-limit`` 10 s of the planning process's CPU
+time by default — ``--clock wall`` for wall time —, seed = query number) for each
 ``--variants`` entry (``afg`` = the paper's algorithm with Table I values; ``uniform``;
 ``afg_goal`` = ``sampler: afg`` plus goal sampling, see docs/planner.md).
 
@@ -64,13 +65,16 @@ def _config(variant: str, limit: float):
     return PlannerConfig(time_limit=limit, **opts), sorted(set(VARIANTS[variant]) - known)
 
 
-def run_query(job: tuple[str, int, float]) -> dict:
+def run_query(job: tuple) -> dict:
     from cdpr_planner import AfgRrtStar
-    variant, q, limit = job
+    variant, q, limit, clock = job
     robot, scene, goal = _STATE["robot"], _STATE["scene"], _STATE["queries"][q]
-    cfg, missing = _config(variant, limit)
+    # cpu clock: the limit is this process's CPU time (should_stop, polled every iteration); the
+    # wall limit is a backstop only
+    cfg, missing = _config(variant, limit if clock == "wall" else 30 * limit + 120)
     t0, c0 = time.perf_counter(), time.process_time()
-    res = AfgRrtStar(robot, scene, cfg).plan(scene.start, goal, seed=q + 1)
+    stop = (lambda: time.process_time() - c0 >= limit) if clock == "cpu" else None
+    res = AfgRrtStar(robot, scene, cfg).plan(scene.start, goal, seed=q + 1, should_stop=stop)
     return {"variant": variant, "query": q, "goal": goal.round(4).tolist(), "success": bool(res.success),
             "error_code": int(res.error_code), "message": res.message[:140],
             "iterations": int(res.stats.iterations), "planning_time": float(res.stats.planning_time),
@@ -100,8 +104,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--queries", type=int, default=100)
     ap.add_argument("--query-seed", type=int, default=12)
     ap.add_argument("--time-limit", type=float, default=10.0, help="per query [s]")
-    ap.add_argument("--variants", default="afg,uniform")
+    ap.add_argument("--variants", default="afg")
     ap.add_argument("--scenario", default="icra2021")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="the per-query limit in the planning process's CPU time (default: robust to a "
+                         "shared, loaded machine) or wall time")
     ap.add_argument("--grid-step", type=float, default=0.1, help="lattice spacing of the reachability check [m]")
     ap.add_argument("--max-nodes", type=int, default=400_000, help="lattice node budget per check")
     ap.add_argument("--no-check", action="store_true", help="skip the reachability checks of failures")
@@ -116,17 +123,18 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     init = (args.scenario, n, args.query_seed)
-    jobs = [(v, q, limit) for v in variants for q in range(n)]
+    jobs = [(v, q, limit, args.clock) for v in variants for q in range(n)]
     with Sweep.from_args(args) as sw:
         rows = sw.map(run_query, jobs, init=_init, initargs=init,
-                      timeout=120 + len(jobs) * (limit + 10) / max(1, args.workers))
+                      timeout=600 + len(jobs) * 30 * (limit + 10) / max(1, args.workers))
         failed = sorted({r["query"] for r in rows if not r["success"]})
         checks = [] if args.no_check else sw.map(check_query, [(q, args.grid_step, args.max_nodes) for q in failed],
                                                  init=_init, initargs=init, timeout=3600)
         backend = sw.describe()
     by_q = {c["query"]: c for c in checks}
     lines = [f"# Completeness — {n} goal poses over the frame, scenario `{args.scenario}`", "",
-             f"Query seed {args.query_seed}, start = the scenario's start; first-solution mode, {limit:g} s per query, "
+             f"Query seed {args.query_seed}, start = the scenario's start; first-solution mode, {limit:g} s of "
+             f"{args.clock} time per query, "
              f"planner seed = query number; backend {backend}; load average at start {load:.1f} on "
              f"{os.cpu_count()} CPUs; bench wall time {time.perf_counter() - t0:.0f} s.", "",
              "| variant | solved | within the limit [%] | median / max planning time of solved [s] | "
