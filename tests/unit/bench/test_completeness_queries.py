@@ -28,9 +28,10 @@ from cdpr_planner import AfgRrtStar, PlannerConfig  # noqa: E402
 
 #: query indices of the 100-query set planned here (the first eight, measured 2026-12-16)
 QUERIES = list(range(8))
-#: queries the default planner (sampler: afg, Table I) does NOT solve in 6000 iterations: a
-#: planner defect (issue 12 part 2 is not met; docs/results.md "Completeness"). Strict: the test
-#: fails when one of them starts to pass, so this list must shrink with the fix.
+#: queries the default planner (sampler: afg, Table I) does NOT solve in 6000 iterations (issue 12
+#: part 2 is not met; docs/results.md "Completeness"): query 0 is lattice-disconnected from the
+#: start at 0.1 m x 45 deg, the others are not yet classified. Strict: the test fails when one of
+#: them starts to pass, so this list must shrink with a planner fix.
 KNOWN_FAILURES = {0, 2, 3, 6, 7}
 
 
@@ -70,7 +71,7 @@ def test_query_set_is_valid_deterministic_and_spread(world):
 
 
 @pytest.mark.parametrize("k", [pytest.param(k, marks=pytest.mark.xfail(
-    strict=True, reason="AFG-RRT* stalls: lattice-reachable goal not solved in 6000 iterations (issue 12)"))
+    strict=True, reason="not solved in 6000 iterations by the default AFG-RRT* (issue 12)"))
     if k in KNOWN_FAILURES else k for k in QUERIES])
 def test_query_is_solved_and_the_path_rechecks(world, k):
     robot, scene, q = world
