@@ -255,3 +255,18 @@ def grid_reachability(robot: Any, scene: Any, start: NDArray[np.float64], goal: 
     keys = np.array(chain_keys[0] + chain_keys[1], dtype=np.int64)
     chain = np.concatenate([np.asarray(start, float)[None], _poses(L.xyzw(L.idx(keys))), np.asarray(goal, float)[None]])
     return result("reachable", chain=chain, note=f"lattice chain of {keys.size} nodes")
+
+
+def segment_valid(vm: Any, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
+    """The straight motion a → b under the planner's own checks (a ``cdpr_planner.ValidityModel``):
+    both ends inside the frame, the motion validator, and γC ≥ the threshold every
+    ``edge_resolution`` along it (the dense check of an RRT* edge)."""
+    from cdpr_planner.transition import edge_fractions, interpolate
+    ends = np.stack([a, b])
+    if not bool(np.all(vm.inside_frame(ends))):
+        return False
+    if not bool(vm.motions_valid(a[None], b[None])[0]):
+        return False
+    fr, _ = edge_fractions(a, b, vm.edge_resolution, vm.angle_weight)
+    cap, _ = vm.margins(interpolate(a, b, fr))
+    return bool(np.all(cap >= vm.capacity_threshold))

@@ -12,7 +12,7 @@ Every NO_PATH_FOUND gets an independent answer to "is it reachable?"
 (``_reachability.grid_reachability``: a lattice of valid poses every 0.1 m × 45° of yaw, joined by
 the scene's motion validator + γC ≥ 0 every 1 cm, searched from both ends): ``reachable`` (a
 chain of checked motions exists — the failure is a planner defect; the chain is re-checked with
-the planner's own ``ValidityModel.segment_valid``), ``disconnected`` (the goal's or the start's
+the planner's own checks, ``_reachability.segment_valid``), ``disconnected`` (the goal's or the start's
 lattice component is closed — evidence of disconnection at that resolution) or ``undecided``.
 
     python bench/bench_completeness.py [--queries N] [--time-limit S] [--variants afg,uniform,afg_goal]
@@ -84,7 +84,7 @@ def run_query(job: tuple) -> dict:
 
 def check_query(job: tuple[int, float, int]) -> dict:
     """The lattice answer for query ``q`` (and a re-check of its chain by the planner's checks)."""
-    from _reachability import grid_reachability
+    from _reachability import grid_reachability, segment_valid
     from cdpr_planner import ValidityModel
     q, step, max_nodes = job
     robot, scene, goal = _STATE["robot"], _STATE["scene"], _STATE["queries"][q]
@@ -93,7 +93,7 @@ def check_query(job: tuple[int, float, int]) -> dict:
            "component": r.component, "side": r.side, "bbox": r.bbox, "note": r.note}
     if r.chain is not None:
         vm = ValidityModel.from_model(robot, scene)
-        ok = [bool(vm.segment_valid(a, b)) for a, b in zip(r.chain[:-1], r.chain[1:])]
+        ok = [segment_valid(vm, a, b) for a, b in zip(r.chain[:-1], r.chain[1:])]
         out.update(chain_nodes=int(r.chain.shape[0]), chain_recheck=all(ok),
                    chain_length=float(np.sum(np.linalg.norm(np.diff(r.chain[:, :3], axis=0), axis=1))))
     return out
