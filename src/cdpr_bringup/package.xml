@@ -27,7 +27,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- mcap, mcap-ros2-support and rosbags have no apt/rosdep packages: they come from pip, see requirements/lock.txt. -->
+  <!-- mcap, mcap-ros2-support, rosbags and foxglove-sdk (viz_node) have no apt/rosdep packages: they come from pip, see requirements/lock.txt. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -28,6 +28,7 @@ setup(
             "cdpr-replay = cdpr_bringup.replay:main",
             "cdpr-review = cdpr_bringup.review:main",
             "demo = cdpr_bringup.demo:main",
+            "viz_node = cdpr_bringup.viz_node:main",
         ],
     },
 )

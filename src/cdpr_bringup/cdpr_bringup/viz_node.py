@@ -1,0 +1,289 @@
+"""viz_node: the suite's live 3-D view over the Foxglove WebSocket protocol (no RViz needed).
+
+A thin adapter: ROS messages in, :mod:`cdpr_bringup.viz.scene` builds the content, the
+``foxglove-sdk`` server (subprotocol ``foxglove.sdk.v1``) sends it to Foxglove. Open
+``ws://localhost:8765`` in Foxglove with ``config/foxglove/cdpr_layout.json``
+(docs/visualization.md).
+
+Subscribes  /cdpr/platform_pose, /cdpr/joint_states, /cdpr/margins, /cdpr/controller_status,
+            /cdpr/planned_path, /cdpr/cable_trajectory, /cdpr/scene (obstacle markers)
+Serves      /viz/scene               foxglove.SceneUpdate (protobuf): frame, exit points,
+                                     obstacles, platform, cables coloured by tension, planned path,
+                                     executed trail
+            /cdpr/margins            JSON mirror of cdpr_interfaces/Margins
+            /cdpr/joint_states       JSON mirror of sensor_msgs/JointState (effort = tensions [N])
+            /cdpr/controller_status  JSON mirror of cdpr_interfaces/ControllerStatus (main fields)
+            /viz/tracking_error      JSON: planned − executed straight-line cable lengths [m]
+
+Parameters (config/viz.yaml): host (127.0.0.1), port (8765), robot_file, frame_id,
+scene_rate [Hz] (0 = one scene update per pose), static_period [s], trail_max_points,
+trail_min_step [m]. Nothing is built for a channel without a subscribed client.
+
+    ros2 run cdpr_bringup viz_node --ros-args --params-file config/viz.yaml
+"""
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+from typing import Any
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path as PathMsg
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from cdpr_interfaces.msg import ControllerStatus, Margins
+from cdpr_model.errors import CdprError
+from cdpr_model.robot import RobotModel
+
+from .viz.scene import (SCHEMAS, ObstacleShape, SceneBuilder, TrackingError, VizError, obstacle_from_marker,
+                        tracking_payload)
+
+SCENE_TOPIC = "/viz/scene"
+TRACKING_TOPIC = "/viz/tracking_error"
+
+
+def _t(stamp: Any) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def _header(h: Any) -> dict[str, Any]:
+    return {"stamp": {"sec": int(h.stamp.sec), "nanosec": int(h.stamp.nanosec)}, "frame_id": h.frame_id}
+
+
+def _pose7(p: Any) -> list[float]:
+    return [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+
+
+class _Listener:
+    """foxglove ServerListener: remembers that a client subscribed to the scene (called from the
+    SDK's thread; the node resends the static entities from its own thread)."""
+
+    def __init__(self) -> None:
+        self.scene_subscribed = threading.Event()
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        if channel.topic == SCENE_TOPIC:
+            self.scene_subscribed.set()
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        pass
+
+
+class VizNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("viz_node", **kwargs)
+        import foxglove
+        from foxglove.channels import SceneUpdateChannel
+
+        from .viz.convert import scene_update
+
+        self._to_msg = scene_update
+        p = {name: self.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=True)).value
+             for name, default, desc in (
+                 ("host", "127.0.0.1", "address the Foxglove WebSocket server binds to (loopback by default)"),
+                 ("port", 8765, "TCP port of the server (0 = any free port, printed in the ready line)"),
+                 ("robot_file", "", "robot YAML; empty = the paper's 8-cable robot"),
+                 ("frame_id", "cdpr_base", "frame of the scene entities"),
+                 ("scene_rate", 0.0, "max scene updates per wall second; 0 = one per platform pose"),
+                 ("static_period", 2.0, "frame, obstacles and planned path are resent this often [s]"),
+                 ("trail_max_points", 5000, "executed trail: most recent positions kept"),
+                 ("trail_min_step", 0.002, "executed trail: spacing of its points [m]"))}
+        robot_file = str(p["robot_file"])
+        self.robot = RobotModel.from_yaml(robot_file) if robot_file else RobotModel.default()
+        self.frame_id = str(p["frame_id"])
+        rate = float(p["scene_rate"])
+        self._min_interval = 1.0 / rate if rate > 0 else 0.0
+        self.builder = SceneBuilder(self.robot, self.frame_id, int(p["trail_max_points"]), float(p["trail_min_step"]))
+        self.tracking = TrackingError(self.robot)
+        self._obstacles: list[ObstacleShape] = []
+        self._path: list[list[float]] | None = None
+        self._tensions: list[float] | None = None
+        self._last_scene = -math.inf
+        self._last_static = -math.inf
+        self._static_period = float(p["static_period"])
+        self.counts = {"poses": 0, "scene_updates": 0, "errors": 0}
+
+        self._fox = foxglove.Context()
+        self.listener = _Listener()
+        try:
+            self.server = foxglove.start_server(name="cdpr-afg viz_node", host=str(p["host"]), port=int(p["port"]),
+                                                context=self._fox, server_listener=self.listener)
+        except RuntimeError as exc:
+            raise VizError(f"cannot serve on {p['host']}:{p['port']}: {exc}", code="VIZ_SERVER_FAILED") from None
+        self.port = int(self.server.port)
+        self.host = str(p["host"])
+        self.ch_scene = SceneUpdateChannel(SCENE_TOPIC, context=self._fox)
+        self.ch_json = {
+            topic: foxglove.Channel(topic, schema={"title": schema, **SCHEMAS[schema]}, message_encoding="json",
+                                    context=self._fox)
+            for topic, schema in (("/cdpr/margins", "cdpr_interfaces/msg/Margins"),
+                                  ("/cdpr/joint_states", "sensor_msgs/msg/JointState"),
+                                  ("/cdpr/controller_status", "cdpr_interfaces/msg/ControllerStatus"),
+                                  (TRACKING_TOPIC, "cdpr_viz/TrackingError"))}
+
+        latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(PoseStamped, "/cdpr/platform_pose", self._on_pose, 50)
+        self.create_subscription(JointState, "/cdpr/joint_states", self._on_joints, 50)
+        self.create_subscription(Margins, "/cdpr/margins", self._on_margins, 50)
+        self.create_subscription(ControllerStatus, "/cdpr/controller_status", self._on_status, latched)
+        self.create_subscription(PathMsg, "/cdpr/planned_path", self._on_path, latched)
+        self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory, latched)
+        self.create_subscription(MarkerArray, "/cdpr/scene", self._on_markers, latched)
+        self.create_timer(0.1, self._on_timer)
+        self.get_logger().info(f"robot '{self.robot.name}', frame '{self.frame_id}', "
+                               f"scene {'every pose' if rate <= 0 else f'<= {rate:g} Hz'}")
+        print(f"viz_node ready: serving ws://{self.host}:{self.port} (Foxglove WebSocket, foxglove.sdk.v1)",
+              flush=True)
+
+    # ------------------------------------------------------------------ helpers
+    def _guard(self, what: str, fn: Any, *args: Any) -> None:
+        """Bad input on one topic is logged (throttled) and skipped; the view keeps running."""
+        try:
+            fn(*args)
+        except (CdprError, ValueError, TypeError) as exc:
+            self.counts["errors"] += 1
+            self.get_logger().warning(f"ignoring {what}: {exc}", throttle_duration_sec=2.0)
+
+    def _log_json(self, topic: str, doc: dict[str, Any]) -> None:
+        ch = self.ch_json[topic]
+        if ch.has_sinks():
+            ch.log(doc)
+
+    def _send_static(self) -> None:
+        now = time.time()
+        self._last_static = time.monotonic()
+        if not self.ch_scene.has_sinks():
+            return
+        up = self.builder.static_update(self._obstacles, now)
+        if self._path is not None:
+            path = self.builder.path_update(self._path, now)
+            up = {"deletions": up["deletions"] + path["deletions"], "entities": up["entities"] + path["entities"]}
+        self.ch_scene.log(self._to_msg(up))
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_timer(self) -> None:
+        if self.listener.scene_subscribed.is_set():
+            self.listener.scene_subscribed.clear()
+            self._send_static()
+        elif self._static_period > 0 and time.monotonic() - self._last_static >= self._static_period:
+            self._send_static()
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        self._guard("platform pose", self._pose, msg)
+
+    def _pose(self, msg: PoseStamped) -> None:
+        self.counts["poses"] += 1
+        t = _t(msg.header.stamp)
+        pose = _pose7(msg.pose)
+        want_scene = self.ch_scene.has_sinks()
+        if want_scene:
+            now = time.monotonic()
+            if now - self._last_scene >= self._min_interval:
+                self._last_scene = now
+                self.ch_scene.log(self._to_msg(self.builder.pose_update(pose, t, self._tensions)))
+                self.counts["scene_updates"] += 1
+        else:
+            self.builder.pose_update(pose, t, None)   # keep the trail for a client that connects later
+        if self.ch_json[TRACKING_TOPIC].has_sinks():
+            err = self.tracking.error(pose, t)
+            if err is not None:
+                self.ch_json[TRACKING_TOPIC].log(tracking_payload(err, t, self.frame_id))
+
+    def _on_joints(self, msg: JointState) -> None:
+        self._tensions = list(msg.effort) if len(msg.effort) == self.robot.num_cables else None
+        self._log_json("/cdpr/joint_states", {"header": _header(msg.header), "name": list(msg.name),
+                                              "position": list(msg.position), "velocity": list(msg.velocity),
+                                              "effort": list(msg.effort)})
+
+    def _on_margins(self, msg: Margins) -> None:
+        self._log_json("/cdpr/margins", {"header": _header(msg.header), "capacity": msg.capacity,
+                                         "capacity_raw": msg.capacity_raw, "dexterity": msg.dexterity,
+                                         "global_index": msg.global_index, "wrench_feasible": msg.wrench_feasible})
+
+    def _on_status(self, msg: ControllerStatus) -> None:
+        if msg.state == ControllerStatus.STATE_RUNNING and self.tracking.times is not None:
+            self.tracking.start_time = _t(msg.header.stamp) - msg.sim_time
+        self._log_json("/cdpr/controller_status", {
+            "header": _header(msg.header), "state": msg.state, "state_name": msg.state_name, "progress": msg.progress,
+            "sim_time": msg.sim_time, "tracking_error_rms": msg.tracking_error_rms,
+            "tracking_error_max": msg.tracking_error_max, "min_tension": msg.min_tension,
+            "max_tension": msg.max_tension, "active_faults": list(msg.active_faults)})
+
+    def _on_path(self, msg: PathMsg) -> None:
+        self._path = [[ps.pose.position.x, ps.pose.position.y, ps.pose.position.z] for ps in msg.poses]
+        self._guard("planned path", self._send_static)
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        def load() -> None:
+            times = [_t(pt.time_from_start) for pt in msg.points]
+            self.tracking.set_trajectory(times, [list(pt.positions) for pt in msg.points])
+        self.builder.reset_trail()
+        self._guard("cable trajectory", load)
+
+    def _on_markers(self, msg: MarkerArray) -> None:
+        def load() -> None:
+            self._obstacles = [obstacle_from_marker(m.text or f"{m.ns}_{m.id}", m.type, (m.scale.x, m.scale.y, m.scale.z),
+                                                    _pose7(m.pose))
+                               for m in msg.markers if m.ns == "obstacles"]
+            self._send_static()
+        if any(m.ns == "obstacles" for m in msg.markers) or not self._obstacles:
+            self._guard("scene markers", load)
+
+    def destroy_node(self) -> None:
+        try:
+            self.server.stop()
+        finally:
+            super().destroy_node()
+
+
+def start_in_process(context: Any = None, parameter_overrides: list | None = None) -> tuple["VizNode", Any]:
+    """A VizNode spun by its own executor thread (``cdpr-replay --viz``); returns (node, stop())."""
+    from rclpy.executors import SingleThreadedExecutor
+    kwargs: dict[str, Any] = {}
+    if context is not None:
+        kwargs["context"] = context
+    if parameter_overrides:
+        kwargs["parameter_overrides"] = parameter_overrides
+    node = VizNode(**kwargs)
+    executor = SingleThreadedExecutor(context=context) if context is not None else SingleThreadedExecutor()
+    executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, name="viz_node", daemon=True)
+    thread.start()
+
+    def stop() -> None:
+        executor.shutdown(timeout_sec=2.0)
+        thread.join(timeout=2.0)
+        node.destroy_node()
+    return node, stop
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = VizNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except CdprError as exc:
+        print(f"viz_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,203 @@
+"""viz_node: the Foxglove view of a running suite, checked with an independent protocol client.
+
+The client (helpers/foxglove_client.py) speaks the Foxglove WebSocket protocol over loopback
+(``websockets``, subprotocol ``foxglove.sdk.v1``) and decodes messages as the Foxglove app does
+(protobuf from the advertised descriptor set, JSON). The oracle is the ROS side: the
+``/cdpr/platform_pose`` and ``/cdpr/margins`` messages this test receives over DDS, matched by
+their stamps to what the view served.
+"""
+from __future__ import annotations
+
+import math
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from cdpr_interfaces.msg import ControllerStatus, Margins
+from cdpr_interfaces.srv import PlanPath
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
+from foxglove_client import FoxgloveClient  # noqa: E402
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     history=HistoryPolicy.KEEP_LAST)
+PORT_RE = re.compile(r"viz_node ready: serving ws://(127\.0\.0\.1):(\d+)")
+
+
+def _url(proc) -> str:
+    m = PORT_RE.search(proc.log_text())
+    assert m, proc.log_text()[-3000:]
+    return f"ws://{m.group(1)}:{m.group(2)}"
+
+
+def _key(stamp) -> tuple[int, int]:
+    return (int(stamp.sec), int(stamp.nanosec))
+
+
+def _platform(rec):
+    """(stamp key, [x y z qx qy qz qw]) of the platform entity of a scene message, else None."""
+    for e in rec.decoded.entities:
+        if e.id == "platform":
+            p = e.cubes[0].pose
+            return ((e.timestamp.seconds, e.timestamp.nanos),
+                    [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z,
+                     p.orientation.w])
+    return None
+
+
+def test_view_of_a_planned_execution_matches_the_platform_pose(launch, node_cmd, ros_node):
+    """bringup --viz: plan over DDS, execute, and watch it through the view."""
+    suite = launch(node_cmd("cdpr_bringup", "bringup") + ["--no-record", "--viz", "-p", "viz_node:port:=0"],
+                   "bringup", ready_line="bringup ready", timeout=120)
+    url = _url(suite)
+    poses = ros_node.collect(PoseStamped, "/cdpr/platform_pose", 1000)
+    margins = ros_node.collect(Margins, "/cdpr/margins", 1000)
+    statuses = ros_node.collect(ControllerStatus, "/cdpr/controller_status", LATCHED)
+    client = FoxgloveClient(url, ["/viz/scene", "/cdpr/margins", "/cdpr/joint_states", "/viz/tracking_error"],
+                            timeout=240, max_messages=200_000).start()
+    try:
+        assert client.wait_subscribed(20), f"channels advertised: {client.channels}, error {client.error!r}"
+        assert client.subprotocol == "foxglove.sdk.v1"
+        # static entities arrive on subscription: frame, exit points and the scenario's 18 boxes
+        assert client.wait_for(lambda ms: any(e.id == "obstacle/box_18" for m in ms if m.topic == "/viz/scene"
+                                              for e in m.decoded.entities), timeout=15), client.error
+        req = PlanPath.Request()
+        req.seed = 1
+        res = ros_node.call_service(ros_node.create_client(PlanPath, "/cdpr/plan_path"), req, timeout=150)
+        assert res.error_code == PlanPath.Response.SUCCESS, res.message
+        done = ros_node.spin_until(lambda: any(s.state == ControllerStatus.STATE_SUCCEEDED for s in statuses),
+                                   timeout=150)
+        assert done, f"execution did not finish; last status {statuses[-1] if statuses else None}"
+        ros_node.spin_for(0.5)
+    finally:
+        client.stop()
+    assert client.error is None, repr(client.error)
+
+    # 1. every platform pose the view served equals the /cdpr/platform_pose of the same stamp
+    ros_poses = {_key(m.header.stamp): [m.pose.position.x, m.pose.position.y, m.pose.position.z,
+                                        m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
+                                        m.pose.orientation.w] for m in poses}
+    served = [p for p in (_platform(r) for r in client.of("/viz/scene")) if p is not None]
+    matched = [(ros_poses[k], v) for k, v in served if k in ros_poses]
+    assert len(matched) >= 200, f"{len(served)} scene poses served, {len(matched)} matched to ROS poses"
+    diff = np.array([np.subtract(a, b) for a, b in matched])
+    assert np.max(np.linalg.norm(diff[:, :3], axis=1)) <= 1e-3
+    assert np.max(np.abs(diff[:, 3:])) <= 1e-6
+    ys = [v[1] for _, v in matched]
+    assert min(ys) < 0.5 and max(ys) > 3.5, "the served poses cover the motion from start to goal"
+    # the view kept up: the served stamps of the execution have no gap longer than 0.25 s (sim)
+    stamps = sorted({k[0] + 1e-9 * k[1] for k, _ in served})
+    assert max(np.diff(stamps)) <= 0.25, f"largest gap {max(np.diff(stamps)):.3f} s"
+
+    # 2. cables, planned path and trail are there and consistent
+    last = client.of("/viz/scene")[-1].decoded
+    ents = {e.id: e for e in last.entities}
+    assert len(ents["cables"].lines[0].points) == 16 and len(ents["cables"].lines[0].colors) == 16
+    trail = ents["executed_trail"].lines[0].points
+    assert len(trail) > 100 and trail[0].y < 0.5 and trail[-1].y > 3.5
+    paths = [e for m in client.of("/viz/scene") for e in m.decoded.entities if e.id == "planned_path"]
+    assert paths, "no planned path entity"
+    path = paths[-1].lines[0].points
+    goal = res.smoothed_path.poses[-1].pose.position
+    assert len(path) == len(res.smoothed_path.poses)
+    assert (path[-1].x, path[-1].y, path[-1].z) == pytest.approx((goal.x, goal.y, goal.z), abs=1e-9)
+
+    # 3. the margins channel: decodable JSON equal to /cdpr/margins of the same stamp
+    ros_margins = {_key(m.header.stamp): m for m in margins}
+    served_m = [r.decoded for r in client.of("/cdpr/margins")]
+    assert len(served_m) >= 100
+    pairs = [(ros_margins[(d["header"]["stamp"]["sec"], d["header"]["stamp"]["nanosec"])], d) for d in served_m
+             if (d["header"]["stamp"]["sec"], d["header"]["stamp"]["nanosec"]) in ros_margins]
+    assert len(pairs) >= 50
+    for m, d in pairs:
+        assert (d["capacity"], d["capacity_raw"], d["dexterity"], d["global_index"], d["wrench_feasible"]) == \
+            (m.capacity, m.capacity_raw, m.dexterity, m.global_index, m.wrench_feasible)
+    assert all(d["wrench_feasible"] and 0 < d["dexterity"] <= 1 for d in served_m)
+
+    # 4. tensions and the tracking error are plottable and plausible
+    efforts = [r.decoded["effort"] for r in client.of("/cdpr/joint_states")]
+    assert efforts and all(len(e) == 8 and all(1.0 <= t <= 86.0 for t in e) for e in efforts)
+    errs = [r.decoded for r in client.of("/viz/tracking_error")]
+    assert len(errs) >= 100 and all(len(e["cables"]) == 8 for e in errs)
+    assert max(e["max"] for e in errs) < 0.02          # the controller's fault limit (config/controller.yaml)
+    assert all(math.isclose(e["max"], max(abs(c) for c in e["cables"])) for e in errs)
+
+
+def test_view_survives_clients_that_connect_and_disconnect_repeatedly(launch, node_cmd):
+    launch(node_cmd("cdpr_controller_sim", "controller_node"), "controller", ready_line="controller_node ready",
+           timeout=60)
+    viz = launch(node_cmd("cdpr_bringup", "viz_node") + ["--ros-args", "-p", "port:=0"], "viz",
+                 ready_line="viz_node ready", timeout=60)
+    url = _url(viz)
+    deadline = time.monotonic() + 120
+    rounds = 0
+    for k in range(24):                                        # bounded: 24 rounds and 120 s
+        if time.monotonic() > deadline:
+            break
+        mode = k % 3     # 0: clean close after data, 1: TCP dropped after data, 2: gone before any data
+        client = FoxgloveClient(url, ["/viz/scene", "/cdpr/joint_states"], timeout=10, abort=(mode == 1)).start()
+        if mode != 2:
+            assert client.wait_for(lambda ms: any(m.topic == "/viz/scene" for m in ms), timeout=10), \
+                f"round {k}: no scene message ({client.error!r})"
+        client.stop()
+        if mode == 0:
+            assert client.error is None, f"round {k}: {client.error!r}"
+        assert viz.poll() is None, f"viz_node exited in round {k}:\n{viz.log_text()[-3000:]}"
+        rounds += 1
+    assert rounds >= 12, f"only {rounds} rounds in the time budget"
+    # a new client still gets the whole view: static entities and the held start pose
+    with FoxgloveClient(url, ["/viz/scene"], timeout=20) as client:
+        assert client.wait_for(lambda ms: {"frame", "platform"} <= {e.id for m in ms for e in m.decoded.entities},
+                               timeout=10), client.error
+        held = next(p for p in (_platform(r) for r in reversed(client.of("/viz/scene"))) if p is not None)[1]
+    np.testing.assert_allclose(held[:3], [1.8, 0.4, 0.1], atol=3e-3)   # scenario start (controller holds it)
+    assert "Traceback" not in viz.log_text()
+
+
+def test_bad_port_is_a_clear_error(launch, node_cmd):
+    first = launch(node_cmd("cdpr_bringup", "viz_node") + ["--ros-args", "-p", "port:=0"], "viz1",
+                   ready_line="viz_node ready", timeout=60)
+    port = _url(first).rsplit(":", 1)[1]
+    second = launch(node_cmd("cdpr_bringup", "viz_node") + ["--ros-args", "-p", f"port:={port}"], "viz2")
+    assert second.wait(timeout=60) == 2
+    out = second.log_text()
+    assert "error [VIZ_SERVER_FAILED]" in out and f"127.0.0.1:{port}" in out and "Traceback" not in out, out
+
+
+def test_replay_feeds_the_view_from_a_bag(launch, node_cmd, tmp_path):
+    """cdpr-replay --viz: the poses of a bag come out of the view unchanged."""
+    import rclpy.serialization
+    from cdpr_bringup.bagdir import BagWriter, qos_profile
+    bag = tmp_path / "bag"
+    sent = []
+    with BagWriter(bag) as w:
+        w.add_topic("/cdpr/platform_pose", "geometry_msgs/msg/PoseStamped", offered_qos=[qos_profile()])
+        t0 = time.time_ns()
+        for k in range(150):                                    # 1.5 s of a straight motion at 100 Hz
+            m = PoseStamped()
+            m.header.frame_id = "cdpr_base"
+            m.header.stamp.sec, m.header.stamp.nanosec = 50 + k // 100, (k % 100) * 10_000_000
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = 1.0 + 0.01 * k, 2.0, 1.0
+            m.pose.orientation.z, m.pose.orientation.w = math.sin(0.05), math.cos(0.05)
+            sent.append(m)
+            w.write("/cdpr/platform_pose", rclpy.serialization.serialize_message(m), t0 + k * 10_000_000)
+    rep = launch(node_cmd("cdpr_bringup", "cdpr-replay") + [str(bag), "--viz", "--viz-port", "0", "--start-delay", "4",
+                                                            "--viz-linger", "2"], "replay", ready_line="viz_node ready",
+                 timeout=60)
+    with FoxgloveClient(_url(rep), ["/viz/scene"], timeout=40) as client:
+        client.wait_for(lambda ms: sum(_platform(m) is not None for m in ms) >= 150, timeout=30)
+    served = dict(p for p in (_platform(r) for r in client.of("/viz/scene")) if p is not None)
+    assert len(served) >= 140, f"{len(served)} of 150 poses served"
+    for m in sent:
+        k = _key(m.header.stamp)
+        if k in served:
+            assert served[k][:3] == [m.pose.position.x, m.pose.position.y, m.pose.position.z]
+            assert served[k][5:] == pytest.approx([math.sin(0.05), math.cos(0.05)], abs=1e-12)
+    assert rep.wait(timeout=30) == 0, rep.log_text()[-2000:]
+    assert "done, 150 messages published" in rep.log_text()
