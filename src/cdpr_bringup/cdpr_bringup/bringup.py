@@ -1,7 +1,7 @@
 """bringup: start the suite as separate node processes, wait until each is ready, stop them cleanly.
 
-Processes (in start order): recorder (so it sees everything from the first message), model,
-planner, controller. Each is the installed console script (``<prefix>/lib/<pkg>/<exe>`` on
+Processes (in start order): recorder (so it sees everything from the first message), with
+``--viz`` the Foxglove view (viz_node), model, planner, controller. Each is the installed console script (``<prefix>/lib/<pkg>/<exe>`` on
 ``AMENT_PREFIX_PATH``) or, from a source checkout, ``python -c 'from <module> import main'``;
 each gets ``--ros-args --params-file config/<node>.yaml`` and runs in its own process group.
 
@@ -12,7 +12,7 @@ killed leaves a bag that is repaired with :func:`cdpr_bringup.bagdir.reindex`.
 
 This module does not import ROS.
 
-``bringup [--record NAME | --no-record] [--no-controller] [--runs-dir DIR] [-p node:param:=value ...]``
+``bringup [--record NAME | --no-record] [--no-controller] [--viz] [--runs-dir DIR] [-p node:param:=value ...]``
 """
 from __future__ import annotations
 
@@ -38,10 +38,11 @@ NODES: dict[str, tuple[str, str, str, str]] = {
     "planner_node": ("cdpr_planner", "planner_node", "cdpr_planner.planner_node", "planner_node ready"),
     "controller_node": ("cdpr_controller_sim", "controller_node", "cdpr_controller_sim.controller_node",
                         "controller_node ready"),
+    "viz_node": ("cdpr_bringup", "viz_node", "cdpr_bringup.viz_node", "viz_node ready"),
 }
-START_ORDER = ["recorder_node", "model_node", "planner_node", "controller_node"]
+START_ORDER = ["recorder_node", "viz_node", "model_node", "planner_node", "controller_node"]
 PARAM_FILES = {"recorder_node": "recorder.yaml", "model_node": "model.yaml", "planner_node": "planner.yaml",
-               "controller_node": "controller.yaml"}
+               "controller_node": "controller.yaml", "viz_node": "viz.yaml"}
 
 
 class BringupError(CdprError):
@@ -246,13 +247,14 @@ def ros_args(node: str, cfg_dir: Path, params: dict[str, str]) -> list[str]:
     return out
 
 
-def suite_specs(*, record: str | None, runs_dir: Path, controller: bool = True,
+def suite_specs(*, record: str | None, runs_dir: Path, controller: bool = True, viz: bool = False,
                 params: dict[str, dict[str, str]] | None = None, ready_timeout: float = 60.0,
                 python: str | None = None, cfg_dir: Path | None = None) -> list[ProcessSpec]:
     """The process list of the suite (see module doc)."""
     cfg = cfg_dir or config_dir()
     params = {k: dict(v) for k, v in (params or {}).items()}
-    names = [n for n in START_ORDER if (n != "recorder_node" or record) and (n != "controller_node" or controller)]
+    names = [n for n in START_ORDER if (n != "recorder_node" or record) and (n != "controller_node" or controller)
+             and (n != "viz_node" or viz)]
     specs = []
     for n in names:
         p = params.get(n, {})
@@ -298,6 +300,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--record", metavar="NAME", default=None, help="bag name (default run_<timestamp>)")
     ap.add_argument("--no-record", action="store_true", help="do not start the recorder")
     ap.add_argument("--no-controller", action="store_true", help="do not start the controller")
+    ap.add_argument("--viz", action="store_true",
+                    help="also start viz_node: live 3-D view for Foxglove on ws://localhost:8765 (docs/visualization.md)")
     ap.add_argument("--runs-dir", type=Path, default=None, help="parent of the bag directory (default ./runs)")
     ap.add_argument("-p", "--param", action="append", default=[], metavar="NODE:PARAM:=VALUE",
                     help="parameter override, e.g. controller_node:real_time_factor:=0.0")
@@ -311,8 +315,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     record = None if args.no_record else (args.record or datetime.now().strftime("run_%Y%m%d_%H%M%S"))
     runs_dir = (args.runs_dir or default_runs_dir()).resolve()
-    specs = suite_specs(record=record, runs_dir=runs_dir, controller=not args.no_controller, params=params,
-                        ready_timeout=args.ready_timeout)
+    specs = suite_specs(record=record, runs_dir=runs_dir, controller=not args.no_controller, viz=args.viz,
+                        params=params, ready_timeout=args.ready_timeout)
     suite = Suite(specs, echo=None if args.quiet else print)
     stop = threading.Event()
 

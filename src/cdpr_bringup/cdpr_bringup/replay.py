@@ -1,12 +1,17 @@
 """cdpr-replay: republish a recorded run on its original topics, with its timing and QoS.
 
-``cdpr-replay <bag> [--rate R] [--topics T ...] [--loop] [--start-delay S]``
+``cdpr-replay <bag> [--rate R] [--topics T ...] [--loop] [--start-delay S] [--viz [--viz-port P]]``
 
 Messages are published as the stored CDR bytes (no decode/re-encode) in log-time order, spaced
 as recorded divided by ``--rate``. Each topic gets a publisher whose reliability and durability
 are those the original publishers offered (from ``metadata.yaml``), so latched topics such as
 ``/cdpr/cable_trajectory`` stay latched for late subscribers. ``/clock`` is replayed like any
 other topic, so nodes with ``use_sim_time`` follow the recording.
+
+``--viz`` also runs viz_node in this process (the Foxglove view of docs/visualization.md, on
+``ws://localhost:<--viz-port>``), fed by the replayed messages; it keeps serving after the last
+message for ``--viz-linger`` seconds (default: until Ctrl-C). Without ``--viz`` a running
+viz_node shows the replay just as well.
 """
 from __future__ import annotations
 
@@ -76,6 +81,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="wait this long after creating publishers so subscribers can match [s]")
     ap.add_argument("--wait-subscribers", type=float, default=0.0, metavar="TIMEOUT",
                     help="then also wait (up to TIMEOUT s) until every non-latched topic has a subscriber")
+    ap.add_argument("--viz", action="store_true", help="serve the replay to Foxglove (viz_node in this process)")
+    ap.add_argument("--viz-port", type=int, default=8765, help="port of the --viz server (default 8765; 0 = any)")
+    ap.add_argument("--viz-linger", type=float, default=float("inf"), metavar="S",
+                    help="with --viz: keep serving S seconds after the last message (default: until Ctrl-C)")
     args = ap.parse_args(argv)
     if not args.rate > 0:
         print("cdpr-replay: --rate must be > 0", file=sys.stderr)
@@ -106,7 +115,19 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     node = rclpy.create_node("cdpr_replay")
     pubs = {}
+    viz_stop = None
     try:
+        if args.viz:
+            from rclpy.parameter import Parameter
+
+            from cdpr_model.errors import CdprError
+
+            from .viz_node import start_in_process
+            try:
+                _, viz_stop = start_in_process(parameter_overrides=[Parameter("port", value=int(args.viz_port))])
+            except CdprError as exc:
+                print(f"cdpr-replay: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
+                return 2
         for topic, entry in sorted(info.items()):
             try:
                 cls = message_class(entry["type"])
@@ -151,7 +172,13 @@ def main(argv: list[str] | None = None) -> int:
         while time.monotonic() < end and not stop["flag"]:
             rclpy.spin_once(node, timeout_sec=0.05)
         print(f"cdpr-replay: done, {published} messages published", flush=True)
+        if viz_stop is not None:
+            end = time.monotonic() + max(0.0, args.viz_linger)
+            while time.monotonic() < end and not stop["flag"]:
+                time.sleep(0.05)
     finally:
+        if viz_stop is not None:
+            viz_stop()
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

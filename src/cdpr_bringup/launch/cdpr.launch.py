@@ -1,8 +1,9 @@
-"""ros2 launch cdpr_bringup cdpr.launch.py [record:=true] [bag_name:=NAME] [scenario:=icra2021]
+"""ros2 launch cdpr_bringup cdpr.launch.py [record:=true] [bag_name:=NAME] [scenario:=icra2021] [viz:=true]
 
 For a real ROS 2 Jazzy install (the PyPI wheels used by `make demo` have no `launch` package;
 there `bringup` / `demo` of cdpr_bringup do the same job). Starts model_node, planner_node,
-controller_node and, with record:=true, recorder_node, each with its parameter file from
+controller_node, with record:=true recorder_node and with viz:=true viz_node (the Foxglove
+view on ws://localhost:8765, docs/visualization.md), each with its parameter file from
 share/cdpr_model/config/. Then plan with
   ros2 service call /cdpr/plan_path cdpr_interfaces/srv/PlanPath \
     "{goal: {position: {x: 1.8, y: 3.6, z: 0.1}, orientation: {w: 1.0}}}"
@@ -25,6 +26,7 @@ def generate_launch_description():
                               description="scenario of config/scenarios for all nodes"),
         DeclareLaunchArgument("record", default_value="false", description="record the run to runs/<bag_name>"),
         DeclareLaunchArgument("bag_name", default_value="", description="bag directory name ('' = timestamp)"),
+        DeclareLaunchArgument("viz", default_value="false", description="serve the live 3-D view for Foxglove (viz_node)"),
         Node(package="cdpr_model", executable="model_node", name="model_node", output="screen",
              parameters=[os.path.join(config, "model.yaml"), {"scenario": scenario}]),
         Node(package="cdpr_planner", executable="planner_node", name="planner_node", output="screen",
@@ -34,4 +36,6 @@ def generate_launch_description():
         Node(package="cdpr_bringup", executable="recorder_node", name="recorder_node", output="screen",
              parameters=[os.path.join(config, "recorder.yaml"), {"bag_name": LaunchConfiguration("bag_name")}],
              condition=IfCondition(LaunchConfiguration("record"))),
+        Node(package="cdpr_bringup", executable="viz_node", name="viz_node", output="screen",
+             parameters=[os.path.join(config, "viz.yaml")], condition=IfCondition(LaunchConfiguration("viz"))),
     ])

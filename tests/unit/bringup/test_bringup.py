@@ -158,6 +158,8 @@ def test_commands_and_arguments(tmp_path, monkeypatch):
     assert f"bag_name:=r1" in rec and f"output_dir:={tmp_path / 'runs'}" in rec
     assert [s.name for s in suite_specs(record=None, runs_dir=tmp_path, cfg_dir=cfg)] == \
         ["model_node", "planner_node", "controller_node"]
+    assert [s.name for s in suite_specs(record="r", runs_dir=tmp_path, viz=True, cfg_dir=cfg)] == \
+        ["recorder_node", "viz_node", "model_node", "planner_node", "controller_node"]
     assert parse_params(["controller_node:real_time_factor:=0.0"]) == {"controller_node": {"real_time_factor": "0.0"}}
     with pytest.raises(BringupError):
         parse_params(["nobody:x:=1"])

@@ -26,7 +26,8 @@ def _nodes() -> list[dict[str, str]]:
 def test_launch_file_starts_every_node_with_a_parameter_file_that_exists():
     compile(LAUNCH.read_text(), str(LAUNCH), "exec")
     nodes = _nodes()
-    assert {n["executable"] for n in nodes} == {"model_node", "planner_node", "controller_node", "recorder_node"}
+    assert {n["executable"] for n in nodes} == {"model_node", "planner_node", "controller_node", "recorder_node",
+                                                   "viz_node"}
     for node in nodes:
         setup = (REPO / "src" / node["package"] / "setup.py").read_text()
         assert re.search(rf'"{node["executable"]}\s*=\s*{node["package"]}\.', setup), node
