@@ -6,7 +6,7 @@ viz_node:
     port: 8765               # Foxglove's default connection string ws://localhost:8765; 0 = any free port
     robot_file: ""           # robot YAML; "" = config/robot/icra2021_8cable.yaml (must match the running suite)
     frame_id: "cdpr_base"    # frame of the scene entities
-    scene_rate: 0.0          # max scene updates per wall second; 0 = one per /cdpr/platform_pose message
+    scene_rate: 60.0         # max scene updates per wall second (a display shows ~60); 0 = one per /cdpr/platform_pose message
     static_period: 2.0       # frame, exit points, obstacles, planned path resent this often [s]
     trail_max_points: 5000   # executed trail: most recent positions kept
     trail_min_step: 0.002    # executed trail: spacing of its points [m]

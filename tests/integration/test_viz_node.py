@@ -52,8 +52,9 @@ def _platform(rec):
 
 
 def test_view_of_a_planned_execution_matches_the_platform_pose(launch, node_cmd, ros_node):
-    """bringup --viz: plan over DDS, execute, and watch it through the view."""
-    suite = launch(node_cmd("cdpr_bringup", "bringup") + ["--no-record", "--viz", "-p", "viz_node:port:=0"],
+    """bringup --viz: plan over DDS, execute, and watch it through the view (one scene update per pose)."""
+    suite = launch(node_cmd("cdpr_bringup", "bringup") + ["--no-record", "--viz", "-p", "viz_node:port:=0",
+                                                          "-p", "viz_node:scene_rate:=0.0"],
                    "bringup", ready_line="bringup ready", timeout=120)
     url = _url(suite)
     poses = ros_node.collect(PoseStamped, "/cdpr/platform_pose", 1000)
@@ -99,7 +100,9 @@ def test_view_of_a_planned_execution_matches_the_platform_pose(launch, node_cmd,
     last = client.of("/viz/scene")[-1].decoded
     ents = {e.id: e for e in last.entities}
     assert len(ents["cables"].lines[0].points) == 16 and len(ents["cables"].lines[0].colors) == 16
-    trail = ents["executed_trail"].lines[0].points
+    chunks = {int(e.id.split("/")[1]): e.lines[0].points for m in client.of("/viz/scene") for e in m.decoded.entities
+              if e.id.startswith("executed_trail/")}
+    trail = [p for k in sorted(chunks) for p in chunks[k]]
     assert len(trail) > 100 and trail[0].y < 0.5 and trail[-1].y > 3.5
     paths = [e for m in client.of("/viz/scene") for e in m.decoded.entities if e.id == "planned_path"]
     assert paths, "no planned path entity"

@@ -16,8 +16,9 @@ Serves      /viz/scene               foxglove.SceneUpdate (protobuf): frame, exi
             /viz/tracking_error      JSON: planned − executed straight-line cable lengths [m]
 
 Parameters (config/viz.yaml): host (127.0.0.1), port (8765), robot_file, frame_id,
-scene_rate [Hz] (0 = one scene update per pose), static_period [s], trail_max_points,
-trail_min_step [m]. Nothing is built for a channel without a subscribed client.
+scene_rate [Hz, wall] (default 60; 0 = one scene update per pose; the trail still takes every
+pose), static_period [s], trail_max_points, trail_min_step [m]. The plot channels carry every
+message. Nothing is built for a channel without a subscribed client.
 
     ros2 run cdpr_bringup viz_node --ros-args --params-file config/viz.yaml
 """
@@ -44,11 +45,8 @@ from cdpr_interfaces.msg import ControllerStatus, Margins
 from cdpr_model.errors import CdprError
 from cdpr_model.robot import RobotModel
 
-from .viz.scene import (SCHEMAS, ObstacleShape, SceneBuilder, TrackingError, VizError, obstacle_from_marker,
-                        tracking_payload)
-
-SCENE_TOPIC = "/viz/scene"
-TRACKING_TOPIC = "/viz/tracking_error"
+from .viz.scene import (JSON_CHANNELS, SCENE_TOPIC, SCHEMAS, TRACKING_TOPIC, ObstacleShape, SceneBuilder,
+                        TrackingError, VizError, obstacle_from_marker, tracking_payload)
 
 
 def _t(stamp: Any) -> float:
@@ -93,8 +91,8 @@ class VizNode(Node):
                  ("port", 8765, "TCP port of the server (0 = any free port, printed in the ready line)"),
                  ("robot_file", "", "robot YAML; empty = the paper's 8-cable robot"),
                  ("frame_id", "cdpr_base", "frame of the scene entities"),
-                 ("scene_rate", 0.0, "max scene updates per wall second; 0 = one per platform pose"),
-                 ("static_period", 2.0, "frame, obstacles and planned path are resent this often [s]"),
+                 ("scene_rate", 60.0, "max scene updates per wall second; 0 = one per platform pose"),
+                 ("static_period", 2.0, "frame, obstacles, planned path and whole trail are resent this often [s]"),
                  ("trail_max_points", 5000, "executed trail: most recent positions kept"),
                  ("trail_min_step", 0.002, "executed trail: spacing of its points [m]"))}
         robot_file = str(p["robot_file"])
@@ -125,10 +123,7 @@ class VizNode(Node):
         self.ch_json = {
             topic: foxglove.Channel(topic, schema={"title": schema, **SCHEMAS[schema]}, message_encoding="json",
                                     context=self._fox)
-            for topic, schema in (("/cdpr/margins", "cdpr_interfaces/msg/Margins"),
-                                  ("/cdpr/joint_states", "sensor_msgs/msg/JointState"),
-                                  ("/cdpr/controller_status", "cdpr_interfaces/msg/ControllerStatus"),
-                                  (TRACKING_TOPIC, "cdpr_viz/TrackingError"))}
+            for topic, schema in JSON_CHANNELS.items()}
 
         latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -164,11 +159,11 @@ class VizNode(Node):
         self._last_static = time.monotonic()
         if not self.ch_scene.has_sinks():
             return
-        up = self.builder.static_update(self._obstacles, now)
+        parts = [self.builder.static_update(self._obstacles, now), self.builder.trail_update(now)]
         if self._path is not None:
-            path = self.builder.path_update(self._path, now)
-            up = {"deletions": up["deletions"] + path["deletions"], "entities": up["entities"] + path["entities"]}
-        self.ch_scene.log(self._to_msg(up))
+            parts.append(self.builder.path_update(self._path, now))
+        self.ch_scene.log(self._to_msg({"deletions": [d for u in parts for d in u["deletions"]],
+                                        "entities": [e for u in parts for e in u["entities"]]}))
 
     # ------------------------------------------------------------------ callbacks
     def _on_timer(self) -> None:
@@ -192,8 +187,10 @@ class VizNode(Node):
                 self._last_scene = now
                 self.ch_scene.log(self._to_msg(self.builder.pose_update(pose, t, self._tensions)))
                 self.counts["scene_updates"] += 1
+            else:
+                self.builder.observe(pose, t)
         else:
-            self.builder.pose_update(pose, t, None)   # keep the trail for a client that connects later
+            self.builder.observe(pose, t)   # keep the trail for a client that connects later
         if self.ch_json[TRACKING_TOPIC].has_sinks():
             err = self.tracking.error(pose, t)
             if err is not None:

@@ -60,6 +60,7 @@ class FoxgloveClient:
         self.abort = abort   # leave by dropping the TCP connection (no close handshake)
         self.messages: list[Received] = []
         self.count = 0
+        self.counts: dict[str, int] = {}      # per topic
         self.channels: dict[int, dict] = {}
         self.server_info: dict | None = None
         self.subprotocol: str | None = None
@@ -114,6 +115,7 @@ class FoxgloveClient:
                 rec = Received(self.channels[sub_of[sid]]["topic"], log_time, decoded, len(raw))
                 with self._lock:
                     self.count += 1
+                    self.counts[rec.topic] = self.counts.get(rec.topic, 0) + 1
                     if self.keep:
                         self.messages.append(rec)
             if self.abort:

@@ -130,19 +130,42 @@ def test_tension_colour_scale():
     assert tension_color(float("inf"), 1.0, 86.0) == UNKNOWN_TENSION_COLOR
 
 
-def test_trail_keeps_steps_caps_its_length_and_restarts_when_time_goes_back(robot):
-    b = SceneBuilder(robot, trail_max_points=5, trail_min_step=0.01)
-    t = 0.0
+def test_trail_keeps_steps_in_chunks_drops_the_oldest_and_restarts_when_time_goes_back(robot):
+    b = SceneBuilder(robot, trail_max_points=8, trail_min_step=0.01, trail_chunk=4)
+    ups = []
     for k in range(20):                       # 20 poses 4 mm apart: every third makes a 12 mm step
-        t += 0.01
-        up = b.pose_update(yaw_pose(1.0 + 0.004 * k, 2.0, 1.0, 0.0), t)
-    trail = by_id(up)["executed_trail"]["lines"][0]
-    xs = [p["x"] for p in trail["points"]]
-    assert trail["type"] == LINE_STRIP and len(xs) == 5
-    assert np.allclose(np.diff(xs), 0.012)
-    assert xs[-1] == pytest.approx(1.0 + 0.004 * 18)
-    up = b.pose_update(yaw_pose(3.0, 3.0, 1.0, 0.0), t - 1.0)      # replay loop: time went back
-    assert "executed_trail" not in by_id(up) and list(b.trail) == [(3.0, 3.0, 1.0)]
+        ups.append(b.pose_update(yaw_pose(1.0 + 0.004 * k, 2.0, 1.0, 0.0), 0.01 * (k + 1)))
+    xs = [p[0] for p in b.trail]
+    assert xs == pytest.approx([1.0 + 0.004 * k for k in range(0, 19, 3)])          # k = 0, 3, ..., 18
+    trails = [e for u in ups for e in u["entities"] if e["id"].startswith("executed_trail/")]
+    assert len(trails) == 6                   # one per added point, from the second on
+    last = by_id(ups[18])["executed_trail/1"]["lines"][0]      # k = 18 added the last point
+    assert last["type"] == LINE_STRIP       # chunk 1 starts at the last point of chunk 0: one line
+    assert [p["x"] for p in last["points"]] == pytest.approx([1.0 + 0.004 * k for k in (9, 12, 15, 18)])
+    assert not any(u["deletions"] for u in ups)
+    for k in range(20, 30):                   # k = 21 opens chunk 2: chunk 0 is dropped
+        ups.append(b.pose_update(yaw_pose(1.0 + 0.004 * k, 2.0, 1.0, 0.0), 0.01 * (k + 1)))
+    assert [d["id"] for u in ups for d in u["deletions"]] == ["executed_trail/0"]
+    assert b.trail[0][0] == pytest.approx(1.036) and b.trail[-1][0] == pytest.approx(1.108)
+    full = b.trail_update(1.0)
+    assert [e["id"] for e in full["entities"]] == ["executed_trail/1", "executed_trail/2"]
+    up = b.pose_update(yaw_pose(3.0, 3.0, 1.0, 0.0), 0.0)      # replay loop: time went back
+    assert sorted(d["id"] for d in up["deletions"]) == ["executed_trail/1", "executed_trail/2"]
+    assert not any(e["id"].startswith("executed_trail/") for e in up["entities"]) and b.trail == [(3.0, 3.0, 1.0)]
+    up = b.pose_update(yaw_pose(3.1, 3.0, 1.0, 0.0), 0.1)      # ids keep increasing: no stale entity is reused
+    assert [e["id"] for e in up["entities"] if e["id"].startswith("executed_trail/")] == ["executed_trail/3"]
+
+
+def test_poses_observed_between_updates_reach_the_next_update(robot):
+    b = SceneBuilder(robot, trail_max_points=8, trail_min_step=0.01, trail_chunk=4)
+    b.pose_update(yaw_pose(1.0, 2.0, 1.0, 0.0), 0.0)
+    for k in range(1, 5):                     # 4 more points 2 cm apart, not sent: chunk 0 fills, chunk 1 opens
+        b.observe(yaw_pose(1.0 + 0.02 * k, 2.0, 1.0, 0.0), 0.1 * k)
+    ents = by_id(b.pose_update(yaw_pose(1.0 + 0.02 * 4, 2.0, 1.0, 0.0), 0.5))   # no new point
+    assert [p["x"] for p in ents["executed_trail/0"]["lines"][0]["points"]] == pytest.approx([1.0, 1.02, 1.04, 1.06])
+    assert [p["x"] for p in ents["executed_trail/1"]["lines"][0]["points"]] == pytest.approx([1.06, 1.08])
+    ents = by_id(b.pose_update(yaw_pose(1.08, 2.0, 1.0, 0.0), 0.6))             # nothing changed since
+    assert not any(i.startswith("executed_trail/") for i in ents)
 
 
 def test_bad_poses_are_clear_errors(robot):
@@ -233,7 +256,7 @@ def test_typed_scene_update_decodes_with_the_advertised_schema(robot):
     cab = ents["cables"].lines[0]
     assert cab.type == LINE_LIST and len(cab.points) == 16
     assert np.allclose([[q.x, q.y, q.z] for q in cab.points][1::2], anchors_oracle(robot, 1.2, 2.2, 0.8, 0.3))
-    assert ents["executed_trail"].lines[0].type == LINE_STRIP and len(ents["executed_trail"].lines[0].points) == 2
+    assert ents["executed_trail/0"].lines[0].type == LINE_STRIP and len(ents["executed_trail/0"].lines[0].points) == 2
     msg = cls.FromString(scene_update(static).encode())
     ents = {e.id: e for e in msg.entities}
     assert [ents["obstacle/c1"].cylinders[0].size.x, ents["obstacle/c1"].cylinders[0].size.z] == [0.2, 1.2]

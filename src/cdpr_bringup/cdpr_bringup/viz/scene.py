@@ -17,7 +17,8 @@ id                     content                                                  
 ``obstacle/<id>``      one box / sphere / cylinder per obstacle                     static
 ``platform``           the platform box at the current pose                         each pose
 ``cables``             a_i -> b_i segments, coloured by tension (slack -> red)      each pose
-``executed_trail``     platform-centre positions visited since the trajectory start each pose
+``executed_trail/<k>`` platform-centre positions visited since the trajectory start, in chunks each pose
+                       of ``trail_chunk`` points (only the growing chunk is resent)
 ``planned_path``       the planned platform-centre path                             per plan
 =====================  ===========================================================  ==========
 """
@@ -194,19 +195,27 @@ class SceneBuilder:
     Args:
         robot: a :class:`cdpr_model.RobotModel` (exit points, anchors, platform size, tension bounds).
         frame_id: frame of every entity (the base frame).
-        trail_max_points: the trail keeps this many most recent positions.
+        trail_max_points: the trail keeps about this many most recent positions (whole chunks:
+            the oldest chunk is deleted when a new one would exceed it).
         trail_min_step: a position is added to the trail once it is this far from the last one [m].
+        trail_chunk: positions per trail entity; each pose update resends only the growing chunk,
+            so its cost does not grow with the trail.
     """
 
     def __init__(self, robot: Any, frame_id: str = "cdpr_base", trail_max_points: int = 5000,
-                 trail_min_step: float = 0.002) -> None:
-        if trail_max_points < 2 or not trail_min_step >= 0:
-            raise VizError(f"trail_max_points must be >= 2 and trail_min_step >= 0, "
-                           f"got {trail_max_points}, {trail_min_step}")
+                 trail_min_step: float = 0.002, trail_chunk: int = 100) -> None:
+        if trail_chunk < 2 or trail_max_points < trail_chunk or not trail_min_step >= 0:
+            raise VizError(f"need trail_chunk >= 2, trail_max_points >= trail_chunk and trail_min_step >= 0, "
+                           f"got {trail_chunk}, {trail_max_points}, {trail_min_step}")
         self.robot = robot
         self.frame_id = frame_id
         self.trail_min_step = float(trail_min_step)
-        self.trail: deque[tuple[float, float, float]] = deque(maxlen=int(trail_max_points))
+        self.trail_chunk = int(trail_chunk)
+        self._max_chunks = max(1, int(trail_max_points) // self.trail_chunk)
+        self._chunks: deque[list[tuple[float, float, float]]] = deque()
+        self._first_chunk = 0                  # id number of _chunks[0]
+        self._deleted: list[str] = []          # entity ids to delete with the next update
+        self._dirty: set[int] = set()          # chunk numbers changed since they were last sent
         self._last_t: float | None = None
         self._obstacle_ids: set[str] = set()
 
@@ -236,9 +245,54 @@ class SceneBuilder:
         return {"deletions": deletions, "entities": ents}
 
     # .................................................................. per pose
+    # .................................................................. trail
+    @property
+    def trail(self) -> list[tuple[float, float, float]]:
+        """The positions of the trail, oldest first."""
+        out: list[tuple[float, float, float]] = []
+        for i, chunk in enumerate(self._chunks):
+            out.extend(chunk if i == 0 else chunk[1:])
+        return out
+
+    def _trail_id(self, i: int) -> str:
+        return f"executed_trail/{self._first_chunk + i}"
+
+    def _trail_entity(self, i: int, t: float) -> dict[str, Any]:
+        return entity(self._trail_id(i), self.frame_id, t, lines=[line(LINE_STRIP, self._chunks[i], 0.008, TRAIL_COLOR)])
+
+    def _trail_add(self, pos: tuple[float, float, float]) -> bool:
+        if self._chunks and math.dist(self._chunks[-1][-1], pos) < self.trail_min_step:
+            return False
+        if self._chunks and len(self._chunks[-1]) < self.trail_chunk:
+            self._chunks[-1].append(pos)
+        else:
+            self._chunks.append(([self._chunks[-1][-1]] if self._chunks else []) + [pos])   # continuous line
+            if len(self._chunks) > self._max_chunks:
+                self._deleted.append(self._trail_id(0))
+                self._dirty.discard(self._first_chunk)
+                self._chunks.popleft()
+                self._first_chunk += 1
+        self._dirty.add(self._first_chunk + len(self._chunks) - 1)
+        return True
+
+    def _take_deletions(self, t: float) -> list[dict[str, Any]]:
+        out = [{"timestamp": stamp(t), "type": 0, "id": i} for i in self._deleted]   # 0 = MATCHING_ID
+        self._deleted = []
+        return out
+
     def reset_trail(self) -> None:
-        self.trail.clear()
+        """Forget the trail (its entities are deleted with the next update)."""
+        self._deleted += [self._trail_id(i) for i in range(len(self._chunks))]
+        self._first_chunk += len(self._chunks)
+        self._chunks.clear()
+        self._dirty.clear()
         self._last_t = None
+
+    def trail_update(self, t: float) -> dict[str, Any]:
+        """Every chunk of the trail (for a client that just subscribed)."""
+        self._dirty.clear()
+        return {"deletions": self._take_deletions(t),
+                "entities": [self._trail_entity(i, t) for i in range(len(self._chunks)) if len(self._chunks[i]) >= 2]}
 
     def cable_colors(self, tensions: Sequence[float] | None) -> list[Color]:
         m = self.robot.num_cables
@@ -246,17 +300,21 @@ class SceneBuilder:
             return [UNKNOWN_TENSION_COLOR] * m
         return [tension_color(float(x), float(self.robot.t_min), float(self.robot.t_max)) for x in tensions]
 
-    def pose_update(self, pose: ArrayLike, t: float, tensions: Sequence[float] | None = None) -> dict[str, Any]:
-        """Platform, cables and trail at ``pose`` (time ``t`` [s]); ``tensions`` [N] in cable order
-        (None or a wrong length: grey cables). A time earlier than the previous one restarts the trail."""
+    def observe(self, pose: ArrayLike, t: float) -> NDArray[np.float64]:
+        """Record ``pose`` (time ``t`` [s]) in the trail without building entities (for poses
+        between two scene updates); a time earlier than the previous one restarts the trail."""
         p = as_pose(pose)
-        robot, fid = self.robot, self.frame_id
         if self._last_t is not None and t < self._last_t:
-            self.trail.clear()
+            self.reset_trail()
         self._last_t = t
-        pos = (float(p[0]), float(p[1]), float(p[2]))
-        if not self.trail or math.dist(self.trail[-1], pos) >= self.trail_min_step:
-            self.trail.append(pos)
+        self._trail_add((float(p[0]), float(p[1]), float(p[2])))
+        return p
+
+    def pose_update(self, pose: ArrayLike, t: float, tensions: Sequence[float] | None = None) -> dict[str, Any]:
+        """:meth:`observe`, then platform, cables and the trail chunks changed since the last
+        update; ``tensions`` [N] in cable order (None or a wrong length: grey cables)."""
+        p = self.observe(pose, t)
+        robot, fid = self.robot, self.frame_id
         anchors = np.asarray(robot.anchor_positions(p), dtype=np.float64).reshape(-1, 3)
         exits = np.asarray(robot.exit_points, dtype=np.float64)
         colors = self.cable_colors(tensions)
@@ -271,9 +329,12 @@ class SceneBuilder:
             entity("cables", fid, t, lines=[line(LINE_LIST, seg_points, max(2 * float(robot.cable_radius), 0.004),
                                                  colors=seg_colors)]),
         ]
-        if len(self.trail) >= 2:
-            ents.append(entity("executed_trail", fid, t, lines=[line(LINE_STRIP, self.trail, 0.008, TRAIL_COLOR)]))
-        return {"deletions": [], "entities": ents}
+        for n in sorted(self._dirty):
+            i = n - self._first_chunk
+            if 0 <= i < len(self._chunks) and len(self._chunks[i]) >= 2:
+                ents.append(self._trail_entity(i, t))
+        self._dirty.clear()
+        return {"deletions": self._take_deletions(t), "entities": ents}
 
     # .................................................................. per plan
     def path_update(self, positions: ArrayLike, t: float) -> dict[str, Any]:
@@ -362,4 +423,14 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "sim_time": _NUM, "tracking_error_rms": _NUM, "tracking_error_max": _NUM, "min_tension": _NUM,
         "max_tension": _NUM, "active_faults": {"type": "array", "items": {"type": "string"}}}),
     "cdpr_viz/TrackingError": _obj({"header": _HEADER, "max": _NUM, "rms": _NUM, "cables": _NUMS}),
+}
+
+SCENE_TOPIC = "/viz/scene"
+TRACKING_TOPIC = "/viz/tracking_error"
+JSON_CHANNELS: dict[str, str] = {
+    # served topic -> schema name (a key of SCHEMAS); the /cdpr/ ones mirror the ROS topic of that name
+    "/cdpr/margins": "cdpr_interfaces/msg/Margins",
+    "/cdpr/joint_states": "sensor_msgs/msg/JointState",
+    "/cdpr/controller_status": "cdpr_interfaces/msg/ControllerStatus",
+    TRACKING_TOPIC: "cdpr_viz/TrackingError",
 }
