@@ -154,10 +154,22 @@ def run(rtf: float, scene_rate: float | None, traj_msg, log_dir: Path) -> dict:
                "achieved_rtf": (m1.sim_time - m0.sim_time) / (w1 - w0),
                "cpu_s_per_sim_s": {n: (b - a) / (m1.sim_time - m0.sim_time) for n, a, b in zip(names, cpu[0], cpu[1])}}
         if client is not None:
+            # stop the controller, then count what it published (a pose every 10 ms of its clock,
+            # from its start; the last status is at most 0.1 s of sim time old) and what viz took
+            ex.spin_once(timeout_sec=0.0)
+            last = statuses[-1][1].header.stamp
+            terminate_group(procs[names.index("controller_node")])
             time.sleep(0.5)
             msgs = client.count - count0
             poses = final.sim_time / 0.01
             scenes = client.counts.get("/viz/scene", 0) - scene0
+            terminate_group(procs[names.index("viz_node")])
+            m = re.search(r"viz_node stats: (\d+) poses in, (\d+) scene updates out",
+                          (log_dir / f"viz_{tag}.log").read_text(errors="replace"))
+            published = round((last.sec + 1e-9 * last.nanosec) / 0.01)
+            if m:
+                out.update(viz_poses_in=int(m.group(1)), viz_poses_published=published,
+                           viz_poses_in_fraction=int(m.group(1)) / published)
             out.update(client_messages=msgs, client_messages_per_wall_s=msgs / (w1 - w0),
                        poses_executed=round(poses), scene_updates=scenes, scene_updates_per_pose=scenes / poses,
                        client_error=repr(client.error) if client.error else None)
@@ -190,15 +202,16 @@ def main() -> None:
                 print(json.dumps(rows[-1]), flush=True)
     print(f"\ntrajectory {float(tr.times[-1]):.2f} s; load: {os.getloadavg()[0]:.1f} (1-min load average, 2 cores)\n")
     print("| RTF set | view | achieved RTF | CPU s / sim s: controller | model | viz_node "
-          "| client msgs / wall s | scene updates / pose |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| poses taken by viz_node | client msgs / wall s | scene updates / pose |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         c = r["cpu_s_per_sim_s"]
         view = "none" if not r["viz"] else f"viz_node (scene {r['scene_rate']:g} Hz) + client" if r["scene_rate"] \
             else "viz_node (scene every pose) + client"
         print(f"| {r['real_time_factor_set']:g} | {view} | "
               f"{r['achieved_rtf']:.2f} | {c['controller_node']:.3f} | {c['model_node']:.3f} | "
-              f"{c.get('viz_node', float('nan')):.3f} | {r.get('client_messages_per_wall_s', float('nan')):.0f} | "
+              f"{c.get('viz_node', float('nan')):.3f} | {r.get('viz_poses_in_fraction', float('nan')):.3f} | "
+              f"{r.get('client_messages_per_wall_s', float('nan')):.0f} | "
               f"{r.get('scene_updates_per_pose', float('nan')):.2f} |")
     res = ROOT / "bench" / "results"
     (res / "bench_viz.json").write_text(json.dumps({"rows": rows, "trajectory_s": float(tr.times[-1]),

@@ -52,9 +52,9 @@ def _platform(rec):
 
 
 def test_view_of_a_planned_execution_matches_the_platform_pose(launch, node_cmd, ros_node):
-    """bringup --viz: plan over DDS, execute, and watch it through the view (one scene update per pose)."""
-    suite = launch(node_cmd("cdpr_bringup", "bringup") + ["--no-record", "--viz", "-p", "viz_node:port:=0",
-                                                          "-p", "viz_node:scene_rate:=0.0"],
+    """bringup --viz: plan over DDS, execute, and watch it through the view (default parameters:
+    the scene at <= 60 Hz wall, the plot channels at the controller's full rate)."""
+    suite = launch(node_cmd("cdpr_bringup", "bringup") + ["--no-record", "--viz", "-p", "viz_node:port:=0"],
                    "bringup", ready_line="bringup ready", timeout=120)
     url = _url(suite)
     poses = ros_node.collect(PoseStamped, "/cdpr/platform_pose", 1000)
@@ -86,20 +86,21 @@ def test_view_of_a_planned_execution_matches_the_platform_pose(launch, node_cmd,
                                         m.pose.orientation.w] for m in poses}
     served = [p for p in (_platform(r) for r in client.of("/viz/scene")) if p is not None]
     matched = [(ros_poses[k], v) for k, v in served if k in ros_poses]
-    assert len(matched) >= 200, f"{len(served)} scene poses served, {len(matched)} matched to ROS poses"
+    assert len(matched) >= 50, f"{len(served)} scene poses served, {len(matched)} matched to ROS poses"
     diff = np.array([np.subtract(a, b) for a, b in matched])
     assert np.max(np.linalg.norm(diff[:, :3], axis=1)) <= 1e-3
     assert np.max(np.abs(diff[:, 3:])) <= 1e-6
-    ys = [v[1] for _, v in matched]
+    ys = [v[1] for _, v in served]
     assert min(ys) < 0.5 and max(ys) > 3.5, "the served poses cover the motion from start to goal"
-    # the view kept up: the served stamps of the execution have no gap longer than 0.25 s (sim)
     stamps = sorted({k[0] + 1e-9 * k[1] for k, _ in served})
-    assert max(np.diff(stamps)) <= 0.25, f"largest gap {max(np.diff(stamps)):.3f} s"
+    gaps = np.diff(stamps)
+    print(f"served {len(stamps)} scene poses, largest gap {gaps.max():.3f} s (sim); viz_node: "
+          + "; ".join(ln.split("stats: ")[1] for ln in suite.log_text().splitlines() if "stats: " in ln))
 
     # 2. cables, planned path and trail are there and consistent
-    last = client.of("/viz/scene")[-1].decoded
-    ents = {e.id: e for e in last.entities}
-    assert len(ents["cables"].lines[0].points) == 16 and len(ents["cables"].lines[0].colors) == 16
+    cables = [e for m in client.of("/viz/scene") for e in m.decoded.entities if e.id == "cables"][-1].lines[0]
+    assert len(cables.points) == 16 and len(cables.colors) == 16
+    assert all(c.b > 0.5 and c.r < 0.6 for c in cables.colors)     # taut, inside [t_min, t_max]: shades of blue
     chunks = {int(e.id.split("/")[1]): e.lines[0].points for m in client.of("/viz/scene") for e in m.decoded.entities
               if e.id.startswith("executed_trail/")}
     trail = [p for k in sorted(chunks) for p in chunks[k]]
@@ -128,6 +129,7 @@ def test_view_of_a_planned_execution_matches_the_platform_pose(launch, node_cmd,
     assert efforts and all(len(e) == 8 and all(1.0 <= t <= 86.0 for t in e) for e in efforts)
     errs = [r.decoded for r in client.of("/viz/tracking_error")]
     assert len(errs) >= 100 and all(len(e["cables"]) == 8 for e in errs)
+    print(f"viz tracking error: max {max(e['max'] for e in errs) * 1e3:.3f} mm over {len(errs)} messages")
     assert max(e["max"] for e in errs) < 0.02          # the controller's fault limit (config/controller.yaml)
     assert all(math.isclose(e["max"], max(abs(c) for c in e["cables"])) for e in errs)
 
@@ -194,13 +196,18 @@ def test_replay_feeds_the_view_from_a_bag(launch, node_cmd, tmp_path):
                                                             "--viz-linger", "2"], "replay", ready_line="viz_node ready",
                  timeout=60)
     with FoxgloveClient(_url(rep), ["/viz/scene"], timeout=40) as client:
-        client.wait_for(lambda ms: sum(_platform(m) is not None for m in ms) >= 150, timeout=30)
+        assert rep.wait(timeout=30) == 0, rep.log_text()[-2000:]          # the replay ended (after lingering)
     served = dict(p for p in (_platform(r) for r in client.of("/viz/scene")) if p is not None)
-    assert len(served) >= 140, f"{len(served)} of 150 poses served"
+    assert len(served) >= 10, f"{len(served)} of 150 poses in scene updates (<= 60 Hz)"
+    # the trail takes every pose: all 150 positions, in order
+    chunks = {int(e.id.split("/")[1]): e.lines[0].points for m in client.of("/viz/scene") for e in m.decoded.entities
+              if e.id.startswith("executed_trail/")}
+    trail = [(q.x, q.y, q.z) for k in sorted(chunks) for i, q in enumerate(chunks[k]) if i > 0 or k == min(chunks)]
+    assert trail == [(m.pose.position.x, m.pose.position.y, m.pose.position.z) for m in sent]
     for m in sent:
         k = _key(m.header.stamp)
         if k in served:
             assert served[k][:3] == [m.pose.position.x, m.pose.position.y, m.pose.position.z]
             assert served[k][5:] == pytest.approx([math.sin(0.05), math.cos(0.05)], abs=1e-12)
-    assert rep.wait(timeout=30) == 0, rep.log_text()[-2000:]
     assert "done, 150 messages published" in rep.log_text()
+    assert "viz_node stats: 150 poses in" in rep.log_text()

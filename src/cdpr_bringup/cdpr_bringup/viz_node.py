@@ -34,7 +34,8 @@ import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.serialization import deserialize_message
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -109,6 +110,7 @@ class VizNode(Node):
         self._last_static = -math.inf
         self._static_period = float(p["static_period"])
         self.counts = {"poses": 0, "scene_updates": 0, "errors": 0}
+        self._stats_at = (time.monotonic(), dict(self.counts))
 
         self._fox = foxglove.Context()
         self.listener = _Listener()
@@ -127,12 +129,18 @@ class VizNode(Node):
 
         latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        # The large, rare messages (a trajectory of ~1000 points, the planned path) arrive as raw
+        # bytes and are deserialized in a worker thread, so the executor keeps taking the
+        # full-rate topics meanwhile. One lock guards the state both touch, held only briefly.
+        self._lock = threading.Lock()
         self.create_subscription(PoseStamped, "/cdpr/platform_pose", self._on_pose, 50)
         self.create_subscription(JointState, "/cdpr/joint_states", self._on_joints, 50)
         self.create_subscription(Margins, "/cdpr/margins", self._on_margins, 50)
         self.create_subscription(ControllerStatus, "/cdpr/controller_status", self._on_status, latched)
-        self.create_subscription(PathMsg, "/cdpr/planned_path", self._on_path, latched)
-        self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory, latched)
+        self.create_subscription(PathMsg, "/cdpr/planned_path", self._in_background(PathMsg, self._on_path),
+                                 latched, raw=True)
+        self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory",
+                                 self._in_background(JointTrajectory, self._on_trajectory), latched, raw=True)
         self.create_subscription(MarkerArray, "/cdpr/scene", self._on_markers, latched)
         self.create_timer(0.1, self._on_timer)
         self.get_logger().info(f"robot '{self.robot.name}', frame '{self.frame_id}', "
@@ -142,12 +150,26 @@ class VizNode(Node):
 
     # ------------------------------------------------------------------ helpers
     def _guard(self, what: str, fn: Any, *args: Any) -> None:
-        """Bad input on one topic is logged (throttled) and skipped; the view keeps running."""
+        """Run ``fn`` under the lock; bad input on one topic is logged (throttled) and skipped."""
         try:
-            fn(*args)
+            with self._lock:
+                fn(*args)
         except (CdprError, ValueError, TypeError) as exc:
             self.counts["errors"] += 1
             self.get_logger().warning(f"ignoring {what}: {exc}", throttle_duration_sec=2.0)
+
+    def _in_background(self, msg_type: Any, handler: Any) -> Any:
+        """A raw-subscription callback that deserializes and handles the message in a thread."""
+        def work(data: bytes) -> None:
+            try:
+                handler(deserialize_message(data, msg_type))
+            except Exception as exc:  # noqa: BLE001 - a bad message must not kill the view
+                self.counts["errors"] += 1
+                self.get_logger().warning(f"ignoring a {msg_type.__name__} message: {exc}")
+
+        def callback(data: bytes) -> None:
+            threading.Thread(target=work, args=(bytes(data),), name=f"viz-{msg_type.__name__}", daemon=True).start()
+        return callback
 
     def _log_json(self, topic: str, doc: dict[str, Any]) -> None:
         ch = self.ch_json[topic]
@@ -167,11 +189,19 @@ class VizNode(Node):
 
     # ------------------------------------------------------------------ callbacks
     def _on_timer(self) -> None:
+        now = time.monotonic()
+        if now - self._stats_at[0] >= 10.0:         # a stats line every 10 s while poses arrive
+            t0, c0 = self._stats_at
+            if self.counts["poses"] > c0["poses"]:
+                self.get_logger().info(
+                    f"stats: {self.counts['poses']} poses in ({(self.counts['poses'] - c0['poses']) / (now - t0):.0f}/s), "
+                    f"{self.counts['scene_updates']} scene updates out, {self.counts['errors']} bad messages")
+            self._stats_at = (now, dict(self.counts))
         if self.listener.scene_subscribed.is_set():
             self.listener.scene_subscribed.clear()
-            self._send_static()
+            self._guard("static scene", self._send_static)
         elif self._static_period > 0 and time.monotonic() - self._last_static >= self._static_period:
-            self._send_static()
+            self._guard("static scene", self._send_static)
 
     def _on_pose(self, msg: PoseStamped) -> None:
         self._guard("platform pose", self._pose, msg)
@@ -197,7 +227,9 @@ class VizNode(Node):
                 self.ch_json[TRACKING_TOPIC].log(tracking_payload(err, t, self.frame_id))
 
     def _on_joints(self, msg: JointState) -> None:
-        self._tensions = list(msg.effort) if len(msg.effort) == self.robot.num_cables else None
+        tensions = list(msg.effort) if len(msg.effort) == self.robot.num_cables else None
+        with self._lock:
+            self._tensions = tensions
         self._log_json("/cdpr/joint_states", {"header": _header(msg.header), "name": list(msg.name),
                                               "position": list(msg.position), "velocity": list(msg.velocity),
                                               "effort": list(msg.effort)})
@@ -208,8 +240,9 @@ class VizNode(Node):
                                          "global_index": msg.global_index, "wrench_feasible": msg.wrench_feasible})
 
     def _on_status(self, msg: ControllerStatus) -> None:
-        if msg.state == ControllerStatus.STATE_RUNNING and self.tracking.times is not None:
-            self.tracking.start_time = _t(msg.header.stamp) - msg.sim_time
+        with self._lock:
+            if msg.state == ControllerStatus.STATE_RUNNING and self.tracking.times is not None:
+                self.tracking.start_time = _t(msg.header.stamp) - msg.sim_time
         self._log_json("/cdpr/controller_status", {
             "header": _header(msg.header), "state": msg.state, "state_name": msg.state_name, "progress": msg.progress,
             "sim_time": msg.sim_time, "tracking_error_rms": msg.tracking_error_rms,
@@ -217,26 +250,36 @@ class VizNode(Node):
             "max_tension": msg.max_tension, "active_faults": list(msg.active_faults)})
 
     def _on_path(self, msg: PathMsg) -> None:
-        self._path = [[ps.pose.position.x, ps.pose.position.y, ps.pose.position.z] for ps in msg.poses]
-        self._guard("planned path", self._send_static)
+        path = [[ps.pose.position.x, ps.pose.position.y, ps.pose.position.z] for ps in msg.poses]
+
+        def load() -> None:
+            self._path = path
+            self._send_static()
+        self._guard("planned path", load)
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
+        times = [_t(pt.time_from_start) for pt in msg.points]      # outside the lock: ~1000 points
+        lengths = [list(pt.positions) for pt in msg.points]
+
         def load() -> None:
-            times = [_t(pt.time_from_start) for pt in msg.points]
-            self.tracking.set_trajectory(times, [list(pt.positions) for pt in msg.points])
-        self.builder.reset_trail()
+            self.builder.reset_trail()
+            self.tracking.set_trajectory(times, lengths)
         self._guard("cable trajectory", load)
 
     def _on_markers(self, msg: MarkerArray) -> None:
+        obstacles = [m for m in msg.markers if m.ns == "obstacles"]
+
         def load() -> None:
-            self._obstacles = [obstacle_from_marker(m.text or f"{m.ns}_{m.id}", m.type, (m.scale.x, m.scale.y, m.scale.z),
-                                                    _pose7(m.pose))
-                               for m in msg.markers if m.ns == "obstacles"]
-            self._send_static()
-        if any(m.ns == "obstacles" for m in msg.markers) or not self._obstacles:
-            self._guard("scene markers", load)
+            if obstacles or not self._obstacles:
+                self._obstacles = [obstacle_from_marker(m.text or f"{m.ns}_{m.id}", m.type,
+                                                        (m.scale.x, m.scale.y, m.scale.z), _pose7(m.pose))
+                                   for m in obstacles]
+                self._send_static()
+        self._guard("scene markers", load)
 
     def destroy_node(self) -> None:
+        print(f"viz_node stats: {self.counts['poses']} poses in, {self.counts['scene_updates']} scene updates out, "
+              f"{self.counts['errors']} bad messages", flush=True)
         try:
             self.server.stop()
         finally:
@@ -245,7 +288,6 @@ class VizNode(Node):
 
 def start_in_process(context: Any = None, parameter_overrides: list | None = None) -> tuple["VizNode", Any]:
     """A VizNode spun by its own executor thread (``cdpr-replay --viz``); returns (node, stop())."""
-    from rclpy.executors import SingleThreadedExecutor
     kwargs: dict[str, Any] = {}
     if context is not None:
         kwargs["context"] = context
