@@ -128,7 +128,7 @@ def test_view_of_a_planned_execution_matches_the_platform_pose(launch, node_cmd,
     efforts = [r.decoded["effort"] for r in client.of("/cdpr/joint_states")]
     assert efforts and all(len(e) == 8 and all(1.0 <= t <= 86.0 for t in e) for e in efforts)
     errs = [r.decoded for r in client.of("/viz/tracking_error")]
-    assert len(errs) >= 100 and all(len(e["cables"]) == 8 for e in errs)
+    assert len(errs) >= 20 and all(len(e["cables"]) == 8 for e in errs)
     print(f"viz tracking error: max {max(e['max'] for e in errs) * 1e3:.3f} mm over {len(errs)} messages")
     assert max(e["max"] for e in errs) < 0.02          # the controller's fault limit (config/controller.yaml)
     assert all(math.isclose(e["max"], max(abs(c) for c in e["cables"])) for e in errs)

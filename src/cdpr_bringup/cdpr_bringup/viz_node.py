@@ -14,6 +14,7 @@ Serves      /viz/scene               foxglove.SceneUpdate (protobuf): frame, exi
             /cdpr/joint_states       JSON mirror of sensor_msgs/JointState (effort = tensions [N])
             /cdpr/controller_status  JSON mirror of cdpr_interfaces/ControllerStatus (main fields)
             /viz/tracking_error      JSON: planned − executed straight-line cable lengths [m]
+                                     (with each scene update)
 
 Parameters (config/viz.yaml): host (127.0.0.1), port (8765), robot_file, frame_id,
 scene_rate [Hz, wall] (default 60; 0 = one scene update per pose; the trail still takes every
@@ -210,18 +211,17 @@ class VizNode(Node):
         self.counts["poses"] += 1
         t = _t(msg.header.stamp)
         pose = _pose7(msg.pose)
-        want_scene = self.ch_scene.has_sinks()
-        if want_scene:
-            now = time.monotonic()
-            if now - self._last_scene >= self._min_interval:
-                self._last_scene = now
-                self.ch_scene.log(self._to_msg(self.builder.pose_update(pose, t, self._tensions)))
-                self.counts["scene_updates"] += 1
-            else:
-                self.builder.observe(pose, t)
+        now = time.monotonic()
+        if now - self._last_scene < self._min_interval:
+            self.builder.observe(pose, t)   # the trail takes every pose
+            return
+        self._last_scene = now
+        if self.ch_scene.has_sinks():
+            self.ch_scene.log(self._to_msg(self.builder.pose_update(pose, t, self._tensions)))
+            self.counts["scene_updates"] += 1
         else:
             self.builder.observe(pose, t)   # keep the trail for a client that connects later
-        if self.ch_json[TRACKING_TOPIC].has_sinks():
+        if self.ch_json[TRACKING_TOPIC].has_sinks():   # at the scene rate: one kinematics call per update
             err = self.tracking.error(pose, t)
             if err is not None:
                 self.ch_json[TRACKING_TOPIC].log(tracking_payload(err, t, self.frame_id))
