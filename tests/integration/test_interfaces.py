@@ -27,7 +27,7 @@ ENTRY_POINTS = {
     "cdpr_model": ["model_node", "workspace_map"],
     "cdpr_planner": ["planner_node"],
     "cdpr_controller_sim": ["controller_node"],
-    "cdpr_bringup": ["bringup", "recorder_node", "cdpr-replay", "cdpr-review", "demo"],
+    "cdpr_bringup": ["bringup", "recorder_node", "cdpr-replay", "cdpr-review", "demo", "viz_node"],
 }
 
 # A request exercising every kind of nested field: poses, a list of obstacles with each
