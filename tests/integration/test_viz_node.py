@@ -173,6 +173,9 @@ def test_bad_port_is_a_clear_error(launch, node_cmd):
     assert second.wait(timeout=60) == 2
     out = second.log_text()
     assert "error [VIZ_SERVER_FAILED]" in out and f"127.0.0.1:{port}" in out and "Traceback" not in out, out
+    third = launch(node_cmd("cdpr_bringup", "viz_node") + ["--ros-args", "-p", "port:=70000"], "viz3")
+    assert third.wait(timeout=60) == 2
+    assert "error [VIZ_SERVER_FAILED]" in third.log_text() and "Traceback" not in third.log_text(), third.log_text()
 
 
 def test_replay_feeds_the_view_from_a_bag(launch, node_cmd, tmp_path):

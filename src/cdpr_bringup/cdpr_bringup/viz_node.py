@@ -118,7 +118,7 @@ class VizNode(Node):
         try:
             self.server = foxglove.start_server(name="cdpr-afg viz_node", host=str(p["host"]), port=int(p["port"]),
                                                 context=self._fox, server_listener=self.listener)
-        except RuntimeError as exc:
+        except (RuntimeError, ValueError, OverflowError, TypeError) as exc:   # taken port, bad host or port number
             raise VizError(f"cannot serve on {p['host']}:{p['port']}: {exc}", code="VIZ_SERVER_FAILED") from None
         self.port = int(self.server.port)
         self.host = str(p["host"])
