@@ -45,7 +45,7 @@ from visualization_msgs.msg import MarkerArray
 
 from cdpr_interfaces.msg import ControllerStatus, Margins
 from cdpr_model.errors import CdprError
-from cdpr_model.robot import RobotModel
+from cdpr_model.robot_files import load_robot
 
 from .viz.scene import (JSON_CHANNELS, SCENE_TOPIC, SCHEMAS, TRACKING_TOPIC, ObstacleShape, SceneBuilder,
                         TrackingError, VizError, obstacle_from_marker, tracking_payload)
@@ -91,14 +91,13 @@ class VizNode(Node):
              for name, default, desc in (
                  ("host", "127.0.0.1", "address the Foxglove WebSocket server binds to (loopback by default)"),
                  ("port", 8765, "TCP port of the server (0 = any free port, printed in the ready line)"),
-                 ("robot_file", "", "robot YAML; empty = the paper's 8-cable robot"),
+                 ("robot_file", "", "robot: a config/robot name, a YAML file or caspr:...; empty = the paper's robot"),
                  ("frame_id", "cdpr_base", "frame of the scene entities"),
                  ("scene_rate", 60.0, "max scene updates per wall second; 0 = one per platform pose"),
                  ("static_period", 2.0, "frame, obstacles, planned path and whole trail are resent this often [s]"),
                  ("trail_max_points", 5000, "executed trail: most recent positions kept"),
                  ("trail_min_step", 0.002, "executed trail: spacing of its points [m]"))}
-        robot_file = str(p["robot_file"])
-        self.robot = RobotModel.from_yaml(robot_file) if robot_file else RobotModel.default()
+        self.robot = load_robot(str(p["robot_file"]))       # the same robot spec as the other nodes
         self.frame_id = str(p["frame_id"])
         rate = float(p["scene_rate"])
         self._min_interval = 1.0 / rate if rate > 0 else 0.0
