@@ -120,8 +120,9 @@ def test_view_of_a_planned_execution_matches_the_platform_pose(launch, node_cmd,
              if (d["header"]["stamp"]["sec"], d["header"]["stamp"]["nanosec"]) in ros_margins]
     assert len(pairs) >= 50
     for m, d in pairs:
-        assert (d["capacity"], d["capacity_raw"], d["dexterity"], d["global_index"], d["wrench_feasible"]) == \
-            (m.capacity, m.capacity_raw, m.dexterity, m.global_index, m.wrench_feasible)
+        assert (d["capacity"], d["capacity_raw"], d["dexterity"], d["global_index"], d["wrench_feasible"],
+                d["wrench_space"]) == (m.capacity, m.capacity_raw, m.dexterity, m.global_index, m.wrench_feasible,
+                                       m.wrench_space)
     assert all(d["wrench_feasible"] and 0 < d["dexterity"] <= 1 for d in served_m)
 
     # 4. tensions and the tracking error are plottable and plausible

@@ -236,7 +236,8 @@ class VizNode(Node):
     def _on_margins(self, msg: Margins) -> None:
         self._log_json("/cdpr/margins", {"header": _header(msg.header), "capacity": msg.capacity,
                                          "capacity_raw": msg.capacity_raw, "dexterity": msg.dexterity,
-                                         "global_index": msg.global_index, "wrench_feasible": msg.wrench_feasible})
+                                         "global_index": msg.global_index, "wrench_feasible": msg.wrench_feasible,
+                                         "wrench_space": msg.wrench_space})
 
     def _on_status(self, msg: ControllerStatus) -> None:
         with self._lock:

@@ -415,7 +415,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
     # (/cdpr/margins.capacity, /cdpr/joint_states.effort[0], ...) work live and on a bag
     "cdpr_interfaces/msg/Margins": _obj({"header": _HEADER, "capacity": _NUM, "capacity_raw": _NUM,
                                          "dexterity": _NUM, "global_index": _NUM,
-                                         "wrench_feasible": {"type": "boolean"}}),
+                                         "wrench_feasible": {"type": "boolean"}, "wrench_space": {"type": "string"}}),
     "sensor_msgs/msg/JointState": _obj({"header": _HEADER, "name": {"type": "array", "items": {"type": "string"}},
                                         "position": _NUMS, "velocity": _NUMS, "effort": _NUMS}),
     "cdpr_interfaces/msg/ControllerStatus": _obj({
