@@ -56,6 +56,7 @@ planner_node:
     optimize_probe_step: 0.1      # spacing of the optimizer's margin probes [m]
     optimize_max_iterations: 15   # SLSQP iterations
     optimize_capacity_margin: 0.02  # probes keep γC >= capacity_threshold + this
+    postprocess_time_limit: 10.0  # wall-clock budget [s] of post-processing + clearance statistics (POSTPROCESS_FAILED beyond)
     # --- time parameterization
     trajectory_rate: 100.0        # cable trajectory sampling rate [Hz]
     speed_scale: 0.95             # fraction of the cable speed limit used

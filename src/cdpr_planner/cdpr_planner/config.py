@@ -79,6 +79,7 @@ class PlannerConfig:
     optimize_probe_step: float = 0.1       # spacing of the optimizer's margin probes [m]
     optimize_max_iterations: int = 15      # SLSQP iterations
     optimize_capacity_margin: float = 0.02  # probes keep γC >= capacity_threshold + this
+    postprocess_time_limit: float = 10.0   # wall-clock budget of post-processing + clearance stats [s]
     # --- time parameterization
     trajectory_rate: float = 100.0         # sampling rate of the cable trajectory [Hz]
     speed_scale: float = 0.95              # fraction of each cable's max speed the timing may use
@@ -97,7 +98,7 @@ class PlannerConfig:
 
         for name in ("neighbor_radius", "goal_tolerance", "goal_angle_tolerance", "d_min",
                      "angle_weight", "min_step", "edge_resolution", "length_weight", "time_limit",
-                     "check_step", "output_step", "trajectory_rate", "optimize_probe_step",
+                     "check_step", "output_step", "trajectory_rate", "optimize_probe_step", "postprocess_time_limit",
                      "quaternion_tolerance", "tilt_tolerance"):
             positive(name)
         if not (0.0 < self.transition_ratio <= 1.0):

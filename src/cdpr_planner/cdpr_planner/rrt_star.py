@@ -55,6 +55,7 @@ from cdpr_model.rotations import tilt_of
 
 from .config import OBJECTIVES, PlannerConfig
 from .errors import PlanErrorCode
+from .guards import Budget, hold_if_still, path_clearances, timing_grid, timing_poses
 from .interfaces import (MotionValidator, Objective, SamplerFactory, StateValidator, as_motion_validator,
                          as_state_validator)
 from .objectives import make_objective
@@ -279,17 +280,18 @@ class AfgRrtStar:
         stats.raw_path_nodes = raw.shape[0]
         stats.raw_path_length = _path_length(raw)
         t1 = time.perf_counter()
+        budget = Budget(cfg.postprocess_time_limit, should_stop)   # guards.py: bounded answer time
         try:
-            smoothed = smooth_path(raw, vm, objective=obj, **self._smooth_kwargs())
+            smoothed = smooth_path(raw, budget.wrap(vm), objective=obj, **self._smooth_kwargs())
         except PostprocessError as exc:
             counters()
             stats.postprocess_time = time.perf_counter() - t1
             return fail(PlanErrorCode.POSTPROCESS_FAILED, f"post-processing failed: {exc}",
                         raw_path=raw, tree=snapshot)
         knots = raw[smoothed.knot_indices]
-        if cfg.optimize and obj.shapes_path:
+        if cfg.optimize and obj.shapes_path and not budget.expired():
             smoothed, knots = self._optimized(smoothed, knots, vm, obj, stats)
-        path = smoothed.poses
+        path = timing_grid(smoothed.poses, cfg.angle_weight)   # a tiny move: >= 3 timing poses
         margins = vm.margin_set(path)
         stats.postprocess_time = time.perf_counter() - t1
         stats.smoothed_path_nodes = int(smoothed.knot_indices.size)
@@ -300,18 +302,19 @@ class AfgRrtStar:
         stats.mean_dexterity, stats.min_dexterity = float(dexv.mean()), float(dexv.min())
         stats.mean_global_index = float((capv + dexv).mean())
         t2 = time.perf_counter()
-        trajectory = time_parameterize(self.robot, path, rate=cfg.trajectory_rate,
+        trajectory = time_parameterize(self.robot, timing_poses(path, cfg.angle_weight), rate=cfg.trajectory_rate,
                                        speed_scale=cfg.speed_scale, acceleration_scale=cfg.acceleration_scale,
                                        angle_weight=cfg.angle_weight)
+        trajectory = hold_if_still(trajectory, cfg.trajectory_rate)   # a zero move: a 2-sample hold
         stats.timing_time = time.perf_counter() - t2
         stats.trajectory_duration = trajectory.duration
-        self._clearance_stats(path, stats)
+        clearance_note = self._clearance_stats(path, stats, budget)
         counters()
         stats.total_time = time.perf_counter() - t_start
         return PlanResult(success=True, error_code=int(PlanErrorCode.SUCCESS),
                           message=(f"path found: {iterations} iterations, {raw.shape[0]} raw nodes, "
                                    f"{smoothed.knot_indices.size} knots, {stats.path_length:.3f} m, "
-                                   f"{trajectory.duration:.2f} s trajectory"),
+                                   f"{trajectory.duration:.2f} s trajectory{clearance_note}"),
                           raw_path=raw, smoothed_path=path, trajectory=trajectory, margins=margins,
                           stats=stats, knots=knots, tree=snapshot)
 
@@ -347,19 +350,15 @@ class AfgRrtStar:
             return checked, cand[checked.knot_indices]
         return smoothed, knots
 
-    def _clearance_stats(self, path: NDArray[np.float64], stats: PlannerStats, max_poses: int = 40) -> None:
-        """Minimum clearances along (a subsample of) the smoothed path, when the scene offers them."""
-        scene = self.scene
-        if scene is None or not hasattr(scene, "clearances"):
-            return
-        idx = np.unique(np.linspace(0, path.shape[0] - 1, min(max_poses, path.shape[0])).astype(int))
+    def _clearance_stats(self, path: NDArray[np.float64], stats: PlannerStats, budget: Budget) -> str:
+        """Minimum clearances over every pose of the smoothed path, when the scene offers them
+        (within the post-processing budget; a note for the message when it ran out)."""
         try:
-            cl = scene.clearances(path[idx])
+            mins, done = path_clearances(self.scene, path, budget)
         except Exception:   # statistics only; a scene without distance queries still plans
-            return
-        for name, attr in (("min_cable_obstacle_clearance", "cable_obstacle"),
-                           ("min_platform_obstacle_clearance", "platform_obstacle"),
-                           ("min_cable_cable_clearance", "cable_cable")):
-            vals = np.asarray(getattr(cl, attr, np.nan), dtype=np.float64)
-            if vals.size:
-                setattr(stats, name, float(np.min(vals)))
+            return ""
+        for name, value in mins.items():
+            setattr(stats, name, value)
+        if 0 < done < path.shape[0]:
+            return f" (clearance statistics over the first {done} of {path.shape[0]} poses: time budget)"
+        return ""
