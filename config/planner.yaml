@@ -10,6 +10,8 @@ planner_node:
     robot_file: ""                # "" = config/robot/icra2021_8cable.yaml; or a name of config/robot/ (cogiro, ipanema1, caroca, ...), a YAML path, caspr:<robot>_bodies.xml (docs/robot_model.md)
     progress_rate: 2.0            # /cdpr/plan_progress messages per second while planning [Hz]
     frame_id: cdpr_base
+    max_time_limit: 300.0         # a request time_limit is clamped to [0.001, this] [s]
+    max_extra_obstacles: 256      # a request with more extra_obstacles is refused (MALFORMED_REQUEST)
     # --- Table I
     neighbor_radius: 0.15         # D_N [m]: choose-parent and rewire radius (pose metric)
     goal_tolerance: 0.15          # ε [m]: goal region, platform-centre distance

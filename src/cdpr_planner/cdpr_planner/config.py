@@ -26,6 +26,7 @@ DIRECTION_MODES = ("paper", "sphere")
 #: Parameters of ``planner_node`` that are not planner settings (ignored by ``from_yaml``).
 NODE_ONLY_KEYS = frozenset({
     "scenario", "robot_file", "progress_rate", "frame_id", "use_sim_time", "max_queue",
+    "max_time_limit", "max_extra_obstacles",
 })
 
 

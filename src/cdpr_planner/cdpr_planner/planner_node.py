@@ -7,6 +7,15 @@ parameter services and the rest. Requests that arrive during a plan wait, in arr
 the service's request queue (reliable, KEEP_ALL history: none is dropped) and are taken up one
 by one. A waiting request holds no thread, so no burst of requests can starve the executor.
 
+Robustness (docs/interfaces.md lists every code with the input that produces it): every callback
+runs inside one boundary (:func:`_guarded`) that turns an exception into a logged error and, for
+the service, ``INTERNAL_ERROR``; the node keeps spinning. A request's ``time_limit`` is clamped to
+[``TIME_LIMIT_MIN``, ``max_time_limit``] and post-processing has its own budget
+(``postprocess_time_limit``), so an answer takes at most ``max_time_limit`` +
+``postprocess_time_limit`` + :data:`ANSWER_MARGIN`; more than ``max_extra_obstacles`` extra
+obstacles are refused (MALFORMED_REQUEST). Parameter changes are validated before they take
+effect (choices, ranges, cross-field rules, the scenario must load); ``robot_file`` is read-only.
+
 Shutdown (SIGINT / context shutdown): the running search stops at its next iteration (the
 planner's ``should_stop``), nothing is published any more, and ``main`` waits for that callback
 to return before destroying the node, so Ctrl-C during a plan exits promptly with code 0.
@@ -38,7 +47,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Pose, PoseStamped
@@ -53,7 +62,7 @@ from cdpr_model import RobotModel
 from cdpr_model.errors import CdprError
 from cdpr_model.scene import Scene
 
-from .config import PlannerConfig
+from .config import NODE_ONLY_KEYS, OBJECTIVES, PlannerConfig
 from .errors import PlanErrorCode
 from .rrt_star import AfgRrtStar
 
@@ -65,6 +74,14 @@ EXECUTOR_THREADS = 4
 #: stops within one iteration (milliseconds); an anytime plan that already has a solution still
 #: post-processes and times it (≈ 0.1–0.3 s) before returning.
 SHUTDOWN_TIMEOUT = 5.0
+
+#: Shortest request time limit [s] (a request below it is raised to it).
+TIME_LIMIT_MIN = 1e-3
+
+#: What an answer may take beyond ``time_limit`` + ``postprocess_time_limit`` [s]: request parsing,
+#: scene with the extra obstacles, one validity call past the budget, time parameterization and
+#: the response message (measured ≲ 0.5 s on the default scenario on 2 loaded cores).
+ANSWER_MARGIN = 2.0
 
 #: Descriptions and ranges of the planner parameters (name -> (description, range or None)).
 _PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
@@ -103,8 +120,45 @@ _PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
     "lazy_motion_checks": ("true: motion-check new tree edges in batches and a goal path before accepting it (a failing edge prunes its subtree); false: one by one at insertion", None),
     "motion_check_batch": ("lazy mode: pending edges per batched motion check", (1, 100000)),
     "shortcut": ("post-processing: shortcut the raw path", None),
+    "postprocess_time_limit": ("wall-clock budget of post-processing and clearance statistics [s]", (1e-3, 3600.0)),
     "spline": ("post-processing: fit a spline through the kept nodes", None),
 }
+
+
+def _guarded(what: str, on_error: Any = None):
+    """The one exception boundary of the node's callbacks: an exception becomes a logged error
+    (with its traceback at debug level) and ``on_error(exc, *args)`` decides the return value
+    (None: return None); the executor never sees it, so the node keeps spinning."""
+    import functools
+    import traceback
+
+    def wrap(fn):
+        @functools.wraps(fn)
+        def call(self, *args):
+            try:
+                return fn(self, *args)
+            except Exception as exc:  # noqa: BLE001 - the boundary
+                try:
+                    self.get_logger().error(f"{what}: {type(exc).__name__}: {exc}")
+                    self.get_logger().debug(traceback.format_exc())
+                except Exception:  # noqa: BLE001 - logging after shutdown
+                    pass
+                return on_error(self, exc, *args) if on_error is not None else None
+        return call
+    return wrap
+
+
+def _plan_error(node: "PlannerNode", exc: Exception, request: Any, response: Any) -> Any:
+    """The service's answer when the boundary caught an exception: a fresh response (the one in
+    progress may be half filled) with INTERNAL_ERROR and the exception's text."""
+    fresh = PlanPath.Response()
+    fresh.error_code = int(PlanErrorCode.INTERNAL_ERROR)
+    fresh.message = f"internal error: {type(exc).__name__}: {exc}"
+    return fresh
+
+
+def _refuse(node: "PlannerNode", exc: Exception, params: Any) -> SetParametersResult:
+    return SetParametersResult(successful=False, reason=f"internal error while validating: {exc}")
 
 
 def _pose_array(msg: Pose) -> np.ndarray:
@@ -173,6 +227,8 @@ class PlannerNode(Node):
         # the parameter stops the node at start (main() exits with code 2 and the message)
         # instead of failing every goal-only request later
         self._scene(self.get_parameter("scenario").value)
+        self._check_start_config()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info("planner_node ready")
         print("planner_node ready", flush=True)
 
@@ -182,7 +238,14 @@ class PlannerNode(Node):
         self.declare_parameter("scenario", "icra2021", ParameterDescriptor(
             description="default scenario name (config/scenarios/<name>.yaml)"))
         self.declare_parameter("robot_file", "", ParameterDescriptor(
-            description="robot description YAML; empty = config/robot/icra2021_8cable.yaml"))
+            description="robot description YAML; empty = config/robot/icra2021_8cable.yaml (read at start)",
+            read_only=True))
+        self.declare_parameter("max_time_limit", 300.0, ParameterDescriptor(
+            description="a request's time_limit is clamped to [0.001, max_time_limit] [s]",
+            floating_point_range=[FloatingPointRange(from_value=TIME_LIMIT_MIN, to_value=3600.0, step=0.0)]))
+        self.declare_parameter("max_extra_obstacles", 256, ParameterDescriptor(
+            description="requests with more extra_obstacles are refused (MALFORMED_REQUEST)",
+            integer_range=[IntegerRange(from_value=0, to_value=100000, step=0)]))
         self.declare_parameter("progress_rate", 2.0, ParameterDescriptor(
             description="plan_progress messages per second while planning [Hz]",
             floating_point_range=[FloatingPointRange(from_value=0.1, to_value=100.0, step=0.0)]))
@@ -200,6 +263,51 @@ class PlannerNode(Node):
     def _config(self) -> PlannerConfig:
         params = {f.name: self.get_parameter(f.name).value for f in fields(PlannerConfig)}
         return PlannerConfig.from_mapping(params, source="planner_node parameters")
+
+    def _check_start_config(self) -> None:
+        """Stop at start (main: exit 2) on a parameter file whose planner settings are invalid."""
+        params = {f.name: self.get_parameter(f.name).value for f in fields(PlannerConfig)}
+        why = self._config_problem(params)
+        if why:
+            raise CdprError(f"planner_node parameters: {why}")
+
+    @staticmethod
+    def _config_problem(params: dict[str, Any]) -> str:
+        """Why ``params`` (planner settings) are not a valid configuration, or ""."""
+        try:
+            PlannerConfig.from_mapping(params, source="planner_node parameters")
+        except CdprError as exc:
+            return str(exc)
+        if params.get("objective") not in OBJECTIVES:
+            return f"'objective' must be one of {OBJECTIVES}, got {params.get('objective')!r}"
+        return ""
+
+    @_guarded("parameter validation", _refuse)
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        """Validate a parameter change as a whole before it takes effect: the planner settings
+        must form a valid :class:`PlannerConfig` (choices, ranges, cross-field rules) with a known
+        objective, a new ``scenario`` must load, ``frame_id`` must not be empty."""
+        new = {p.name: p.value for p in params}
+        planner_keys = {f.name for f in fields(PlannerConfig)}
+        if planner_keys & new.keys():
+            merged = {k: new.get(k, self.get_parameter(k).value) for k in planner_keys}
+            why = self._config_problem(merged)
+            if why:
+                return SetParametersResult(successful=False, reason=why)
+        if "scenario" in new:
+            name = new["scenario"]
+            if not isinstance(name, str) or not name:
+                return SetParametersResult(successful=False, reason="'scenario' must be a non-empty string")
+            try:
+                self._scene(name)
+            except CdprError as exc:
+                return SetParametersResult(successful=False, reason=f"scenario {name!r} does not load: {exc}")
+        if "frame_id" in new and not (isinstance(new["frame_id"], str) and new["frame_id"]):
+            return SetParametersResult(successful=False, reason="'frame_id' must be a non-empty string")
+        unknown = [k for k in new if k not in planner_keys and k not in NODE_ONLY_KEYS]
+        if unknown:
+            self.get_logger().debug(f"parameters without planner meaning set: {unknown}")
+        return SetParametersResult(successful=True)
 
     def _load_robot(self) -> RobotModel:
         from cdpr_model.robot_files import load_robot
@@ -240,6 +348,7 @@ class PlannerNode(Node):
                 raise
 
     # ------------------------------------------------------------------ service
+    @_guarded("plan request", _plan_error)
     def _on_plan(self, request: PlanPath.Request, response: PlanPath.Response) -> PlanPath.Response:
         if self.stopping():
             response.error_code = int(PlanErrorCode.INTERNAL_ERROR)
@@ -283,6 +392,12 @@ class PlannerNode(Node):
             res.error_code = int(PlanErrorCode.UNKNOWN_SCENARIO)
             res.message = str(exc)
             return
+        cap = int(self.get_parameter("max_extra_obstacles").value)
+        if len(req.extra_obstacles) > cap:
+            res.error_code = int(PlanErrorCode.MALFORMED_REQUEST)
+            res.message = (f"{len(req.extra_obstacles)} extra obstacles: at most {cap} per request "
+                           "(parameter max_extra_obstacles)")
+            return
         if req.extra_obstacles:
             try:
                 scene = scene.with_obstacles([self._obstacle(o, i) for i, o in enumerate(req.extra_obstacles)])
@@ -297,6 +412,9 @@ class PlannerNode(Node):
         if _unset(goal):
             goal = np.asarray(scene.goal, dtype=np.float64)
         query.update(scenario_used=name, start_used=_finite_list(start), goal_used=_finite_list(goal))
+        time_limit, clamp_note = self._time_limit(float(req.time_limit))
+        if clamp_note:
+            query["time_limit_used"] = time_limit
         cfg = self._config()
         planner = AfgRrtStar(self.robot, scene, cfg,
                              margin_function=functools.partial(self.robot.margins, wrench_space=cfg.wrench_space))
@@ -310,13 +428,29 @@ class PlannerNode(Node):
                 doc = {"request": number, **{k: (_finite(v) if isinstance(v, float) else v) for k, v in info.items()}}
                 self._publish(self.pub_progress, String(data=json.dumps(doc)))
 
-        result = planner.plan(start, goal, seed=int(req.seed) or None, time_limit=float(req.time_limit) or None,
+        result = planner.plan(start, goal, seed=int(req.seed) or None, time_limit=time_limit,
                               objective=req.objective or None, anytime=bool(req.anytime), progress=progress,
                               should_stop=self.stopping)
         self._fill(res, result)
+        if clamp_note:
+            res.message += clamp_note
         if result.success:
             self._publish(self.pub_path, res.smoothed_path)
             self._publish(self.pub_traj, res.trajectory)
+
+    def _time_limit(self, requested: float) -> tuple[float | None, str]:
+        """(time limit to plan with, note for the message). 0 = the node's parameter; a finite
+        positive request is clamped to [TIME_LIMIT_MIN, max_time_limit]; NaN, inf and negative
+        values go to the core unchanged, which answers MALFORMED_REQUEST."""
+        if requested == 0.0:
+            return None, ""
+        if not (math.isfinite(requested) and requested > 0):
+            return requested, ""
+        hi = float(self.get_parameter("max_time_limit").value)
+        used = min(max(requested, TIME_LIMIT_MIN), hi)
+        if used != requested:
+            return used, f" (time_limit {requested:g} s clamped to {used:g} s: range [{TIME_LIMIT_MIN:g}, {hi:g}])"
+        return used, ""
 
     @staticmethod
     def _obstacle(msg, index: int) -> dict:
