@@ -10,6 +10,13 @@ order, the recorder last so the bag holds everything; each gets SIGINT, then SIG
 SIGKILL after grace periods, to its whole process group (no orphans). A recorder that had to be
 killed leaves a bag that is repaired with :func:`cdpr_bringup.bagdir.reindex`.
 
+Children die with their parent: each node is started with ``PR_SET_PDEATHSIG = SIGTERM``
+(Linux ``prctl``, set in the child between fork and exec), so when bringup itself is killed —
+even by SIGKILL, which runs none of the clean-up above — the kernel sends every node SIGTERM,
+which the nodes treat like Ctrl-C (the recorder closes its bag). The signal is tied to the
+thread that started the child: start the suite from a thread that outlives it (bringup and demo
+use the main thread).
+
 This module does not import ROS.
 
 ``bringup [--record NAME | --no-record] [--no-controller] [--runs-dir DIR] [-p node:param:=value ...]``
@@ -18,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import ctypes
 import os
 import signal
 import subprocess
@@ -42,6 +50,27 @@ NODES: dict[str, tuple[str, str, str, str]] = {
 START_ORDER = ["recorder_node", "model_node", "planner_node", "controller_node"]
 PARAM_FILES = {"recorder_node": "recorder.yaml", "model_node": "model.yaml", "planner_node": "planner.yaml",
                "controller_node": "controller.yaml"}
+
+
+_PR_SET_PDEATHSIG = 1
+try:
+    # PyDLL: the call keeps the GIL, so nothing else runs in the child between fork and exec
+    _PRCTL = ctypes.PyDLL(None).prctl
+    _PRCTL.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong]
+    _PRCTL.restype = ctypes.c_int
+except (OSError, AttributeError):  # pragma: no cover - not Linux/glibc: no parent-death signal
+    _PRCTL = None
+
+
+def _die_with_parent(parent_pid: int, sig: int = signal.SIGTERM) -> Callable[[], None]:
+    """A ``preexec_fn``: ask the kernel to send ``sig`` to the child when its parent dies; if the
+    parent already died between fork and here (the child was re-parented), exit at once."""
+    def preexec() -> None:
+        if _PRCTL is not None:
+            _PRCTL(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+    return preexec
 
 
 class BringupError(CdprError):
@@ -106,7 +135,8 @@ class ManagedProcess:
         env.setdefault("PYTHONUNBUFFERED", "1")
         self.started_at = time.monotonic()
         self.proc = subprocess.Popen(spec.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     env=env, start_new_session=True, text=True, bufsize=1)
+                                     env=env, start_new_session=True, text=True, bufsize=1,
+                                     preexec_fn=_die_with_parent(os.getpid()))
         self._reader = threading.Thread(target=self._read, name=f"out-{spec.name}", daemon=True)
         self._reader.start()
 

@@ -163,3 +163,43 @@ def test_commands_and_arguments(tmp_path, monkeypatch):
         parse_params(["nobody:x:=1"])
     with pytest.raises(BringupError):
         parse_params(["model_node:x=1"])
+
+
+PARENT = textwrap.dedent("""
+    import sys
+    sys.path[:0] = {paths!r}
+    from cdpr_bringup.bringup import ProcessSpec, Suite
+    specs = [ProcessSpec(n, [sys.executable, {fake!r}, n, 'normal', {log!r}], n + ' ready', 10.0) for n in ('a', 'b')]
+    suite = Suite(specs, echo=None, progress=lambda s: None)
+    suite.start()
+    print(' '.join(str(p.pid) for p in suite.procs.values()), flush=True)
+    import time
+    time.sleep(600)
+""")
+
+
+def test_children_die_with_a_sigkilled_parent(tmp_path):
+    """On main `kill -9` of bringup left every node running (own sessions, nobody watching):
+    now the kernel sends each child SIGTERM when its parent dies (PR_SET_PDEATHSIG)."""
+    import subprocess
+    repo = Path(__file__).resolve().parents[3]
+    script = tmp_path / "fake.py"
+    script.write_text(FAKE)
+    paths = [str(repo / "src" / "cdpr_model"), str(repo / "src" / "cdpr_bringup")]
+    parent = subprocess.Popen([sys.executable, "-c", PARENT.format(paths=paths, fake=str(script),
+                                                                   log=str(tmp_path / "log.txt"))],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        pids = [int(p) for p in parent.stdout.readline().split()]
+        assert len(pids) == 2 and all(alive(p) for p in pids)
+    finally:
+        parent.kill()
+        parent.wait(timeout=10)
+    deadline = time.monotonic() + 5.0
+    while any(alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    survivors = [p for p in pids if alive(p)]
+    for p in survivors:            # never leave them behind, even when the test fails
+        os.killpg(p, signal.SIGKILL)
+    assert not survivors
+    assert sorted(events(tmp_path)) == [("a", "SIGTERM"), ("b", "SIGTERM")]   # a clean stop, not a kill
