@@ -11,4 +11,6 @@ recorder_node:
     subscription_depth: 200       # keep-last depth of the recorder's subscriptions
     chunk_size: 262144            # close an MCAP chunk above this size [bytes]
     chunk_interval: 0.5           # ... or after this long [s]: bounds what a SIGKILL can lose
+    expected_topics: [""]         # print "recorder_node subscribed to every expected topic" once all have a
+                                  # matched publisher (bringup/demo pass the suite's topics; "" = none)
     compression: "none"           # none | lz4 (ros2 bag reads both)

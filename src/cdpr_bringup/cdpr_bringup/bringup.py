@@ -48,6 +48,16 @@ NODES: dict[str, tuple[str, str, str, str]] = {
                         "controller_node ready"),
 }
 START_ORDER = ["recorder_node", "model_node", "planner_node", "controller_node"]
+#: Topics each node publishes (what a recording of the suite must hold; cdpr_bringup.review's
+#: EXPECTED_TOPICS is their union). The recorder is told those of the nodes started.
+NODE_TOPICS: dict[str, tuple[str, ...]] = {
+    "model_node": ("/cdpr/cable_lengths", "/cdpr/margins", "/cdpr/scene"),
+    "planner_node": ("/cdpr/planned_path", "/cdpr/cable_trajectory", "/cdpr/plan_events"),
+    "controller_node": ("/cdpr/joint_states", "/cdpr/platform_pose", "/cdpr/controller_status", "/diagnostics",
+                        "/clock"),
+}
+#: Printed once by recorder_node when every expected topic has a matched publisher.
+ALL_SUBSCRIBED = "recorder_node subscribed to every expected topic"
 PARAM_FILES = {"recorder_node": "recorder.yaml", "model_node": "model.yaml", "planner_node": "planner.yaml",
                "controller_node": "controller.yaml"}
 
@@ -169,6 +179,23 @@ class ManagedProcess:
         except ProcessLookupError:
             pass
 
+    def wait_for_line(self, text: str, timeout: float) -> bool:
+        """True once a line containing ``text`` was printed, False after ``timeout`` [s] or if
+        the process exited without printing it."""
+        deadline = time.monotonic() + timeout
+        seen = 0
+        while True:
+            n = len(self.lines)
+            if any(text in line for line in self.lines[seen:n]):
+                return True
+            seen = n
+            if not self.alive():
+                self._reader.join(timeout=0.5)      # the last lines of a process that exited
+                return any(text in line for line in self.lines)
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.05)
+
     def stop(self, grace_int: float = 8.0, grace_term: float = 3.0) -> tuple[int | None, str]:
         """SIGINT → SIGTERM → SIGKILL to the process group; returns (exit code, last signal used)."""
         how = "exited"
@@ -254,6 +281,17 @@ class Suite:
                 self.progress(f"bringup: {name} had exited (exit code {code})")
         return self.stop_results
 
+    def wait_recorder_subscribed(self, timeout: float = 30.0) -> None:
+        """Wait until the recorder (if started) reports every expected topic subscribed with a
+        matched publisher; raises :class:`BringupError` with its last output otherwise."""
+        rec = self.procs.get("recorder_node")
+        if rec is None:
+            return
+        if not rec.wait_for_line(ALL_SUBSCRIBED, timeout):
+            raise BringupError(f"recorder_node did not subscribe to every expected topic within {timeout:.0f} s; "
+                               "last output:\n" + "\n".join(rec.tail))
+        self.progress("bringup: recorder subscribed to every expected topic")
+
     def output(self, name: str) -> list[str]:
         return list(self.procs[name].lines) if name in self.procs else []
 
@@ -287,7 +325,9 @@ def suite_specs(*, record: str | None, runs_dir: Path, controller: bool = True,
     for n in names:
         p = params.get(n, {})
         if n == "recorder_node":
-            p = {"bag_name": record, "output_dir": str(runs_dir), **p}
+            expected = [t for m in names for t in NODE_TOPICS.get(m, ())]
+            p = {"bag_name": record, "output_dir": str(runs_dir),
+                 "expected_topics": "[" + ", ".join(f"'{t}'" for t in expected) + "]", **p}
         specs.append(ProcessSpec(n, node_command(n, python) + ros_args(n, cfg, p), NODES[n][3], ready_timeout))
     return specs
 
@@ -354,6 +394,8 @@ def main(argv: list[str] | None = None) -> int:
     rc = 0
     try:
         suite.start()
+        if record:
+            suite.wait_recorder_subscribed()
         print("bringup ready" + (f"; recording to {runs_dir / record}" if record else ""), flush=True)
         while not stop.wait(0.2):
             dead = suite.dead()

@@ -3,6 +3,7 @@
 1. starts recorder, model, planner and controller (``bringup``) recording to
    ``runs/demo_<timestamp>/``, on a private ``ROS_DOMAIN_ID`` unless one other than 0 is set
    (or ``--domain-id`` is given) and with discovery limited to this host;
+   and waits until the recorder reports every topic of the suite subscribed (matched publishers);
 2. calls ``/cdpr/plan_path`` for the default scenario with only the goal set;
 3. waits for the controller (run as fast as possible, ``real_time_factor:=0``) to report
    SUCCEEDED or FAULTED on ``/cdpr/controller_status``;
@@ -71,6 +72,7 @@ def run_demo(args: argparse.Namespace, say: Progress) -> int:
     try:
         say(f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, recording to {bag}")
         suite.start()
+        suite.wait_recorder_subscribed()     # planning starts only once the bag will hold all of it
         say("suite ready")
         from cdpr_interfaces.msg import ControllerStatus
         from cdpr_interfaces.srv import PlanPath

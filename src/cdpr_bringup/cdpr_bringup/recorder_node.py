@@ -6,6 +6,10 @@ publishers (reliable / transient-local when every publisher offers it, so latche
 ``/cdpr/cable_trajectory`` and ``/cdpr/plan_events`` are received even if published before the
 recorder subscribed). The bag is ``<output_dir>/<bag_name>/`` (see :mod:`cdpr_bringup.bagdir`).
 
+``expected_topics`` (parameter): once each of them has a subscription with at least one matched
+publisher, the recorder prints :data:`ALL_SUBSCRIBED` (once) — ``demo`` and ``bringup --record``
+wait for that line before anything is planned, so the bag holds the run from its start.
+
 SIGINT / SIGTERM close the bag (last chunk, indexes, summary, final ``metadata.yaml``). Prints
 ``recorder_node ready`` and ``recorder_node bag: <path>`` on stdout when recording.
 """
@@ -26,6 +30,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProf
 from rclpy.signals import SignalHandlerOptions
 
 from .bagdir import BagWriter, duration_from_ns, qos_profile
+from .bringup import ALL_SUBSCRIBED
 
 _HISTORY = {HistoryPolicy.KEEP_LAST: "keep_last", HistoryPolicy.KEEP_ALL: "keep_all",
             HistoryPolicy.SYSTEM_DEFAULT: "system_default"}
@@ -92,6 +97,8 @@ class RecorderNode(Node):
         self.declare_parameter("chunk_size", 262144, _desc("MCAP chunk size limit [bytes]"))
         self.declare_parameter("chunk_interval", 0.5, _desc("close a chunk at the latest after this [s]"))
         self.declare_parameter("compression", "none", _desc("MCAP chunk compression: none | lz4"))
+        self.declare_parameter("expected_topics", [""], _desc(
+            f"print '{ALL_SUBSCRIBED}' once each of these has a matched publisher ('' = none)"))
 
         name = self.get_parameter("bag_name").value or datetime.now().strftime("run_%Y%m%d_%H%M%S")
         out = Path(self.get_parameter("output_dir").value or default_output_dir())
@@ -105,6 +112,8 @@ class RecorderNode(Node):
                              custom_data={"recorder": "cdpr_bringup.recorder_node"})
         self._subs: dict[str, Any] = {}
         self._skipped: set[str] = set()
+        self.expected = [t for t in self.get_parameter("expected_topics").value if t]
+        self.all_subscribed = False
         self.discover()
         self.create_timer(float(self.get_parameter("discovery_period").value), self.discover)
         self.create_timer(0.1, self.bag.tick)
@@ -140,6 +149,20 @@ class RecorderNode(Node):
             self.get_logger().info(
                 f"recording {topic} [{msgtype}] reliability={qos.reliability.name.lower()} "
                 f"durability={qos.durability.name.lower()}")
+
+        self._check_expected()
+
+    def missing_expected(self) -> list[str]:
+        """Expected topics without a subscription that has a matched publisher yet."""
+        return [t for t in self.expected if t not in self._subs or self._subs[t].get_publisher_count() == 0]
+
+    def _check_expected(self) -> None:
+        if self.all_subscribed or not self.expected:
+            return
+        if not self.missing_expected():
+            self.all_subscribed = True
+            print(f"{ALL_SUBSCRIBED} ({len(self.expected)} topics)", flush=True)
+            self.get_logger().info(f"every expected topic is subscribed: {', '.join(self.expected)}")
 
     def _skip(self, topic: str, why: str) -> None:
         self._skipped.add(topic)

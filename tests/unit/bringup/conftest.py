@@ -103,18 +103,25 @@ TRAJ_POINTS = 51
 
 
 def write_run(ts, bag: Path, topics: set[str] | None = None, finalize: bool = True,
-              cable_lengths: bool = False) -> dict[str, Any]:
+              cable_lengths: bool = False, drop=None) -> dict[str, Any]:
     """Write a synthetic successful run; ``topics`` limits which topics are written;
-    ``cable_lengths`` adds the model node's ``/cdpr/cable_lengths`` (desired + GEO_OFFSETS)."""
+    ``cable_lengths`` adds the model node's ``/cdpr/cable_lengths`` (desired + GEO_OFFSETS);
+    ``drop(topic, t)`` True leaves out that message of the execution (trajectory time t [s]),
+    as a recorder that subscribed late or lost messages would."""
     def want(t: str) -> bool:
         return topics is None or t in topics
+
+    exec_t = [None]
+
+    def dropped(topic: str) -> bool:
+        return drop is not None and exec_t[0] is not None and drop(topic, exec_t[0])
 
     info: dict[str, Any] = {}
     w = BagWriter(bag, chunk_size=16 * 1024, chunk_interval=100.0)
     now = [BASE_NS]
 
     def put(topic: str, msgtype: str, msg, latched: bool = False, dt_ns: int = 1_000_000):
-        if not want(topic):
+        if not want(topic) or dropped(topic):
             return
         if not w.has_topic(topic):
             w.add_topic(topic, msgtype, offered_qos=[qos_profile(durability="transient_local" if latched else "volatile")])
@@ -153,6 +160,7 @@ def write_run(ts, bag: Path, topics: set[str] | None = None, finalize: bool = Tr
     low_effort_at = 123
     for i in range(501):
         t = i * 0.01
+        exec_t[0] = t
         simt = SIM_T0 + t
         put("/clock", "rosgraph_msgs/msg/Clock", make(ts, "rosgraph_msgs/msg/Clock", clock=stamp(ts, simt)))
         effort = np.array([20.0 + k + 10.0 * t / DURATION for k in range(M)])
@@ -177,6 +185,7 @@ def write_run(ts, bag: Path, topics: set[str] | None = None, finalize: bool = Tr
                      dexterity=0.1, global_index=cap + 0.1, wrench_feasible=True))
             put("/cdpr/controller_status", CS, make(ts, CS, header=header(ts, simt), state=1, state_name="RUNNING",
                                                     progress=t / DURATION, sim_time=t))
+    exec_t[0] = None
     put("/cdpr/controller_status", CS, make(
         ts, CS, header=header(ts, SIM_T0 + DURATION + 0.5), state=2, state_name="SUCCEEDED", progress=1.0,
         sim_time=DURATION + 0.5, tracking_error_rms=0.0049, tracking_error_max=0.0081, min_tension=0.5,
@@ -210,8 +219,8 @@ class _Synthetic:
         self.ts = ts
 
     def write_run(self, bag: Path, topics: set[str] | None = None, finalize: bool = True,
-                  cable_lengths: bool = False) -> dict[str, Any]:
-        return write_run(self.ts, bag, topics, finalize, cable_lengths)
+                  cable_lengths: bool = False, drop=None) -> dict[str, Any]:
+        return write_run(self.ts, bag, topics, finalize, cable_lengths, drop)
 
 
 @pytest.fixture

@@ -203,3 +203,38 @@ def test_children_die_with_a_sigkilled_parent(tmp_path):
         os.killpg(p, signal.SIGKILL)
     assert not survivors
     assert sorted(events(tmp_path)) == [("a", "SIGTERM"), ("b", "SIGTERM")]   # a clean stop, not a kill
+
+
+def test_recorder_is_told_the_topics_of_the_nodes_started(tmp_path):
+    """The recorder's expected_topics are exactly the topics of the nodes bringup starts, and
+    their union over the whole suite is what cdpr-review expects in a bag."""
+    from cdpr_bringup.bringup import NODE_TOPICS
+    from cdpr_bringup.review import EXPECTED_TOPICS
+    assert {t for ts in NODE_TOPICS.values() for t in ts} == set(EXPECTED_TOPICS)
+
+    def expected(specs):
+        rec = next(s for s in specs if s.name == "recorder_node")
+        arg = next(a for a in rec.argv if a.startswith("expected_topics:="))
+        import yaml
+        return set(yaml.safe_load(arg.split(":=", 1)[1]))
+    full = suite_specs(record="r", runs_dir=tmp_path, cfg_dir=tmp_path)
+    assert expected(full) == set(EXPECTED_TOPICS)
+    no_ctrl = suite_specs(record="r", runs_dir=tmp_path, cfg_dir=tmp_path, controller=False)
+    assert expected(no_ctrl) == set(EXPECTED_TOPICS) - set(NODE_TOPICS["controller_node"])
+
+
+def test_wait_for_a_line_after_ready(tmp_path):
+    script = tmp_path / "late.py"
+    script.write_text("import time\nprint('x ready', flush=True)\ntime.sleep(0.3)\n"
+                      "print('all subscribed', flush=True)\ntime.sleep(30)\n")
+    suite = Suite([ProcessSpec("x", [sys.executable, str(script)], "x ready", 10.0)], echo=None,
+                  progress=lambda s: None)
+    suite.start()
+    try:
+        p = suite.procs["x"]
+        assert not p.wait_for_line("never", 0.2)
+        t0 = time.monotonic()
+        assert p.wait_for_line("all subscribed", 10.0)
+        assert time.monotonic() - t0 < 5.0
+    finally:
+        suite.stop()

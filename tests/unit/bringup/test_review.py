@@ -275,3 +275,42 @@ def test_cable_length_error_on_trajectory_time(synthetic, tmp_path):
     np.testing.assert_allclose(tr["encoder_mean_offset_m"], synthetic.OFFSETS, rtol=1e-6)
     assert "/cdpr/cable_lengths" not in s["bag"]["missing_topics"]
     assert sorted(s["plots"]) == ["cable_lengths.png", "margins.png", "scene_3d.png", "tensions.png"]
+
+
+def test_whole_recording_is_complete(synthetic, tmp_path):
+    bag = tmp_path / "whole"
+    synthetic.write_run(bag)
+    rec = rv.review(bag, plots=False)["recording"]
+    assert rec["complete"] and rec["problems"] == []
+    assert rec["executed_start_offset_m"] == pytest.approx(0.0, abs=1e-12)
+    assert rec["largest_pose_gap_s"] == pytest.approx(0.1, abs=1e-6)          # 10 Hz sim
+    assert rec["largest_joint_state_gap_s"] == pytest.approx(0.01, abs=1e-6)  # 100 Hz sim
+
+
+def test_recording_that_misses_the_start_is_flagged(synthetic, tmp_path, capsys):
+    """Issue 10 item 4: the recorder subscribed 2 s (sim) into execution: the first executed
+    pose is 3.2 m x 2/5 = 1.28 m along the path, and the run must not count as a success."""
+    bag = tmp_path / "late"
+    late = {"/cdpr/platform_pose", "/cdpr/joint_states", "/cdpr/margins", "/clock", "/cdpr/controller_status"}
+    synthetic.write_run(bag, drop=lambda topic, t: topic in late and t < 2.0 - 1e-9)
+    s = rv.review(bag, plots=False)
+    assert s["plan_succeeded"] and s["execution_succeeded"]
+    assert not s["success"] and not s["recording"]["complete"]
+    assert s["recording"]["executed_start_offset_m"] == pytest.approx(1.28, abs=1e-9)
+    assert any("starts 1.280 m from the planned start" in p for p in s["recording"]["problems"])
+    assert any("misses messages" in p and "at the start" in p and "/cdpr/joint_states" in p
+               for p in s["recording"]["problems"])
+    assert rv.main([str(bag), "--no-plots"]) == 1
+    assert "recording        : INCOMPLETE" in capsys.readouterr().out
+
+
+def test_recording_with_lost_messages_is_flagged(synthetic, tmp_path):
+    bag = tmp_path / "lossy"
+    synthetic.write_run(bag, drop=lambda topic, t: topic == "/cdpr/joint_states" and 2.0 <= t < 2.5)
+    s = rv.review(bag, plots=False)
+    rec = s["recording"]
+    assert not s["success"] and not rec["complete"]
+    assert rec["executed_start_offset_m"] == pytest.approx(0.0, abs=1e-12)
+    assert rec["largest_joint_state_gap_s"] == pytest.approx(0.51, abs=1e-6)
+    (problem,) = rec["problems"]
+    assert "/cdpr/joint_states misses messages: a gap of 0.510 s" in problem and "after trajectory time 1.990 s" in problem

@@ -8,9 +8,19 @@ from typing import Any
 import numpy as np
 
 from .load import (CONTROLLER_STATES, EXPECTED_TOPICS, PLAN_ERROR_NAMES, BagContents, Recorded, _find,
-                   _finite, _path_length, _plan_events, _pose_xyz, trajectory_arrays)
-from .series import (_tension_bounds, executed_margin_series, length_series, planned_margin_series,
-                     trajectory_start_offset)
+                   _finite, _path_length, _plan_events, _pose_xyz, _stamp, trajectory_arrays)
+from .series import (_in_trajectory_window, _tension_bounds, _trajectory_span, executed_margin_series,
+                     length_series, planned_margin_series, trajectory_start_offset)
+
+#: The executed path must start within this distance [m] of the planned path's start.
+START_TOLERANCE_M = 0.02
+#: A stamped stream misses messages when two consecutive header stamps (sim time) are further
+#: apart than this many times its median period (and than MIN_GAP_S), or when it starts/ends
+#: that far inside the trajectory's time span.
+GAP_PERIODS = 10.0
+MIN_GAP_S = 0.05
+#: High-rate stamped topics checked for gaps during the trajectory.
+STREAMS = {"/cdpr/platform_pose": "largest_pose_gap_s", "/cdpr/joint_states": "largest_joint_state_gap_s"}
 
 
 def summarize(contents: BagContents, t_bounds: tuple[float, float] | None = None) -> dict[str, Any]:
@@ -33,13 +43,58 @@ def summarize(contents: BagContents, t_bounds: tuple[float, float] | None = None
         tracking.setdefault("controller_max_m", None)
     tensions = _tensions_block(contents, final, t_bounds, notes)
     clearances = _clearances_block(final, stats)
+    recording = _recording_block(contents, statuses, planned_xyz, planning, notes)
 
     executed_ok = controller.get("final_state") == "SUCCEEDED"
-    success = bool(planning.get("success")) and executed_ok
+    success = bool(planning.get("success")) and executed_ok and recording["complete"]
     return {"success": success, "plan_succeeded": planning.get("success"), "execution_succeeded":
             executed_ok if final is not None else None, "bag": bag, "planning": planning,
             "executed_path": executed, "controller": controller, "margins": margins, "tracking": tracking,
-            "tensions": tensions, "clearances": clearances, "notes": notes, "plots": []}
+            "tensions": tensions, "clearances": clearances, "recording": recording, "notes": notes, "plots": []}
+
+
+def _recording_block(contents: BagContents, statuses: list[Recorded], planned_xyz: np.ndarray,
+                     planning: dict[str, Any], notes: list[str]) -> dict[str, Any]:
+    """Is the recording whole? The executed path (``/cdpr/platform_pose`` inside the trajectory's
+    time span) must start at the planned path's start, and the high-rate streams must cover the
+    span without gaps (header stamps, i.e. sim time: independent of the real-time factor). A
+    recorder that subscribed late, or lost messages, fails this; so does the run's ``success``."""
+    problems: list[str] = []
+    out: dict[str, Any] = {"complete": True, "problems": problems, "executed_start_offset_m": None,
+                           **{key: None for key in STREAMS.values()}}
+    if not planning.get("success"):
+        return out                  # nothing was to be executed: nothing to miss
+    poses = _in_trajectory_window(contents, contents.get("/cdpr/platform_pose"), statuses)
+    if not poses:
+        problems.append("no /cdpr/platform_pose during the trajectory: the executed path is not recorded")
+    elif len(planned_xyz):
+        first = np.array(_pose_xyz(poses[0].msg.pose))
+        off = float(np.linalg.norm(first - planned_xyz[0]))
+        out["executed_start_offset_m"] = off
+        if off > START_TOLERANCE_M:
+            problems.append(f"the executed path starts {off:.3f} m from the planned start "
+                            f"(> {START_TOLERANCE_M} m): the recording misses its beginning")
+    span = _trajectory_span(contents, statuses)
+    for topic, key in STREAMS.items():
+        msgs = _in_trajectory_window(contents, contents.get(topic), statuses)
+        if len(msgs) < 2 or span is None:
+            continue
+        t0, a, b = span
+        t = np.array([_stamp(r.msg.header) - t0 for r in msgs], dtype=float)
+        t.sort()
+        period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+        limit = max(GAP_PERIODS * period, MIN_GAP_S)
+        gaps = np.diff(np.concatenate([[a], t, [b]]))
+        k = int(np.argmax(gaps))
+        out[key] = float(gaps[k])
+        if gaps[k] > limit:
+            where = ("at the start" if k == 0 else "at the end" if k == len(gaps) - 1 else
+                     f"after trajectory time {t[k - 1]:.3f} s")
+            problems.append(f"{topic} misses messages: a gap of {gaps[k]:.3f} s (sim) {where} "
+                            f"(> {limit:.3f} s = {GAP_PERIODS:g} periods of {period:.4f} s)")
+    out["complete"] = not problems
+    notes.extend(f"recording incomplete: {p}" for p in problems)
+    return out
 
 
 def _bag_block(contents: BagContents, notes: list[str]) -> dict[str, Any]:

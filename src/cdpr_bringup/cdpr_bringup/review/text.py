@@ -87,6 +87,10 @@ def format_summary(s: dict[str, Any]) -> str:
     ex = s["executed_path"]
     lines.append(f"  executed path    : {ex['poses']} poses, {_fmt(ex['length_m'], ' m')}, final "
                  f"{_fmt([round(v, 3) for v in ex['final_position']] if ex['final_position'] else None)}")
+    rec = s.get("recording") or {}
+    if rec:
+        lines.append("  recording        : " + ("complete" if rec.get("complete") else
+                                                 f"INCOMPLETE ({len(rec.get('problems', []))} problems, see notes)"))
     for n in s["notes"]:
         lines.append(f"  note: {n}")
     if s["plots"]:
