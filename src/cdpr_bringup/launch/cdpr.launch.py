@@ -6,25 +6,38 @@ controller_node and, with record:=true, recorder_node, each with its parameter f
 share/cdpr_model/config/. Then plan with
   ros2 service call /cdpr/plan_path cdpr_interfaces/srv/PlanPath \
     "{goal: {position: {x: 1.8, y: 3.6, z: 0.1}, orientation: {w: 1.0}}}"
+
+Every node is required: when one exits (a crash, or Ctrl-C reaching it first), the whole launch
+shuts down (OnProcessExit -> Shutdown), so no half suite keeps running (a controller without a
+model, a recorder of nothing). Ctrl-C sends SIGINT to every node, which each handle as a clean
+shutdown (exit code 0; tested under `bringup`, where launch is not available).
 """
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, RegisterEventHandler
 from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+
+def _required(node, name):
+    """The launch shuts down when ``node`` exits, whatever its exit code."""
+    return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=[
+        LogInfo(msg=f"cdpr.launch.py: {name} exited; shutting the suite down"),
+        EmitEvent(event=Shutdown(reason="a required node exited"))]))
+
+
+NAMES = ("model_node", "planner_node", "controller_node", "recorder_node")
 
 
 def generate_launch_description():
     config = os.path.join(get_package_share_directory("cdpr_model"), "config")
     scenario = LaunchConfiguration("scenario")
-    return LaunchDescription([
-        DeclareLaunchArgument("scenario", default_value="icra2021",
-                              description="scenario of config/scenarios for all nodes"),
-        DeclareLaunchArgument("record", default_value="false", description="record the run to runs/<bag_name>"),
-        DeclareLaunchArgument("bag_name", default_value="", description="bag directory name ('' = timestamp)"),
+    nodes = [
         Node(package="cdpr_model", executable="model_node", name="model_node", output="screen",
              parameters=[os.path.join(config, "model.yaml"), {"scenario": scenario}]),
         Node(package="cdpr_planner", executable="planner_node", name="planner_node", output="screen",
@@ -34,4 +47,12 @@ def generate_launch_description():
         Node(package="cdpr_bringup", executable="recorder_node", name="recorder_node", output="screen",
              parameters=[os.path.join(config, "recorder.yaml"), {"bag_name": LaunchConfiguration("bag_name")}],
              condition=IfCondition(LaunchConfiguration("record"))),
+    ]
+    return LaunchDescription([
+        DeclareLaunchArgument("scenario", default_value="icra2021",
+                              description="scenario of config/scenarios for all nodes"),
+        DeclareLaunchArgument("record", default_value="false", description="record the run to runs/<bag_name>"),
+        DeclareLaunchArgument("bag_name", default_value="", description="bag directory name ('' = timestamp)"),
+        *nodes,
+        *[_required(n, name) for n, name in zip(nodes, NAMES)],
     ])

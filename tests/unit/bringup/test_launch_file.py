@@ -38,3 +38,20 @@ def test_launch_file_starts_every_node_with_a_parameter_file_that_exists():
 def test_launch_file_is_installed_into_the_share_directory():
     setup = (REPO / "src/cdpr_bringup/setup.py").read_text()
     assert '"launch/cdpr.launch.py"' in setup and '"/launch"' in setup
+
+
+def test_every_node_is_required_a_node_exit_shuts_the_launch_down():
+    """Issue 10 item 5: on main a node that died left the others running and launch exited 0.
+    Each Node must have an OnProcessExit handler that emits Shutdown."""
+    text = LAUNCH.read_text()
+    tree = ast.parse(text)
+    calls = {getattr(c.func, "id", getattr(c.func, "attr", None)) for c in ast.walk(tree) if isinstance(c, ast.Call)}
+    assert {"RegisterEventHandler", "OnProcessExit", "EmitEvent", "Shutdown"} <= calls
+    handler = next(f for f in tree.body if isinstance(f, ast.FunctionDef) and f.name == "_required")
+    src = ast.get_source_segment(text, handler)
+    assert "OnProcessExit(target_action=node" in src and "EmitEvent(event=Shutdown(" in src
+    gen = next(f for f in tree.body if isinstance(f, ast.FunctionDef) and f.name == "generate_launch_description")
+    body = ast.get_source_segment(text, gen)
+    assert "*nodes," in body and "_required(n, name) for n, name in zip(nodes, NAMES)" in body
+    names = next(n for n in tree.body if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "NAMES")
+    assert [e.value for e in names.value.elts] == [n["executable"] for n in _nodes()]
