@@ -76,7 +76,7 @@ requests = st.fixed_dictionaries({
 DOCUMENTED = {int(c) for c in PlanErrorCode}
 
 
-@settings(max_examples=60, deadline=None, derandomize=True,
+@settings(max_examples=60, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(req=requests)
 def test_generated_requests_get_a_documented_answer(req):
