@@ -36,6 +36,7 @@ import math
 import sys
 import threading
 import time
+import traceback
 from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
@@ -62,7 +63,7 @@ from cdpr_model import RobotModel
 from cdpr_model.errors import CdprError
 from cdpr_model.scene import Scene
 
-from .config import NODE_ONLY_KEYS, OBJECTIVES, PlannerConfig
+from .config import OBJECTIVES, PlannerConfig
 from .errors import PlanErrorCode
 from .rrt_star import AfgRrtStar
 
@@ -127,11 +128,8 @@ _PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
 
 def _guarded(what: str, on_error: Any = None):
     """The one exception boundary of the node's callbacks: an exception becomes a logged error
-    (with its traceback at debug level) and ``on_error(exc, *args)`` decides the return value
-    (None: return None); the executor never sees it, so the node keeps spinning."""
-    import functools
-    import traceback
-
+    (with its traceback at debug level) and ``on_error(node, exc, *args)`` decides the return
+    value (None: return None); the executor never sees it, so the node keeps spinning."""
     def wrap(fn):
         @functools.wraps(fn)
         def call(self, *args):
@@ -304,9 +302,6 @@ class PlannerNode(Node):
                 return SetParametersResult(successful=False, reason=f"scenario {name!r} does not load: {exc}")
         if "frame_id" in new and not (isinstance(new["frame_id"], str) and new["frame_id"]):
             return SetParametersResult(successful=False, reason="'frame_id' must be a non-empty string")
-        unknown = [k for k in new if k not in planner_keys and k not in NODE_ONLY_KEYS]
-        if unknown:
-            self.get_logger().debug(f"parameters without planner meaning set: {unknown}")
         return SetParametersResult(successful=True)
 
     def _load_robot(self) -> RobotModel:
