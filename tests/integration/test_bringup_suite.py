@@ -46,3 +46,18 @@ def test_sigkill_of_bringup_leaves_no_node_behind(launch, node_cmd, tmp_path):
     assert not left, f"still running after bringup was SIGKILLed: {left}"
     bag = tmp_path / "killed"
     assert all(is_finalized(f) for f in mcap_files(bag))   # the recorder closed its bag on SIGTERM
+
+
+def test_sigint_of_bringup_stops_every_node_with_exit_code_0(launch, node_cmd, tmp_path):
+    """Ctrl-C of bringup: every node gets SIGINT (reverse start order, recorder last) and exits 0."""
+    proc = launch(node_cmd("cdpr_bringup", "bringup") + ["--record", "clean", "--runs-dir", str(tmp_path)],
+                  "bringup", ready_line="bringup ready", timeout=180)
+    nodes = _children(proc.pid)
+    os.killpg(proc.pid, signal.SIGINT)        # what Ctrl-C in the terminal delivers
+    assert proc.wait(timeout=60) == 0, proc.log_text()
+    log = proc.log_text()
+    for name in ("controller_node", "planner_node", "model_node", "recorder_node"):
+        assert f"bringup: {name} stopped (SIGINT, exit code 0)" in log, log
+    assert "Traceback" not in log, log
+    assert not [p for p in nodes if _alive(p)]
+    assert all(is_finalized(f) for f in mcap_files(tmp_path / "clean"))
