@@ -8,7 +8,8 @@ recorder_node:
     extra_topics: ["/clock", "/diagnostics"]
     exclude_topics: [""]          # never record these ("" = none)
     discovery_period: 0.2         # topic discovery period [s]
-    subscription_depth: 200       # keep-last depth of the recorder's subscriptions
+    subscription_depth: 2000      # keep-last depth of the recorder's subscriptions: 20 s of a 100 Hz topic, so a
+                                  # recorder starved of CPU (or a controller at real_time_factor 0) loses nothing
     chunk_size: 262144            # close an MCAP chunk above this size [bytes]
     chunk_interval: 0.5           # ... or after this long [s]: bounds what a SIGKILL can lose
     expected_topics: [""]         # print "recorder_node subscribed to every expected topic" once all have a

@@ -93,7 +93,7 @@ class RecorderNode(Node):
         self.declare_parameter("extra_topics", ["/clock", "/diagnostics"], _desc("also record these exact topics"))
         self.declare_parameter("exclude_topics", [""], _desc("never record these topics"))
         self.declare_parameter("discovery_period", 0.2, _desc("topic discovery period [s]"))
-        self.declare_parameter("subscription_depth", 200, _desc("keep-last depth of the recorder's subscriptions"))
+        self.declare_parameter("subscription_depth", 2000, _desc("keep-last depth of the recorder's subscriptions (20 s of a 100 Hz topic: room while the recorder is starved of CPU)"))
         self.declare_parameter("chunk_size", 262144, _desc("MCAP chunk size limit [bytes]"))
         self.declare_parameter("chunk_interval", 0.5, _desc("close a chunk at the latest after this [s]"))
         self.declare_parameter("compression", "none", _desc("MCAP chunk compression: none | lz4"))
