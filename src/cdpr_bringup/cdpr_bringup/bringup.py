@@ -10,6 +10,13 @@ order, the recorder last so the bag holds everything; each gets SIGINT, then SIG
 SIGKILL after grace periods, to its whole process group (no orphans). A recorder that had to be
 killed leaves a bag that is repaired with :func:`cdpr_bringup.bagdir.reindex`.
 
+Children die with their parent: each node is started with ``PR_SET_PDEATHSIG = SIGTERM``
+(Linux ``prctl``, set in the child between fork and exec), so when bringup itself is killed —
+even by SIGKILL, which runs none of the clean-up above — the kernel sends every node SIGTERM,
+which the nodes treat like Ctrl-C (the recorder closes its bag). The signal is tied to the
+thread that started the child: start the suite from a thread that outlives it (bringup and demo
+use the main thread).
+
 This module does not import ROS.
 
 ``bringup [--record NAME | --no-record] [--no-controller] [--viz] [--runs-dir DIR] [-p node:param:=value ...]``
@@ -18,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import ctypes
 import os
 import signal
 import subprocess
@@ -41,8 +49,39 @@ NODES: dict[str, tuple[str, str, str, str]] = {
     "viz_node": ("cdpr_bringup", "viz_node", "cdpr_bringup.viz_node", "viz_node ready"),
 }
 START_ORDER = ["recorder_node", "viz_node", "model_node", "planner_node", "controller_node"]
+#: Topics each node publishes (what a recording of the suite must hold; cdpr_bringup.review's
+#: EXPECTED_TOPICS is their union). The recorder is told those of the nodes started.
+NODE_TOPICS: dict[str, tuple[str, ...]] = {
+    "model_node": ("/cdpr/cable_lengths", "/cdpr/margins", "/cdpr/scene"),
+    "planner_node": ("/cdpr/planned_path", "/cdpr/cable_trajectory", "/cdpr/plan_events"),
+    "controller_node": ("/cdpr/joint_states", "/cdpr/platform_pose", "/cdpr/controller_status", "/diagnostics",
+                        "/clock"),
+}
+#: Printed once by recorder_node when every expected topic has a matched publisher.
+ALL_SUBSCRIBED = "recorder_node subscribed to every expected topic"
 PARAM_FILES = {"recorder_node": "recorder.yaml", "model_node": "model.yaml", "planner_node": "planner.yaml",
                "controller_node": "controller.yaml", "viz_node": "viz.yaml"}
+
+
+_PR_SET_PDEATHSIG = 1
+try:
+    # PyDLL: the call keeps the GIL, so nothing else runs in the child between fork and exec
+    _PRCTL = ctypes.PyDLL(None).prctl
+    _PRCTL.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong]
+    _PRCTL.restype = ctypes.c_int
+except (OSError, AttributeError):  # pragma: no cover - not Linux/glibc: no parent-death signal
+    _PRCTL = None
+
+
+def _die_with_parent(parent_pid: int, sig: int = signal.SIGTERM) -> Callable[[], None]:
+    """A ``preexec_fn``: ask the kernel to send ``sig`` to the child when its parent dies; if the
+    parent already died between fork and here (the child was re-parented), exit at once."""
+    def preexec() -> None:
+        if _PRCTL is not None:
+            _PRCTL(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+    return preexec
 
 
 class BringupError(CdprError):
@@ -107,7 +146,8 @@ class ManagedProcess:
         env.setdefault("PYTHONUNBUFFERED", "1")
         self.started_at = time.monotonic()
         self.proc = subprocess.Popen(spec.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     env=env, start_new_session=True, text=True, bufsize=1)
+                                     env=env, start_new_session=True, text=True, bufsize=1,
+                                     preexec_fn=_die_with_parent(os.getpid()))
         self._reader = threading.Thread(target=self._read, name=f"out-{spec.name}", daemon=True)
         self._reader.start()
 
@@ -139,6 +179,23 @@ class ManagedProcess:
             os.killpg(self.proc.pid, sig)
         except ProcessLookupError:
             pass
+
+    def wait_for_line(self, text: str, timeout: float) -> bool:
+        """True once a line containing ``text`` was printed, False after ``timeout`` [s] or if
+        the process exited without printing it."""
+        deadline = time.monotonic() + timeout
+        seen = 0
+        while True:
+            n = len(self.lines)
+            if any(text in line for line in self.lines[seen:n]):
+                return True
+            seen = n
+            if not self.alive():
+                self._reader.join(timeout=0.5)      # the last lines of a process that exited
+                return any(text in line for line in self.lines)
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.05)
 
     def stop(self, grace_int: float = 8.0, grace_term: float = 3.0) -> tuple[int | None, str]:
         """SIGINT → SIGTERM → SIGKILL to the process group; returns (exit code, last signal used)."""
@@ -225,6 +282,17 @@ class Suite:
                 self.progress(f"bringup: {name} had exited (exit code {code})")
         return self.stop_results
 
+    def wait_recorder_subscribed(self, timeout: float = 30.0) -> None:
+        """Wait until the recorder (if started) reports every expected topic subscribed with a
+        matched publisher; raises :class:`BringupError` with its last output otherwise."""
+        rec = self.procs.get("recorder_node")
+        if rec is None:
+            return
+        if not rec.wait_for_line(ALL_SUBSCRIBED, timeout):
+            raise BringupError(f"recorder_node did not subscribe to every expected topic within {timeout:.0f} s; "
+                               "last output:\n" + "\n".join(rec.tail))
+        self.progress("bringup: recorder subscribed to every expected topic")
+
     def output(self, name: str) -> list[str]:
         return list(self.procs[name].lines) if name in self.procs else []
 
@@ -259,7 +327,9 @@ def suite_specs(*, record: str | None, runs_dir: Path, controller: bool = True, 
     for n in names:
         p = params.get(n, {})
         if n == "recorder_node":
-            p = {"bag_name": record, "output_dir": str(runs_dir), **p}
+            expected = [t for m in names for t in NODE_TOPICS.get(m, ())]
+            p = {"bag_name": record, "output_dir": str(runs_dir),
+                 "expected_topics": "[" + ", ".join(f"'{t}'" for t in expected) + "]", **p}
         specs.append(ProcessSpec(n, node_command(n, python) + ros_args(n, cfg, p), NODES[n][3], ready_timeout))
     return specs
 
@@ -328,6 +398,8 @@ def main(argv: list[str] | None = None) -> int:
     rc = 0
     try:
         suite.start()
+        if record:
+            suite.wait_recorder_subscribed()
         print("bringup ready" + (f"; recording to {runs_dir / record}" if record else ""), flush=True)
         while not stop.wait(0.2):
             dead = suite.dead()
