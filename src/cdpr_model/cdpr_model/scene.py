@@ -227,6 +227,11 @@ class Scene:
             raise PoseError(f"clearance() takes one pose, got {p.shape[0]}; use clearances for batches")
         return _distance.clearance(self.model, p[0])
 
+    def min_clearances(self, poses: ArrayLike) -> dict[str, float]:
+        """Minima over ``poses`` of the cable–obstacle, platform–obstacle and cable–cable
+        clearances [m] (the minima of :meth:`clearances`, with far fewer GJK calls)."""
+        return _distance.min_clearances(self.model, as_pose_batch(poses))
+
     def clearances(self, poses: ArrayLike) -> Clearance:
         """:meth:`clearance` for each pose: fields are ``(N,)`` arrays."""
         rows = [_distance.clearance(self.model, q) for q in as_pose_batch(poses)]

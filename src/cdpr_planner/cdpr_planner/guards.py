@@ -115,7 +115,7 @@ def hold_if_still(trajectory: CableTrajectory, rate: float) -> CableTrajectory:
 
 
 def path_clearances(scene: Any, path: NDArray[np.float64], budget: Budget | None = None,
-                    chunk: int = 32) -> tuple[dict[str, float], int]:
+                    chunk: int = 256) -> tuple[dict[str, float], int]:
     """Minimum clearances [m] over every pose of ``path`` (cable–obstacle, platform–obstacle,
     cable–cable), computed ``chunk`` poses at a time; stops early when ``budget`` is spent.
     Returns ``(minima by PlannerStats field, poses evaluated)``; ``({}, 0)`` when the scene
@@ -130,10 +130,16 @@ def path_clearances(scene: Any, path: NDArray[np.float64], budget: Budget | None
     while done < path.shape[0]:
         if budget is not None and done and budget.expired():
             break
-        cl = scene.clearances(path[done:done + chunk])
-        for key, attr in names:
-            vals = np.asarray(getattr(cl, attr, np.nan), dtype=np.float64)
-            if vals.size:
-                mins[key] = min(mins[key], float(np.min(vals)))
+        part = path[done:done + chunk]
+        if hasattr(scene, "min_clearances"):          # exact minima by branch and bound (few GJK calls)
+            got = scene.min_clearances(part)
+            for key, attr in names:
+                mins[key] = min(mins[key], float(got.get(attr, np.inf)))
+        else:
+            cl = scene.clearances(part)
+            for key, attr in names:
+                vals = np.asarray(getattr(cl, attr, np.nan), dtype=np.float64)
+                if vals.size:
+                    mins[key] = min(mins[key], float(np.min(vals)))
         done = min(path.shape[0], done + chunk)
     return {k: v for k, v in mins.items() if np.isfinite(v)}, done

@@ -159,3 +159,33 @@ def _branch_bound(lower: Array, exact, cls: str):
         if best <= 0:
             break
     return [("", "", best, cls)]
+
+
+def min_clearances(g: CollisionModel, poses: Array) -> dict[str, float]:
+    """Exact minima over validated ``poses (N, 7)`` of the cable–obstacle, platform–obstacle and
+    cable–cable clearances [m] (``OVERLAP`` when bodies overlap, inf for an empty class).
+
+    The same values as the minima of :func:`clearance` over the poses, at a fraction of the GJK
+    calls: bounding-sphere lower bounds of every (pose, pair) at once, then exact distances in
+    increasing order of their bound until the bound reaches the best distance found.
+    """
+    n = poses.shape[0]
+    out = dict.fromkeys(("cable_obstacle", "platform_obstacle", "cable_cable"), math.inf)
+    if n == 0:
+        return out
+    rot, B = g.anchors(poses)
+    gaps = g.cable_cable_gap(g.A[None], B)
+    if gaps.size:
+        out["cable_cable"] = float(gaps.min())
+    if g.K:
+        r = g.r
+        # (N, m, K) lower bounds: obstacle bounding sphere to the cable segment
+        lbc = (geo.point_segment_distance(g.oc[None, None], g.A[None, :, None], B[:, :, None]) - g.orad - r).ravel()
+        m, K = g.m, g.K
+        out["cable_obstacle"] = _branch_bound(
+            lbc, lambda q: g.segment_distance(g.A[(q // K) % m], B[q // (m * K), (q // K) % m], g.fcl_obs[q % K]) - r,
+            "cable_obstacle")[0][2]
+        lbp = (np.linalg.norm(g.oc[None] - poses[:, None, :3], axis=2) - g.orad - g.rho_p).ravel()
+        out["platform_obstacle"] = _branch_bound(
+            lbp, lambda q: g.platform_distance(poses[q // K], rot[q // K], g.fcl_obs[q % K]), "platform_obstacle")[0][2]
+    return {k: (OVERLAP if v <= 0 else float(v)) for k, v in out.items()}
