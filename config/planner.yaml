@@ -10,6 +10,8 @@ planner_node:
     robot_file: ""                # "" = config/robot/icra2021_8cable.yaml; or a name of config/robot/ (cogiro, ipanema1, caroca, icra2021_8cable_fast = fast winches, ...), a YAML path, caspr:<robot>_bodies.xml (docs/robot_model.md)
     progress_rate: 2.0            # /cdpr/plan_progress messages per second while planning [Hz]
     frame_id: cdpr_base
+    max_time_limit: 300.0         # a request time_limit is clamped to [0.001, this] [s]
+    max_extra_obstacles: 256      # a request with more extra_obstacles is refused (MALFORMED_REQUEST)
     # --- Table I
     neighbor_radius: 0.15         # D_N [m]: choose-parent and rewire radius (pose metric)
     goal_tolerance: 0.15          # ε [m]: goal region, platform-centre distance
@@ -56,6 +58,7 @@ planner_node:
     optimize_probe_step: 0.1      # spacing of the optimizer's margin probes [m]
     optimize_max_iterations: 15   # SLSQP iterations
     optimize_capacity_margin: 0.02  # probes keep γC >= capacity_threshold + this
+    postprocess_time_limit: 10.0  # wall-clock budget [s] of post-processing + clearance statistics (POSTPROCESS_FAILED beyond)
     # --- time parameterization
     trajectory_rate: 100.0        # cable trajectory sampling rate [Hz]
     speed_scale: 0.95             # fraction of the cable speed limit used

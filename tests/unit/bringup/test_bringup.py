@@ -158,8 +158,85 @@ def test_commands_and_arguments(tmp_path, monkeypatch):
     assert f"bag_name:=r1" in rec and f"output_dir:={tmp_path / 'runs'}" in rec
     assert [s.name for s in suite_specs(record=None, runs_dir=tmp_path, cfg_dir=cfg)] == \
         ["model_node", "planner_node", "controller_node"]
+    assert [s.name for s in suite_specs(record="r", runs_dir=tmp_path, viz=True, cfg_dir=cfg)] == \
+        ["recorder_node", "viz_node", "model_node", "planner_node", "controller_node"]
     assert parse_params(["controller_node:real_time_factor:=0.0"]) == {"controller_node": {"real_time_factor": "0.0"}}
     with pytest.raises(BringupError):
         parse_params(["nobody:x:=1"])
     with pytest.raises(BringupError):
         parse_params(["model_node:x=1"])
+
+
+PARENT = textwrap.dedent("""
+    import sys
+    sys.path[:0] = {paths!r}
+    from cdpr_bringup.bringup import ProcessSpec, Suite
+    specs = [ProcessSpec(n, [sys.executable, {fake!r}, n, 'normal', {log!r}], n + ' ready', 10.0) for n in ('a', 'b')]
+    suite = Suite(specs, echo=None, progress=lambda s: None)
+    suite.start()
+    print(' '.join(str(p.pid) for p in suite.procs.values()), flush=True)
+    import time
+    time.sleep(600)
+""")
+
+
+def test_children_die_with_a_sigkilled_parent(tmp_path):
+    """On main `kill -9` of bringup left every node running (own sessions, nobody watching):
+    now the kernel sends each child SIGTERM when its parent dies (PR_SET_PDEATHSIG)."""
+    import subprocess
+    repo = Path(__file__).resolve().parents[3]
+    script = tmp_path / "fake.py"
+    script.write_text(FAKE)
+    paths = [str(repo / "src" / "cdpr_model"), str(repo / "src" / "cdpr_bringup")]
+    parent = subprocess.Popen([sys.executable, "-c", PARENT.format(paths=paths, fake=str(script),
+                                                                   log=str(tmp_path / "log.txt"))],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        pids = [int(p) for p in parent.stdout.readline().split()]
+        assert len(pids) == 2 and all(alive(p) for p in pids)
+    finally:
+        parent.kill()
+        parent.wait(timeout=10)
+    deadline = time.monotonic() + 5.0
+    while any(alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    survivors = [p for p in pids if alive(p)]
+    for p in survivors:            # never leave them behind, even when the test fails
+        os.killpg(p, signal.SIGKILL)
+    assert not survivors
+    assert sorted(events(tmp_path)) == [("a", "SIGTERM"), ("b", "SIGTERM")]   # a clean stop, not a kill
+
+
+def test_recorder_is_told_the_topics_of_the_nodes_started(tmp_path):
+    """The recorder's expected_topics are exactly the topics of the nodes bringup starts, and
+    their union over the whole suite is what cdpr-review expects in a bag."""
+    from cdpr_bringup.bringup import NODE_TOPICS
+    from cdpr_bringup.review import EXPECTED_TOPICS
+    assert {t for ts in NODE_TOPICS.values() for t in ts} == set(EXPECTED_TOPICS)
+
+    def expected(specs):
+        rec = next(s for s in specs if s.name == "recorder_node")
+        arg = next(a for a in rec.argv if a.startswith("expected_topics:="))
+        import yaml
+        return set(yaml.safe_load(arg.split(":=", 1)[1]))
+    full = suite_specs(record="r", runs_dir=tmp_path, cfg_dir=tmp_path)
+    assert expected(full) == set(EXPECTED_TOPICS)
+    no_ctrl = suite_specs(record="r", runs_dir=tmp_path, cfg_dir=tmp_path, controller=False)
+    assert expected(no_ctrl) == set(EXPECTED_TOPICS) - set(NODE_TOPICS["controller_node"])
+
+
+def test_wait_for_a_line_after_ready(tmp_path):
+    script = tmp_path / "late.py"
+    script.write_text("import time\nprint('x ready', flush=True)\ntime.sleep(0.3)\n"
+                      "print('all subscribed', flush=True)\ntime.sleep(30)\n")
+    suite = Suite([ProcessSpec("x", [sys.executable, str(script)], "x ready", 10.0)], echo=None,
+                  progress=lambda s: None)
+    suite.start()
+    try:
+        p = suite.procs["x"]
+        assert not p.wait_for_line("never", 0.2)
+        t0 = time.monotonic()
+        assert p.wait_for_line("all subscribed", 10.0)
+        assert time.monotonic() - t0 < 5.0
+    finally:
+        suite.stop()

@@ -5,7 +5,7 @@ from types import SimpleNamespace as NS
 
 import numpy as np
 
-from cdpr_bringup import tension_plot
+from cdpr_bringup.review import tension_plot
 
 
 def _stamp(t):

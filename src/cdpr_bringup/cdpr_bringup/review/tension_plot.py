@@ -5,7 +5,7 @@ distribution along its time law, issue 13). Executed: the ``effort`` of ``/cdpr/
 (the simulator's cable tensions), on the same trajectory time axis (header stamp minus the
 controller's ``sim_time``, as the other review plots). Drawn with the robot's bounds t_min, t_max
 and the planner's margin band [t_min + margin, t_max − margin] (``tension_margin`` of
-``config/planner.yaml``). ``review.write_plots`` draws it only for a trajectory with efforts.
+``config/planner.yaml``). ``review.plots.write_plots`` draws it only for a trajectory with efforts.
 """
 from __future__ import annotations
 
