@@ -45,7 +45,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from cdpr_interfaces.msg import ControllerStatus
-from cdpr_model import RobotModel, pose_from_xyz_yaw
+from cdpr_model import pose_from_xyz_yaw
 from cdpr_model.errors import CdprError
 from cdpr_model.paths import config_path
 

@@ -33,8 +33,7 @@ from __future__ import annotations
 
 import math
 import time as _time
-from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -47,6 +46,8 @@ from .faults import (COLLISION, INTERNAL_ERROR, OVER_TENSION, SLACK_CABLE, TRACK
                      Fault, TrajectoryError, validate_trajectory)
 from .pid import CablePid
 from .prototype import VirtualPrototype
+from .results import (ControllerStatusData, ExperimentResult, PathComparison, clearance_metric,  # noqa: F401
+                      compare_paths)
 from .tension import distribute, gravity_wrenches, raw_wrench_matrices
 
 STATE_IDLE, STATE_RUNNING, STATE_SUCCEEDED, STATE_FAULTED = 0, 1, 2, 3
@@ -58,141 +59,6 @@ REFERENCE_WINDOW = 2048
 MAX_LOG_SAMPLES = 50_000
 #: A recovery trajectory may lose this much clearance [m] against its start (numerical slack).
 RECOVERY_TOLERANCE = 0.002
-
-
-def clearance_metric(scene: Any, poses: ArrayLike) -> NDArray[np.float64]:
-    """Smallest clearance [m] of the body pairs and of the platform to floor/frame at
-    ``poses (N, 7)`` (``-1`` = overlap); the quantity a collision recovery must not decrease."""
-    c = scene.clearances(as_pose_batch(poses))
-    vals = [np.asarray(getattr(c, name), dtype=np.float64) for name in
-            ("cable_obstacle", "platform_obstacle", "cable_cable", "cable_platform", "platform_frame")
-            if getattr(c, name, None) is not None]
-    return np.minimum.reduce([np.atleast_1d(v) for v in vals])
-
-
-# ---------------------------------------------------------------------------------- comparison
-@dataclass(frozen=True)
-class PathComparison:
-    """Executed vs planned path (paper §V-B). Margins are means along the path, clearances
-    minima [m]; NaN when the margin or collision library could not provide them."""
-
-    planned_mean_capacity: float
-    executed_mean_capacity: float
-    planned_mean_dexterity: float
-    executed_mean_dexterity: float
-    planned_min_cable_obstacle_clearance: float
-    executed_min_cable_obstacle_clearance: float
-    planned_min_platform_obstacle_clearance: float
-    executed_min_platform_obstacle_clearance: float
-    num_samples: int
-    max_position_deviation: float        # max ‖p_executed − p_planned‖ at the same instants [m]
-    notes: tuple[str, ...] = ()
-
-    @property
-    def valid(self) -> bool:
-        return self.num_samples > 0
-
-    def as_dict(self) -> dict[str, Any]:
-        return {k: getattr(self, k) for k in self.__dataclass_fields__} | {"valid": self.valid}
-
-
-def _subsample(n: int, max_samples: int) -> NDArray[np.intp]:
-    if n <= max_samples:
-        return np.arange(n)
-    return np.unique(np.linspace(0, n - 1, max_samples).round().astype(np.intp))
-
-
-def _margin_means(robot: RobotModel, poses: NDArray[np.float64], notes: list[str]) -> tuple[float, float]:
-    try:
-        ms = robot.margins(poses)
-        return float(np.mean(ms.capacity)), float(np.mean(ms.dexterity))
-    except (ImportError, AttributeError, NotImplementedError) as exc:
-        notes.append(f"margins unavailable: {exc}")
-        return math.nan, math.nan
-
-
-def _min_clearances(scene: Any, poses: NDArray[np.float64], notes: list[str]) -> tuple[float, float]:
-    if scene is None:
-        notes.append("no scene: clearances not computed")
-        return math.nan, math.nan
-    try:
-        c = scene.clearances(poses)
-        return float(np.min(c.cable_obstacle)), float(np.min(c.platform_obstacle))
-    except (AttributeError, NotImplementedError) as exc:
-        notes.append(f"clearances unavailable: {exc}")
-        return math.nan, math.nan
-
-
-def compare_paths(robot: RobotModel, scene: Any, planned_poses: ArrayLike, executed_poses: ArrayLike, *,
-                  max_samples: int = 300) -> PathComparison:
-    """Mean γC, γD and minimum cable/obstacle and platform/obstacle clearances along two
-    paths sampled at the **same instants** (``(N, 7)`` each), subsampled to ``max_samples``."""
-    planned = as_pose_batch(planned_poses)
-    executed = as_pose_batch(executed_poses)
-    if planned.shape != executed.shape:
-        raise CdprError(f"compare_paths: planned {planned.shape} and executed {executed.shape} must match")
-    idx = _subsample(planned.shape[0], max_samples)
-    planned, executed = planned[idx], executed[idx]
-    notes: list[str] = []
-    pc, pd = _margin_means(robot, planned, notes)
-    ec, ed = _margin_means(robot, executed, notes)
-    pco, ppo = _min_clearances(scene, planned, notes)
-    eco, epo = _min_clearances(scene, executed, notes)
-    dev = float(np.max(np.linalg.norm(planned[:, :3] - executed[:, :3], axis=1)))
-    return PathComparison(pc, ec, pd, ed, pco, eco, ppo, epo, int(idx.size), dev, tuple(dict.fromkeys(notes)))
-
-
-# ---------------------------------------------------------------------------------- results
-@dataclass(frozen=True)
-class ControllerStatusData:
-    """What ``cdpr_interfaces/ControllerStatus`` carries (without the header)."""
-
-    state: int
-    state_name: str
-    progress: float
-    sim_time: float
-    tracking_error_rms: float
-    tracking_error_max: float
-    min_tension: float
-    max_tension: float
-    active_faults: tuple[str, ...]
-    comparison: PathComparison | None
-
-
-@dataclass
-class ExperimentResult:
-    """Outcome of one executed trajectory. Logs are sampled at ``config.log_rate``."""
-
-    success: bool
-    state_name: str
-    faults: list[Fault]
-    duration: float                    # planned duration [s]
-    sim_time: float                    # simulated time from start to stop [s]
-    tracking_error_rms: float          # λ_ref − λ (encoder), RMS over cables and steps [m]
-    tracking_error_max: float          # [m]
-    length_error_rms: float            # l_ref − l (geometric, at the executed pose) [m]
-    length_error_max: float
-    min_tension: float                 # [N]
-    max_tension: float
-    wall_time: float                   # [s]
-    steps: int
-    log_times: NDArray[np.float64]     # (L,) [s] since the trajectory start
-    log_poses: NDArray[np.float64]     # (L, 7)
-    log_lengths: NDArray[np.float64]   # (L, m) encoder free lengths λ [m]
-    log_speeds: NDArray[np.float64]    # (L, m) [m/s]
-    log_tensions: NDArray[np.float64]  # (L, m) [N]
-    log_torques: NDArray[np.float64]   # (L, m) [N m]
-    comparison: PathComparison | None = None
-    feedforward_infeasible_points: int = 0
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def real_time_factor(self) -> float:
-        return self.sim_time / self.wall_time if self.wall_time > 0 else math.inf
-
-    @property
-    def fault_codes(self) -> list[str]:
-        return [f.code for f in self.faults]
 
 
 # ---------------------------------------------------------------------------------- engine

@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cdpr_model import RobotModel, as_pose_batch
-from cdpr_model.rotations import rotation_matrix
+from cdpr_model.rotations import matrix_entries, rotation_matrix
 from cdpr_model.errors import CdprError, ConfigError
 
 from .config import PrototypeParams
@@ -242,14 +242,9 @@ class VirtualPrototype:
         """
         m = self.m
         cx, cy, cz, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz = self._F_platform.tolist()
-        # Rotation of a (not necessarily unit) quaternion, explicit.
-        s = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw)
-        sx, sy, sz = qx * s, qy * s, qz * s
-        xx, yy, zz, xy, xz, yz = qx * sx, qy * sy, qz * sz, qx * sy, qx * sz, qy * sz
-        wxs, wys, wzs = qw * sx, qw * sy, qw * sz
-        r00 = 1.0 - yy - zz; r01 = xy - wzs; r02 = xz + wys
-        r10 = xy + wzs; r11 = 1.0 - xx - zz; r12 = yz - wxs
-        r20 = xz - wys; r21 = yz + wxs; r22 = 1.0 - xx - yy
+        # Rotation of the (not necessarily unit: RK4 drifts) stage quaternion, normalized first.
+        k = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = matrix_entries(qx * k, qy * k, qz * k, qw * k)
         pcx = r00 * cx + r10 * cy + r20 * cz                              # Rᵀ c
         pcy = r01 * cx + r11 * cy + r21 * cz
         pcz = r02 * cx + r12 * cy + r22 * cz

@@ -27,6 +27,12 @@ def _matrix_entries(x, y, z, w):
             2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy))
 
 
+def matrix_entries(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
+    """The 9 row-major rotation-matrix entries of the unit quaternion (x, y, z, w), scalar math
+    (for hot loops that keep the entries in locals, e.g. the simulator's RK4 stage)."""
+    return _matrix_entries(x, y, z, w)
+
+
 def rotation_matrices(quaternions: NDArray[np.float64]) -> NDArray[np.float64]:
     """``(N, 4)`` unit quaternions (qx, qy, qz, qw) -> ``(N, 3, 3)`` rotation matrices."""
     q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
