@@ -56,7 +56,7 @@ planner_node:
     optimize_length_weight: 0.1   # w: maximize mean γ − w (L/L0 − 1)
     optimize_waypoints: 3         # interior waypoints the optimizer moves (at least)
     optimize_probe_step: 0.1      # spacing of the optimizer's margin probes [m]
-    optimize_max_iterations: 15   # SLSQP iterations
+    optimize_max_iterations: 10   # SLSQP iterations (10: the same γC gain as 15 on icra2021 seeds 1-8, 30 % less time)
     optimize_capacity_margin: 0.02  # probes keep γC >= capacity_threshold + this
     postprocess_time_limit: 10.0  # wall-clock budget [s] of post-processing + clearance statistics (POSTPROCESS_FAILED beyond)
     # --- time parameterization

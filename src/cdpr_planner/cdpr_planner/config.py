@@ -79,7 +79,7 @@ class PlannerConfig:
     optimize_length_weight: float = 0.1    # w: maximize mean γ − w (L/L0 − 1) (margin/length weight)
     optimize_waypoints: int = 3            # interior waypoints the optimizer moves (at least)
     optimize_probe_step: float = 0.1       # spacing of the optimizer's margin probes [m]
-    optimize_max_iterations: int = 15      # SLSQP iterations
+    optimize_max_iterations: int = 10      # SLSQP iterations
     optimize_capacity_margin: float = 0.02  # probes keep γC >= capacity_threshold + this
     postprocess_time_limit: float = 10.0   # wall-clock budget of post-processing + clearance stats [s]
     # --- time parameterization

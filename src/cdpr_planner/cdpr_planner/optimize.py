@@ -244,7 +244,7 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
                   knots: NDArray[np.float64] | None = None, clearance: ClearanceProxy | None = None,
                   clearance_target: float = 0.02, clearance_radius: float = 0.4,
                   length_slack: float = 0.2, length_weight: float = 0.1, n_waypoints: int = 3,
-                  probe_step: float = 0.1, max_iterations: int = 15, capacity_margin: float = 0.02,
+                  probe_step: float = 0.1, max_iterations: int = 10, capacity_margin: float = 0.02,
                   fd_step: float = 2e-3, rotation_mode: str = "yaw", angle_weight: float = 0.25,
                   backtrack: int = 3) -> OptimizeResult:
     """Waypoint sets that raise the objective's margins along the smoothed ``path (K, 7)``.
