@@ -31,11 +31,10 @@ import threading
 import time
 from typing import Any
 
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -45,6 +44,7 @@ from visualization_msgs.msg import MarkerArray
 
 from cdpr_interfaces.msg import ControllerStatus, Margins
 from cdpr_model.errors import CdprError
+from cdpr_model.node_main import run_node
 from cdpr_model.robot_files import load_robot
 
 from .viz.scene import (JSON_CHANNELS, SCENE_TOPIC, SCHEMAS, TRACKING_TOPIC, ObstacleShape, SceneBuilder,
@@ -307,21 +307,7 @@ def start_in_process(context: Any = None, parameter_overrides: list | None = Non
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = VizNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except CdprError as exc:
-        print(f"viz_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("viz_node", VizNode, args)
 
 
 if __name__ == "__main__":  # pragma: no cover

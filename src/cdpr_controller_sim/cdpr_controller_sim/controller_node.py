@@ -37,7 +37,6 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -47,6 +46,7 @@ from trajectory_msgs.msg import JointTrajectory
 from cdpr_interfaces.msg import ControllerStatus
 from cdpr_model import pose_from_xyz_yaw
 from cdpr_model.errors import CdprError
+from cdpr_model.node_main import run_node
 from cdpr_model.paths import config_path
 
 from .config import ControllerConfig, parameters_from_document
@@ -434,28 +434,9 @@ class ControllerNode(Node):
         super().destroy_node()
 
 
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except CdprError as exc:
-        print(f"controller_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
-        raise SystemExit(2) from None
-    except Exception:  # noqa: BLE001 - during Ctrl-C the context may already be invalid
-        if rclpy.ok():
-            raise
-    finally:
-        try:
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-        except Exception:  # noqa: BLE001 - shutting down anyway
-            pass
+def main(args: list[str] | None = None) -> int:
+    return run_node("controller_node", ControllerNode, args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

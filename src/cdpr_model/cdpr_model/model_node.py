@@ -38,7 +38,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -49,8 +48,9 @@ from cdpr_interfaces.msg import Margins
 from cdpr_interfaces.srv import EvaluatePose
 
 from .errors import CdprError, PoseError
+from .node_main import run_node
 from .margins import MarginSet, task_rows
-from .robot import RobotModel, SingularPoseError
+from .robot import SingularPoseError
 from .robot_files import load_robot
 
 
@@ -335,27 +335,7 @@ class ModelNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ModelNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except CdprError as exc:
-        print(f"model_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
-        return 2
-    except Exception:  # noqa: BLE001 - during Ctrl-C the context may already be invalid
-        if rclpy.ok():
-            raise
-    finally:
-        try:
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-        except Exception:  # noqa: BLE001 - shutting down anyway
-            pass
-    return 0
+    return run_node("model_node", ModelNode, args)
 
 
 if __name__ == "__main__":  # pragma: no cover
