@@ -34,6 +34,27 @@ def _strip(rows):
     return [{k: v for k, v in r.items() if k not in sweep_jobs.TIMING_KEYS + ("inits",)} for r in rows]
 
 
+def _same_rows(a, b):
+    """Rows equal: every int, bool and str field exactly; float fields to 1e-9 relative.
+
+    Ray's workers run with OMP_NUM_THREADS=1 (Ray sets it to the task's CPU count) while the
+    forked local workers inherit the parent's BLAS threads; a different BLAS thread count changes
+    the summation order of the SLSQP path optimizer's linear algebra, so a path length can differ
+    in the 13th digit (measured: 4.651959032763037 vs 4.651959032762724) with the same iterations,
+    tree, nodes and checks. Anything beyond rounding (another seed, another tree) still fails.
+    """
+    a, b = _strip(a), _strip(b)
+    assert [sorted(r) for r in a] == [sorted(r) for r in b]
+    for ra, rb in zip(a, b):
+        for k, va in ra.items():
+            vb = rb[k]
+            if isinstance(va, float) and not isinstance(va, bool):
+                assert va == pytest.approx(vb, rel=1e-9, abs=1e-12), (k, ra, rb)
+            else:
+                assert va == vb, (k, ra, rb)
+    return True
+
+
 @pytest.fixture(scope="module")
 def local_rows():
     with _sweep.Sweep("local", workers=2) as sw:
@@ -58,7 +79,7 @@ def test_local_ray_rows_equal_local_rows(local_rows):
         gcs = ray.get_runtime_context().gcs_address
         assert gcs.rsplit(":", 1)[0] == "127.0.0.1", gcs                # the local instance is loopback only
         fresh = sw.map(sweep_jobs.square, [1, 2, 3], fresh_process=True, timeout=300)
-    assert _strip(rows) == _strip(local_rows)
+    assert _same_rows(rows, local_rows)
     assert os.getpid() not in {r["pid"] for r in rows}          # they really ran in Ray workers
     assert len({r["pid"] for r in fresh}) == 3                   # max_calls=1: one process per job
 
@@ -102,8 +123,8 @@ def test_ray_by_address_rows_equal_local_rows(local_rows, tmp_path):
         import json
         line = next(ln for ln in out.stdout.splitlines() if ln.startswith("ROWS"))
         rows = json.loads(line[4:])
-        assert _strip(rows) == _strip([{k: (list(v) if isinstance(v, tuple) else v) for k, v in r.items()}
-                                       for r in local_rows])
+        assert _same_rows(rows, [{k: (list(v) if isinstance(v, tuple) else v) for k, v in r.items()}
+                                 for r in local_rows])
     finally:
         owner.terminate()
         try:
