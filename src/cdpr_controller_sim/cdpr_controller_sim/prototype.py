@@ -1,7 +1,8 @@
 """Virtual prototype: 6-DoF platform, m winches and unilateral visco-elastic cables.
 
-Model (pulleys are ignored, as in the paper: each cable runs straight from its exit point
-A_i to its anchor B_i; the exit point is fixed and the cable between drum and A_i is rigid):
+Model (by default pulleys are ignored, as in the paper: each cable runs straight from its exit
+point A_i to its anchor B_i; the exit point is fixed and the cable between drum and A_i is rigid;
+for a robot with exit pulleys see *Pulleys* below):
 
 * Platform: rigid body, mass ``M``, inertia ``I`` about the centre of mass (F_p), gravity
   ``-g e_z``. State: CoM position ``c`` [m] and velocity ``v`` [m/s] in F_b, unit quaternion
@@ -18,6 +19,22 @@ A_i to its anchor B_i; the exit point is fixed and the cable between drum and A_
   stiffness EA/λ and damping C/λ (C a specific damping [N s]):
   ``t = max(0, (EA (l − λ) + C (l̇ − λ̇)) / λ)`` — no push, slack when ``l < λ``. The force on
   the platform is ``f_i = −t u_i`` at B_i (u_i from A_i to B_i).
+
+Pulleys: when ``robot.pulleys`` is set (swivelling exit pulleys, :mod:`cdpr_model.pulleys`),
+the geometric length the winch pays out is the wrapped one, ``l = ρ_p β + ‖B − C‖``, with the
+moving leaving (tangent) point C, and the cable pulls the platform along ``u = (B − C)/‖B − C‖``;
+``l̇ = u · Ḃ`` (the arc and the moving tangent point cancel to first order). The pulleys are
+massless and frictionless and the wrapped part stretches like the rest of the cable.
+
+Encoders: with ``encoder_model`` (another :class:`RobotModel`, e.g. the planner's model without
+pulleys), :meth:`VirtualPrototype.reset` homes the encoders at the reset pose against *that*
+model: the state's λ is what the encoder reads, ``λ_enc = l_model / (1 + t/EA)``, and the true
+free length is ``λ_enc + δ`` with a constant per-cable offset δ (as a real robot calibrated at
+a known pose). Without it δ = 0 and λ is the true free length.
+
+Robots with pulleys or an encoder model use :meth:`VirtualPrototype._stage_general` (plain
+numpy on (m, 3) arrays, ~2x the cost of a step); the feature-matrix stage below is the point-exit
+path, unchanged.
 
 Integration: classic RK4 at a fixed step ``dt``, motor torques held constant over a step
 (zero-order hold, as a digital controller does). Deterministic: no randomness, no adaptive
@@ -63,8 +80,13 @@ class VirtualPrototype:
     ``params`` gives the winch and cable constants (see :class:`PrototypeParams`).
     """
 
-    def __init__(self, robot: RobotModel, params: PrototypeParams | None = None):
+    def __init__(self, robot: RobotModel, params: PrototypeParams | None = None, *,
+                 encoder_model: RobotModel | None = None):
         self.robot = robot
+        if encoder_model is not None and encoder_model.num_cables != robot.num_cables:
+            raise ConfigError(f"prototype: the encoder model has {encoder_model.num_cables} cables, "
+                              f"the robot {robot.num_cables}")
+        self.encoder_model = encoder_model
         self.params = params if params is not None else PrototypeParams()
         p = self.params
         m = robot.num_cables
@@ -155,6 +177,21 @@ class VirtualPrototype:
         self._theta0 = np.zeros(m)
         self._lambda0 = np.zeros(m)
         self._steps_since_normalize = 0
+        # Pulleys / encoder offsets: the general stage (an instance attribute shadowing the
+        # method, so the point-exit path keeps its plain method lookup).
+        self._lambda_offset = np.zeros(m)                               # δ: true λ = state λ + δ
+        self._length_offset = np.zeros(m)                               # l_true − l_model at the reset pose
+        self.pulleys = robot.pulleys
+        if self.pulleys is not None or encoder_model is not None:
+            self._gen_bc_t = np.ascontiguousarray(bc.T)                 # (3, m)
+            self._gen_neg_a_t = np.ascontiguousarray(-a.T)
+            if self.pulleys is not None:
+                self._gen_axes_t = np.ascontiguousarray(np.asarray(self.pulleys.axes, dtype=np.float64).T)
+                self._gen_rho = np.asarray(self.pulleys.radii, dtype=np.float64).copy()
+            self._gen_kappa = np.full(m, kap)
+            self._gen_gtau = np.full(m, g * self._inv_mr / rho)           # (dt/2) τ / (J/ρ)
+            self._gen_gfric = np.full(m, g * self._br_over_mr)
+            self._stage = self._stage_general
 
     # ------------------------------------------------------------------ state access
     @property
@@ -190,9 +227,21 @@ class VirtualPrototype:
 
     @property
     def cable_lengths(self) -> NDArray[np.float64]:
-        """Geometric lengths l_i [m] at the current state."""
+        """Geometric lengths l_i [m] at the current state (with pulleys: including the wrapped arc)."""
         self._evaluate(self.x)
         return self._length.copy()
+
+    @property
+    def measured_cable_lengths(self) -> NDArray[np.float64]:
+        """The geometric lengths as the homed controller sees them: ``l − (l₀ − l₀_model)``, the
+        offset taken at the last :meth:`reset` pose against ``encoder_model`` (= :attr:`cable_lengths`
+        without one)."""
+        return self.cable_lengths - self._length_offset
+
+    @property
+    def encoder_offsets(self) -> NDArray[np.float64]:
+        """δ [m]: true free length minus encoder reading, per cable (zero without ``encoder_model``)."""
+        return self._lambda_offset.copy()
 
     def snapshot(self) -> PrototypeState:
         t = self.tensions
@@ -218,6 +267,13 @@ class VirtualPrototype:
         x[:3] = p[:3] + rot @ self._com
         x[3:7] = p[3:]
         lam = lengths / (1.0 + t / self._ea)
+        if self.encoder_model is not None:
+            # Home the encoders here against the encoder model: they read its free lengths.
+            model_lengths = self.encoder_model.cable_lengths(p)[0]
+            enc = model_lengths / (1.0 + t / self._ea)
+            self._lambda_offset = lam - enc
+            self._length_offset = lengths - model_lengths
+            lam = enc
         x[13:13 + self.m] = lam
         self.x = x
         self.time = float(time)
@@ -303,6 +359,84 @@ class VirtualPrototype:
         lam_dd = z[d + 13 + m:]                     # not `z[...] += ...`: that writes the slice back again
         lam_dd += tn * self._gtension
         return z[d:]
+
+    def _stage_general(self) -> NDArray[np.float64]:
+        """:meth:`_stage` for exit pulleys and/or encoder offsets, in plain numpy on (3, m)
+        arrays (same state, inputs, outputs and side effects)."""
+        m = self.m
+        xs = self._F_state
+        cx, cy, cz, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz = self._F_platform.tolist()
+        k = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = ent = matrix_entries(qx * k, qy * k, qz * k, qw * k)
+        rot = np.array(ent).reshape(3, 3)
+        rb = rot.dot(self._gen_bc_t)                                   # R b' (3, m), about the CoM
+        rbx, rby, rbz = rb
+        ox = r00 * wx + r01 * wy + r02 * wz                            # R ω (ω in F_p)
+        oy = r10 * wx + r11 * wy + r12 * wz
+        oz = r20 * wx + r21 * wy + r22 * wz
+        vbx = oy * rbz - oz * rby + vx                                 # Ḃ = v + (R ω) × R b'
+        vby = oz * rbx - ox * rbz + vy
+        vbz = ox * rby - oy * rbx + vz
+        rel = rb + self._gen_c_minus_a(cx, cy, cz)                    # A (or D) → B, (3, m)
+        if self.pulleys is None:
+            length = np.sqrt((rel * rel).sum(axis=0))
+            ux, uy, uz = rel / length
+        else:
+            et, rho = self._gen_axes_t, self._gen_rho
+            along = (rel * et).sum(axis=0)
+            perp = rel - along * et
+            dist = np.sqrt((perp * perp).sum(axis=0))
+            bx = dist - rho                                            # B in the pulley plane, origin M
+            d2 = bx * bx + along * along
+            phi = np.arctan2(along, bx) + np.arccos(rho / np.sqrt(d2))
+            span = np.sqrt(d2 - rho * rho)
+            # B − C = rel − ρ ((1 + cos φ) w + sin φ e), w = perp / dist
+            vec = rel - (rho * (1.0 + np.cos(phi)) / dist) * perp - (rho * np.sin(phi)) * et
+            ux, uy, uz = vec / span
+            length = rho * (math.pi - phi) + span
+        ldot = ux * vbx + uy * vby + uz * vbz
+        lam = xs[13:13 + m] + self._lambda_offset
+        lamd = xs[13 + m:]
+        tn = (length - lam + self._gen_kappa * (ldot - lamd)) / lam
+        np.maximum(tn, self._zero_m, out=tn)                          # t / EA, a cable cannot push
+        self._length = length
+        self._tension_ea = tn
+        t = tn * self._ea_m
+        fx, fy, fz = -(t.dot(ux)), -(t.dot(uy)), -(t.dot(uz))          # force on the platform, F_b
+        # moment about the CoM, F_b: Σ R b'_i × f_i, then into F_p
+        mwx = -(t.dot(rby * uz - rbz * uy))
+        mwy = -(t.dot(rbz * ux - rbx * uz))
+        mwz = -(t.dot(rbx * uy - rby * ux))
+        mx = r00 * mwx + r10 * mwy + r20 * mwz
+        my = r01 * mwx + r11 * mwy + r21 * mwz
+        mz = r02 * mwx + r12 * mwy + r22 * mwz
+        i00, i01, i02, i10, i11, i12, i20, i21, i22 = self._inertia_t
+        hx = i00 * wx + i01 * wy + i02 * wz
+        hy = i10 * wx + i11 * wy + i12 * wz
+        hz = i20 * wx + i21 * wy + i22 * wz
+        ex = mx - (wy * hz - wz * hy)
+        ey = my - (wz * hx - wx * hz)
+        ez = mz - (wx * hy - wy * hx)
+        j00, j01, j02, j10, j11, j12, j20, j21, j22 = self._ginertia_inv_t
+        gq, gm = self._gquat, self._ginv_mass
+        g = self._half_dt
+        out = np.empty(self.n_state)
+        out[:13] = (g * vx, g * vy, g * vz,
+                    gq * (qw * wx + qy * wz - qz * wy), gq * (qw * wy + qz * wx - qx * wz),
+                    gq * (qw * wz + qx * wy - qy * wx), -gq * (qx * wx + qy * wy + qz * wz),
+                    fx * gm, fy * gm, fz * gm - self._ggravity,
+                    j00 * ex + j01 * ey + j02 * ez, j10 * ex + j11 * ey + j12 * ez, j20 * ex + j21 * ey + j22 * ez)
+        out[13:13 + m] = lamd * g
+        out[13 + m:] = tn * self._gtension - self._F_u * self._gen_gtau - lamd * self._gen_gfric
+        return out
+
+    def _gen_c_minus_a(self, cx: float, cy: float, cz: float) -> NDArray[np.float64]:
+        """c − A as a (3, m) array (A the exit points, or the pulleys' entry points D)."""
+        out = self._gen_neg_a_t.copy()
+        out[0] += cx
+        out[1] += cy
+        out[2] += cz
+        return out
 
     def _evaluate(self, x: NDArray[np.float64], motor_torque: NDArray[np.float64] | None = None
                   ) -> NDArray[np.float64]:
