@@ -65,13 +65,18 @@ RECOVERY_TOLERANCE = 0.002
 class ControllerSimulation:
     """Virtual prototype + PID + fault monitor, advanced in fixed control steps."""
 
-    def __init__(self, robot: RobotModel, scene: Any = None, config: ControllerConfig | None = None):
+    def __init__(self, robot: RobotModel, scene: Any = None, config: ControllerConfig | None = None, *,
+                 plant: RobotModel | None = None):
+        """``plant``: the robot the prototype simulates when it differs from the controller's model
+        ``robot`` (e.g. ``robot.with_pulleys(...)``: plan and control without pulleys, execute
+        with them, the paper's §V-B); its encoders are homed against ``robot`` at each hold pose."""
         self.robot = robot
         self.scene = scene
         self.config = config if config is not None else ControllerConfig.default()
         cfg = self.config
         self.m = robot.num_cables
-        self.proto = VirtualPrototype(robot, cfg.prototype)
+        self.proto = (VirtualPrototype(robot, cfg.prototype) if plant is None
+                      else VirtualPrototype(plant, cfg.prototype, encoder_model=robot))
         self.dt = cfg.prototype.dt
         self.pid = CablePid(cfg.pid, self.m, self.dt, cfg.prototype.torque_limit)
         self.state = STATE_IDLE
@@ -135,7 +140,8 @@ class ControllerSimulation:
         if planned:
             t_ref = np.clip(np.asarray(reference_tensions, dtype=np.float64).reshape(-1), robot.t_min, robot.t_max)
         # The physical equilibrium always balances the weight, whatever the feed-forward settings.
-        rest = distribute(raw_wrench_matrices(robot, p), gravity_wrenches(robot, p), robot.t_min, robot.t_max,
+        phys = self.proto.robot
+        rest = distribute(raw_wrench_matrices(phys, p), gravity_wrenches(phys, p), robot.t_min, robot.t_max,
                           t_ref).tensions[0]
         tff = rest.copy() if planned and self.config.pid.gravity_feedforward else self._feedforward_tensions(p, None)[0]
         self.proto.reset(p[0], rest)
@@ -152,7 +158,7 @@ class ControllerSimulation:
         """Validate ``trajectory`` (raises :class:`~.faults.TrajectoryError` before any motion)
         and start executing it from the current state."""
         cfg = self.config
-        current = self.proto.cable_lengths
+        current = self.proto.measured_cable_lengths
         checked = validate_trajectory(self.robot, trajectory,
                                       consistency_tolerance=cfg.faults.trajectory_consistency_tolerance,
                                       start_lengths=current, start_tolerance=cfg.faults.trajectory_start_tolerance,
@@ -574,13 +580,14 @@ def _interpolate_poses(times: NDArray[np.float64], poses: NDArray[np.float64], a
 
 
 def run_trajectory(robot: RobotModel, scene: Any, trajectory: Any, config: ControllerConfig | None = None, *,
-                   compare: bool = True) -> ExperimentResult:
+                   compare: bool = True, plant: RobotModel | None = None) -> ExperimentResult:
     """Execute ``trajectory`` from static equilibrium at its first pose; stop on a fault.
 
     Raises :class:`~.faults.TrajectoryError` (code ``MALFORMED_TRAJECTORY``) before motion
     for a malformed trajectory. ``scene`` may be ``None`` (no collision check, no clearances).
+    ``plant``: simulate that robot instead (see :class:`ControllerSimulation`).
     """
-    sim = ControllerSimulation(robot, scene, config)
+    sim = ControllerSimulation(robot, scene, config, plant=plant)
     poses = getattr(trajectory, "poses", None)
     try:
         start = as_pose_batch(np.asarray(poses, dtype=np.float64)[0])

@@ -13,6 +13,10 @@ It answers, for platform poses ``x y z qx qy qz qw`` (ROS order, metres):
 * :meth:`Scene.collisions` and :meth:`Scene.clearance` / :meth:`Scene.clearances` —
   which pairs collide and the exact minimum distances per pair class.
 
+With exit pulleys on (``robot.pulleys``) the pose queries (validity, collisions, clearances)
+start each cable at its pulley's leaving point at that pose, pose by pose (slower); the motion
+checks keep the fixed exit points D (the leaving point is within 2ρ of D).
+
 This module is the facade: scenario files are parsed by :mod:`cdpr_model.scenario`, the
 checks live in :mod:`cdpr_model.collision` (``state``, ``motion``, ``distance`` on a shared
 ``CollisionModel``). docs/collision.md has the geometry model, the algorithms and guarantees.
@@ -185,8 +189,22 @@ class Scene:
         return f"Scene(name={self.name!r}, obstacles={len(self.obstacles)}, robot={self.robot.name!r})"
 
     # ------------------------------------------------------------------ queries
+    def _per_pose(self, poses: Array, query):
+        """Exit pulleys: ``query(model, pose)`` for each pose on the model whose cables start at
+        that pose's leaving points (GJK calls counted on :attr:`model`)."""
+        g = self.model
+        exits = g.cable_exits(poses)
+        out = []
+        for pose, c in zip(poses, exits):
+            sub = g.at_exits(c)
+            out.append(query(sub, pose))
+            g.fcl_calls = sub.fcl_calls          # the copy started from this counter
+        return out
+
     def state_valid(self, poses: ArrayLike) -> NDArray[np.bool_]:
         """Whether each pose is free of every collision: ``(N,)`` bool (batched, all pairs)."""
+        if self.robot.pulleys is not None:
+            return np.array(self._per_pose(as_pose_batch(poses), _state.state_valid_one), dtype=bool)
         one = _state.single_pose(poses)
         if one is not None:
             return np.array([_state.state_valid_one(self.model, one)])
@@ -218,6 +236,8 @@ class Scene:
         p = as_pose_batch(pose)
         if p.shape[0] != 1:
             raise PoseError(f"collisions() takes one pose, got {p.shape[0]}; use state_valid for batches")
+        if self.robot.pulleys is not None:
+            return self._per_pose(p, _distance.collisions)[0]
         return _distance.collisions(self.model, p[0])
 
     def clearance(self, pose: ArrayLike) -> Clearance:
@@ -225,15 +245,24 @@ class Scene:
         p = as_pose_batch(pose)
         if p.shape[0] != 1:
             raise PoseError(f"clearance() takes one pose, got {p.shape[0]}; use clearances for batches")
+        if self.robot.pulleys is not None:
+            return self._per_pose(p, _distance.clearance)[0]
         return _distance.clearance(self.model, p[0])
 
     def min_clearances(self, poses: ArrayLike) -> dict[str, float]:
         """Minima over ``poses`` of the cable–obstacle, platform–obstacle and cable–cable
         clearances [m] (the minima of :meth:`clearances`, with far fewer GJK calls)."""
-        return _distance.min_clearances(self.model, as_pose_batch(poses))
+        p = as_pose_batch(poses)
+        if self.robot.pulleys is not None:
+            rows = self._per_pose(p, lambda g, q: _distance.min_clearances(g, q[None]))
+            keys = ("cable_obstacle", "platform_obstacle", "cable_cable")
+            return {k: min((r[k] for r in rows), default=math.inf) for k in keys}
+        return _distance.min_clearances(self.model, p)
 
     def clearances(self, poses: ArrayLike) -> Clearance:
         """:meth:`clearance` for each pose: fields are ``(N,)`` arrays."""
-        rows = [_distance.clearance(self.model, q) for q in as_pose_batch(poses)]
+        p = as_pose_batch(poses)
+        rows = (self._per_pose(p, _distance.clearance) if self.robot.pulleys is not None
+                else [_distance.clearance(self.model, q) for q in p])
         names = ("cable_obstacle", "platform_obstacle", "cable_cable", "cable_platform", "platform_frame")
         return Clearance(**{f: np.array([getattr(x, f) for x in rows]) for f in names})

@@ -14,9 +14,16 @@
 
 Lengths in metres; the checks themselves live in :mod:`.state`, :mod:`.motion` and
 :mod:`.distance`.
+
+Exit pulleys (``robot.pulleys``): a cable's straight span starts at the pulley's leaving
+(tangent) point C_i, which moves with the pose. :meth:`CollisionModel.cable_exits` gives C at
+poses and :meth:`CollisionModel.at_exits` the same model with the cables starting there, which
+the pose queries of :class:`cdpr_model.scene.Scene` use pose by pose (the arc on the pulley is
+not a collision body). Without pulleys ``A`` is the fixed exit point and nothing changes.
 """
 from __future__ import annotations
 
+import copy
 import math
 from typing import Sequence
 
@@ -228,3 +235,29 @@ class CollisionModel:
         s = np.where(out, np.minimum(np.maximum((b * t - cc) / a, 0.0), 1.0), s)
         # |(A_i - A_k) + s d_i - t d_k|^2 expanded (terms ~10 m^2: error ~1e-14 m^2, i.e. 1e-12 m here)
         return np.maximum(rr + s * (s * a + 2.0 * cc) - t * (2.0 * f - t * e + 2.0 * s * b), 0.0)
+
+    # ------------------------------------------------------------------ exit pulleys
+    def cable_exits(self, poses: Array) -> Array | None:
+        """Where the cables' straight spans start at validated ``poses (N, 7)``: the pulleys'
+        leaving points ``(N, m, 3)``, or None for a robot without pulleys (fixed ``A``)."""
+        pulleys = self.robot.pulleys
+        if pulleys is None:
+            return None
+        return pulleys.geometry(self.anchors(poses)[1]).leave_points
+
+    def at_exits(self, exits: Array) -> "CollisionModel":
+        """This model with the cables starting at ``exits (m, 3)`` instead of ``A``: every
+        constant derived from ``A`` recomputed (same formulas as in ``__init__``; a test pins it
+        to a model built on a robot with those exit points), the rest shared."""
+        g = copy.copy(self)
+        A = np.array(exits, dtype=np.float64).reshape(self.m, 3)
+        ii, kk = self.pi, self.pk
+        g.A = A
+        g.shared_a = np.all(np.abs(A[ii] - A[kk]) < 1e-9, axis=1)
+        g.shared = g.shared_a | g.shared_b
+        g.cc_lean = not bool(np.any(g.shared))
+        g._cc_rr = np.sum((A[ii] - A[kk]) ** 2, axis=1)
+        g.A_loc = np.einsum("mkc,kcd->mkd", A[:, None, :] - self.oc[None], self.oR)
+        g.OA = self.oc[None, :, :] - A[:, None, :]
+        g.OA2 = np.sum(g.OA ** 2, axis=2)
+        return g
