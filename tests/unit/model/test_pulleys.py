@@ -159,3 +159,60 @@ def test_pulley_section_of_a_robot_file(tmp_path):
     doc["pulleys"] = {"radius": 0.05, "colour": "red"}
     with pytest.raises(ConfigError, match="pulleys"):
         RobotModel.from_dict(doc)
+
+
+def test_wrench_matrix_columns_are_finite_differences_of_the_wrapped_lengths_all_six_axes():
+    """RobotModel with pulleys of per-cable axes and radii, general orientations: every column of
+    J = Wᵀ (raw: v and ω in F_b) is the central difference of the wrapped lengths along that
+    axis (translations; rotations exp(±h e_k) q about the world axes), and the homogenized W
+    divides the moment rows by r."""
+    from cdpr_model.rotations import rotate_quaternions
+    point = load_robot("caroca")
+    rng = np.random.default_rng(21)
+    axes = np.tile([0.0, 0.0, 1.0], (8, 1)) + rng.normal(scale=0.3, size=(8, 3))
+    robot = point.with_pulleys(Pulleys.build(point.exit_points, axes, rng.uniform(0.03, 0.09, 8)))
+    n = 20
+    poses = np.zeros((n, 7))
+    poses[:, :3] = rng.uniform([-0.8, -2.0, 0.4], [0.8, 2.0, 2.2], (n, 3))
+    q = rng.normal(size=(n, 4)) * [0.15, 0.15, 0.4, 1.0]
+    poses[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    J = robot.wrench_matrix(poses, homogenized=False).transpose(0, 2, 1)
+    h = 1e-6
+    for k in range(3):
+        dp = np.zeros(7)
+        dp[k] = h
+        fd = (robot.cable_lengths(poses + dp) - robot.cable_lengths(poses - dp)) / (2 * h)
+        np.testing.assert_allclose(fd, J[:, :, k], atol=2e-8)
+        axis = np.eye(3)[k]
+        turned = [poses.copy(), poses.copy()]
+        for s, out in zip((h, -h), turned):
+            out[:, 3:] = rotate_quaternions(poses[:, 3:], axis, np.full(n, s))
+        fd = (robot.cable_lengths(turned[0]) - robot.cable_lengths(turned[1])) / (2 * h)
+        np.testing.assert_allclose(fd, J[:, :, 3 + k], atol=2e-8)
+    # the point-exit W is measurably different (the test would see a model that ignored pulleys)
+    assert np.max(np.abs(point.wrench_matrix(poses, homogenized=False).transpose(0, 2, 1) - J)) > 1e-3
+    Wh = robot.wrench_matrix(poses)
+    np.testing.assert_allclose(Wh[:, :3], J.transpose(0, 2, 1)[:, :3], rtol=0, atol=0)
+    np.testing.assert_allclose(Wh[:, 3:] * robot.characteristic_length, J.transpose(0, 2, 1)[:, 3:], rtol=1e-14,
+                               atol=1e-15)
+
+
+def test_wrapped_length_changes_are_the_integral_of_the_cable_rate():
+    """Length (not only its derivative): along a finite motion the change of the wrapped length
+    equals ∫ J ẋ dt (Simpson, fine steps) — the arc, the span and the moving leaving point
+    together, checked over centimetres instead of at one point."""
+    from cdpr_model.rotations import interpolate_poses, relative_rotation
+    robot = _robot_with_pulleys(0.06)
+    a = np.array([0.5, -1.5, 0.6, 0.0, 0.0, 0.0, 1.0])
+    q = np.array([0.1, -0.05, 0.3, 1.0])
+    b = np.array([-0.4, 1.2, 1.9, *(q / np.linalg.norm(q))])
+    ts = np.linspace(0.0, 1.0, 2001)
+    path = interpolate_poses(a, b, ts)
+    angle, axis = relative_rotation(a[3:], b[3:])
+    twist = np.concatenate([b[:3] - a[:3], angle * axis])          # lerp + slerp: constant world twist
+    rates = robot.wrench_matrix(path, homogenized=False).transpose(0, 2, 1) @ twist
+    dt = ts[1] - ts[0]
+    integral = dt / 3 * (rates[0] + rates[-1] + 4 * rates[1:-1:2].sum(0) + 2 * rates[2:-1:2].sum(0))
+    change = robot.cable_lengths(b) - robot.cable_lengths(a)
+    np.testing.assert_allclose(integral, change[0], atol=1e-9)
+    assert np.max(np.abs(change[0])) > 0.5
