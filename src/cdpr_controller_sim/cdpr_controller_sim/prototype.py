@@ -188,6 +188,8 @@ class VirtualPrototype:
             if self.pulleys is not None:
                 self._gen_axes_t = np.ascontiguousarray(np.asarray(self.pulleys.axes, dtype=np.float64).T)
                 self._gen_rho = np.asarray(self.pulleys.radii, dtype=np.float64).copy()
+            self._gen_skew = np.zeros((3, 4))
+            self._gen_rb1 = np.ones((4, m))
             self._gen_kappa = np.full(m, kap)
             self._gen_gtau = np.full(m, g * self._inv_mr / rho)           # (dt/2) τ / (J/ρ)
             self._gen_gfric = np.full(m, g * self._br_over_mr)
@@ -370,17 +372,21 @@ class VirtualPrototype:
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = ent = matrix_entries(qx * k, qy * k, qz * k, qw * k)
         rot = np.array(ent).reshape(3, 3)
         rb = rot.dot(self._gen_bc_t)                                   # R b' (3, m), about the CoM
-        rbx, rby, rbz = rb
         ox = r00 * wx + r01 * wy + r02 * wz                            # R ω (ω in F_p)
         oy = r10 * wx + r11 * wy + r12 * wz
         oz = r20 * wx + r21 * wy + r22 * wz
-        vbx = oy * rbz - oz * rby + vx                                 # Ḃ = v + (R ω) × R b'
-        vby = oz * rbx - ox * rbz + vy
-        vbz = ox * rby - oy * rbx + vz
+        # Ḃ = v + (R ω) × R b' as one product [skew(R ω) | v] · [R b'; 1]
+        sk = self._gen_skew
+        sk[0, 1], sk[0, 2], sk[0, 3] = -oz, oy, vx
+        sk[1, 0], sk[1, 2], sk[1, 3] = oz, -ox, vy
+        sk[2, 0], sk[2, 1], sk[2, 3] = -oy, ox, vz
+        rb1 = self._gen_rb1
+        rb1[:3] = rb
+        vb = sk.dot(rb1)
         rel = rb + self._gen_c_minus_a(cx, cy, cz)                    # A (or D) → B, (3, m)
         if self.pulleys is None:
             length = np.sqrt((rel * rel).sum(axis=0))
-            ux, uy, uz = rel / length
+            u = rel / length
         else:
             et, rho = self._gen_axes_t, self._gen_rho
             along = (rel * et).sum(axis=0)
@@ -392,21 +398,20 @@ class VirtualPrototype:
             span = np.sqrt(d2 - rho * rho)
             # B − C = rel − ρ ((1 + cos φ) w + sin φ e), w = perp / dist
             vec = rel - (rho * (1.0 + np.cos(phi)) / dist) * perp - (rho * np.sin(phi)) * et
-            ux, uy, uz = vec / span
+            u = vec / span
             length = rho * (math.pi - phi) + span
-        ldot = ux * vbx + uy * vby + uz * vbz
+        ldot = (u * vb).sum(axis=0)
         lam = xs[13:13 + m] + self._lambda_offset
         lamd = xs[13 + m:]
         tn = (length - lam + self._gen_kappa * (ldot - lamd)) / lam
         np.maximum(tn, self._zero_m, out=tn)                          # t / EA, a cable cannot push
         self._length = length
         self._tension_ea = tn
-        t = tn * self._ea_m
-        fx, fy, fz = -(t.dot(ux)), -(t.dot(uy)), -(t.dot(uz))          # force on the platform, F_b
-        # moment about the CoM, F_b: Σ R b'_i × f_i, then into F_p
-        mwx = -(t.dot(rby * uz - rbz * uy))
-        mwy = -(t.dot(rbz * ux - rbx * uz))
-        mwz = -(t.dot(rbx * uy - rby * ux))
+        tu = u * (tn * self._ea_m)                                     # t_i u_i (3, m)
+        fx, fy, fz = (-tu.sum(axis=1)).tolist()                        # force on the platform, F_b
+        # moment about the CoM, F_b: −Σ R b'_i × t_i u_i from K = Σ R b'_i (t_i u_i)ᵀ, then into F_p
+        k00, k01, k02, k10, k11, k12, k20, k21, k22 = rb.dot(tu.T).ravel().tolist()
+        mwx, mwy, mwz = k21 - k12, k02 - k20, k10 - k01
         mx = r00 * mwx + r10 * mwy + r20 * mwz
         my = r01 * mwx + r11 * mwy + r21 * mwz
         mz = r02 * mwx + r12 * mwy + r22 * mwz
