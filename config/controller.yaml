@@ -16,6 +16,14 @@ controller_node:
     frame_id: "cdpr_base"       # frame of /cdpr/platform_pose
     execute_latched_trajectory: false  # run a trajectory published before this node started (a latched one of an earlier session)? false = refuse it (STALE_TRAJECTORY)
 
+    # ---- scaling to the robot (docs/controller.md "Scaling to the robot") ----------------------
+    # The winch, cable and PID numbers below are tuned for a robot of t_max = reference_max_tension
+    # (the default robot's 86 N). For another robot, torque_limit, rotor_inertia, viscous_friction,
+    # cable_ea, cable_specific_damping, kp, ki, kd and feedforward_reference_tension are multiplied
+    # by s = t_max / reference_max_tension (drum_radius, rates and fault limits stay).
+    scale_to_robot: true        # false = use the numbers below as they are, for any robot
+    reference_max_tension: 86.0 # t_max [N] of the robot the numbers below are tuned for
+
     # ---- integration / control ---------------------------------------------------------------
     control_rate: 1000.0        # PID and RK4 step rate [Hz] (>= 1000); dt = 1/control_rate
 

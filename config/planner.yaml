@@ -66,5 +66,6 @@ planner_node:
     timing_method: toppra         # toppra: TOPP-RA under cable limits + tension bounds (platform dynamics) | kinematic: cable limits only (old)
     tension_margin: 0.5           # planned tensions stay in [t_min + margin, t_max - margin] [N]
     tension_speed_margin: 1.0     # the margin grows by this * (path speed)^2 [N s^2/m^2]
+    tension_margin_reference: 86.0  # the two margins above are for a robot of this t_max [N] and scale with t_max / this (CoGiRo, 5000 N: 29 N); 0 = absolute
     timing_smoothing: 0.1         # moving-average window of the time law: continuous acceleration [s]
     timing_grid_step: 0.01        # TOPP-RA grid spacing along the path (pose metric) [m]

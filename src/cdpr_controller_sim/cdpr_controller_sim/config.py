@@ -71,6 +71,8 @@ class ControllerConfig:
     fault_hold_time: float = 0.2    # keep simulating the safe stop after a fault [s]
     log_rate: float = 100.0         # rate of the recorded executed path [Hz]
     comparison_max_samples: int = 300   # poses per path for the margin/clearance comparison
+    scale_to_robot: bool = True         # scale the force-like constants with the robot's t_max (for_robot)
+    reference_max_tension: float = 86.0  # t_max [N] of the robot the numbers above are tuned for
 
     @property
     def control_rate(self) -> float:
@@ -82,7 +84,7 @@ class ControllerConfig:
         checks = {
             "control_rate": 1.0 / p.dt if p.dt > 0 else -1.0,
             "drum_radius": p.drum_radius, "rotor_inertia": p.rotor_inertia, "torque_limit": p.torque_limit,
-            "cable_ea": p.cable_ea, "log_rate": self.log_rate,
+            "cable_ea": p.cable_ea, "log_rate": self.log_rate, "reference_max_tension": self.reference_max_tension,
         }
         for name, value in checks.items():
             if not (math.isfinite(value) and value > 0):
@@ -109,6 +111,44 @@ class ControllerConfig:
             raise ConfigError(f"controller config: control_rate must be >= 1000 Hz, got {1.0 / p.dt:g}")
         if self.comparison_max_samples < 2:
             raise ConfigError("controller config: comparison_max_samples must be >= 2")
+
+    # ------------------------------------------------------------------ robot scaling
+    def scale_factor(self, robot: Any) -> float:
+        """``s = t_max / reference_max_tension`` for ``robot`` (1 with ``scale_to_robot`` off)."""
+        if not self.scale_to_robot:
+            return 1.0
+        t_max = float(robot.t_max)
+        if not (math.isfinite(t_max) and t_max > 0):
+            raise ConfigError(f"controller config: cannot scale to a robot with t_max = {t_max}")
+        return t_max / self.reference_max_tension
+
+    def for_robot(self, robot: Any) -> "ControllerConfig":
+        """The configuration scaled to ``robot`` (docs/controller.md "Scaling to the robot").
+
+        The numbers of this configuration are tuned for a robot of ``reference_max_tension``
+        (the default robot's 86 N). For a robot of maximum tension ``t_max``, every force-like
+        constant of the winch, the cable and the PID is multiplied by ``s = t_max /
+        reference_max_tension``: torque limit, rotor inertia J, viscous friction b, cable
+        stiffness EA and damping C, kp, ki, kd and ``feedforward_reference_tension``; the drum
+        radius ρ, the control rate, the fault limits (metres, seconds) and the run settings stay.
+        Seen from the cable (J/ρ², b/ρ², kp/ρ, ...) the winch loop is then the tuned one with
+        every force times s: the same natural frequencies and damping ratios per unit tension,
+        the same relative cable stretch t/EA and torque headroom τ_max/(ρ t_max).
+
+        The result is tuned for ``t_max`` (``reference_max_tension = t_max``), so scaling it
+        again for the same robot changes nothing; with ``scale_to_robot`` off, or for a robot
+        of the reference ``t_max``, it is this configuration unchanged.
+        """
+        s = self.scale_factor(robot)
+        if s == 1.0:
+            return self
+        p, g = self.prototype, self.pid
+        proto = replace(p, torque_limit=s * p.torque_limit, rotor_inertia=s * p.rotor_inertia,
+                        viscous_friction=s * p.viscous_friction, cable_ea=s * p.cable_ea,
+                        cable_specific_damping=s * p.cable_specific_damping)
+        pid = replace(g, kp=s * g.kp, ki=s * g.ki, kd=s * g.kd,
+                      feedforward_reference_tension=s * g.feedforward_reference_tension)
+        return replace(self, prototype=proto, pid=pid, reference_max_tension=float(robot.t_max))
 
     # ------------------------------------------------------------------ loading
     @classmethod

@@ -64,6 +64,8 @@ _DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "status_rate": ("rate of /cdpr/controller_status and /diagnostics [Hz, sim time]", (0.1, 100.0)),
     "clock_rate": ("rate of /clock [Hz, sim time]", (1.0, 1000.0)),
     "frame_id": ("frame of /cdpr/platform_pose", None),
+    "scale_to_robot": ("scale the winch, cable and PID constants with the robot's t_max / reference_max_tension", None),
+    "reference_max_tension": ("t_max of the robot the winch, cable and PID constants are tuned for [N]", (1e-3, 1e7)),
     "control_rate": ("PID and RK4 step rate [Hz]", (1000.0, 20000.0)),
     "drum_radius": ("winch drum radius rho [m]", (1e-4, 1.0)),
     "rotor_inertia": ("rotor inertia reflected to the drum [kg m^2]", (1e-8, 10.0)),
@@ -185,7 +187,8 @@ class ControllerNode(Node):
         for group in (c.prototype, c.pid, c.faults):
             out.update({k: v for k, v in group.__dict__.items() if k != "dt"})
         out.update(settle_time=c.settle_time, fault_hold_time=c.fault_hold_time, log_rate=c.log_rate,
-                   comparison_max_samples=c.comparison_max_samples)
+                   comparison_max_samples=c.comparison_max_samples, scale_to_robot=c.scale_to_robot,
+                   reference_max_tension=c.reference_max_tension)
         return out
 
     def _load_scene(self, name: str) -> Any:

@@ -72,7 +72,8 @@ class ControllerSimulation:
         with them, the paper's §V-B); its encoders are homed against ``robot`` at each hold pose."""
         self.robot = robot
         self.scene = scene
-        self.config = config if config is not None else ControllerConfig.default()
+        # The winch, cable and PID constants scaled to this robot (ControllerConfig.for_robot).
+        self.config = (config if config is not None else ControllerConfig.default()).for_robot(robot)
         cfg = self.config
         self.m = robot.num_cables
         self.proto = (VirtualPrototype(robot, cfg.prototype) if plant is None

@@ -89,6 +89,7 @@ class PlannerConfig:
     timing_method: str = "toppra"          # "toppra": cable limits + tension bounds (dynamics); "kinematic": cable limits only (old)
     tension_margin: float = 0.5            # planned tensions stay in [t_min + margin, t_max − margin] [N]
     tension_speed_margin: float = 1.0      # β: the margin grows by β ṡ² with the path speed ṡ [N s²/m²]
+    tension_margin_reference: float = 86.0  # the two margins are for a robot of this t_max [N]; they scale with t_max / this (0 = absolute)
     timing_smoothing: float = 0.1          # moving-average window of the time law (continuous acceleration) [s]
     timing_grid_step: float = 0.01         # TOPP-RA grid spacing along the path [m]
 
@@ -116,7 +117,7 @@ class PlannerConfig:
             raise ConfigError(f"planner config: 'goal_bias' must be in [0, 1], got {self.goal_bias}")
         if self.timing_method not in TIMING_METHODS:
             raise ConfigError(f"planner config: 'timing_method' must be one of {TIMING_METHODS}, got {self.timing_method!r}")
-        for name in ("tension_margin", "tension_speed_margin", "timing_smoothing"):
+        for name in ("tension_margin", "tension_speed_margin", "tension_margin_reference", "timing_smoothing"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"planner config: '{name}' must be a number >= 0, got {v!r}")
@@ -153,6 +154,20 @@ class PlannerConfig:
             raise ConfigError("planner config: 'capacity_threshold' must be finite")
 
     # ------------------------------------------------------------------ construction
+    def tension_margins(self, robot: Any) -> tuple[float, float]:
+        """``(margin [N], β [N s²/m²])`` of the planned-tension band for ``robot``.
+
+        ``tension_margin`` and ``tension_speed_margin`` are given for a robot of maximum
+        tension ``tension_margin_reference`` (the default robot's 86 N) and scale with
+        ``t_max / tension_margin_reference``: the executed tensions ripple about the plan in
+        proportion to the robot's forces (the controller's constants scale with t_max too,
+        cdpr_controller_sim ``ControllerConfig.for_robot``), so 0.5 N is ≈ 0.6 % of t_max on
+        every robot. ``tension_margin_reference = 0`` uses them as absolute values."""
+        if not self.tension_margin_reference:
+            return float(self.tension_margin), float(self.tension_speed_margin)
+        s = float(robot.t_max) / float(self.tension_margin_reference)
+        return float(self.tension_margin) * s, float(self.tension_speed_margin) * s
+
     def with_changes(self, **changes: Any) -> "PlannerConfig":
         """A copy with some fields replaced (validated)."""
         return replace(self, **changes)

@@ -112,6 +112,8 @@ _PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
     "timing_method": ("toppra (cable limits + tension bounds through the dynamics) | kinematic (cable limits only)", None),
     "tension_margin": ("planned tensions within [t_min + margin, t_max - margin] [N]", (0.0, 1e4)),
     "tension_speed_margin": ("margin growth with the path speed squared [N s^2/m^2]", (0.0, 1e4)),
+    "tension_margin_reference": ("t_max [N] of the robot the two tension margins are given for; they scale with "
+                                 "t_max / this (0 = absolute)", (0.0, 1e7)),
     "timing_smoothing": ("moving-average window of the time law [s]", (0.0, 10.0)),
     "timing_grid_step": ("TOPP-RA grid spacing along the path [m]", (1e-4, 1.0)),
     "sample_max_tries": ("rejection-sampling attempts per iteration", (1, 100000)),

@@ -302,11 +302,12 @@ class AfgRrtStar:
         stats.mean_dexterity, stats.min_dexterity = float(dexv.mean()), float(dexv.min())
         stats.mean_global_index = float((capv + dexv).mean())
         t2 = time.perf_counter()
+        margin, speed_margin = cfg.tension_margins(self.robot)     # relative to the robot's t_max
         try:
             trajectory = time_parameterize(self.robot, timing_poses(path, cfg.angle_weight), rate=cfg.trajectory_rate,
                                            speed_scale=cfg.speed_scale, acceleration_scale=cfg.acceleration_scale,
                                            angle_weight=cfg.angle_weight, method=cfg.timing_method,
-                                           tension_margin=cfg.tension_margin, speed_margin=cfg.tension_speed_margin,
+                                           tension_margin=margin, speed_margin=speed_margin,
                                            smoothing_time=cfg.timing_smoothing, grid_step=cfg.timing_grid_step)
         except TimingInfeasibleError as exc:
             counters()

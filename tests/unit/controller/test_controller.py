@@ -166,6 +166,8 @@ def test_commanding_a_cable_shorter_raises_over_tension(robot, loose_config):
     N α = K (J Δx − Δλ) (W Δt = 0, K = diag(EA/λ)), solved for (α, Δx) from the *measured*
     encoder changes Δλ with the model's Jacobian and the null space of its wrench matrix."""
     low = replace(robot, t_max=25.0)
+    # The same prototype (winches, cables, gains) with a lower limit: no scaling to the robot's t_max.
+    loose_config = replace(loose_config, scale_to_robot=False)
     pose = pose_from_xyz_yaw(np.array([1.8, 2.1, 1.2]))
     tr = _with_cable_ramp(low, pose, cable=2, delta=-0.01)
     res = run_trajectory(low, None, tr, loose_config, compare=False)
