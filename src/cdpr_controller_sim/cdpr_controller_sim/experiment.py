@@ -443,7 +443,7 @@ class ControllerSimulation:
                 self._monitor(k, tens, lo, hi, emax, e, t_min, t_max, err_limit)
             if k % n_log == 0 and self.trajectory is not None and (running or (
                     self.state == STATE_FAULTED and self._stop_step is not None and k < self._stop_step)):
-                log.append((k * dt, proto.x.copy(), tens.copy(), tau.copy()))
+                log.append((k * dt, x.copy(), tens.copy(), tau.copy()))   # x: the state at k dt, as tens
                 if len(log) >= MAX_LOG_SAMPLES:
                     log[:] = log[::2]            # bounded memory: halve the recording rate
                     self._n_log = n_log = 2 * n_log
