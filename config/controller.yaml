@@ -47,6 +47,7 @@ controller_node:
     winch_feedforward: true     # add −(J/ρ) λ̈_ref − (b/ρ) λ̇_ref (rotor inertia and friction)
     stretch_compensation: true  # encoder reference λ_ref = l_ref / (1 + t_ff / EA)
     feedforward_reference_tension: 0.0   # t_ref of the distribution [N]; 0 = (t_min + t_max) / 2
+    feedforward_tension_margin: 0.5      # the controller's own distributions (hold, feed-forward without planned tensions) stay in [t_min + margin, t_max - margin] where they can [N]; scales with the robot like the planner's tension_margin
 
     # ---- faults --------------------------------------------------------------------------------
     slack_debounce: 0.02        # tension < t_min for longer than this -> SLACK_CABLE [s]

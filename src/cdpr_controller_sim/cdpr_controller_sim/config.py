@@ -43,6 +43,7 @@ class PidGains:
     winch_feedforward: bool = True       # + (J/ρ) λ̈_ref + (b/ρ) λ̇_ref
     stretch_compensation: bool = True    # λ_ref = l_ref / (1 + t_ff / EA)
     feedforward_reference_tension: float = 0.0   # t_ref of the distribution [N]; 0 = mid of the bounds
+    feedforward_tension_margin: float = 0.5      # own distributions (hold, feed-forward) in [t_min + margin, t_max − margin] where they can [N]
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,7 @@ class ControllerConfig:
             "viscous_friction": p.viscous_friction, "cable_specific_damping": p.cable_specific_damping,
             "kp": self.pid.kp, "ki": self.pid.ki, "kd": self.pid.kd,
             "feedforward_reference_tension": self.pid.feedforward_reference_tension,
+            "feedforward_tension_margin": self.pid.feedforward_tension_margin,
             "slack_debounce": self.faults.slack_debounce, "over_tension_debounce": self.faults.over_tension_debounce,
             "collision_check_rate": self.faults.collision_check_rate,
             "settle_time": self.settle_time, "fault_hold_time": self.fault_hold_time,
@@ -129,7 +131,8 @@ class ControllerConfig:
         (the default robot's 86 N). For a robot of maximum tension ``t_max``, every force-like
         constant of the winch, the cable and the PID is multiplied by ``s = t_max /
         reference_max_tension``: torque limit, rotor inertia J, viscous friction b, cable
-        stiffness EA and damping C, kp, ki, kd and ``feedforward_reference_tension``; the drum
+        stiffness EA and damping C, kp, ki, kd, ``feedforward_reference_tension`` and
+        ``feedforward_tension_margin``; the drum
         radius ρ, the control rate, the fault limits (metres, seconds) and the run settings stay.
         Seen from the cable (J/ρ², b/ρ², kp/ρ, ...) the winch loop is then the tuned one with
         every force times s: the same natural frequencies and damping ratios per unit tension,
@@ -147,7 +150,8 @@ class ControllerConfig:
                         viscous_friction=s * p.viscous_friction, cable_ea=s * p.cable_ea,
                         cable_specific_damping=s * p.cable_specific_damping)
         pid = replace(g, kp=s * g.kp, ki=s * g.ki, kd=s * g.kd,
-                      feedforward_reference_tension=s * g.feedforward_reference_tension)
+                      feedforward_reference_tension=s * g.feedforward_reference_tension,
+                      feedforward_tension_margin=s * g.feedforward_tension_margin)
         return replace(self, prototype=proto, pid=pid, reference_max_tension=float(robot.t_max))
 
     # ------------------------------------------------------------------ loading

@@ -81,7 +81,9 @@ _DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "planned_tension_feedforward": ("t_ff = the trajectory's planned tensions (effort) when it carries them", None),
     "winch_feedforward": ("add the rotor inertia and friction feed-forward", None),
     "stretch_compensation": ("encoder reference l_ref / (1 + t_ff / EA)", None),
-    "feedforward_reference_tension": ("reference tension of the distribution [N]; 0 = mid of the bounds", (0.0, 1e4)),
+    "feedforward_reference_tension": ("reference tension of the distribution [N]; 0 = mid of the bounds", (0.0, 1e6)),
+    "feedforward_tension_margin": ("own distributions (hold, feed-forward) in [t_min + margin, t_max - margin] where "
+                                   "they can [N, for a robot of reference_max_tension]", (0.0, 1e6)),
     "slack_debounce": ("tension below t_min this long -> SLACK_CABLE [s]", (0.0, 10.0)),
     "over_tension_debounce": ("tension above t_max this long -> OVER_TENSION [s]", (0.0, 10.0)),
     "tracking_error_limit": ("|length error| above this -> TRACKING_ERROR [m]", (1e-6, 10.0)),

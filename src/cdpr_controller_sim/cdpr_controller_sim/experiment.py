@@ -48,7 +48,7 @@ from .pid import CablePid
 from .prototype import VirtualPrototype
 from .results import (ControllerStatusData, ExperimentResult, PathComparison, clearance_metric,  # noqa: F401
                       compare_paths)
-from .tension import distribute, gravity_wrenches, raw_wrench_matrices
+from .tension import distribute_with_margin, gravity_wrenches, raw_wrench_matrices
 
 STATE_IDLE, STATE_RUNNING, STATE_SUCCEEDED, STATE_FAULTED = 0, 1, 2, 3
 STATE_NAMES = {STATE_IDLE: "IDLE", STATE_RUNNING: "RUNNING", STATE_SUCCEEDED: "SUCCEEDED", STATE_FAULTED: "FAULTED"}
@@ -119,7 +119,8 @@ class ControllerSimulation:
             w[:, :3] += f
             w[:, 3:] += np.cross(rc, f)
         t_ref = pid.feedforward_reference_tension or None
-        dist = distribute(raw_wrench_matrices(robot, poses), w, robot.t_min, robot.t_max, t_ref)
+        dist = distribute_with_margin(raw_wrench_matrices(robot, poses), w, robot.t_min, robot.t_max,
+                                      pid.feedforward_tension_margin, t_ref)
         self._feedforward_infeasible = int(np.count_nonzero(~dist.feasible))
         return dist.tensions
 
@@ -142,8 +143,8 @@ class ControllerSimulation:
             t_ref = np.clip(np.asarray(reference_tensions, dtype=np.float64).reshape(-1), robot.t_min, robot.t_max)
         # The physical equilibrium always balances the weight, whatever the feed-forward settings.
         phys = self.proto.robot
-        rest = distribute(raw_wrench_matrices(phys, p), gravity_wrenches(phys, p), robot.t_min, robot.t_max,
-                          t_ref).tensions[0]
+        rest = distribute_with_margin(raw_wrench_matrices(phys, p), gravity_wrenches(phys, p), robot.t_min,
+                                      robot.t_max, self.config.pid.feedforward_tension_margin, t_ref).tensions[0]
         tff = rest.copy() if planned and self.config.pid.gravity_feedforward else self._feedforward_tensions(p, None)[0]
         self.proto.reset(p[0], rest)
         self.pid.reset()

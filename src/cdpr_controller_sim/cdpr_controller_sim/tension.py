@@ -141,6 +141,27 @@ def distribute(w_mats: ArrayLike, wrenches: ArrayLike, t_min: float, t_max: floa
     return TensionDistribution(tensions=tens, feasible=feasible, residual=residual)
 
 
+def distribute_with_margin(w_mats: ArrayLike, wrenches: ArrayLike, t_min: float, t_max: float, margin: float,
+                           t_ref: ArrayLike | float | None = None) -> TensionDistribution:
+    """:func:`distribute` inside the band ``[t_min + margin, t_max − margin]``, and inside
+    ``[t_min, t_max]`` for the poses where the band has no solution (``feasible`` then refers
+    to the full bounds). ``margin`` [N] >= 0 keeps a held or fed-forward distribution off the
+    bounds, where any ripple of the elastic cables would cross them."""
+    margin = float(margin)
+    if not margin > 0 or t_min + margin >= t_max - margin:
+        return distribute(w_mats, wrenches, t_min, t_max, t_ref)
+    w_mats = np.asarray(w_mats, dtype=np.float64)
+    wrenches = np.asarray(wrenches, dtype=np.float64)
+    band = distribute(w_mats, wrenches, t_min + margin, t_max - margin, t_ref)
+    if np.all(band.feasible):
+        return band
+    bad = np.flatnonzero(~band.feasible)
+    full = distribute(w_mats[bad], wrenches[bad], t_min, t_max, t_ref)
+    tens, feas, res = band.tensions.copy(), band.feasible.copy(), band.residual.copy()
+    tens[bad], feas[bad], res[bad] = full.tensions, full.feasible, full.residual
+    return TensionDistribution(tensions=tens, feasible=feas, residual=res)
+
+
 def feasible_tensions(robot: RobotModel, poses: ArrayLike, *, wrenches: ArrayLike | None = None,
                       t_ref: ArrayLike | float | None = None, strict: bool = False) -> TensionDistribution:
     """Tensions [N] balancing ``wrenches`` (default: the platform's weight) at ``poses``.

@@ -18,7 +18,7 @@ from cdpr_model.robot_files import load_robot
 from cdpr_controller_sim import ControllerConfig, ControllerSimulation, pose_trajectory, run_trajectory
 
 SCALED = {"prototype": ("torque_limit", "rotor_inertia", "viscous_friction", "cable_ea", "cable_specific_damping"),
-          "pid": ("kp", "ki", "kd", "feedforward_reference_tension")}
+          "pid": ("kp", "ki", "kd", "feedforward_reference_tension", "feedforward_tension_margin")}
 
 
 @pytest.fixture(scope="module")
@@ -89,3 +89,29 @@ def test_a_force_scaled_twin_runs_the_same_motion_with_scaled_tensions(config):
     # without the scaling the twin is a different (stiffness-starved) system
     c = run_trajectory(twin, None, tr, replace(config, scale_to_robot=False), compare=False)
     assert not c.success or c.tracking_error_max > 10 * a.tracking_error_max
+
+
+def test_the_hold_keeps_the_scaled_margin_off_the_tension_bounds(config):
+    """Held without planned tensions, CoGiRo's distribution closest to the middle of [100, 5000] N
+    puts cables on t_min (the suspended robot cannot raise them); with the margin (0.5 N at 86 N,
+    29 N here) they rest at t_min + 29 N, and the weight is still balanced exactly."""
+    from cdpr_model import Scene
+    from cdpr_controller_sim import distribute
+    from cdpr_controller_sim.tension import distribute_with_margin, gravity_wrenches, raw_wrench_matrices
+    robot = load_robot("cogiro")
+    start = Scene.load("cogiro_empty", robot).start
+    w_mat, w = raw_wrench_matrices(robot, start[None]), gravity_wrenches(robot, start[None])
+    bare = distribute(w_mat, w, robot.t_min, robot.t_max)
+    assert bare.feasible[0] and bare.tensions.min() == pytest.approx(robot.t_min, abs=1e-9)
+    sim = ControllerSimulation(robot, None, config)
+    margin = sim.config.pid.feedforward_tension_margin
+    assert margin == pytest.approx(0.5 * 5000 / 86)
+    sim.hold(start)
+    t = sim.proto.tensions
+    assert t.min() >= robot.t_min + margin - 1e-6 and t.max() <= robot.t_max - margin + 1e-6
+    np.testing.assert_allclose(w_mat[0] @ t, w[0], atol=1e-6 * robot.t_max)
+    sim.advance(0.5)                                   # and it stays there
+    assert sim.proto.tensions.min() >= robot.t_min + margin - 0.01 * margin
+    # where the band has no solution the full bounds are used (feasible there)
+    huge = distribute_with_margin(w_mat, w, robot.t_min, robot.t_max, 0.2 * robot.t_max)
+    assert huge.feasible[0] and huge.tensions.min() < robot.t_min + 0.2 * robot.t_max
