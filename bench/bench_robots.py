@@ -5,8 +5,10 @@
 For each robot of ``config/robot/`` (issue 15: ≥ 50,000 poses/s of γC + γD batched for
 each): batched margins on 20,000 (quick: 5,000) workspace poses, best of 3, with the default
 robot timed in the same run as the reference; then first-solution plans on the robot's
-``<name>_empty`` scenario (seeds 1–3, quick: 1) with end-to-end time, length and mean margins.
-Prints a markdown table and writes bench/results/bench_robots.json.
+``<name>_empty`` scenario (seeds 1–3, quick: 1) with end-to-end time, length and mean margins,
+each plan executed on the virtual prototype (cdpr_controller_sim.run_trajectory, the controller
+scaled to the robot, 50 Hz collision monitor): tracking error, tensions, executed min γC and
+clearance. Prints markdown tables and writes bench/results/bench_robots.json.
 """
 from __future__ import annotations
 
@@ -26,14 +28,14 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-for _pkg in ("cdpr_model", "cdpr_planner"):
+for _pkg in ("cdpr_model", "cdpr_planner", "cdpr_controller_sim"):
     sys.path.insert(0, str(ROOT / "src" / _pkg))
 
 from cdpr_model import Scene  # noqa: E402
 from cdpr_model.poses import pose_from_xyz_yaw  # noqa: E402
 from cdpr_model.robot_files import available_robots, load_robot  # noqa: E402
 
-SCENARIO = {"icra2021_8cable": "empty"}           # the others: <name>_empty
+SCENARIO = {"icra2021_8cable": "empty", "icra2021_8cable_fast": "empty"}   # the others: <name>_empty
 
 
 def workspace_poses(robot, n: int, seed: int = 0) -> np.ndarray:
@@ -72,8 +74,51 @@ def plans(robot, scenario: str, seeds: list[int]) -> list[dict]:
             row.update(length_m=float(np.sum(np.linalg.norm(np.diff(p[:, :3], axis=0), axis=1))),
                        mean_capacity=float(ms.capacity.mean()), mean_capacity_raw=float(ms.capacity_raw.mean()),
                        mean_dexterity=float(ms.dexterity.mean()), duration_s=float(res.trajectory.times[-1]))
+            row["execution"] = execute(robot, scene, res.trajectory)
         rows.append(row)
     return rows
+
+
+def execute(robot, scene, trajectory) -> dict:
+    """Run the planned trajectory on the virtual prototype; what the paper's §V-B reports."""
+    from cdpr_controller_sim import ControllerConfig, run_trajectory
+    from cdpr_controller_sim.results import clearance_metric
+    t0 = time.perf_counter()
+    out = run_trajectory(robot, scene, trajectory, ControllerConfig.default())
+    wall = time.perf_counter() - t0
+    ex = {"success": bool(out.success), "faults": [f.label for f in out.faults], "wall_s": wall,
+          "real_time_factor": out.sim_time / wall if wall > 0 else float("inf"),
+          "tracking_rms_mm": out.tracking_error_rms * 1e3, "tracking_max_mm": out.tracking_error_max * 1e3,
+          "length_error_max_mm": out.length_error_max * 1e3,
+          "min_tension": out.min_tension, "max_tension": out.max_tension,
+          "planned_min_tension": float(trajectory.efforts.min()), "planned_max_tension": float(trajectory.efforts.max())}
+    if out.log_poses.shape[0]:
+        ex.update(planned_min_capacity=float(robot.margins(trajectory.poses).capacity.min()),
+                  executed_min_capacity=float(robot.margins(out.log_poses).capacity.min()),
+                  planned_min_clearance_mm=float(clearance_metric(scene, trajectory.poses).min()) * 1e3,
+                  executed_min_clearance_mm=float(clearance_metric(scene, out.log_poses).min()) * 1e3,
+                  max_deviation_mm=(out.comparison.max_position_deviation * 1e3 if out.comparison else float("nan")))
+    return ex
+
+
+def print_executions(robots: dict) -> None:
+    print("\n| robot | seed | plan [s] | executed | tracking RMS / max [mm] | tensions executed (planned) [N] | "
+          "[t_min, t_max] | min γC planned / executed | min clearance planned / executed [mm] | max deviation [mm] |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name, info in robots.items():
+        robot = load_robot(name)
+        for row in info["plans"]:
+            ex = row.get("execution")
+            if ex is None:
+                print(f"| {name} | {row['seed']} | {row['wall_s']:.2f} | no plan: {row['message']} | | | | | | |")
+                continue
+            state = "ok" if ex["success"] else "FAULTED " + ", ".join(ex["faults"][:3])
+            print(f"| {name} | {row['seed']} | {row['wall_s']:.2f} | {state} | {ex['tracking_rms_mm']:.4f} / "
+                  f"{ex['tracking_max_mm']:.4f} | {ex['min_tension']:.1f}–{ex['max_tension']:.1f} "
+                  f"({ex['planned_min_tension']:.1f}–{ex['planned_max_tension']:.1f}) | [{robot.t_min:g}, {robot.t_max:g}] | "
+                  f"{ex.get('planned_min_capacity', float('nan')):.4f} / {ex.get('executed_min_capacity', float('nan')):.4f} | "
+                  f"{ex.get('planned_min_clearance_mm', float('nan')):.1f} / {ex.get('executed_min_clearance_mm', float('nan')):.1f} | "
+                  f"{ex.get('max_deviation_mm', float('nan')):.3f} |")
 
 
 def pulley_effect(seeds: list[int]) -> list[dict]:
@@ -134,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {name} | {robot.num_cables} | {rate:,.0f} | {rate / ref:.2f} | {share:.2f} | {len(ok)}/{len(rows)} | "
               f"{med:.2f} | {avg('length_m'):.2f} | {avg('mean_capacity'):.3f} | {avg('mean_capacity_raw'):.1f} | "
               f"{avg('mean_dexterity'):.3f} |")
+    print_executions(out["robots"])
     out["pulleys"] = pulley_effect(seeds)
     print(f"\nload average (1 min) at start: {load:.2f}; Python {out['python']}")
     dest = ROOT / "bench" / "results"
