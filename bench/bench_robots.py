@@ -3,8 +3,8 @@
     python bench/bench_robots.py [--quick]
 
 For each robot of ``config/robot/`` (issue 15: ≥ 50,000 poses/s of γC + γD batched for
-each): batched margins on 20,000 (quick: 5,000) workspace poses, best of 3, with the default
-robot timed in the same run as the reference; then first-solution plans on the robot's
+each): batched margins on 20,000 (quick: 5,000) workspace poses, best of 5 interleaved rounds
+(every robot timed in each round), the default robot the reference; then first-solution plans on the robot's
 ``<name>_empty`` scenario (seeds 1–3, quick: 1) with end-to-end time, length and mean margins,
 each plan executed on the virtual prototype (cdpr_controller_sim.run_trajectory, the controller
 scaled to the robot, 50 Hz collision monitor): tracking error, tensions, executed min γC and
@@ -49,14 +49,30 @@ def workspace_poses(robot, n: int, seed: int = 0) -> np.ndarray:
 
 
 def margin_rate(robot, n: int) -> tuple[float, float]:
-    poses = workspace_poses(robot, n)
-    robot.margins(poses[:100])                                   # warm caches
-    best = float("inf")
-    for _ in range(3):
-        t0 = time.perf_counter()
-        ms = robot.margins(poses)
-        best = min(best, time.perf_counter() - t0)
-    return n / best, float(np.mean(ms.capacity >= 0))
+    """(poses/s wall-clock, feasible share) of one robot, best of 3 (the bench uses margin_rates)."""
+    wall, _, share = margin_rates({"r": robot}, n, rounds=3)["r"]
+    return wall, share
+
+
+def margin_rates(robots: dict, n: int, rounds: int = 5) -> dict[str, tuple[float, float, float]]:
+    """(poses per wall second, poses per CPU second, feasible share) per robot, the best of
+    ``rounds`` rounds that time every robot in turn (interleaved, so a burst of load from other
+    processes hits all robots alike). On a loaded machine the wall-clock rate is the CPU rate
+    times the share of a core this process gets; on an idle one they agree."""
+    poses = {name: workspace_poses(robot, n) for name, robot in robots.items()}
+    wall = {name: float("inf") for name in robots}
+    cpu = dict(wall)
+    share = {}
+    for name, robot in robots.items():
+        robot.margins(poses[name][:100])                         # warm caches
+    for _ in range(rounds):
+        for name, robot in robots.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            ms = robot.margins(poses[name])
+            wall[name] = min(wall[name], time.perf_counter() - t0)
+            cpu[name] = min(cpu[name], time.process_time() - c0)
+            share[name] = float(np.mean(ms.capacity >= 0))
+    return {name: (n / wall[name], n / cpu[name], share[name]) for name in robots}
 
 
 def plans(robot, scenario: str, seeds: list[int]) -> list[dict]:
@@ -159,24 +175,25 @@ def main(argv: list[str] | None = None) -> int:
     seeds = [1] if args.quick else [1, 2, 3]
     load = os.getloadavg()[0]
     out = {"python": platform.python_version(), "load_1min": load, "poses": n, "robots": {}}
-    print(f"| robot | m | margins [poses/s] | vs default | feasible share | plans ok | median plan [s] | "
-          f"mean length [m] | mean γC (norm.) | mean γC [N] | mean γD |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
-    ref = None
-    for name in ["icra2021_8cable"] + [r for r in available_robots() if r != "icra2021_8cable"]:
+    print(f"| robot | m | margins [poses/s] | margins [poses/CPU s] | vs default | feasible share | plans ok | "
+          f"median plan [s] | mean length [m] | mean γC (norm.) | mean γC [N] | mean γD |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    names = [r for r in ["icra2021_8cable"] + [r for r in available_robots() if r != "icra2021_8cable"]
+             if SCENARIO.get(r, f"{r}_empty") in Scene.available()]
+    rates = margin_rates({name: load_robot(name) for name in names}, n)
+    ref = rates["icra2021_8cable"][1]
+    for name in names:
         robot = load_robot(name)
         scenario = SCENARIO.get(name, f"{name}_empty")
-        if scenario not in Scene.available():
-            continue
-        rate, share = margin_rate(robot, n)
-        ref = rate if ref is None else ref
+        rate, cpu_rate, share = rates[name]
         rows = plans(robot, scenario, seeds)
         ok = [r for r in rows if r["success"]]
         med = float(np.median([r["wall_s"] for r in rows]))
         avg = (lambda k: float(np.mean([r[k] for r in ok])) if ok else float("nan"))
-        out["robots"][name] = {"cables": robot.num_cables, "margins_per_s": rate, "feasible_share": share,
+        out["robots"][name] = {"cables": robot.num_cables, "margins_per_s": rate, "margins_per_cpu_s": cpu_rate,
+                               "feasible_share": share,
                                "scenario": scenario, "plans": rows}
-        print(f"| {name} | {robot.num_cables} | {rate:,.0f} | {rate / ref:.2f} | {share:.2f} | {len(ok)}/{len(rows)} | "
+        print(f"| {name} | {robot.num_cables} | {rate:,.0f} | {cpu_rate:,.0f} | {cpu_rate / ref:.2f} | {share:.2f} | {len(ok)}/{len(rows)} | "
               f"{med:.2f} | {avg('length_m'):.2f} | {avg('mean_capacity'):.3f} | {avg('mean_capacity_raw'):.1f} | "
               f"{avg('mean_dexterity'):.3f} |")
     print_executions(out["robots"])
