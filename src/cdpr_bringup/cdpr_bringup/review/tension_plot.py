@@ -4,7 +4,7 @@ Planned: the ``effort`` of the last ``/cdpr/cable_trajectory`` (the planner's te
 distribution along its time law, issue 13). Executed: the ``effort`` of ``/cdpr/joint_states``
 (the simulator's cable tensions), on the same trajectory time axis (header stamp minus the
 controller's ``sim_time``, as the other review plots). Drawn with the robot's bounds t_min, t_max
-and the planner's margin band [t_min + margin, t_max − margin] (``tension_margin`` of
+and the planner's margin band [t_min + margin, t_max − margin] (``tension_margin`` scaled to t_max, of
 ``config/planner.yaml``). ``review.plots.write_plots`` draws it only for a trajectory with efforts.
 """
 from __future__ import annotations
@@ -84,12 +84,14 @@ def has_planned_tensions(contents: Any) -> bool:
     return all(len(p.effort) == m for p in trajs[-1].msg.points)
 
 
-def _margin() -> float:
+def _margin(t_max: float) -> float:
+    """The planner's tension margin for a robot of ``t_max`` (it scales with t_max)."""
     try:
+        from types import SimpleNamespace
         from cdpr_planner.config import PlannerConfig
-        return float(PlannerConfig.default_file().tension_margin)
+        return PlannerConfig.default_file().tension_margins(SimpleNamespace(t_max=t_max))[0]
     except Exception:  # noqa: BLE001 - review must work with only the bag
-        return 0.5
+        return 0.5 * t_max / 86.0
 
 
 def plot_planned_vs_executed(contents: Any, summary: dict[str, Any], out_dir: Path, plt: Any) -> None:
@@ -101,7 +103,7 @@ def plot_planned_vs_executed(contents: Any, summary: dict[str, Any], out_dir: Pa
     te = summary.setdefault("tensions", {})
     t_min = float(te.get("t_min_n", 1.0))
     t_max = float(te.get("t_max_n", 86.0))
-    margin = _margin()
+    margin = _margin(t_max)
     gap = cmp_.max_gap()
     te["planned_vs_executed_max_gap_n"] = gap
     te["planning_margin_n"] = margin
