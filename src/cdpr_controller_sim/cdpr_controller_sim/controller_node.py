@@ -179,7 +179,8 @@ class ControllerNode(Node):
         self._thread.start()
         self.get_logger().info(
             f"holding {self.start_pose[:3].round(3).tolist()} (scene: {getattr(self.scene, 'name', 'none')}), "
-            f"{1.0 / self.dt:.0f} Hz, real_time_factor {self.rtf:g}")
+            f"{1.0 / self.dt:.0f} Hz, real_time_factor {self.rtf:g}, winch/cable/PID constants x"
+            f"{self.config.scale_factor(self.robot):.4g} for t_max {self.robot.t_max:g} N")
         print("controller_node ready", flush=True)
 
     @staticmethod
