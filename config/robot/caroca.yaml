@@ -51,7 +51,8 @@ cable:
 pulleys:                # swivelling exit pulleys (cdpr_model.pulleys); entry points = exit_points
   radius: 0.045          # [m]
   axis: [0.0, 0.0, 1.0]  # direction of travel of the cable into the pulley (CASPR cable_entry_vector)
-  enabled: false         # the simulator does not model pulleys yet: plan on point exits
+  enabled: false         # plan on point exits by default (as CASPR's default cable set); true plans, checks and
+                         # simulates with the pulleys (docs/robot_model.md, docs/collision.md)
 gravity: 9.81
 characteristic_length: null   # by isotropy at the reference pose (docs/robot_model.md)
 reference_pose: null          # frame centre at mid height, identity orientation

@@ -223,35 +223,5 @@ def test_library_capacity_matches_the_qhull_oracle(name):
     got = robot.margins(poses).capacity_raw
     np.testing.assert_allclose(got, oracle, rtol=1e-9, atol=1e-9 * robot.t_max)
 
-
-# CASPR's own files are not shipped (read-only source, not ours to copy): this test runs when
-# CASPR_MODELS names the SCDM/spatial_manipulators folder of a darwinlau/CASPR checkout
-# (data/model_config/models/SCDM/spatial_manipulators), e.g. in the issue-15 acceptance run.
-# Without it, the round trip above checks our reader against our writer only.
-CASPR_FOLDERS = {"cogiro": "CoGiRo", "ipanema1": "IPAnema_1", "caroca": "CAROCA"}
-
-
-@pytest.mark.parametrize("name", LIBRARY)
-def test_caspr_repository_model_matches_our_yaml(name):
-    import os
-    from pathlib import Path
-    root = os.environ.get("CASPR_MODELS")
-    if not root:
-        pytest.skip("CASPR_MODELS not set (path to CASPR's data/model_config/models/SCDM/spatial_manipulators)")
-    folder = Path(root) / CASPR_FOLDERS[name]
-    ours = load_robot(name)
-    model = read_caspr(folder / f"{CASPR_FOLDERS[name]}_bodies.xml", frame=(ours.frame_min, ours.frame_max))
-    robot = model.robot()
-    # the same geometry: lengths and raw wrench matrices at 100 poses
-    _same_model(ours, robot, _poses(ours, np.random.default_rng(3), 100))
-    np.testing.assert_allclose(robot.characteristic_length, ours.characteristic_length, rtol=1e-7)
-    assert robot.t_max == ours.t_max
-    if name == "cogiro":       # the others' mass / t_min differ on purpose (their files say why)
-        assert (robot.mass, robot.t_min) == (ours.mass, ours.t_min)
-        np.testing.assert_allclose(robot.inertia, ours.inertia, atol=1e-12)
-        np.testing.assert_allclose(robot.center_of_mass, ours.center_of_mass, atol=1e-6)
-        poses = _poses(ours, np.random.default_rng(11), 6, max_angle=0.0)
-        W = robot.wrench_matrix(poses)
-        tasks = robot.homogenized_task_wrenches()
-        oracle = np.array([qhull_capacity(W[i], tasks, robot.t_min, robot.t_max) for i in range(poses.shape[0])])
-        np.testing.assert_allclose(robot.margins(poses).capacity_raw, oracle, rtol=1e-9, atol=1e-9 * robot.t_max)
+# CASPR's own files are not shipped (read-only source, not ours to copy): the check against them
+# is scripts/check_caspr.py (run by hand on a darwinlau/CASPR checkout; docs/robot_model.md).
