@@ -270,3 +270,222 @@ def segment_valid(vm: Any, a: NDArray[np.float64], b: NDArray[np.float64]) -> bo
     fr, _ = edge_fractions(a, b, vm.edge_resolution, vm.angle_weight)
     cap, _ = vm.margins(interpolate(a, b, fr))
     return bool(np.all(cap >= vm.capacity_threshold))
+
+
+# ---------------------------------------------------------------------------------------------
+# The whole lattice, labelled once: connected components of every valid lattice pose, cached.
+# ---------------------------------------------------------------------------------------------
+
+#: bump when the lattice construction changes (it is part of the cache key)
+ORACLE_VERSION = 2
+
+
+@dataclass
+class LatticeGraph:
+    """Every valid lattice pose of a scene and its connected components (one build, cached).
+
+    ``valid``/``labels`` are indexed by the lattice key (x, y, z, yaw index in C order);
+    ``labels[k]`` is the component of node ``k`` (−1 where invalid); ``edges (E, 2)`` are the
+    valid lattice motions (each checked like a planner edge). ``meta`` holds the parameters,
+    the work done and the cache key.
+    """
+
+    step: float
+    yaw_step: float
+    origin: NDArray[np.float64]
+    shape: tuple[int, int, int, int]
+    valid: NDArray[np.bool_]
+    labels: NDArray[np.int32]
+    edges: NDArray[np.int32]
+    meta: dict
+
+    @property
+    def strides(self) -> NDArray[np.int64]:
+        nx, ny, nz, a = self.shape
+        return np.array([ny * nz * a, nz * a, a, 1], dtype=np.int64)
+
+    def xyzw(self, keys: NDArray[np.int64]) -> NDArray[np.float64]:
+        idx = np.empty((keys.size, 4), dtype=np.int64)
+        r = np.asarray(keys, dtype=np.int64).copy()
+        for c, s in enumerate(self.strides):
+            idx[:, c], r = np.divmod(r, s)
+        return np.column_stack([self.origin + idx[:, :3] * self.step, idx[:, 3] * self.yaw_step])
+
+    def component_sizes(self) -> NDArray[np.int64]:
+        return np.bincount(self.labels[self.labels >= 0])
+
+    def describe(self, label: int) -> dict:
+        """Size, position bounding box and yaw values of one component (the evidence)."""
+        keys = np.flatnonzero(self.labels == label)
+        p = self.xyzw(keys)
+        yaws = np.unique(np.round(np.degrees(p[:, 3]))).astype(int)
+        return {"label": int(label), "nodes": int(keys.size),
+                "bbox": [p[:, :3].min(axis=0).round(2).tolist(), p[:, :3].max(axis=0).round(2).tolist()],
+                "yaws_deg": [int(((y + 180) % 360) - 180) for y in yaws]}
+
+    def graph(self):
+        from scipy.sparse import coo_matrix
+        n = self.valid.size
+        e = self.edges
+        return coo_matrix((np.ones(e.shape[0], dtype=np.int8), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+
+    def chain(self, a: int, b: int) -> NDArray[np.int64]:
+        """Lattice keys of a shortest (in edges) chain a -> b in one component."""
+        from scipy.sparse.csgraph import breadth_first_order
+        _, pred = breadth_first_order(self.graph(), a, directed=False, return_predecessors=True)
+        out = [b]
+        while out[-1] != a:
+            p = int(pred[out[-1]])
+            if p < 0:
+                raise ValueError("the two nodes are not connected")
+            out.append(p)
+        return np.array(out[::-1], dtype=np.int64)
+
+
+def _lattice_key(robot: Any, scene: Any, params: dict) -> str:
+    import hashlib
+    import json
+    h = hashlib.sha256()
+    for src in (getattr(robot, "source", ""), getattr(scene, "source", "")):
+        try:
+            h.update(open(src, "rb").read())
+        except (OSError, TypeError):
+            h.update(repr(src).encode())
+    h.update(repr(scene.obstacles).encode())
+    h.update(json.dumps(params, sort_keys=True).encode())
+    h.update(str(ORACLE_VERSION).encode())
+    return h.hexdigest()[:16]
+
+
+def build_lattice(robot: Any, scene: Any, *, step: float = 0.1, yaw_step: float = math.pi / 4,
+                  capacity_threshold: float = 0.0, edge_resolution: float = 0.01, angle_weight: float = 0.25,
+                  batch: int = 4096, cache_dir: Any = None, log: Any = None) -> LatticeGraph:
+    """All valid lattice poses, all valid lattice motions (6 axis + 2 yaw neighbours, checked in
+    vectorized batches exactly like :func:`grid_reachability`'s) and their connected components
+    (``scipy.sparse.csgraph``). With ``cache_dir``: loaded from / saved to
+    ``cache_dir/lattice_<key>.npz``, the key hashing the robot and scene files, the parameters
+    and :data:`ORACLE_VERSION`."""
+    import time
+    from pathlib import Path
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    params = dict(step=step, yaw_step=yaw_step, thr=capacity_threshold, res=edge_resolution, w=angle_weight)
+    key = _lattice_key(robot, scene, params)
+    path = Path(cache_dir) / f"lattice_{key}.npz" if cache_dir is not None else None
+    if path is not None and path.exists():
+        z = np.load(path, allow_pickle=False)
+        import json
+        meta = json.loads(str(z["meta"]))
+        meta["cached"] = str(path)
+        return LatticeGraph(step, float(z["yaw_step"]), z["origin"], tuple(int(v) for v in z["shape"]),
+                            z["valid"], z["labels"], z["edges"], meta)
+    t0, c0 = time.perf_counter(), time.process_time()
+    L = _Lattice(robot, scene, step, yaw_step, capacity_threshold, edge_resolution, angle_weight)
+    shape = (*(int(v) for v in L.shape), L.A)
+    n = int(np.prod(shape))
+    keys = np.arange(n, dtype=np.int64)
+    idx = L.idx(keys)
+    valid = np.zeros(n, dtype=bool)
+    for s in range(0, n, 20_000):          # node validity: frame, collisions, γC
+        sl = slice(s, min(n, s + 20_000))
+        poses = _poses(L.xyzw(idx[sl]))
+        ok = np.all((poses[:, :3] >= L.lo) & (poses[:, :3] <= L.hi), axis=1)
+        if ok.any():
+            ok[ok] = np.asarray(scene.state_valid(poses[ok]), dtype=bool)
+        if ok.any():
+            ok[ok] = np.asarray(robot.capacity_margin(poses[ok]), dtype=float) >= capacity_threshold
+        valid[sl] = ok
+    if log:
+        log(f"lattice {shape}: {int(valid.sum())} valid nodes of {n} ({time.perf_counter() - t0:.0f} s)")
+    found = []
+    for c in range(4):                     # the + neighbour along each axis (yaw wraps around)
+        j = idx.copy()
+        if c < 3:
+            j[:, c] += 1
+            inside = j[:, c] < shape[c]
+        else:
+            j[:, 3] = (j[:, 3] + 1) % shape[3]
+            inside = np.ones(n, dtype=bool)
+        frm = keys[inside & valid]
+        to = L.key(j[inside & valid])
+        keep = valid[to]
+        frm, to = frm[keep], to[keep]
+        for s in range(0, frm.size, batch):
+            f, t = frm[s:s + batch], to[s:s + batch]
+            a, b = L.xyzw(L.idx(f)), L.xyzw(L.idx(t))
+            b[:, 3] = a[:, 3] + (b[:, 3] - a[:, 3] + math.pi) % (2 * math.pi) - math.pi
+            ok = L.edges_valid(a, b)
+            found.append(np.column_stack([f[ok], t[ok]]).astype(np.int32))
+        if log:
+            log(f"  axis {c}: {frm.size} candidate motions, total checked {L.motions} "
+                f"({time.perf_counter() - t0:.0f} s)")
+    edges = np.concatenate(found) if found else np.zeros((0, 2), dtype=np.int32)
+    g = coo_matrix((np.ones(edges.shape[0], dtype=np.int8), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    _, lab = connected_components(g, directed=False)
+    labels = np.where(valid, lab, -1).astype(np.int32)
+    # renumber valid components 0..K-1 by decreasing size
+    u, inv, cnt = np.unique(labels[valid], return_inverse=True, return_counts=True)
+    order = np.argsort(-cnt, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    labels[valid] = rank[inv].astype(np.int32)
+    meta = dict(params=params, key=key, nodes=n, valid_nodes=int(valid.sum()), motions=int(L.motions),
+                valid_motions=int(edges.shape[0]), components=int(order.size),
+                seconds=time.perf_counter() - t0, cpu_seconds=time.process_time() - c0, version=ORACLE_VERSION)
+    out = LatticeGraph(step, L.yaw_step, L.origin, shape, valid, labels, edges, meta)
+    if path is not None:
+        import json
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez_compressed(tmp, yaw_step=L.yaw_step, origin=L.origin, shape=np.array(shape), valid=valid,
+                            labels=labels, edges=edges, meta=json.dumps(meta))
+        tmp.replace(path)
+    return out
+
+
+def classify(robot: Any, scene: Any, lattice: LatticeGraph, start: NDArray[np.float64],
+             goal: NDArray[np.float64]) -> Reachability:
+    """Is ``goal`` reachable from ``start``, by the labelled lattice? Both poses are joined to the
+    valid lattice nodes of their cell by checked motions (``_Lattice.attach``);
+
+    * ``reachable``: a goal node lies in a start node's component — the chain start → lattice
+      chain → goal is returned (every link a checked motion): the failure is a planner defect;
+    * ``disconnected``: the goal joins nodes of other components only — those components are
+      closed (enumerated completely) without the start: evidence of disconnection at the
+      lattice resolution (``component`` = their total size, ``bbox`` and yaws in ``note``);
+    * ``undecided``: the goal (or start) joins no lattice node of its cell — too fine a feature
+      for this lattice.
+    """
+    import time
+    t0 = time.perf_counter()
+    p = lattice.meta["params"]
+    L = _Lattice(robot, scene, lattice.step, p["yaw_step"], p["thr"], p["res"], p["w"])
+    L.valid.update(zip(np.flatnonzero(lattice.valid).tolist(), [True] * int(lattice.valid.sum())))
+    ks, _ = L.attach(np.asarray(start, float))
+    kg, _ = L.attach(np.asarray(goal, float))
+
+    def res(verdict: str, **kw) -> Reachability:
+        return Reachability(verdict, int(ks.size + kg.size), L.motions, time.perf_counter() - t0, **kw)
+
+    if ks.size == 0 or kg.size == 0:
+        which = "start" if ks.size == 0 else "goal"
+        return res("undecided", side=which, note=f"the {which} pose joins no lattice node of its cell")
+    ls, lg = set(lattice.labels[ks].tolist()), set(lattice.labels[kg].tolist())
+    common = ls & lg
+    if common:
+        lab = min(common)
+        a = int(ks[lattice.labels[ks] == lab][0])
+        b = int(kg[lattice.labels[kg] == lab][0])
+        keys = lattice.chain(a, b)
+        chain = np.concatenate([np.asarray(start, float)[None], _poses(lattice.xyzw(keys)),
+                                np.asarray(goal, float)[None]])
+        return res("reachable", chain=chain, component=int(np.sum(lattice.labels == lab)),
+                   note=f"lattice chain of {keys.size} nodes in the start's component")
+    desc = [lattice.describe(lab) for lab in sorted(lg)]
+    start_desc = [lattice.describe(lab) for lab in sorted(ls)]
+    lo = np.min([d["bbox"][0] for d in desc], axis=0).round(2).tolist()
+    hi = np.max([d["bbox"][1] for d in desc], axis=0).round(2).tolist()
+    yaws = sorted({y for d in desc for y in d["yaws_deg"]})
+    return res("disconnected", component=int(sum(d["nodes"] for d in desc)), side="goal", bbox=[lo, hi],
+               note=(f"goal joins {len(desc)} closed component(s) of {sum(d['nodes'] for d in desc)} nodes, "
+                     f"yaws {yaws} deg; the start's component has {sum(d['nodes'] for d in start_desc)} nodes"))

@@ -26,6 +26,9 @@ planner_node:
     uniform_goal_bias: 0.05       # uniform sampler only: probability of drawing the goal itself
     sample_max_tries: 64          # rejection-sampling attempts per iteration
     sample_batch: 32              # candidates drawn and checked per vectorized batch
+    # --- completeness (not in the paper; docs/planner.md "Bidirectional growth")
+    goal_tree: false              # true: also grow a tree from the goal and join the two (RRT-Connect style); false = the paper's single tree
+    connect_distance: 0.5         # goal_tree: join a new node to the other tree's nearest node within this (pose metric) [m]
     # --- RRT*
     rotation_mode: yaw            # yaw: rotation about z only (paper) | full: 6-DoF
     angle_weight: 0.25            # w [m/rad] in the pose metric d = |Δp| + w |Δθ|

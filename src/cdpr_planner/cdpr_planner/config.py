@@ -49,6 +49,9 @@ class PlannerConfig:
     uniform_goal_bias: float = 0.05        # "uniform" sampler: probability of sampling the goal itself
     sample_max_tries: int = 64             # rejection-sampling attempts per iteration
     sample_batch: int = 32                 # candidates drawn and checked per vectorized batch
+    # --- completeness (not in the paper; off = the paper's single tree), see cdpr_planner.bidirectional
+    goal_tree: bool = False                # grow a second tree from the goal and join the two (RRT-Connect style)
+    connect_distance: float = 0.5          # goal_tree: join attempts to the other tree's nearest node within this [m]
     # --- RRT*
     rotation_mode: str = "yaw"             # "yaw": rotation about z only (paper); "full": 6-DoF
     angle_weight: float = 0.25             # w in d = ‖Δp‖ + w·|Δθ| [m/rad]
@@ -106,7 +109,7 @@ class PlannerConfig:
         for name in ("neighbor_radius", "goal_tolerance", "goal_angle_tolerance", "d_min",
                      "angle_weight", "min_step", "edge_resolution", "length_weight", "time_limit",
                      "check_step", "output_step", "trajectory_rate", "optimize_probe_step", "postprocess_time_limit",
-                     "quaternion_tolerance", "tilt_tolerance"):
+                     "quaternion_tolerance", "tilt_tolerance", "connect_distance"):
             positive(name)
         if not (0.0 < self.transition_ratio <= 1.0):
             raise ConfigError(f"planner config: 'transition_ratio' must be in (0, 1], got {self.transition_ratio}")

@@ -62,6 +62,7 @@ from .objectives import make_objective
 from .optimize import ClearanceProxy, optimize_path
 from .postprocess import PostprocessError, SmoothedPath, smooth_path
 from .result import PlannerStats, PlanResult
+from .bidirectional import GoalTreeConnect
 from .samplers import make_sampler
 from .search import ProgressFn, RrtStarSearch, SampleQueue
 from .timing import TimingInfeasibleError, time_parameterize
@@ -256,6 +257,9 @@ class AfgRrtStar:
         rng = np.random.default_rng(stats.seed)
         sampler = self.sampler_factory(vm.lo, vm.hi, goal, cfg, rng)
         search = RrtStarSearch(cfg, vm, obj, sampler, start, goal, (cap[0], dex[0]), (cap[1], dex[1]))
+        if cfg.goal_tree:   # bidirectional growth (not in the paper): cdpr_planner.bidirectional
+            rev_sampler = self.sampler_factory(vm.lo, vm.hi, start, cfg, np.random.default_rng(rng.integers(2**63)))
+            search.after_step = GoalTreeConnect(search, cfg, vm, obj, rev_sampler, (cap[0], dex[0]), (cap[1], dex[1]))
         out = search.run(time_limit, anytime, progress, should_stop)
         tree, goal_idx, iterations, rewires, planning_time = (out.tree, out.goal_index, out.iterations,
                                                               out.rewires, out.elapsed)

@@ -96,6 +96,8 @@ class RrtStarSearch:
         self.pending: list[int] = []
         self.iterations = 0
         self.rewires = 0
+        #: called after every iteration of :meth:`run` (e.g. :class:`cdpr_planner.bidirectional.GoalTreeConnect`)
+        self.after_step: Callable[["RrtStarSearch"], None] | None = None
 
     # ------------------------------------------------------------------ pieces
     def in_goal_region(self, pose: NDArray[np.float64]) -> bool:
@@ -272,6 +274,8 @@ class RrtStarSearch:
                 progress({"iterations": self.iterations, "tree_size": self.tree.size,
                           "best_cost": self.best_cost(), "elapsed": now - t0})
             self.step()
+            if self.after_step is not None:
+                self.after_step(self)
         elapsed = time.perf_counter() - t0
         if progress is not None:
             progress({"iterations": self.iterations, "tree_size": self.tree.size,
