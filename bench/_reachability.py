@@ -489,3 +489,74 @@ def classify(robot: Any, scene: Any, lattice: LatticeGraph, start: NDArray[np.fl
     return res("disconnected", component=int(sum(d["nodes"] for d in desc)), side="goal", bbox=[lo, hi],
                note=(f"goal joins {len(desc)} closed component(s) of {sum(d['nodes'] for d in desc)} nodes, "
                      f"yaws {yaws} deg; the start's component has {sum(d['nodes'] for d in start_desc)} nodes"))
+
+
+# ---------------------------------------------------------------------------------------------
+# Yaw cuts: a yaw at which no position of the frame is valid separates the valid set
+# ---------------------------------------------------------------------------------------------
+
+@dataclass
+class YawCut:
+    """One yaw slice checked on a position grid: ``valid`` of ``positions`` grid positions are
+    valid states (0 = an empty slice: no path keeps roll = pitch = 0 and crosses this yaw)."""
+
+    yaw: float                       # [rad]
+    grid_step: float                 # [m]
+    positions: int
+    valid: int
+    pairs: dict                      # colliding pair classes at a sample of the positions
+    seconds: float
+
+
+def yaw_scan(robot: Any, scene: Any, yaws_deg: NDArray[np.float64], samples: int = 4000, seed: int = 0,
+             capacity_threshold: float = 0.0) -> NDArray[np.int64]:
+    """Valid states among ``samples`` random positions at each yaw [deg]: ``(len(yaws),)``."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(robot.frame_min, dtype=float), np.asarray(robot.frame_max, dtype=float)
+    out = []
+    for deg in np.asarray(yaws_deg, dtype=float):
+        xyz = lo + rng.random((samples, 3)) * (hi - lo)
+        p = _poses(np.column_stack([xyz, np.full(samples, math.radians(deg))]))
+        ok = np.asarray(scene.state_valid(p), dtype=bool)
+        if ok.any():
+            ok[ok] = np.asarray(robot.capacity_margin(p[ok]), dtype=float) >= capacity_threshold
+        out.append(int(ok.sum()))
+    return np.array(out, dtype=np.int64)
+
+
+def yaw_cut(robot: Any, scene: Any, yaw: float, grid_step: float = 0.03, capacity_threshold: float = 0.0,
+            batch: int = 50_000, pair_samples: int = 200) -> YawCut:
+    """Every position of a ``grid_step`` grid over the frame box at one ``yaw`` [rad]: how many
+    are valid states (frame, collisions, γC), and which pair classes collide (on a sample)."""
+    import time
+    from collections import Counter
+    t0 = time.perf_counter()
+    lo, hi = np.asarray(robot.frame_min, dtype=float), np.asarray(robot.frame_max, dtype=float)
+    axes = [np.arange(lo[c], hi[c] + 1e-9, grid_step) for c in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    valid = 0
+    for s in range(0, grid.shape[0], batch):
+        p = _poses(np.column_stack([grid[s:s + batch], np.full(min(batch, grid.shape[0] - s), yaw)]))
+        ok = np.asarray(scene.state_valid(p), dtype=bool)
+        if ok.any():
+            ok[ok] = np.asarray(robot.capacity_margin(p[ok]), dtype=float) >= capacity_threshold
+        valid += int(ok.sum())
+    pairs: Counter = Counter()
+    rng = np.random.default_rng(0)
+    for i in rng.choice(grid.shape[0], size=min(pair_samples, grid.shape[0]), replace=False):
+        pose = _poses(np.array([[*grid[i], yaw]]))
+        hits = scene.collisions(pose)
+        kinds = sorted({"/".join(sorted(("cable" if h.first.startswith("cable") else h.first.split("_")[0],
+                                         "cable" if h.second.startswith("cable") else h.second.split("_")[0])))
+                        for h in hits})
+        pairs["+".join(kinds) if kinds else "none (γC < threshold)"] += 1
+    return YawCut(float(yaw), grid_step, int(grid.shape[0]), valid, dict(pairs.most_common()), time.perf_counter() - t0)
+
+
+def yaw_separated(yaw_a: float, yaw_b: float, cuts: list[float]) -> bool:
+    """Whether every turn from ``yaw_a`` to ``yaw_b`` (either way round) crosses one of ``cuts``."""
+    def between(a: float, b: float, c: float) -> bool:      # c on the counter-clockwise arc a -> b
+        return 0.0 < (c - a) % (2 * math.pi) < (b - a) % (2 * math.pi)
+    ccw = any(between(yaw_a, yaw_b, c) for c in cuts)
+    cw = any(between(yaw_b, yaw_a, c) for c in cuts)
+    return ccw and cw

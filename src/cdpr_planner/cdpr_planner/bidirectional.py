@@ -18,6 +18,16 @@ re-check) runs unchanged.
 
 The hook in :class:`~cdpr_planner.search.RrtStarSearch` is ``after_step`` (called once per
 iteration of :meth:`~cdpr_planner.search.RrtStarSearch.run`).
+
+End points at a contact. The motion validator is conservative by up to ``motion_tolerance``
+(a Lipschitz margin that grows with the motion's length), so a requested start or goal whose
+clearance is within a few mm of the safety clearance (``icra2021`` query 30: cable/platform
+clearance 0.2 mm) has every motion of a few cm rejected although the states along it are valid,
+while 1 cm motions pass. With ``goal_tree`` both searches use :class:`EndpointSplitValidity`: a
+rejected motion that starts or ends exactly at the start or the goal is re-checked as the same
+motion (lerp + slerp is split exactly at its own fractions) in pieces of at most
+``edge_resolution`` (motions up to ``max_step`` long); it is accepted when every piece is. Post-processing re-checks the path in
+``check_step`` pieces anyway.
 """
 from __future__ import annotations
 
@@ -27,9 +37,45 @@ from numpy.typing import NDArray
 from .config import PlannerConfig
 from .interfaces import Objective, Sampler
 from .search import RrtStarSearch
+from .transition import edge_fractions, interpolate
 from .validity import ValidityModel
 
-__all__ = ["GoalTreeConnect"]
+__all__ = ["EndpointSplitValidity", "GoalTreeConnect"]
+
+
+class EndpointSplitValidity(ValidityModel):
+    """A :class:`ValidityModel` (same validators, same counters) whose motion check re-checks a
+    rejected motion touching one of ``endpoints`` in pieces of at most ``piece`` (pose metric)."""
+
+    endpoints: NDArray[np.float64]
+    piece: float
+    max_length: float
+
+    @classmethod
+    def wrap(cls, vm: ValidityModel, endpoints: NDArray[np.float64], piece: float,
+             max_length: float = 0.3) -> "EndpointSplitValidity":
+        import copy
+        out = copy.copy(vm)                 # shares the validators and the Counters object
+        out.__class__ = cls
+        out.endpoints = np.asarray(endpoints, dtype=np.float64).reshape(-1, 7)
+        out.piece = float(piece)
+        out.max_length = float(max_length)
+        return out
+
+    def motions_valid(self, starts: NDArray[np.float64], ends: NDArray[np.float64]) -> NDArray[np.bool_]:
+        ok = super().motions_valid(starts, ends)
+        if ok.all():
+            return ok
+        touch = np.zeros(ok.shape[0], dtype=bool)
+        for e in self.endpoints:
+            touch |= np.all(starts == e, axis=1) | np.all(ends == e, axis=1)
+        for k in np.flatnonzero(~ok & touch):
+            fr, length = edge_fractions(starts[k], ends[k], self.piece, self.angle_weight)
+            if fr.size <= 2 or length > self.max_length:
+                continue
+            pts = interpolate(starts[k], ends[k], fr)
+            ok[k] = bool(np.all(super().motions_valid(pts[:-1], pts[1:])))
+        return ok
 
 
 class GoalTreeConnect:

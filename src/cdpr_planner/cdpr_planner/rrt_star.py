@@ -62,7 +62,7 @@ from .objectives import make_objective
 from .optimize import ClearanceProxy, optimize_path
 from .postprocess import PostprocessError, SmoothedPath, smooth_path
 from .result import PlannerStats, PlanResult
-from .bidirectional import GoalTreeConnect
+from .bidirectional import EndpointSplitValidity, GoalTreeConnect
 from .samplers import make_sampler
 from .search import ProgressFn, RrtStarSearch, SampleQueue
 from .timing import TimingInfeasibleError, time_parameterize
@@ -256,6 +256,8 @@ class AfgRrtStar:
         cap, dex = end_margins
         rng = np.random.default_rng(stats.seed)
         sampler = self.sampler_factory(vm.lo, vm.hi, goal, cfg, rng)
+        if cfg.goal_tree:   # end points at a contact: see cdpr_planner.bidirectional
+            vm = EndpointSplitValidity.wrap(vm, np.stack([start, goal]), cfg.edge_resolution, cfg.max_step or 0.3)
         search = RrtStarSearch(cfg, vm, obj, sampler, start, goal, (cap[0], dex[0]), (cap[1], dex[1]))
         if cfg.goal_tree:   # bidirectional growth (not in the paper): cdpr_planner.bidirectional
             rev_sampler = self.sampler_factory(vm.lo, vm.hi, start, cfg, np.random.default_rng(rng.integers(2**63)))
