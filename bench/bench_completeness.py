@@ -6,16 +6,23 @@ uniform in the frame box, yaw uniform in [−π, π), kept when collision-free a
 planned by AfgRrtStar (first-solution mode, ``--time-limit`` 10 s of the planning process's CPU
 time by default — ``--clock wall`` for wall time —, seed = query number) for each
 ``--variants`` entry (``afg`` = the paper's algorithm with Table I values; ``uniform``;
-``afg_goal`` = ``sampler: afg`` plus goal sampling, see docs/planner.md).
+``bidir`` = ``sampler: afg`` plus ``goal_tree: true``, bidirectional growth, see docs/planner.md).
 
-Every NO_PATH_FOUND gets an independent answer to "is it reachable?"
-(``_reachability.grid_reachability``: a lattice of valid poses every 0.1 m × 45° of yaw, joined by
-the scene's motion validator + γC ≥ 0 every 1 cm, searched from both ends): ``reachable`` (a
-chain of checked motions exists — the failure is a planner defect; the chain is re-checked with
-the planner's own checks, ``_reachability.segment_valid``), ``disconnected`` (the goal's or the start's
-lattice component is closed — evidence of disconnection at that resolution) or ``undecided``.
+Every NO_PATH_FOUND gets an independent answer to "is it reachable?", from the whole lattice
+labelled once (``_reachability.build_lattice``: valid poses every ``--grid-step`` m ×
+``--yaw-step`` deg of yaw, joined by the scene's motion validator + γC ≥ 0 every 1 cm; its
+connected components by scipy; cached in bench/results/lattice/, keyed by a hash of the robot
+and scene files and the parameters) and ``_reachability.classify``: ``reachable`` (the goal
+joins the start's component: a chain of checked motions exists — the failure is a planner
+defect; the chain is re-checked with the planner's own checks, ``_reachability.segment_valid``),
+``disconnected`` (the goal joins only other, closed components — evidence of disconnection at
+that resolution) or ``undecided`` (the goal joins no lattice node of its cell). A disconnected
+verdict is backed by *yaw cuts* when they apply (``_reachability.yaw_cut``: a yaw at which no
+position of a ``--cut-step`` grid over the frame is a valid state; when every turn from the
+start's yaw to the goal's crosses a cut, no path with roll = pitch = 0 joins them, whatever the
+lattice resolution).
 
-    python bench/bench_completeness.py [--queries N] [--time-limit S] [--variants afg,uniform,afg_goal]
+    python bench/bench_completeness.py [--queries N] [--time-limit S] [--variants afg,bidir,uniform]
                                        [--quick] [--backend local|ray] [--address A] [--workers W]
 
 Writes bench/results/completeness{,_quick}.json / .md.
@@ -43,7 +50,7 @@ from _sweep import Sweep, add_backend_args  # noqa: E402
 VARIANTS = {
     "afg": {"sampler": "afg"},
     "uniform": {"sampler": "uniform"},
-    "afg_goal": {"sampler": "afg", "afg_goal_sample_bias": 0.05},
+    "bidir": {"sampler": "afg", "goal_tree": True},
 }
 _STATE: dict = {}
 
@@ -82,15 +89,64 @@ def run_query(job: tuple) -> dict:
             "unknown_options": missing}
 
 
-def check_query(job: tuple[int, float, int]) -> dict:
+def _lattice_and_cuts(scenario: str, step: float, yaw_step_deg: float, cut_step: float) -> tuple:
+    """The labelled lattice and the yaw cuts (both cached under bench/results/lattice/)."""
+    import hashlib
+    from _reachability import build_lattice, yaw_cut, yaw_scan
+    robot, scene = _STATE["robot"], _STATE["scene"]
+    cache = REPO / "bench" / "results" / "lattice"
+    lat = build_lattice(robot, scene, step=step, yaw_step=math.radians(yaw_step_deg), cache_dir=cache,
+                        log=lambda m: print(m, file=sys.stderr, flush=True))
+    key = hashlib.sha256(f"{lat.meta['key']} {cut_step} v1".encode()).hexdigest()[:16]
+    path = cache / f"yawcuts_{key}.json"
+    if path.exists():
+        cuts = json.loads(path.read_text())
+    else:
+        t0 = time.perf_counter()
+        degs = np.arange(-180.0, 180.0, 1.0)
+        counts = yaw_scan(robot, scene, degs)
+        empty = counts == 0
+        runs, k = [], 0
+        while k < degs.size:          # runs of empty slices (the circle's seam is joined below)
+            if empty[k]:
+                j = k
+                while j + 1 < degs.size and empty[j + 1]:
+                    j += 1
+                runs.append([float(degs[k]), float(degs[j])])
+                k = j + 1
+            else:
+                k += 1
+        if len(runs) > 1 and empty[0] and empty[-1]:
+            first = runs.pop(0)
+            runs[-1][1] = first[1] + 360.0
+        cuts = []
+        for a, b in runs:
+            mid = 0.5 * (a + b)
+            c = yaw_cut(robot, scene, math.radians(((mid + 180.0) % 360.0) - 180.0), grid_step=cut_step)
+            cuts.append({"band_deg": [a, b], "yaw_deg": round(math.degrees(c.yaw), 2), "positions": c.positions,
+                         "valid": c.valid, "pairs": c.pairs, "grid_step": c.grid_step})
+        cuts = {"cuts": cuts, "scan_samples": 4000, "seconds": time.perf_counter() - t0}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(cuts, indent=1))
+    return lat, cuts
+
+
+def check_query(job: tuple) -> dict:
     """The lattice answer for query ``q`` (and a re-check of its chain by the planner's checks)."""
-    from _reachability import grid_reachability, segment_valid
+    from _reachability import _yaw_of, classify, segment_valid, yaw_separated
     from cdpr_planner import ValidityModel
-    q, step, max_nodes = job
+    q, step, yaw_step_deg, cut_step, scenario = job
     robot, scene, goal = _STATE["robot"], _STATE["scene"], _STATE["queries"][q]
-    r = grid_reachability(robot, scene, scene.start, goal, step=step, max_nodes=max_nodes)
+    lat, cuts = _lattice_and_cuts(scenario, step, yaw_step_deg, cut_step)
+    r = classify(robot, scene, lat, scene.start, goal)
     out = {"query": q, "verdict": r.verdict, "nodes": r.nodes, "motions": r.motions, "seconds": r.seconds,
-           "component": r.component, "side": r.side, "bbox": r.bbox, "note": r.note}
+           "component": r.component, "side": r.side, "bbox": r.bbox, "note": r.note,
+           "lattice": {k: lat.meta[k] for k in ("key", "valid_nodes", "valid_motions", "components", "seconds")}}
+    empty = [c for c in cuts["cuts"] if c["valid"] == 0]
+    ys, yg = _yaw_of(scene.start), _yaw_of(goal)
+    if empty and yaw_separated(ys, yg, [math.radians(c["yaw_deg"]) for c in empty]):
+        out["yaw_cut"] = {"start_yaw_deg": round(math.degrees(ys), 1), "goal_yaw_deg": round(math.degrees(yg), 1),
+                          "cuts": [{k: c[k] for k in ("yaw_deg", "positions", "grid_step", "pairs")} for c in empty]}
     if r.chain is not None:
         vm = ValidityModel.from_model(robot, scene)
         ok = [segment_valid(vm, a, b) for a, b in zip(r.chain[:-1], r.chain[1:])]
@@ -104,19 +160,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--queries", type=int, default=100)
     ap.add_argument("--query-seed", type=int, default=12)
     ap.add_argument("--time-limit", type=float, default=10.0, help="per query [s]")
-    ap.add_argument("--variants", default="afg")
+    ap.add_argument("--variants", default="afg,bidir")
     ap.add_argument("--scenario", default="icra2021")
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
                     help="the per-query limit in the planning process's CPU time (default: robust to a "
                          "shared, loaded machine) or wall time")
     ap.add_argument("--grid-step", type=float, default=0.1, help="lattice spacing of the reachability check [m]")
-    ap.add_argument("--max-nodes", type=int, default=400_000, help="lattice node budget per check")
+    ap.add_argument("--yaw-step", type=float, default=45.0, help="lattice yaw spacing [deg]")
+    ap.add_argument("--cut-step", type=float, default=0.05, help="position grid of the yaw-cut checks [m]")
     ap.add_argument("--no-check", action="store_true", help="skip the reachability checks of failures")
-    ap.add_argument("--quick", action="store_true", help="10 queries, 5 s each, variant afg")
+    ap.add_argument("--quick", action="store_true", help="10 queries, 5 s each, variants afg and bidir")
     add_backend_args(ap)
     args = ap.parse_args(argv)
     n, limit = (10, 5.0) if args.quick else (args.queries, args.time_limit)
-    variants = ["afg"] if args.quick else [v for v in args.variants.split(",") if v]
+    variants = ["afg", "bidir"] if args.quick else [v for v in args.variants.split(",") if v]
     for v in variants:
         if v not in VARIANTS:
             ap.error(f"unknown variant {v!r}; expected some of {', '.join(VARIANTS)}")
@@ -128,8 +185,12 @@ def main(argv: list[str] | None = None) -> int:
         rows = sw.map(run_query, jobs, init=_init, initargs=init,
                       timeout=600 + len(jobs) * 30 * (limit + 10) / max(1, args.workers))
         failed = sorted({r["query"] for r in rows if not r["success"]})
-        checks = [] if args.no_check else sw.map(check_query, [(q, args.grid_step, args.max_nodes) for q in failed],
-                                                 init=_init, initargs=init, timeout=3600)
+        if failed and not args.no_check:
+            _init(*init)                   # the lattice and the cuts once, here (cached), then the checks
+            _lattice_and_cuts(args.scenario, args.grid_step, args.yaw_step, args.cut_step)
+        checks = [] if args.no_check else sw.map(
+            check_query, [(q, args.grid_step, args.yaw_step, args.cut_step, args.scenario) for q in failed],
+            init=_init, initargs=init, timeout=3600)
         backend = sw.describe()
     by_q = {c["query"]: c for c in checks}
     lines = [f"# Completeness — {n} goal poses over the frame, scenario `{args.scenario}`", "",
@@ -137,9 +198,10 @@ def main(argv: list[str] | None = None) -> int:
              f"{args.clock} time per query, "
              f"planner seed = query number; backend {backend}; load average at start {load:.1f} on "
              f"{os.cpu_count()} CPUs; bench wall time {time.perf_counter() - t0:.0f} s.", "",
-             "| variant | solved | within the limit [%] | median / max planning time of solved [s] | "
+             "| variant | solved | within the limit [%] | solved of the not-disconnected | "
+             "median / max planning time of solved [s] | "
              "median CPU time [s] | failures: reachable (planner defect) / disconnected / undecided |",
-             "|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|"]
     for v in variants:
         rs = [r for r in rows if r["variant"] == v]
         ok = [r for r in rs if r["success"]]
@@ -148,9 +210,19 @@ def main(argv: list[str] | None = None) -> int:
         pt = np.array([r["planning_time"] for r in ok]) if ok else np.array([math.nan])
         note = f" (unknown options {rs[0]['unknown_options']}: ran as plain afg)" if rs and rs[0]["unknown_options"] else ""
         lines.append(f"| `{v}`{note} | {len(ok)}/{len(rs)} | {100 * len(ok) / max(1, len(rs)):.0f} | "
-                     f"{np.median(pt):.3g} / {np.max(pt):.3g} | {np.median([r['cpu_s'] for r in rs]):.3g} | "
+                     f"{len(ok)}/{len(rs) - verdicts.count('disconnected')} | {np.median(pt):.3g} / {np.max(pt):.3g} | {np.median([r['cpu_s'] for r in rs]):.3g} | "
                      f"{verdicts.count('reachable')} / {verdicts.count('disconnected')} / "
                      f"{verdicts.count('undecided') + verdicts.count('unchecked')} |")
+    if checks:
+        lm = checks[0]["lattice"]
+        lines += ["", f"Lattice: {args.grid_step:g} m x {args.yaw_step:g} deg, {lm['valid_nodes']} valid poses, "
+                  f"{lm['valid_motions']} valid motions, {lm['components']} components (built in {lm['seconds']:.0f} s, "
+                  f"cache key {lm['key']})."]
+        cut = next((c["yaw_cut"] for c in checks if "yaw_cut" in c), None)
+        if cut:
+            lines += ["", "Yaw cuts (no valid state at any position of the grid at that yaw): " + "; ".join(
+                f"{c['yaw_deg']:g} deg ({c['positions']} positions, {c['grid_step']:g} m grid; collisions sampled: "
+                + ", ".join(f"{k} {v}" for k, v in list(c["pairs"].items())[:3]) + ")" for c in cut["cuts"])]
     lines += ["", "## Failures", "",
               "| query | goal x y z qz qw | failed with | lattice verdict | evidence |", "|---|---|---|---|---|"]
     for q in failed:
@@ -161,7 +233,11 @@ def main(argv: list[str] | None = None) -> int:
             ev = (f"chain of {c['chain_nodes']} poses, {c['chain_length']:.2f} m, re-check by the planner's "
                   f"segment_valid: {'pass' if c['chain_recheck'] else 'FAIL'}; {c['nodes']} nodes, {c['seconds']:.0f} s")
         elif c.get("verdict") == "disconnected":
-            ev = f"{c['side']} component closed: {c['component']} nodes, positions {c['bbox']}; {c['note']}"
+            ev = f"{c['note']}"
+            if "yaw_cut" in c:
+                yc = c["yaw_cut"]
+                ev += (f"; yaw cut: every turn from {yc['start_yaw_deg']:g} to {yc['goal_yaw_deg']:g} deg crosses "
+                       + " or ".join(f"{x['yaw_deg']:g}" for x in yc["cuts"]) + " deg")
         else:
             ev = c.get("note", "not checked")
         lines.append(f"| {q} | {g[0]:.2f} {g[1]:.2f} {g[2]:.2f} {g[5]:.2f} {g[6]:.2f} | {who} | "

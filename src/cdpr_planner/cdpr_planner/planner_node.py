@@ -120,6 +120,8 @@ _PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
     "max_refinements": ("knot-insertion rounds before a line fallback", (0, 100)),
     "rotation_mode": ("yaw (rotation about z only, the paper) | full (6-DoF)", None),
     "sampler": ("afg (paper) | uniform (plain RRT* baseline)", None),
+    "goal_tree": ("true: also grow a tree from the goal and join the two (bidirectional, for completeness); false: the paper's single tree", None),
+    "connect_distance": ("goal_tree: join attempts to the other tree's nearest node within this [m]", (1e-3, 100.0)),
     "direction_mode": ("paper (psi, phi ~ U(0, 2 pi)) | sphere (uniform directions)", None),
     "objective": ("default objective: combined | capacity | dexterity | length", None),
     "wrench_space": ("wrench space of the capacity margin: full (6-D) | task (fx, fy, fz, mz)", None),

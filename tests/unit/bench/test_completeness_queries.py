@@ -1,15 +1,19 @@
 """Queries of the completeness set (bench/bench_completeness.py) as a test, bounded by iterations.
 
 The query set is seeded (seed 12, 100 goal poses over the frame, collision-free and wrench
-feasible); this test plans ``QUERIES`` of it from the default start with the default planner
-(``sampler: afg``, Table I values; only queries it solves, see ``QUERIES``) and re-checks every returned path independently (dense 5 mm
-samples: frame, Scene.state_valid, γC ≥ 0; tests/unit/planner/path_recheck.py). It also checks
-the query set itself: 100 poses, inside the frame, valid, deterministic, spread over the frame.
-Bounded by ``max_iterations`` (and a generous wall limit for a loaded machine), not by time.
+feasible). This test plans ``QUERIES`` (10 of it, lattice-reachable ones) from the default start
+with ``goal_tree: true`` (bidirectional growth, cdpr_planner.bidirectional) and ``PAPER_QUERIES``
+with the default planner (``sampler: afg``, Table I values, single tree), and re-checks every
+returned path independently (dense 5 mm samples: frame, Scene.state_valid, γC ≥ 0;
+tests/unit/planner/path_recheck.py). It also checks the query set itself (100 poses, inside the
+frame, valid, deterministic, spread over the frame), the disconnection evidence of an unsolved
+query (a yaw cut) and the lattice oracle on analytic worlds. Bounded by ``max_iterations`` (and a
+generous wall limit for a loaded machine), not by time.
 """
 from __future__ import annotations
 
 import importlib.util
+import math
 import sys
 from pathlib import Path
 
@@ -20,17 +24,20 @@ REPO = Path(__file__).resolve().parents[3]
 if str(REPO / "bench") not in sys.path:
     sys.path.insert(0, str(REPO / "bench"))
 
-from _reachability import completeness_queries, grid_reachability, segment_valid  # noqa: E402
+from _reachability import (_yaw_of, build_lattice, classify, completeness_queries, grid_reachability,  # noqa: E402
+                           segment_valid, yaw_cut, yaw_separated)
 from cdpr_model import RobotModel  # noqa: E402
 from cdpr_model.scene import Scene  # noqa: E402
 from cdpr_planner import AfgRrtStar, PlannerConfig  # noqa: E402
 
-#: query indices of the 100-query set planned here: the ones of the first eight that the default
-#: planner solves (measured 2026-12-16). Queries 0, 2, 3, 6, 7 are NOT solved in 6000 iterations
-#: (issue 12 part 2 is not met; docs/results.md "Completeness": query 0 is lattice-disconnected
-#: from the start at 0.1 m x 45 deg, the others are not yet classified); they are measured by
-#: bench/bench_completeness.py, not planned here (each costs minutes), so that CI stays short.
-QUERIES = [1, 4, 5]
+#: query indices planned with ``goal_tree: true`` (bench/bench_completeness.py, variant ``bidir``):
+#: lattice-reachable goals spread over the frame, among them 30 — a goal at a contact (cable/platform
+#: clearance 0.2 mm) that the single tree and the goal tree without EndpointSplitValidity never
+#: solved (no motion of >= 2 cm out of it passes the conservative motion validator) — and 18, 20, 26,
+#: which the 0.1 m x 45 deg lattice cannot join (too close to the top of the workspace)
+QUERIES = [1, 9, 13, 18, 20, 26, 30, 37, 64, 86]
+#: queries the default planner (the paper's AFG-RRT*, single tree) solves quickly
+PAPER_QUERIES = [1, 4, 5]
 
 
 def _recheck_module():
@@ -68,18 +75,55 @@ def test_query_set_is_valid_deterministic_and_spread(world):
     assert np.ptp(yaw) > 5.0
 
 
-@pytest.mark.parametrize("k", QUERIES)
-def test_query_is_solved_and_the_path_rechecks(world, k):
-    robot, scene, q = world
-    cfg = PlannerConfig(time_limit=300.0, max_iterations=6000)
-    res = AfgRrtStar(robot, scene, cfg).plan(scene.start, q[k], seed=k + 1)
+def _solve_and_recheck(robot, scene, goal, cfg, seed):
+    res = AfgRrtStar(robot, scene, cfg).plan(scene.start, goal, seed=seed)
     assert res.success, res.message
     path = res.smoothed_path
-    assert np.allclose(path[0], scene.start) and np.allclose(path[-1], q[k], atol=1e-9)
+    assert np.allclose(path[0], scene.start) and np.allclose(path[-1], goal, atol=1e-9)
     rc = _recheck_module()
     dense = rc.dense_samples(path, 0.005)
     out = rc.recheck_path(robot, scene, dense, step=1.0, use_oracle=False)
     assert out.passed, out
+    return res
+
+
+@pytest.mark.parametrize("k", QUERIES)
+def test_query_is_solved_bidirectionally_and_the_path_rechecks(world, k):
+    robot, scene, q = world
+    cfg = PlannerConfig(time_limit=300.0, max_iterations=3000, goal_tree=True)
+    _solve_and_recheck(robot, scene, q[k], cfg, k + 1)
+
+
+@pytest.mark.parametrize("k", PAPER_QUERIES)
+def test_query_is_solved_by_the_paper_planner_and_the_path_rechecks(world, k):
+    robot, scene, q = world
+    cfg = PlannerConfig(time_limit=300.0, max_iterations=6000)
+    _solve_and_recheck(robot, scene, q[k], cfg, k + 1)
+
+
+def test_the_chimney_goal_of_issue_12_is_solved_bidirectionally(world):
+    """Goal (0.3, 0.3, 2.6), yaw 0: reachable only through a ~0.1 m wide passage at yaw 0 (the
+    lattice chain climbs it); the single AFG tree stalls 0.33 m away at the wrong yaw."""
+    robot, scene, _ = world
+    goal = np.array([0.3, 0.3, 2.6, 0.0, 0.0, 0.0, 1.0])
+    cfg = PlannerConfig(time_limit=300.0, max_iterations=3000, goal_tree=True)
+    _solve_and_recheck(robot, scene, goal, cfg, 1)
+
+
+def test_an_unsolved_query_is_cut_off_by_empty_yaw_slices(world):
+    """Query 0 (yaw -147 deg) fails with every planner: no position of a 0.1 m grid over the frame
+    is a valid state at yaw -91 deg nor at +92 deg (crossed cables touch), and every turn from
+    the start's yaw 0 to -147 deg crosses one of them. A solved query (1, yaw -13 deg) is not cut off."""
+    robot, scene, q = world
+    cuts = [math.radians(-91.0), math.radians(92.0)]
+    for y in cuts:
+        c = yaw_cut(robot, scene, y, grid_step=0.1, pair_samples=20)
+        assert c.positions > 40_000 and c.valid == 0, c
+        assert all("cable/cable" in k for k in c.pairs), c.pairs
+    assert yaw_separated(_yaw_of(scene.start), _yaw_of(q[0]), cuts)
+    assert not yaw_separated(_yaw_of(scene.start), _yaw_of(q[1]), cuts)
+    # and a yaw between the cuts on the start's side is not empty
+    assert yaw_cut(robot, scene, math.radians(-45.0), grid_step=0.3, pair_samples=0).valid > 0
 
 
 def test_the_lattice_answers_reachable_with_a_valid_chain(world):
@@ -133,3 +177,35 @@ def test_the_lattice_answers_disconnected_for_an_enclosed_goal(world):
     open_world.state_valid = lambda poses: np.ones(len(poses), dtype=bool)
     open_world.motion_valid_batch = lambda a, b: np.ones(len(a), dtype=bool)
     assert grid_reachability(robot, open_world, start, goal, step=0.15, max_nodes=50_000).verdict == "reachable"
+
+
+class _FreeRobot:
+    """The real frame box; every pose wrench feasible (the lattice tests need no margins)."""
+
+    def __init__(self, robot):
+        self.frame_min, self.frame_max = robot.frame_min, robot.frame_max
+
+    def capacity_margin(self, poses):
+        return np.ones(len(poses))
+
+
+def test_the_labelled_lattice_separates_an_enclosed_goal_and_caches(world, tmp_path):
+    """build_lattice + classify on the shell world: the goal inside the shell is disconnected (its
+    component = the nodes inside the 0.3 m ball), a goal outside it reachable with a chain of valid
+    motions; the cache round trip returns the same labels."""
+    robot, _, _ = world
+    centre = np.array([1.8, 2.5, 1.2])
+    world_ = _ShellWorld(centre)
+    world_.obstacles = []
+    free = _FreeRobot(robot)
+    start = np.array([1.8, 1.0, 1.2, 0.0, 0.0, 0.0, 1.0])
+    lat = build_lattice(free, world_, step=0.3, yaw_step=math.pi / 2, cache_dir=tmp_path)
+    assert lat.meta["components"] >= 2
+    inside = classify(free, world_, lat, start, np.array([*centre, 0.0, 0.0, 0.0, 1.0]))
+    assert inside.verdict == "disconnected", inside.note
+    assert 0 < inside.component <= 3 ** 3 * 4
+    outside = classify(free, world_, lat, start, np.array([1.8, 3.5, 2.0, 0.0, 0.0, 0.7071067811865476, 0.7071067811865476]))
+    assert outside.verdict == "reachable", outside.note
+    assert all(world_.motion_valid_batch(outside.chain[:-1], outside.chain[1:]))
+    again = build_lattice(free, world_, step=0.3, yaw_step=math.pi / 2, cache_dir=tmp_path)
+    assert "cached" in again.meta and np.array_equal(again.labels, lat.labels)
