@@ -19,6 +19,14 @@
     bounding box of its positions are returned as the evidence);
   - ``undecided`` — the node budget ran out first.
 
+* :func:`build_lattice` / :func:`classify` — the same lattice built once for the whole frame
+  (every node and every edge checked in vectorized batches), its connected components labelled
+  by scipy and cached on disk; then each goal is classified by the component of the lattice
+  nodes it joins (what ``bench_completeness`` uses: one build instead of one search per goal).
+* :func:`yaw_scan` / :func:`yaw_cut` / :func:`yaw_separated` — yaws at which no position of a
+  grid over the frame is a valid state; a turn that must cross one cannot be made with
+  roll = pitch = 0 (evidence of disconnection independent of the lattice's position step).
+
 Straight lattice edges are lerp (position) or a pure yaw turn (|Δyaw| < π): the same motion model
 as the planner's edges (lerp + shortest slerp), so their samples are computed in (x, y, z, yaw).
 """
