@@ -103,10 +103,11 @@ class GoalTreeConnect:
         if fw.goal_index >= 0 and not fw.cfg.anytime:
             return
         rev = self.rev
-        rev.step()
-        if rev.goal_index >= 0:            # the goal tree reached the start region itself
-            self._graft(0, int(rev.tree.parent[rev.goal_index]))
-            return
+        if rev.goal_index < 0:
+            rev.step()
+            if rev.goal_index >= 0:        # the goal tree reached the start region itself: graft once
+                self._graft(0, int(rev.tree.parent[rev.goal_index]))
+                return
         for which, (a, b) in enumerate(((fw, rev), (rev, fw))):
             n_a = a.tree.n
             if n_a > self._seen[which]:
