@@ -58,9 +58,11 @@ def _yaw_of(pose: NDArray[np.float64]) -> float:
 
 
 def completeness_queries(robot: Any, scene: Any, n: int = 100, seed: int = 12, *,
-                         capacity_threshold: float = 0.0, batch: int = 256) -> NDArray[np.float64]:
-    """``(n, 7)`` goal poses: uniform position in the frame box and yaw in [−π, π), kept when
-    collision-free and wrench feasible; deterministic per ``seed`` (one batch drawn at a time)."""
+                         capacity_threshold: float = 0.0, batch: int = 256,
+                         yaw_max: float = math.pi) -> NDArray[np.float64]:
+    """``(n, 7)`` goal poses: uniform position in the frame box and yaw in [−yaw_max, yaw_max)
+    (default [−π, π)), kept when collision-free and wrench feasible; deterministic per ``seed``
+    (one batch drawn at a time)."""
     rng = np.random.default_rng(seed)
     lo, hi = np.asarray(robot.frame_min, dtype=float), np.asarray(robot.frame_max, dtype=float)
     out: list[NDArray[np.float64]] = []
@@ -68,7 +70,7 @@ def completeness_queries(robot: Any, scene: Any, n: int = 100, seed: int = 12, *
     for _ in range(10_000):
         if count >= n:
             break
-        xyzw = np.column_stack([lo + rng.random((batch, 3)) * (hi - lo), rng.uniform(-math.pi, math.pi, batch)])
+        xyzw = np.column_stack([lo + rng.random((batch, 3)) * (hi - lo), rng.uniform(-yaw_max, yaw_max, batch)])
         poses = _poses(xyzw)
         ok = np.asarray(scene.state_valid(poses), dtype=bool)
         if ok.any():

@@ -22,10 +22,13 @@ position of a ``--cut-step`` grid over the frame is a valid state; when every tu
 start's yaw to the goal's crosses a cut, no path with roll = pitch = 0 joins them, whatever the
 lattice resolution).
 
-    python bench/bench_completeness.py [--queries N] [--time-limit S] [--variants afg,bidir,uniform]
+    python bench/bench_completeness.py [--queries N] [--time-limit S] [--variants afg,bidir,uniform] [--yaw-max DEG]
                                        [--quick] [--backend local|ray] [--address A] [--workers W]
 
-Writes bench/results/completeness{,_quick}.json / .md.
+``--yaw-max 90`` draws a second set (same rules, goal yaw in [−90°, 90°)): the start's side of
+the yaw cuts that ``icra2021`` has at ±91.5° — goals a turn of the platform can reach at all.
+
+Writes bench/results/completeness{,_quick}{,_yawN}.json / .md.
 """
 from __future__ import annotations
 
@@ -55,13 +58,14 @@ VARIANTS = {
 _STATE: dict = {}
 
 
-def _init(scenario: str, n: int, query_seed: int) -> None:
+def _init(scenario: str, n: int, query_seed: int, yaw_max_deg: float = 180.0) -> None:
     from _reachability import completeness_queries
     from cdpr_model import RobotModel
     from cdpr_model.scene import Scene
     robot = RobotModel.default()
     scene = Scene.load(scenario, robot)
-    _STATE.update(robot=robot, scene=scene, queries=completeness_queries(robot, scene, n, seed=query_seed))
+    _STATE.update(robot=robot, scene=scene, queries=completeness_queries(robot, scene, n, seed=query_seed,
+                                                                   yaw_max=math.radians(yaw_max_deg)))
 
 
 def _config(variant: str, limit: float):
@@ -162,6 +166,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--time-limit", type=float, default=10.0, help="per query [s]")
     ap.add_argument("--variants", default="afg,bidir")
     ap.add_argument("--scenario", default="icra2021")
+    ap.add_argument("--yaw-max", type=float, default=180.0,
+                    help="goal yaw uniform in [-YAW_MAX, YAW_MAX) deg (default 180: the whole circle; 90: the "
+                         "start's side of icra2021's yaw cuts at +-91.5 deg, docs/results.md)")
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
                     help="the per-query limit in the planning process's CPU time (default: robust to a "
                          "shared, loaded machine) or wall time")
@@ -179,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"unknown variant {v!r}; expected some of {', '.join(VARIANTS)}")
     t0 = time.perf_counter()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
-    init = (args.scenario, n, args.query_seed)
+    init = (args.scenario, n, args.query_seed, args.yaw_max)
     jobs = [(v, q, limit, args.clock) for v in variants for q in range(n)]
     with Sweep.from_args(args) as sw:
         rows = sw.map(run_query, jobs, init=_init, initargs=init,
@@ -194,6 +201,7 @@ def main(argv: list[str] | None = None) -> int:
         backend = sw.describe()
     by_q = {c["query"]: c for c in checks}
     lines = [f"# Completeness — {n} goal poses over the frame, scenario `{args.scenario}`", "",
+             f"Goal yaw uniform in [−{args.yaw_max:g}, {args.yaw_max:g}) deg. "
              f"Query seed {args.query_seed}, start = the scenario's start; first-solution mode, {limit:g} s of "
              f"{args.clock} time per query, "
              f"planner seed = query number; backend {backend}; load average at start {load:.1f} on "
@@ -246,9 +254,11 @@ def main(argv: list[str] | None = None) -> int:
     print(md)
     out = REPO / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)
-    stem = "completeness_quick" if args.quick else "completeness"
+    stem = ("completeness_quick" if args.quick else "completeness") + (
+        "" if args.yaw_max == 180.0 else f"_yaw{args.yaw_max:g}")
     (out / f"{stem}.json").write_text(json.dumps({"meta": {"queries": n, "time_limit": limit, "variants": variants,
-                                                           "query_seed": args.query_seed, "backend": backend,
+                                                           "query_seed": args.query_seed, "yaw_max_deg": args.yaw_max,
+                                                           "backend": backend,
                                                            "load_average": load},
                                                   "runs": rows, "checks": checks}, indent=1, allow_nan=True))
     (out / f"{stem}.md").write_text(md)
