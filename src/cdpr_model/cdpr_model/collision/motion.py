@@ -17,6 +17,7 @@ same answers: ``tests/unit/collision/test_twins.py`` pins them together.
 """
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -37,19 +38,21 @@ _T9 = np.linspace(0.0, 1.0, 9)     # coarse cable/cable samples along a motion
 def motions_valid(g: CollisionModel, a: Array, b: Array) -> NDArray[np.bool_]:
     """Whether each motion ``a[j] -> b[j]`` between validated poses ``(M, 7)`` is free: ``(M,)``."""
     out = np.empty(a.shape[0], dtype=bool)
+    chunk = _motions_chunk if g.robot.pulleys is None else _pulley_motions_chunk
     for s in range(0, a.shape[0], CHUNK):
-        out[s:s + CHUNK] = _motions_chunk(g, a[s:s + CHUNK], b[s:s + CHUNK])
+        out[s:s + CHUNK] = chunk(g, a[s:s + CHUNK], b[s:s + CHUNK])
     return out
 
 
-def subdivide(g: CollisionModel, a: Array, b: Array):
+def subdivide(g: CollisionModel, a: Array, b: Array, nmin: NDArray[np.int_] | None = None):
     """Split motions into sub-motions with bounded rotation; returns sub-motion data.
 
     For a sub-motion with rotation angle θ_s about a fixed axis and translation Δp_s,
     every platform point deviates from the straight chord between its end positions by
     at most ρ θ_s² / 8 (ρ = distance to the rotation axis through the platform centre),
     and the exit point seen from the platform by at most (ρ_A θ_s² + 2 θ_s |Δp_s|) / 8.
-    The number of sub-motions makes the largest of these <= ``motion_tolerance``.
+    The number of sub-motions makes the largest of these <= ``motion_tolerance`` (and is at
+    least ``nmin (M,)`` if given: the exit pulleys' rule, :func:`_pulley_motions_chunk`).
     """
     tol = g.motion_tolerance
     angle, axis = relative_rotation(a[:, 3:], b[:, 3:])
@@ -57,6 +60,8 @@ def subdivide(g: CollisionModel, a: Array, b: Array):
     rho_a = np.maximum(np.linalg.norm(g.A[None] - a[:, None, :3], axis=2).max(axis=1),
                        np.linalg.norm(g.A[None] - b[:, None, :3], axis=2).max(axis=1))
     nsub = np.maximum(1, np.ceil(np.sqrt((rho_a * angle ** 2 + 2 * angle * dp) / (8 * tol)) - 1e-12)).astype(int)
+    if nmin is not None:
+        nsub = np.maximum(nsub, nmin)
     owner = np.repeat(np.arange(a.shape[0]), nsub)
     j = np.concatenate([np.arange(n) for n in nsub])
     f0 = j / nsub[owner]
@@ -170,7 +175,12 @@ def motion_valid_one(g: CollisionModel, a: Array, b: Array) -> bool:
     once each, with whole-motion broad phases first: obstacles whose bounding sphere is
     farther than the swept platform's reach (ρ_p from the centre's segment) are dropped,
     quads separated by a platform face skip the separating-axis test.
+
+    With exit pulleys (``robot.pulleys``) this is the batch path on one motion
+    (:func:`_pulley_motions_chunk`: one implementation, so the same answers by construction).
     """
+    if g.robot.pulleys is not None:
+        return bool(_pulley_motions_chunk(g, a[None], b[None])[0])
     tol, c, r = g.motion_tolerance, g.safety_clearance, g.r
     pa, pb = a[:3], b[:3]
     angle, axis = relative_rotation_one(a[3:], b[3:])
@@ -314,3 +324,201 @@ def _gaps_along(g: CollisionModel, Rb: Array, base: Array, delta: Array, axis: A
     (frames as in :func:`cable_cable_motions_ok`; ``rotating``: some angle is not 0)."""
     R_b = rotate_vectors(Rb, axis, angle[:, None] * ts) if rotating else Rb[:, None]   # slerp, (M, T, m, 3)
     return g.cc_gaps(R_b + (base + ts[:, None, None] * delta), pairs)
+
+
+# ---------------------------------------------------------------------- exit pulleys
+#: Most sub-motions the exit pulleys' rule asks for (beyond it the deviation bound grows instead).
+PULLEY_MAX_SUB = 64
+
+
+def exit_speed_factors(pulleys, B0: Array, B1: Array, eps: Array) -> Array:
+    """k ``(..., m)`` with |dC_i| <= k_i |dB_i| (C_i the pulley's leaving point) while each anchor
+    B_i stays within ``eps (..., m)`` of the chord ``B0 -> B1 (..., m, 3)``; inf where that is
+    not proven (the anchor may come within ρ of the swivel axis or within 2ρ of D).
+
+    In cylindrical coordinates about the swivel axis, C_i = D_i + ρ(1 + cos φ) w(ψ) + ρ sin φ e:
+    its speed is sqrt((ρ(1 + cos φ) ψ')² + (ρ φ')²). The swivel angle ψ is B's azimuth,
+    |ψ'| <= |B'_az| / R_B (R_B = B's distance from the axis); the wrap angle φ = atan2(b_z, b_x)
+    + arccos(ρ/d) has |φ'| <= |B'_plane| / span (Cauchy-Schwarz on its two terms). So
+    k = max(2ρ / R_B, ρ / span), with the lower bounds R_B >= dist(axis, chord) - eps and
+    span >= sqrt(d² - ρ²), d >= dist(D, chord) - eps - ρ.
+    """
+    D, e, rho = pulleys.entry_points, pulleys.axes, pulleys.radii
+    r0, r1 = B0 - D, B1 - D
+    p0 = r0 - np.einsum("...mk,mk->...m", r0, e)[..., None] * e
+    p1 = r1 - np.einsum("...mk,mk->...m", r1, e)[..., None] * e
+    zero = np.zeros(3)
+    R_lb = geo.point_segment_distance(zero, p0, p1) - eps
+    d_lb = geo.point_segment_distance(zero, r0, r1) - eps - rho
+    span_lb = np.sqrt(np.maximum(d_lb * d_lb - rho * rho, 0.0))
+    good = (R_lb > rho) & (span_lb > 1e-6 * rho)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.maximum(2.0 * rho / R_lb, rho / span_lb)
+    return np.where(good, k, np.inf)
+
+
+def _pulley_motions_chunk(g: CollisionModel, a: Array, b: Array) -> NDArray[np.bool_]:
+    """:func:`_motions_chunk` with exit pulleys: each cable starts at its moving leaving point C.
+
+    Over a sub-motion the cable C(t) -> B(t) lies within max(ε_C, ε_B) of the tetrahedron
+    (C0, B0, B1, C1) of its end cables: B(t) is within ε_B = ρ_b θ²/8 of its chord, and C(t)
+    within ε_C = sqrt(ℓ² - |C1 - C0|²)/2 of its chord, ℓ = k V the bound on C's path length
+    (:func:`exit_speed_factors`, V = |Δp_s| + θ_s |b_i| the anchor's); a curve of length ℓ
+    between two points stays in the ellipsoid with those foci, within its semi-minor axis
+    of the chord. Seen from the platform, C - p is within ε_C of a point moving linearly, so
+    its deviation is (|C - p|_max θ² + 2 θ |Δ(C - p)|)/8 + ε_C. Extra sub-motions make
+    k V / 2 <= ``motion_tolerance`` (at most :data:`PULLEY_MAX_SUB`). Motions on which k is not
+    bounded (an anchor may pass within ρ of a swivel axis) are rejected.
+    """
+    pul = g.robot.pulleys
+    M = a.shape[0]
+    out = np.zeros(M, dtype=bool)
+    c, r, tol = g.safety_clearance, g.r, g.motion_tolerance
+    angle, _ = relative_rotation(a[:, 3:], b[:, 3:])
+    dp = np.linalg.norm(b[:, :3] - a[:, :3], axis=1)
+    Ba = g.anchors(a)[1]
+    Bb = g.anchors(b)[1]
+    V = dp[:, None] + angle[:, None] * g.rho_b                                      # (M, m)
+    k = exit_speed_factors(pul, Ba, Bb, (angle ** 2 / 8.0)[:, None] * g.rho_b)
+    idx = np.nonzero(np.isfinite(k).all(axis=1))[0]
+    if not idx.size:
+        return out
+    a, b, k, V, Ba, Bb = a[idx], b[idx], k[idx], V[idx], Ba[idx], Bb[idx]
+    nmin = np.clip(np.ceil((k * V).max(axis=1) / (2.0 * tol) - 1e-12), 1, PULLEY_MAX_SUB).astype(int)
+    P0, P1, owner, eps_rot, _, perp, angle, axis, dp = subdivide(g, a, b, nmin)
+    nsub = np.bincount(owner, minlength=a.shape[0])[owner]
+    th = angle[owner] / nsub
+    dps = dp[owner] / nsub
+    R0, B0 = g.anchors(P0)
+    R1, B1 = g.anchors(P1)
+    C0 = pul.geometry(B0).leave_points
+    C1 = pul.geometry(B1).leave_points
+    eps_b = eps_rot[:, None] * g.rho_b                                               # (S, m)
+    ks = exit_speed_factors(pul, B0, B1, eps_b)
+    lenC = np.linalg.norm(C1 - C0, axis=2)
+    with np.errstate(invalid="ignore"):
+        ell = ks * (dps[:, None] + th[:, None] * g.rho_b)
+        eps_C = 0.5 * np.sqrt(np.maximum(ell * ell - lenC * lenC, 0.0))
+    fin = np.isfinite(eps_C)
+    ok_sub = fin.all(axis=1)
+    eps_C = np.where(fin, eps_C, 0.0)
+    # Frame and floor: as without pulleys.
+    C0p = P0[:, None, :3] + np.einsum("sij,cj->sci", R0, g.corners)
+    C1p = P1[:, None, :3] + np.einsum("sij,cj->sci", R1, g.corners)
+    corners = np.concatenate([C0p, C1p], axis=1)                                     # (S, 16, 3)
+    dev = (g.rho_p * eps_rot)[:, None] * perp
+    ok_sub &= np.all(corners.min(axis=1) - dev >= g.lo_tol, axis=1)
+    ok_sub &= np.all(corners.max(axis=1) + dev <= g.hi_tol, axis=1)
+    # Cable/platform (platform frame): the exit point C - p seen from the platform.
+    w0 = C0 - P0[:, None, :3]
+    w1 = C1 - P1[:, None, :3]
+    rho_w = np.maximum(np.linalg.norm(w0, axis=2), np.linalg.norm(w1, axis=2))
+    eps_A = (rho_w * th[:, None] ** 2 + 2.0 * th[:, None] * np.linalg.norm(w1 - w0, axis=2)) / 8.0 + eps_C
+    Ap0 = np.einsum("sji,smj->smi", R0, w0)
+    Ap1 = np.einsum("sji,smj->smi", R1, w1)
+    l0 = np.linalg.norm(Ap0 - g.b, axis=2)
+    l1 = np.linalg.norm(Ap1 - g.b, axis=2)
+    lam = g.anchor_exclusion / (np.maximum(l0, l1) + eps_A)
+    quad = np.stack([g.b + lam[..., None] * (Ap0 - g.b), Ap0, Ap1,
+                     g.b + lam[..., None] * (Ap1 - g.b)], axis=2)                    # (S, m, 4, 3)
+    thr_cp = r + g.cable_platform_clearance + eps_A                                  # (S, m)
+    cand_cp = geo.polygons_overlap_aabb(quad, g.hp + thr_cp[..., None]) & (lam < 1.0)
+    cand_cp &= ok_sub[:, None]
+    work: list[tuple] = []
+    if g.K:
+        # Cable/obstacle: tetrahedron (C0, B0, B1, C1); it lies within max(|B1 - B0|, |C1 - C0|)
+        # of the segment C0 -> B0 (bounding-sphere prefilter), then the (sound) SAT prefilter.
+        thr = r + c + np.maximum(eps_b, eps_C)                                       # (S, m)
+        move = np.maximum(np.linalg.norm(B1 - B0, axis=2), lenC)
+        dcent = geo.point_segment_distance(g.oc[None, None], C0[:, :, None], B0[:, :, None])
+        near = dcent <= (g.orad + (thr + move)[..., None])
+        near &= ok_sub[:, None, None]
+        s_i, m_i, k_i = np.nonzero(near)
+        if s_i.size:
+            tet = np.stack([C0[s_i, m_i], B0[s_i, m_i], B1[s_i, m_i], C1[s_i, m_i]], axis=1) - g.oc[k_i][:, None]
+            tet = np.einsum("qvc,qcd->qvd", tet, g.oR[k_i])
+            thr_q = thr[s_i, m_i]
+            cand = geo.polygons_overlap_aabb(tet, g.oh[k_i] + thr_q[:, None])
+            work += [("tet", int(s), int(i), int(kk), float(t))
+                     for s, i, kk, t in zip(s_i[cand], m_i[cand], k_i[cand], thr_q[cand])]
+        cl = np.einsum("sqkc,kcd->sqkd", corners[:, :, None, :] - g.oc, g.oR)
+        thr_p = c + g.rho_p * eps_rot
+        pcand = geo.boxes_aabb_overlap(cl.min(axis=1), cl.max(axis=1), g.oh + thr_p[:, None, None])
+        pcand &= ok_sub[:, None]
+        work += [("hull", int(s), -1, int(kk), float(thr_p[s])) for s, kk in zip(*np.nonzero(pcand))]
+    work += [("quad", int(s), int(i), -1, float(thr_cp[s, i])) for s, i in zip(*np.nonzero(cand_cp))]
+    ok = np.ones(a.shape[0], dtype=bool)
+    np.logical_and.at(ok, owner, ok_sub)
+    j = np.nonzero(ok)[0]
+    if j.size:
+        ok[j] = pulley_cable_cable_motions_ok(g, a[j], b[j], angle[j], axis[j], dp[j], k[j], Ba[j], Bb[j])
+    for kind, s, i, kk, t in work:
+        if not ok[owner[s]]:
+            continue
+        if kind == "tet":
+            verts = (C0[s, i], B0[s, i], B1[s, i], C1[s, i])
+        elif kind == "hull":
+            verts = corners[s]
+        else:
+            verts = quad[s, i]
+        if _pulley_narrow_hit(g, kind, verts, kk, t):
+            ok[owner[s]] = False
+    out[idx] = ok
+    return out
+
+
+def _pulley_narrow_hit(g: CollisionModel, kind: str, verts, k: int, thr: float) -> bool:
+    """GJK on one swept set of the pulley path: a cable's tetrahedron (C0, B0, B1, C1) (a
+    triangle when the exit does not move), the platform's hull, a truncated cable's quad."""
+    if kind == "tet":
+        c0, b0, b1, c1 = verts
+        if np.linalg.norm(c1 - c0) < 1e-9:
+            return g.triangle_distance(c0, b0, b1, g.fcl_obs[k]) < thr
+        return g.convex_distance(np.stack(verts), g.fcl_obs[k]) < thr
+    return _narrow_hit(g, kind, verts, k, thr)
+
+
+def pulley_cable_cable_motions_ok(g: CollisionModel, a: Array, b: Array, angle: Array, axis: Array, dp: Array,
+                                  k: Array, Ba: Array, Bb: Array) -> NDArray[np.bool_]:
+    """Cable/cable along motions with exit pulleys: :func:`cable_cable_motions_ok` with the cables
+    C_i(t) -> B_i(t) at the samples and a margin covering the moving exits. A point of cable i
+    moves at most max(1, k_i) v_i (k_i from :func:`exit_speed_factors` over the whole motion,
+    v_i = |Δp| + θ |b_i|); the shared-anchor truncation point B + e u at most v_i + e (1 + k_i)
+    v_i / l_min (|u'| <= (|B'| + |C'|)/l), l_min the smallest free span (spans move at most
+    (1 + k_i) v_i). Exits never count as shared (two pulleys' leaving points differ)."""
+    pul = g.robot.pulleys
+    v = dp[:, None] + angle[:, None] * g.rho_b                                      # (M, m)
+    li = v * np.maximum(1.0, k)
+    if g.shared_b.any():
+        e = g.shared_end_exclusion
+        spans = np.minimum(pul.geometry(Ba).spans, pul.geometry(Bb).spans) - 0.5 * (1.0 + k) * v
+        extra = e * (1.0 + k) * v / np.maximum(spans, 1e-3)
+        L = li[:, g.pi] + li[:, g.pk] + np.where(g.shared_b, extra[:, g.pi] + extra[:, g.pk], 0.0)
+    else:
+        L = li[:, g.pi] + li[:, g.pk]
+    gm = copy.copy(g)
+    gm.shared_a = np.zeros_like(g.shared_a)
+    gm.shared = g.shared_b.copy()
+    need = g.safety_clearance
+    Rb = g.b @ rotation_matrices(a[:, 3:]).transpose(0, 2, 1)                      # (M, m, 3)
+    p0 = a[:, None, None, :3]
+    delta = (b[:, :3] - a[:, :3])[:, None, None]
+
+    def gaps(sl, ts, pairs=None):
+        Bt = rotate_vectors(Rb[sl], axis[sl], angle[sl, None] * ts) + (p0[sl] + ts[:, None, None] * delta[sl])
+        gap = gm.cable_cable_gap(pul.geometry(Bt.reshape(-1, g.m, 3)).leave_points.reshape(Bt.shape), Bt)
+        return gap if pairs is None else gap[..., pairs]
+
+    gmin = gaps(slice(None), _T9).min(axis=1)                                       # (M, P)
+    good = gmin.min(axis=1) >= need
+    unsure = (gmin < need + L * (0.5 / (_T9.size - 1))) & good[:, None]
+    for q in np.nonzero(unsure.any(axis=1))[0]:
+        Lq = L[q]
+        if float(Lq.max()) <= 0.0:
+            continue
+        nt = max(int(math.ceil(float(Lq.max()) / (2.0 * g.motion_tolerance))) + 1, 9)
+        tt = np.arange(nt) / (nt - 1)
+        pairs = np.nonzero(unsure[q])[0]
+        gp = gaps(slice(q, q + 1), tt, pairs)[0]
+        good[q] = not bool(np.any(gp.min(axis=0) < need + Lq[pairs] * (0.5 / (nt - 1))))
+    return good
