@@ -15,7 +15,7 @@ It answers, for platform poses ``x y z qx qy qz qw`` (ROS order, metres):
 
 With exit pulleys on (``robot.pulleys``) the pose queries (validity, collisions, clearances)
 start each cable at its pulley's leaving point at that pose, pose by pose (slower); the motion
-checks keep the fixed exit points D (the leaving point is within 2ρ of D).
+checks follow the moving leaving point (swept tetrahedra, an exit-speed bound; docs/collision.md).
 
 This module is the facade: scenario files are parsed by :mod:`cdpr_model.scenario`, the
 checks live in :mod:`cdpr_model.collision` (``state``, ``motion``, ``distance`` on a shared

@@ -19,7 +19,8 @@ Exit pulleys (``robot.pulleys``): a cable's straight span starts at the pulley's
 (tangent) point C_i, which moves with the pose. :meth:`CollisionModel.cable_exits` gives C at
 poses and :meth:`CollisionModel.at_exits` the same model with the cables starting there, which
 the pose queries of :class:`cdpr_model.scene.Scene` use pose by pose (the arc on the pulley is
-not a collision body). Without pulleys ``A`` is the fixed exit point and nothing changes.
+not a collision body); the motion checks (:mod:`.motion`) follow C along the motion. Without
+pulleys ``A`` is the fixed exit point and nothing changes.
 """
 from __future__ import annotations
 
