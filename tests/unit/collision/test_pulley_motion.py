@@ -17,7 +17,7 @@ from cdpr_model.pulleys import Pulleys
 from cdpr_model.robot_files import load_robot
 from cdpr_model.rotations import interpolate_poses
 
-from test_twins import random_motions
+from test_twins import random_motions, shared_scene  # noqa: F401 (fixture)
 
 
 def _pulley_scene(robot, obstacles, rho, **kw):
@@ -83,9 +83,13 @@ def test_exit_speed_factor_bounds_the_leaving_point_speed(robot):
     assert 0.2 < worst <= 1.0 + 1e-3       # a bound, and not a loose one everywhere
 
 
-@pytest.mark.parametrize("rho", [0.02, 0.04])
-def test_fast_check_never_accepts_what_the_dense_oracle_rejects(robot, mixed_scene, rho):
-    scene = _pulley_scene(robot, mixed_scene.obstacles, rho)
+@pytest.mark.parametrize("which,rho", [("default", 0.02), ("default", 0.04), ("shared", 0.03)])
+def test_fast_check_never_accepts_what_the_dense_oracle_rejects(robot, mixed_scene, shared_scene, which, rho):
+    """The default robot (Gram-form cable/cable without pulleys) and one whose cables share
+    anchors (the truncated pairs' Lipschitz term), in the mixed scene."""
+    base = robot if which == "default" else shared_scene.robot
+    scene = _pulley_scene(base, mixed_scene.obstacles, rho)
+    assert which == "default" or scene.model.shared_b.any()
     a, b = _valid_motions(scene, 400, seed=int(rho * 1000))
     fast = motions_valid(scene.model, a, b)
     assert 0.5 < fast.mean() < 0.97
