@@ -23,6 +23,8 @@ model and checks, our margin cost; only the search differs.
 * Post-processing and timing: our `smooth_path` + `time_parameterize`, the same as AFG-RRT*,
   so "end-to-end" means the same thing for every planner.
 * **Seeds**: `ou.RNG.setSeed(seed)` before any OMPL RNG exists, so one trial per fresh process.
+* **Times**: ``planning_time`` (wall) and ``planning_cpu_s`` (this process's CPU) of ``solve``
+  alone; the model's first-call caches are warmed before it (one margin, state and motion call).
 * **Anytime** (``anytime=True``, bench_convergence): the cost threshold is 0 (never met), the
   termination condition is the time limit only, and every call of it records ``bestCost()``
   when it changed: ``cost_history`` = [(t [s], cost)]. ``goal_threshold`` (default ε) sets the
@@ -189,8 +191,11 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     planner.setProblemDefinition(pdef)
     planner.setup()
 
+    # warm the model's first-call caches outside the timed solve (AfgRrtStar's benches warm up too)
+    mg.margins(robot, np.stack([scene.start, scene.goal]))
+    scene.state_valid(scene.start[None])
+    scene.motion_valid_batch(scene.start[None], scene.goal[None])
     t0, c0 = time.perf_counter(), time.process_time()
-    deadline = t0 + time_limit
     history: list[tuple[float, float]] = []
     tick = time.process_time if clock == "cpu" else time.perf_counter
     k0 = tick()
@@ -204,9 +209,10 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
 
     ptc = ob.PlannerTerminationCondition(stop)
     status = planner.solve(ptc)
-    solve_time = time.perf_counter() - t0
+    solve_time, solve_cpu = time.perf_counter() - t0, time.process_time() - c0
     row: dict[str, Any] = {"variant": f"ompl_{planner_name}", "seed": int(seed), "success": False,
-                           "planning_time": solve_time, "status": str(status), "cost_history": history,
+                           "planning_time": solve_time, "planning_cpu_s": solve_cpu, "status": str(status),
+                           "cost_history": history,
                            **counters}
     if not pdef.hasExactSolution():
         row.update(error_code=10, message=f"OMPL {planner_name}: no exact solution ({status}) in {time_limit:g} s",
