@@ -50,6 +50,7 @@ from cdpr_interfaces.srv import EvaluatePose
 from .errors import CdprError, PoseError
 from .node_main import run_node
 from .margins import MarginSet, task_rows
+from .margins import jit as margins_jit
 from .robot import SingularPoseError
 from .robot_files import load_robot
 
@@ -139,6 +140,7 @@ class ModelNode(Node):
         self.get_logger().info(
             f"robot '{self.robot.name}' ({self.robot.num_cables} cables, r = {self.robot.characteristic_length:.4f} m), "
             f"scenario '{self.scene_name if self.scene is not None else '(none)'}', frame '{self.frame_id}'")
+        margins_jit.warm_up(self.robot)     # compile or load the margins kernel before the first pose
         print("model_node ready", flush=True)
 
     # ------------------------------------------------------------------ callback boundary

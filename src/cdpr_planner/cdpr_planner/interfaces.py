@@ -79,6 +79,13 @@ class Objective(ABC):
         (OMPL's ``motionCostHeuristic``). The default, 0, is always admissible."""
         return 0.0 * np.asarray(length, dtype=np.float64)
 
+    def edge_costs(self, arc: NDArray[np.float64], capacity: NDArray[np.float64],
+                   dexterity: NDArray[np.float64], offsets: NDArray[np.int64]) -> NDArray[np.float64]:
+        """:meth:`edge_cost` of J edges stored back to back: edge j is ``[offsets[j], offsets[j + 1])``
+        of the flat ``arc``/``capacity``/``dexterity`` (``offsets (J + 1,)``). Override to vectorize."""
+        return np.array([self.edge_cost(arc[a:b], capacity[a:b], dexterity[a:b])
+                         for a, b in zip(offsets[:-1], offsets[1:])], dtype=np.float64)
+
     def index(self, capacity: NDArray[np.float64], dexterity: NDArray[np.float64]) -> NDArray[np.float64]:
         """The margin index γ this objective rewards at samples (0: it rewards none). The
         path optimizer (:mod:`cdpr_planner.optimize`) raises its mean along the path."""

@@ -46,6 +46,9 @@ class PathLengthObjective(Objective):
     def lower_bound(self, length):
         return length
 
+    def edge_costs(self, arc, capacity, dexterity, offsets):
+        return arc[offsets[1:] - 1] - arc[offsets[:-1]]
+
     def __repr__(self) -> str:
         return "PathLengthObjective()"
 
@@ -69,6 +72,17 @@ class MarginDeficitObjective(Objective):
 
     def lower_bound(self, length):
         return self.length_weight * length
+
+    def edge_costs(self, arc, capacity, dexterity, offsets):
+        """The trapezoid of :meth:`edge_cost` for every edge at once (segment sums by reduceat)."""
+        deficit = np.clip(self.gamma_max - self.index(capacity, dexterity), 0.0, None)
+        seg = 0.5 * (deficit[1:] + deficit[:-1]) * np.diff(arc)
+        seg[offsets[1:-1] - 1] = 0.0                 # the gaps between consecutive edges
+        starts = offsets[:-1]
+        integral = np.add.reduceat(seg, np.minimum(starts, seg.size - 1)) if seg.size else np.zeros(starts.size)
+        integral[offsets[1:] - offsets[:-1] < 2] = 0.0
+        length = arc[offsets[1:] - 1] - arc[starts]
+        return integral + self.length_weight * length
 
     @property
     def shapes_path(self) -> bool:

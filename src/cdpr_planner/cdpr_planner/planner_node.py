@@ -61,6 +61,7 @@ from cdpr_interfaces.srv import PlanPath
 
 from cdpr_model import RobotModel
 from cdpr_model.errors import CdprError
+from cdpr_model.margins import jit as margins_jit
 from cdpr_model.scene import Scene
 
 from .config import OBJECTIVES, PlannerConfig
@@ -238,6 +239,7 @@ class PlannerNode(Node):
         self._check_start_config()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         preload_timing()        # import toppra (and the matplotlib it pulls in) now, not in the first plan
+        margins_jit.warm_up(self.robot)   # compile (first run after an install) or load the margins kernel now
         self.get_logger().info("planner_node ready")
         print("planner_node ready", flush=True)
 

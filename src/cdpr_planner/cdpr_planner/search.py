@@ -220,15 +220,11 @@ class RrtStarSearch:
         d_new_all = tree.distances(x_new, cfg.angle_weight)
         near = np.flatnonzero(d_new_all <= cfg.neighbor_radius)
         cand = near if np.any(near == nearest) else np.append(near, nearest)
-        c_new, d_new, evals, _ = vm.star_edges(tree.poses[cand], tree.capacity[cand],
-                                               tree.dexterity[cand], x_new)
+        c_new, d_new, evals, _ = vm.star_edges(tree.poses[cand], tree.capacity[cand], tree.dexterity[cand],
+                                               x_new, objective=self.obj, lengths=d_new_all[cand])
         if c_new < vm.capacity_threshold:
             return
-        edges: dict[int, EdgeEval] = {}
-        for j, e in zip(cand, evals):
-            if e.margins_ok:
-                e.cost = self.obj.edge_cost(e.arc, e.capacity, e.dexterity)
-                edges[int(j)] = e
+        edges = {int(j): e for j, e in zip(cand, evals) if e.margins_ok}   # costs filled in by star_edges
         if not edges:
             return
         order = sorted((float(tree.cost[j] + e.cost), j) for j, e in edges.items())

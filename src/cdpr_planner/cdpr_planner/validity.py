@@ -148,38 +148,56 @@ class ValidityModel:
     # ------------------------------------------------------------------ edges
     def star_edges(self, sources: NDArray[np.float64], source_capacity: NDArray[np.float64],
                    source_dexterity: NDArray[np.float64], target: NDArray[np.float64],
-                   extra: NDArray[np.float64] | None = None
+                   extra: NDArray[np.float64] | None = None, objective: Any = None,
+                   lengths: NDArray[np.float64] | None = None
                    ) -> tuple[float, float, list[EdgeEval], tuple[NDArray[np.float64], NDArray[np.float64]]]:
         """Margins at ``target`` and along every edge ``sources[j] -> target``, in ONE margin call.
 
         ``sources (J, 7)`` with known margins ``source_capacity/dexterity (J,)``; edges are
-        sampled ≤ ``edge_resolution`` apart (pose metric).
+        sampled ≤ ``edge_resolution`` apart (pose metric); ``lengths`` (J,), when given, are
+        their pose-metric lengths (``pose_distance(sources, target)``, saves recomputing them).
+        With an ``objective``, the cost of every edge whose margins are ok is filled in (one
+        vectorized :meth:`~cdpr_planner.interfaces.Objective.edge_costs` call).
         Returns ``(γC_target, γD_target, edges, (γC, γD) at extra)``. One call matters: the
         margin model's fixed cost per call is worth tens of poses.
         """
         j_count = sources.shape[0]
-        lengths = pose_distance(sources, target, self.angle_weight) if j_count else np.empty(0)
+        if lengths is None:
+            lengths = pose_distance(sources, target, self.angle_weight) if j_count else np.empty(0)
         nseg = np.maximum(1, np.ceil(lengths / self.edge_resolution - 1e-12)).astype(np.int64)
         inner = nseg - 1
+        n_pts = int(inner.sum())
         owner = np.repeat(np.arange(j_count), inner)
-        starts = np.concatenate([[0], np.cumsum(inner)[:-1]]) if j_count else np.empty(0, dtype=np.int64)
-        k = np.arange(owner.shape[0]) - np.repeat(starts, inner) + 1
+        starts = np.cumsum(inner) - inner
+        k = np.arange(n_pts) - np.repeat(starts, inner) + 1
         frac = k / np.repeat(nseg, inner)
-        pts = interpolate_rows(sources[owner], np.broadcast_to(target, (owner.shape[0], 7)), frac)
+        pts = interpolate_rows(sources[owner], np.broadcast_to(target, (n_pts, 7)), frac)
         n_extra = 0 if extra is None else extra.shape[0]
         parts = [target[None], pts] + ([extra] if extra is not None else [])
         c_all, d_all = self.margins(np.concatenate(parts))
         ct, dt = float(c_all[0]), float(d_all[0])
-        out = []
-        o = 1
-        for j in range(j_count):
-            m = int(inner[j])
-            c = np.concatenate([[source_capacity[j]], c_all[o:o + m], [ct]])
-            d = np.concatenate([[source_dexterity[j]], d_all[o:o + m], [dt]])
-            o += m
-            arc = np.arange(m + 2) * (lengths[j] / nseg[j])
-            out.append(EdgeEval(length=float(lengths[j]), arc=arc, capacity=c, dexterity=d,
-                                margins_ok=bool(np.all(c >= self.capacity_threshold))))
+        # every edge's samples back to back: [source j, its inner samples, target]
+        size = inner + 2
+        offsets = np.zeros(j_count + 1, dtype=np.int64)
+        np.cumsum(size, out=offsets[1:])
+        total = int(offsets[-1])
+        local = np.arange(total) - np.repeat(offsets[:-1], size)        # 0 .. inner_j + 1
+        src = np.repeat(np.arange(j_count), size)
+        # index into [target, inner samples..., sources...]
+        pick = np.where(local == 0, 1 + n_pts + src,
+                        np.where(local == np.repeat(size - 1, size), 0, 1 + np.repeat(starts, size) + local - 1))
+        pool_c = np.concatenate([c_all[:1 + n_pts], source_capacity])
+        pool_d = np.concatenate([d_all[:1 + n_pts], source_dexterity])
+        cap, dex = pool_c[pick], pool_d[pick]
+        arc = local * np.repeat(lengths / nseg, size)
+        ok = np.minimum.reduceat(cap, offsets[:-1]) >= self.capacity_threshold if j_count else np.zeros(0, bool)
+        costs = np.full(j_count, np.nan)
+        if objective is not None and ok.any():
+            costs = np.asarray(objective.edge_costs(arc, cap, dex, offsets), dtype=np.float64)
+        out = [EdgeEval(length=float(lengths[j]), arc=arc[a:b], capacity=cap[a:b], dexterity=dex[a:b],
+                        margins_ok=bool(ok[j]), cost=float(costs[j]) if ok[j] else float("nan"))
+               for j, (a, b) in enumerate(zip(offsets[:-1].tolist(), offsets[1:].tolist()))]
+        o = 1 + n_pts
         return ct, dt, out, (c_all[o:o + n_extra], d_all[o:o + n_extra])
 
     def edge_collision_free(self, edge: EdgeEval, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:

@@ -43,7 +43,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import CdprError
 from .batched import FAST_PATH_MIN_DEXTERITY, batched_kernel, gram_dexterity
-from .fast import FAST_CHUNK, fast_kernel
+from . import jit as _jit
+from .fast import FAST_CHUNK, consts as fast_consts, fast_kernel
 from .reference import (CHUNK, FACET_TOLERANCE, GALE_MIN_DEXTERITY, RANK_TOLERANCE, dexterity_of, facet_count,
                         facet_table, hsm_capacity, reference_kernel, zonotope_facets)
 
@@ -54,6 +55,9 @@ if TYPE_CHECKING:  # pragma: no cover
 WRENCH_SPACES = ("full", "task")
 #: Rows of the homogenized wrench [fx, fy, fz, mx/r, my/r, mz/r] in the task space (yaw mode).
 TASK_ROWS = (0, 1, 2, 5)
+#: Use the compiled kernel (:mod:`.jit`) for the fast case when numba is there (tests switch it
+#: off to compare with the numpy kernel; ``CDPR_MARGINS_JIT=0`` disables it for a process).
+use_jit = True
 #: Poses per call of the fast kernel (name kept from the former module, where it was the
 #: largest "small batch").
 STACKED_BATCH = FAST_CHUNK
@@ -115,7 +119,12 @@ def _evaluate_fast(robot: "RobotModel", p: NDArray[np.float64]
     n = p.shape[0]
     if n == 0:
         return None
-    if n <= FAST_CHUNK:
+    if _jit.AVAILABLE and use_jit and not robot._pose_dependent_task:  # type: ignore[attr-defined]
+        got = _jit.jit_kernel(robot, fast_consts(robot), p)
+        if got is None:
+            return None
+        raw, dex, redo = got
+    elif n <= FAST_CHUNK:
         with np.errstate(all="ignore"):                   # unusual poses give None; flagged ones are redone
             got = fast_kernel(robot, p)
         if got is None:

@@ -96,6 +96,7 @@ class _Consts:
         a, b = S[tab.gather, 0], S[tab.gather, 1]                 # (K, m)
         gidx = np.where(tab.gsign > 0, a * m + b, np.where(tab.gsign < 0, b * m + a, 0))
         self.gidx = np.ascontiguousarray(gidx.T).ravel()          # (m, K) flat: Gale vectors as columns
+        self.gidx_i64 = self.gidx.astype(np.int64)                # (for the compiled kernel, .jit)
         self.half = 0.5 * (robot.t_max - robot.t_min)
         self.half_pairs = np.zeros((m * m, len(tab.complements)))  # |P| @ this = (Δ/2) Σ_j |y_j|
         for k, T in enumerate(tab.complements):
@@ -107,6 +108,7 @@ class _Consts:
         self.ones = np.ones((FAST_CHUNK, 1))
         self.rows = np.arange(FAST_CHUNK)
         self.task = robot.homogenized_task_wrenches()             # (k, 6)
+        self.task_c = np.ascontiguousarray(self.task, dtype=np.float64)
         # |x_j| ≤ max_abs implies the position is within robot.checked_poses' range; beyond it
         # the general path decides (and raises PoseOutOfRangeError when it is far out).
         corner = float(np.max(np.maximum(np.abs(robot.frame_min), np.abs(robot.frame_max))))
@@ -115,6 +117,14 @@ class _Consts:
 
 
 _cache: "weakref.WeakKeyDictionary[RobotModel, _Consts]" = weakref.WeakKeyDictionary()
+
+
+def consts(robot: "RobotModel") -> _Consts:
+    """The robot's constants (built on first use, cached per robot)."""
+    cst = _cache.get(robot)
+    if cst is None:
+        cst = _cache[robot] = _Consts(robot)
+    return cst
 
 
 def fast_kernel(robot: "RobotModel", p: Array) -> tuple[Array, Array, NDArray[np.bool_]] | None:

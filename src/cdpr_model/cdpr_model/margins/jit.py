@@ -1,0 +1,314 @@
+"""The fast kernel (:mod:`.fast`) compiled with numba: the same algebra, pose by pose.
+
+:func:`.fast.fast_kernel` spends its time on numpy's per-matrix LAPACK dispatch for stacks of
+6 × 6 and 6 × 8 matrices (``eigvalsh`` ≈ 3.7 µs and ``solve`` ≈ 1.7 µs a pose at the planner's
+~50-pose calls) and on the fixed cost of ~40 numpy calls (~70 µs for one pose). Here each pose
+runs the same steps in compiled code: W from the 64 products ``q_a q_b p̄_c`` (the same matrix
+``H``), the column normalization, ``G = W Wᵀ``, γD from ``eigvalsh(G)``, ``X = G⁻¹ W``, the
+projector ``Π = I − Wᵀ X`` and its two pivoted columns, and the facet stage of
+:func:`.fast._facets` (Gale vectors gathered from the antisymmetric P, ``h = |P| · half_pairs``,
+``ZE = [X; t_mid − τᵀ] Y``). Degenerate facets (``h < FACET_TOLERANCE · half · scale``) are
+skipped pose by pose (the numpy kernel decides that test for the whole batch first; they agree
+wherever no facet is degenerate, i.e. everywhere the tests sample).
+
+The same acceptance as the numpy kernel: anything unusual (quaternion off unit norm, a position
+far outside the frame, a zero-length cable, non-finite values) makes the whole call return None
+and the caller takes the general path; ill-conditioned poses (γD < ``FAST_PATH_MIN_DEXTERITY``)
+and non-finite results are flagged for the reference kernel.
+
+numba is optional: :data:`AVAILABLE` is False without it, or with ``CDPR_MARGINS_JIT=0`` in the
+environment, and :mod:`cdpr_model.margins` then uses the numpy kernel. The compiled code is
+cached on disk (numba ``cache=True``), so only the first process after an install pays the
+compilation (measured in docs/results.md); :func:`warm_up` compiles or loads it eagerly.
+``tests/unit/margins/test_jit_kernel.py`` pins this kernel to the numpy kernel and the reference.
+"""
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..poses import QUATERNION_TOLERANCE
+from .batched import FAST_PATH_MIN_DEXTERITY
+from .reference import FACET_TOLERANCE
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..robot import RobotModel
+
+Array = NDArray[np.float64]
+
+#: numba is installed and not disabled by ``CDPR_MARGINS_JIT=0`` (it is imported, and the kernel
+#: compiled or loaded, only at the first call: importing cdpr_model stays as cheap as before)
+AVAILABLE = (importlib.util.find_spec("numba") is not None
+             and os.environ.get("CDPR_MARGINS_JIT", "1").strip().lower() not in ("0", "false", "no", "off"))
+#: seconds the first call of this process took to compile or load the kernel (None: not yet)
+compile_seconds: float | None = None
+
+
+def _sym_eig_extremes(G, E):
+    """Smallest and largest eigenvalue of the symmetric 6 × 6 ``G`` by cyclic Jacobi sweeps on
+    the copy ``E`` (stopped when the off-diagonal mass is below 1e-24 of the diagonal's: the eigenvalues' error is second order in it)."""
+    for i in range(6):
+        for j in range(6):
+            E[i, j] = G[i, j]
+    for _sweep in range(50):
+        off = 0.0
+        dia = 0.0
+        for i in range(6):
+            dia += E[i, i] * E[i, i]
+            for j in range(i + 1, 6):
+                off += E[i, j] * E[i, j]
+        if off <= 1e-24 * dia:
+            break
+        for i in range(5):
+            for j in range(i + 1, 6):
+                aij = E[i, j]
+                if aij == 0.0:
+                    continue
+                theta = (E[j, j] - E[i, i]) / (2.0 * aij)
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                sn = t * c
+                for k in range(6):                       # columns i, j
+                    eki, ekj = E[k, i], E[k, j]
+                    E[k, i] = c * eki - sn * ekj
+                    E[k, j] = sn * eki + c * ekj
+                for k in range(6):                       # rows i, j
+                    eik, ejk = E[i, k], E[j, k]
+                    E[i, k] = c * eik - sn * ejk
+                    E[j, k] = sn * eik + c * ejk
+    lo = E[0, 0]
+    hi = E[0, 0]
+    for i in range(1, 6):
+        lo = min(lo, E[i, i])
+        hi = max(hi, E[i, i])
+    return lo, hi
+
+
+def _chol_solve(G, W, L, X):
+    """``X = G⁻¹ W`` for the SPD 6 × 6 ``G`` by Cholesky (``L`` scratch); False if G is not SPD."""
+    for j in range(6):
+        acc = G[j, j]
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        if not acc > 0.0:
+            return False
+        L[j, j] = math.sqrt(acc)
+        for i in range(j + 1, 6):
+            acc = G[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    for col in range(W.shape[1]):
+        for i in range(6):                               # L z = w
+            acc = W[i, col]
+            for k in range(i):
+                acc -= L[i, k] * X[k, col]
+            X[i, col] = acc / L[i, i]
+        for i in range(5, -1, -1):                       # Lᵀ x = z
+            acc = X[i, col]
+            for k in range(i + 1, 6):
+                acc -= L[k, i] * X[k, col]
+            X[i, col] = acc / L[i, i]
+    return True
+
+
+def _kernel_py(p, Hs, fa, fb, fcol, fpp, fhp, task, t_mid, half, max_abs, min_l2, qtol, min_dex, ftol,
+               raw, dex, redo):
+    """Pose-by-pose fast kernel (compiled by numba below). Returns False when the call must take
+    the general path (the numpy kernel's None).
+
+    ``Hs (40, 49)``: the rows of :class:`.fast._Consts` ``H`` for the products q_a q_b p̄_c with
+    a ≤ b (the (a, b) and (b, a) rows summed; ``fa``/``fb`` (10,): the pairs). Facet k is
+    supported on the cables ``fcol[k]`` (d + 1 = 3 of them), its Gale vector entries are
+    ``P.flat[fpp[k]]`` (signs by the transposition, as ``gidx``) and ``h_k = half Σ |P.flat[fhp[k]]|``.
+    """
+    n = p.shape[0]
+    K = fcol.shape[0]
+    nt = fcol.shape[1]
+    kt = task.shape[0]
+    W = np.empty((6, 8))
+    G = np.empty((6, 6))
+    E = np.empty((6, 6))
+    L = np.zeros((6, 6))
+    X = np.empty((6, 8))
+    Pi = np.empty((8, 8))
+    PP = np.empty(64)
+    A = np.empty((6 + kt, 8))
+    acc48 = np.empty(49)
+    for s in range(n):
+        x, y, z = p[s, 0], p[s, 1], p[s, 2]
+        if not (abs(x) <= max_abs and abs(y) <= max_abs and abs(z) <= max_abs):
+            return False
+        pbar = (x, y, z, 1.0)
+        for col in range(49):
+            acc48[col] = 0.0
+        for ab in range(10):
+            qab = p[s, 3 + fa[ab]] * p[s, 3 + fb[ab]]
+            if qab == 0.0:
+                continue                                            # yaw-only poses: 3 of the 10 pairs
+            for c in range(4):
+                f = qab * pbar[c]
+                if f == 0.0:
+                    continue
+                row = ab * 4 + c
+                for col in range(49):
+                    acc48[col] += f * Hs[row, col]
+        if not abs(math.sqrt(acc48[48]) - 1.0) <= qtol:
+            return False
+        for r in range(6):
+            for i in range(8):
+                W[r, i] = acc48[r * 8 + i]
+        for i in range(8):
+            l2 = W[0, i] * W[0, i] + W[1, i] * W[1, i] + W[2, i] * W[2, i]
+            if not (l2 >= min_l2 and math.isfinite(l2)):
+                return False
+            inv = 1.0 / math.sqrt(l2)
+            for r in range(6):
+                W[r, i] *= inv
+        for r in range(6):
+            for t in range(r, 6):
+                acc = 0.0
+                for i in range(8):
+                    acc += W[r, i] * W[t, i]
+                G[r, t] = acc
+                G[t, r] = acc
+        lo, hi = _sym_eig(G, E)
+        d = math.sqrt(max(lo, 0.0) / hi)
+        dex[s] = d
+        if not (d >= min_dex and _solve(G, W, L, X)):              # X = (W Wᵀ)⁻¹ W
+            raw[s] = np.nan
+            redo[s] = True
+            continue
+        for i in range(8):
+            for j in range(8):
+                acc = 0.0
+                for r in range(6):
+                    acc += W[r, i] * X[r, j]
+                Pi[i, j] = (1.0 if i == j else 0.0) - acc
+        j1 = 0
+        for i in range(1, 8):
+            if Pi[i, i] > Pi[j1, j1]:
+                j1 = i
+        j2 = 0
+        best = -np.inf
+        for i in range(8):
+            mnr = Pi[i, i] * Pi[j1, j1] - Pi[j1, i] * Pi[j1, i]
+            if mnr > best:
+                best = mnr
+                j2 = i
+        scale = math.sqrt(best)
+        for a in range(8):
+            for b in range(8):
+                PP[a * 8 + b] = Pi[j1, a] * Pi[j2, b] - Pi[j1, b] * Pi[j2, a]
+        for r in range(6):
+            for i in range(8):
+                A[r, i] = X[r, i]
+        for t in range(kt):
+            for i in range(8):
+                acc = 0.0
+                for r in range(6):
+                    acc += task[t, r] * X[r, i]
+                A[6 + t, i] = t_mid - acc
+        tol = ftol * half * scale
+        out = np.inf
+        for k in range(K):
+            h = 0.0
+            for e in range(fhp.shape[1]):
+                h += abs(PP[fhp[k, e]])
+            h *= half
+            if h < tol:
+                continue                                            # no facet on this subset
+            qn = 0.0
+            for r in range(6):
+                acc = 0.0
+                for e in range(nt):
+                    acc += A[r, fcol[k, e]] * PP[fpp[k, e]]
+                qn += acc * acc
+            rq = 1.0 / math.sqrt(qn)
+            for t in range(kt):
+                acc = 0.0
+                for e in range(nt):
+                    acc += A[6 + t, fcol[k, e]] * PP[fpp[k, e]]
+                v = (h - abs(acc)) * rq
+                if v < out:
+                    out = v
+        raw[s] = out
+        redo[s] = not math.isfinite(out)
+    return True
+
+
+def _tables(cst) -> tuple:
+    """The compiled kernel's constants, derived once from :class:`.fast._Consts` (cached on it)."""
+    got = getattr(cst, "_jit_tables", None)
+    if got is not None:
+        return got
+    m = 8
+    H = cst.H.reshape(4, 4, 4, 49)
+    pairs = [(a, b) for a in range(4) for b in range(a, 4)]
+    Hs = np.empty((len(pairs) * 4, 49))
+    for r, (a, b) in enumerate(pairs):
+        for c in range(4):
+            Hs[r * 4 + c] = H[a, b, c] if a == b else H[a, b, c] + H[b, a, c]
+    tab = cst.tab
+    K = len(tab.complements)
+    gidx = cst.gidx.reshape(m, K)
+    fcol = np.array([list(T) for T in tab.complements], dtype=np.int64)
+    fpp = np.array([[gidx[i, k] for i in T] for k, T in enumerate(tab.complements)], dtype=np.int64)
+    fhp = np.array([[T[i] * m + T[j] for i in range(len(T)) for j in range(i + 1, len(T))]
+                    for T in tab.complements], dtype=np.int64)
+    got = (np.ascontiguousarray(Hs), np.array([a for a, _ in pairs], dtype=np.int64),
+           np.array([b for _, b in pairs], dtype=np.int64), fcol, fpp, fhp)
+    cst._jit_tables = got
+    return got
+
+
+# the helpers are looked up as globals by the compiled kernel: compiled versions replace them
+_sym_eig, _solve, _kernel = _sym_eig_extremes, _chol_solve, None
+
+
+def _compile() -> None:
+    global _sym_eig, _solve, _kernel
+    import numba
+    _sym_eig = numba.njit(cache=True, nogil=True)(_sym_eig_extremes)
+    _solve = numba.njit(cache=True, nogil=True)(_chol_solve)
+    _kernel = numba.njit(cache=True, nogil=True)(_kernel_py)
+
+
+def jit_kernel(robot: "RobotModel", cst, p: Array) -> tuple[Array, Array, NDArray[np.bool_]] | None:
+    """γC_raw, γD and the redo flags of :func:`.fast.fast_kernel` for float64 poses ``p (n, 7)``
+    (any n), or None (the general path). ``cst``: the robot's :class:`.fast._Consts`."""
+    global compile_seconds
+    import_s = 0.0
+    if _kernel is None:
+        t0 = time.perf_counter()
+        _compile()
+        import_s = time.perf_counter() - t0
+    n = p.shape[0]
+    raw, dex, redo = np.empty(n), np.empty(n), np.zeros(n, dtype=bool)
+    t0 = time.perf_counter() if compile_seconds is None else 0.0
+    Hs, fa, fb, fcol, fpp, fhp = _tables(cst)
+    ok = _kernel(np.ascontiguousarray(p), Hs, fa, fb, fcol, fpp, fhp, cst.task_c, cst.t_mid, cst.half,
+                 cst.max_abs, cst.min_l2, QUATERNION_TOLERANCE, FAST_PATH_MIN_DEXTERITY, FACET_TOLERANCE,
+                 raw, dex, redo)
+    if compile_seconds is None:
+        compile_seconds = time.perf_counter() - t0 + import_s
+    if not ok:
+        return None
+    return raw, dex, redo
+
+
+def warm_up(robot: "RobotModel") -> float:
+    """Compile (or load from the cache) and run the kernel once; the seconds it took (0 without numba)."""
+    if not AVAILABLE:
+        return 0.0
+    from . import margins
+    t0 = time.perf_counter()
+    centre = 0.5 * (np.asarray(robot.frame_min, dtype=np.float64) + np.asarray(robot.frame_max, dtype=np.float64))
+    margins(robot, np.concatenate([centre, [0.0, 0.0, 0.0, 1.0]])[None])
+    return time.perf_counter() - t0

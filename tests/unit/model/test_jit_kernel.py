@@ -1,0 +1,90 @@
+"""The compiled margins kernel (cdpr_model.margins.jit, numba) against the numpy kernel and the SVD reference.
+
+The numpy fast kernel stays the oracle and the fallback: both paths must give the same γC, γD
+and feasibility on tilted, yaw-only, near-floor and near-ceiling poses (γD down to 0.004, where
+both hand the pose to the reference kernel), at every batch size, and the same errors.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cdpr_model import PoseError
+from cdpr_model import margins as mg
+from cdpr_model.margins import jit
+from cdpr_model.poses import pose_from_xyz_yaw
+
+from model_testlib import random_poses
+
+
+@pytest.fixture
+def numpy_kernel(monkeypatch):
+    monkeypatch.setattr(mg, "use_jit", False)
+
+
+@pytest.fixture(scope="module")
+def poses(robot):
+    rng = np.random.default_rng(5)
+    tilted = random_poses(rng, 600, robot.frame_min + [0.2, 0.2, 0.1], robot.frame_max - [0.2, 0.2, 0.3],
+                          max_tilt=0.6)
+    xyz = rng.uniform(robot.frame_min + 0.02, robot.frame_max - 0.02, (400, 3))
+    xyz[:200, 2] = rng.choice([0.03, 2.60, 2.70, 2.745, 2.752], 200)
+    yaw = pose_from_xyz_yaw(xyz, rng.uniform(-np.pi, np.pi, 400))
+    return np.vstack([tilted, yaw])[rng.permutation(1000)]
+
+
+def test_numba_is_there_and_used(robot):
+    """numba is pinned in requirements/lock.txt: the compiled kernel must be active."""
+    assert jit.AVAILABLE and mg.use_jit
+    jit.warm_up(robot)
+    assert jit.compile_seconds is not None and jit.compile_seconds >= 0
+
+
+def _both(robot, p, monkeypatch):
+    a = robot.margins(p)
+    monkeypatch.setattr(mg, "use_jit", False)
+    b = robot.margins(p)
+    monkeypatch.setattr(mg, "use_jit", True)
+    return a, b
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 16, 47, 129, 1000])
+def test_compiled_equals_numpy_kernel(robot, poses, monkeypatch, n):
+    a, b = _both(robot, poses[:n], monkeypatch)
+    scale = np.maximum(np.abs(b.capacity_raw), 1.0)
+    assert np.max(np.abs(a.capacity_raw - b.capacity_raw) / scale) <= 1e-10
+    np.testing.assert_allclose(a.dexterity, b.dexterity, rtol=1e-9, atol=1e-13)
+    np.testing.assert_array_equal(a.wrench_feasible, b.wrench_feasible)
+
+
+def test_the_mix_has_both_signs_and_ill_conditioned_poses(robot, poses, numpy_kernel):
+    ms = robot.margins(poses)
+    assert (ms.capacity_raw > 0).sum() > 100 and (ms.capacity_raw < 0).sum() > 50
+    assert (ms.dexterity < mg.FAST_PATH_MIN_DEXTERITY).any()
+
+
+@pytest.mark.parametrize("use_jit", [True, False])
+def test_both_kernels_match_the_svd_reference(robot, poses, monkeypatch, use_jit):
+    monkeypatch.setattr(mg, "use_jit", use_jit)
+    p = poses[:200]
+    W = robot.wrench_matrix(p)
+    raw = mg.hsm_capacity(W, robot.homogenized_task_wrenches_at(p)[0], robot.t_min, robot.t_max)
+    ms = robot.margins(p)
+    assert np.max(np.abs(ms.capacity_raw - raw) / np.maximum(np.abs(raw), 1.0)) <= 1e-9
+    np.testing.assert_allclose(ms.dexterity, 1.0 / np.linalg.cond(W.transpose(0, 2, 1)), rtol=1e-9, atol=1e-15)
+
+
+@pytest.mark.parametrize("bad", [
+    [1.0, 1.0, np.nan, 0, 0, 0, 1],          # NaN
+    [1.0, 1.0, 1.0, 0, 0, 0.3, 1],           # not a unit quaternion
+    [1e4, 1.0, 1.0, 0, 0, 0, 1],             # far outside the frame
+])
+def test_unusual_poses_take_the_general_path_and_its_error(robot, monkeypatch, bad):
+    p = np.array([[1.5, 1.5, 1.0, 0, 0, 0, 1], bad], dtype=np.float64)
+    errors = []
+    for flag in (True, False):
+        monkeypatch.setattr(mg, "use_jit", flag)
+        with pytest.raises(PoseError) as exc:
+            robot.margins(p)
+        errors.append(str(exc.value))
+    assert errors[0] == errors[1]
