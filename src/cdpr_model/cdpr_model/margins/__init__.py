@@ -26,7 +26,8 @@ Layout
 of the kernels on W (:func:`hsm_capacity`, :func:`dexterity_of`, :func:`zonotope_facets`);
 :mod:`.batched` — the same formulas with Cholesky algebra for well-conditioned poses, any m and
 either wrench space; :mod:`.fast` — the same algebra specialized to the common case (8 cables,
-full space: the default robot, the planner's calls), with W from one matrix product. Every call
+full space: the default robot, the planner's calls), with W from one matrix product;
+:mod:`.jit` — that kernel compiled with numba (used when numba is installed, ``use_jit``). Every call
 goes through :func:`_evaluate`: the fast or the batched kernel on chunks of poses, then the
 reference kernel for the poses they flag (γD < ``FAST_PATH_MIN_DEXTERITY``).
 Errors: NaN/inf pose, bad quaternion, wrong shape, a position far outside the frame:

@@ -96,7 +96,6 @@ class _Consts:
         a, b = S[tab.gather, 0], S[tab.gather, 1]                 # (K, m)
         gidx = np.where(tab.gsign > 0, a * m + b, np.where(tab.gsign < 0, b * m + a, 0))
         self.gidx = np.ascontiguousarray(gidx.T).ravel()          # (m, K) flat: Gale vectors as columns
-        self.gidx_i64 = self.gidx.astype(np.int64)                # (for the compiled kernel, .jit)
         self.half = 0.5 * (robot.t_max - robot.t_min)
         self.half_pairs = np.zeros((m * m, len(tab.complements)))  # |P| @ this = (Δ/2) Σ_j |y_j|
         for k, T in enumerate(tab.complements):
