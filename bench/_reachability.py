@@ -174,9 +174,10 @@ class _Lattice:
             to.append(self.key(j))
         return np.concatenate(frm), np.concatenate(to)
 
-    def attach(self, pose: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    def attach(self, pose: NDArray[np.float64], split: bool = False) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """Lattice nodes of the cell around ``pose`` (2×2×2 corners × the 2 nearest yaws) joined
-        to it by a valid motion: their keys and the pose as an (x y z yaw) row."""
+        to it by a valid motion: their keys and the pose as an (x y z yaw) row. ``split``: a
+        rejected motion is re-checked in pieces of at most ``res`` (see below)."""
         p = np.array([*pose[:3], _yaw_of(pose)])
         base = np.floor((p[:3] - self.origin) / self.step).astype(int)
         a0 = int(math.floor(p[3] / self.yaw_step))
@@ -197,7 +198,17 @@ class _Lattice:
         tgt = self.xyzw(idx)
         # the yaw of the lattice node as the nearest equivalent of the pose's yaw (|Δyaw| < π)
         tgt[:, 3] = p[3] + (tgt[:, 3] - p[3] + math.pi) % (2 * math.pi) - math.pi
-        ok = self.edges_valid(np.repeat(p[None], keys.size, axis=0), tgt)
+        a = np.repeat(p[None], keys.size, axis=0)
+        ok = self.edges_valid(a, tgt)
+        if split and not ok.all():
+            # the motion validator is conservative by a margin that grows with the motion's length:
+            # at a contact (clearance of a fraction of a mm) the same motion is re-checked in pieces
+            # of at most ``res`` (each piece: γC along it and the motion validator)
+            for k in np.flatnonzero(~ok):
+                n = int(max(1, math.ceil(float(np.linalg.norm(tgt[k, :3] - p[:3]) + self.w * abs(tgt[k, 3] - p[3]))
+                                         / self.res - 1e-12)))
+                pts = tgt[k][None] + np.linspace(0.0, 1.0, n + 1)[:, None] * (p - tgt[k])[None]   # node -> pose
+                ok[k] = bool(np.all(self.edges_valid(pts[:-1], pts[1:])))
         return keys[ok], p
 
 
@@ -267,18 +278,25 @@ def grid_reachability(robot: Any, scene: Any, start: NDArray[np.float64], goal: 
     return result("reachable", chain=chain, note=f"lattice chain of {keys.size} nodes")
 
 
-def segment_valid(vm: Any, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
+def segment_valid(vm: Any, a: NDArray[np.float64], b: NDArray[np.float64], split: bool = False) -> bool:
     """The straight motion a → b under the planner's own checks (a ``cdpr_planner.ValidityModel``):
     both ends inside the frame, the motion validator, and γC ≥ the threshold every
-    ``edge_resolution`` along it (the dense check of an RRT* edge)."""
+    ``edge_resolution`` along it (the dense check of an RRT* edge). ``split``: the motion
+    validator checks the same motion in pieces of at most ``edge_resolution`` (what the planner's
+    ``goal_tree`` mode does for a motion out of an end point at a contact,
+    ``cdpr_planner.bidirectional.EndpointSplitValidity``)."""
     from cdpr_planner.transition import edge_fractions, interpolate
     ends = np.stack([a, b])
     if not bool(np.all(vm.inside_frame(ends))):
         return False
-    if not bool(vm.motions_valid(a[None], b[None])[0]):
-        return False
     fr, _ = edge_fractions(a, b, vm.edge_resolution, vm.angle_weight)
-    cap, _ = vm.margins(interpolate(a, b, fr))
+    pts = interpolate(a, b, fr)
+    if split:
+        if not bool(np.all(vm.motions_valid(pts[:-1], pts[1:]))):
+            return False
+    elif not bool(vm.motions_valid(a[None], b[None])[0]):
+        return False
+    cap, _ = vm.margins(pts)
     return bool(np.all(cap >= vm.capacity_threshold))
 
 
@@ -454,7 +472,7 @@ def build_lattice(robot: Any, scene: Any, *, step: float = 0.1, yaw_step: float 
 
 
 def classify(robot: Any, scene: Any, lattice: LatticeGraph, start: NDArray[np.float64],
-             goal: NDArray[np.float64]) -> Reachability:
+             goal: NDArray[np.float64], refine_nodes: int = 40_000) -> Reachability:
     """Is ``goal`` reachable from ``start``, by the labelled lattice? Both poses are joined to the
     valid lattice nodes of their cell by checked motions (``_Lattice.attach``);
 
@@ -463,8 +481,11 @@ def classify(robot: Any, scene: Any, lattice: LatticeGraph, start: NDArray[np.fl
     * ``disconnected``: the goal joins nodes of other components only — those components are
       closed (enumerated completely) without the start: evidence of disconnection at the
       lattice resolution (``component`` = their total size, ``bbox`` and yaws in ``note``);
-    * ``undecided``: the goal (or start) joins no lattice node of its cell — too fine a feature
-      for this lattice.
+    * a goal that joins no lattice node of its cell (too fine a feature for this lattice) is
+      decided on finer local lattices around it (:func:`refine_goal`): ``reachable`` when a fine
+      chain reaches a lattice node of the start's component, ``disconnected`` when the goal's
+      fine local component closes first (a pocket);
+    * ``undecided``: the start joins no lattice node, or the fine searches spent their budgets.
     """
     import time
     t0 = time.perf_counter()
@@ -477,10 +498,21 @@ def classify(robot: Any, scene: Any, lattice: LatticeGraph, start: NDArray[np.fl
     def res(verdict: str, **kw) -> Reachability:
         return Reachability(verdict, int(ks.size + kg.size), L.motions, time.perf_counter() - t0, **kw)
 
-    if ks.size == 0 or kg.size == 0:
-        which = "start" if ks.size == 0 else "goal"
-        return res("undecided", side=which, note=f"the {which} pose joins no lattice node of its cell")
-    ls, lg = set(lattice.labels[ks].tolist()), set(lattice.labels[kg].tolist())
+    if ks.size == 0:
+        return res("undecided", side="start", note="the start pose joins no lattice node of its cell")
+    ls = set(lattice.labels[ks].tolist())
+    if kg.size == 0:
+        # the goal is too close to a feature for this lattice: a finer local lattice around it
+        r = refine_goal(robot, scene, lattice, ls, np.asarray(goal, float), max_nodes=refine_nodes)
+        if r.verdict == "reachable":
+            lab = int(lattice.labels[int(r.component)])
+            a = int(ks[lattice.labels[ks] == lab][0])
+            keys = lattice.chain(a, int(r.component))
+            chain = np.concatenate([np.asarray(start, float)[None], _poses(lattice.xyzw(keys)), r.chain[::-1][1:]])
+            return res("reachable", chain=chain, component=int(np.sum(lattice.labels == lab)),
+                       note=f"{r.note}; then a lattice chain of {keys.size} nodes to the start")
+        return res(r.verdict, component=r.component, side="goal", bbox=r.bbox, note=r.note)
+    lg = set(lattice.labels[kg].tolist())
     common = ls & lg
     if common:
         lab = min(common)
@@ -499,6 +531,111 @@ def classify(robot: Any, scene: Any, lattice: LatticeGraph, start: NDArray[np.fl
     return res("disconnected", component=int(sum(d["nodes"] for d in desc)), side="goal", bbox=[lo, hi],
                note=(f"goal joins {len(desc)} closed component(s) of {sum(d['nodes'] for d in desc)} nodes, "
                      f"yaws {yaws} deg; the start's component has {sum(d['nodes'] for d in start_desc)} nodes"))
+
+
+def refine_goal(robot: Any, scene: Any, lattice: LatticeGraph, start_labels: set, goal: NDArray[np.float64], *,
+                levels: tuple[tuple[int, int], ...] = ((2, 2), (2, 8), (4, 8)), max_nodes: int = 40_000) -> Reachability:
+    """A goal that joins no node of ``lattice``: breadth-first search from the goal over a finer
+    lattice (position step / f, yaw step / fa for (f, fa) in ``levels``, in turn; the same origin,
+    so every ``lattice`` node is a fine node, and the same checks: γC every ``res``, the motion
+    validator). ``reachable`` (``component`` = the ``lattice`` key met, ``chain`` = goal's fine
+    chain reversed: goal first ... that node last) as soon as the search meets a valid
+    ``lattice`` node labelled in ``start_labels``; ``disconnected`` when the goal's fine component
+    closes without one (its size and bounding box are the evidence: a pocket at that resolution);
+    ``undecided`` when every level spent ``max_nodes`` or the goal joins no fine node either."""
+    import time
+    t0 = time.perf_counter()
+    p = lattice.meta["params"]
+    notes = []
+    nodes = motions = 0
+    for f, fa in levels:
+        L = _Lattice(robot, scene, lattice.step / f, p["yaw_step"] / fa, p["thr"], p["res"], p["w"])
+        L.origin = np.asarray(lattice.origin, dtype=float).copy()
+        L.shape = np.floor((L.hi - L.origin) / L.step + 1e-9).astype(int) + 1
+        nx, ny, nz = (int(v) for v in L.shape)
+        L.strides = np.array([ny * nz * L.A, nz * L.A, L.A, 1], dtype=np.int64)
+        coarse_a = int(lattice.shape[3])
+        fy = L.A // coarse_a
+
+        def coarse_key(idx: NDArray[np.int64]) -> NDArray[np.int64]:
+            """The ``lattice`` key of fine nodes (−1 where a fine node is not a lattice node)."""
+            on = np.all(idx[:, :3] % f == 0, axis=1) & (idx[:, 3] % fy == 0)
+            c = np.column_stack([idx[:, :3] // f, idx[:, 3] // fy])
+            on &= np.all(c[:, :3] < np.asarray(lattice.shape[:3]), axis=1)
+            out = np.full(idx.shape[0], -1, dtype=np.int64)
+            out[on] = c[on] @ lattice.strides
+            return out
+
+        keys, gp = L.attach(goal, split=True)
+        parent = {int(k): -1 for k in keys.tolist()}
+        frontier = keys
+        verdict = ""
+        hit = -1
+        while frontier.size:
+            ck = coarse_key(L.idx(frontier))
+            good = [(int(k), int(c)) for k, c in zip(frontier.tolist(), ck.tolist())
+                    if c >= 0 and lattice.valid[c] and int(lattice.labels[c]) in start_labels]
+            if good:
+                hit, verdict = good[0][0], "reachable"
+                break
+            if len(parent) >= max_nodes:
+                verdict = "budget"
+                break
+            frm, to = L.neighbours(frontier)
+            fresh = np.array([k not in parent for k in to.tolist()], dtype=bool)
+            frm, to = frm[fresh], to[fresh]
+            if to.size:
+                okn = L.node_valid(to)
+                frm, to = frm[okn], to[okn]
+            if to.size:
+                a, b = L.xyzw(L.idx(frm)), L.xyzw(L.idx(to))
+                b[:, 3] = a[:, 3] + (b[:, 3] - a[:, 3] + math.pi) % (2 * math.pi) - math.pi
+                ok = L.edges_valid(a, b)
+                frm, to = frm[ok], to[ok]
+            new = []
+            for a_, b_ in zip(frm.tolist(), to.tolist()):
+                if b_ not in parent:
+                    parent[b_] = a_
+                    new.append(b_)
+            frontier = np.array(new, dtype=np.int64)
+        nodes += len(parent)
+        motions += L.motions
+        label = f"{L.step:g} m x {math.degrees(L.yaw_step):g} deg"
+        if verdict == "reachable":
+            part, k = [], hit
+            while k != -1:
+                part.append(k)
+                k = parent[k]
+            chain = np.concatenate([np.asarray(goal, float)[None], _poses(L.xyzw(L.idx(np.array(part[::-1]))))])
+            ck = int(coarse_key(L.idx(np.array([hit])))[0])
+            return Reachability("reachable", nodes, motions, time.perf_counter() - t0, component=ck, chain=chain,
+                                note="; ".join(notes + [f"fine local lattice {label}: the goal reaches a lattice node "
+                                                        f"of the start's component in {len(part)} fine nodes "
+                                                        f"({len(parent)} visited)"]))
+        if verdict == "budget":
+            notes.append(f"fine local lattice {label}: budget of {max_nodes} nodes spent")
+            continue
+        if not parent:
+            notes.append(f"fine local lattice {label}: the goal joins no node of its cell")
+            continue
+        xyz = L.xyzw(L.idx(np.fromiter(parent, dtype=np.int64)))[:, :3]
+        bb = [xyz.min(axis=0).round(3).tolist(), xyz.max(axis=0).round(3).tolist()]
+        return Reachability("disconnected", nodes, motions, time.perf_counter() - t0, component=len(parent),
+                            side="goal", bbox=bb,
+                            note="; ".join(notes + [f"fine local lattice {label}: the goal's component of "
+                                                    f"{len(parent)} nodes (bbox {bb}) closes without the start's"]))
+    return Reachability("undecided", nodes, motions, time.perf_counter() - t0,
+                        note="the goal pose joins no lattice node of its cell; " + "; ".join(notes))
+
+
+def rest_excess(robot: Any, poses: NDArray[np.float64], tension_margin: float) -> NDArray[np.float64]:
+    """How far (in the facets' units, > 0 = not holdable) each pose is from being held at rest by
+    tensions in [t_min + margin, t_max − margin] — the timing's rest check (cdpr_planner.timing)."""
+    from cdpr_model.dynamics import available_wrench_facets, cable_wrench_demand
+    poses = np.asarray(poses, dtype=float).reshape(-1, 7)
+    lo, hi = float(robot.t_min) + tension_margin, float(robot.t_max) - tension_margin
+    f, g = available_wrench_facets(robot.wrench_matrix(poses, homogenized=False), lo, hi)
+    return np.max(np.einsum("nkj,nj->nk", f, cable_wrench_demand(robot, poses)) - g, axis=1)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -137,7 +137,7 @@ def _lattice_and_cuts(scenario: str, step: float, yaw_step_deg: float, cut_step:
 
 def check_query(job: tuple) -> dict:
     """The lattice answer for query ``q`` (and a re-check of its chain by the planner's checks)."""
-    from _reachability import _yaw_of, classify, segment_valid, yaw_separated
+    from _reachability import _yaw_of, classify, rest_excess, segment_valid, yaw_separated
     from cdpr_planner import ValidityModel
     q, step, yaw_step_deg, cut_step, scenario = job
     robot, scene, goal = _STATE["robot"], _STATE["scene"], _STATE["queries"][q]
@@ -153,9 +153,21 @@ def check_query(job: tuple) -> dict:
                           "cuts": [{k: c[k] for k in ("yaw_deg", "positions", "grid_step", "pairs")} for c in empty]}
     if r.chain is not None:
         vm = ValidityModel.from_model(robot, scene)
-        ok = [segment_valid(vm, a, b) for a, b in zip(r.chain[:-1], r.chain[1:])]
-        out.update(chain_nodes=int(r.chain.shape[0]), chain_recheck=all(ok),
+        links = list(zip(r.chain[:-1], r.chain[1:]))
+        ok = [segment_valid(vm, a, b) for a, b in links]
+        # a link out of an end point at a contact: the same motion, its motion check in 1 cm pieces
+        split = [i for i in (0, len(links) - 1) if not ok[i] and segment_valid(vm, *links[i], split=True)]
+        for i in split:
+            ok[i] = True
+        out.update(chain_nodes=int(r.chain.shape[0]), chain_recheck=all(ok), chain_split_links=len(split),
                    chain_length=float(np.sum(np.linalg.norm(np.diff(r.chain[:, :3], axis=0), axis=1))))
+    # the planner's plans are timed with tensions in [t_min + m, t_max - m]: a goal that no tension
+    # distribution in that band holds at rest has no plan at all (the timing's rest check fails)
+    from cdpr_planner import PlannerConfig
+    margin, _ = PlannerConfig().tension_margins(robot)
+    excess = float(rest_excess(robot, goal, margin)[0])
+    out["rest_band"] = {"margin_N": margin, "t_lo": float(robot.t_min) + margin, "t_hi": float(robot.t_max) - margin,
+                        "excess": excess, "holdable": excess <= 0.0}
     return out
 
 
@@ -200,6 +212,15 @@ def main(argv: list[str] | None = None) -> int:
             init=_init, initargs=init, timeout=3600)
         backend = sw.describe()
     by_q = {c["query"]: c for c in checks}
+
+    def category(c: dict) -> str:
+        """disconnected > rest-band (the goal has no plan: the timing cannot hold it at rest) > the
+        lattice verdict (reachable = a planner defect, undecided); unchecked without a check."""
+        if not c:
+            return "unchecked"
+        if c["verdict"] != "disconnected" and not c.get("rest_band", {}).get("holdable", True):
+            return "rest-band"
+        return c["verdict"]
     lines = [f"# Completeness — {n} goal poses over the frame, scenario `{args.scenario}`", "",
              f"Goal yaw uniform in [−{args.yaw_max:g}, {args.yaw_max:g}) deg. "
              f"Query seed {args.query_seed}, start = the scenario's start; first-solution mode, {limit:g} s of "
@@ -208,18 +229,20 @@ def main(argv: list[str] | None = None) -> int:
              f"{os.cpu_count()} CPUs; bench wall time {time.perf_counter() - t0:.0f} s.", "",
              "| variant | solved | within the limit [%] | solved of the not-disconnected | "
              "median / max planning time of solved [s] | "
-             "median CPU time [s] | failures: reachable (planner defect) / disconnected / undecided |",
+             "median CPU time [s] | failures: reachable (planner defect) / goal outside the timing's tension band / "
+             "disconnected / undecided |",
              "|---|---|---|---|---|---|---|"]
     for v in variants:
         rs = [r for r in rows if r["variant"] == v]
         ok = [r for r in rs if r["success"]]
         fails = [r for r in rs if not r["success"]]
-        verdicts = [by_q.get(r["query"], {}).get("verdict", "unchecked") for r in fails]
+        verdicts = [category(by_q.get(r["query"], {})) for r in fails]
         pt = np.array([r["planning_time"] for r in ok]) if ok else np.array([math.nan])
         note = f" (unknown options {rs[0]['unknown_options']}: ran as plain afg)" if rs and rs[0]["unknown_options"] else ""
         lines.append(f"| `{v}`{note} | {len(ok)}/{len(rs)} | {100 * len(ok) / max(1, len(rs)):.0f} | "
-                     f"{len(ok)}/{len(rs) - verdicts.count('disconnected')} | {np.median(pt):.3g} / {np.max(pt):.3g} | {np.median([r['cpu_s'] for r in rs]):.3g} | "
-                     f"{verdicts.count('reachable')} / {verdicts.count('disconnected')} / "
+                     f"{len(ok)}/{len(rs) - verdicts.count('disconnected') - verdicts.count('rest-band')} | "
+                     f"{np.median(pt):.3g} / {np.max(pt):.3g} | {np.median([r['cpu_s'] for r in rs]):.3g} | "
+                     f"{verdicts.count('reachable')} / {verdicts.count('rest-band')} / {verdicts.count('disconnected')} / "
                      f"{verdicts.count('undecided') + verdicts.count('unchecked')} |")
     if checks:
         lm = checks[0]["lattice"]
@@ -235,11 +258,15 @@ def main(argv: list[str] | None = None) -> int:
               "| query | goal x y z qz qw | failed with | lattice verdict | evidence |", "|---|---|---|---|---|"]
     for q in failed:
         c = by_q.get(q, {})
-        who = ", ".join(r["variant"] for r in rows if r["query"] == q and not r["success"])
+        why = {10: "search", 13: "timing"}
+        who = ", ".join(f"{r['variant']} ({why.get(r['error_code'], r['error_code'])})"
+                        for r in rows if r["query"] == q and not r["success"])
         g = next(r["goal"] for r in rows if r["query"] == q)
         if c.get("verdict") == "reachable":
             ev = (f"chain of {c['chain_nodes']} poses, {c['chain_length']:.2f} m, re-check by the planner's "
-                  f"segment_valid: {'pass' if c['chain_recheck'] else 'FAIL'}; {c['nodes']} nodes, {c['seconds']:.0f} s")
+                  f"segment_valid: {'pass' if c['chain_recheck'] else 'FAIL'}"
+                  + (f" (end link in 1 cm pieces)" if c.get("chain_split_links") else "")
+                  + f"; {c['note']}; {c['seconds']:.0f} s")
         elif c.get("verdict") == "disconnected":
             ev = f"{c['note']}"
             if "yaw_cut" in c:
@@ -248,8 +275,13 @@ def main(argv: list[str] | None = None) -> int:
                        + " or ".join(f"{x['yaw_deg']:g}" for x in yc["cuts"]) + " deg")
         else:
             ev = c.get("note", "not checked")
+        rb = c.get("rest_band")
+        if rb and not rb["holdable"]:
+            ev = (f"**the goal itself is not held at rest by any tension distribution in the timing's band "
+                  f"[{rb['t_lo']:g}, {rb['t_hi']:g}] N** (rest check excess {rb['excess']:.3g} > 0; tension_margin "
+                  f"{rb['margin_N']:g} N): no plan ends there; " + ev)
         lines.append(f"| {q} | {g[0]:.2f} {g[1]:.2f} {g[2]:.2f} {g[5]:.2f} {g[6]:.2f} | {who} | "
-                     f"{c.get('verdict', '–')} | {ev} |")
+                     f"{category(c) if c else '–'} | {ev} |")
     md = "\n".join(lines) + "\n"
     print(md)
     out = REPO / "bench" / "results"
