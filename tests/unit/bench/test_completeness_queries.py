@@ -7,7 +7,9 @@ with the default planner (``sampler: afg``, Table I values, single tree), and re
 returned path independently (dense 5 mm samples: frame, Scene.state_valid, γC ≥ 0;
 tests/unit/planner/path_recheck.py). It also checks the query set itself (100 poses, inside the
 frame, valid, deterministic, spread over the frame), the disconnection evidence of an unsolved
-query (a yaw cut) and the lattice oracle on analytic worlds. Bounded by ``max_iterations`` (and a
+query (a yaw cut), the lattice oracle on analytic worlds (a goal that joins no lattice node is
+decided on a finer local lattice), and query 65 of the ``--yaw-max 90`` set, whose goal the
+timing's tension band cannot hold at rest (the search reaches it; the timing refuses it). Bounded by ``max_iterations`` (and a
 generous wall limit for a loaded machine), not by time.
 """
 from __future__ import annotations
@@ -209,3 +211,91 @@ def test_the_labelled_lattice_separates_an_enclosed_goal_and_caches(world, tmp_p
     assert all(world_.motion_valid_batch(outside.chain[:-1], outside.chain[1:]))
     again = build_lattice(free, world_, step=0.3, yaw_step=math.pi / 2, cache_dir=tmp_path)
     assert "cached" in again.meta and np.array_equal(again.labels, lat.labels)
+
+
+class _CellWorld:
+    """Analytic fake scene around the centre ``c`` of one lattice cell: the 8 corners of that cell
+    (balls of 0.05 m) are invalid, and with ``shell`` so is 0.1 m < |p - c| < 0.2 m; motions
+    are checked on 2 mm samples of the straight line."""
+
+    def __init__(self, centre, half, shell):
+        self.c = np.asarray(centre, dtype=float)
+        self.corners = self.c + half * np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+        self.shell = shell
+        self.obstacles = [("cell", tuple(self.c), shell)]
+
+    def _ok(self, p):
+        bad = np.any(np.linalg.norm(p[..., None, :] - self.corners, axis=-1) < 0.05, axis=-1)
+        if self.shell:
+            d = np.linalg.norm(p - self.c, axis=-1)
+            bad |= (d > 0.1) & (d < 0.2)
+        return ~bad
+
+    def state_valid(self, poses):
+        return self._ok(np.asarray(poses)[:, :3])
+
+    def motion_valid_batch(self, a, b):
+        a, b = np.asarray(a)[:, :3], np.asarray(b)[:, :3]
+        t = np.linspace(0.0, 1.0, 201)[None, :, None]
+        return np.all(self._ok(a[:, None] + t * (b - a)[:, None]), axis=1)
+
+
+@pytest.mark.parametrize("shell", [False, True])
+def test_a_goal_that_joins_no_lattice_node_is_decided_on_a_finer_local_lattice(world, tmp_path, shell):
+    """The goal at the centre of a lattice cell whose 8 corners are invalid joins no lattice node
+    (the old "undecided"). The finer local lattice (half the step) decides: without a shell its
+    nodes lead out of the cell to a lattice node of the start's component (reachable, every link
+    a valid motion, the chain ends at the goal); inside a closed shell the goal's fine component
+    is the cell centre alone (8 yaws): disconnected."""
+    robot, _, _ = world
+    free = _FreeRobot(robot)
+    step = 0.5
+    lo, hi = np.asarray(robot.frame_min, float), np.asarray(robot.frame_max, float)
+    origin = lo + 0.5 * ((hi - lo) - np.floor((hi - lo) / step) * step)
+    centre = origin + step * np.array([5, 7, 3]) + step / 2
+    w = _CellWorld(centre, step / 2, shell)
+    start = np.array([*(origin + step * np.array([2, 2, 2])), 0.0, 0.0, 0.0, 1.0])
+    goal = np.array([*centre, 0.0, 0.0, 0.0, 1.0])
+    lat = build_lattice(free, w, step=step, yaw_step=math.pi / 2, cache_dir=tmp_path)
+    r = classify(free, w, lat, start, goal)
+    if shell:
+        assert r.verdict == "disconnected" and r.side == "goal", r.note
+        assert r.component == 8 and "0.25 m x 45 deg" in r.note, r.note
+        assert np.allclose(r.bbox, [centre.round(3), centre.round(3)])
+    else:
+        assert r.verdict == "reachable", r.note
+        assert "fine local lattice 0.25 m x 45 deg" in r.note, r.note
+        assert np.allclose(r.chain[0], start) and np.allclose(r.chain[-1], goal)
+        assert all(w.motion_valid_batch(r.chain[:-1], r.chain[1:]))
+        assert np.all(w.state_valid(r.chain))
+
+
+def test_query_65_of_the_yaw90_set_fails_only_at_the_timing_band(world):
+    """Query 65 of the ``--yaw-max 90`` set (goal 3.42 0.61 0.57, γC 0.016): the lattice joins it
+    to the start, and ``goal_tree`` search reaches it in a few dozen iterations, but the plan fails
+    at timing: no tension distribution in the timing's band [t_min + 0.5, t_max − 0.5] N holds the
+    platform at rest at the goal itself — checked here by an independent LP (scipy linprog on
+    W t = w_g), which finds the goal holdable in the full band [t_min, t_max]. With
+    ``tension_margin: 0`` the same search plans and the path passes the dense re-check."""
+    from scipy.optimize import linprog
+
+    from cdpr_model.dynamics import gravity_wrench
+    from cdpr_planner import PlanErrorCode
+    robot, scene, _ = world
+    goal = completeness_queries(robot, scene, 100, seed=12, yaw_max=math.radians(90))[65]
+    assert np.allclose(goal[:3], [3.4166, 0.6077, 0.5749], atol=1e-3)
+    W = robot.wrench_matrix(goal[None], homogenized=False)[0]
+    wg = gravity_wrench(robot, goal[None])[0]
+    margin, _ = PlannerConfig().tension_margins(robot)
+
+    def holdable(m):
+        lp = linprog(np.zeros(W.shape[1]), A_eq=W, b_eq=wg, bounds=[(robot.t_min + m, robot.t_max - m)] * W.shape[1],
+                     method="highs")
+        return lp.status == 0
+
+    assert margin > 0 and holdable(0.0) and not holdable(margin)
+    cfg = PlannerConfig(time_limit=300.0, max_iterations=400, goal_tree=True)
+    res = AfgRrtStar(robot, scene, cfg).plan(scene.start, goal, seed=66)
+    assert res.error_code == PlanErrorCode.TIMING_INFEASIBLE, res.message
+    assert res.stats.iterations < 400 and res.raw_path.shape[0] >= 2 and np.allclose(res.raw_path[-1], goal)
+    _solve_and_recheck(robot, scene, goal, cfg.with_changes(tension_margin=0.0), 66)
