@@ -16,7 +16,16 @@ and scene files and the parameters) and ``_reachability.classify``: ``reachable`
 joins the start's component: a chain of checked motions exists — the failure is a planner
 defect; the chain is re-checked with the planner's own checks, ``_reachability.segment_valid``),
 ``disconnected`` (the goal joins only other, closed components — evidence of disconnection at
-that resolution) or ``undecided`` (the goal joins no lattice node of its cell). A disconnected
+that resolution) or ``undecided``. A goal that joins no lattice node of its cell (a goal a few mm
+from a contact, or far from the lattice's yaws) is decided on finer local lattices around it
+(``_reachability.refine_goal``: 0.05 m × 22.5°, 0.05 m × 5.6°, 0.025 m × 5.6°, breadth-first from
+the goal until it meets a lattice node of the start's component — reachable — or its fine component
+closes — disconnected, a pocket; the goal's own link is motion-checked in 1 cm pieces, like the
+planner's ``EndpointSplitValidity``). Every failure is also checked against the timing's rest
+band (``_reachability.rest_excess``): a goal that no tension distribution in
+[t_min + tension_margin, t_max − tension_margin] holds at rest has no plan at all (the timing
+refuses it after the search) — reported as "goal outside the timing's tension band"
+(``rest-band``), whatever the lattice says. A disconnected
 verdict is backed by *yaw cuts* when they apply (``_reachability.yaw_cut``: a yaw at which no
 position of a ``--cut-step`` grid over the frame is a valid state; when every turn from the
 start's yaw to the goal's crosses a cut, no path with roll = pitch = 0 joins them, whatever the
