@@ -59,10 +59,16 @@ def _yaw_of(pose: NDArray[np.float64]) -> float:
 
 def completeness_queries(robot: Any, scene: Any, n: int = 100, seed: int = 12, *,
                          capacity_threshold: float = 0.0, batch: int = 256,
-                         yaw_max: float = math.pi) -> NDArray[np.float64]:
+                         yaw_max: float = math.pi, tension_margin: float | None = None) -> NDArray[np.float64]:
     """``(n, 7)`` goal poses: uniform position in the frame box and yaw in [−yaw_max, yaw_max)
-    (default [−π, π)), kept when collision-free and wrench feasible; deterministic per ``seed``
-    (one batch drawn at a time)."""
+    (default [−π, π)), kept when collision-free and wrench feasible — γC ≥ ``capacity_threshold``
+    and, as the planner requires of an end point, held at rest by tensions in the timing's band
+    [t_min + m, t_max − m] (``tension_margin`` m; None = the default planner's,
+    ``PlannerConfig().tension_margins(robot)``; the planner refuses other goals up front with
+    GOAL_NOT_WRENCH_FEASIBLE). Deterministic per ``seed`` (one batch drawn at a time)."""
+    if tension_margin is None:
+        from cdpr_planner import PlannerConfig
+        tension_margin = PlannerConfig().tension_margins(robot)[0]
     rng = np.random.default_rng(seed)
     lo, hi = np.asarray(robot.frame_min, dtype=float), np.asarray(robot.frame_max, dtype=float)
     out: list[NDArray[np.float64]] = []
@@ -76,6 +82,7 @@ def completeness_queries(robot: Any, scene: Any, n: int = 100, seed: int = 12, *
         if ok.any():
             cap = np.asarray(robot.capacity_margin(poses[ok]), dtype=float)
             keep = poses[ok][cap >= capacity_threshold]
+            keep = keep[rest_excess(robot, keep, tension_margin) <= 0] if keep.shape[0] else keep
             out.append(keep)
             count += keep.shape[0]
     if count < n:
@@ -629,13 +636,10 @@ def refine_goal(robot: Any, scene: Any, lattice: LatticeGraph, start_labels: set
 
 
 def rest_excess(robot: Any, poses: NDArray[np.float64], tension_margin: float) -> NDArray[np.float64]:
-    """How far (in the facets' units, > 0 = not holdable) each pose is from being held at rest by
-    tensions in [t_min + margin, t_max − margin] — the timing's rest check (cdpr_planner.timing)."""
-    from cdpr_model.dynamics import available_wrench_facets, cable_wrench_demand
-    poses = np.asarray(poses, dtype=float).reshape(-1, 7)
-    lo, hi = float(robot.t_min) + tension_margin, float(robot.t_max) - tension_margin
-    f, g = available_wrench_facets(robot.wrench_matrix(poses, homogenized=False), lo, hi)
-    return np.max(np.einsum("nkj,nj->nk", f, cable_wrench_demand(robot, poses)) - g, axis=1)
+    """The timing's rest check (> 0 = not holdable in [t_min + margin, t_max − margin]): the
+    planner's own, ``cdpr_planner.timing.rest_excess``."""
+    from cdpr_planner.timing import rest_excess as _planner_rest_excess
+    return _planner_rest_excess(robot, poses, tension_margin)
 
 
 # ---------------------------------------------------------------------------------------------

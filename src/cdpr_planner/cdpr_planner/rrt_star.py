@@ -65,7 +65,7 @@ from .result import PlannerStats, PlanResult
 from .bidirectional import EndpointSplitValidity, GoalTreeConnect
 from .samplers import make_sampler
 from .search import ProgressFn, RrtStarSearch, SampleQueue
-from .timing import TimingInfeasibleError, time_parameterize
+from .timing import TimingInfeasibleError, rest_excess, time_parameterize
 from .tree import Tree
 from .validity import MarginFn, MotionFn, StateFn, ValidityModel
 
@@ -191,6 +191,17 @@ class AfgRrtStar:
             if not (cap[k] >= vm.capacity_threshold):
                 return code, (f"{name} pose {pose[:3].round(4).tolist()} is outside the wrench-feasible "
                               f"workspace (γC = {cap[k]:.4g} < {vm.capacity_threshold:g})"), ()
+        if self.config.timing_method == "toppra":
+            # the trajectory is rest to rest inside the timing's tension band, which is narrower
+            # than γC >= 0's [t_min, t_max]: refuse an end the band cannot hold before searching
+            margin, _ = self.config.tension_margins(self.robot)
+            excess = rest_excess(self.robot, both, margin)
+            for k, (name, pose, _, _, code) in enumerate(names):
+                if excess[k] > 0:
+                    lo, hi = self.robot.t_min + margin, self.robot.t_max - margin
+                    return code, (f"{name} pose {pose[:3].round(4).tolist()} cannot be held at rest with tensions in "
+                                  f"[{lo:g}, {hi:g}] N (the timing's band: tension_margin {margin:g} N off "
+                                  f"[{self.robot.t_min:g}, {self.robot.t_max:g}] N), although γC = {cap[k]:.4g}"), ()
         return PlanErrorCode.SUCCESS, "", (cap, dex)
 
     # ------------------------------------------------------------------ public API

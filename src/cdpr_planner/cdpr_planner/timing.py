@@ -41,7 +41,7 @@ import math
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
@@ -239,6 +239,21 @@ def tension_constraint(robot: Any, lo: float, hi: float, speed_margin: float = 0
     return TensionConstraint()
 
 
+def _rest_excess(f, g, robot: Any, poses: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.max(np.einsum("nkj,nj->nk", f, cable_wrench_demand(robot, poses)) - g, axis=1)
+
+
+def rest_excess(robot: Any, poses: ArrayLike, tension_margin: float) -> NDArray[np.float64]:
+    """The timing's rest check: how far each pose ``(N, 7)`` is (in the available-wrench facets'
+    units; > 0 = not holdable) from being held at rest by tensions in
+    [t_min + tension_margin, t_max − tension_margin]. The planner checks its end points with it
+    before searching (a rest-to-rest trajectory must hold both), the TOPP-RA profile every grid point."""
+    poses = np.asarray(poses, dtype=np.float64).reshape(-1, 7)
+    lo, hi = float(robot.t_min) + tension_margin, float(robot.t_max) - tension_margin
+    f, g = available_wrench_facets(robot.wrench_matrix(poses, homogenized=False), lo, hi)
+    return _rest_excess(f, g, robot, poses)
+
+
 # ---------------------------------------------------------------------------------- profiles
 def _toppra_profile(robot: Any, plat: PlatformPath, vmax, amax, lo: float, hi: float, grid_step: float,
                     speed_margin: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -250,7 +265,7 @@ def _toppra_profile(robot: Any, plat: PlatformPath, vmax, amax, lo: float, hi: f
     poses = plat.pose(grid)
     w_mats = robot.wrench_matrix(poses, homogenized=False)
     f, g, shrink = available_wrench_facets(w_mats, lo, hi, return_shrink=True)
-    rest = np.max(np.einsum("nkj,nj->nk", f, cable_wrench_demand(robot, poses)) - g, axis=1)
+    rest = _rest_excess(f, g, robot, poses)
     if np.any(rest > 0):
         k = int(np.argmax(rest > 0))
         raise TimingInfeasibleError(

@@ -27,7 +27,7 @@ if str(REPO / "bench") not in sys.path:
     sys.path.insert(0, str(REPO / "bench"))
 
 from _reachability import (_yaw_of, build_lattice, classify, completeness_queries, grid_reachability,  # noqa: E402
-                           segment_valid, yaw_cut, yaw_separated)
+                           rest_excess, segment_valid, yaw_cut, yaw_separated)
 from cdpr_model import RobotModel  # noqa: E402
 from cdpr_model.scene import Scene  # noqa: E402
 from cdpr_planner import AfgRrtStar, PlannerConfig  # noqa: E402
@@ -270,19 +270,22 @@ def test_a_goal_that_joins_no_lattice_node_is_decided_on_a_finer_local_lattice(w
         assert np.all(w.state_valid(r.chain))
 
 
-def test_query_65_of_the_yaw90_set_fails_only_at_the_timing_band(world):
-    """Query 65 of the ``--yaw-max 90`` set (goal 3.42 0.61 0.57, γC 0.016): the lattice joins it
-    to the start, and ``goal_tree`` search reaches it in a few dozen iterations, but the plan fails
-    at timing: no tension distribution in the timing's band [t_min + 0.5, t_max − 0.5] N holds the
-    platform at rest at the goal itself — checked here by an independent LP (scipy linprog on
-    W t = w_g), which finds the goal holdable in the full band [t_min, t_max]. With
-    ``tension_margin: 0`` the same search plans and the path passes the dense re-check."""
+def test_a_goal_outside_the_timing_band_is_refused_up_front_and_left_out_of_the_set(world):
+    """Query 65 of the ``--yaw-max 90`` set as first drawn with the full band (goal 3.42 0.61
+    0.57, γC 0.016): the lattice joins it to the start, but no tension distribution in the
+    timing's band [t_min + 0.5, t_max − 0.5] N holds the platform at rest there — checked by an
+    independent LP (scipy linprog on W t = w_g), which finds it holdable in the full band
+    [t_min, t_max]. The planner refuses such an end point before searching (it used to search,
+    post-process and fail at timing), and the query set, which follows the planner's contract,
+    no longer draws it. With ``tension_margin: 0`` the same request plans and the path passes
+    the dense re-check."""
     from scipy.optimize import linprog
 
     from cdpr_model.dynamics import gravity_wrench
     from cdpr_planner import PlanErrorCode
     robot, scene, _ = world
-    goal = completeness_queries(robot, scene, 100, seed=12, yaw_max=math.radians(90))[65]
+    full_band = completeness_queries(robot, scene, 100, seed=12, yaw_max=math.radians(90), tension_margin=0.0)
+    goal = full_band[65]
     assert np.allclose(goal[:3], [3.4166, 0.6077, 0.5749], atol=1e-3)
     W = robot.wrench_matrix(goal[None], homogenized=False)[0]
     wg = gravity_wrench(robot, goal[None])[0]
@@ -296,6 +299,9 @@ def test_query_65_of_the_yaw90_set_fails_only_at_the_timing_band(world):
     assert margin > 0 and holdable(0.0) and not holdable(margin)
     cfg = PlannerConfig(time_limit=300.0, max_iterations=400, goal_tree=True)
     res = AfgRrtStar(robot, scene, cfg).plan(scene.start, goal, seed=66)
-    assert res.error_code == PlanErrorCode.TIMING_INFEASIBLE, res.message
-    assert res.stats.iterations < 400 and res.raw_path.shape[0] >= 2 and np.allclose(res.raw_path[-1], goal)
+    assert res.error_code == PlanErrorCode.GOAL_NOT_WRENCH_FEASIBLE, res.message
+    assert res.stats.iterations == 0 and "at rest" in res.message and f"{robot.t_min + margin:g}" in res.message
+    band = completeness_queries(robot, scene, 100, seed=12, yaw_max=math.radians(90))
+    assert not np.any(np.all(np.isclose(band, goal), axis=1))            # left out of the set
+    assert rest_excess(robot, band, margin).max() <= 0 < rest_excess(robot, goal[None], margin)[0]
     _solve_and_recheck(robot, scene, goal, cfg.with_changes(tension_margin=0.0), 66)

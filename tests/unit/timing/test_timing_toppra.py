@@ -93,9 +93,14 @@ def test_margin_no_distribution_can_meet_is_timing_infeasible(robot):
     with pytest.raises(TimingInfeasibleError, match="at rest at s = 0.000"):
         time_parameterize(robot, path, tension_margin=1.5)
     assert time_parameterize(robot, path, tension_margin=1.0).duration > 0
+    # the planner refuses the start up front (a rest-to-rest trajectory must hold it in the band)
     res = AfgRrtStar(robot, scene, PlannerConfig(tension_margin=1.5)).plan(scene.start, scene.goal, seed=1)
-    assert not res.success and res.error_code == PlanErrorCode.TIMING_INFEASIBLE == 13
-    assert "tension" in res.message and res.trajectory is None
+    assert not res.success and res.error_code == PlanErrorCode.START_NOT_WRENCH_FEASIBLE
+    assert "at rest with tensions in [2.5, 84.5] N" in res.message and res.trajectory is None
+    assert res.stats.iterations == 0
+    # the planner's end-point check is the timing's own rest check: margin 1.0 holds both ends
+    from cdpr_planner.timing import rest_excess
+    assert rest_excess(robot, np.stack([scene.start, scene.goal]), 1.0).max() <= 0 < rest_excess(robot, scene.start, 1.5)[0]
 
 
 def test_kinematic_method_keeps_the_old_timing(robot):
