@@ -73,6 +73,7 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     from _scenes import load_scene
     from cdpr_planner import PlannerConfig, ValidityModel, make_objective, smooth_path, time_parameterize
     from cdpr_planner.postprocess import PostprocessError, furthest_valid
+    from cdpr_planner.timing import TimingInfeasibleError
     from cdpr_planner.transition import edge_fractions, interpolate
 
     ou.setLogLevel(ou.LOG_ERROR)
@@ -251,8 +252,14 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
         return row
     post = time.perf_counter() - t1
     t2 = time.perf_counter()
-    traj = time_parameterize(robot, sm.poses, rate=cfg.trajectory_rate, speed_scale=cfg.speed_scale,
-                             acceleration_scale=cfg.acceleration_scale, angle_weight=w)
+    try:
+        traj = time_parameterize(robot, sm.poses, rate=cfg.trajectory_rate, speed_scale=cfg.speed_scale,
+                                 acceleration_scale=cfg.acceleration_scale, angle_weight=w)
+    except TimingInfeasibleError as exc:
+        # OMPL's path may pass where γC >= 0 (its validity) but the timing's tension band cannot
+        # hold the platform at rest: a failed run (TIMING_INFEASIBLE, as our planner reports it), not a crash
+        row.update(error_code=13, message=f"timing failed: {exc}", time_s=time.perf_counter() - t0)
+        return row
     timing = time.perf_counter() - t2
     total = time.perf_counter() - t0
     row["cpu_s"] = time.process_time() - c0
