@@ -90,6 +90,23 @@ def completeness_queries(robot: Any, scene: Any, n: int = 100, seed: int = 12, *
     return np.concatenate(out)[:n]
 
 
+def _expand(L: Any, frontier: Any, parent: dict) -> tuple[Any, Any]:
+    """The frontier's lattice edges to unvisited valid nodes whose motion is valid: ``(frm, to)``."""
+    frm, to = L.neighbours(frontier)
+    fresh = np.array([k not in parent for k in to.tolist()], dtype=bool)
+    frm, to = frm[fresh], to[fresh]
+    if to.size:
+        okn = L.node_valid(to)
+        frm, to = frm[okn], to[okn]
+    if to.size:
+        a, b = L.xyzw(L.idx(frm)), L.xyzw(L.idx(to))
+        # yaw neighbours across the ±π seam: keep |Δyaw| < π
+        b[:, 3] = a[:, 3] + (b[:, 3] - a[:, 3] + math.pi) % (2 * math.pi) - math.pi
+        ok = L.edges_valid(a, b)
+        frm, to = frm[ok], to[ok]
+    return frm, to
+
+
 @dataclass
 class Reachability:
     verdict: str                     # reachable | disconnected | undecided
@@ -250,18 +267,7 @@ def grid_reachability(robot: Any, scene: Any, start: NDArray[np.float64], goal: 
         # grow the side with the smaller frontier (a small enclosed component finishes fast)
         name = min(("start", "goal"), key=lambda s: sides[s]["frontier"].size)
         side, other = sides[name], sides["goal" if name == "start" else "start"]
-        frm, to = L.neighbours(side["frontier"])
-        fresh = np.array([k not in side["parent"] for k in to.tolist()], dtype=bool)
-        frm, to = frm[fresh], to[fresh]
-        if to.size:
-            okn = L.node_valid(to)
-            frm, to = frm[okn], to[okn]
-        if to.size:
-            a, b = L.xyzw(L.idx(frm)), L.xyzw(L.idx(to))
-            # yaw neighbours across the ±π seam: keep |Δyaw| < π
-            b[:, 3] = a[:, 3] + (b[:, 3] - a[:, 3] + math.pi) % (2 * math.pi) - math.pi
-            ok = L.edges_valid(a, b)
-            frm, to = frm[ok], to[ok]
+        frm, to = _expand(L, side["frontier"], side["parent"])
         new = []
         for f, t in zip(frm.tolist(), to.tolist()):
             if t not in side["parent"]:
@@ -588,17 +594,7 @@ def refine_goal(robot: Any, scene: Any, lattice: LatticeGraph, start_labels: set
             if len(parent) >= max_nodes:
                 verdict = "budget"
                 break
-            frm, to = L.neighbours(frontier)
-            fresh = np.array([k not in parent for k in to.tolist()], dtype=bool)
-            frm, to = frm[fresh], to[fresh]
-            if to.size:
-                okn = L.node_valid(to)
-                frm, to = frm[okn], to[okn]
-            if to.size:
-                a, b = L.xyzw(L.idx(frm)), L.xyzw(L.idx(to))
-                b[:, 3] = a[:, 3] + (b[:, 3] - a[:, 3] + math.pi) % (2 * math.pi) - math.pi
-                ok = L.edges_valid(a, b)
-                frm, to = frm[ok], to[ok]
+            frm, to = _expand(L, frontier, parent)
             new = []
             for a_, b_ in zip(frm.tolist(), to.tolist()):
                 if b_ not in parent:

@@ -73,3 +73,16 @@ def qhull_capacity(W: np.ndarray, tasks: np.ndarray, t_min: float, t_max: float)
     d = W.shape[0]                             # 6 (full) or 4 (task space)
     s = -(np.atleast_2d(tasks) @ eq[:, :d].T + eq[:, d])     # (k, F)
     return float(s.min())
+
+
+def library_poses(robot, rng: np.random.Generator, n: int, max_angle: float = 0.3) -> np.ndarray:
+    """Poses in the lower-middle part of a robot's frame, small rotations about random axes
+    (the CASPR comparisons: tests/unit/model/test_caspr.py, scripts/check_caspr.py)."""
+    lo, hi = robot.frame_min, robot.frame_max
+    c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    pos = np.column_stack([c[0] + rng.uniform(-0.6, 0.6, n) * h[0], c[1] + rng.uniform(-0.6, 0.6, n) * h[1],
+                           lo[2] + rng.uniform(0.2, 0.6, n) * (hi[2] - lo[2])])
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    th = rng.uniform(-max_angle, max_angle, n)
+    return np.hstack([pos, axis * np.sin(th / 2)[:, None], np.cos(th / 2)[:, None]])

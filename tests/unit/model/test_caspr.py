@@ -10,21 +10,12 @@ from cdpr_model import ConfigError, RobotModel
 from cdpr_model.io.caspr import read_caspr, write_caspr
 from cdpr_model.robot_files import available_robots, load_robot
 
-from model_testlib import qhull_capacity
+from model_testlib import library_poses, qhull_capacity
 
 LIBRARY = ["cogiro", "ipanema1", "caroca"]
 
 
-def _poses(robot: RobotModel, rng: np.random.Generator, n: int, max_angle: float = 0.3) -> np.ndarray:
-    """Poses in the lower-middle part of the frame, small rotations about random axes."""
-    lo, hi = robot.frame_min, robot.frame_max
-    c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    pos = np.column_stack([c[0] + rng.uniform(-0.6, 0.6, n) * h[0], c[1] + rng.uniform(-0.6, 0.6, n) * h[1],
-                           lo[2] + rng.uniform(0.2, 0.6, n) * (hi[2] - lo[2])])
-    axis = rng.normal(size=(n, 3))
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    th = rng.uniform(-max_angle, max_angle, n)
-    return np.hstack([pos, axis * np.sin(th / 2)[:, None], np.cos(th / 2)[:, None]])
+_poses = library_poses
 
 
 def _same_model(a: RobotModel, b: RobotModel, poses: np.ndarray, tol: float = 1e-12) -> None:
