@@ -63,6 +63,9 @@ _DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "joint_state_rate": ("rate of /cdpr/joint_states and /cdpr/platform_pose [Hz, sim time]", (1.0, 1000.0)),
     "status_rate": ("rate of /cdpr/controller_status and /diagnostics [Hz, sim time]", (0.1, 100.0)),
     "clock_rate": ("rate of /clock [Hz, sim time]", (1.0, 1000.0)),
+    "stream_depth": ("keep-last depth of /cdpr/joint_states and /cdpr/platform_pose: a reliable "
+                     "subscriber (the recorder) that stalls loses nothing while it is shorter than "
+                     "this many messages", None),
     "frame_id": ("frame of /cdpr/platform_pose", None),
     "scale_to_robot": ("scale the winch, cable and PID constants with the robot's t_max / reference_max_tension", None),
     "reference_max_tension": ("t_max of the robot the winch, cable and PID constants are tuned for [N]", (1e-3, 1e7)),
@@ -103,7 +106,7 @@ _DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
 }
 
 _FALLBACK = {"robot_file": "", "scenario": "icra2021", "real_time_factor": 4.0, "joint_state_rate": 100.0,
-             "status_rate": 10.0, "clock_rate": 100.0, "frame_id": "cdpr_base", "execute_latched_trajectory": False}
+             "status_rate": 10.0, "clock_rate": 100.0, "stream_depth": 2000, "frame_id": "cdpr_base", "execute_latched_trajectory": False}
 
 #: Refusal codes of the node (besides the core's MALFORMED_TRAJECTORY).
 BUSY = "BUSY"
@@ -169,8 +172,13 @@ class ControllerNode(Node):
 
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
-        self.pub_joints = self.create_publisher(JointState, "/cdpr/joint_states", 10)
-        self.pub_pose = self.create_publisher(PoseStamped, "/cdpr/platform_pose", 10)
+        # Reliable with a deep history: a reliable writer's keep-last history is also its resend
+        # buffer, so with depth 10 a subscriber that stalls for 20 ms at real_time_factor 0
+        # (600 messages/s) loses messages for good.
+        stream = QoSProfile(depth=max(1, int(params.get("stream_depth", 2000))), history=HistoryPolicy.KEEP_LAST,
+                            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        self.pub_joints = self.create_publisher(JointState, "/cdpr/joint_states", stream)
+        self.pub_pose = self.create_publisher(PoseStamped, "/cdpr/platform_pose", stream)
         self.pub_status = self.create_publisher(ControllerStatus, "/cdpr/controller_status", latched)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pub_clock = self.create_publisher(Clock, "/clock", 10)
