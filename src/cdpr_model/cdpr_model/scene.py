@@ -207,8 +207,8 @@ class Scene:
             return np.array(self._per_pose(as_pose_batch(poses), _state.state_valid_one), dtype=bool)
         one = _state.single_pose(poses)
         if one is not None:
-            return np.array([_state.state_valid_one(self.model, one)])
-        return _state.states_valid(self.model, as_pose_batch(poses))
+            return np.array([_state.state_valid_one_fast(self.model, one)])
+        return _state.states_valid_fast(self.model, as_pose_batch(poses))
 
     def motion_valid(self, pose_a: ArrayLike, pose_b: ArrayLike) -> bool:
         """Whether the whole motion ``a -> b`` (lerp + slerp) is collision-free (see docs)."""

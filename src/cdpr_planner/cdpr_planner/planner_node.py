@@ -61,6 +61,7 @@ from cdpr_interfaces.srv import PlanPath
 
 from cdpr_model import RobotModel
 from cdpr_model.errors import CdprError
+from cdpr_model.collision import jit as collision_jit
 from cdpr_model.margins import jit as margins_jit
 from cdpr_model.scene import Scene
 
@@ -235,11 +236,12 @@ class PlannerNode(Node):
         # load the default scenario now so the first request is not slower, and so that a typo in
         # the parameter stops the node at start (main() exits with code 2 and the message)
         # instead of failing every goal-only request later
-        self._scene(self.get_parameter("scenario").value)
+        default_scene = self._scene(self.get_parameter("scenario").value)
         self._check_start_config()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         preload_timing()        # import toppra (and the matplotlib it pulls in) now, not in the first plan
         margins_jit.warm_up(self.robot)   # compile (first run after an install) or load the margins kernel now
+        collision_jit.warm_up(default_scene)   # and the collision broad phase
         self.get_logger().info("planner_node ready")
         print("planner_node ready", flush=True)
 

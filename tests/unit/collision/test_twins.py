@@ -23,7 +23,8 @@ import yaml
 from cdpr_model import RobotModel, Scene, rotations
 from cdpr_model.collision import motion as motion_mod
 from cdpr_model.collision.motion import motion_valid_one, motions_valid
-from cdpr_model.collision.state import state_valid_one, states_valid
+from cdpr_model.collision import jit as collision_jit
+from cdpr_model.collision.state import state_valid_one, state_valid_one_fast, states_valid, states_valid_fast
 from cdpr_model.paths import config_path
 from cdpr_model.rotations import interpolate_poses
 
@@ -136,6 +137,34 @@ def test_state_twins_agree(which, mixed_scene, icra, shared_scene):
     # and through the facade, (7,) and (1, 7)
     assert [bool(scene.state_valid(p)[0]) for p in near[:40]] == near_batch[:40].tolist()
     assert [bool(scene.state_valid(p[None])[0]) for p in near[:40]] == near_batch[:40].tolist()
+
+
+@pytest.mark.skipif(not collision_jit.AVAILABLE, reason="numba not installed (the numpy paths serve)")
+@pytest.mark.parametrize("which", ["mixed", "icra", "shared"])
+def test_compiled_state_broad_phase_agrees(which, mixed_scene, icra, shared_scene):
+    """The numba broad phase (collision.jit) + GJK on its survivors = the numpy batch path, on
+    random and near-contact poses, for a batch and pose by pose; each of its codes occurs."""
+    scene = {"mixed": mixed_scene, "icra": icra, "shared": shared_scene}[which]
+    rng = np.random.default_rng({"mixed": 21, "icra": 22, "shared": 23}[which])
+    poses = random_poses(scene, 1500, rng)
+    ref = states_valid(scene.model, poses)
+    near = near_contact_poses(scene, poses, ref, rng, 150)
+    allp = np.concatenate([poses, near])
+    ref = np.concatenate([ref, states_valid(scene.model, near)])
+    np.testing.assert_array_equal(states_valid_fast(scene.model, allp), ref)
+    np.testing.assert_array_equal([state_valid_one_fast(scene.model, p) for p in allp], ref)
+    codes = np.bincount(collision_jit.broad_phase(scene.model, allp)[0], minlength=4)
+    if which == "shared":                      # no Gram form: every pose past the frame test falls back
+        assert codes[collision_jit.FALLBACK] > 0 and codes[collision_jit.NARROW] == 0
+    else:
+        assert codes[collision_jit.INVALID] > 0 and codes[collision_jit.FREE] > 0
+        assert codes[collision_jit.NARROW] > 20 and codes[collision_jit.FALLBACK] == 0
+    # switched off at run time, the fast entry points are the numpy paths
+    collision_jit.use_jit = False
+    try:
+        np.testing.assert_array_equal(states_valid_fast(scene.model, near), ref[len(poses):])
+    finally:
+        collision_jit.use_jit = True
 
 
 @pytest.mark.parametrize("which", ["mixed", "icra", "shared"])

@@ -197,3 +197,31 @@ def narrow_states(g: CollisionModel, poses, rot, B, cp0, cp1, work, valid) -> No
             d = g.segment_distance(cp0[nidx, i], cp1[nidx, i], g.plat_local) - r + c - g.cable_platform_clearance
         if d < c:
             valid[nidx] = False
+
+
+def states_valid_fast(g: CollisionModel, poses: Array) -> NDArray[np.bool_]:
+    """:func:`states_valid` through the compiled broad phase (:mod:`.jit`) when numba is there:
+    the same answers (``tests/unit/collision/test_twins.py``); FCL/GJK on the same survivors."""
+    from . import jit
+    if not jit.enabled() or g.robot.pulleys is not None or poses.shape[0] == 0:
+        return states_valid(g, poses)
+    codes, work, nwork, rot, B, cp0, ap = jit.broad_phase(g, poses)
+    valid = codes == jit.FREE
+    narrow = np.flatnonzero(codes == jit.NARROW)
+    if narrow.size:
+        sub = np.ones(narrow.size, dtype=bool)
+        narrow_states(g, poses[narrow], rot[narrow], B[narrow], cp0[narrow], ap[narrow],
+                      jit.work_items(work, nwork, narrow), sub)
+        valid[narrow] = sub
+    rest = np.flatnonzero(codes == jit.FALLBACK)
+    if rest.size:
+        valid[rest] = states_valid(g, poses[rest])
+    return valid
+
+
+def state_valid_one_fast(g: CollisionModel, pose: Array) -> bool:
+    """:func:`state_valid_one` through the compiled broad phase when numba is there."""
+    from . import jit
+    if not jit.enabled() or g.robot.pulleys is not None:
+        return state_valid_one(g, pose)
+    return bool(states_valid_fast(g, pose[None])[0])

@@ -1,0 +1,334 @@
+"""The state check's broad phase compiled with numba: :func:`.state.state_valid_one`'s tests,
+pose by pose, for one pose or a batch.
+
+:func:`.state.state_valid_one` and :func:`.state._states_chunk` spend their time on the fixed
+cost of numpy calls on tiny arrays (~0.18 ms a pose alone, ~18 µs a pose in the planner's
+batches of ~35 sample candidates). Here each pose runs the same tests in compiled code
+(~2 µs): frame and floor (``|R| h``), cable/obstacle by the obstacle centre's distance to the
+cable (spheres exact; boxes and cylinders: slab tests in the obstacle frame, inflated by
+``r + c`` for candidates and bare for a sure hit), platform/obstacle (spheres exact, boxes and
+cylinders by the corners' AABB in the obstacle frame), cable/platform (face separation, then
+the slab test of the truncated cable) and cable/cable (the Gram form of Ericson's closest
+points, :meth:`.model.CollisionModel.cc_sqdist`, pair by pair).
+
+A pose ends in one of three codes: ``INVALID`` (a broad-phase test proves a collision),
+``FREE`` (no pair left for the narrow phase) or ``NARROW``: the surviving pairs are written
+out, with the pose's rotation, anchors and truncated cables, and :func:`.state.narrow_states`
+runs FCL's GJK on them exactly as for the numpy paths. A robot whose cables share end points
+(no Gram form) or a degenerate cable is ``FALLBACK``: that pose takes the numpy path.
+
+numba is optional (:data:`AVAILABLE`; ``CDPR_COLLISION_JIT=0`` in the environment disables this
+kernel for a process, ``use_jit = False`` at run time): the numpy paths stay and are the
+oracle. ``tests/unit/collision/test_twins.py`` pins this kernel to both numpy paths on random
+and near-contact poses.
+"""
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+AVAILABLE = (importlib.util.find_spec("numba") is not None
+             and os.environ.get("CDPR_COLLISION_JIT", "1").strip().lower() not in ("0", "false", "no", "off"))
+#: switch at run time (tests compare both paths); ignored when not :data:`AVAILABLE`
+use_jit = True
+#: seconds the first call of this process took to compile or load the kernel (None: not yet)
+compile_seconds: float | None = None
+
+INVALID, FREE, NARROW, FALLBACK = 0, 1, 2, 3
+#: kinds of the narrow-phase work items (column 0 of ``work``)
+W_CABLE, W_PLATFORM, W_CP = 0, 1, 2
+
+
+def _seg_aabb(a0, a1, a2, b0, b1, b2, h0, h1, h2):
+    """:func:`cdpr_model.geometry.segments_overlap_aabb` for one segment (same slab test)."""
+    enter = 0.0
+    leave = 1.0
+    for ax in range(3):
+        if ax == 0:
+            a, b, h = a0, b0, h0
+        elif ax == 1:
+            a, b, h = a1, b1, h1
+        else:
+            a, b, h = a2, b2, h2
+        d = b - a
+        if abs(d) < 1e-15:
+            if abs(a) > h:
+                return False
+            continue
+        inv = 1.0 / d
+        t1 = (-h - a) * inv
+        t2 = (h - a) * inv
+        tmin = min(t1, t2)
+        tmax = max(t1, t2)
+        if tmin > enter:
+            enter = tmin
+        if tmax < leave:
+            leave = tmax
+    return enter <= leave
+
+
+def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2, near_thr2, oc, oR,
+               A_loc, oh, is_box, is_sphere, osph_r, plat_thr2, anchor_exclusion, cp_half, cc_lean,
+               pi, pk, cc_need2, codes, work, nwork, rot_out, B_out, cp0_out, ap_out):
+    """Codes (and narrow work) of poses ``(N, 7)``; compiled by numba below (see module doc)."""
+    N = poses.shape[0]
+    m = A.shape[0]
+    K = oc.shape[0]
+    P = pi.shape[0]
+    R = np.empty((3, 3))
+    B = np.empty((m, 3))
+    dB = np.empty((m, 3))
+    for n in range(N):
+        nwork[n] = 0
+        px, py, pz = poses[n, 0], poses[n, 1], poses[n, 2]
+        x, y, z, w = poses[n, 3], poses[n, 4], poses[n, 5], poses[n, 6]
+        xx, yy, zz = x * x, y * y, z * z
+        xy, xz, yz = x * y, x * z, y * z
+        wx, wy, wz = w * x, w * y, w * z
+        R[0, 0], R[0, 1], R[0, 2] = 1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)
+        R[1, 0], R[1, 1], R[1, 2] = 2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)
+        R[2, 0], R[2, 1], R[2, 2] = 2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)
+        for i in range(3):
+            for j in range(3):
+                rot_out[n, i, j] = R[i, j]
+        pos = (px, py, pz)
+        # Frame and floor: the box's extreme corners are p -/+ |R| h.
+        code = FREE
+        for j in range(3):
+            ext = abs(R[j, 0]) * hp[0] + abs(R[j, 1]) * hp[1] + abs(R[j, 2]) * hp[2]
+            if pos[j] - ext < lo_tol[j] or pos[j] + ext > hi_tol[j]:
+                code = INVALID
+        if code == INVALID:
+            codes[n] = INVALID
+            continue
+        min_len2 = math.inf
+        for i in range(m):
+            for j in range(3):
+                B[i, j] = R[j, 0] * b[i, 0] + R[j, 1] * b[i, 1] + R[j, 2] * b[i, 2] + pos[j]
+                B_out[n, i, j] = B[i, j]
+                dB[i, j] = B[i, j] - A[i, j]
+            l2 = dB[i, 0] * dB[i, 0] + dB[i, 1] * dB[i, 1] + dB[i, 2] * dB[i, 2]
+            if l2 < min_len2:
+                min_len2 = l2
+        if not cc_lean or not min_len2 > 1e-12:
+            codes[n] = FALLBACK
+            continue
+        nw = 0
+        # Cable/obstacle: distance from each obstacle centre to each cable.
+        for i in range(m):
+            if code == INVALID:
+                break
+            len2 = dB[i, 0] * dB[i, 0] + dB[i, 1] * dB[i, 1] + dB[i, 2] * dB[i, 2]
+            for k in range(K):
+                proj = OA[i, k, 0] * dB[i, 0] + OA[i, k, 1] * dB[i, 1] + OA[i, k, 2] * dB[i, 2]
+                t = min(max(proj / len2, 0.0), 1.0)
+                dist2 = OA2[i, k] - t * (2.0 * proj - t * len2)
+                if dist2 < sph_thr2[k]:
+                    code = INVALID
+                    break
+                if dist2 <= near_thr2[k]:
+                    q0 = B[i, 0] - oc[k, 0]
+                    q1 = B[i, 1] - oc[k, 1]
+                    q2 = B[i, 2] - oc[k, 2]
+                    bl0 = q0 * oR[k, 0, 0] + q1 * oR[k, 1, 0] + q2 * oR[k, 2, 0]
+                    bl1 = q0 * oR[k, 0, 1] + q1 * oR[k, 1, 1] + q2 * oR[k, 2, 1]
+                    bl2 = q0 * oR[k, 0, 2] + q1 * oR[k, 1, 2] + q2 * oR[k, 2, 2]
+                    al0, al1, al2 = A_loc[i, k, 0], A_loc[i, k, 1], A_loc[i, k, 2]
+                    if _seg_aabb(al0, al1, al2, bl0, bl1, bl2, oh[k, 0] + r + c, oh[k, 1] + r + c, oh[k, 2] + r + c):
+                        if is_box[k] and _seg_aabb(al0, al1, al2, bl0, bl1, bl2, oh[k, 0], oh[k, 1], oh[k, 2]):
+                            code = INVALID       # the bare segment meets a box
+                            break
+                        work[n, nw, 0] = W_CABLE
+                        work[n, nw, 1] = i
+                        work[n, nw, 2] = k
+                        nw += 1
+        if code == INVALID:
+            codes[n] = INVALID
+            continue
+        # Platform/obstacle: bounding spheres, then the corners' AABB in the obstacle frame.
+        for k in range(K):
+            d0, d1, d2 = px - oc[k, 0], py - oc[k, 1], pz - oc[k, 2]
+            if d0 * d0 + d1 * d1 + d2 * d2 > plat_thr2[k]:
+                continue
+            if is_sphere[k]:
+                # centre in the platform frame: R^T (o - p)
+                s2 = 0.0
+                for j in range(3):
+                    cj = -(R[0, j] * d0 + R[1, j] * d1 + R[2, j] * d2)
+                    e = abs(cj) - hp[j]
+                    if e > 0.0:
+                        s2 += e * e
+                if math.sqrt(s2) - osph_r[k] < c:
+                    code = INVALID
+                    break
+                continue
+            lo0 = lo1 = lo2 = math.inf
+            hi0 = hi1 = hi2 = -math.inf
+            for q in range(8):
+                w0 = R[0, 0] * corners[q, 0] + R[0, 1] * corners[q, 1] + R[0, 2] * corners[q, 2] + px - oc[k, 0]
+                w1 = R[1, 0] * corners[q, 0] + R[1, 1] * corners[q, 1] + R[1, 2] * corners[q, 2] + py - oc[k, 1]
+                w2 = R[2, 0] * corners[q, 0] + R[2, 1] * corners[q, 1] + R[2, 2] * corners[q, 2] + pz - oc[k, 2]
+                l0 = w0 * oR[k, 0, 0] + w1 * oR[k, 1, 0] + w2 * oR[k, 2, 0]
+                l1 = w0 * oR[k, 0, 1] + w1 * oR[k, 1, 1] + w2 * oR[k, 2, 1]
+                l2 = w0 * oR[k, 0, 2] + w1 * oR[k, 1, 2] + w2 * oR[k, 2, 2]
+                lo0, hi0 = min(lo0, l0), max(hi0, l0)
+                lo1, hi1 = min(lo1, l1), max(hi1, l1)
+                lo2, hi2 = min(lo2, l2), max(hi2, l2)
+            h0, h1, h2 = oh[k, 0] + c, oh[k, 1] + c, oh[k, 2] + c
+            if lo0 <= h0 and hi0 >= -h0 and lo1 <= h1 and hi1 >= -h1 and lo2 <= h2 and hi2 >= -h2:
+                work[n, nw, 0] = W_PLATFORM
+                work[n, nw, 1] = 0
+                work[n, nw, 2] = k
+                nw += 1
+        if code == INVALID:
+            codes[n] = INVALID
+            continue
+        # Cable/platform (platform frame): face separation first, slab test on the rest.
+        for i in range(m):
+            e0, e1, e2 = A[i, 0] - px, A[i, 1] - py, A[i, 2] - pz
+            a0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
+            a1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
+            a2 = R[0, 2] * e0 + R[1, 2] * e1 + R[2, 2] * e2
+            v0, v1, v2 = a0 - b[i, 0], a1 - b[i, 1], a2 - b[i, 2]
+            length = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            f = anchor_exclusion / max(length, 1e-12)
+            s0, s1, s2 = b[i, 0] + f * v0, b[i, 1] + f * v1, b[i, 2] + f * v2
+            cp0_out[n, i, 0], cp0_out[n, i, 1], cp0_out[n, i, 2] = s0, s1, s2
+            ap_out[n, i, 0], ap_out[n, i, 1], ap_out[n, i, 2] = a0, a1, a2
+            h0, h1, h2 = cp_half[0], cp_half[1], cp_half[2]
+            sep = (length <= anchor_exclusion
+                   or min(s0, a0) > h0 or max(s0, a0) < -h0
+                   or min(s1, a1) > h1 or max(s1, a1) < -h1
+                   or min(s2, a2) > h2 or max(s2, a2) < -h2)
+            if not sep and _seg_aabb(s0, s1, s2, a0, a1, a2, h0, h1, h2):
+                work[n, nw, 0] = W_CP
+                work[n, nw, 1] = i
+                work[n, nw, 2] = 0
+                nw += 1
+        # Cable/cable: the Gram form (cc_sqdist), pair by pair.
+        for q in range(P):
+            i = pi[q]
+            k = pk[q]
+            a = dB[i, 0] * dB[i, 0] + dB[i, 1] * dB[i, 1] + dB[i, 2] * dB[i, 2]
+            e = dB[k, 0] * dB[k, 0] + dB[k, 1] * dB[k, 1] + dB[k, 2] * dB[k, 2]
+            bb = dB[i, 0] * dB[k, 0] + dB[i, 1] * dB[k, 1] + dB[i, 2] * dB[k, 2]
+            u0, u1, u2 = A[i, 0] - A[k, 0], A[i, 1] - A[k, 1], A[i, 2] - A[k, 2]
+            cc = dB[i, 0] * u0 + dB[i, 1] * u1 + dB[i, 2] * u2
+            f = dB[k, 0] * u0 + dB[k, 1] * u1 + dB[k, 2] * u2
+            rr = u0 * u0 + u1 * u1 + u2 * u2
+            ae = a * e
+            denom = ae - bb * bb
+            if denom <= 1e-12 * ae:
+                s = 0.0
+            else:
+                s = min(max((bb * f - cc * e) / denom, 0.0), 1.0)
+            t = (bb * s + f) / e
+            if t < 0.0 or t > 1.0:
+                t = min(max(t, 0.0), 1.0)
+                s = min(max((bb * t - cc) / a, 0.0), 1.0)
+            d2 = max(rr + s * (s * a + 2.0 * cc) - t * (2.0 * f - t * e + 2.0 * s * bb), 0.0)
+            if d2 < cc_need2:
+                code = INVALID
+                break
+        if code == INVALID:
+            codes[n] = INVALID
+            continue
+        nwork[n] = nw
+        codes[n] = NARROW if nw else FREE
+
+
+_kernel = None
+
+
+def _compile() -> None:
+    global _kernel, _seg_aabb
+    import numba
+    _seg_aabb = numba.njit(cache=True, nogil=True, inline="always")(_seg_aabb)
+    _kernel = numba.njit(cache=True, nogil=True)(_kernel_py)
+
+
+def enabled() -> bool:
+    """Whether the state checks take this kernel now."""
+    return AVAILABLE and use_jit
+
+
+def broad_phase(g, poses: Array):
+    """Codes ``(N,)`` and the narrow-phase inputs of validated poses ``(N, 7)`` on the
+    collision model ``g`` (a robot without pulleys): ``(codes, work (N, W, 3), nwork (N,),
+    rot (N, 3, 3), B (N, m, 3), cp0 (N, m, 3), Ap (N, m, 3))``."""
+    global compile_seconds
+    t0 = time.perf_counter() if compile_seconds is None else 0.0
+    if _kernel is None:
+        _compile()
+    n, m, K = poses.shape[0], g.m, g.K
+    cap = m * K + K + m
+    codes = np.empty(n, dtype=np.int8)
+    work = np.empty((n, max(cap, 1), 3), dtype=np.int32)
+    nwork = np.zeros(n, dtype=np.int32)
+    rot = np.empty((n, 3, 3))
+    B = np.empty((n, m, 3))
+    cp0 = np.empty((n, m, 3))
+    ap = np.empty((n, m, 3))
+    k = _consts(g)
+    _kernel(np.ascontiguousarray(poses, dtype=np.float64), *k, codes, work, nwork, rot, B, cp0, ap)
+    if compile_seconds is None:
+        compile_seconds = time.perf_counter() - t0
+    return codes, work, nwork, rot, B, cp0, ap
+
+
+def _consts(g) -> tuple:
+    """The kernel's per-model constants (cached on the model: they never change)."""
+    k = g.__dict__.get("_jit_consts")
+    if k is None or k[0] is not g.A:
+        K = g.K
+        f = lambda a, shape: np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(shape))   # noqa: E731
+        m = g.m
+        k = (g.A, f(g.A, (m, 3)), f(g.b, (m, 3)), f(g.hp, (3,)), f(g.corners, (8, 3)), f(g.lo_tol, (3,)),
+             f(g.hi_tol, (3,)), float(g.r), float(g.safety_clearance), f(g.OA, (m, K, 3)), f(g.OA2, (m, K)),
+             f(g.sph_thr2, (K,)), f(g.near_thr2, (K,)), f(g.oc, (K, 3)), f(g.oR, (K, 3, 3)),
+             f(g.A_loc, (m, K, 3)), f(g.oh, (K, 3)), np.ascontiguousarray(g.is_box.reshape(K), dtype=np.bool_),
+             np.ascontiguousarray(g.is_sphere.reshape(K), dtype=np.bool_), f(g.osph_r, (K,)), f(g.plat_thr2, (K,)),
+             float(g.anchor_exclusion), f(g.cp_half, (3,)), bool(g.cc_lean),
+             np.ascontiguousarray(g.pi, dtype=np.int64), np.ascontiguousarray(g.pk, dtype=np.int64),
+             float(g.cc_need2))
+        g.__dict__["_jit_consts"] = k
+    return k[1:]
+
+
+_KIND_NAMES = ("cable", "platform", "cp")
+
+
+def work_items(work: NDArray[np.int32], nwork: NDArray[np.int32], rows: NDArray[np.intp],
+               out_index: NDArray[np.intp] | None = None) -> list[tuple]:
+    """The work list of :func:`.state.narrow_states` for poses ``rows`` (their items renumbered
+    ``out_index[j]``, default ``j``)."""
+    items: list[tuple] = []
+    for j, n in enumerate(rows):
+        idx = j if out_index is None else int(out_index[j])
+        for kind, i, k in work[n, :nwork[n]].tolist():
+            if kind == W_CABLE:
+                items.append(("cable", idx, i, k))
+            elif kind == W_PLATFORM:
+                items.append(("platform", idx, k))
+            else:
+                items.append(("cp", idx, i))
+    return items
+
+
+def warm_up(scene) -> float:
+    """Compile (or load from numba's on-disk cache) and run the kernel once on ``scene``'s
+    model; the seconds it took (0 when the kernel is off)."""
+    if not enabled():
+        return 0.0
+    g = scene.model
+    t0 = time.perf_counter()
+    centre = 0.5 * (np.asarray(g.lo, dtype=np.float64) + np.asarray(g.hi, dtype=np.float64))
+    broad_phase(g, np.concatenate([centre, [0.0, 0.0, 0.0, 1.0]])[None])
+    return time.perf_counter() - t0
