@@ -262,13 +262,13 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
         res.message = "nothing to optimize"
         return res
     start, goal = path[0], path[-1]
+    length0 = float(_arc(path[:, :3])[-1])
+    if length0 <= 1e-6:                  # e.g. a rotation in place: no waypoints to move
+        res.message = "degenerate path"
+        return res
     init = _initial_waypoints(path, knots, int(n_waypoints), rotation_mode)
     m = init.shape[0]
     quats = np.concatenate([start[None, 3:], init[:, 3:], goal[None, 3:]])
-    length0 = float(_arc(path[:, :3])[-1])
-    if length0 <= 1e-6:
-        res.message = "degenerate path"
-        return res
     n_probes = max(2 * (m + 2), int(np.ceil(length0 * (1 + length_slack) / probe_step)) + 1)
     model = _CurveModel(start, goal, quats, n_probes, rotation_mode, angle_weight)
     if clearance is not None:

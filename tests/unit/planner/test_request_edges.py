@@ -65,8 +65,10 @@ def test_tiny_and_zero_moves_succeed_with_a_valid_trajectory(world, dx):
     _assert_valid_trajectory(robot, res, start, goal)
 
 
-@pytest.mark.parametrize("yaw", [1e-7, 1e-4, 0.01])
+@pytest.mark.parametrize("yaw", [1e-7, 1e-4, 0.01, -0.1, -0.25])
 def test_rotation_only_tiny_moves(world, yaw):
+    """A turn in place of -0.1 or -0.25 rad was INTERNAL_ERROR (the path optimizer placed waypoints on
+    an arc length of 0; found by test_plan_properties' generated requests)."""
     robot, scene = world
     start = np.asarray(scene.start, dtype=float)
     goal = _moved(start, yaw=yaw)
