@@ -62,6 +62,7 @@ from cdpr_interfaces.srv import PlanPath
 from cdpr_model import RobotModel
 from cdpr_model.errors import CdprError
 from cdpr_model.collision import jit as collision_jit
+from cdpr_model.collision import jit_motion as motion_jit
 from cdpr_model.margins import jit as margins_jit
 from cdpr_model.scene import Scene
 
@@ -241,7 +242,8 @@ class PlannerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         preload_timing()        # import toppra (and the matplotlib it pulls in) now, not in the first plan
         margins_jit.warm_up(self.robot)   # compile (first run after an install) or load the margins kernel now
-        collision_jit.warm_up(default_scene)   # and the collision broad phase
+        collision_jit.warm_up(default_scene)   # and the collision broad phases (states, motions)
+        motion_jit.warm_up(default_scene)
         self.get_logger().info("planner_node ready")
         print("planner_node ready", flush=True)
 

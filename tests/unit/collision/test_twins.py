@@ -24,6 +24,7 @@ from cdpr_model import RobotModel, Scene, rotations
 from cdpr_model.collision import motion as motion_mod
 from cdpr_model.collision.motion import motion_valid_one, motions_valid
 from cdpr_model.collision import jit as collision_jit
+from cdpr_model.collision import jit_motion
 from cdpr_model.collision.state import state_valid_one, state_valid_one_fast, states_valid, states_valid_fast
 from cdpr_model.paths import config_path
 from cdpr_model.rotations import interpolate_poses
@@ -188,6 +189,37 @@ def test_motion_twins_agree(which, mixed_scene, icra, shared_scene, monkeypatch)
     assert sure[:len(a)].mean() > 0.99 and sure[len(a):].sum() >= 15       # most near-contact ones are decided by GJK
     np.testing.assert_array_equal(single[sure], np.concatenate([batch, near_batch])[sure])
     assert [scene.motion_valid(x, y) for x, y in zip(na[:20], nb[:20])] == single[len(a):len(a) + 20].tolist()
+
+
+@pytest.mark.skipif(not collision_jit.AVAILABLE, reason="numba not installed (the numpy paths serve)")
+@pytest.mark.parametrize("which", ["mixed", "icra", "shared"])
+def test_compiled_motion_broad_phase_agrees(which, mixed_scene, icra, shared_scene, monkeypatch):
+    """The numba motion broad phase (collision.jit_motion) + GJK on its surviving swept sets =
+    the numpy batch path, on random and near-contact motions (up to GJK's accuracy, as above);
+    batched and one by one through the facade."""
+    scene = {"mixed": mixed_scene, "icra": icra, "shared": shared_scene}[which]
+    rng = np.random.default_rng({"mixed": 31, "icra": 32, "shared": 33}[which])
+    a, b = random_motions(scene, 800, rng)
+    ref = motions_valid(scene.model, a, b)
+    na, nb = near_contact_motions(scene, a, b, ref, 60)
+    A, B = np.concatenate([a, na]), np.concatenate([b, nb])
+    ref = np.concatenate([ref, motions_valid(scene.model, na, nb)])
+    assert 0.1 < ref.mean() < 0.9
+    gjk = GjkMargins(monkeypatch)
+    rows = [gjk.margin(jit_motion.motions_valid_fast, scene.model, x[None], y[None]) for x, y in zip(A, B)]
+    single = np.array([bool(v[0]) for v, _ in rows])
+    sure = np.array([mg > GJK_BAND for _, mg in rows])
+    assert sure[:len(a)].mean() > 0.99
+    np.testing.assert_array_equal(single[sure], ref[sure])
+    batch = jit_motion.motions_valid_fast(scene.model, A, B)
+    np.testing.assert_array_equal(batch[sure], ref[sure])
+    assert [scene.motion_valid(x, y) for x, y in zip(A[:40], B[:40])] == single[:40].tolist()
+    codes = np.bincount(jit_motion.broad_phase(scene.model, A, B)[0], minlength=4)
+    if which == "shared":                 # no Gram form: motions past the swept-set tests fall back
+        assert codes[collision_jit.FALLBACK] > 0
+    else:
+        assert codes[collision_jit.INVALID] > 0 and codes[collision_jit.FREE] > 0
+        assert codes[collision_jit.NARROW] > 5 and codes[collision_jit.FALLBACK] == 0
 
 
 def test_rotation_fast_paths_match_batch_forms():
