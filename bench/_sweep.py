@@ -7,7 +7,8 @@ over local processes (default) or a Ray cluster, rows back in job order.
         rows = sw.map(run_one, jobs, init=setup, initargs=("icra2021",))
         rows += sw.map(run_ompl_trial, ompl_jobs, fresh_process=True)
 
-* ``--backend local`` (default): ``concurrent.futures.ProcessPoolExecutor`` (fork), ``--workers``
+* ``--backend local`` (default): ``concurrent.futures.ProcessPoolExecutor`` (forkserver with the
+  libraries preloaded; ``BENCH_MP=fork|spawn`` to change it), ``--workers``
   processes, ``init(*initargs)`` once per process; ``fresh_process=True``: one job per fresh
   process (``multiprocessing.Pool(maxtasksperchild=1)``; OMPL's RNG seed works only there).
 * ``--backend ray``: ``ray.init(num_cpus=--workers)`` starts a local Ray instance bound to
@@ -21,7 +22,7 @@ over local processes (default) or a Ray cluster, rows back in job order.
   every node of a cluster needs this repository at the same path with ``make setup`` (and the
   bench extras) done — see docs/bench.md.
 * Bounded: ``timeout`` [s] for the whole map (``SweepTimeout`` after it; Ray tasks are
-  cancelled). Ray is optional (``requirements/bench.txt``) and imported only by this backend.
+  cancelled); without one, :data:`JOB_TIMEOUT_S` per job and worker. Ray is optional (``requirements/bench.txt``) and imported only by this backend.
 
 A job function must be deterministic in its inputs for the backends to agree; rows are plain
 dicts (JSON-able values, numpy arrays allowed).
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import multiprocessing as mp
 import os
 import sys
@@ -40,6 +42,10 @@ from typing import Any, Callable, Sequence
 
 REPO = Path(__file__).resolve().parents[1]
 BACKENDS = ("local", "ray")
+#: a sweep without a ``timeout`` gets this many seconds per job (per worker) plus a minute
+JOB_TIMEOUT_S = 600.0
+#: modules the forkserver imports once for all local workers
+_PRELOAD = ["numpy", "scipy.optimize", "cdpr_model", "cdpr_planner"]
 _PATHS = [str(REPO / "src" / p) for p in ("cdpr_model", "cdpr_planner", "cdpr_controller_sim", "cdpr_bringup")] \
     + [str(REPO / "bench")]
 
@@ -191,7 +197,13 @@ class Sweep:
 
     # ------------------------------------------------------------------ local
     def _map_local(self, fn_ref, init_ref, initargs, jobs, fresh_process: bool, timeout: float | None):
-        ctx = mp.get_context(os.environ.get("BENCH_MP", "fork"))
+        method = os.environ.get("BENCH_MP", "forkserver")
+        ctx = mp.get_context(method)
+        if method == "forkserver":
+            # workers fork from a clean server process that imported the libraries once (as fast
+            # as fork, without inheriting the parent's threads: a forked numba/BLAS parent left a
+            # worker blocked on a futex for good)
+            ctx.set_forkserver_preload(_PRELOAD)
         packed = [(fn_ref, init_ref, initargs, j) for j in jobs]
         if fresh_process:
             with ctx.Pool(self.workers, maxtasksperchild=1) as pool:
@@ -223,6 +235,8 @@ class Sweep:
         jobs = list(jobs)
         if not jobs:
             return []
+        if timeout is None:              # never unbounded: a stuck worker ends the sweep
+            timeout = JOB_TIMEOUT_S * math.ceil(len(jobs) / max(1, self.workers)) + 60.0
         fn_ref = _fn_ref(fn)
         init_ref = _fn_ref(init) if init is not None else None
         if self.backend == "ray":
