@@ -192,7 +192,11 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     load0 = round(os.getloadavg()[0], 2)
     rows: dict[str, list[dict]] = {"ompl": [], "paper": [], "default": []}
-    ctx = mp.get_context("fork")
+    # OMPL runs in a fresh process per seed (its seed works only there), forked from a server, not
+    # from this process: after a fork every page this process writes faults once (copy-on-write
+    # bookkeeping), which measurably slowed the next AfgRrtStar run (~30 % on a 0.25 s plan).
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["_planner_ompl"])
     for seed in range(1, n + 1):
         if not why:
             with ctx.Pool(1, maxtasksperchild=1) as pool:    # OMPL's seed works in a fresh process only

@@ -74,6 +74,44 @@ def _seg_aabb(a0, a1, a2, b0, b1, b2, h0, h1, h2):
     return enter <= leave
 
 
+def _push(work, n, nw, kind, i, k):
+    """Append the narrow-phase item (kind, i, k) to pose n's list; the new count."""
+    work[n, nw, 0] = kind
+    work[n, nw, 1] = i
+    work[n, nw, 2] = k
+    return nw + 1
+
+
+def _cc_min_gap2(dB, pi, pk, A, sel, nsel, out):
+    """Squared cable/cable distances of the pairs ``sel[:nsel]`` (Gram form, cc_sqdist) into
+    ``out``; False if a cable is degenerate (the caller falls back)."""
+    for q in range(nsel):
+        p = sel[q]
+        i = pi[p]
+        k = pk[p]
+        a = dB[i, 0] * dB[i, 0] + dB[i, 1] * dB[i, 1] + dB[i, 2] * dB[i, 2]
+        e = dB[k, 0] * dB[k, 0] + dB[k, 1] * dB[k, 1] + dB[k, 2] * dB[k, 2]
+        if not (a > 1e-12 and e > 1e-12):
+            return False
+        bb = dB[i, 0] * dB[k, 0] + dB[i, 1] * dB[k, 1] + dB[i, 2] * dB[k, 2]
+        u0, u1, u2 = A[i, 0] - A[k, 0], A[i, 1] - A[k, 1], A[i, 2] - A[k, 2]
+        cc = dB[i, 0] * u0 + dB[i, 1] * u1 + dB[i, 2] * u2
+        f = dB[k, 0] * u0 + dB[k, 1] * u1 + dB[k, 2] * u2
+        rr = u0 * u0 + u1 * u1 + u2 * u2
+        ae = a * e
+        denom = ae - bb * bb
+        if denom <= 1e-12 * ae:
+            s = 0.0
+        else:
+            s = min(max((bb * f - cc * e) / denom, 0.0), 1.0)
+        t = (bb * s + f) / e
+        if t < 0.0 or t > 1.0:
+            t = min(max(t, 0.0), 1.0)
+            s = min(max((bb * t - cc) / a, 0.0), 1.0)
+        out[q] = max(rr + s * (s * a + 2.0 * cc) - t * (2.0 * f - t * e + 2.0 * s * bb), 0.0)
+    return True
+
+
 def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2, near_thr2, oc, oR,
                A_loc, oh, is_box, is_sphere, osph_r, plat_thr2, anchor_exclusion, cp_half, cc_lean,
                pi, pk, cc_need2, codes, work, nwork, rot_out, B_out, cp0_out, ap_out):
@@ -85,6 +123,8 @@ def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2
     R = np.empty((3, 3))
     B = np.empty((m, 3))
     dB = np.empty((m, 3))
+    cc2 = np.empty(P)
+    allp = np.arange(P)
     for n in range(N):
         nwork[n] = 0
         px, py, pz = poses[n, 0], poses[n, 1], poses[n, 2]
@@ -145,10 +185,7 @@ def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2
                         if is_box[k] and _seg_aabb(al0, al1, al2, bl0, bl1, bl2, oh[k, 0], oh[k, 1], oh[k, 2]):
                             code = INVALID       # the bare segment meets a box
                             break
-                        work[n, nw, 0] = W_CABLE
-                        work[n, nw, 1] = i
-                        work[n, nw, 2] = k
-                        nw += 1
+                        nw = _push(work, n, nw, W_CABLE, i, k)
         if code == INVALID:
             codes[n] = INVALID
             continue
@@ -183,10 +220,7 @@ def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2
                 lo2, hi2 = min(lo2, l2), max(hi2, l2)
             h0, h1, h2 = oh[k, 0] + c, oh[k, 1] + c, oh[k, 2] + c
             if lo0 <= h0 and hi0 >= -h0 and lo1 <= h1 and hi1 >= -h1 and lo2 <= h2 and hi2 >= -h2:
-                work[n, nw, 0] = W_PLATFORM
-                work[n, nw, 1] = 0
-                work[n, nw, 2] = k
-                nw += 1
+                nw = _push(work, n, nw, W_PLATFORM, 0, k)
         if code == INVALID:
             codes[n] = INVALID
             continue
@@ -208,33 +242,11 @@ def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2
                    or min(s1, a1) > h1 or max(s1, a1) < -h1
                    or min(s2, a2) > h2 or max(s2, a2) < -h2)
             if not sep and _seg_aabb(s0, s1, s2, a0, a1, a2, h0, h1, h2):
-                work[n, nw, 0] = W_CP
-                work[n, nw, 1] = i
-                work[n, nw, 2] = 0
-                nw += 1
+                nw = _push(work, n, nw, W_CP, i, 0)
         # Cable/cable: the Gram form (cc_sqdist), pair by pair.
+        _cc_min_gap2(dB, pi, pk, A, allp, P, cc2)        # cables are not degenerate (checked above)
         for q in range(P):
-            i = pi[q]
-            k = pk[q]
-            a = dB[i, 0] * dB[i, 0] + dB[i, 1] * dB[i, 1] + dB[i, 2] * dB[i, 2]
-            e = dB[k, 0] * dB[k, 0] + dB[k, 1] * dB[k, 1] + dB[k, 2] * dB[k, 2]
-            bb = dB[i, 0] * dB[k, 0] + dB[i, 1] * dB[k, 1] + dB[i, 2] * dB[k, 2]
-            u0, u1, u2 = A[i, 0] - A[k, 0], A[i, 1] - A[k, 1], A[i, 2] - A[k, 2]
-            cc = dB[i, 0] * u0 + dB[i, 1] * u1 + dB[i, 2] * u2
-            f = dB[k, 0] * u0 + dB[k, 1] * u1 + dB[k, 2] * u2
-            rr = u0 * u0 + u1 * u1 + u2 * u2
-            ae = a * e
-            denom = ae - bb * bb
-            if denom <= 1e-12 * ae:
-                s = 0.0
-            else:
-                s = min(max((bb * f - cc * e) / denom, 0.0), 1.0)
-            t = (bb * s + f) / e
-            if t < 0.0 or t > 1.0:
-                t = min(max(t, 0.0), 1.0)
-                s = min(max((bb * t - cc) / a, 0.0), 1.0)
-            d2 = max(rr + s * (s * a + 2.0 * cc) - t * (2.0 * f - t * e + 2.0 * s * bb), 0.0)
-            if d2 < cc_need2:
+            if cc2[q] < cc_need2:
                 code = INVALID
                 break
         if code == INVALID:
@@ -248,9 +260,11 @@ _kernel = None
 
 
 def _compile() -> None:
-    global _kernel, _seg_aabb
+    global _kernel, _seg_aabb, _cc_min_gap2, _push
     import numba
     _seg_aabb = numba.njit(cache=True, nogil=True, inline="always")(_seg_aabb)
+    _cc_min_gap2 = numba.njit(cache=True, nogil=True)(_cc_min_gap2)
+    _push = numba.njit(cache=True, nogil=True, inline="always")(_push)
     _kernel = numba.njit(cache=True, nogil=True)(_kernel_py)
 
 

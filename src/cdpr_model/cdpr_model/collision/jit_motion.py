@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import jit
-from .jit import FALLBACK, FREE, INVALID, NARROW
+from .jit import FALLBACK, FREE, INVALID, NARROW, _cc_min_gap2
 
 Array = NDArray[np.float64]
 
@@ -95,34 +95,14 @@ def _rot_at(Ra, ax0, ax1, ax2, phi, out):
         out[2, col] = x2 + s * u2 + c1 * v2
 
 
-def _cc_min_gap2(dB, pi, pk, A, sel, nsel, out):
-    """Squared cable/cable distances of the pairs ``sel[:nsel]`` (Gram form, cc_sqdist) into
-    ``out``; False if a cable is degenerate (the caller falls back)."""
-    for q in range(nsel):
-        p = sel[q]
-        i = pi[p]
-        k = pk[p]
-        a = dB[i, 0] * dB[i, 0] + dB[i, 1] * dB[i, 1] + dB[i, 2] * dB[i, 2]
-        e = dB[k, 0] * dB[k, 0] + dB[k, 1] * dB[k, 1] + dB[k, 2] * dB[k, 2]
-        if not (a > 1e-12 and e > 1e-12):
-            return False
-        bb = dB[i, 0] * dB[k, 0] + dB[i, 1] * dB[k, 1] + dB[i, 2] * dB[k, 2]
-        u0, u1, u2 = A[i, 0] - A[k, 0], A[i, 1] - A[k, 1], A[i, 2] - A[k, 2]
-        cc = dB[i, 0] * u0 + dB[i, 1] * u1 + dB[i, 2] * u2
-        f = dB[k, 0] * u0 + dB[k, 1] * u1 + dB[k, 2] * u2
-        rr = u0 * u0 + u1 * u1 + u2 * u2
-        ae = a * e
-        denom = ae - bb * bb
-        if denom <= 1e-12 * ae:
-            s = 0.0
-        else:
-            s = min(max((bb * f - cc * e) / denom, 0.0), 1.0)
-        t = (bb * s + f) / e
-        if t < 0.0 or t > 1.0:
-            t = min(max(t, 0.0), 1.0)
-            s = min(max((bb * t - cc) / a, 0.0), 1.0)
-        out[q] = max(rr + s * (s * a + 2.0 * cc) - t * (2.0 * f - t * e + 2.0 * s * bb), 0.0)
-    return True
+def _cables_at(pa, pb, Ra, ax0, ax1, ax2, angle, tt, bp, A, Rt, dB):
+    """``dB = B(t) - A`` at the fraction ``tt`` of the motion ``pa -> pb`` (lerp + the slerp
+    ``Rot(axis, angle tt) Ra``; ``Rt`` scratch): the cables of cable_cable_motions_ok's samples."""
+    _rot_at(Ra, ax0, ax1, ax2, angle * tt, Rt)
+    for i in range(A.shape[0]):
+        for u in range(3):
+            dB[i, u] = (Rt[u, 0] * bp[i, 0] + Rt[u, 1] * bp[i, 1] + Rt[u, 2] * bp[i, 2]
+                        + pa[u] + tt * (pb[u] - pa[u]) - A[i, u])
 
 
 def _kernel_py(a, b, A, bp, hp, corners, lo_tol, hi_tol, r, c, tol, rho_p, rho_b, oc, oR, oh, orad, is_box,
@@ -146,7 +126,6 @@ def _kernel_py(a, b, A, bp, hp, corners, lo_tol, hi_tol, r, c, tol, rho_p, rho_b
     Ap0 = np.empty((m, 3))
     Ap1 = np.empty((m, 3))
     poly = np.empty((4, 3))
-    Rb = np.empty((m, 3))
     dB = np.empty((m, 3))
     L = np.empty(P)
     gmin = np.empty(P)
@@ -360,18 +339,9 @@ def _kernel_py(a, b, A, bp, hp, corners, lo_tol, hi_tol, r, c, tol, rho_p, rho_b
                     L[p] = dp + angle * rho_b[pi[p]] + dp + angle * rho_b[pk[p]]
                     Lmax = max(Lmax, L[p])
                     gmin[p] = math.inf
-                for i in range(m):
-                    for u in range(3):
-                        Rb[i, u] = Ra[u, 0] * bp[i, 0] + Ra[u, 1] * bp[i, 1] + Ra[u, 2] * bp[i, 2]
                 # coarse pass: 9 samples
                 for si in range(9):
-                    tt = si / 8.0
-                    _rot_at(Ra, ax0, ax1, ax2, angle * tt, Rt)
-                    for i in range(m):
-                        for u in range(3):
-                            dB[i, u] = (Rt[u, 0] * bp[i, 0] + Rt[u, 1] * bp[i, 1] + Rt[u, 2] * bp[i, 2]
-                                        + (pa0 if u == 0 else (pa1 if u == 1 else pa2)) - A[i, u]
-                                        + tt * (de0 if u == 0 else (de1 if u == 1 else de2)))
+                    _cables_at(a[j], b[j], Ra, ax0, ax1, ax2, angle, si / 8.0, bp, A, Rt, dB)
                     if not _cc_min_gap2(dB, pi, pk, A, allp, P, d2):
                         code = FALLBACK
                         break
@@ -391,13 +361,7 @@ def _kernel_py(a, b, A, bp, hp, corners, lo_tol, hi_tol, r, c, tol, rho_p, rho_b
                     if nsel:
                         nt = max(int(math.ceil(Lmax / (2.0 * tol))) + 1, 9)
                         for si in range(nt):
-                            tt = si / (nt - 1)
-                            _rot_at(Ra, ax0, ax1, ax2, angle * tt, Rt)
-                            for i in range(m):
-                                for u in range(3):
-                                    dB[i, u] = (Rt[u, 0] * bp[i, 0] + Rt[u, 1] * bp[i, 1] + Rt[u, 2] * bp[i, 2]
-                                                + (pa0 if u == 0 else (pa1 if u == 1 else pa2)) - A[i, u]
-                                                + tt * (de0 if u == 0 else (de1 if u == 1 else de2)))
+                            _cables_at(a[j], b[j], Ra, ax0, ax1, ax2, angle, si / (nt - 1), bp, A, Rt, dB)
                             if not _cc_min_gap2(dB, pi, pk, A, sel, nsel, d2):
                                 code = FALLBACK
                                 break
@@ -420,11 +384,14 @@ _kernel = None
 
 
 def _compile() -> None:
-    global _kernel, _sat, _rot_at, _cc_min_gap2
+    global _kernel, _sat, _rot_at, _cc_min_gap2, _cables_at
     import numba
+    if jit._kernel is None:
+        jit._compile()
+    _cc_min_gap2 = jit._cc_min_gap2                  # the state kernel's compiled Gram form
     _sat = numba.njit(cache=True, nogil=True)(_sat)
     _rot_at = numba.njit(cache=True, nogil=True)(_rot_at)
-    _cc_min_gap2 = numba.njit(cache=True, nogil=True)(_cc_min_gap2)
+    _cables_at = numba.njit(cache=True, nogil=True)(_cables_at)
     _kernel = numba.njit(cache=True, nogil=True)(_kernel_py)
 
 
