@@ -235,7 +235,7 @@ def _markdown(summary: dict, meta: dict) -> str:
              f"{'CPU time = the planning process own, so the figures do not depend on the machine load' if meta['clock'] == 'cpu' else 'wall clock'}), "
              "objective `combined`; "
              f"backend {meta['backend']}; load average at start {meta['load_average']} on {meta['cpu_count']} CPUs "
-             f"(other jobs running); bench wall time {meta['wall_s']:.0f} s. Cost = the best solution's cost "
+             f"{'(other jobs running)' if float(meta['load_average']) > 1.0 else '(idle)'}; bench wall time {meta['wall_s']:.0f} s. Cost = the best solution's cost "
              "(raw path, before post-processing) — median [interquartile range] over all runs, an unsolved run "
              "counting as +inf (– = more than that quantile unsolved). First-solution time over the runs that "
              "found one.", ""]
