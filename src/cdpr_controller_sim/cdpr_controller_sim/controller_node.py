@@ -63,7 +63,7 @@ _DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "joint_state_rate": ("rate of /cdpr/joint_states and /cdpr/platform_pose [Hz, sim time]", (1.0, 1000.0)),
     "status_rate": ("rate of /cdpr/controller_status and /diagnostics [Hz, sim time]", (0.1, 100.0)),
     "clock_rate": ("rate of /clock [Hz, sim time]", (1.0, 1000.0)),
-    "stream_depth": ("keep-last depth of /cdpr/joint_states and /cdpr/platform_pose: a reliable "
+    "stream_depth": ("keep-last depth of /cdpr/joint_states, /cdpr/platform_pose and /clock: a reliable "
                      "subscriber (the recorder) that stalls loses nothing while it is shorter than "
                      "this many messages", None),
     "frame_id": ("frame of /cdpr/platform_pose", None),
@@ -181,7 +181,7 @@ class ControllerNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, "/cdpr/platform_pose", stream)
         self.pub_status = self.create_publisher(ControllerStatus, "/cdpr/controller_status", latched)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.pub_clock = self.create_publisher(Clock, "/clock", 10)
+        self.pub_clock = self.create_publisher(Clock, "/clock", stream)
         self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory, latched)
         self._thread = threading.Thread(target=self._loop, name="cdpr_sim", daemon=True)
         self._thread.start()

@@ -92,6 +92,9 @@ def _set_pose(pose: Pose, arr: np.ndarray) -> None:
     pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (float(v) for v in arr[3:7])
 
 
+#: keep-last depth of /cdpr/cable_lengths and /cdpr/margins (as controller_node's stream_depth)
+STREAM_DEPTH = 2000
+
 class ModelNode(Node):
     """Publishes the kinematics and margins of each platform pose it receives."""
 
@@ -126,8 +129,12 @@ class ModelNode(Node):
 
         latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.lengths_pub = self.create_publisher(JointState, "/cdpr/cable_lengths", 10)
-        self.margins_pub = self.create_publisher(Margins, "/cdpr/margins", 10)
+        # one message per pose received; a deep history is the reliable writers' resend buffer, so
+        # a recorder stalled for a few seconds still gets every computed sample
+        stream = QoSProfile(depth=STREAM_DEPTH, history=HistoryPolicy.KEEP_LAST,
+                            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        self.lengths_pub = self.create_publisher(JointState, "/cdpr/cable_lengths", stream)
+        self.margins_pub = self.create_publisher(Margins, "/cdpr/margins", stream)
         self.scene_pub = self.create_publisher(MarkerArray, "/cdpr/scene", latched)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.errors = 0                     # exceptions caught by the callback boundary
