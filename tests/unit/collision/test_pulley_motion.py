@@ -17,7 +17,7 @@ from cdpr_model.pulleys import Pulleys
 from cdpr_model.robot_files import load_robot
 from cdpr_model.rotations import interpolate_poses
 
-from test_twins import random_motions, shared_scene  # noqa: F401 (fixture)
+from test_twins import bisect_motion_ends, random_motions, shared_scene  # noqa: F401 (fixture)
 
 
 def _pulley_scene(robot, obstacles, rho, **kw):
@@ -50,16 +50,7 @@ def _near_contact(scene, a, b, ok, n_max):
     """Motions shortened by bisection on the fast check to within 1/1024 of its decision: the
     last accepted end and the first rejected one."""
     sel = np.nonzero(~ok)[0][:n_max]
-    a, b = a[sel], b[sel]
-    lo, hi = np.zeros(len(sel)), np.ones(len(sel))
-
-    def end(t):
-        return np.array([interpolate_poses(x, y, [s])[0] for x, y, s in zip(a, b, t)])
-    for _ in range(10):
-        mid = 0.5 * (lo + hi)
-        good = motions_valid(scene.model, a, end(mid))
-        lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
-    return a, end(lo), end(hi)
+    return (a[sel], *bisect_motion_ends(scene, a[sel], b[sel]))
 
 
 def test_exit_speed_factor_bounds_the_leaving_point_speed(robot):

@@ -97,20 +97,28 @@ def near_contact_poses(scene, poses, valid, rng, n_pairs):
     return np.concatenate([lo, hi])
 
 
-def near_contact_motions(scene, a, b, ok, n_max):
-    """Motions whose end is shortened to within 1/1024 of their length (<= 0.25 mm) of the
-    decision (start state valid)."""
-    start_ok = states_valid(scene.model, a)
-    sel = np.nonzero(~ok & start_ok)[0][:n_max]
-    a, b = a[sel], b[sel]
-    lo, hi = np.zeros(len(sel)), np.ones(len(sel))   # motion a -> end(lo) valid, a -> end(hi) not
+def bisect_motion_ends(scene, a, b):
+    """For rejected motions ``a -> b``: the last accepted end and the first rejected one, within
+    1/1024 of the motion (10 bisections of ``motions_valid``): ``(end_ok, end_bad)``."""
+    lo, hi = np.zeros(len(a)), np.ones(len(a))       # motion a -> end(lo) valid, a -> end(hi) not
+
     def end(t):
         return np.array([interpolate_poses(x, y, [s])[0] for x, y, s in zip(a, b, t)])
     for _ in range(10):
         mid = 0.5 * (lo + hi)
         good = motions_valid(scene.model, a, end(mid))
         lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
-    return np.concatenate([a, a]), np.concatenate([end(lo), end(hi)])
+    return end(lo), end(hi)
+
+
+def near_contact_motions(scene, a, b, ok, n_max):
+    """Motions whose end is shortened to within 1/1024 of their length (<= 0.25 mm) of the
+    decision (start state valid)."""
+    start_ok = states_valid(scene.model, a)
+    sel = np.nonzero(~ok & start_ok)[0][:n_max]
+    a = a[sel]
+    good, bad = bisect_motion_ends(scene, a, b[sel])
+    return np.concatenate([a, a]), np.concatenate([good, bad])
 
 
 @pytest.fixture(scope="module")

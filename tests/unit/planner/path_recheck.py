@@ -99,3 +99,16 @@ def recheck_path(robot, scene, path: np.ndarray, step: float = 0.005, use_oracle
     return Recheck(samples=pts.shape[0], state_invalid=state_bad, oracle_invalid=o_bad, oracle_undecided=o_und,
                    capacity_negative=int(np.sum(~(cap >= 0.0))), outside_frame=int(np.sum(~inside)),
                    min_capacity=float(cap.min()), min_oracle_margin=o_min)
+
+
+def assert_plan_rechecks(robot, scene, res) -> np.ndarray:
+    """A successful plan whose smoothed path runs from the scene's start to its goal and passes
+    the dense re-check (5 mm samples, the fast checks): the dense samples, for more oracles."""
+    assert res.success, res.message
+    path = res.smoothed_path
+    np.testing.assert_allclose(path[0], scene.start, atol=1e-9)
+    np.testing.assert_allclose(path[-1], scene.goal, atol=1e-9)
+    dense = dense_samples(path, 0.005)
+    check = recheck_path(robot, scene, dense, step=1.0, use_oracle=False)
+    assert check.passed, check
+    return dense

@@ -19,13 +19,8 @@ def test_plan_with_pulleys_passes_the_dense_pulley_recheck():
     scene = Scene.load("icra2021", robot)
     assert scene.model.robot.pulleys is not None
     res = AfgRrtStar(robot, scene, PlannerConfig()).plan(scene.start, scene.goal, seed=1, time_limit=90.0)
-    assert res.success, res.message
+    pr.assert_plan_rechecks(robot, scene, res)
     path = res.smoothed_path
-    np.testing.assert_allclose(path[0], scene.start, atol=1e-9)
-    np.testing.assert_allclose(path[-1], scene.goal, atol=1e-9)
-    dense = pr.dense_samples(path, 0.005)
-    check = pr.recheck_path(robot, scene, dense, step=1.0, use_oracle=False)
-    assert check.passed, check
     # every segment is certified by the pulley motion check (whole motion, moving exits)
     assert scene.motion_valid_batch(path[:-1], path[1:]).all()
     # and the trajectory's cable lengths are the pulley model's (wrapped arc included)

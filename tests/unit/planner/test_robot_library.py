@@ -42,13 +42,7 @@ def planned():
 @pytest.mark.parametrize("name", sorted(LIBRARY))
 def test_library_robot_plans_on_its_empty_scenario(name, planned):
     robot, scene, _, res = planned(name)
-    assert res.success, res.message
-    path = res.smoothed_path
-    np.testing.assert_allclose(path[0], scene.start, atol=1e-9)
-    np.testing.assert_allclose(path[-1], scene.goal, atol=1e-9)
-    dense = pr.dense_samples(path, 0.005)
-    check = pr.recheck_path(robot, scene, dense, step=1.0, use_oracle=False)
-    assert check.passed, check
+    dense = pr.assert_plan_rechecks(robot, scene, res)
     oracle = pr.recheck_path(robot, scene, dense[::25], step=1.0)
     assert oracle.oracle_invalid == 0, oracle
     # the trajectory reproduces the path's cable lengths (loop closure of the same robot)

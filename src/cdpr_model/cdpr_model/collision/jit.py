@@ -316,16 +316,11 @@ def _consts(g) -> tuple:
     return k[1:]
 
 
-_KIND_NAMES = ("cable", "platform", "cp")
-
-
-def work_items(work: NDArray[np.int32], nwork: NDArray[np.int32], rows: NDArray[np.intp],
-               out_index: NDArray[np.intp] | None = None) -> list[tuple]:
-    """The work list of :func:`.state.narrow_states` for poses ``rows`` (their items renumbered
-    ``out_index[j]``, default ``j``)."""
+def work_items(work: NDArray[np.int32], nwork: NDArray[np.int32], rows: NDArray[np.intp]) -> list[tuple]:
+    """The work list of :func:`.state.narrow_states` for poses ``rows``, renumbered 0, 1, ...
+    (the caller passes those poses' rows only)."""
     items: list[tuple] = []
-    for j, n in enumerate(rows):
-        idx = j if out_index is None else int(out_index[j])
+    for idx, n in enumerate(rows):
         for kind, i, k in work[n, :nwork[n]].tolist():
             if kind == W_CABLE:
                 items.append(("cable", idx, i, k))
