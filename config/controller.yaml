@@ -13,7 +13,7 @@ controller_node:
     joint_state_rate: 100.0     # /cdpr/joint_states and /cdpr/platform_pose [Hz, sim time]
     status_rate: 10.0           # /cdpr/controller_status and /diagnostics [Hz, sim time]
     clock_rate: 100.0           # /clock [Hz, sim time]
-    stream_depth: 2000          # keep-last depth of /cdpr/joint_states, /cdpr/platform_pose and /clock (reliable): also the resend buffer, so a subscriber (the recorder) that stalls for less than this many messages loses none (20 s at 100 Hz; 3 s at real_time_factor 0)
+    stream_depth: 2000          # 1..1000000; keep-last depth of /cdpr/joint_states, /cdpr/platform_pose and /clock (reliable): also the resend buffer, so a subscriber (the recorder) that stalls for less than this many messages loses none (20 s at 100 Hz; 3 s at real_time_factor 0)
     frame_id: "cdpr_base"       # frame of /cdpr/platform_pose
     execute_latched_trajectory: false  # run a trajectory published before this node started (a latched one of an earlier session)? false = refuse it (STALE_TRAJECTORY)
 

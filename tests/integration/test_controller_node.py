@@ -145,3 +145,18 @@ def test_unknown_scenario_stops_the_node_with_a_clear_error(ros_env, node_cmd):
     assert proc.returncode == 2, out
     assert "unknown scenario 'no_such_scene'" in out and "icra2021" in out, out
     assert "Traceback" not in out and "controller_node ready" not in out, out
+
+
+@pytest.mark.parametrize("value, says", [("-1", "out of range"), ("2000.5", "expecting type 'INTEGER'")])
+def test_bad_stream_depth_stops_the_node_with_a_clear_error(ros_env, node_cmd, value, says):
+    """A parameter of the wrong type or out of its range: exit 2 with BAD_PARAMETER, no traceback
+    (rclpy's parameter exceptions are caught at the node boundary, for every node)."""
+    import subprocess
+
+    proc = subprocess.run(node_cmd("cdpr_controller_sim", "controller_node")
+                          + ["--ros-args", "-p", f"stream_depth:={value}"],
+                          env=ros_env, capture_output=True, text=True, timeout=60)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2, out
+    assert "error [BAD_PARAMETER]" in out and "stream_depth" in out and says in out, out
+    assert "Traceback" not in out and "controller_node ready" not in out, out

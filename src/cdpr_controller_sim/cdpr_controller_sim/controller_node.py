@@ -36,7 +36,7 @@ import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -65,7 +65,7 @@ _DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "clock_rate": ("rate of /clock [Hz, sim time]", (1.0, 1000.0)),
     "stream_depth": ("keep-last depth of /cdpr/joint_states, /cdpr/platform_pose and /clock: a reliable "
                      "subscriber (the recorder) that stalls loses nothing while it is shorter than "
-                     "this many messages", None),
+                     "this many messages", (1, 1_000_000)),
     "frame_id": ("frame of /cdpr/platform_pose", None),
     "scale_to_robot": ("scale the winch, cable and PID constants with the robot's t_max / reference_max_tension", None),
     "reference_max_tension": ("t_max of the robot the winch, cable and PID constants are tuned for [N]", (1e-3, 1e7)),
@@ -139,6 +139,8 @@ class ControllerNode(Node):
             d = ParameterDescriptor(description=desc)
             if rng is not None and isinstance(value, float):
                 d.floating_point_range = [FloatingPointRange(from_value=rng[0], to_value=rng[1], step=0.0)]
+            elif rng is not None and isinstance(value, int) and not isinstance(value, bool):
+                d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
             self.declare_parameter(name, value, d)
         params = {n: self.get_parameter(n).value for n in _DESCRIPTIONS if self.has_parameter(n)}
         self.config = ControllerConfig.from_parameters(params, source="controller_node parameters")
@@ -175,7 +177,7 @@ class ControllerNode(Node):
         # Reliable with a deep history: a reliable writer's keep-last history is also its resend
         # buffer, so with depth 10 a subscriber that stalls for 20 ms at real_time_factor 0
         # (600 messages/s) loses messages for good.
-        stream = QoSProfile(depth=max(1, int(params.get("stream_depth", 2000))), history=HistoryPolicy.KEEP_LAST,
+        stream = QoSProfile(depth=int(params.get("stream_depth", 2000)), history=HistoryPolicy.KEEP_LAST,
                             reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
         self.pub_joints = self.create_publisher(JointState, "/cdpr/joint_states", stream)
         self.pub_pose = self.create_publisher(PoseStamped, "/cdpr/platform_pose", stream)

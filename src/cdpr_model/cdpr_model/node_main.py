@@ -17,6 +17,7 @@ from .errors import CdprError
 def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = None) -> int:
     """Spin the node ``make_node()`` until Ctrl-C / shutdown; the process exit code."""
     import rclpy
+    from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=args)
@@ -28,6 +29,9 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
         pass
     except CdprError as exc:
         print(f"{name}: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
+        return 2
+    except ParameterException as exc:     # e.g. a --ros-args -p value of the wrong type or out of range
+        print(f"{name}: error [BAD_PARAMETER]: {exc}", file=sys.stderr, flush=True)
         return 2
     except Exception:  # noqa: BLE001 - during Ctrl-C the context may already be invalid
         if rclpy.ok():
