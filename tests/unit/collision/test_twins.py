@@ -230,6 +230,18 @@ def test_compiled_motion_broad_phase_agrees(which, mixed_scene, icra, shared_sce
         assert codes[collision_jit.NARROW] > 5 and codes[collision_jit.FALLBACK] == 0
 
 
+@pytest.mark.skipif(not collision_jit.AVAILABLE, reason="numba not installed (the numpy paths serve)")
+def test_compiled_motion_check_falls_back_when_its_work_buffer_is_full(icra, monkeypatch):
+    """Motions whose swept sets do not fit the work buffer take the numpy path, same answers."""
+    rng = np.random.default_rng(41)
+    a, b = random_motions(icra, 400, rng)
+    ref = motions_valid(icra.model, a, b)
+    monkeypatch.setattr(jit_motion, "WORK_CAP", 3)
+    codes = jit_motion.broad_phase(icra.model, a, b)[0]
+    assert np.count_nonzero(codes == collision_jit.FALLBACK) > 5
+    np.testing.assert_array_equal(jit_motion.motions_valid_fast(icra.model, a, b), ref)
+
+
 def test_rotation_fast_paths_match_batch_forms():
     rng = np.random.default_rng(4)
     q = rng.normal(size=(200, 4))
