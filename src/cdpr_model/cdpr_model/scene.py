@@ -32,9 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .collision import OVERLAP, Clearance, Collision, CollisionModel  # noqa: F401 (re-exported)
 from .collision import distance as _distance
-from .collision import jit as _jit
 from .collision import jit_motion as _jit_motion
-from .collision import motion as _motion
 from .collision import state as _state
 from .errors import ConfigError, PoseError
 from .poses import as_pose_batch
@@ -218,9 +216,7 @@ class Scene:
         b = _state.single_pose(pose_b)
         if a is None or b is None:
             return bool(self.motion_valid_batch(pose_a, pose_b)[0])
-        if _jit.enabled() and self.robot.pulleys is None:
-            return bool(_jit_motion.motions_valid_fast(self.model, a[None], b[None])[0])
-        return _motion.motion_valid_one(self.model, a, b)
+        return _jit_motion.motion_valid_one_fast(self.model, a, b)
 
     def motion_valid_batch(self, starts: ArrayLike, ends: ArrayLike) -> NDArray[np.bool_]:
         """:meth:`motion_valid` for ``M`` motions at once (vectorized broad phase): ``(M,)`` bool."""

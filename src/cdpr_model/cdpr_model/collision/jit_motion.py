@@ -457,6 +457,16 @@ def motions_valid_fast(g, a: Array, b: Array) -> NDArray[np.bool_]:
     return ok
 
 
+
+def motion_valid_one_fast(g, a: Array, b: Array) -> bool:
+    """:func:`.motion.motion_valid_one` (one motion between validated poses ``(7,)``) through the
+    compiled broad phase when numba is there; the numpy single-motion path otherwise."""
+    from . import motion as _motion
+    if not jit.enabled() or g.robot.pulleys is not None:
+        return _motion.motion_valid_one(g, a, b)
+    return bool(motions_valid_fast(g, a[None], b[None])[0])
+
+
 def warm_up(scene) -> float:
     """Compile (or load) and run the kernel once on ``scene``'s model; seconds (0 when off)."""
     if not jit.enabled():
