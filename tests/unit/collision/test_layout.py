@@ -98,8 +98,9 @@ def in_layer(name: str) -> bool:
 
 def test_graph_reader_sees_known_edges():
     g = graph()
-    assert {"collision.state", "collision.motion", "collision.distance", "scenario", "robot"} <= g["scene"]
+    assert {"collision.state", "collision.jit_motion", "collision.distance", "scenario", "robot"} <= g["scene"]
     assert "rotations" in g["collision.motion"] and "collision.model" in g["collision.state"]
+    assert "collision.jit" in g["collision.jit_motion"]
     assert "scenario" in g["collision.model"] and "geometry" in g["collision.state"]
     # the reader does find a cycle when there is one
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [{"a", "b", "c"}]
