@@ -76,7 +76,14 @@ def test_internal_errors_are_caught(world_cls, make_planner):
 
 
 def test_random_seed_is_reported(world, make_planner):
+    # the drawn seed is random, so the outcome is too: the fake world's margins are not the
+    # robot's, and about 1 seed in 120 routes the path where the robot's timing band cannot hold
+    # the platform (TIMING_INFEASIBLE). What must hold for every seed: it is reported, and
+    # replaying it reproduces the same answer and the same search.
     res = make_planner(world).plan(S, G, seed=0)
-    assert res.success and res.stats.seed != 0
+    assert res.stats.seed != 0
+    assert res.raw_path.shape[0] >= 2, res.message
     again = make_planner(world).plan(S, G, seed=res.stats.seed)
+    assert again.stats.seed == res.stats.seed
+    assert (again.error_code, again.message) == (res.error_code, res.message)
     assert np.array_equal(again.raw_path, res.raw_path)
