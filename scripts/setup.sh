@@ -183,12 +183,12 @@ if ! "$VENV/bin/colcon" --log-base log build --base-paths src --symlink-install 
     die "colcon build failed. Full output: .stamps/colcon.log, per-package logs: log/latest_build/"
 fi
 echo "$build_key" >"$STAMPS/build"
-# compile the numba margins and collision kernels once into their on-disk cache, so that no node or test pays the
+# compile the numba margins, collision and planner kernels once into their on-disk cache, so that no node or test pays the
 # compilation (a few seconds) at its first margin call; a failure here only costs that later
 t="$(now)"
-if "$ROOT/scripts/in_env.sh" python -c "from cdpr_model import RobotModel, Scene; from cdpr_model.margins import jit; from cdpr_model.collision import jit as cjit, jit_motion as mjit; r = RobotModel.default(); jit.warm_up(r); s = Scene.load('icra2021', r); cjit.warm_up(s); mjit.warm_up(s)" \
+if "$ROOT/scripts/in_env.sh" python -c "from cdpr_model import RobotModel, Scene; from cdpr_model.margins import jit; from cdpr_model.collision import jit as cjit, jit_motion as mjit; r = RobotModel.default(); jit.warm_up(r); s = Scene.load('icra2021', r); cjit.warm_up(s); mjit.warm_up(s); from cdpr_planner import kernels; kernels.warm_up()" \
         >"$STAMPS/jit.log" 2>&1; then
-    say "margins and collision kernels compiled ($(elapsed "$t") s)"
+    say "margins, collision and planner kernels compiled ($(elapsed "$t") s)"
 else
     say "WARNING: the numba kernels did not compile (see .stamps/jit.log); the numpy kernels serve"
 fi

@@ -66,6 +66,7 @@ from cdpr_model.collision import jit_motion as motion_jit
 from cdpr_model.margins import jit as margins_jit
 from cdpr_model.scene import Scene
 
+from . import kernels as planner_kernels
 from .config import OBJECTIVES, PlannerConfig
 from .errors import PlanErrorCode
 from .rrt_star import AfgRrtStar
@@ -244,6 +245,7 @@ class PlannerNode(Node):
         margins_jit.warm_up(self.robot)   # compile (first run after an install) or load the margins kernel now
         collision_jit.warm_up(default_scene)   # and the collision broad phases (states, motions)
         motion_jit.warm_up(default_scene)
+        planner_kernels.warm_up()         # and the search's bookkeeping kernels
         self.get_logger().info("planner_node ready")
         print("planner_node ready", flush=True)
 

@@ -18,6 +18,7 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from . import kernels
 from .config import PlannerConfig
 from .interfaces import Objective, Sampler
 from .transition import rotation_angle, transition
@@ -119,6 +120,8 @@ class RrtStarSearch:
             frac = min(1.0, cfg.min_step / dist)
         elif cfg.max_step and step > cfg.max_step:
             frac = cfg.max_step / dist
+        if kernels.enabled():
+            return nearest, kernels.transition(self.tree.poses[nearest], np.ascontiguousarray(x_rand), frac)
         return nearest, transition(self.tree.poses[nearest], x_rand, frac)
 
     def verify(self, nodes: NDArray[np.int64]) -> None:

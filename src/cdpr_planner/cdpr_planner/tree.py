@@ -6,6 +6,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from . import kernels
 from .result import TreeSnapshot
 from .transition import pose_distance
 
@@ -62,6 +63,9 @@ class Tree:
 
     def distances(self, pose: NDArray[np.float64], w: float) -> NDArray[np.float64]:
         """Pose-metric distance of every node to ``pose``; inf for pruned nodes."""
+        if kernels.enabled():
+            return kernels.pose_distances(self.poses, self.n, np.ascontiguousarray(pose, dtype=np.float64),
+                                          w, self.alive)
         d = pose_distance(self.poses[: self.n], pose, w)
         if self.pruned:
             d[~self.alive[: self.n]] = math.inf

@@ -21,6 +21,7 @@ from typing import Any, Callable, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from . import kernels
 from .interfaces import MotionValidator, StateValidator, as_motion_validator, as_state_validator
 from .transition import interpolate_rows, pose_distance
 
@@ -164,6 +165,9 @@ class ValidityModel:
         j_count = sources.shape[0]
         if lengths is None:
             lengths = pose_distance(sources, target, self.angle_weight) if j_count else np.empty(0)
+        if kernels.enabled() and j_count:
+            return self._star_edges_jit(sources, source_capacity, source_dexterity, target, extra, objective,
+                                        np.ascontiguousarray(lengths, dtype=np.float64))
         nseg = np.maximum(1, np.ceil(lengths / self.edge_resolution - 1e-12)).astype(np.int64)
         inner = nseg - 1
         n_pts = int(inner.sum())
@@ -199,6 +203,31 @@ class ValidityModel:
                for j, (a, b) in enumerate(zip(offsets[:-1].tolist(), offsets[1:].tolist()))]
         o = 1 + n_pts
         return ct, dt, out, (c_all[o:o + n_extra], d_all[o:o + n_extra])
+
+    def _star_edges_jit(self, sources, source_capacity, source_dexterity, target, extra, objective, lengths):
+        """:meth:`star_edges` through :mod:`.kernels` (the same samples, layout and costs)."""
+        target = np.ascontiguousarray(target, dtype=np.float64)
+        pts, nseg, inner = kernels.edge_samples(sources, target, lengths, self.edge_resolution)
+        n_pts = pts.shape[0]
+        n_extra = 0 if extra is None else extra.shape[0]
+        parts = [target[None], pts] + ([extra] if extra is not None else [])
+        c_all, d_all = self.margins(np.concatenate(parts))
+        c_all = np.ascontiguousarray(c_all, dtype=np.float64)
+        d_all = np.ascontiguousarray(d_all, dtype=np.float64)
+        kind, gamma_max, eta = kernels.objective_kind(objective) if objective is not None else (kernels.KIND_NONE, 0.0, 0.0)
+        cap, dex, arc, offsets, ok, costs = kernels.edge_layout(
+            c_all, d_all, source_capacity, source_dexterity, inner, nseg, lengths, self.capacity_threshold,
+            kind, gamma_max, eta)
+        if objective is not None and kind == kernels.KIND_NONE and ok.any():
+            costs = np.asarray(objective.edge_costs(arc, cap, dex, offsets), dtype=np.float64)
+        bounds = offsets.tolist()
+        okl = ok.tolist()
+        costl = costs.tolist()
+        out = [EdgeEval(length=float(lengths[j]), arc=arc[a:b], capacity=cap[a:b], dexterity=dex[a:b],
+                        margins_ok=okl[j], cost=costl[j] if okl[j] else float("nan"))
+               for j, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))]
+        o = 1 + n_pts
+        return float(c_all[0]), float(d_all[0]), out, (c_all[o:o + n_extra], d_all[o:o + n_extra])
 
     def edge_collision_free(self, edge: EdgeEval, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
         if edge.collision_free is None:
