@@ -88,3 +88,27 @@ def test_unusual_poses_take_the_general_path_and_its_error(robot, monkeypatch, b
             robot.margins(p)
         errors.append(str(exc.value))
     assert errors[0] == errors[1]
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_eigenvalue_extremes_of_the_gram_matrix(robot, compiled):
+    """γD's λ_min / λ_max by tridiagonal QL against LAPACK's eigvalsh: random Gram matrices W Wᵀ
+    (well and badly conditioned, κ up to 1e4), diagonal ones, repeated eigenvalues, a tiny
+    off-diagonal coupling. ``compiled=False`` runs the Python source numba compiles."""
+    jit.warm_up(robot)
+    fn = jit._sym_eig_fast if compiled else jit._sym_eig_ql
+    if not compiled:
+        assert fn is not jit._sym_eig_fast
+    rng = np.random.default_rng(11)
+    mats = []
+    for t in range(300):
+        w = rng.normal(size=(6, 8)) * np.logspace(0, -rng.uniform(0, 4), 6)[:, None]
+        mats.append(w @ w.T)
+    mats += [np.diag(rng.uniform(0.1, 2.0, 6)), 2.0 * np.eye(6), np.diag([1.0, 1.0, 1.0, 3.0, 3.0, 0.5])]
+    g = np.diag(rng.uniform(0.1, 2.0, 6))
+    g[0, 1] = g[1, 0] = 1e-20
+    mats.append(g)
+    for g in mats:
+        lo, hi = fn(g, np.empty((6, 6)), np.empty((2, 6)))
+        ev = np.linalg.eigvalsh(g)
+        assert abs(lo - ev[0]) <= 1e-14 * ev[-1] and abs(hi - ev[-1]) <= 1e-14 * ev[-1]

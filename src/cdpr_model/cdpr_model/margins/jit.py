@@ -4,7 +4,7 @@
 6 × 6 and 6 × 8 matrices (``eigvalsh`` ≈ 3.7 µs and ``solve`` ≈ 1.7 µs a pose at the planner's
 ~50-pose calls) and on the fixed cost of ~40 numpy calls (~70 µs for one pose). Here each pose
 runs the same steps in compiled code: W from the 64 products ``q_a q_b p̄_c`` (the same matrix
-``H``), the column normalization, ``G = W Wᵀ``, γD from ``eigvalsh(G)``, ``X = G⁻¹ W``, the
+``H``), the column normalization, ``G = W Wᵀ``, γD from the extreme eigenvalues of G (Householder + QL), ``X = G⁻¹ W``, the
 projector ``Π = I − Wᵀ X`` and its two pivoted columns, and the facet stage of
 :func:`.fast._facets` (Gale vectors gathered from the antisymmetric P, ``h = |P| · half_pairs``,
 ``ZE = [X; t_mid − τᵀ] Y``). Degenerate facets (``h < FACET_TOLERANCE · half · scale``) are
@@ -90,6 +90,117 @@ def _sym_eig_extremes(G, E):
     return lo, hi
 
 
+def _sym_eig_ql(G, E, V):
+    """Smallest and largest eigenvalue of the symmetric 6 × 6 ``G``: Householder reduction of
+    the copy ``E`` (``V (2, 6)``: scratch) to tridiagonal form, then implicit QL with Wilkinson-type shifts on the
+    tridiagonal (EISPACK's tred1 + tql1; eigenvalues only). About 6x cheaper than the Jacobi
+    sweeps of :func:`_sym_eig_extremes`, which it falls back to if QL does not converge in 30
+    iterations per eigenvalue (never seen). Absolute error ~ ε·λ_max, so γD = √(λ_min/λ_max)
+    keeps ~1e-16·κ relative accuracy: far inside the 1e-9 the tests ask, for every pose the
+    fast path keeps (κ ≤ 100, :data:`.batched.FAST_PATH_MIN_DEXTERITY`)."""
+    n = 6
+    for i in range(n):
+        for j in range(n):
+            E[i, j] = G[i, j]
+    d = V[0]
+    e = V[1]
+    # --- Householder: row i (from the last) zeroed left of the subdiagonal
+    for i in range(n - 1, 0, -1):
+        l = i - 1
+        h = 0.0
+        if l > 0:
+            scale = 0.0
+            for k in range(i):
+                scale += abs(E[i, k])
+            if scale == 0.0:
+                e[i] = E[i, l]
+            else:
+                for k in range(i):
+                    E[i, k] /= scale
+                    h += E[i, k] * E[i, k]
+                f = E[i, l]
+                g = -math.sqrt(h) if f >= 0.0 else math.sqrt(h)
+                e[i] = scale * g
+                h -= f * g
+                E[i, l] = f - g
+                f = 0.0
+                for j in range(i):
+                    g = 0.0
+                    for k in range(j + 1):
+                        g += E[j, k] * E[i, k]
+                    for k in range(j + 1, i):
+                        g += E[k, j] * E[i, k]
+                    e[j] = g / h
+                    f += e[j] * E[i, j]
+                hh = f / (h + h)
+                for j in range(i):
+                    f = E[i, j]
+                    g = e[j] - hh * f
+                    e[j] = g
+                    for k in range(j + 1):
+                        E[j, k] -= f * e[k] + g * E[i, k]
+        else:
+            e[i] = E[i, l]
+    for i in range(n):
+        d[i] = E[i, i]
+    # --- implicit QL on (d, e): e[i] couples d[i] and d[i + 1]
+    for i in range(1, n):
+        e[i - 1] = e[i]
+    e[n - 1] = 0.0
+    eps = 2.220446049250313e-16
+    for l in range(n):
+        it = 0
+        while True:
+            m = l
+            while m < n - 1:
+                dd = abs(d[m]) + abs(d[m + 1])
+                if abs(e[m]) <= eps * dd:
+                    break
+                m += 1
+            if m == l:
+                break
+            it += 1
+            if it > 30:
+                return _sym_eig(G, E)
+            g = (d[l + 1] - d[l]) / (2.0 * e[l])
+            r = math.sqrt(g * g + 1.0)
+            g = d[m] - d[l] + e[l] / (g + (r if g >= 0.0 else -r))
+            s = 1.0
+            c = 1.0
+            p = 0.0
+            i = m - 1
+            underflow = False
+            while i >= l:
+                f = s * e[i]
+                b = c * e[i]
+                r = math.sqrt(f * f + g * g)
+                e[i + 1] = r
+                if r == 0.0:
+                    d[i + 1] -= p
+                    e[m] = 0.0
+                    underflow = True
+                    break
+                s = f / r
+                c = g / r
+                g = d[i + 1] - p
+                r = (d[i] - g) * s + 2.0 * c * b
+                p = s * r
+                d[i + 1] = g + p
+                g = c * r - b
+                i -= 1
+            if underflow:
+                continue
+            d[l] -= p
+            e[l] = g
+            e[m] = 0.0
+    lo = d[0]
+    hi = d[0]
+    for i in range(1, n):
+        lo = min(lo, d[i])
+        hi = max(hi, d[i])
+    return lo, hi
+
+
 def _chol_solve(G, W, L, X):
     """``X = G⁻¹ W`` for the SPD 6 × 6 ``G`` by Cholesky (``L`` scratch); False if G is not SPD."""
     for j in range(6):
@@ -135,6 +246,7 @@ def _kernel_py(p, Hs, fa, fb, fcol, fpp, fhp, task, t_mid, half, max_abs, min_l2
     W = np.empty((6, 8))
     G = np.empty((6, 6))
     E = np.empty((6, 6))
+    V = np.empty((2, 6))
     L = np.zeros((6, 6))
     X = np.empty((6, 8))
     Pi = np.empty((8, 8))
@@ -178,7 +290,7 @@ def _kernel_py(p, Hs, fa, fb, fcol, fpp, fhp, task, t_mid, half, max_abs, min_l2
                     acc += W[r, i] * W[t, i]
                 G[r, t] = acc
                 G[t, r] = acc
-        lo, hi = _sym_eig(G, E)
+        lo, hi = _sym_eig_fast(G, E, V)
         d = math.sqrt(max(lo, 0.0) / hi)
         dex[s] = d
         if not (d >= min_dex and _solve(G, W, L, X)):              # X = (W Wᵀ)⁻¹ W
@@ -269,13 +381,14 @@ def _tables(cst) -> tuple:
 
 
 # the helpers are looked up as globals by the compiled kernel: compiled versions replace them
-_sym_eig, _solve, _kernel = _sym_eig_extremes, _chol_solve, None
+_sym_eig, _sym_eig_fast, _solve, _kernel = _sym_eig_extremes, _sym_eig_ql, _chol_solve, None
 
 
 def _compile() -> None:
-    global _sym_eig, _solve, _kernel
+    global _sym_eig, _sym_eig_fast, _solve, _kernel
     import numba
     _sym_eig = numba.njit(cache=True, nogil=True)(_sym_eig_extremes)
+    _sym_eig_fast = numba.njit(cache=True, nogil=True)(_sym_eig_ql)
     _solve = numba.njit(cache=True, nogil=True)(_chol_solve)
     _kernel = numba.njit(cache=True, nogil=True)(_kernel_py)
 
