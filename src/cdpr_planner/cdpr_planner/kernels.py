@@ -35,6 +35,8 @@ import numpy as np
 from cdpr_model.rotations import _SLERP_EPS as SLERP_EPS   # slerp's threshold: below it, linear weights
 from numpy.typing import NDArray
 
+from . import objectives as o
+
 Array = NDArray[np.float64]
 
 AVAILABLE = (importlib.util.find_spec("numba") is not None
@@ -258,15 +260,17 @@ def edge_layout(c_all: Array, d_all: Array, src_c: Array, src_d: Array, inner: N
 def objective_kind(objective) -> tuple[int, float, float]:
     """``(kind, γ_max, η)`` when :func:`edge_layout` can cost ``objective`` itself (one of the
     built-in classes exactly, not a subclass that may change the cost), else ``(KIND_NONE, 0, 0)``."""
-    from . import objectives as o
     t = type(objective)
     if t is o.PathLengthObjective:
         return KIND_LENGTH, 0.0, 0.0
-    kinds = {o.CombinedObjective: KIND_COMBINED, o.CapacityObjective: KIND_CAPACITY,
-             o.DexterityObjective: KIND_DEXTERITY}
-    if t in kinds:
-        return kinds[t], float(objective.gamma_max), float(objective.length_weight)
+    kind = _KINDS.get(t)
+    if kind is not None:
+        return kind, float(objective.gamma_max), float(objective.length_weight)
     return KIND_NONE, 0.0, 0.0
+
+
+_KINDS = {o.CombinedObjective: KIND_COMBINED, o.CapacityObjective: KIND_CAPACITY,
+          o.DexterityObjective: KIND_DEXTERITY}
 
 
 def warm_up() -> float:

@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from .. import geometry as geo
 from ..poses import QUATERNION_TOLERANCE, as_pose_batch
 from ..rotations import rotation_matrix
+from . import jit
 from .model import CollisionModel
 
 Array = NDArray[np.float64]
@@ -202,11 +203,12 @@ def narrow_states(g: CollisionModel, poses, rot, B, cp0, cp1, work, valid) -> No
 def states_valid_fast(g: CollisionModel, poses: Array) -> NDArray[np.bool_]:
     """:func:`states_valid` through the compiled broad phase (:mod:`.jit`) when numba is there:
     the same answers (``tests/unit/collision/test_twins.py``); FCL/GJK on the same survivors."""
-    from . import jit
     if not jit.enabled() or g.robot.pulleys is not None or poses.shape[0] == 0:
         return states_valid(g, poses)
     codes, work, nwork, rot, B, cp0, ap = jit.broad_phase(g, poses)
     valid = codes == jit.FREE
+    if poses.shape[0] == 1 and codes[0] != jit.NARROW and codes[0] != jit.FALLBACK:
+        return valid                              # the common single pose: decided by the broad phase
     narrow = np.flatnonzero(codes == jit.NARROW)
     if narrow.size:
         sub = np.ones(narrow.size, dtype=bool)
@@ -221,7 +223,6 @@ def states_valid_fast(g: CollisionModel, poses: Array) -> NDArray[np.bool_]:
 
 def state_valid_one_fast(g: CollisionModel, pose: Array) -> bool:
     """:func:`state_valid_one` through the compiled broad phase when numba is there."""
-    from . import jit
     if not jit.enabled() or g.robot.pulleys is not None:
         return state_valid_one(g, pose)
     return bool(states_valid_fast(g, pose[None])[0])
