@@ -142,30 +142,31 @@ def available_wrench_facets(w_mats: ArrayLike, lo: ArrayLike | float, hi: ArrayL
     lo_v = np.broadcast_to(np.asarray(lo, dtype=np.float64), (m,))
     hi_v = np.broadcast_to(np.asarray(hi, dtype=np.float64), (m,))
     centre, half = 0.5 * (lo_v + hi_v), 0.5 * (hi_v - lo_v)
-    u, sv, vt = np.linalg.svd(w)                                              # vt (N, m, m)
-    null = vt[:, 6:, :].transpose(0, 2, 1)                                    # (N, m, d)
-    pinv = np.einsum("nji,nj,nkj->nik", vt[:, :6, :], 1.0 / sv, u)           # W⁺ (N, m, 6)
+    null, pinv = _null_and_pinv(w)                                            # (N, m, d), W⁺ (N, m, 6)
     subsets = np.array(list(combinations(range(m), d + 1)))                   # (S, d + 1)
-    rows_s = null[:, subsets, :]                                              # (N, S, d + 1, d)
-    lam_s = np.empty(rows_s.shape[:3])
-    idx = np.arange(d + 1)
-    for k in range(d + 1):
-        minor = rows_s[:, :, idx != k, :]
-        if d == 1:
-            det = minor[..., 0, 0]
-        elif d == 2:                     # m = 8, the usual case: explicit 2 x 2 determinants
-            det = minor[..., 0, 0] * minor[..., 1, 1] - minor[..., 0, 1] * minor[..., 1, 0]
-        else:
-            det = np.linalg.det(minor)
-        lam_s[..., k] = (-1.0) ** k * det
-    f = np.einsum("nsk,nskj->nsj", lam_s, pinv[:, subsets, :])               # λ_Sᵀ W⁺_S, (N, S, 6)
+    lam_s = np.empty((w.shape[0], subsets.shape[0], d + 1))                  # (N, S, d + 1)
+    if d == 2:                           # m = 8, the usual case: the 3-D cross product, explicitly
+        na, nb, nc = (null[:, subsets[:, k], :] for k in range(3))            # (N, S, 2) each
+        lam_s[..., 0] = nb[..., 0] * nc[..., 1] - nb[..., 1] * nc[..., 0]
+        lam_s[..., 1] = -(na[..., 0] * nc[..., 1] - na[..., 1] * nc[..., 0])
+        lam_s[..., 2] = na[..., 0] * nb[..., 1] - na[..., 1] * nb[..., 0]
+    else:
+        rows_s = null[:, subsets, :]                                          # (N, S, d + 1, d)
+        idx = np.arange(d + 1)
+        for k in range(d + 1):
+            minor = rows_s[:, :, idx != k, :]
+            det = minor[..., 0, 0] if d == 1 else np.linalg.det(minor)
+            lam_s[..., k] = (-1.0) ** k * det
+    f = lam_s[..., 0, None] * pinv[:, subsets[:, 0], :]                      # λ_Sᵀ W⁺_S, (N, S, 6)
+    for k in range(1, d + 1):
+        f += lam_s[..., k, None] * pinv[:, subsets[:, k], :]
     norm = np.linalg.norm(f, axis=2)
     good = norm > 1e-12 * np.max(norm, axis=1, keepdims=True)
     scale = np.where(good, 1.0 / np.where(good, norm, 1.0), 0.0)
     f *= scale[..., None]
     lam_s *= scale[..., None]
-    mid = np.einsum("nsk,sk->ns", lam_s, centre[subsets])
-    spread = np.einsum("nsk,sk->ns", np.abs(lam_s), half[subsets])
+    mid = np.sum(lam_s * centre[subsets], axis=2)
+    spread = np.sum(np.abs(lam_s) * half[subsets], axis=2)
     big = np.where(good, 0.0, 1.0)
     f_all = np.concatenate([f, -f], axis=1)
     g_all = np.concatenate([mid + spread + big, -mid + spread + big], axis=1)
@@ -173,6 +174,22 @@ def available_wrench_facets(w_mats: ArrayLike, lo: ArrayLike | float, hi: ArrayL
         shrink = np.sum(np.abs(lam_s), axis=2)
         return f_all, g_all, np.concatenate([shrink, shrink], axis=1)
     return f_all, g_all
+
+
+def _null_and_pinv(w: Array) -> tuple[Array, Array]:
+    """An orthonormal null-space basis ``(N, m, d)`` and the pseudo-inverse ``W⁺ (N, m, 6)`` of
+    raw wrench matrices ``(N, 6, m)``, by the complete QR of Wᵀ = [Q₁ Q₂] [R₁; 0]: null = Q₂,
+    W⁺ = Q₁ R₁⁻ᵀ (3-4x cheaper than the SVD for the timing's hundreds of 6 × 8 matrices). Falls
+    back to the SVD where R₁ is singular (a pose where W loses rank; the facets are then
+    meaningless either way, as before)."""
+    q, r = np.linalg.qr(w.transpose(0, 2, 1), mode="complete")               # q (N, m, m), r (N, m, 6)
+    try:
+        pinv = np.linalg.solve(r[:, :6, :], q[:, :, :6].transpose(0, 2, 1)).transpose(0, 2, 1)
+    except np.linalg.LinAlgError:
+        u, sv, vt = np.linalg.svd(w)                                          # vt (N, m, m)
+        return (vt[:, 6:, :].transpose(0, 2, 1),
+                np.einsum("nji,nj,nkj->nik", vt[:, :6, :], 1.0 / sv, u))
+    return q[:, :, 6:], pinv
 
 
 def wrench_feasibility(w_mats: ArrayLike, wrenches: ArrayLike, lo: ArrayLike | float,

@@ -151,13 +151,25 @@ def _pruned_pairs(g: CollisionModel, pose: Array):
 
 
 def _branch_bound(lower: Array, exact, cls: str):
-    best = math.inf
-    for q in np.argsort(lower, kind="stable"):
-        if lower[q] >= best:
-            break
-        best = min(best, exact(int(q)))
-        if best <= 0:
-            break
+    """min over q of ``exact(q)``, given ``lower[q] <= exact(q)``: exact distances in increasing
+    order of their bound until the bound reaches the best found. The pair of the smallest bound
+    goes first; only the pairs whose bound is below its distance are sorted (on a path of
+    hundreds of poses, a few percent of the N·m·K bounds)."""
+    if lower.size == 0:
+        return [("", "", math.inf, cls)]
+    q0 = int(np.argmin(lower))
+    if not lower[q0] < math.inf:                 # no pair to measure (e.g. every one void)
+        return [("", "", math.inf, cls)]
+    best = exact(q0)
+    if best > 0:
+        rest = np.flatnonzero(lower < best)
+        rest = rest[rest != q0]
+        for q in rest[np.argsort(lower[rest], kind="stable")]:
+            if lower[q] >= best:
+                break
+            best = min(best, exact(int(q)))
+            if best <= 0:
+                break
     return [("", "", best, cls)]
 
 
