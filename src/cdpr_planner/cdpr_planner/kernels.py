@@ -14,6 +14,8 @@ trapezoids. Here those run in compiled loops with the same arithmetic:
 * :func:`edge_samples` — the inner samples of every edge ``sources[j] → target`` spaced ≤ the
   resolution (:func:`.transition.interpolate_rows` on :meth:`~.validity.ValidityModel.star_edges`'
   fractions);
+* :func:`afg_candidates` — eqs. 14–16 from the numbers the sampler drew (its random stream
+  unchanged: the draws stay in numpy, in the same order);
 * :func:`edge_layout` — the back-to-back arrays (source, inner samples, target) of γC, γD and
   arc length, the per-edge minimum of γC against the threshold and, for the built-in
   objectives, the edge costs (:meth:`.objectives.MarginDeficitObjective.edge_costs`).
@@ -101,7 +103,11 @@ def _transition_py(a, b, lam, out):
 
 
 def _edge_samples_py(S, tgt, lengths, res, nseg, inner, pts):
-    """Fill ``nseg``/``inner`` (J,) and the inner samples ``pts`` (sum inner, 7); the count."""
+    """Fill ``nseg``/``inner`` (J,) and the inner samples ``pts`` (sum inner, 7); the count, or
+    −1 (nothing written) if a length is negative or not finite."""
+    for j in range(S.shape[0]):
+        if not (lengths[j] >= 0.0 and lengths[j] < np.inf):
+            return -1
     r = 0
     for j in range(S.shape[0]):
         ns = max(1, int(math.ceil(lengths[j] / res - 1e-12)))
@@ -166,11 +172,32 @@ def _edge_layout_py(c_all, d_all, src_c, src_d, inner, nseg, lengths, thr, kind,
     offsets[J] = pos
 
 
-_pose_distances = _transition = _edge_samples = _edge_layout = None
+def _afg_candidates_py(centres, dist, psi, phi, omega, lam, out):
+    """Eqs. 14–16 from the drawn numbers: ``out[:, :3]`` = centre + D (sin ψ cos φ, sin ψ sin φ,
+    cos ψ), ``out[:, 3:]`` = slerp(Q, R_z(Ω) Q, λ_r) (:class:`.samplers.AfgSampler`'s math)."""
+    q = np.empty(4)
+    t = np.empty(4)
+    for i in range(centres.shape[0]):
+        sp = math.sin(psi[i])
+        out[i, 0] = centres[i, 0] + dist[i] * (sp * math.cos(phi[i]))
+        out[i, 1] = centres[i, 1] + dist[i] * (sp * math.sin(phi[i]))
+        out[i, 2] = centres[i, 2] + dist[i] * math.cos(psi[i])
+        x2, y2, z2, w2 = centres[i, 3], centres[i, 4], centres[i, 5], centres[i, 6]
+        s = math.sin(omega[i] / 2)
+        c = math.cos(omega[i] / 2)
+        q[0], q[1], q[2], q[3] = x2, y2, z2, w2
+        t[0] = c * x2 - s * y2
+        t[1] = c * y2 + s * x2
+        t[2] = c * z2 + s * w2
+        t[3] = c * w2 - s * z2
+        _slerp_into(q, t, lam[i], out[i], 3)
+
+
+_pose_distances = _transition = _edge_samples = _edge_layout = _afg_candidates = None
 
 
 def _compile() -> None:
-    global _slerp_into, _pose_distances, _transition, _edge_samples, _edge_layout
+    global _slerp_into, _pose_distances, _transition, _edge_samples, _edge_layout, _afg_candidates
     import numba
     jit = numba.njit(cache=True, nogil=True)
     _slerp_into = numba.njit(cache=True, nogil=True, inline="always")(_slerp_into)
@@ -178,6 +205,7 @@ def _compile() -> None:
     _transition = jit(_transition_py)
     _edge_samples = jit(_edge_samples_py)
     _edge_layout = jit(_edge_layout_py)
+    _afg_candidates = jit(_afg_candidates_py)
 
 
 def enabled() -> bool:
@@ -206,6 +234,8 @@ def _warm() -> None:
     _edge_layout(np.ones(1 + r), np.ones(1 + r), np.ones(1), np.ones(1), inner, ns, L, 0.0, KIND_COMBINED,
                  2.0, 0.1, np.empty(t), np.empty(t), np.empty(t), np.empty(2, dtype=np.int64),
                  np.empty(1, dtype=np.bool_), np.empty(1))
+    one = np.ones(1)
+    _afg_candidates(p[:1], one, one, one, one, 0.5 * one, np.empty((1, 7)))
 
 
 # ---------------------------------------------------------------------------------- wrappers
@@ -226,16 +256,22 @@ def transition(a: Array, b: Array, lam: float) -> Array:
 
 
 def edge_samples(sources: Array, target: Array, lengths: Array, resolution: float
-                 ) -> tuple[Array, NDArray[np.int64], NDArray[np.int64]]:
+                 ) -> tuple[Array, NDArray[np.int64], NDArray[np.int64]] | None:
     """``(pts (Σ inner, 7), nseg (J,), inner (J,))``: edge j has ``nseg[j]`` segments of equal
-    pose-metric length, its ``inner[j] = nseg[j] − 1`` inner samples are rows of ``pts`` in order."""
+    pose-metric length, its ``inner[j] = nseg[j] − 1`` inner samples are rows of ``pts`` in order.
+    None when a length is not a finite non-negative number (the caller takes the numpy path)."""
     _ready()
     J = sources.shape[0]
     nseg, inner = np.empty(J, dtype=np.int64), np.empty(J, dtype=np.int64)
-    cap = int(np.sum(np.maximum(1.0, np.ceil(lengths / resolution - 1e-12)))) - J if J else 0
-    pts = np.empty((max(cap, 0) + J, 7))           # + J: room for a rounding difference of ceil
+    total = float(lengths.sum())
+    if not (0.0 <= total < math.inf):
+        return None
+    # Σ (nseg − 1) ≤ Σ ceil(L/res) ≤ ΣL/res + J: room for every inner sample
+    pts = np.empty((int(total / resolution) + J + 1, 7))
     r = _edge_samples(np.ascontiguousarray(sources), np.ascontiguousarray(target),
                       np.ascontiguousarray(lengths, dtype=np.float64), float(resolution), nseg, inner, pts)
+    if r < 0:
+        return None
     return pts[:r], nseg, inner
 
 
@@ -255,6 +291,14 @@ def edge_layout(c_all: Array, d_all: Array, src_c: Array, src_d: Array, inner: N
                  np.ascontiguousarray(src_d, dtype=np.float64), inner, nseg, lengths, float(threshold), int(kind),
                  float(gamma_max), float(eta), cap, dex, arc, offsets, ok, costs)
     return cap, dex, arc, offsets, ok, costs
+
+
+def afg_candidates(centres: Array, dist: Array, psi: Array, phi: Array, omega: Array, lam: Array) -> Array:
+    """AFG candidates ``(n, 7)`` from their centres and drawn numbers (see :func:`_afg_candidates_py`)."""
+    _ready()
+    out = np.empty((centres.shape[0], 7))
+    _afg_candidates(np.ascontiguousarray(centres), dist, psi, phi, omega, lam, out)
+    return out
 
 
 def objective_kind(objective) -> tuple[int, float, float]:

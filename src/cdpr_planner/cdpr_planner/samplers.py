@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from cdpr_model.rotations import quaternion_multiply, slerp, yaw_quaternion
 
-
+from . import kernels
 from .config import PlannerConfig
 
 
@@ -98,14 +98,19 @@ class AfgSampler(_BoxSampler):
 
     def directions(self, n: int) -> NDArray[np.float64]:
         """Unit direction vectors of eq. 14: ``(n, 3)``."""
+        psi, phi = self._angles(n)
+        sp = np.sin(psi)
+        return np.stack([sp * np.cos(phi), sp * np.sin(phi), np.cos(psi)], axis=1)
+
+    def _angles(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """ψ, φ of eq. 14 (``direction_mode`` "paper": both U(0, 2π); "sphere": uniform on S²)."""
         if self.config.direction_mode == "paper":
             psi = self.rng.uniform(0.0, 2 * np.pi, n)
             phi = self.rng.uniform(0.0, 2 * np.pi, n)
         else:
             psi = np.arccos(self.rng.uniform(-1.0, 1.0, n))
             phi = self.rng.uniform(0.0, 2 * np.pi, n)
-        sp = np.sin(psi)
-        return np.stack([sp * np.cos(phi), sp * np.sin(phi), np.cos(psi)], axis=1)
+        return psi, phi
 
     def orientations(self, centre_q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Eq. 16 as interpreted above: slerp(C(Q), R_z(Ω_r) C(Q), λ_r): ``(n, 4)``."""
@@ -120,6 +125,13 @@ class AfgSampler(_BoxSampler):
         to_goal = self.rng.random(n) < self.config.goal_bias
         centres = self.uniform_poses(n)
         centres[to_goal] = self.goal
+        if kernels.enabled():
+            # the same draws in the same order as below; the trigonometry and slerp compiled
+            dist = self.distances(n)
+            psi, phi = self._angles(n)
+            omega = self.rng.uniform(0.0, 2 * np.pi, n)
+            lam = self.rng.random(n)
+            return kernels.afg_candidates(centres, dist, psi, phi, omega, lam), centres, to_goal
         out = np.empty((n, 7))
         out[:, :3] = centres[:, :3] + self.distances(n)[:, None] * self.directions(n)
         out[:, 3:] = self.orientations(centres[:, 3:])

@@ -166,8 +166,10 @@ class ValidityModel:
         if lengths is None:
             lengths = pose_distance(sources, target, self.angle_weight) if j_count else np.empty(0)
         if kernels.enabled() and j_count:
-            return self._star_edges_jit(sources, source_capacity, source_dexterity, target, extra, objective,
-                                        np.ascontiguousarray(lengths, dtype=np.float64))
+            got = self._star_edges_jit(sources, source_capacity, source_dexterity, target, extra, objective,
+                                       np.ascontiguousarray(lengths, dtype=np.float64))
+            if got is not None:
+                return got
         nseg = np.maximum(1, np.ceil(lengths / self.edge_resolution - 1e-12)).astype(np.int64)
         inner = nseg - 1
         n_pts = int(inner.sum())
@@ -207,7 +209,10 @@ class ValidityModel:
     def _star_edges_jit(self, sources, source_capacity, source_dexterity, target, extra, objective, lengths):
         """:meth:`star_edges` through :mod:`.kernels` (the same samples, layout and costs)."""
         target = np.ascontiguousarray(target, dtype=np.float64)
-        pts, nseg, inner = kernels.edge_samples(sources, target, lengths, self.edge_resolution)
+        got = kernels.edge_samples(sources, target, lengths, self.edge_resolution)
+        if got is None:
+            return None                   # a length that is not finite: the numpy path decides
+        pts, nseg, inner = got
         n_pts = pts.shape[0]
         n_extra = 0 if extra is None else extra.shape[0]
         parts = [target[None], pts] + ([extra] if extra is not None else [])

@@ -153,3 +153,27 @@ def test_the_default_scenario_grows_the_same_tree(numpy_path, robot):
         ref = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=3)
     _same_tree(fast, ref)
     np.testing.assert_allclose(fast.smoothed_path, ref.smoothed_path, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("mode", ["paper", "sphere"])
+@pytest.mark.parametrize("rotation", ["yaw", "full"])
+def test_afg_candidates_are_the_numpy_samplers(numpy_path, mode, rotation):
+    from cdpr_planner.samplers import AfgSampler
+    cfg = PlannerConfig(direction_mode=mode, rotation_mode=rotation)
+    lo, hi = np.zeros(3), np.array([3.7, 4.2, 2.8])
+    fast = AfgSampler(lo, hi, G, cfg, np.random.default_rng(9)).draw_with_centres(200)
+    with numpy_path():
+        ref = AfgSampler(lo, hi, G, cfg, np.random.default_rng(9)).draw_with_centres(200)
+    np.testing.assert_array_equal(fast[1], ref[1])
+    np.testing.assert_array_equal(fast[2], ref[2])
+    assert 0 < ref[2].sum() < 200                     # goal and uniform centres both drawn
+    np.testing.assert_allclose(fast[0], ref[0], rtol=0, atol=1e-12)
+
+
+def test_a_length_that_is_not_finite_takes_the_numpy_path():
+    rng = np.random.default_rng(6)
+    src = _poses(rng, 3)
+    for bad in (np.nan, np.inf, -1.0):
+        assert kernels.edge_samples(src, src[0], np.array([0.05, bad, 0.02]), 0.01) is None
+    pts, nseg, inner = kernels.edge_samples(src, src[0], np.array([0.05, 0.0, 0.021]), 0.01)
+    assert nseg.tolist() == [5, 1, 3] and inner.tolist() == [4, 0, 2] and pts.shape == (6, 7)
