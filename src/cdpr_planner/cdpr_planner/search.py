@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from . import kernels
 from .config import PlannerConfig
 from .interfaces import Objective, Sampler
-from .transition import rotation_angle, transition
+from .transition import transition
 from .tree import Tree
 from .validity import EdgeEval, ValidityModel
 
@@ -88,6 +88,7 @@ class RrtStarSearch:
         self.vm = vm
         self.obj = objective
         self.goal = goal
+        self._goal_list = [float(v) for v in goal]
         self.goal_m = (float(goal_m[0]), float(goal_m[1]))
         self.lazy = config.lazy_motion_checks
         self.tree = Tree()
@@ -102,9 +103,14 @@ class RrtStarSearch:
 
     # ------------------------------------------------------------------ pieces
     def in_goal_region(self, pose: NDArray[np.float64]) -> bool:
+        """‖p − p_goal‖ < ε and the rotation angle to the goal's < δ (scalar math: one pose)."""
         cfg = self.cfg
-        return (float(np.linalg.norm(pose[:3] - self.goal[:3])) < cfg.goal_tolerance
-                and float(rotation_angle(pose[3:], self.goal[3:])) < cfg.goal_angle_tolerance)
+        x, y, z, qx, qy, qz, qw = pose.tolist()
+        gx, gy, gz, hx, hy, hz, hw = self._goal_list
+        if not math.sqrt((x - gx) ** 2 + (y - gy) ** 2 + (z - gz) ** 2) < cfg.goal_tolerance:
+            return False
+        d = min(abs(qx * hx + qy * hy + qz * hz + qw * hw), 1.0)
+        return 2.0 * math.acos(d) < cfg.goal_angle_tolerance
 
     def steer(self, x_rand: NDArray[np.float64]) -> tuple[int, NDArray[np.float64] | None]:
         """Step 2-3: X_nearest and X_new = Transition(X_nearest, X_rand) (None if X_rand is a node)."""
