@@ -112,3 +112,20 @@ def test_eigenvalue_extremes_of_the_gram_matrix(robot, compiled):
         lo, hi = fn(g, np.empty((6, 6)), np.empty((2, 6)))
         ev = np.linalg.eigvalsh(g)
         assert abs(lo - ev[0]) <= 1e-14 * ev[-1] and abs(hi - ev[-1]) <= 1e-14 * ev[-1]
+
+
+@pytest.mark.parametrize("n", [1, 3, 50, 1000])
+def test_compiled_task_space_equals_the_general_path(robot, poses, monkeypatch, n):
+    """γC in the task space (fx, fy, fz, mz) by the compiled kernel (4-D facet normals directly)
+    against the general batched path (Gale duality; reference kernel for flagged poses), on
+    tilted, yaw-only, near-floor and near-ceiling poses, ill-conditioned ones included."""
+    p = poses[:n]
+    a = robot.margins(p, wrench_space="task")
+    monkeypatch.setattr(mg, "use_jit", False)
+    b = robot.margins(p, wrench_space="task")
+    assert np.max(np.abs(a.capacity_raw - b.capacity_raw) / np.maximum(np.abs(b.capacity_raw), 1.0)) <= 1e-10
+    np.testing.assert_allclose(a.dexterity, b.dexterity, rtol=1e-9, atol=1e-13)
+    np.testing.assert_array_equal(a.wrench_feasible, b.wrench_feasible)
+    if n == 1000:      # the sample has both signs and poses the kernel hands to the reference kernel
+        assert (b.capacity_raw > 0).sum() > 100 and (b.capacity_raw < 0).sum() > 50
+        assert (b.dexterity < mg.FAST_PATH_MIN_DEXTERITY).any()

@@ -106,12 +106,37 @@ def _evaluate(robot: "RobotModel", poses: ArrayLike, wrench_space: str = "full"
               ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """γC_raw, γD (6-D) and the rank-deficiency flags at ``poses``."""
     rows = task_rows(wrench_space)
-    if (rows is None and robot.num_cables == 8 and robot.pulleys is None and type(poses) is np.ndarray and poses.dtype == np.float64
+    if (robot.num_cables == 8 and robot.pulleys is None and type(poses) is np.ndarray and poses.dtype == np.float64
             and poses.shape[-1:] == (7,) and poses.ndim <= 2):
-        got = _evaluate_fast(robot, poses.reshape(-1, 7))
+        got = (_evaluate_fast(robot, poses.reshape(-1, 7)) if rows is None
+               else _evaluate_task_fast(robot, poses.reshape(-1, 7), rows))
         if got is not None:
             return got
     return _evaluate_general(robot, poses, rows)
+
+
+def _evaluate_task_fast(robot: "RobotModel", p: NDArray[np.float64], rows: tuple[int, ...]
+                        ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]] | None:
+    """The task-space γC by the compiled kernel (4-D facet normals directly), the reference kernel
+    for the poses it flags, as :func:`_evaluate_general` does; None: use the general path (no
+    numba, ``use_jit`` off, a pose-dependent task, an unusual pose)."""
+    n = p.shape[0]
+    if n == 0 or not (_jit.AVAILABLE and use_jit) or robot._pose_dependent_task:  # type: ignore[attr-defined]
+        return None
+    got = _jit.jit_task_kernel(robot, fast_consts(robot), p, rows)
+    if got is None:
+        return None
+    raw, dex, redo = got
+    flat = np.zeros(n, dtype=bool)
+    if redo.any():
+        idx = np.flatnonzero(redo)
+        q = robot.checked_poses(p[idx])
+        W = robot._wrench_matrix(q)
+        task, _ = robot.homogenized_task_wrenches_at(q)
+        tk = np.broadcast_to(task[None], (idx.size,) + task.shape)[..., rows]
+        raw[idx], _, flat[idx] = reference_kernel(W[:, rows, :], tk, robot.t_min, robot.t_max)
+        dex[idx] = dexterity_of(W)                      # γD stays that of the 6-D W
+    return raw, dex, flat
 
 
 def _evaluate_fast(robot: "RobotModel", p: NDArray[np.float64]

@@ -11,6 +11,12 @@ projector ``Π = I − Wᵀ X`` and its two pivoted columns, and the facet stage
 skipped pose by pose (the numpy kernel decides that test for the whole batch first; they agree
 wherever no facet is degenerate, i.e. everywhere the tests sample).
 
+:func:`jit_task_kernel` does the same for γC in a 4-row task wrench space (fx, fy, fz, mz; the
+general path's batched Gale kernel took ~39 µs a pose there, this ~3 µs): each of the C(8, 3)
+facet normals directly as the generalized cross product of its three cables' columns (signed
+3 × 3 minors), γD still from the 6-D W; ``test_jit_kernel.py`` pins it to the general path and
+``test_task_space.py`` to Qhull.
+
 The same acceptance as the numpy kernel: anything unusual (quaternion off unit norm, a position
 far outside the frame, a zero-length cable, non-finite values) makes the whole call return None
 and the caller takes the general path; ill-conditioned poses (γD < ``FAST_PATH_MIN_DEXTERITY``)
@@ -25,6 +31,7 @@ compilation (measured in docs/results.md); :func:`warm_up` compiles or loads it 
 from __future__ import annotations
 
 import importlib.util
+import itertools
 import math
 import os
 import time
@@ -229,6 +236,126 @@ def _chol_solve(G, W, L, X):
     return True
 
 
+def _pose_w_py(p, s, Hs, fa, fb, acc48, W, max_abs, min_l2, qtol):
+    """W (6 × 8, homogenized, unit cable directions) of pose ``p[s]`` into ``W`` from the 64
+    products ``q_a q_b p̄_c`` (``Hs``: see :func:`_kernel_py`); False when the pose is unusual
+    (position far out, quaternion off unit norm, a cable too short, non-finite values)."""
+    x, y, z = p[s, 0], p[s, 1], p[s, 2]
+    if not (abs(x) <= max_abs and abs(y) <= max_abs and abs(z) <= max_abs):
+        return False
+    pbar = (x, y, z, 1.0)
+    for col in range(49):
+        acc48[col] = 0.0
+    for ab in range(10):
+        qab = p[s, 3 + fa[ab]] * p[s, 3 + fb[ab]]
+        if qab == 0.0:
+            continue                                            # yaw-only poses: 3 of the 10 pairs
+        for c in range(4):
+            f = qab * pbar[c]
+            if f == 0.0:
+                continue
+            row = ab * 4 + c
+            for col in range(49):
+                acc48[col] += f * Hs[row, col]
+    if not abs(math.sqrt(acc48[48]) - 1.0) <= qtol:
+        return False
+    for r in range(6):
+        for i in range(8):
+            W[r, i] = acc48[r * 8 + i]
+    for i in range(8):
+        l2 = W[0, i] * W[0, i] + W[1, i] * W[1, i] + W[2, i] * W[2, i]
+        if not (l2 >= min_l2 and math.isfinite(l2)):
+            return False
+        inv = 1.0 / math.sqrt(l2)
+        for r in range(6):
+            W[r, i] *= inv
+    return True
+
+
+def _gram_dexterity_py(W, G, E, V):
+    """γD = √(λ_min / λ_max) of G = W Wᵀ (``G`` filled, ``E``/``V`` scratch)."""
+    for r in range(6):
+        for t in range(r, 6):
+            acc = 0.0
+            for i in range(8):
+                acc += W[r, i] * W[t, i]
+            G[r, t] = acc
+            G[t, r] = acc
+    lo, hi = _sym_eig_fast(G, E, V)
+    return math.sqrt(max(lo, 0.0) / hi)
+
+
+def _task_kernel_py(p, Hs, fa, fb, trip, rows, task, t_mid, half, max_abs, min_l2, qtol, min_dex, ftol,
+                    raw, dex, redo):
+    """:func:`_kernel_py` for γC in a task wrench space of 4 rows of W (``rows``, e.g. fx, fy, fz,
+    mz): the 4-D zonotope's facet normals directly, each orthogonal to the 3 cables of a triple
+    ``trip[k]`` (the generalized cross product: signed 3 × 3 minors), h = half Σ |n·w_i| over the
+    other cables, distance (h − |n·(c − w_e)|)/|n| for each task vertex ``task (kt, 4)`` (c =
+    W_task t_mid, the zonotope's centre); a triple whose normal is below ``ftol`` of the product
+    of its column norms spans no facet. γD stays that of the 6-D W. A pose with γD(W) <
+    ``min_dex`` is flagged (κ(W_task) ≤ κ(W): the 4-row matrix is then well-conditioned too)."""
+    n = p.shape[0]
+    K = trip.shape[0]
+    kt = task.shape[0]
+    W = np.empty((6, 8))
+    G = np.empty((6, 6))
+    E = np.empty((6, 6))
+    V = np.empty((2, 6))
+    T = np.empty((4, 8))
+    cw = np.empty((kt, 4))
+    acc48 = np.empty(49)
+    for s in range(n):
+        if not _pose_w(p, s, Hs, fa, fb, acc48, W, max_abs, min_l2, qtol):
+            return False
+        d = _gram_dexterity(W, G, E, V)
+        dex[s] = d
+        if not d >= min_dex:
+            raw[s] = np.nan
+            redo[s] = True
+            continue
+        for r in range(4):
+            c = 0.0
+            for i in range(8):
+                T[r, i] = W[rows[r], i]
+                c += T[r, i]
+            for t in range(kt):
+                cw[t, r] = t_mid * c - task[t, r]
+        out = np.inf
+        for k in range(K):
+            a, b, c3 = trip[k, 0], trip[k, 1], trip[k, 2]
+            # n_r = (−1)^r det(rows ≠ r of [w_a w_b w_c])
+            n0 = (T[1, a] * (T[2, b] * T[3, c3] - T[3, b] * T[2, c3])
+                  - T[2, a] * (T[1, b] * T[3, c3] - T[3, b] * T[1, c3])
+                  + T[3, a] * (T[1, b] * T[2, c3] - T[2, b] * T[1, c3]))
+            n1 = -(T[0, a] * (T[2, b] * T[3, c3] - T[3, b] * T[2, c3])
+                   - T[2, a] * (T[0, b] * T[3, c3] - T[3, b] * T[0, c3])
+                   + T[3, a] * (T[0, b] * T[2, c3] - T[2, b] * T[0, c3]))
+            n2 = (T[0, a] * (T[1, b] * T[3, c3] - T[3, b] * T[1, c3])
+                  - T[1, a] * (T[0, b] * T[3, c3] - T[3, b] * T[0, c3])
+                  + T[3, a] * (T[0, b] * T[1, c3] - T[1, b] * T[0, c3]))
+            n3 = -(T[0, a] * (T[1, b] * T[2, c3] - T[2, b] * T[1, c3])
+                   - T[1, a] * (T[0, b] * T[2, c3] - T[2, b] * T[0, c3])
+                   + T[2, a] * (T[0, b] * T[1, c3] - T[1, b] * T[0, c3]))
+            nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
+            la = math.sqrt(T[0, a] ** 2 + T[1, a] ** 2 + T[2, a] ** 2 + T[3, a] ** 2)
+            lb = math.sqrt(T[0, b] ** 2 + T[1, b] ** 2 + T[2, b] ** 2 + T[3, b] ** 2)
+            lc = math.sqrt(T[0, c3] ** 2 + T[1, c3] ** 2 + T[2, c3] ** 2 + T[3, c3] ** 2)
+            if not nn > ftol * la * lb * lc:
+                continue                                            # dependent generators: no facet
+            h = 0.0
+            for i in range(8):
+                if i != a and i != b and i != c3:
+                    h += abs(n0 * T[0, i] + n1 * T[1, i] + n2 * T[2, i] + n3 * T[3, i])
+            h *= half
+            for t in range(kt):
+                v = (h - abs(n0 * cw[t, 0] + n1 * cw[t, 1] + n2 * cw[t, 2] + n3 * cw[t, 3])) / nn
+                if v < out:
+                    out = v
+        raw[s] = out
+        redo[s] = not math.isfinite(out)
+    return True
+
+
 def _kernel_py(p, Hs, fa, fb, fcol, fpp, fhp, task, t_mid, half, max_abs, min_l2, qtol, min_dex, ftol,
                raw, dex, redo):
     """Pose-by-pose fast kernel (compiled by numba below). Returns False when the call must take
@@ -254,44 +381,9 @@ def _kernel_py(p, Hs, fa, fb, fcol, fpp, fhp, task, t_mid, half, max_abs, min_l2
     A = np.empty((6 + kt, 8))
     acc48 = np.empty(49)
     for s in range(n):
-        x, y, z = p[s, 0], p[s, 1], p[s, 2]
-        if not (abs(x) <= max_abs and abs(y) <= max_abs and abs(z) <= max_abs):
+        if not _pose_w(p, s, Hs, fa, fb, acc48, W, max_abs, min_l2, qtol):
             return False
-        pbar = (x, y, z, 1.0)
-        for col in range(49):
-            acc48[col] = 0.0
-        for ab in range(10):
-            qab = p[s, 3 + fa[ab]] * p[s, 3 + fb[ab]]
-            if qab == 0.0:
-                continue                                            # yaw-only poses: 3 of the 10 pairs
-            for c in range(4):
-                f = qab * pbar[c]
-                if f == 0.0:
-                    continue
-                row = ab * 4 + c
-                for col in range(49):
-                    acc48[col] += f * Hs[row, col]
-        if not abs(math.sqrt(acc48[48]) - 1.0) <= qtol:
-            return False
-        for r in range(6):
-            for i in range(8):
-                W[r, i] = acc48[r * 8 + i]
-        for i in range(8):
-            l2 = W[0, i] * W[0, i] + W[1, i] * W[1, i] + W[2, i] * W[2, i]
-            if not (l2 >= min_l2 and math.isfinite(l2)):
-                return False
-            inv = 1.0 / math.sqrt(l2)
-            for r in range(6):
-                W[r, i] *= inv
-        for r in range(6):
-            for t in range(r, 6):
-                acc = 0.0
-                for i in range(8):
-                    acc += W[r, i] * W[t, i]
-                G[r, t] = acc
-                G[t, r] = acc
-        lo, hi = _sym_eig_fast(G, E, V)
-        d = math.sqrt(max(lo, 0.0) / hi)
+        d = _gram_dexterity(W, G, E, V)
         dex[s] = d
         if not (d >= min_dex and _solve(G, W, L, X)):              # X = (W Wᵀ)⁻¹ W
             raw[s] = np.nan
@@ -382,15 +474,19 @@ def _tables(cst) -> tuple:
 
 # the helpers are looked up as globals by the compiled kernel: compiled versions replace them
 _sym_eig, _sym_eig_fast, _solve, _kernel = _sym_eig_extremes, _sym_eig_ql, _chol_solve, None
+_pose_w, _gram_dexterity, _task_kernel = _pose_w_py, _gram_dexterity_py, None
 
 
 def _compile() -> None:
-    global _sym_eig, _sym_eig_fast, _solve, _kernel
+    global _sym_eig, _sym_eig_fast, _solve, _kernel, _pose_w, _gram_dexterity, _task_kernel
     import numba
     _sym_eig = numba.njit(cache=True, nogil=True)(_sym_eig_extremes)
     _sym_eig_fast = numba.njit(cache=True, nogil=True)(_sym_eig_ql)
+    _pose_w = numba.njit(cache=True, nogil=True)(_pose_w_py)
+    _gram_dexterity = numba.njit(cache=True, nogil=True)(_gram_dexterity_py)
     _solve = numba.njit(cache=True, nogil=True)(_chol_solve)
     _kernel = numba.njit(cache=True, nogil=True)(_kernel_py)
+    _task_kernel = numba.njit(cache=True, nogil=True)(_task_kernel_py)
 
 
 def jit_kernel(robot: "RobotModel", cst, p: Array) -> tuple[Array, Array, NDArray[np.bool_]] | None:
@@ -416,12 +512,37 @@ def jit_kernel(robot: "RobotModel", cst, p: Array) -> tuple[Array, Array, NDArra
     return raw, dex, redo
 
 
+def jit_task_kernel(robot: "RobotModel", cst, p: Array, rows: tuple[int, ...]
+                    ) -> tuple[Array, Array, NDArray[np.bool_]] | None:
+    """:func:`jit_kernel` with γC in the 4-row task wrench space ``rows`` (γD 6-D), or None."""
+    if _task_kernel is None:
+        _compile()
+    n = p.shape[0]
+    raw, dex, redo = np.empty(n), np.empty(n), np.zeros(n, dtype=bool)
+    Hs, fa, fb = _tables(cst)[:3]
+    key = ("_jit_task", tuple(rows))
+    got = cst.__dict__.get(key)
+    if got is None:
+        trip = np.array(list(itertools.combinations(range(8), 3)), dtype=np.int64)
+        r = np.array(rows, dtype=np.int64)
+        got = cst.__dict__[key] = (trip, r, np.ascontiguousarray(cst.task_c[:, r]))
+    trip, r, task = got
+    ok = _task_kernel(np.ascontiguousarray(p), Hs, fa, fb, trip, r, task, cst.t_mid, cst.half, cst.max_abs,
+                      cst.min_l2, QUATERNION_TOLERANCE, FAST_PATH_MIN_DEXTERITY, FACET_TOLERANCE, raw, dex, redo)
+    if not ok:
+        return None
+    return raw, dex, redo
+
+
 def warm_up(robot: "RobotModel") -> float:
-    """Compile (or load from the cache) and run the kernel once; the seconds it took (0 without numba)."""
+    """Compile (or load from the cache) and run the kernels once (full and task wrench space); the
+    seconds it took (0 without numba)."""
     if not AVAILABLE:
         return 0.0
     from . import margins
     t0 = time.perf_counter()
     centre = 0.5 * (np.asarray(robot.frame_min, dtype=np.float64) + np.asarray(robot.frame_max, dtype=np.float64))
-    margins(robot, np.concatenate([centre, [0.0, 0.0, 0.0, 1.0]])[None])
+    pose = np.concatenate([centre, [0.0, 0.0, 0.0, 1.0]])[None]
+    margins(robot, pose)
+    margins(robot, pose, "task")          # and the task-space kernel
     return time.perf_counter() - t0
