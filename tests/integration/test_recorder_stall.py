@@ -5,6 +5,12 @@ process is stopped (SIGSTOP) for 1 s while the trajectory executes, as a loaded 
 it. The review must still find /cdpr/platform_pose and /cdpr/joint_states without gaps: the
 controller's reliable writers keep a deep enough history to resend what the stalled reader missed.
 (With the old depth of 10, a 0.5 s stall lost 4 s of simulated time.)
+
+A stall also delays DDS's repair of what the reader missed until the writer's next heartbeat
+(≈ 3 s): a node stopped before that took the repair with it — the last 4–5 s of the streams, or
+the planner's latched path, trajectory and plan events, were missing (stall right after the
+plan response). The nodes now wait for their reliable publishers to be acknowledged before they
+exit (``cdpr_model.node_main.drain_publishers``, ≤ 3 s).
 """
 from __future__ import annotations
 
@@ -14,6 +20,8 @@ import subprocess
 import threading
 import time
 
+import pytest
+
 
 def _recorder_pid(bag_name: str) -> int | None:
     out = subprocess.run(["pgrep", "-f", f"recorder_node.*{bag_name}"], capture_output=True, text=True).stdout
@@ -21,7 +29,13 @@ def _recorder_pid(bag_name: str) -> int | None:
     return pids[0] if pids else None
 
 
-def test_recorder_stalled_for_a_second_loses_no_message(ros_env, node_cmd, tmp_path):
+@pytest.mark.parametrize("trigger, delay", [
+    ("executing on the controller", 0.2),   # mid-execution: the controller's streams at full rate
+    # around the plan response and the start of execution (the call's round trip is ≈ 2 s here):
+    # without the publishers' drain at shutdown this lost the streams' last 1–5 s in 2 of 3 runs
+    ("calling /cdpr/plan_path", 2.0),
+])
+def test_recorder_stalled_for_a_second_loses_no_message(ros_env, node_cmd, tmp_path, trigger, delay):
     runs = tmp_path / "runs"
     name = f"stall_{os.getpid()}"
     proc = subprocess.Popen(node_cmd("cdpr_bringup", "demo") + ["--runs-dir", str(runs), "--name", name],
@@ -34,7 +48,7 @@ def test_recorder_stalled_for_a_second_loses_no_message(ros_env, node_cmd, tmp_p
         assert proc.stdout is not None
         for line in proc.stdout:
             lines.append(line)
-            if "executing on the controller" in line:
+            if trigger in line:
                 executing.set()
 
     t = threading.Thread(target=reader, daemon=True)
@@ -42,7 +56,7 @@ def test_recorder_stalled_for_a_second_loses_no_message(ros_env, node_cmd, tmp_p
     stalled = False
     try:
         assert executing.wait(timeout=150), "".join(lines)[-4000:]
-        time.sleep(0.2)
+        time.sleep(delay)
         pid = _recorder_pid(name)
         assert pid is not None, "recorder_node process not found"
         os.kill(pid, signal.SIGSTOP)

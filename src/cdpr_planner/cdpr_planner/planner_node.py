@@ -64,6 +64,7 @@ from cdpr_model.errors import CdprError
 from cdpr_model.collision import jit as collision_jit
 from cdpr_model.collision import jit_motion as motion_jit
 from cdpr_model.margins import jit as margins_jit
+from cdpr_model.node_main import drain_publishers, init_without_signal_handlers, wake_for_signals
 from cdpr_model.scene import Scene
 
 from . import kernels as planner_kernels
@@ -523,11 +524,12 @@ class PlannerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
+    init_without_signal_handlers(args)    # SIGINT/SIGTERM -> KeyboardInterrupt; the context outlives the drain
     node = None
     executor = None
     try:
         node = PlannerNode()
+        wake_for_signals(node)
         executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
         executor.add_node(node)
         executor.spin()
@@ -543,6 +545,7 @@ def main(args: list[str] | None = None) -> None:
             if executor is not None:
                 executor.shutdown(timeout_sec=1.0)
             if node is not None:
+                drain_publishers(node)       # the latched path/trajectory/events reach every matched reader
                 node.destroy_node()
         except KeyboardInterrupt:   # a second Ctrl-C while shutting down: just go
             pass
