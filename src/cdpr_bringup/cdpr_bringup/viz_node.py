@@ -63,6 +63,9 @@ def _pose7(p: Any) -> list[float]:
     return [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
 
 
+#: Keep-last depth of the viz node's subscriptions to the full-rate streams (see __init__).
+STREAM_DEPTH = 2000
+
 class _Listener:
     """foxglove ServerListener: remembers that a client subscribed to the scene (called from the
     SDK's thread; the node resends the static entities from its own thread)."""
@@ -133,9 +136,13 @@ class VizNode(Node):
         # bytes and are deserialized in a worker thread, so the executor keeps taking the
         # full-rate topics meanwhile. One lock guards the state both touch, held only briefly.
         self._lock = threading.Lock()
-        self.create_subscription(PoseStamped, "/cdpr/platform_pose", self._on_pose, 50)
-        self.create_subscription(JointState, "/cdpr/joint_states", self._on_joints, 50)
-        self.create_subscription(Margins, "/cdpr/margins", self._on_margins, 50)
+        # Deep queues for the full-rate streams: while the worker thread deserializes a large
+        # trajectory it holds the GIL for a few hundred ms, just when the controller starts
+        # (~500 poses/s at real_time_factor 4); with 50 the first part of the run was dropped
+        # from the view and its trail. 2000 = the controller's own stream_depth.
+        self.create_subscription(PoseStamped, "/cdpr/platform_pose", self._on_pose, STREAM_DEPTH)
+        self.create_subscription(JointState, "/cdpr/joint_states", self._on_joints, STREAM_DEPTH)
+        self.create_subscription(Margins, "/cdpr/margins", self._on_margins, STREAM_DEPTH)
         self.create_subscription(ControllerStatus, "/cdpr/controller_status", self._on_status, latched)
         self.create_subscription(PathMsg, "/cdpr/planned_path", self._in_background(PathMsg, self._on_path),
                                  latched, raw=True)
