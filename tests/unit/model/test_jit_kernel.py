@@ -129,3 +129,16 @@ def test_compiled_task_space_equals_the_general_path(robot, poses, monkeypatch, 
     if n == 1000:      # the sample has both signs and poses the kernel hands to the reference kernel
         assert (b.capacity_raw > 0).sum() > 100 and (b.capacity_raw < 0).sum() > 50
         assert (b.dexterity < mg.FAST_PATH_MIN_DEXTERITY).any()
+
+
+def test_eigenvalue_ql_falls_back_and_ends_on_a_non_finite_matrix(robot):
+    """QL cannot converge on NaN entries: after its 30 iterations it hands the matrix to the
+    Jacobi sweeps, which end too (50 sweeps at most) — NaN out, no hang, no exception. A finite
+    matrix never takes that path (the test above)."""
+    jit.warm_up(robot)
+    g = np.eye(6)
+    g[2, 3] = g[3, 2] = np.nan
+    lo, hi = jit._sym_eig_fast(g, np.empty((6, 6)), np.empty((2, 6)))
+    assert np.isnan(lo) or np.isnan(hi)
+    lo, hi = jit._sym_eig_fast(2.0 * np.eye(6), np.empty((6, 6)), np.empty((2, 6)))
+    assert (lo, hi) == (2.0, 2.0)

@@ -272,6 +272,20 @@ def _pose_w_py(p, s, Hs, fa, fb, acc48, W, max_abs, min_l2, qtol):
     return True
 
 
+def _pose_scratch_py():
+    """Scratch of :func:`_pose_w_dexterity`: ``(W, G, E, V, acc48)``."""
+    return np.empty((6, 8)), np.empty((6, 6)), np.empty((6, 6)), np.empty((2, 6)), np.empty(49)
+
+
+def _pose_w_dexterity_py(p, s, Hs, fa, fb, scratch, max_abs, min_l2, qtol):
+    """W of pose ``p[s]`` into ``scratch[0]`` (:func:`_pose_w`) and γD (:func:`_gram_dexterity`,
+    G = W Wᵀ left in ``scratch[1]``); −1 when the pose is unusual (the caller's general path)."""
+    W, G, E, V, acc48 = scratch
+    if not _pose_w(p, s, Hs, fa, fb, acc48, W, max_abs, min_l2, qtol):
+        return -1.0
+    return _gram_dexterity(W, G, E, V)
+
+
 def _gram_dexterity_py(W, G, E, V):
     """γD = √(λ_min / λ_max) of G = W Wᵀ (``G`` filled, ``E``/``V`` scratch)."""
     for r in range(6):
@@ -297,17 +311,14 @@ def _task_kernel_py(p, Hs, fa, fb, trip, rows, task, t_mid, half, max_abs, min_l
     n = p.shape[0]
     K = trip.shape[0]
     kt = task.shape[0]
-    W = np.empty((6, 8))
-    G = np.empty((6, 6))
-    E = np.empty((6, 6))
-    V = np.empty((2, 6))
+    scratch = _pose_scratch()
+    W = scratch[0]
     T = np.empty((4, 8))
     cw = np.empty((kt, 4))
-    acc48 = np.empty(49)
     for s in range(n):
-        if not _pose_w(p, s, Hs, fa, fb, acc48, W, max_abs, min_l2, qtol):
+        d = _pose_w_dexterity(p, s, Hs, fa, fb, scratch, max_abs, min_l2, qtol)
+        if d < 0.0:
             return False
-        d = _gram_dexterity(W, G, E, V)
         dex[s] = d
         if not d >= min_dex:
             raw[s] = np.nan
@@ -370,20 +381,17 @@ def _kernel_py(p, Hs, fa, fb, fcol, fpp, fhp, task, t_mid, half, max_abs, min_l2
     K = fcol.shape[0]
     nt = fcol.shape[1]
     kt = task.shape[0]
-    W = np.empty((6, 8))
-    G = np.empty((6, 6))
-    E = np.empty((6, 6))
-    V = np.empty((2, 6))
+    scratch = _pose_scratch()
+    W, G = scratch[0], scratch[1]
     L = np.zeros((6, 6))
     X = np.empty((6, 8))
     Pi = np.empty((8, 8))
     PP = np.empty(64)
     A = np.empty((6 + kt, 8))
-    acc48 = np.empty(49)
     for s in range(n):
-        if not _pose_w(p, s, Hs, fa, fb, acc48, W, max_abs, min_l2, qtol):
+        d = _pose_w_dexterity(p, s, Hs, fa, fb, scratch, max_abs, min_l2, qtol)
+        if d < 0.0:
             return False
-        d = _gram_dexterity(W, G, E, V)
         dex[s] = d
         if not (d >= min_dex and _solve(G, W, L, X)):              # X = (W Wᵀ)⁻¹ W
             raw[s] = np.nan
@@ -475,15 +483,19 @@ def _tables(cst) -> tuple:
 # the helpers are looked up as globals by the compiled kernel: compiled versions replace them
 _sym_eig, _sym_eig_fast, _solve, _kernel = _sym_eig_extremes, _sym_eig_ql, _chol_solve, None
 _pose_w, _gram_dexterity, _task_kernel = _pose_w_py, _gram_dexterity_py, None
+_pose_scratch, _pose_w_dexterity = _pose_scratch_py, _pose_w_dexterity_py
 
 
 def _compile() -> None:
     global _sym_eig, _sym_eig_fast, _solve, _kernel, _pose_w, _gram_dexterity, _task_kernel
+    global _pose_scratch, _pose_w_dexterity
     import numba
     _sym_eig = numba.njit(cache=True, nogil=True)(_sym_eig_extremes)
     _sym_eig_fast = numba.njit(cache=True, nogil=True)(_sym_eig_ql)
     _pose_w = numba.njit(cache=True, nogil=True)(_pose_w_py)
     _gram_dexterity = numba.njit(cache=True, nogil=True)(_gram_dexterity_py)
+    _pose_scratch = numba.njit(cache=True, nogil=True, inline="always")(_pose_scratch_py)
+    _pose_w_dexterity = numba.njit(cache=True, nogil=True, inline="always")(_pose_w_dexterity_py)
     _solve = numba.njit(cache=True, nogil=True)(_chol_solve)
     _kernel = numba.njit(cache=True, nogil=True)(_kernel_py)
     _task_kernel = numba.njit(cache=True, nogil=True)(_task_kernel_py)
