@@ -150,26 +150,32 @@ def _pruned_pairs(g: CollisionModel, pose: Array):
     return out, rot0
 
 
+#: :func:`_branch_bound` pre-selects the pairs under the first exact distance above this many bounds
+_SELECT_ABOVE = 512
+
+
 def _branch_bound(lower: Array, exact, cls: str):
     """min over q of ``exact(q)``, given ``lower[q] <= exact(q)``: exact distances in increasing
-    order of their bound until the bound reaches the best found. The pair of the smallest bound
-    goes first; only the pairs whose bound is below its distance are sorted (on a path of
-    hundreds of poses, a few percent of the N·m·K bounds)."""
-    if lower.size == 0:
-        return [("", "", math.inf, cls)]
-    q0 = int(np.argmin(lower))
-    if not lower[q0] < math.inf:                 # no pair to measure (e.g. every one void)
-        return [("", "", math.inf, cls)]
-    best = exact(q0)
-    if best > 0:
-        rest = np.flatnonzero(lower < best)
-        rest = rest[rest != q0]
-        for q in rest[np.argsort(lower[rest], kind="stable")]:
-            if lower[q] >= best:
-                break
-            best = min(best, exact(int(q)))
-            if best <= 0:
-                break
+    order of their bound until the bound reaches the best found. For a path's N·m·K bounds the
+    pair of the smallest bound goes first and only the pairs whose bound is below its distance
+    are sorted (a few percent of them); one pose's ~m·K bounds are simply all sorted."""
+    best = math.inf
+    if lower.size > _SELECT_ABOVE:
+        q0 = int(np.argmin(lower))
+        if not lower[q0] < math.inf:             # no pair to measure (e.g. every one void)
+            return [("", "", best, cls)]
+        best = exact(q0)
+        order = np.flatnonzero(lower < best) if best > 0 else np.empty(0, dtype=np.intp)
+        order = order[order != q0]
+        order = order[np.argsort(lower[order], kind="stable")]
+    else:
+        order = np.argsort(lower, kind="stable")
+    for q in order:
+        if lower[q] >= best:
+            break
+        best = min(best, exact(int(q)))
+        if best <= 0:
+            break
     return [("", "", best, cls)]
 
 
