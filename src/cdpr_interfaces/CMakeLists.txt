@@ -8,16 +8,25 @@ find_package(geometry_msgs REQUIRED)
 find_package(nav_msgs REQUIRED)
 find_package(shape_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(action_msgs REQUIRED)
 
-# Margins and Obstacle come first: PlanPath, EvaluatePose and each other refer to them.
+# Messages come first: the services and actions refer to them.
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Margins.msg"
   "msg/Obstacle.msg"
   "msg/PlannerStats.msg"
   "msg/ControllerStatus.msg"
+  "msg/JointTolerance.msg"
+  "msg/SceneOperation.msg"
+  "msg/PlanningScene.msg"
   "srv/PlanPath.srv"
   "srv/EvaluatePose.srv"
-  DEPENDENCIES std_msgs geometry_msgs nav_msgs shape_msgs trajectory_msgs
+  "srv/ApplyScene.srv"
+  "srv/CheckPath.srv"
+  "action/FollowCableTrajectory.action"
+  "action/ComputePath.action"
+  DEPENDENCIES std_msgs geometry_msgs nav_msgs shape_msgs trajectory_msgs builtin_interfaces action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -4,9 +4,11 @@
   <name>cdpr_interfaces</name>
   <version>0.1.0</version>
   <description>
-    Messages and services of the cdpr-afg suite: PlanPath (AFG-RRT* planning request and its
-    raw/smoothed paths, cable-length trajectory, margins and statistics), EvaluatePose, Margins,
-    PlannerStats, ControllerStatus and Obstacle. See docs/interfaces.md for every field.
+    Messages, services and actions of the cdpr-afg suite: PlanPath and the ComputePath action
+    (AFG-RRT* planning request and its raw/smoothed paths, cable-length trajectory, margins and
+    statistics), the FollowCableTrajectory action (FollowJointTrajectory's semantics for cables),
+    EvaluatePose, ApplyScene, CheckPath, Margins, PlannerStats, ControllerStatus, Obstacle,
+    SceneOperation, PlanningScene and JointTolerance. See docs/interfaces.md for every field.
   </description>
   <maintainer email="maintainers@cdpr-afg.example.org">cdpr-afg maintainers</maintainer>
   <license>Apache-2.0</license>
@@ -19,6 +21,8 @@
   <depend>nav_msgs</depend>
   <depend>shape_msgs</depend>
   <depend>trajectory_msgs</depend>
+  <depend>builtin_interfaces</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

@@ -14,8 +14,9 @@ import re
 from pathlib import Path
 
 import pytest
-from cdpr_interfaces.msg import ControllerStatus, Margins, Obstacle, PlannerStats
-from cdpr_interfaces.srv import EvaluatePose, PlanPath
+from cdpr_interfaces.action import ComputePath, FollowCableTrajectory
+from cdpr_interfaces.msg import ControllerStatus, Margins, Obstacle, PlannerStats, SceneOperation
+from cdpr_interfaces.srv import ApplyScene, CheckPath, EvaluatePose, PlanPath
 from geometry_msgs.msg import Point, Pose, Quaternion
 from shape_msgs.msg import SolidPrimitive
 
@@ -141,9 +142,11 @@ def _srv_constants(path: Path) -> dict[str, int]:
 def test_ament_index_lists_the_interfaces():
     index = INSTALL / "cdpr_interfaces" / "share" / "ament_index" / "resource_index"
     listed = set((index / "rosidl_interfaces" / "cdpr_interfaces").read_text().split())
-    sources = {p.relative_to(SRC_INTERFACES).as_posix() for p in SRC_INTERFACES.glob("*/*.*") if p.suffix in (".msg", ".srv")}
+    sources = {p.relative_to(SRC_INTERFACES).as_posix() for p in SRC_INTERFACES.glob("*/*.*") if p.suffix in (".msg", ".srv", ".action")}
     assert {"srv/PlanPath.srv", "srv/EvaluatePose.srv", "msg/Margins.msg", "msg/Obstacle.msg",
-            "msg/PlannerStats.msg", "msg/ControllerStatus.msg"} <= sources
+            "msg/PlannerStats.msg", "msg/ControllerStatus.msg", "msg/SceneOperation.msg", "msg/PlanningScene.msg",
+            "msg/JointTolerance.msg", "srv/ApplyScene.srv", "srv/CheckPath.srv",
+            "action/FollowCableTrajectory.action", "action/ComputePath.action"} <= sources
     assert sources <= listed
     assert (index / "packages" / "cdpr_interfaces").is_file()
     share = INSTALL / "cdpr_interfaces" / "share" / "cdpr_interfaces"
@@ -153,11 +156,16 @@ def test_ament_index_lists_the_interfaces():
 
 
 @pytest.mark.parametrize("srv_type, source", [(PlanPath, "srv/PlanPath.srv"), (EvaluatePose, "srv/EvaluatePose.srv"),
-                                              (ControllerStatus, "msg/ControllerStatus.msg")])
+                                              (ControllerStatus, "msg/ControllerStatus.msg"),
+                                              (SceneOperation, "msg/SceneOperation.msg"),
+                                              (ApplyScene, "srv/ApplyScene.srv"), (CheckPath, "srv/CheckPath.srv"),
+                                              (FollowCableTrajectory, "action/FollowCableTrajectory.action"),
+                                              (ComputePath, "action/ComputePath.action")])
 def test_generated_constants_match_sources(srv_type, source):
     constants = _srv_constants(SRC_INTERFACES / source)
-    holder = srv_type.Response if hasattr(srv_type, "Response") else srv_type
-    assert len(constants) >= 4
+    holder = srv_type.Result if hasattr(srv_type, "Result") else (
+        srv_type.Response if hasattr(srv_type, "Response") else srv_type)
+    assert len(constants) >= 3
     for name, value in constants.items():
         assert getattr(holder, name) == value, name
 

@@ -24,3 +24,4 @@ float64 mean_global_index
 float64 min_cable_obstacle_clearance     # along the smoothed path [m]
 float64 min_platform_obstacle_clearance  # [m]
 float64 min_cable_cable_clearance        # [m]
+uint32 scene_version                     # version of the planning scene the plan used (0 = the scenario file, no scene owner)

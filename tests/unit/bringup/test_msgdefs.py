@@ -73,6 +73,7 @@ def test_schema_parses_to_same_fields_as_original_msg_files(source, msgtype):
 def test_cdpr_type_nested_std_types(source):
     d = source.definition("cdpr_interfaces/msg/Obstacle")
     assert set(d.dependencies) == {"shape_msgs/msg/SolidPrimitive", "geometry_msgs/msg/Polygon",
+                                   "shape_msgs/msg/Mesh", "shape_msgs/msg/MeshTriangle",
                                    "geometry_msgs/msg/Point32", "geometry_msgs/msg/Pose",
                                    "geometry_msgs/msg/Point", "geometry_msgs/msg/Quaternion"}
     assert d.text.count(SEPARATOR) == len(d.dependencies)
