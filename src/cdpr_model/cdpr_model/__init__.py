@@ -1,7 +1,7 @@
 """cdpr_model — ROS-free robot model, margins and collision checking for CDPRs."""
-from .errors import CdprError, ConfigError, PoseError, PoseOutOfRangeError
+from .errors import CdprError, ConfigError, PoseError, PoseOutOfRangeError, SingularPoseError
 from .poses import as_pose_batch, pose_from_xyz_yaw, rotation_matrices, yaw_of, yaw_quaternion
-from .robot import RobotModel, SingularPoseError
+from .robot import RobotModel
 from .collision import Clearance, Collision
 from .scenario import Obstacle
 from .scene import Scene

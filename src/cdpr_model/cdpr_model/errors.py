@@ -11,7 +11,7 @@ class CdprError(ValueError):
 
     code = "CDPR_ERROR"
 
-    def __init__(self, message: str, *, code: str | None = None):
+    def __init__(self, message: str, *, code: str | None = None) -> None:
         super().__init__(message)
         if code is not None:
             self.code = code
@@ -31,3 +31,9 @@ class PoseError(CdprError):
 
 class PoseOutOfRangeError(PoseError):
     """A finite pose far outside the robot's frame (orders of magnitude): malformed input."""
+
+
+class SingularPoseError(CdprError):
+    """A pose where the kinematics is undefined (an anchor on its exit point)."""
+
+    code = "SINGULAR_POSE"

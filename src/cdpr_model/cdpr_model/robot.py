@@ -14,34 +14,25 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
-from . import margins as _margins  # one way: margins never imports robot
-from .errors import CdprError, ConfigError, PoseError, PoseOutOfRangeError
+from . import margins as _margins  # one way: margins computes from the WrenchModel alone
+from .errors import CdprError, ConfigError, PoseError
+from .errors import SingularPoseError as SingularPoseError    # re-exported (its home is errors)
+from .margins import MarginSet
 from .paths import config_path, read_yaml
 from .poses import as_pose_batch
 from .pulleys import Pulleys
 from .rotations import rotation_matrices
+from .wrench_model import MAX_POSE_OFFSET as MAX_POSE_OFFSET      # re-exported
+from .wrench_model import MIN_CABLE_LENGTH as MIN_CABLE_LENGTH    # re-exported
+from .wrench_model import WrenchModel
 
-#: Cable shorter than this [m] is a degenerate configuration (anchor at its exit point).
-MIN_CABLE_LENGTH = 1e-6
-#: A platform position farther than this many frame diagonals from the frame box is rejected
-#: (PoseOutOfRangeError): beyond the frame by orders of magnitude, such numbers are malformed
-#: input, and near |x| ~ 1e154 squaring them overflows.
-MAX_POSE_OFFSET = 1e3
-
-
-_YZX, _ZXY = np.array([1, 2, 0]), np.array([2, 0, 1])
-
-
-class SingularPoseError(CdprError):
-    """A pose where the kinematics is undefined (an anchor on its exit point)."""
-
-    code = "SINGULAR_POSE"
+Array = NDArray[np.float64]
 
 
 def _array(doc: dict, key: str, shape: tuple, source: str) -> NDArray[np.float64]:
@@ -111,6 +102,8 @@ class RobotModel:
     source: str = "<memory>"
     #: Swivelling exit pulleys (entry points = ``exit_points``); None = point exits (the paper's model).
     pulleys: Pulleys | None = None
+    #: What the margins compute from (built by __post_init__; see :attr:`wrench_model`).
+    _wrench: WrenchModel = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         src = self.source
@@ -160,9 +153,7 @@ class RobotModel:
             object.__setattr__(self, "reference_pose", ref[0])
         # The default task wrench is the weight; its moment about P turns with the platform when
         # the centre of mass is off P, so it is then evaluated per pose.
-        object.__setattr__(self, "_task_is_weight", self.task_wrench_vertices is None)
-        object.__setattr__(self, "_pose_dependent_task",
-                           self.task_wrench_vertices is None and bool(np.any(np.asarray(self.center_of_mass) != 0.0)))
+        pose_dependent_task = self.task_wrench_vertices is None and bool(np.any(np.asarray(self.center_of_mass) != 0.0))
         if self.task_wrench_vertices is None:
             weight = self.weight_wrench()
             object.__setattr__(self, "task_wrench_vertices", weight[None, :])
@@ -181,13 +172,21 @@ class RobotModel:
             r = characteristic_length_by_isotropy(self.exit_points, self.anchor_points, self.reference_pose)
         elif not (math.isfinite(r) and r > 0):
             raise ConfigError(f"{src}: field 'characteristic_length' must be positive, got {r}")
-        object.__setattr__(self, "_r", float(r))
         if self.pulleys is not None:
             if not isinstance(self.pulleys, Pulleys) or self.pulleys.entry_points.shape != (m, 3) \
                     or not np.array_equal(self.pulleys.entry_points, self.exit_points):
                 raise ConfigError(f"{src}: field 'pulleys' must describe the m exit points' pulleys")
-        object.__setattr__(self, "_anchors_t", np.ascontiguousarray(self.anchor_points.T))
-        object.__setattr__(self, "_exits_t", np.ascontiguousarray(self.exit_points.T))
+        object.__setattr__(self, "_wrench", self._build_wrench_model(float(r), pose_dependent_task))
+
+    def _build_wrench_model(self, r: float, pose_dependent_task: bool) -> WrenchModel:
+        """The :class:`WrenchModel` of this robot (r already validated)."""
+        task = np.array(self.task_wrench_vertices, dtype=np.float64)
+        task[:, 3:] /= r
+        return WrenchModel(
+            exit_points=self.exit_points, anchor_points=self.anchor_points, characteristic_length=r,
+            t_min=self.t_min, t_max=self.t_max, task_wrenches=task, pose_dependent_task=pose_dependent_task,
+            weight_force=np.array([0.0, 0.0, -self.mass * self.gravity]), center_of_mass=self.center_of_mass,
+            frame_min=self.frame_min, frame_max=self.frame_max, pulleys=self.pulleys)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -269,19 +268,24 @@ class RobotModel:
         return int(self.exit_points.shape[0])
 
     @property
+    def wrench_model(self) -> WrenchModel:
+        """The robot's :class:`~cdpr_model.wrench_model.WrenchModel`: what the margins compute from."""
+        return self._wrench
+
+    @property
     def characteristic_length(self) -> float:
         """r [m], a property of the robot (not of the pose); see :func:`characteristic_length_by_isotropy`."""
-        return self._r  # type: ignore[attr-defined]
+        return self._wrench.characteristic_length
 
     @property
     def position_limit(self) -> float:
         """Largest distance [m] of a pose's position beyond the frame box (``MAX_POSE_OFFSET`` diagonals)."""
-        return MAX_POSE_OFFSET * float(np.linalg.norm(self.frame_max - self.frame_min))
+        return self._wrench.position_limit
 
     @property
     def min_cable_length(self) -> float:
         """Cables shorter than this [m] make a pose singular (``MIN_CABLE_LENGTH``)."""
-        return MIN_CABLE_LENGTH
+        return self._wrench.min_cable_length
 
     @property
     def cable_names(self) -> list[str]:
@@ -305,14 +309,12 @@ class RobotModel:
         Only the default task (the weight) with the centre of mass off the reference point
         depends on the pose: its moment is ``(R c) × f``.
         """
-        if not self._pose_dependent_task:  # type: ignore[attr-defined]
-            return self.homogenized_task_wrenches(), False
-        p = as_pose_batch(poses)
-        rot = rotation_matrices(p[:, 3:])
-        f = np.array([0.0, 0.0, -self.mass * self.gravity])
-        tau = np.cross(rot @ self.center_of_mass, f)
-        w = np.concatenate([np.broadcast_to(f, tau.shape), tau / self.characteristic_length], axis=1)
-        return w[:, None, :], True
+        return self._wrench.task_wrenches_at(poses)
+
+    @property
+    def pose_dependent_task(self) -> bool:
+        """Whether the task wrench turns with the platform (the weight, centre of mass off P)."""
+        return self._wrench.pose_dependent_task
 
     @property
     def capacity_normalization(self) -> float:
@@ -323,15 +325,7 @@ class RobotModel:
     def checked_poses(self, poses: ArrayLike) -> NDArray[np.float64]:
         """:func:`as_pose_batch` plus the range check: a position farther than ``MAX_POSE_OFFSET``
         frame diagonals from the frame box raises :class:`PoseOutOfRangeError` (a PoseError)."""
-        p = as_pose_batch(poses)
-        limit = self.position_limit
-        out = np.maximum(self.frame_min - p[:, :3], p[:, :3] - self.frame_max).max(axis=1)
-        if out.size and not out.max() <= limit:
-            i = int(np.argmax(out))
-            raise PoseOutOfRangeError(
-                f"pose {i}: position {p[i, :3].tolist()} is far outside the frame "
-                f"(more than {limit:.3g} m beyond it, {MAX_POSE_OFFSET:g} frame diagonals)")
-        return p
+        return self._wrench.checked_poses(poses)
 
     def anchor_positions(self, poses: ArrayLike) -> NDArray[np.float64]:
         """World positions of the anchors B_i: ``(N, m, 3)`` = p + R b_i."""
@@ -339,54 +333,18 @@ class RobotModel:
         rot = rotation_matrices(p[:, 3:])
         return p[:, None, :3] + np.einsum("nij,mj->nmi", rot, self.anchor_points)
 
-    def _cable_geometry(self, p: NDArray[np.float64]):
-        """R b_i, the straight cable spans A_i → B_i (both ``(N, 3, m)``, component-major), the
-        cable lengths ``(N, m)`` and the span lengths ``(N, m)``.
-
-        With pulleys the span starts at the moving leaving point C_i and the length adds the
-        wrapped arc (:mod:`cdpr_model.pulleys`); without, spans and lengths are the same.
-        ``p``: poses from :meth:`checked_poses`.
-        """
-        rb = rotation_matrices(p[:, 3:]) @ self._anchors_t                # R b_i
-        if self.pulleys is not None:
-            try:
-                geo = self.pulleys.geometry((rb + p[:, :3, None]).transpose(0, 2, 1))
-            except CdprError as exc:
-                raise SingularPoseError(str(exc)) from None
-            return rb, np.ascontiguousarray(geo.vectors.transpose(0, 2, 1)), geo.lengths, geo.spans
-        vec = rb + (p[:, :3, None] - self._exits_t)
-        lengths = np.sqrt(np.einsum("nim,nim->nm", vec, vec))
-        if lengths.size and not lengths.min() >= MIN_CABLE_LENGTH:
-            n, i = np.argwhere(~(lengths >= MIN_CABLE_LENGTH))[0]
-            raise SingularPoseError(
-                f"pose {int(n)}: anchor B_{int(i) + 1} coincides with exit point A_{int(i) + 1}; "
-                "cable direction undefined")
-        return rb, vec, lengths, lengths
-
     def cable_lengths(self, poses: ArrayLike) -> NDArray[np.float64]:
         """Cable lengths l_i [m] by loop closure (eq. 1): ``(N, m)``."""
-        return self._cable_geometry(self.checked_poses(poses))[2]
+        return self._wrench.cable_geometry(self.checked_poses(poses)).lengths
 
     def cable_directions(self, poses: ArrayLike) -> NDArray[np.float64]:
         """Unit vectors u_i from A_i (with pulleys: the leaving point C_i) to B_i in F_b: ``(N, m, 3)``."""
-        _, vec, _, spans = self._cable_geometry(self.checked_poses(poses))
-        return (vec / spans[:, None, :]).transpose(0, 2, 1)
+        geo = self._wrench.cable_geometry(self.checked_poses(poses))
+        return cast(Array, (geo.vectors / geo.spans[:, None, :]).transpose(0, 2, 1))
 
     def wrench_matrix(self, poses: ArrayLike, *, homogenized: bool = True) -> NDArray[np.float64]:
         """Wrench matrix W (eq. 3): ``(N, 6, m)``; moment rows divided by r when ``homogenized``."""
-        return self._wrench_matrix(self.checked_poses(poses), homogenized)
-
-    def _wrench_matrix(self, p: NDArray[np.float64], homogenized: bool = True) -> NDArray[np.float64]:
-        """:meth:`wrench_matrix` of poses already through :meth:`checked_poses`."""
-        rb, vec, _, spans = self._cable_geometry(p)
-        W = np.empty((vec.shape[0], 6, vec.shape[2]))
-        u = np.divide(vec, spans[:, None, :], out=W[:, :3])
-        # (R b_i) × u_i, component by component
-        mom = rb[:, _YZX] * u[:, _ZXY] - rb[:, _ZXY] * u[:, _YZX]
-        if homogenized:
-            mom *= 1.0 / self.characteristic_length
-        W[:, 3:] = mom
-        return W
+        return self._wrench.wrench_matrix(self.checked_poses(poses), homogenized)
 
     def jacobian(self, poses: ArrayLike) -> NDArray[np.float64]:
         """Kinematic Jacobian J = Wᵀ (eq. 9): ``(N, m, 6)``."""
@@ -398,18 +356,23 @@ class RobotModel:
         return np.all((p[:, :3] >= self.frame_min) & (p[:, :3] <= self.frame_max), axis=1)
 
     # ------------------------------------------------------------------ margins (paper §III)
-    def capacity_margin(self, poses: ArrayLike, normalized: bool = True,
-                        wrench_space: str = "full") -> NDArray[np.float64]:
-        """γC by the Hyperplane Shifting Method: ``(N,)``; see :mod:`cdpr_model.margins`."""
-        return _margins.capacity_margin(self, poses, normalized=normalized, wrench_space=wrench_space)
+    def capacity_margin(self, poses: ArrayLike, normalized: bool = True, wrench_space: str = "full", *,
+                        tension_margin: ArrayLike = 0.0) -> NDArray[np.float64]:
+        """γC by the Hyperplane Shifting Method: ``(N,)``; with ``tension_margin`` δ [N] (a number
+        or one per pose) γC of the narrowed band [t_min + δ, t_max − δ]. See :mod:`cdpr_model.margins`."""
+        return _margins.capacity_margin(self._wrench, poses, normalized=normalized, wrench_space=wrench_space,
+                                        tension_margin=tension_margin)
 
     def dexterity_margin(self, poses: ArrayLike) -> NDArray[np.float64]:
         """γD = 1/κ(J), J = Wᵀ: ``(N,)``."""
-        return _margins.dexterity_margin(self, poses)
+        return _margins.dexterity_margin(self._wrench, poses)
 
-    def margins(self, poses: ArrayLike, wrench_space: str = "full") -> "_margins.MarginSet":
-        """γC (normalized and raw) and γD at once, sharing the wrench matrices."""
-        return _margins.margins(self, poses, wrench_space=wrench_space)
+    def margins(self, poses: ArrayLike, wrench_space: str = "full", *,
+                tension_margin: ArrayLike = 0.0) -> MarginSet:
+        """γC (normalized and raw) and γD at once, sharing the wrench matrices; with
+        ``tension_margin`` δ [N] also ``band_capacity_raw``, γC of the band [t_min + δ, t_max − δ]
+        from the same facets (the other fields stay those of the full band)."""
+        return _margins.margins(self._wrench, poses, wrench_space=wrench_space, tension_margin=tension_margin)
 
 
 def _pulleys(doc: Any, exit_points: NDArray[np.float64], src: str) -> Pulleys | None:

@@ -164,7 +164,7 @@ def test_constants_are_per_robot(robot, mixed_poses):
 def test_off_centre_mass_in_a_small_batch(robot):
     """Pose-dependent task wrench (R c) × f through the small-batch path, against Qhull."""
     off = replace(robot, center_of_mass=np.array([0.02, -0.03, 0.04]), task_wrench_vertices=None)
-    assert off._pose_dependent_task
+    assert off.pose_dependent_task
     rng = np.random.default_rng(8)
     poses = random_poses(rng, 5, off.frame_min + 0.6, off.frame_max - 0.7, max_tilt=0.7)
     W = off.wrench_matrix(poses)
@@ -178,7 +178,7 @@ def test_fast_and_general_kernels_agree(robot, mixed_poses):
     """The 8-cable fast kernel (float64 arrays) and the general batched kernel (any m, here forced)
     give the same margins on the mixed poses, ill-conditioned ones included."""
     fast = robot.margins(mixed_poses)
-    raw, dex, flat = mg._evaluate_general(robot, mixed_poses, None)
+    raw, _, dex, flat = mg._evaluate_general(robot.wrench_model, mixed_poses, None)
     np.testing.assert_allclose(fast.capacity_raw, raw, rtol=1e-11, atol=1e-11)
     np.testing.assert_allclose(fast.dexterity, dex, rtol=1e-11, atol=1e-14)
     assert not flat.any()

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .reference import FacetTable, hsm_from_gale, plucker
+from .reference import FacetTable, KernelOut, hsm_from_gale, plucker
 
 Array = NDArray[np.float64]
 
@@ -31,12 +31,14 @@ def gram_dexterity(G: Array) -> Array:
         ev = np.linalg.eigvalsh(G)
     except np.linalg.LinAlgError:                          # pragma: no cover - no convergence
         return np.full(G.shape[0], np.nan)
-    return np.sqrt(np.maximum(ev[:, 0], 0.0) / ev[:, -1])     # callers ignore fp warnings
+    dex: Array = np.sqrt(np.maximum(ev[:, 0], 0.0) / ev[:, -1])     # callers ignore fp warnings
+    return dex
 
 
-def batched_kernel(W: Array, task: Array, t_min: float, t_max: float, tab: FacetTable
-                   ) -> tuple[Array, Array, NDArray[np.bool_]]:
-    """γC_raw, 1/κ(W) and a redo flag for stacked ``W (n, r, m)``, tasks ``(n, k, r)``.
+def batched_kernel(W: Array, task: Array, t_min: float, t_max: float, tab: FacetTable,
+                   delta: Array | None = None) -> KernelOut:
+    """γC_raw, the band's γC_raw (``delta (n,)``, else None), 1/κ(W) and a redo flag for
+    stacked ``W (n, r, m)``, tasks ``(n, k, r)``.
 
     Flagged poses (ill-conditioned, or a non-finite result) hold meaningless numbers; the
     caller replaces them with the reference kernel's.
@@ -62,5 +64,5 @@ def batched_kernel(W: Array, task: Array, t_min: float, t_max: float, tab: Facet
         null[:, step] = vec
         if step + 1 < d:
             Pi = Pi - vec[:, :, None] * vec[:, None, :]
-    raw = hsm_from_gale(plucker(null, tab), X, W, task, tab, t_min, t_max)
-    return raw, dex, ~ok | ~np.isfinite(raw)
+    raw, band = hsm_from_gale(plucker(null, tab), X, W, task, tab, t_min, t_max, delta)
+    return raw, band, dex, ~ok | ~np.isfinite(raw)

@@ -1,4 +1,6 @@
-"""Fast kernel for the common case: 8 cables, full wrench space, chunks of up to ``FAST_CHUNK`` poses.
+"""Fast numpy kernel for 8 cables, full wrench space, chunks of up to ``FAST_CHUNK`` poses
+(the numpy twin of the compiled kernel :mod:`.jit`, which serves any m; without numba other
+cable counts take the general batched kernel).
 
 The general batched kernel spends most of a small call on per-call overhead (pose validation,
 rotation matrices, cable geometry: ~60 numpy calls before any margin), and on large batches
@@ -23,6 +25,9 @@ batches ~1.4× the general kernel):
 Anything unusual — NaN/inf, a quaternion off unit norm, a cable of zero length, a position far
 outside the frame — returns None and the caller takes the general path, which raises the precise
 error; ill-conditioned poses are flagged for the reference kernel as in :mod:`.batched`.
+The constants (:class:`Consts`, per :class:`~cdpr_model.wrench_model.WrenchModel`) hold W's
+linear map for any m, so the compiled kernel shares them; the Gale gather tables are those of
+m = 8 (d = 2) only.
 test_small_batch pins this kernel to the reference kernel and to Qhull at every batch size, and
 test_capacity_oracle the whole batched path.
 """
@@ -30,18 +35,16 @@ from __future__ import annotations
 
 import math
 import weakref
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..poses import QUATERNION_TOLERANCE
 from ..rotations import rotation_matrices
+from ..wrench_model import WrenchModel
 from .batched import FAST_PATH_MIN_DEXTERITY
-from .reference import FACET_TOLERANCE, GALE_MIN_DEXTERITY, facet_table
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..robot import RobotModel
+from .reference import FACET_TOLERANCE, GALE_MIN_DEXTERITY, KernelOut, facet_table
 
 Array = NDArray[np.float64]
 
@@ -69,72 +72,83 @@ def quadratic_rotation() -> Array:
     return C
 
 
-class _Consts:
-    """Per-robot constants (m = 8), built on first use."""
+class Consts:
+    """Per-model constants, built on first use: W's linear map ``H`` (any m), the Gale gather
+    tables of m = 8 (``gidx``, ``half_pairs``; None otherwise) and the acceptance bounds."""
 
-    def __init__(self, robot: "RobotModel") -> None:
-        m = robot.num_cables
+    def __init__(self, model: WrenchModel) -> None:
+        m = model.num_cables
+        self.m = m
         self.tab = facet_table(m, 6)
-        rb = np.einsum("abrc,ic->abri", quadratic_rotation(), robot.anchor_points)   # (4, 4, 3, m)
+        rb = np.einsum("abrc,ic->abri", quadratic_rotation(), model.anchor_points)   # (4, 4, 3, m)
         eps = np.zeros((3, 3, 3))
         eps[0, 1, 2] = eps[1, 2, 0] = eps[2, 0, 1] = 1.0
         eps[0, 2, 1] = eps[2, 1, 0] = eps[1, 0, 2] = -1.0
         pa = np.zeros((4, 3, m))                                  # p − a_i as p̄ @ pa
         pa[:3] = np.eye(3)[:, :, None]
-        pa[3] = -robot.exit_points.T
+        pa[3] = -model.exit_points.T
         H = np.zeros((4, 4, 4, 6, m))                             # [a, b, c, row of W, cable]
         H[:, :, 3, :3] = rb
         for a in range(4):
             H[a, a, :, :3] += pa
-        H[:, :, :, 3:] = np.einsum("rst,absi,cti->abcri", eps, rb, pa) / robot.characteristic_length
+        H[:, :, :, 3:] = np.einsum("rst,absi,cti->abcri", eps, rb, pa) / model.characteristic_length
         qnorm = np.zeros((4, 4, 4))
         qnorm[range(4), range(4), 3] = 1.0                        # Σ_a q_a q_a · 1 = |q|²
         self.H = np.ascontiguousarray(np.hstack([H.reshape(64, 6 * m), qnorm.reshape(64, 1)]))
-        # Gale vector of facet k, entry t: gsign · pl(subset gather[k, t]); pl(a, b) = P[a, b] for
-        # a < b and −pl = P[b, a], so the sign is a transposition; entries off T read P[0, 0] = 0.
-        S, tab = self.tab.plucker_subsets, self.tab
-        a, b = S[tab.gather, 0], S[tab.gather, 1]                 # (K, m)
-        gidx = np.where(tab.gsign > 0, a * m + b, np.where(tab.gsign < 0, b * m + a, 0))
-        self.gidx = np.ascontiguousarray(gidx.T).ravel()          # (m, K) flat: Gale vectors as columns
-        self.half = 0.5 * (robot.t_max - robot.t_min)
-        self.half_pairs = np.zeros((m * m, len(tab.complements)))  # |P| @ this = (Δ/2) Σ_j |y_j|
-        for k, T in enumerate(tab.complements):
-            for i in range(len(T)):
-                for j in range(i + 1, len(T)):
-                    self.half_pairs[T[i] * m + T[j], k] = self.half
-        self.t_mid = 0.5 * (robot.t_max + robot.t_min)
+        self.half = 0.5 * (model.t_max - model.t_min)
+        self.gidx: NDArray[np.intp] | None = None
+        self.half_pairs: Array | None = None
+        if m == 8:
+            # Gale vector of facet k, entry t: gsign · pl(subset gather[k, t]); pl(a, b) = P[a, b] for
+            # a < b and −pl = P[b, a], so the sign is a transposition; entries off T read P[0, 0] = 0.
+            S, tab = self.tab.plucker_subsets, self.tab
+            a, b = S[tab.gather, 0], S[tab.gather, 1]                 # (K, m)
+            gidx = np.where(tab.gsign > 0, a * m + b, np.where(tab.gsign < 0, b * m + a, 0))
+            self.gidx = np.ascontiguousarray(gidx.T).ravel()          # (m, K) flat: Gale vectors as columns
+            half_pairs = np.zeros((m * m, len(tab.complements)))      # |P| @ this = (Δ/2) Σ_j |y_j|
+            for k, T in enumerate(tab.complements):
+                for i in range(len(T)):
+                    for j in range(i + 1, len(T)):
+                        half_pairs[T[i] * m + T[j], k] = self.half
+            self.half_pairs = half_pairs
+        self.t_mid = 0.5 * (model.t_max + model.t_min)
         self.eye = np.eye(m)
         self.ones = np.ones((FAST_CHUNK, 1))
         self.rows = np.arange(FAST_CHUNK)
-        self.task = robot.homogenized_task_wrenches()             # (k, 6)
+        self.task = np.array(model.task_wrenches, dtype=np.float64)  # (k, 6)
         self.task_c = np.ascontiguousarray(self.task, dtype=np.float64)
-        # |x_j| ≤ max_abs implies the position is within robot.checked_poses' range; beyond it
+        # |x_j| ≤ max_abs implies the position is within checked_poses' range; beyond it
         # the general path decides (and raises PoseOutOfRangeError when it is far out).
-        corner = float(np.max(np.maximum(np.abs(robot.frame_min), np.abs(robot.frame_max))))
-        self.max_abs = robot.position_limit - corner
-        self.min_l2 = 1.01 * robot.min_cable_length ** 2          # |q|⁴ ≤ 1.004 within the tolerance
+        corner = float(np.max(np.maximum(np.abs(model.frame_min), np.abs(model.frame_max))))
+        self.max_abs = model.position_limit - corner
+        self.min_l2 = 1.01 * model.min_cable_length ** 2          # |q|⁴ ≤ 1.004 within the tolerance
+        #: derived tables of the compiled kernels (:mod:`.jit`), cached here per model
+        self.derived: dict[Any, Any] = {}
 
 
-_cache: "weakref.WeakKeyDictionary[RobotModel, _Consts]" = weakref.WeakKeyDictionary()
+_cache: "weakref.WeakKeyDictionary[WrenchModel, Consts]" = weakref.WeakKeyDictionary()
 
 
-def consts(robot: "RobotModel") -> _Consts:
-    """The robot's constants (built on first use, cached per robot)."""
-    cst = _cache.get(robot)
+def consts(model: WrenchModel) -> Consts:
+    """The model's constants (built on first use, cached per model)."""
+    cst = _cache.get(model)
     if cst is None:
-        cst = _cache[robot] = _Consts(robot)
+        cst = _cache[model] = Consts(model)
     return cst
 
 
-def fast_kernel(robot: "RobotModel", p: Array) -> tuple[Array, Array, NDArray[np.bool_]] | None:
-    """γC_raw, γD and a redo flag for float64 poses ``p (n, 7)`` (not validated), n ≤ FAST_CHUNK.
+def fast_kernel(model: WrenchModel, p: Array, delta: Array | None = None) -> KernelOut | None:
+    """γC_raw, the band's γC_raw (``delta (n,)``, else None), γD and a redo flag for float64
+    poses ``p (n, 7)`` (not validated), n ≤ FAST_CHUNK, m = 8.
 
     None: something unusual (see the module doc); the caller takes the general path.
     Run under ``np.errstate(all="ignore")``.
     """
-    cst = _cache.get(robot)
+    cst = _cache.get(model)
     if cst is None:
-        cst = _cache[robot] = _Consts(robot)
+        cst = _cache[model] = Consts(model)
+    if cst.m != 8:
+        raise ValueError("fast_kernel: the numpy fast kernel is the m = 8 one")
     n = p.shape[0]
     q = p[:, 3:]
     pbar = np.concatenate((p[:, :3], cst.ones[:n]), axis=1)
@@ -155,8 +169,8 @@ def fast_kernel(robot: "RobotModel", p: Array) -> tuple[Array, Array, NDArray[np
         dex = sv[:, 5] / sv[:, 0]
         X = (U / sv[:, None, :]) @ Vt[:, :6, :]
         P = Vt[:, 6, :, None] * Vt[:, 7, None, :]                  # orthonormal null basis: μ = 1
-        raw = _facets(robot, cst, p, (P - P.transpose(0, 2, 1)).reshape(n, 64), X, np.ones(n))
-        return raw, dex, ~(dex >= GALE_MIN_DEXTERITY) | ~np.isfinite(raw)
+        raw, band = _facets(model, cst, p, (P - P.transpose(0, 2, 1)).reshape(n, 64), X, np.ones(n), delta)
+        return raw, band, dex, ~(dex >= GALE_MIN_DEXTERITY) | ~np.isfinite(raw)
     J = W.transpose(0, 2, 1).copy()                               # contiguous operands keep matmul on BLAS
     G = W @ J
     try:
@@ -176,12 +190,15 @@ def fast_kernel(robot: "RobotModel", p: Array) -> tuple[Array, Array, NDArray[np
     minor = diag * diag[rows, j1][:, None] - c1 * c1              # 2 × 2 principal minors with j1
     j2 = np.argmax(minor, axis=1)
     P = c1[:, :, None] * Pi[rows, j2][:, None, :]
-    raw = _facets(robot, cst, p, (P - P.transpose(0, 2, 1)).reshape(n, 64), X, np.sqrt(minor[rows, j2]))
-    return raw, dex, ~ok | ~np.isfinite(raw)
+    raw, band = _facets(model, cst, p, (P - P.transpose(0, 2, 1)).reshape(n, 64), X, np.sqrt(minor[rows, j2]),
+                        delta)
+    return raw, band, dex, ~ok | ~np.isfinite(raw)
 
 
-def _facets(robot: "RobotModel", cst: _Consts, p: Array, P: Array, X: Array, scale: Array) -> Array:
-    """γC_raw from ``P (n, 64)`` = scale · (Plücker coordinates of an orthonormal null basis) at a·m + b.
+def _facets(model: WrenchModel, cst: Consts, p: Array, P: Array, X: Array, scale: Array,
+            delta: Array | None) -> tuple[Array, Array | None]:
+    """γC_raw (and the band's, with ``delta``) from ``P (n, 64)`` = scale · (Plücker coordinates
+    of an orthonormal null basis) at a·m + b.
 
     The formulas of :func:`.reference.hsm_from_gale`, arranged for few calls: the Gale vectors
     as columns gathered straight from the antisymmetric P (signs by transposition), Σ|y| as one
@@ -189,18 +206,24 @@ def _facets(robot: "RobotModel", cst: _Consts, p: Array, P: Array, X: Array, sca
     minimum-norm tensions of w_e) as another. Every term is linear in y, so the scale cancels
     except in the degeneracy test.
     """
+    assert cst.gidx is not None and cst.half_pairs is not None
     n = P.shape[0]
     Y = P.take(cst.gidx, axis=1).reshape(n, 8, -1)                # (n, m, K)
     h = np.abs(P) @ cst.half_pairs                                # (Δ/2) Σ_j |y_j|
-    if robot._pose_dependent_task:  # type: ignore[attr-defined]
-        tw = robot.homogenized_task_wrenches_at(p)[0] @ X         # (n, k, m) = τᵀ
+    if model.pose_dependent_task:
+        tw = model.task_wrenches_at(p)[0] @ X                     # (n, k, m) = τᵀ
     else:
         tw = cst.task @ X
     ZE = np.concatenate((X, cst.t_mid - tw), axis=1) @ Y          # (n, 6 + k, K)
     qn = np.add.reduce(ZE[:, :6] * ZE[:, :6], axis=1)
     num = h[:, None, :] - np.abs(ZE[:, 6:])
+    numb = None if delta is None else (h * (1.0 - delta / cst.half)[:, None])[:, None, :] - np.abs(ZE[:, 6:])
     tol = FACET_TOLERANCE * cst.half
     if not float(_min(h, axis=None)) >= tol * float(_min(scale)):
-        degenerate = h < tol * scale[:, None]
-        num[np.broadcast_to(degenerate[:, None, :], num.shape)] = np.inf
-    return _min((num / np.sqrt(qn)[:, None, :]).reshape(n, -1), axis=1)
+        degenerate = np.broadcast_to((h < tol * scale[:, None])[:, None, :], num.shape)
+        num[degenerate] = np.inf
+        if numb is not None:
+            numb[degenerate] = np.inf
+    rq = np.sqrt(qn)[:, None, :]
+    raw: Array = _min((num / rq).reshape(n, -1), axis=1)
+    return raw, None if numb is None else _min((numb / rq).reshape(n, -1), axis=1)

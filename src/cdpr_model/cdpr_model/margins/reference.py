@@ -52,6 +52,7 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 from itertools import combinations
+from typing import Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -72,6 +73,14 @@ GALE_MIN_DEXTERITY = 1e-5
 CHUNK = 256
 
 
+#: What every margins kernel returns for n poses (a plain tuple: the compiled path's per-call
+#: cost counts): ``(raw, band, dex, flag)`` = γC_raw ``(n,)``; γC_raw at the narrowed band
+#: [t_min + δ, t_max − δ] ``(n,)`` from the same facets (None when no δ was asked); γD = 1/κ(W)
+#: ``(n,)``; a flag ``(n,)``: rank-deficient W (reference kernel) or "redo with the reference
+#: kernel" (the faster kernels).
+KernelOut = Tuple[Array, "Array | None", Array, NDArray[np.bool_]]
+
+
 # ----------------------------------------------------------------------------- facet tables
 @dataclass(frozen=True)
 class FacetTable:
@@ -87,6 +96,7 @@ class FacetTable:
 
 @lru_cache(maxsize=32)
 def facet_table(m: int, r: int = 6) -> FacetTable:
+    """The index tables of the C(m, r − 1) facet pairs (cached)."""
     d = m - r
     comps = list(combinations(range(m), d + 1))
     subsets = list(combinations(range(m), d))
@@ -108,6 +118,7 @@ def facet_count(m: int, r: int = 6) -> int:
 
 # ----------------------------------------------------------------------------- checks
 def check_wrench_batch(W: ArrayLike) -> Array:
+    """``W`` as a float ``(N, r, m)`` batch, or CdprError ``BAD_WRENCH_MATRIX``."""
     arr = np.asarray(W, dtype=np.float64)
     if arr.ndim == 2:
         arr = arr[None]
@@ -120,6 +131,7 @@ def check_wrench_batch(W: ArrayLike) -> Array:
 
 
 def check_tasks(task: ArrayLike, n: int, r: int = 6) -> Array:
+    """Task wrenches as ``(n, k, r)``, or CdprError ``BAD_TASK_WRENCH``."""
     arr = np.asarray(task, dtype=np.float64)
     if arr.ndim == 1:
         arr = arr[None]
@@ -134,6 +146,7 @@ def check_tasks(task: ArrayLike, n: int, r: int = 6) -> Array:
 
 
 def check_bounds(t_min: float, t_max: float) -> None:
+    """CdprError ``BAD_TENSION_BOUNDS`` unless t_min < t_max, both finite."""
     if not (math.isfinite(t_min) and math.isfinite(t_max) and t_min < t_max):
         raise CdprError(f"tension bounds must be finite with t_min < t_max, got {t_min}, {t_max}",
                         code="BAD_TENSION_BOUNDS")
@@ -156,16 +169,20 @@ def plucker(null: Array, tab: FacetTable) -> Array:
         return (n0[:, a] * (n1[:, b] * n2[:, c] - n1[:, c] * n2[:, b])
                 - n0[:, b] * (n1[:, a] * n2[:, c] - n1[:, c] * n2[:, a])
                 + n0[:, c] * (n1[:, a] * n2[:, b] - n1[:, b] * n2[:, a]))
-    return np.linalg.det(null[:, :, S].transpose(0, 2, 1, 3))
+    det: Array = np.linalg.det(null[:, :, S].transpose(0, 2, 1, 3))
+    return det
 
 
 def hsm_from_gale(pl: Array, X: Array, W: Array, task: Array, tab: FacetTable,
-                  t_min: float, t_max: float) -> Array:
-    """γC_raw ``(n,)`` from the Plücker coordinates ``pl (n, C)`` of orthonormal null bases.
+                  t_min: float, t_max: float, delta: Array | None = None) -> tuple[Array, Array | None]:
+    """γC_raw ``(n,)`` from the Plücker coordinates ``pl (n, C)`` of orthonormal null bases, and
+    with ``delta (n,)`` γC_raw of the bands [t_min + δ, t_max − δ] (else None).
 
     ``X (n, r, m)`` = (W Wᵀ)⁻¹ W; ``task (n, k, r)``. Facet normals ``n = X y`` (unnormalized);
     the distance is taken on ``c − w_e`` directly: near a singularity the tension-space form
-    ``y·(t_c − τ)`` cancels huge terms (τ ~ |w_e|/σ_min).
+    ``y·(t_c − τ)`` cancels huge terms (τ ~ |w_e|/σ_min). Narrowing the band by δ keeps every
+    facet's normal and the centre c and shrinks its support by δ Σ_j |y_j|: the distance drops
+    by δ Σ_j |y_j| / ‖n‖.
     """
     n = W.shape[0]
     half = 0.5 * (t_max - t_min)
@@ -177,15 +194,21 @@ def hsm_from_gale(pl: Array, X: Array, W: Array, task: Array, tab: FacetTable,
     dd = np.abs(nv @ (c[:, None, :] - task).transpose(0, 2, 1))   # (n, K, k)
     with np.errstate(divide="ignore", invalid="ignore"):
         s = (half * h[..., None] - dd) / np.sqrt(q)[..., None]
+        sb = None if delta is None else \
+            ((half - delta)[:, None, None] * h[..., None] - dd) / np.sqrt(q)[..., None]
     if not np.minimum.reduce(h, axis=None) >= FACET_TOLERANCE:
         s[h < FACET_TOLERANCE] = np.inf
-    return np.minimum.reduce(s.reshape(n, -1), axis=1)
+        if sb is not None:
+            sb[h < FACET_TOLERANCE] = np.inf
+    raw: Array = np.minimum.reduce(s.reshape(n, -1), axis=1)
+    return raw, None if sb is None else np.minimum.reduce(sb.reshape(n, -1), axis=1)
 
 
 # ----------------------------------------------------------------------------- reference kernel
-def reference_kernel(W: Array, task: Array, t_min: float, t_max: float
-                     ) -> tuple[Array, Array, NDArray[np.bool_]]:
-    """γC_raw, 1/κ(W) and the rank-deficiency flag for stacked ``W (n, r, m)``, tasks ``(n, k, r)``."""
+def reference_kernel(W: Array, task: Array, t_min: float, t_max: float, delta: Array | None = None
+                     ) -> KernelOut:
+    """γC_raw, the band's γC_raw (``delta (n,)``, else None), 1/κ(W) and the rank-deficiency
+    flag for stacked ``W (n, r, m)``, tasks ``(n, k, r)``."""
     n, r, m = W.shape
     tab = facet_table(m, r)
     U, sv, Vt = np.linalg.svd(W, full_matrices=True)
@@ -194,10 +217,13 @@ def reference_kernel(W: Array, task: Array, t_min: float, t_max: float
     dex = np.where(flat, 0.0, sv[:, -1] / np.where(smax > 0, smax, 1.0))
     safe = np.where(flat[:, None], 1.0, sv)
     X = (U / safe[:, None, :]) @ Vt[:, :r, :]                # (W Wᵀ)⁻¹ W = pinv(W)ᵀ
-    raw = hsm_from_gale(plucker(Vt[:, r:, :], tab), X, W, task, tab, t_min, t_max)
+    raw, band = hsm_from_gale(plucker(Vt[:, r:, :], tab), X, W, task, tab, t_min, t_max, delta)
     weak = ~flat & (dex < GALE_MIN_DEXTERITY)
     if np.any(weak):
-        raw[weak] = _direct_capacity(W[weak], task[weak], t_min, t_max)
+        got = _direct_capacity(W[weak], task[weak], t_min, t_max, None if delta is None else delta[weak])
+        raw[weak] = got[0]
+        if band is not None and got[1] is not None:
+            band[weak] = got[1]
     if np.any(flat):
         c = W.sum(axis=2) * (0.5 * (t_max + t_min))
         for i in np.flatnonzero(flat):
@@ -205,11 +231,15 @@ def reference_kernel(W: Array, task: Array, t_min: float, t_max: float
             u0 = U[i][:, ~ranks]                             # left null space of W
             off = (task[i] - c[i]) @ u0                      # (k, r − rank)
             raw[i] = -float(np.max(np.linalg.norm(off, axis=1)))
-    return raw, dex, flat
+            if band is not None:                             # the distance to aff Z: no band in it
+                band[i] = raw[i]
+    return raw, band, dex, flat
 
 
-def _direct_capacity(W: Array, task: Array, t_min: float, t_max: float) -> Array:
-    """γC_raw with each facet normal from the SVD of its r − 1 generators (slow; near-singular W)."""
+def _direct_capacity(W: Array, task: Array, t_min: float, t_max: float, delta: Array | None = None
+                     ) -> tuple[Array, Array | None]:
+    """γC_raw (and with ``delta (n,)`` the band's) with each facet normal from the SVD of its
+    r − 1 generators (slow; near-singular W)."""
     n, r, m = W.shape
     half = 0.5 * (t_max - t_min)
     subsets = np.array(list(combinations(range(m), r - 1)), dtype=np.intp)   # (K, r − 1)
@@ -219,11 +249,17 @@ def _direct_capacity(W: Array, task: Array, t_min: float, t_max: float) -> Array
     smax = np.linalg.norm(W, axis=(1, 2), ord=2)
     independent = sv[..., r - 2] > 1e-13 * smax[:, None]
     c = W.sum(axis=2) * (0.5 * (t_max + t_min))
-    support = half * np.abs(normal @ W).sum(axis=2)                           # (n, K)
+    spread = np.abs(normal @ W).sum(axis=2)                                   # (n, K)
+    support = half * spread
     dd = np.abs(normal @ (c[:, None, :] - task).transpose(0, 2, 1))           # (n, K, k)
     s = support[..., None] - dd
     s[~independent] = np.inf
-    return s.reshape(n, -1).min(axis=1)
+    raw: Array = s.reshape(n, -1).min(axis=1)
+    if delta is None:
+        return raw, None
+    sb = ((half - delta)[:, None] * spread)[..., None] - dd
+    sb[~independent] = np.inf
+    return raw, sb.reshape(n, -1).min(axis=1)
 
 
 # ----------------------------------------------------------------------------- kernels on W
@@ -250,7 +286,8 @@ def dexterity_of(W: ArrayLike) -> Array:
     sv = np.linalg.svd(Wb, compute_uv=False)
     smax = sv[:, 0]
     flat = sv[:, -1] <= RANK_TOLERANCE * smax
-    return np.where(flat, 0.0, sv[:, -1] / np.where(smax > 0, smax, 1.0))
+    dex: Array = np.where(flat, 0.0, sv[:, -1] / np.where(smax > 0, smax, 1.0))
+    return dex
 
 
 def zonotope_facets(W: ArrayLike, t_min: float, t_max: float) -> tuple[Array, Array]:
