@@ -34,6 +34,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "tests"]),
+    package_data={PACKAGE: ["py.typed"]},
     data_files=DATA_FILES + _config_data_files(),
     install_requires=["setuptools"],
     zip_safe=False,

@@ -12,6 +12,8 @@ inflated by ``d`` along each axis (the inflated box contains the rounded one).
 """
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -22,7 +24,7 @@ _DEGENERATE = 1e-18
 
 
 def _dot(a: Array, b: Array) -> Array:
-    return np.einsum("...i,...i->...", a, b)
+    return cast(Array, np.einsum("...i,...i->...", a, b))
 
 
 def point_segment_distance(points: ArrayLike, p0: ArrayLike, p1: ArrayLike) -> Array:
@@ -31,7 +33,7 @@ def point_segment_distance(points: ArrayLike, p0: ArrayLike, p1: ArrayLike) -> A
     d = b - a
     dd = np.maximum(_dot(d, d), _DEGENERATE)
     t = np.clip(_dot(pt - a, d) / dd, 0.0, 1.0)
-    return np.linalg.norm(a + t[..., None] * d - pt, axis=-1)
+    return cast(Array, np.linalg.norm(a + t[..., None] * d - pt, axis=-1))
 
 
 def segment_segment_distance(p1: ArrayLike, q1: ArrayLike, p2: ArrayLike, q2: ArrayLike) -> Array:
@@ -68,13 +70,13 @@ def segment_segment_distance(p1: ArrayLike, q1: ArrayLike, p2: ArrayLike, q2: Ar
     s = np.where((e <= _DEGENERATE) & (a > _DEGENERATE), np.clip(-c / a_safe, 0.0, 1.0), s)
     c1 = p1 + s[..., None] * d1
     c2 = p2 + t[..., None] * d2
-    return np.linalg.norm(c1 - c2, axis=-1)
+    return cast(Array, np.linalg.norm(c1 - c2, axis=-1))
 
 
 def point_box_distance(points: ArrayLike, half: ArrayLike) -> Array:
     """Distance [m] from points (box frame) to a centred box of half extents ``half`` (0 inside)."""
     q = np.abs(np.asarray(points, dtype=np.float64)) - np.asarray(half, dtype=np.float64)
-    return np.linalg.norm(np.maximum(q, 0.0), axis=-1)
+    return cast(Array, np.linalg.norm(np.maximum(q, 0.0), axis=-1))
 
 
 def segments_overlap_aabb(p0: ArrayLike, p1: ArrayLike, half: ArrayLike) -> NDArray[np.bool_]:
@@ -96,7 +98,7 @@ def segments_overlap_aabb(p0: ArrayLike, p1: ArrayLike, half: ArrayLike) -> NDAr
     tmax = np.where(flat, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
     enter = np.maximum(tmin.max(axis=-1), 0.0)
     leave = np.minimum(tmax.min(axis=-1), 1.0)
-    return enter <= leave
+    return cast(NDArray[np.bool_], enter <= leave)
 
 
 def _edge_axes_map() -> Array:
@@ -139,7 +141,7 @@ def polygons_overlap_aabb(verts: ArrayLike, half: ArrayLike) -> NDArray[np.bool_
     for w in range(1, nv):
         lo = np.minimum(lo, proj[..., w])
         hi = np.maximum(hi, proj[..., w])
-    return ~((lo > rad) | (hi < -rad)).any(axis=-1)
+    return cast(NDArray[np.bool_], ~((lo > rad) | (hi < -rad)).any(axis=-1))
 
 
 def boxes_aabb_overlap(lo: ArrayLike, hi: ArrayLike, half: ArrayLike) -> NDArray[np.bool_]:
@@ -147,8 +149,10 @@ def boxes_aabb_overlap(lo: ArrayLike, hi: ArrayLike, half: ArrayLike) -> NDArray
     lo_ = np.asarray(lo, dtype=np.float64)
     hi_ = np.asarray(hi, dtype=np.float64)
     h = np.asarray(half, dtype=np.float64)
-    return np.all((lo_ <= h) & (hi_ >= -h), axis=-1)
+    return cast(NDArray[np.bool_], np.all((lo_ <= h) & (hi_ >= -h), axis=-1))
 
 
 # Rotation and pose-motion helpers live in rotations.py; re-exported here for existing callers.
-from .rotations import interpolate_poses, quaternion_multiply, relative_rotation  # noqa: E402,F401
+from .rotations import interpolate_poses as interpolate_poses  # noqa: E402
+from .rotations import quaternion_multiply as quaternion_multiply  # noqa: E402
+from .rotations import relative_rotation as relative_rotation  # noqa: E402

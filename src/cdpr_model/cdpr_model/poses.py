@@ -10,7 +10,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import PoseError
-from .rotations import rotation_matrices, tilt_of, yaw_of, yaw_quaternion  # noqa: F401 (re-exported)
+from .rotations import rotation_matrices as rotation_matrices  # re-exported
+from .rotations import tilt_of as tilt_of  # re-exported
+from .rotations import yaw_of as yaw_of  # re-exported
+from .rotations import yaw_quaternion as yaw_quaternion  # re-exported
 
 #: Relative tolerance on |q| - 1 beyond which a quaternion is rejected, not renormalized.
 QUATERNION_TOLERANCE = 1e-3
@@ -38,7 +41,7 @@ def as_pose_batch(poses: ArrayLike, *, tolerance: float = QUATERNION_TOLERANCE) 
             f"pose {bad} has a quaternion of norm {norms[bad]:.6g}; a unit quaternion "
             f"(qx, qy, qz, qw) is required (tolerance {tolerance:g})"
         )
-    out = arr.copy()
+    out: NDArray[np.float64] = arr.copy()
     out[:, 3:] /= norms[:, None]
     return out
 

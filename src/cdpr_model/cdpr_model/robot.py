@@ -35,9 +35,9 @@ from .wrench_model import WrenchModel
 Array = NDArray[np.float64]
 
 
-def _array(doc: dict, key: str, shape: tuple, source: str) -> NDArray[np.float64]:
+def _array(doc: dict[str, Any], key: str, shape: tuple[int | None, ...], source: str) -> NDArray[np.float64]:
     try:
-        arr = np.asarray(doc[key], dtype=np.float64)
+        arr: NDArray[np.float64] = np.asarray(doc[key], dtype=np.float64)
     except KeyError:
         raise ConfigError(f"{source}: missing field '{key}'") from None
     except (TypeError, ValueError) as exc:
@@ -49,7 +49,7 @@ def _array(doc: dict, key: str, shape: tuple, source: str) -> NDArray[np.float64
     return arr
 
 
-def _scalar(doc: dict, key: str, name: str, source: str, default: float | None = None) -> float:
+def _scalar(doc: dict[str, Any], key: str, name: str, source: str, default: float | None = None) -> float:
     if key not in doc or doc[key] is None:
         if default is None:
             raise ConfigError(f"{source}: missing field '{name}'")
@@ -65,7 +65,7 @@ def _scalar(doc: dict, key: str, name: str, source: str, default: float | None =
 
 def _per_cable(value: Any, m: int, key: str, source: str) -> NDArray[np.float64]:
     try:
-        arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (m,)).copy()
+        arr: NDArray[np.float64] = np.broadcast_to(np.asarray(value, dtype=np.float64), (m,)).copy()
     except (TypeError, ValueError):
         raise ConfigError(f"{source}: field '{key}' must be a number or a list of {m} numbers") from None
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
@@ -169,7 +169,7 @@ class RobotModel:
             object.__setattr__(self, name, arr)
         r = self.characteristic_length_override
         if r is None:
-            r = characteristic_length_by_isotropy(self.exit_points, self.anchor_points, self.reference_pose)
+            r = characteristic_length_by_isotropy(self.exit_points, self.anchor_points, cast(Array, self.reference_pose))
         elif not (math.isfinite(r) and r > 0):
             raise ConfigError(f"{src}: field 'characteristic_length' must be positive, got {r}")
         if self.pulleys is not None:
@@ -331,7 +331,7 @@ class RobotModel:
         """World positions of the anchors B_i: ``(N, m, 3)`` = p + R b_i."""
         p = self.checked_poses(poses)
         rot = rotation_matrices(p[:, 3:])
-        return p[:, None, :3] + np.einsum("nij,mj->nmi", rot, self.anchor_points)
+        return cast(Array, p[:, None, :3] + np.einsum("nij,mj->nmi", rot, self.anchor_points))
 
     def cable_lengths(self, poses: ArrayLike) -> NDArray[np.float64]:
         """Cable lengths l_i [m] by loop closure (eq. 1): ``(N, m)``."""
@@ -348,12 +348,12 @@ class RobotModel:
 
     def jacobian(self, poses: ArrayLike) -> NDArray[np.float64]:
         """Kinematic Jacobian J = Wᵀ (eq. 9): ``(N, m, 6)``."""
-        return self.wrench_matrix(poses).transpose(0, 2, 1)
+        return cast(Array, self.wrench_matrix(poses).transpose(0, 2, 1))
 
     def inside_frame(self, poses: ArrayLike) -> NDArray[np.bool_]:
         """Whether the platform's reference point lies inside the frame box: ``(N,)``."""
         p = as_pose_batch(poses)
-        return np.all((p[:, :3] >= self.frame_min) & (p[:, :3] <= self.frame_max), axis=1)
+        return cast(NDArray[np.bool_], np.all((p[:, :3] >= self.frame_min) & (p[:, :3] <= self.frame_max), axis=1))
 
     # ------------------------------------------------------------------ margins (paper §III)
     def capacity_margin(self, poses: ArrayLike, normalized: bool = True, wrench_space: str = "full", *,

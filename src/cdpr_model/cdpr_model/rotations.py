@@ -6,6 +6,7 @@ Every other module imports these; none writes its own quaternion -> matrix or sl
 from __future__ import annotations
 
 import math
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -16,7 +17,7 @@ Array = NDArray[np.float64]
 _SLERP_EPS = 1e-9
 
 
-def _matrix_entries(x, y, z, w):
+def _matrix_entries(x: Any, y: Any, z: Any, w: Any) -> tuple[Any, ...]:
     """The 9 entries (row-major) of the rotation matrix of the unit quaternion (x, y, z, w):
     floats or arrays (the one quaternion -> matrix formula of the tree)."""
     xx, yy, zz = x * x, y * y, z * z
@@ -30,7 +31,7 @@ def _matrix_entries(x, y, z, w):
 def matrix_entries(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
     """The 9 row-major rotation-matrix entries of the unit quaternion (x, y, z, w), scalar math
     (for hot loops that keep the entries in locals, e.g. the simulator's RK4 stage)."""
-    return _matrix_entries(x, y, z, w)
+    return cast("tuple[float, ...]", _matrix_entries(x, y, z, w))
 
 
 def rotation_matrices(quaternions: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -84,10 +85,10 @@ def tilt_of(poses: ArrayLike) -> NDArray[np.float64]:
     q = arr[:, 3:] / np.linalg.norm(arr[:, 3:], axis=1, keepdims=True)
     # z axis of the platform in F_b: third column of R
     zz = 1 - 2 * (q[:, 0] ** 2 + q[:, 1] ** 2)
-    return np.arccos(np.clip(zz, -1.0, 1.0))
+    return cast(Array, np.arccos(np.clip(zz, -1.0, 1.0)))
 
 
-def _hamilton(x1, y1, z1, w1, x2, y2, z2, w2):
+def _hamilton(x1: Any, y1: Any, z1: Any, w1: Any, x2: Any, y2: Any, z2: Any, w2: Any) -> tuple[Any, Any, Any, Any]:
     """Components of the Hamilton product (x1, y1, z1, w1) (x2, y2, z2, w2): floats or arrays."""
     return (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
             w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
@@ -156,7 +157,7 @@ def rotate_vectors(v: ArrayLike, axis: ArrayLike, angles: ArrayLike) -> Array:
     u1 = (v @ Kt)[..., None, :, :]
     u2 = u1 @ Kt[..., None, :, :]
     phi = np.asarray(angles, dtype=np.float64)[..., None, None]
-    return v[..., None, :, :] + np.sin(phi) * u1 + (1.0 - np.cos(phi)) * u2
+    return cast(Array, v[..., None, :, :] + np.sin(phi) * u1 + (1.0 - np.cos(phi)) * u2)
 
 
 #: ``(w @ _SKEW_T).reshape(3, 3)`` is the transposed cross-product matrix of ``w``: ``x @ it = w × x``.
@@ -192,7 +193,7 @@ def slerp(q1: ArrayLike, q2: ArrayLike, lam: ArrayLike) -> NDArray[np.float64]:
     w1 = np.where(small, 1.0 - t, np.sin((1.0 - t) * omega) / safe)
     w2 = np.where(small, t, np.sin(t * omega) / safe)
     out = w1[..., None] * a + w2[..., None] * b
-    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+    return cast(Array, out / np.linalg.norm(out, axis=-1, keepdims=True))
 
 
 def _slerp_pair(a: NDArray[np.float64], b: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -207,7 +208,7 @@ def _slerp_pair(a: NDArray[np.float64], b: NDArray[np.float64], t: NDArray[np.fl
     else:
         w1, w2 = np.sin((1.0 - t) * omega) / so, np.sin(t * omega) / so
     out = np.multiply.outer(w1, a) + np.multiply.outer(w2, b)
-    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+    return cast(Array, out / np.linalg.norm(out, axis=-1, keepdims=True))
 
 
 def interpolate_poses(pose_a: ArrayLike, pose_b: ArrayLike, ts: ArrayLike) -> Array:

@@ -16,6 +16,7 @@ import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -96,7 +97,7 @@ def _axis(lo: float, hi: float, step: float) -> NDArray[np.float64]:
 
 
 def draw_maps(wmap: WorkspaceMap, robot: RobotModel, out_dir: Path,
-              start_goal: tuple[NDArray, NDArray] | None = None) -> list[Path]:
+              start_goal: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None) -> list[Path]:
     """Write the three PNGs of ``wmap`` into ``out_dir``; returns their paths."""
     import matplotlib
     matplotlib.use("Agg")
@@ -109,7 +110,7 @@ def draw_maps(wmap: WorkspaceMap, robot: RobotModel, out_dir: Path,
     paths = []
     extent = (wmap.u[0], wmap.u[-1], wmap.v[0], wmap.v[-1])
 
-    def finish(fig, ax, title: str, name: str) -> None:
+    def finish(fig: Any, ax: Any, title: str, name: str) -> None:
         ax.set_xlabel(f"{an} [m]")
         ax.set_ylabel(f"{bn} [m]")
         ax.set_aspect("equal")
