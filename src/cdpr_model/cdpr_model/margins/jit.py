@@ -612,9 +612,9 @@ def _laplace_table(m: int, d: int) -> tuple[IntArray, dict[tuple[int, ...], int]
 def _tables(cst: Consts) -> tuple[Any, ...]:
     """The compiled kernel's constants, derived once from :class:`.fast.Consts` (cached on it):
     ``Hs, fa, fb, fcol, fpp, fhp, lap, task (1, k, 6), fc``."""
-    got = cst.derived.get("full")
-    if got is not None:
-        return got
+    cached: tuple[Any, ...] | None = cst.derived.get("full")
+    if cached is not None:
+        return cached
     m = cst.m
     d = m - 6
     H = cst.H.reshape(4, 4, 4, 6 * m + 1)
