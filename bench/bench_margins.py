@@ -112,6 +112,50 @@ def compare_old(old_dir: Path, poses: np.ndarray, quick: bool) -> dict:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def cable_count_robots() -> dict[int, RobotModel]:
+    """The default robot with m = 7 (cable 8 removed), 8, 9 and 12 cables (extra ones from the
+    middles of the top edges to the middles of the platform's top sides)."""
+    base = RobotModel.default()
+    lo, hi = base.frame_min, base.frame_max
+    c = 0.5 * (lo + hi)
+    half = 0.5 * base.platform_size
+    more_exits = np.array([[c[0], lo[1], hi[2]], [hi[0], c[1], hi[2]], [c[0], hi[1], hi[2]], [lo[0], c[1], hi[2]]])
+    more_anchors = np.array([[0, -half[1], half[2]], [half[0], 0, half[2]], [0, half[1], half[2]],
+                             [-half[0], 0, half[2]]])
+    out = {}
+    for m in (7, 8, 9, 12):
+        k = min(m, 8)
+        exits = np.vstack([base.exit_points[:k], more_exits[:max(0, m - 8)]])
+        anchors = np.vstack([base.anchor_points[:k], more_anchors[:max(0, m - 8)]])
+        out[m] = RobotModel.from_dict({
+            "name": f"default_{m}", "frame": {"min": lo.tolist(), "max": hi.tolist()},
+            "exit_points": exits.tolist(), "anchor_points": anchors.tolist(),
+            "platform": {"size": base.platform_size.tolist(), "mass": base.mass},
+            "tension": {"min": base.t_min, "max": base.t_max}})
+    return out
+
+
+def cable_counts(poses: np.ndarray, quick: bool) -> dict:
+    """CPU µs per pose of ``margins`` (2,000-pose calls and 16-pose calls) for m = 7, 8, 9, 12:
+    the compiled kernel against the numpy path the same call takes without it (m = 8: the
+    numpy fast kernel; other m: the general batched kernel), interleaved in the same run."""
+    n = 500 if quick else 2000
+    big, small = poses[:n], [poses[i * 16:(i + 1) * 16] for i in range(50 if quick else 200)]
+    res: dict = {}
+    for m, rb in cable_count_robots().items():
+        row: dict = {"compiled_batch": [], "numpy_batch": [], "compiled_16": [], "numpy_16": []}
+        for _ in range(2 if quick else 3):
+            for flag, name in ((True, "compiled"), (False, "numpy")):
+                mg.use_jit = flag
+                rb.margins(big[:50])
+                row[name + "_batch"].append(_cpu_per_call(rb.margins, [big], 2) / n)
+                row[name + "_16"].append(_cpu_per_call(rb.margins, small, 2) / 16)
+        mg.use_jit = True
+        res[str(m)] = {k: min(v) for k, v in row.items()}
+        res[str(m)]["facet_pairs"] = mg.facet_count(m)
+    return res
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (< 30 s)")
@@ -189,6 +233,7 @@ def main(argv: list[str] | None = None) -> dict:
         "python": platform.python_version(), "numpy": np.__version__, "quick": args.quick,
         "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
     }
+    res["cable_counts_cpu_us_per_pose"] = cable_counts(poses, args.quick)
     if args.compare_old is not None:
         res["compare_old"] = compare_old(args.compare_old.resolve(), poses, args.quick)
     print("| measure | value | goal |")
@@ -206,6 +251,13 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"| `margins` of {size} poses, one call | {us:.1f} µs ({us / size:.1f} µs/pose) | {goal} |")
     print(f"| Qhull oracle (2^{robot.num_cables} vertices) | {res['qhull_oracle_ms_per_pose']:.1f} ms/pose | |")
     print(f"| max rel. error vs Qhull ({n_qhull} poses) | {err:.1e} | ≤ 1e-9 |")
+    print("\nPer pose by cable count (CPU µs, same run; numpy = the path without numba: the fast kernel "
+          "for m = 8, the general batched kernel otherwise):\n")
+    print("| m | facet pairs | compiled, 2000-pose calls | numpy | compiled, 16-pose calls | numpy |")
+    print("|---|---|---|---|---|---|")
+    for m, r in res["cable_counts_cpu_us_per_pose"].items():
+        print(f"| {m} | {r['facet_pairs']} | {r['compiled_batch']:.1f} | {r['numpy_batch']:.1f} | "
+              f"{r['compiled_16']:.1f} | {r['numpy_16']:.1f} |")
     print(f"\nLoad average at the end: {res['load_average']}.")
     if "compare_old" in res:
         c = res["compare_old"]

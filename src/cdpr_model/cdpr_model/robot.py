@@ -24,6 +24,7 @@ from . import margins as _margins  # one way: margins computes from the WrenchMo
 from .errors import CdprError, ConfigError, PoseError
 from .errors import SingularPoseError as SingularPoseError    # re-exported (its home is errors)
 from .margins import MarginSet
+from .margins import NO_MARGIN as _NO_MARGIN
 from .paths import config_path, read_yaml
 from .poses import as_pose_batch
 from .pulleys import Pulleys
@@ -368,11 +369,13 @@ class RobotModel:
         return _margins.dexterity_margin(self._wrench, poses)
 
     def margins(self, poses: ArrayLike, wrench_space: str = "full", *,
-                tension_margin: ArrayLike = 0.0) -> MarginSet:
+                tension_margin: ArrayLike = _NO_MARGIN) -> MarginSet:
         """γC (normalized and raw) and γD at once, sharing the wrench matrices; with
         ``tension_margin`` δ [N] also ``band_capacity_raw``, γC of the band [t_min + δ, t_max − δ]
         from the same facets (the other fields stay those of the full band)."""
-        return _margins.margins(self._wrench, poses, wrench_space=wrench_space, tension_margin=tension_margin)
+        if tension_margin is _NO_MARGIN:                     # the common call: no band, fewest steps
+            return _margins.margins(self._wrench, poses, wrench_space)
+        return _margins.margins(self._wrench, poses, wrench_space, tension_margin=tension_margin)
 
 
 def _pulleys(doc: Any, exit_points: NDArray[np.float64], src: str) -> Pulleys | None:

@@ -84,6 +84,11 @@ def _empty() -> Array:
     return np.empty(0)
 
 
+#: The default ``tension_margin``: the full band (compared by identity first: the hot path skips
+#: the check of the argument).
+NO_MARGIN = 0.0
+
+
 @dataclass(frozen=True)
 class MarginSet:
     """Margins at N poses, all ``(N,)`` arrays.
@@ -164,13 +169,13 @@ def tension_margins(model: WrenchModel, tension_margin: ArrayLike, n: int) -> Ar
 
 
 def _evaluate(model: WrenchModel, poses: ArrayLike, wrench_space: str = "full",
-              tension_margin: ArrayLike = 0.0) -> KernelOut:
+              tension_margin: ArrayLike = NO_MARGIN) -> KernelOut:
     """γC_raw, the band's γC_raw (None without a δ), γD (6-D) and the rank-deficiency flags at ``poses``."""
     rows = task_rows(wrench_space)
     if (model.pulleys is None and type(poses) is np.ndarray and poses.dtype == np.float64
             and poses.shape[-1:] == (7,) and poses.ndim <= 2):
         p = poses.reshape(-1, 7)
-        delta = tension_margins(model, tension_margin, p.shape[0])
+        delta = None if tension_margin is NO_MARGIN else tension_margins(model, tension_margin, p.shape[0])
         got = (_evaluate_fast(model, p, delta) if rows is None
                else _evaluate_task_fast(model, p, rows, delta))
         if got is not None:
@@ -228,9 +233,11 @@ def _evaluate_fast(model: WrenchModel, p: Array, delta: Array | None) -> KernelO
     if n == 0:
         return None
     if _jit.AVAILABLE and use_jit:
-        task = _tasks_of(model, p)
-        if model.pose_dependent_task and task is None:
-            return None
+        task = None
+        if model.pose_dependent_task:
+            task = _tasks_of(model, p)
+            if task is None:
+                return None
         got = _jit.jit_kernel(model, fast_consts(model), p, task, delta)
         if got is None:
             return None
@@ -333,7 +340,7 @@ def dexterity_margin(source: WrenchModelSource, poses: ArrayLike) -> Array:
 
 
 def margins(source: WrenchModelSource, poses: ArrayLike, wrench_space: str = "full", *,
-            tension_margin: ArrayLike = 0.0) -> MarginSet:
+            tension_margin: ArrayLike = NO_MARGIN) -> MarginSet:
     """γC (normalized and raw), γD, γ = γC + γD and wrench feasibility at once; with
     ``tension_margin`` δ [N] (a number or one per pose) also γC of the band [t_min + δ, t_max − δ]
     (``band_capacity_raw``) from the same facets."""
@@ -347,4 +354,4 @@ def margins(source: WrenchModelSource, poses: ArrayLike, wrench_space: str = "fu
 __all__ = ["MarginSet", "capacity_margin", "dexterity_margin", "margins", "hsm_capacity", "dexterity_of",
            "zonotope_facets", "facet_count", "task_rows", "tension_margins", "WRENCH_SPACES", "TASK_ROWS",
            "RANK_TOLERANCE", "FACET_TOLERANCE", "GALE_MIN_DEXTERITY", "FAST_PATH_MIN_DEXTERITY", "STACKED_BATCH",
-           "WrenchModel"]
+           "WrenchModel", "NO_MARGIN"]
