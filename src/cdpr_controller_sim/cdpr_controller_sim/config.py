@@ -74,6 +74,8 @@ class ControllerConfig:
     comparison_max_samples: int = 300   # poses per path for the margin/clearance comparison
     scale_to_robot: bool = True         # scale the force-like constants with the robot's t_max (for_robot)
     reference_max_tension: float = 86.0  # t_max [N] of the robot the numbers above are tuned for
+    stop_time: float = 1.0              # a stop (cancel, abort, fault) brings the platform to rest within this [s]
+    collision_stop_time: float = 0.1    # a COLLISION fault stops within this (harder); 0 = hold the measured pose at once [s]
 
     @property
     def control_rate(self) -> float:
@@ -109,6 +111,11 @@ class ControllerConfig:
             value = getattr(self.faults, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"controller config: {name} must be positive, got {value}")
+        if not (math.isfinite(self.stop_time) and 0.05 <= self.stop_time <= 10.0):
+            raise ConfigError(f"controller config: stop_time must be in [0.05, 10] s, got {self.stop_time}")
+        c = self.collision_stop_time
+        if not (math.isfinite(c) and (c == 0.0 or 0.05 <= c <= 10.0)):
+            raise ConfigError(f"controller config: collision_stop_time must be 0 or in [0.05, 10] s, got {c}")
         if p.dt > 1e-3 + 1e-12:
             raise ConfigError(f"controller config: control_rate must be >= 1000 Hz, got {1.0 / p.dt:g}")
         if self.comparison_max_samples < 2:

@@ -1,26 +1,36 @@
 """controller_node: the simulated experiment as a ROS 2 node (thin adapter over
 :class:`cdpr_controller_sim.ControllerSimulation`).
 
-Subscribes ``/cdpr/cable_trajectory`` (trajectory_msgs/JointTrajectory, reliable +
-transient-local, depth 1: a trajectory published before the node started is still
-received). Publishes ``/cdpr/joint_states`` (sensor_msgs/JointState: encoder cable length as
-position [m], its rate as velocity [m/s], tension as effort [N]), ``/cdpr/platform_pose``
+Inputs, both feeding ONE intake (:mod:`.intake`: a FIFO taken in order by one worker thread):
+
+* the action ``/cdpr/follow_cable_trajectory`` (``cdpr_interfaces/action/FollowCableTrajectory``:
+  control_msgs/FollowJointTrajectory's semantics — tolerances, goal_time_tolerance, feedback
+  at ``feedback_rate``, result codes, cancel = a decelerating stop);
+* the topic ``/cdpr/cable_trajectory`` (trajectory_msgs/JointTrajectory, reliable +
+  transient-local, keep-last 32: a trajectory published before the node started is still
+  received), subscribed raw so that an oversized message is refused from its header before it
+  is deserialized.
+
+Goal policy: a trajectory (from either input) taken while another one runs, or while a stop is
+under way, is refused ``BUSY`` and the running one goes on; the first one of a burst runs. An
+action goal refused so ends with INVALID_GOAL and the reason in ``error_string``. Every refusal
+is logged and counted in ``ControllerStatus.trajectories_refused`` with the text in
+``last_refusal`` (``BUSY``, ``STALE_TRAJECTORY``, ``MALFORMED_TRAJECTORY: <reason>: <detail>``).
+
+Publishes ``/cdpr/joint_states`` (sensor_msgs/JointState: encoder cable length as position [m],
+its rate as velocity [m/s], tension as effort [N]), ``/cdpr/platform_pose``
 (geometry_msgs/PoseStamped, frame ``cdpr_base``), ``/cdpr/controller_status``
 (cdpr_interfaces/ControllerStatus, at ``status_rate`` and once more at the end of a run with
-the executed-vs-planned comparison), ``/diagnostics`` and ``/clock`` (sim time).
+the executed-vs-planned comparison), ``/cdpr/active_trajectory`` (latched: the trajectory of
+the run that started last, from either input), ``/diagnostics`` and ``/clock`` (sim time).
 
 The simulation runs in its own thread, paced at ``real_time_factor`` simulated seconds per
 wall second (0 = as fast as possible); stamps are simulated time. While no trajectory runs
-the platform holds the scenario's start pose (or the last commanded point).
-
-Refusals, each logged and counted in ``ControllerStatus.trajectories_refused`` with the text
-in ``last_refusal``: a trajectory arriving while another one runs (``BUSY``; the running one
-goes on); one published before this node started (``STALE_TRAJECTORY``: a latched message of
-an earlier session; executed only with ``execute_latched_trajectory: true``); a malformed one
-(``MALFORMED_TRAJECTORY: <reason>``, also the state FAULTED with that fault when nothing runs;
-limits: see :func:`~cdpr_controller_sim.faults.check_limits`). An unexpected exception in a
-callback or in the simulation loop is logged and becomes an ``INTERNAL_ERROR`` fault (the
-platform holds its measured pose); the node keeps running. Ctrl-C exits with code 0.
+the platform holds the scenario's start pose (or where the last run came to rest). Every
+parameter has a type and a range and is validated on set (:mod:`.parameters`; the read-only
+ones are refused at run time). An unexpected exception in a callback or in the simulation
+loop is logged and becomes an ``INTERNAL_ERROR`` fault (the platform is brought to rest); the
+node keeps running. Ctrl-C exits with code 0.
 """
 from __future__ import annotations
 
@@ -28,21 +38,27 @@ import math
 import sys
 import threading
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import rclpy
+from builtin_interfaces.msg import Duration as DurationMsg
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from geometry_msgs.msg import Pose, PoseStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from cdpr_interfaces.action import FollowCableTrajectory
 from cdpr_interfaces.msg import ControllerStatus
 from cdpr_model import pose_from_xyz_yaw
 from cdpr_model.errors import CdprError
@@ -50,67 +66,20 @@ from cdpr_model.node_main import run_node
 from cdpr_model.paths import config_path
 
 from .config import ControllerConfig, parameters_from_document
-from .experiment import STATE_RUNNING, ControllerSimulation, ExperimentResult, PathComparison
-from .trajectory import trajectory_from_lengths
+from .execution import (GoalRefused, GoalTolerances, JointTolerance, ResultCode, Supervisor, Tolerances,
+                        refusal_code, resolve_tolerances)
+from .experiment import (STATE_FAULTED, STATE_RUNNING, STATE_STOPPED, STATE_STOPPING, STATE_SUCCEEDED,
+                         ControllerSimulation, ExperimentResult, PathComparison)
+from .faults import TrajectoryError
+from .intake import (BUSY, INTAKE_LIMIT, STALE_TRAJECTORY, Intake, IntakeItem, build_trajectory, cdr_point_count,
+                     trajectory_arrays)
+from .parameters import BY_NAME, SPECS, config_problem, defaults, problem
+from .stopping import reference_point_twist
+from .trajectory import cable_kinematics
 
 DEFAULT_START = (1.8, 0.4, 0.1)
 
-# name: (description, range or None); defaults come from config/controller.yaml
-_DESCRIPTIONS: dict[str, tuple[str, tuple[float, float] | None]] = {
-    "robot_file": ("robot description YAML; empty = config/robot/icra2021_8cable.yaml", None),
-    "scenario": ("scenario name in config/scenarios (obstacles, start pose); 'none' = no obstacles and no collision monitoring", None),
-    "real_time_factor": ("simulated seconds per wall second; 0 = as fast as possible", (0.0, 1000.0)),
-    "joint_state_rate": ("rate of /cdpr/joint_states and /cdpr/platform_pose [Hz, sim time]", (1.0, 1000.0)),
-    "status_rate": ("rate of /cdpr/controller_status and /diagnostics [Hz, sim time]", (0.1, 100.0)),
-    "clock_rate": ("rate of /clock [Hz, sim time]", (1.0, 1000.0)),
-    "stream_depth": ("keep-last depth of /cdpr/joint_states, /cdpr/platform_pose and /clock: a reliable "
-                     "subscriber (the recorder) that stalls loses nothing while it is shorter than "
-                     "this many messages", (1, 1_000_000)),
-    "frame_id": ("frame of /cdpr/platform_pose", None),
-    "scale_to_robot": ("scale the winch, cable and PID constants with the robot's t_max / reference_max_tension", None),
-    "reference_max_tension": ("t_max of the robot the winch, cable and PID constants are tuned for [N]", (1e-3, 1e7)),
-    "control_rate": ("PID and RK4 step rate [Hz]", (1000.0, 20000.0)),
-    "drum_radius": ("winch drum radius rho [m]", (1e-4, 1.0)),
-    "rotor_inertia": ("rotor inertia reflected to the drum [kg m^2]", (1e-8, 10.0)),
-    "viscous_friction": ("winch viscous friction [N m s/rad]", (0.0, 10.0)),
-    "torque_limit": ("motor torque limit [N m]", (1e-3, 1000.0)),
-    "cable_ea": ("cable axial stiffness EA [N]; k = EA / length", (1.0, 1e8)),
-    "cable_specific_damping": ("cable damping C [N s]; c = C / length", (0.0, 1e5)),
-    "kp": ("PID proportional gain [N m / m]", (0.0, 1e6)),
-    "ki": ("PID integral gain [N m / (m s)]", (0.0, 1e7)),
-    "kd": ("PID derivative gain [N m s / m]", (0.0, 1e5)),
-    "gravity_feedforward": ("add rho * t_ff, a feasible tension distribution of the weight", None),
-    "inertial_feedforward": ("t_ff also balances -M a of the planned acceleration", None),
-    "planned_tension_feedforward": ("t_ff = the trajectory's planned tensions (effort) when it carries them", None),
-    "winch_feedforward": ("add the rotor inertia and friction feed-forward", None),
-    "stretch_compensation": ("encoder reference l_ref / (1 + t_ff / EA)", None),
-    "feedforward_reference_tension": ("reference tension of the distribution [N]; 0 = mid of the bounds", (0.0, 1e6)),
-    "feedforward_tension_margin": ("own distributions (hold, feed-forward) in [t_min + margin, t_max - margin] where "
-                                   "they can [N, for a robot of reference_max_tension]", (0.0, 1e6)),
-    "slack_debounce": ("tension below t_min this long -> SLACK_CABLE [s]", (0.0, 10.0)),
-    "over_tension_debounce": ("tension above t_max this long -> OVER_TENSION [s]", (0.0, 10.0)),
-    "tracking_error_limit": ("|length error| above this -> TRACKING_ERROR [m]", (1e-6, 10.0)),
-    "collision_check_rate": ("collision check of the executed pose [Hz]; 0 = off", (0.0, 1000.0)),
-    "trajectory_start_tolerance": ("first point vs current cable lengths [m]", (1e-6, 10.0)),
-    "trajectory_consistency_tolerance": ("not used by the node (poses come from forward kinematics) [m]",
-                                         (1e-6, 10.0)),
-    "settle_time": ("hold the final point before SUCCEEDED [s]", (0.0, 100.0)),
-    "fault_hold_time": ("recording of the safe stop after a fault [s]", (0.0, 100.0)),
-    "log_rate": ("executed-path recording rate [Hz]", (1.0, 1000.0)),
-    "comparison_max_samples": ("poses per path in the executed-vs-planned comparison", None),
-    "max_trajectory_duration": ("longer trajectories are refused (MALFORMED_TRAJECTORY) [s]", (1e-3, 1e7)),
-    "limit_tolerance": ("speeds/accelerations may exceed the robot's limits by this fraction; .inf = no check", None),
-    "collision_recovery": ("after a COLLISION, accept a trajectory that does not reduce clearance", None),
-    "execute_latched_trajectory": ("execute a trajectory published before this node started "
-                                   "(default false: refused as STALE_TRAJECTORY)", None),
-}
-
-_FALLBACK = {"robot_file": "", "scenario": "icra2021", "real_time_factor": 4.0, "joint_state_rate": 100.0,
-             "status_rate": 10.0, "clock_rate": 100.0, "stream_depth": 2000, "frame_id": "cdpr_base", "execute_latched_trajectory": False}
-
-#: Refusal codes of the node (besides the core's MALFORMED_TRAJECTORY).
-BUSY = "BUSY"
-STALE_TRAJECTORY = "STALE_TRAJECTORY"
+__all__ = ["BUSY", "STALE_TRAJECTORY", "ControllerNode", "main"]
 
 
 def _file_defaults() -> dict[str, Any]:
@@ -127,32 +96,77 @@ def _stamp(t: float) -> TimeMsg:
     return TimeMsg(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
 
 
+def _seconds(d: DurationMsg) -> float:
+    return float(d.sec) + 1e-9 * float(d.nanosec)
+
+
+def _pose_msg(p: np.ndarray) -> Pose:
+    msg = Pose()
+    msg.position.x, msg.position.y, msg.position.z = (float(v) for v in p[:3])
+    msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = (float(v) for v in p[3:])
+    return msg
+
+
+@dataclass
+class Outcome:
+    """How a trajectory ended (the action's result; for the topic, what the status said)."""
+
+    code: ResultCode
+    text: str
+    progress: float = 0.0
+    min_tension: float = math.nan
+    max_tension: float = math.nan
+    stop_duration: float = 0.0
+    final_pose: np.ndarray | None = None
+
+
+@dataclass
+class _Goal:
+    """An accepted action goal: its handle and the future its execute callback awaits."""
+
+    handle: Any
+    future: Future
+    cancel_requested: bool = False
+
+    def resolve(self, outcome: Outcome) -> None:
+        if not self.future.done():
+            self.future.set_result(outcome)
+
+
+@dataclass
+class _Run:
+    """The trajectory being executed (from either input) and how it is to end."""
+
+    item: IntakeItem
+    supervisor: Supervisor | None
+    decided: tuple[ResultCode, str] | None = None      # the outcome, once known (delivered at rest)
+    stop_request: tuple[ResultCode, str] | None = None  # a cancel or a scene change, from other threads
+    chunks: int = 0
+    last_rates: np.ndarray | None = None
+    last_t: float = math.nan
+    goal: _Goal | None = field(default=None)
+
+
 class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("controller_node")
         self._start_ns = time.time_ns()       # DDS source timestamps are wall-clock ns
-        defaults = {**_FALLBACK, **self._config_defaults(), **_file_defaults()}
-        for name, (desc, rng) in _DESCRIPTIONS.items():
-            value = defaults.get(name)
-            if value is None:
-                continue
-            d = ParameterDescriptor(description=desc)
-            if rng is not None and isinstance(value, float):
-                d.floating_point_range = [FloatingPointRange(from_value=rng[0], to_value=rng[1], step=0.0)]
-            elif rng is not None and isinstance(value, int) and not isinstance(value, bool):
-                d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
-            self.declare_parameter(name, value, d)
-        params = {n: self.get_parameter(n).value for n in _DESCRIPTIONS if self.has_parameter(n)}
+        self._declare_parameters(defaults(_file_defaults()))
+        params = {s.name: self.get_parameter(s.name).value for s in SPECS}
+        for name, value in params.items():
+            why = problem(name, value)
+            if why:
+                raise CdprError(f"parameter {why}", code="BAD_PARAMETER")
+        why = config_problem(params)
+        if why:
+            raise CdprError(why, code="BAD_PARAMETER")
         self.config = ControllerConfig.from_parameters(params, source="controller_node parameters")
-        robot_file = str(params.get("robot_file") or "")
         from cdpr_model.robot_files import load_robot
-        self.robot = load_robot(robot_file)
+        self.robot = load_robot(str(params.get("robot_file") or ""))
         self.scene = self._load_scene(str(params.get("scenario") or "icra2021"))
         start = getattr(self.scene, "start", None)
         self.start_pose = np.asarray(start, dtype=np.float64) if start is not None else \
             pose_from_xyz_yaw(np.array(DEFAULT_START), 0.0)
-        self.rtf = float(params["real_time_factor"])
-        self.frame_id = str(params["frame_id"])
         self.sim = ControllerSimulation(self.robot, self.scene, self.config)
         self.sim.hold(self.start_pose)
         self.names = list(self.robot.cable_names)
@@ -161,19 +175,25 @@ class ControllerNode(Node):
         self.status_every = max(1, int(round(1.0 / (float(params["status_rate"]) * self.dt))))
         self.clock_every = max(1, int(round(1.0 / (float(params["clock_rate"]) * self.dt))))
         self.sim_clock_steps = 0               # total steps since the node started
-        self._pending: JointTrajectory | None = None
+        self._apply_node_parameters(params)
         self._lock = threading.RLock()   # status publishing re-enters from the sim thread
         self._stop = threading.Event()
         self._reported = True
         self._final_comparison: PathComparison | None = None
-        self.execute_latched = bool(params.get("execute_latched_trajectory", False))
         self.refused = 0
         self.last_refusal = ""
-        self._pending_stale = ""
         self._loop_errors = 0
+        self._reanchor = False
+        self.intake = Intake(INTAKE_LIMIT)
+        self._active: _Run | None = None
+        self._goals: dict[bytes, _Goal] = {}
 
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+        # The intake keeps a burst (a depth of 1 let a second message replace the first one
+        # before it was taken: issue 26 item 4).
+        intake_qos = QoSProfile(depth=INTAKE_LIMIT, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
         # Reliable with a deep history: a reliable writer's keep-last history is also its resend
         # buffer, so with depth 10 a subscriber that stalls for 20 ms at real_time_factor 0
         # (600 messages/s) loses messages for good.
@@ -182,9 +202,17 @@ class ControllerNode(Node):
         self.pub_joints = self.create_publisher(JointState, "/cdpr/joint_states", stream)
         self.pub_pose = self.create_publisher(PoseStamped, "/cdpr/platform_pose", stream)
         self.pub_status = self.create_publisher(ControllerStatus, "/cdpr/controller_status", latched)
+        self.pub_active = self.create_publisher(JointTrajectory, "/cdpr/active_trajectory", latched)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pub_clock = self.create_publisher(Clock, "/clock", stream)
-        self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory, latched)
+        self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory, intake_qos, raw=True)
+        self._action = ActionServer(self, FollowCableTrajectory, "/cdpr/follow_cable_trajectory",
+                                    execute_callback=self._execute_goal, goal_callback=self._on_goal,
+                                    cancel_callback=self._on_cancel)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        self._worker = threading.Thread(target=self._intake_loop, name="cdpr_intake", daemon=True)
+        self._worker.start()
         self._thread = threading.Thread(target=self._loop, name="cdpr_sim", daemon=True)
         self._thread.start()
         self.get_logger().info(
@@ -193,16 +221,77 @@ class ControllerNode(Node):
             f"{self.config.scale_factor(self.robot):.4g} for t_max {self.robot.t_max:g} N")
         print("controller_node ready", flush=True)
 
-    @staticmethod
-    def _config_defaults() -> dict[str, Any]:
-        c = ControllerConfig()
-        out: dict[str, Any] = {"control_rate": 1.0 / c.prototype.dt}
-        for group in (c.prototype, c.pid, c.faults):
-            out.update({k: v for k, v in group.__dict__.items() if k != "dt"})
-        out.update(settle_time=c.settle_time, fault_hold_time=c.fault_hold_time, log_rate=c.log_rate,
-                   comparison_max_samples=c.comparison_max_samples, scale_to_robot=c.scale_to_robot,
-                   reference_max_tension=c.reference_max_tension)
-        return out
+    # ------------------------------------------------------------------ parameters
+    def _declare_parameters(self, values: dict[str, Any]) -> None:
+        for spec in SPECS:
+            value = values.get(spec.name)
+            if value is None:
+                continue
+            rng = "" if spec.kind in (bool, str) else \
+                f" [range {spec.low:g} .. {spec.high:g}{' or 0' if spec.zero_ok else ''}]"
+            d = ParameterDescriptor(description=spec.description + rng + ("" if spec.live else " (read-only)"),
+                                    read_only=not spec.live)
+            finite = spec.low is not None and spec.high is not None and math.isfinite(spec.high)
+            if finite and spec.kind is float and not spec.zero_ok:
+                d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high),
+                                                             step=0.0)]
+            elif finite and spec.kind is float:
+                d.floating_point_range = [FloatingPointRange(from_value=0.0, to_value=float(spec.high), step=0.0)]
+            elif finite and spec.kind is int:
+                d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+            self.declare_parameter(spec.name, value, d)
+
+    def _apply_node_parameters(self, p: dict[str, Any]) -> None:
+        """The node's own settings (the simulation's are in self.config)."""
+        m = len(self.names)
+        self.rtf = float(p["real_time_factor"])
+        self.frame_id = str(p["frame_id"])
+        self.execute_latched = bool(p["execute_latched_trajectory"])
+        self.max_points = int(p["max_trajectory_points"])
+        self.feedback_every = max(1, int(round(1.0 / (float(p["feedback_rate"]) * self.dt * self.chunk_steps))))
+        self.default_tolerances = GoalTolerances(
+            path=Tolerances.uniform(m, p["path_position_tolerance"], p["path_velocity_tolerance"],
+                                    p["path_acceleration_tolerance"]),
+            goal=Tolerances.uniform(m, p["goal_position_tolerance"], p["goal_velocity_tolerance"],
+                                    p["goal_acceleration_tolerance"]),
+            goal_time=float(p["goal_time_tolerance"]))
+
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        """Validate a set as a whole (rclpy has checked type, range and read-only already)."""
+        try:
+            new = {p.name: p.value for p in params}
+            for name, value in new.items():
+                spec = BY_NAME.get(name)
+                if spec is None:
+                    continue                     # rclpy's own (use_sim_time)
+                if not spec.live:
+                    return SetParametersResult(successful=False, reason=f"'{name}' is read-only (read at start)")
+                why = problem(name, value)
+                if why:
+                    return SetParametersResult(successful=False, reason=why)
+            merged = {s.name: self.get_parameter(s.name).value for s in SPECS}
+            merged.update({k: v for k, v in new.items() if k in BY_NAME})
+            why = config_problem(merged)
+            if why:
+                return SetParametersResult(successful=False, reason=why)
+            return SetParametersResult(successful=True)
+        except Exception as exc:  # noqa: BLE001 - the callback boundary
+            return SetParametersResult(successful=False, reason=f"internal error while validating: {exc}")
+
+    def _after_set_parameters(self, params: list) -> None:
+        """Apply an accepted set (live parameters only get here)."""
+        try:
+            values = {s.name: self.get_parameter(s.name).value for s in SPECS}
+            config = ControllerConfig.from_parameters(values, source="controller_node parameters")
+            with self._lock:
+                self.sim.reconfigure(config)
+                self.config = config
+                old_rtf = self.rtf
+                self._apply_node_parameters(values)
+                self._reanchor = self._reanchor or old_rtf != self.rtf
+            self.get_logger().info("parameters set: " + ", ".join(f"{p.name}={p.value!r}" for p in params))
+        except Exception as exc:  # noqa: BLE001 - the callback boundary
+            self._internal(f"applying parameters: {type(exc).__name__}: {exc}")
 
     def _load_scene(self, name: str) -> Any:
         """The named scenario; ``none`` runs without obstacles and without collision monitoring.
@@ -216,8 +305,8 @@ class ControllerNode(Node):
         from cdpr_model import Scene
         return Scene.load(name, self.robot)
 
-    # ------------------------------------------------------------------ input
-    def _on_trajectory(self, msg: JointTrajectory, info: Any) -> None:
+    # ------------------------------------------------------------------ inputs
+    def _on_trajectory(self, data: bytes, info: Any) -> None:
         try:
             stale = ""
             src = info.get("source_timestamp") if isinstance(info, dict) else None
@@ -225,16 +314,209 @@ class ControllerNode(Node):
                 age = (self._start_ns - int(src)) * 1e-9
                 stale = (f"{STALE_TRAJECTORY}: published {age:.1f} s before this node started (a latched "
                          f"trajectory of an earlier session); set execute_latched_trajectory to run it")
-            with self._lock:
-                self._pending = msg
-                self._pending_stale = stale
+            item = IntakeItem("topic", data, stale)
+            count = cdr_point_count(data)
+            if count is not None and count > self.max_points and not stale:
+                self._refuse(item, TrajectoryError(f"{count} points, more than max_trajectory_points = "
+                                                   f"{self.max_points}", reason="too many points"))
+                return
+            why = self.intake.put(item)
+            if why:
+                self._refuse(item, why)
         except Exception as exc:  # noqa: BLE001 - the callback boundary
             self._internal(f"trajectory callback: {type(exc).__name__}: {exc}")
 
-    def _refuse(self, text: str) -> None:
-        self.refused += 1
-        self.last_refusal = text
-        self.get_logger().warning(f"trajectory refused: {text}")
+    def _on_goal(self, _goal: Any) -> GoalResponse:
+        return GoalResponse.REJECT if self._stop.is_set() else GoalResponse.ACCEPT
+
+    def _on_cancel(self, goal_handle: Any) -> CancelResponse:
+        try:
+            key = bytes(goal_handle.goal_id.uuid)
+            with self._lock:
+                goal = self._goals.get(key)
+                if goal is None:
+                    return CancelResponse.REJECT
+                goal.cancel_requested = True
+                run = self._active
+                if run is not None and run.goal is goal and run.stop_request is None:
+                    run.stop_request = (ResultCode.CANCELED, "canceled: the platform was brought to rest")
+            return CancelResponse.ACCEPT
+        except Exception as exc:  # noqa: BLE001 - the callback boundary
+            self._internal(f"cancel callback: {type(exc).__name__}: {exc}")
+            return CancelResponse.REJECT
+
+    async def _execute_goal(self, goal_handle: Any) -> Any:
+        """Queue the goal's trajectory in the intake and wait (without holding the executor)
+        for its outcome: the simulation thread resolves the future once the platform is at rest."""
+        result = FollowCableTrajectory.Result()
+        key = bytes(goal_handle.goal_id.uuid)
+        future = Future(executor=self.executor)
+        future.add_done_callback(lambda _f: None)      # scheduling it wakes the executor
+        goal = _Goal(goal_handle, future)
+        with self._lock:
+            self._goals[key] = goal
+        try:
+            item = IntakeItem("action", goal_handle.request.trajectory, goal=goal)
+            why = self.intake.put(item)
+            if why:
+                self._refuse(item, why)
+            outcome: Outcome = await future
+        finally:
+            with self._lock:
+                self._goals.pop(key, None)
+        result.error_code = int(outcome.code)
+        result.error_string = outcome.text
+        result.progress = float(outcome.progress)
+        result.min_tension = float(outcome.min_tension)
+        result.max_tension = float(outcome.max_tension)
+        result.stop_duration = float(outcome.stop_duration)
+        if outcome.final_pose is not None:
+            result.final_pose = _pose_msg(outcome.final_pose)
+        if outcome.code == ResultCode.SUCCESSFUL:
+            goal_handle.succeed()
+        elif outcome.code == ResultCode.CANCELED and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        return result
+
+    def abort_for_scene_change(self, reason: str) -> bool:
+        """End the running trajectory with SCENE_CHANGED (for the scene monitor): a decelerating
+        stop along the remaining path, then the result. False when nothing runs."""
+        with self._lock:
+            run = self._active
+            if run is None or run.decided is not None:
+                return False
+            run.stop_request = (ResultCode.SCENE_CHANGED, f"scene changed: {reason}")
+            return True
+
+    # ------------------------------------------------------------------ intake worker
+    def _intake_loop(self) -> None:
+        while not self._stop.is_set():
+            item = self.intake.get(timeout=0.2)
+            if item is None:
+                continue
+            try:
+                self._take(item)
+            except Exception as exc:  # noqa: BLE001 - the worker's boundary: report, answer, go on
+                if self._stop.is_set():
+                    return
+                self._internal(f"intake: {type(exc).__name__}: {exc}")
+                if item.goal is not None:
+                    item.goal.resolve(self._outcome(ResultCode.CONTROLLER_FAULT,
+                                                    f"INTERNAL_ERROR: {type(exc).__name__}: {exc}"))
+
+    def _busy_text(self) -> str:
+        """"" when nothing runs, else the BUSY refusal (call with the lock held)."""
+        sim = self.sim
+        if self._active is None and sim.state not in (STATE_RUNNING, STATE_STOPPING) and not sim.braking:
+            return ""
+        what = "a stop is under way" if sim.braking or sim.state == STATE_STOPPING else \
+            f"another trajectory is running ({sim.progress:.0%} done)"
+        return f"{BUSY}: {what}"
+
+    def _take(self, item: IntakeItem) -> None:
+        """Start ``item`` if nothing runs, else refuse it (the intake's policy)."""
+        goal = item.goal
+        if goal is not None and goal.cancel_requested:
+            goal.resolve(self._outcome(ResultCode.CANCELED, "canceled before it started"))
+            return
+        if item.stale:
+            self._refuse(item, item.stale)
+            return
+        with self._lock:
+            busy = self._busy_text()
+        if busy:
+            self._refuse(item, f"{busy}; {self._points(item)} ignored")
+            return
+        msg = item.message
+        if isinstance(msg, (bytes, bytearray, memoryview)):
+            try:
+                msg = deserialize_message(bytes(msg), JointTrajectory)
+            except Exception as exc:  # noqa: BLE001 - a message rclpy cannot read
+                self._refuse(item, TrajectoryError(f"cannot deserialize the message: {exc}", reason="undecodable"))
+                return
+        tolerances = None
+        try:
+            if goal is not None:
+                req = goal.handle.request
+                tolerances = resolve_tolerances(
+                    self.default_tolerances, self.names,
+                    [JointTolerance(t.name, t.position, t.velocity, t.acceleration) for t in req.path_tolerance],
+                    [JointTolerance(t.name, t.position, t.velocity, t.acceleration) for t in req.goal_tolerance],
+                    _seconds(req.goal_time_tolerance))
+            arrays = trajectory_arrays(msg.joint_names, msg.points, self.names, max_points=self.max_points)
+            with self._lock:
+                pose0 = self.sim.proto.pose.copy()
+                faults = self.config.faults
+            traj = build_trajectory(self.robot, arrays, pose0, max_duration=faults.max_trajectory_duration,
+                                    limit_tolerance=faults.limit_tolerance)
+            with self._lock:
+                busy = self._busy_text()
+                if busy:
+                    self._refuse(item, busy)
+                    return
+                checked = self.sim.load(traj)
+                sup = Supervisor(tolerances, checked.duration, self.names) if tolerances is not None else None
+                self._active = _Run(item=item, supervisor=sup, goal=goal)
+                if goal is not None and goal.cancel_requested:
+                    self._active.stop_request = (ResultCode.CANCELED, "canceled: the platform was brought to rest")
+                self._reported = False
+                self._final_comparison = None
+        except GoalRefused as exc:
+            self._refuse(item, f"{exc.text}", code=exc.code)
+            return
+        except CdprError as exc:
+            self._refuse(item, exc)
+            return
+        self._publish(self.pub_active, msg)
+        self.get_logger().info(f"executing a trajectory of {len(checked.times)} points, {checked.duration:.2f} s "
+                               f"(from the {item.source})")
+
+    @staticmethod
+    def _points(item: IntakeItem) -> str:
+        msg = item.message
+        n = cdr_point_count(msg) if isinstance(msg, (bytes, bytearray, memoryview)) else len(msg.points)
+        return f"{n} points" if n is not None else "the trajectory"
+
+    def _refuse(self, item: IntakeItem, why: Any, code: ResultCode | None = None) -> None:
+        """Count, report and log a refusal; answer the goal (if any) with its result code.
+        ``why``: a TrajectoryError (MALFORMED_TRAJECTORY: the state becomes FAULTED with it when
+        nothing runs, as before), a CdprError, or the refusal text (BUSY, STALE_TRAJECTORY, ...)."""
+        if isinstance(why, CdprError):
+            reason = getattr(why, "reason", "")
+            text = f"{getattr(why, 'code', 'MALFORMED_TRAJECTORY')}: {reason}: {why}" if reason else \
+                f"{getattr(why, 'code', 'MALFORMED_TRAJECTORY')}: {why}"
+            code = code if code is not None else refusal_code(reason)
+        else:
+            text = str(why)
+            code = code if code is not None else ResultCode.INVALID_GOAL
+        with self._lock:
+            if isinstance(why, CdprError) and not self._busy_text():
+                self.sim.reject(why)
+                self._final_comparison = None
+            self.refused += 1
+            self.last_refusal = text
+        self.get_logger().warning(f"trajectory refused ({item.source}): {text}")
+        self._publish_status(final=False)
+        if item.goal is not None:
+            item.goal.resolve(self._outcome(code, text))
+
+    def _outcome(self, code: ResultCode, text: str, *, ran: bool = False) -> Outcome:
+        """The result of a goal: of its run (``ran``: progress, tensions over the run, the stop),
+        or of a goal that never started (the current tensions, no stop)."""
+        with self._lock:
+            sim = self.sim
+            pose = sim.proto.pose.copy()
+            if not ran:
+                tens = sim.last_tensions
+                return Outcome(code=code, text=text, min_tension=float(np.min(tens)), max_tension=float(np.max(tens)),
+                               final_pose=pose)
+            st = sim.status()
+            stopped = sim.state in (STATE_STOPPED, STATE_FAULTED) and code != ResultCode.SUCCESSFUL
+            return Outcome(code=code, text=text, progress=float(st.progress), min_tension=float(st.min_tension),
+                           max_tension=float(st.max_tension),
+                           stop_duration=float(sim.stop_duration) if stopped else 0.0, final_pose=pose)
 
     def _internal(self, text: str) -> None:
         if not rclpy.ok(context=self.context):
@@ -247,79 +529,80 @@ class ControllerNode(Node):
         except Exception:  # noqa: BLE001 - reporting must not fail the boundary
             pass
 
-    def _start_pending(self) -> None:
-        msg, self._pending = self._pending, None
-        stale, self._pending_stale = self._pending_stale, ""
-        if msg is None:
-            return
-        if stale:
-            self._refuse(stale)
-            self._publish_status(final=False)
-            return
-        if self.sim.state == STATE_RUNNING:
-            self._refuse(f"{BUSY}: another trajectory is running ({self.sim.progress:.0%} done); "
-                         f"{len(msg.points)} points ignored")
-            self._publish_status(final=False)
-            return
-        try:
-            traj = self._to_trajectory(msg)
-            checked = self.sim.load(traj)
-        except CdprError as exc:
-            self.sim.reject(exc)
-            reason = getattr(exc, "reason", "")
-            self._refuse(f"{getattr(exc, 'code', 'MALFORMED_TRAJECTORY')}: {reason}: {exc}" if reason else str(exc))
-            self._final_comparison = None
-            self._publish_status(final=False)
-            return
-        except Exception as exc:
-            self._refuse(f"INTERNAL_ERROR: {type(exc).__name__}: {exc}")
-            raise                                  # the loop's boundary records the fault
-        self._reported = False
-        self._final_comparison = None
-        self.get_logger().info(f"executing a trajectory of {len(checked.times)} points, {checked.duration:.2f} s")
+    # ------------------------------------------------------------------ supervision (sim thread)
+    def _actual(self, run: _Run, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Measured cable lengths [m] (geometric, homed), rates [m/s] (from the platform's twist)
+        and accelerations (finite difference of the rates since the last sample; None at first)."""
+        proto = self.sim.proto
+        pose = proto.pose
+        lin, ang = reference_point_twist(self.robot, proto.x)
+        _, rates = cable_kinematics(self.robot, pose[None], lin[None], ang[None])
+        lengths = proto.measured_cable_lengths
+        acc = None
+        if run.last_rates is not None and t > run.last_t:
+            acc = (rates[0] - run.last_rates) / (t - run.last_t)
+        run.last_rates, run.last_t = rates[0], t
+        return lengths, rates[0], acc
 
-    def _to_trajectory(self, msg: JointTrajectory):
-        n = len(msg.points)
-        m = len(msg.joint_names)
-        times = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
+    def _supervise(self) -> tuple[Any, _Goal | None, Outcome | None]:
+        """After a chunk (lock held): decide and deliver the running trajectory's outcome, and the
+        feedback due. Returns (feedback message or None, its goal, outcome to deliver or None)."""
+        run = self._active
+        if run is None:
+            return None, None, None
+        sim = self.sim
+        st = sim.state
+        run.chunks += 1
+        feedback_due = run.goal is not None and (run.chunks % self.feedback_every == 0)
+        t = sim.time
+        sample = None
+        if run.decided is None:
+            if st == STATE_FAULTED:
+                labels = sim.status().active_faults
+                run.decided = (ResultCode.CONTROLLER_FAULT, "controller fault: " + ", ".join(labels))
+            elif run.stop_request is not None:
+                sim.stop()
+                run.decided = run.stop_request
+            elif run.supervisor is not None and st in (STATE_RUNNING, STATE_SUCCEEDED):
+                sample = (sim.desired(), self._actual(run, t))
+                verdict = run.supervisor.sample(t, *sample)
+                if verdict is not None:
+                    if verdict.stop:
+                        sim.stop()
+                    run.decided = (verdict.code, verdict.text)
+        fb = None
+        if feedback_due:
+            if sample is None:
+                sample = (sim.desired(), self._actual(run, t))
+            fb = self._feedback(sample, t)
+        outcome = None
+        if run.decided is not None:
+            if sim.finished or sim.state in (STATE_STOPPED, STATE_SUCCEEDED):
+                outcome = self._outcome(*run.decided, ran=True)
+        elif st == STATE_SUCCEEDED and (run.supervisor is None or run.supervisor.goal_reached):
+            outcome = self._outcome(ResultCode.SUCCESSFUL, "trajectory executed, goal tolerance met", ran=True)
+        if outcome is not None:
+            self._active = None
+        return fb, run.goal, outcome
 
-        def block(attr: str) -> np.ndarray:
-            rows = [list(getattr(p, attr)) for p in msg.points]
-            if not rows or all(len(r) == 0 for r in rows):
-                return np.zeros((0, m))
-            if any(len(r) != m for r in rows):
-                raise CdprError(f"trajectory point {attr} must each have {m} values",
-                                code="MALFORMED_TRAJECTORY")
-            return np.array(rows, dtype=np.float64)
-
-        from .faults import TrajectoryError
-        try:
-            pos = block("positions")
-            vel = block("velocities")
-            acc = block("accelerations")
-            eff = block("effort")
-        except CdprError as exc:
-            raise TrajectoryError(str(exc), reason="ragged points") from None
-        if n and pos.shape[0] != n:
-            raise TrajectoryError("trajectory points have no positions", reason="missing positions")
-        names = [str(x) for x in msg.joint_names]
-        if n >= 2 and sorted(names) == sorted(self.robot.cable_names) and len(set(names)) == m:
-            # The robot's limits before forward kinematics (absurd numbers are refused here).
-            from .faults import check_limits
-            order = [names.index(c) for c in self.robot.cable_names]
-            finite = all(np.all(np.isfinite(a)) for a in (times, pos, vel, acc))
-            if finite and np.all(np.diff(times) > 0):
-                f = self.config.faults
-                tol = f.limit_tolerance
-                if math.isfinite(tol):
-                    check_limits(self.robot, times, pos[:, order], vel[:, order] if vel.size else vel,
-                                 acc[:, order] if acc.size else acc, max_duration=f.max_trajectory_duration,
-                                 tolerance=tol)
-        try:
-            return trajectory_from_lengths(self.robot, times, pos, vel, acc, list(msg.joint_names), self.sim.proto.pose,
-                                           efforts=eff if eff.size else None)
-        except CdprError as exc:
-            raise TrajectoryError(f"cannot recover poses from the cable lengths: {exc}", reason="unreachable lengths") from None
+    def _feedback(self, sample: tuple, t: float) -> Any:
+        (dp, dv, da), (ap, av, aa) = sample
+        fb = FollowCableTrajectory.Feedback()
+        fb.header.stamp = _stamp(self.sim_clock_steps * self.dt)
+        fb.header.frame_id = self.frame_id
+        fb.joint_names = self.names
+        tfs = _duration_msg(t)
+        fb.desired = JointTrajectoryPoint(positions=dp.tolist(), velocities=dv.tolist(), accelerations=da.tolist(),
+                                          time_from_start=tfs)
+        fb.actual = JointTrajectoryPoint(positions=ap.tolist(), velocities=av.tolist(),
+                                         accelerations=[] if aa is None else aa.tolist(), time_from_start=tfs)
+        fb.error = JointTrajectoryPoint(positions=(dp - ap).tolist(), velocities=(dv - av).tolist(),
+                                        accelerations=[] if aa is None else (da - aa).tolist(), time_from_start=tfs)
+        fb.progress = float(self.sim.progress)
+        tens = self.sim.last_tensions
+        fb.min_tension, fb.max_tension = float(np.min(tens)), float(np.max(tens))
+        fb.state = "STOPPING" if self.sim.braking or self.sim.state in (STATE_STOPPING, STATE_FAULTED) else "RUNNING"
+        return fb
 
     # ------------------------------------------------------------------ simulation thread
     def _loop(self) -> None:
@@ -328,8 +611,11 @@ class ControllerNode(Node):
         while not self._stop.is_set() and rclpy.ok(context=self.context):
             try:
                 with self._lock:
-                    if self._pending is not None:
-                        self._start_pending()
+                    if self._reanchor:
+                        self._reanchor = False
+                        wall0, sim0 = time.monotonic(), self.sim_clock_steps
+                    started = self._active is not None and self._active.chunks == 0
+                    if started:
                         wall0, sim0 = time.monotonic(), self.sim_clock_steps   # re-anchor the pacing
                     self.sim.advance(self.chunk_steps * self.dt, stop_when_finished=False)
                     self.sim_clock_steps += self.chunk_steps
@@ -337,6 +623,14 @@ class ControllerNode(Node):
                     finished = self.sim.trajectory is not None and self.sim.finished and not self._reported
                     if finished:
                         self._finish_run()
+                    fb, goal, outcome = self._supervise()
+                if fb is not None and goal is not None:
+                    try:
+                        goal.handle.publish_feedback(fb)
+                    except Exception:  # noqa: BLE001 - a goal that just ended
+                        pass
+                if outcome is not None and goal is not None:
+                    goal.resolve(outcome)
                 self._publish_measurements(steps)
                 if steps % self.clock_every < self.chunk_steps:
                     self.pub_clock.publish(Clock(clock=_stamp(steps * self.dt)))
@@ -345,13 +639,13 @@ class ControllerNode(Node):
                 if self.rtf > 0:
                     ahead = (steps - sim0) * self.dt / self.rtf - (time.monotonic() - wall0)
                     if ahead > 0:
-                        time.sleep(ahead)
+                        time.sleep(min(ahead, 0.5))
                     elif ahead < -1.0:
                         wall0, sim0 = time.monotonic(), steps     # do not sprint to catch up
                 else:
                     time.sleep(0)
                 self._loop_errors = 0
-            except Exception as exc:  # noqa: BLE001 - the loop's boundary: report, hold, go on
+            except Exception as exc:  # noqa: BLE001 - the loop's boundary: report, stop, go on
                 if self._stop.is_set() or not rclpy.ok(context=self.context):
                     return                    # shutting down: publishers may already be invalid
                 self._loop_errors += 1
@@ -365,6 +659,8 @@ class ControllerNode(Node):
         c = result.comparison
         text = (f"run {result.state_name}: tracking RMS {result.tracking_error_rms * 1e3:.3f} mm, "
                 f"max {result.tracking_error_max * 1e3:.3f} mm, tensions {result.min_tension:.2f}..{result.max_tension:.2f} N")
+        if self.sim.stop_duration > 0 and result.state_name != "SUCCEEDED":
+            text += f"; stopped in {self.sim.stop_duration:.3f} s at {self.sim.progress:.0%} of the trajectory"
         if c is not None:
             text += (f"; mean capacity executed {c.executed_mean_capacity:.4f} / planned {c.planned_mean_capacity:.4f}, "
                      f"dexterity {c.executed_mean_dexterity:.4f} / {c.planned_mean_dexterity:.4f}, "
@@ -378,6 +674,13 @@ class ControllerNode(Node):
         self._publish_status(final=True)
 
     # ------------------------------------------------------------------ output
+    def _publish(self, pub: Any, msg: Any) -> None:
+        try:
+            pub.publish(msg)
+        except Exception:  # noqa: BLE001 - shutting down: the context may be gone
+            if rclpy.ok(context=self.context):
+                raise
+
     def _publish_measurements(self, steps: int) -> None:
         stamp = _stamp(steps * self.dt)
         with self._lock:
@@ -392,15 +695,15 @@ class ControllerNode(Node):
         ps = PoseStamped()
         ps.header.stamp = stamp
         ps.header.frame_id = self.frame_id
-        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(v) for v in pose[:3])
-        o = ps.pose.orientation
-        o.x, o.y, o.z, o.w = (float(v) for v in pose[3:])
+        ps.pose = _pose_msg(pose)
         self.pub_pose.publish(ps)
 
     def _publish_status(self, *, final: bool) -> None:
         with self._lock:
             st = self.sim.status()
             stamp = _stamp(self.sim_clock_steps * self.dt)
+            refused, last_refusal = int(self.refused), self.last_refusal
+            c = self._final_comparison if self._reported else None
         msg = ControllerStatus()
         msg.header.stamp = stamp
         msg.header.frame_id = self.frame_id
@@ -413,10 +716,9 @@ class ControllerNode(Node):
         msg.min_tension = float(st.min_tension)
         msg.max_tension = float(st.max_tension)
         msg.active_faults = list(st.active_faults)
-        msg.trajectories_refused = int(self.refused)
-        msg.last_refusal = self.last_refusal
-        c = self._final_comparison
-        if c is not None and self._reported:
+        msg.trajectories_refused = refused
+        msg.last_refusal = last_refusal
+        if c is not None:
             msg.comparison_valid = bool(c.valid)
             msg.planned_mean_capacity = c.planned_mean_capacity
             msg.executed_mean_capacity = c.executed_mean_capacity
@@ -445,9 +747,22 @@ class ControllerNode(Node):
 
     def destroy_node(self) -> None:
         self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join(timeout=2.0)
+        for item in self.intake.close():
+            if item.goal is not None:
+                item.goal.resolve(Outcome(ResultCode.CONTROLLER_FAULT, "controller_node is shutting down"))
+        for thread in (self._thread, self._worker):
+            if thread.is_alive():
+                thread.join(timeout=2.0)
+        with self._lock:
+            run = self._active
+        if run is not None and run.goal is not None:
+            run.goal.resolve(Outcome(ResultCode.CONTROLLER_FAULT, "controller_node is shutting down"))
         super().destroy_node()
+
+
+def _duration_msg(t: float) -> DurationMsg:
+    sec = int(math.floor(t))
+    return DurationMsg(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
 
 
 def main(args: list[str] | None = None) -> int:

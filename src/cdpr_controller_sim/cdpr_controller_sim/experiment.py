@@ -17,9 +17,11 @@ Reference generation (computed for windows of ``REFERENCE_WINDOW`` control insta
   free length that stretches to ``l_ref`` under ``t_ff``;
 * feed-forward torque ``τ_ff = ρ t_ff − (J/ρ) λ̈_ref − (b/ρ) λ̇_ref`` (reel-in positive).
 
-Safe stop: on any fault the controller holds the *measured* pose (the geometric lengths of
-the executed pose with the feed-forward tensions there), not the last reference, and keeps
-monitoring tensions, tracking error and collisions (as while running).
+Stops (:mod:`.stopping`): on a fault the controller brakes from the *measured* pose and twist
+(not from the last reference, which may be what caused the fault) to rest within ``stop_time``
+and then holds there, monitoring tensions, tracking error and collisions as while running; a
+commanded :meth:`ControllerSimulation.stop` (cancel, tolerance abort, scene change) re-times the
+remaining reference to rest along the planned path (state STOPPING, then STOPPED).
 
 Collision recovery: after a ``COLLISION`` fault a trajectory that starts where the platform
 is may be loaded when ``FaultLimits.collision_recovery`` is on and its planned poses never get
@@ -39,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cdpr_model import RobotModel, as_pose_batch, rotation_matrices
-from cdpr_model.errors import CdprError
+from cdpr_model.errors import CdprError, ConfigError
 
 from .config import ControllerConfig
 from .faults import (COLLISION, INTERNAL_ERROR, OVER_TENSION, SLACK_CABLE, TRACKING_ERROR, CheckedTrajectory,
@@ -48,10 +50,15 @@ from .pid import CablePid
 from .prototype import VirtualPrototype
 from .results import (ControllerStatusData, ExperimentResult, PathComparison, clearance_metric,  # noqa: F401
                       compare_paths)
+from .stopping import (StopReference, path_stop, reference_point_twist, sample_reference,
+                       stop_duration, stop_feedforward, twist_stop)
 from .tension import distribute_with_margin, gravity_wrenches, raw_wrench_matrices
 
 STATE_IDLE, STATE_RUNNING, STATE_SUCCEEDED, STATE_FAULTED = 0, 1, 2, 3
-STATE_NAMES = {STATE_IDLE: "IDLE", STATE_RUNNING: "RUNNING", STATE_SUCCEEDED: "SUCCEEDED", STATE_FAULTED: "FAULTED"}
+#: A commanded stop (cancel, tolerance abort, scene change) decelerating to rest; then at rest.
+STATE_STOPPING, STATE_STOPPED = 4, 5
+STATE_NAMES = {STATE_IDLE: "IDLE", STATE_RUNNING: "RUNNING", STATE_SUCCEEDED: "SUCCEEDED", STATE_FAULTED: "FAULTED",
+               STATE_STOPPING: "STOPPING", STATE_STOPPED: "STOPPED"}
 
 #: Control instants of references computed at a time (memory ∝ this, not the duration).
 REFERENCE_WINDOW = 2048
@@ -92,6 +99,7 @@ class ControllerSimulation:
         self._recovering = False
         self._recovery_floor = -math.inf
         self._recovery_labels: frozenset[str] = frozenset()
+        self._reset_brake()
         self._set_hold(np.zeros(self.m), np.zeros(self.m))
         self._feedforward_infeasible = 0
         self._reset_stats()
@@ -103,6 +111,21 @@ class ControllerSimulation:
         self._over_steps = int(math.ceil(cfg.faults.over_tension_debounce / self.dt - 1e-9))
         self.last_tensions = np.zeros(self.m)
         self.last_error = np.zeros(self.m)
+
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """Take the run settings of ``config`` (fault limits, collision check rate, stop times,
+        settle/hold times, comparison samples) from the next control step on; ``settle_time``
+        and the refusal limits apply from the next trajectory. The winch, cable and PID constants
+        and the log rate cannot change here (raises :class:`~cdpr_model.errors.ConfigError`)."""
+        cfg = config.for_robot(self.robot)
+        old = self.config
+        if cfg.prototype != old.prototype or cfg.pid != old.pid or cfg.log_rate != old.log_rate:
+            raise ConfigError("reconfigure: the winch, cable, PID constants and log_rate are fixed at start")
+        self.config = cfg
+        self._n_coll = (0 if cfg.faults.collision_check_rate <= 0 or self.scene is None
+                        else max(1, int(round(1.0 / (cfg.faults.collision_check_rate * self.dt)))))
+        self._slack_steps = int(math.ceil(cfg.faults.slack_debounce / self.dt - 1e-9))
+        self._over_steps = int(math.ceil(cfg.faults.over_tension_debounce / self.dt - 1e-9))
 
     # ------------------------------------------------------------------ feed-forward
     def _feedforward_tensions(self, poses: NDArray[np.float64], acc: NDArray[np.float64] | None) -> NDArray[np.float64]:
@@ -154,6 +177,7 @@ class ControllerSimulation:
         self.trajectory = None
         self.time = 0.0
         self._k = 0
+        self._reset_brake()
         self.last_tensions = rest.copy()
 
     def load(self, trajectory: Any) -> CheckedTrajectory:
@@ -175,6 +199,7 @@ class ControllerSimulation:
         self.time = 0.0
         self._k = 0
         self._stop_step = None
+        self._reset_brake()
         self._reset_stats()
         return checked
 
@@ -305,13 +330,154 @@ class ControllerSimulation:
         self._hold_ctl = np.concatenate([self._hold_tff * self.config.prototype.drum_radius, self._hold_ref,
                                          np.zeros(self.m)])
 
+    # ------------------------------------------------------------------ stops (stopping.py)
+    def _reset_brake(self) -> None:
+        self._brake_ctl: NDArray[np.float64] | None = None   # control rows of the stop under way
+        self._brake_ref: StopReference | None = None
+        self._brake_tff = np.zeros((1, self.m))
+        self._brake_k0 = 0
+        self._brake_n = 0
+        self._frozen_time: float | None = None   # trajectory time the progress stays at after a stop
+        self.stop_duration = 0.0                 # duration of the last stop [s] (0: none)
+        self.stop_infeasible_points = 0          # stop samples whose feed-forward left the tension band
+
+    @property
+    def braking(self) -> bool:
+        """True while a stop (commanded or after a fault) decelerates the platform."""
+        return self._brake_ctl is not None
+
+    def stop(self) -> float:
+        """A commanded stop of the running trajectory along its remaining path (cancel,
+        path/goal-tolerance abort, scene change; :func:`.stopping.path_stop`): state STOPPING, and
+        STOPPED once at rest; monitoring, and the fault stop if a fault occurs, go on meanwhile.
+
+        Returns the stop's duration [s]: 0 when nothing runs, or when the trajectory is already
+        past its end (settling: it holds its last point, STOPPED at once)."""
+        if self.state == STATE_STOPPING:
+            return self.stop_duration
+        tr = self.trajectory
+        if self.state != STATE_RUNNING or tr is None:
+            return 0.0
+        k, dt = self._k, self.dt
+        t0 = k * dt
+        if t0 >= tr.duration - 0.5 * dt:
+            ref, _, _, tff, _ = self._references(np.array([self._n_ref - 1]))
+            self._set_hold(ref[0], tff[0])
+            self.state = STATE_STOPPED
+            self._frozen_time = tr.duration
+            self.stop_duration = 0.0
+            return 0.0
+        try:
+            _, rates, _ = sample_reference(tr.times, tr.positions, tr.velocities, tr.accelerations, t0)
+            T = stop_duration(rates[0], self.robot.cable_max_acceleration, self.config.stop_time)
+            ref = path_stop(self.robot, tr.times, tr.positions, tr.velocities, tr.accelerations, tr.poses, t0, T, dt)
+            self._begin_brake(ref, self._current_tff(), k)
+        except (CdprError, ValueError, np.linalg.LinAlgError):
+            self._begin_twist_stop(k, collision=False)
+        self.state = STATE_STOPPING
+        return self.stop_duration
+
+    def _current_tff(self) -> NDArray[np.float64]:
+        """The feed-forward tensions [N] at the current step (where a stop starts from)."""
+        if self._brake_ctl is not None:
+            return self._brake_tff[min(max(self._k - self._brake_k0, 0), self._brake_n - 1)].copy()
+        if self.state == STATE_RUNNING and self.trajectory is not None and self._n_ref:
+            return self._references(np.array([min(self._k, self._n_ref - 1)]))[3][0]
+        return self._hold_tff.copy()
+
+    def _begin_twist_stop(self, k0: int, *, collision: bool) -> None:
+        """A stop from the measured pose and twist (:func:`.stopping.twist_stop`); a COLLISION
+        within ``collision_stop_time``. Holds the measured pose when the state is not usable."""
+        x = self.proto.x
+        if not np.all(np.isfinite(x)):
+            self._hold_measured()
+            return
+        try:
+            lin, ang = reference_point_twist(self.robot, x)
+            cap = self.config.collision_stop_time if collision else None
+            T = stop_duration(self.proto.free_length_rates, self.robot.cable_max_acceleration, self.config.stop_time, cap)
+            ref = twist_stop(self.robot, self.proto.pose, lin, ang, T, self.dt)
+            t_now = min(k0 * self.dt, self.trajectory.duration) if self.trajectory is not None else 0.0
+            self._begin_brake(ref, self._current_tff(), k0)
+            self._frozen_time = t_now
+        except (CdprError, ValueError, np.linalg.LinAlgError):
+            self._reset_brake()
+            self._hold_measured()
+
+    def _begin_brake(self, ref: StopReference, t_ref: NDArray[np.float64], k0: int) -> None:
+        """Run the stop ``ref`` from control step ``k0`` on (its feed-forward: stop_feedforward)."""
+        cfg = self.config
+        dist = stop_feedforward(self.robot, ref, t_ref, cfg.pid.feedforward_tension_margin,
+                                gravity=cfg.pid.gravity_feedforward, inertial=cfg.pid.inertial_feedforward)
+        tff = dist.tensions
+        f = self._stretch_factor(tff)
+        lam, lamd = ref.lengths * f, ref.rates * f
+        p = cfg.prototype
+        tau = p.drum_radius * tff
+        if cfg.pid.winch_feedforward:
+            tau = tau - (p.rotor_inertia / p.drum_radius) * (ref.accelerations * f) - (p.viscous_friction / p.drum_radius) * lamd
+        ctl = np.ascontiguousarray(np.hstack([tau, lam, lamd]))
+        if not np.all(np.isfinite(ctl)):
+            raise ValueError("stop reference is not finite")
+        self._brake_ref, self._brake_tff, self._brake_ctl = ref, tff, ctl
+        self._brake_k0, self._brake_n = int(k0), int(ctl.shape[0])
+        self.stop_duration = ref.duration
+        self.stop_infeasible_points = int(np.count_nonzero(~dist.feasible))
+        self._frozen_time = None
+
+    def _end_brake(self) -> None:
+        """The stop has arrived at rest: hold its last point."""
+        ctl, ref = self._brake_ctl, self._brake_ref
+        if ctl is None or ref is None:
+            return
+        m = self.m
+        self._set_hold(ctl[-1, m:2 * m].copy(), self._brake_tff[-1].copy())
+        if ref.path_times is not None:
+            self._frozen_time = float(ref.path_times[-1])
+        elif self._frozen_time is None:
+            self._frozen_time = self.time
+        self._brake_ctl = None
+        if self.state == STATE_STOPPING:
+            self.state = STATE_STOPPED
+
+    def desired(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The geometric reference at the current instant, cables in the robot's order: lengths
+        [m], rates [m/s], accelerations [m/s²] of the running trajectory, of the stop under
+        way, or of the hold (rates and accelerations 0)."""
+        zero = np.zeros(self.m)
+        if self._brake_ctl is not None and self._brake_ref is not None:
+            j = min(max(self._k - self._brake_k0, 0), self._brake_n - 1)
+            r = self._brake_ref
+            return r.lengths[j].copy(), r.rates[j].copy(), r.accelerations[j].copy()
+        tr = self.trajectory
+        if self.state == STATE_RUNNING and tr is not None:
+            t = self._k * self.dt
+            p, v, a = sample_reference(tr.times, tr.positions, tr.velocities, tr.accelerations, min(t, tr.duration))
+            if t >= tr.duration:
+                return p[0], zero, zero.copy()
+            return p[0], v[0], a[0]
+        return self._hold_ref / self._stretch_factor(self._hold_tff), zero, zero.copy()
+
     # ------------------------------------------------------------------ faults
     def _stop_on_fault(self, k: int) -> None:
-        """The safe stop: hold the measured pose (FAULTED); monitoring goes on."""
-        self._hold_measured()
-        self.state = STATE_FAULTED
+        """The safe stop (FAULTED; monitoring goes on). While the platform moves: a stop from
+        the measured state (:func:`.stopping.twist_stop`; a COLLISION stops within
+        ``collision_stop_time``), or the commanded stop already decelerating (kept, except
+        for a collision); at rest: hold the measured pose."""
+        collision = any(f.code == COLLISION for f in self.faults)
+        moving = self.state in (STATE_RUNNING, STATE_STOPPING)
         self._recovering = False
-        self._stop_step = k + int(round(self.config.fault_hold_time / self.dt))
+        if moving and collision and self.config.collision_stop_time == 0:
+            self._reset_brake()
+            self._hold_measured()           # collision_stop_time 0: the hardest stop, at once
+            self._frozen_time = min(k * self.dt, self.trajectory.duration) if self.trajectory is not None else None
+        elif moving and not (self._brake_ctl is not None and not collision):
+            self._begin_twist_stop(k + 1, collision=collision)
+        elif not moving:
+            self._hold_measured()
+        self.state = STATE_FAULTED
+        end = self._brake_k0 + self._brake_n if self._brake_ctl is not None else k
+        self._stop_step = end + int(round(self.config.fault_hold_time / self.dt))
 
     def _hold_measured(self) -> None:
         """Hold the executed pose: its geometric lengths (stretch-compensated) with the
@@ -383,8 +549,9 @@ class ControllerSimulation:
     # ------------------------------------------------------------------ stepping
     @property
     def finished(self) -> bool:
-        """True once a loaded trajectory has ended (SUCCEEDED, or FAULTED and the safe-stop hold done)."""
-        if self.state == STATE_SUCCEEDED:
+        """True once a loaded trajectory has ended (SUCCEEDED, STOPPED at rest, or FAULTED with
+        the stop and the safe-stop hold done)."""
+        if self.state in (STATE_SUCCEEDED, STATE_STOPPED):
             return True
         return self.state == STATE_FAULTED and self._stop_step is not None and self._k >= self._stop_step
 
@@ -409,6 +576,7 @@ class ControllerSimulation:
         win0, win1 = self._win0, self._win1
         log = self._log
         sum_sq, n_err, err_max, t_lo, t_hi = self._sum_sq, self._n_err, self._err_max, self._t_lo, self._t_hi
+        brake, brake_k0, brake_n = self._brake_ctl, self._brake_k0, self._brake_n
         taken = 0
         k = self._k
         for _ in range(n):
@@ -422,13 +590,17 @@ class ControllerSimulation:
                     self._load_window(kk)
                     ctl, win0, win1 = self._ctl, self._win0, self._win1
                 tau, e, emax = command(ctl[kk - win0], x[13:])
+            elif brake is not None:        # a stop decelerating to rest (stopping.py)
+                j = k - brake_k0
+                tau, e, emax = command(brake[0 if j < 0 else j if j < brake_n else brake_n - 1], x[13:])
             else:
                 tau, e, emax = command(self._hold_ctl, x[13:])
+            moving = running or brake is not None
             tens = step(tau)
             tl = tens.tolist()
             lo = min(tl)
             hi = max(tl)
-            if running:
+            if moving:
                 sum_sq += e.dot(e)
                 n_err += m
                 if emax > err_max:
@@ -438,10 +610,11 @@ class ControllerSimulation:
                 if hi > t_hi:
                     t_hi = hi
             # Monitoring while running and after a fault: a safe stop must stay safe.
-            if (running or self.state == STATE_FAULTED) and (
+            if (moving or self.state == STATE_FAULTED) and (
                     lo < t_min or hi > t_max or emax > err_limit or self._counting or not emax == emax):
                 self.time = k * dt
                 self._monitor(k, tens, lo, hi, emax, e, t_min, t_max, err_limit)
+                brake, brake_k0, brake_n = self._brake_ctl, self._brake_k0, self._brake_n
             if k % n_log == 0 and self.trajectory is not None and (running or (
                     self.state == STATE_FAULTED and self._stop_step is not None and k < self._stop_step)):
                 log.append((k * dt, x.copy(), tens.copy(), tau.copy()))   # x: the state at k dt, as tens
@@ -451,10 +624,14 @@ class ControllerSimulation:
             k += 1
             self._k = k
             taken += 1
-            if n_coll and (k - 1) % n_coll == 0 and self.state in (STATE_RUNNING, STATE_FAULTED):
+            if n_coll and (k - 1) % n_coll == 0 and self.state in (STATE_RUNNING, STATE_STOPPING, STATE_FAULTED):
                 self.time = k * dt
                 if self._check_collision() and self.state != STATE_FAULTED:
                     self._stop_on_fault(k - 1)
+                    brake, brake_k0, brake_n = self._brake_ctl, self._brake_k0, self._brake_n
+            if brake is not None and k - brake_k0 >= brake_n:
+                self._end_brake()
+                brake = None
             if self.state == STATE_RUNNING and k >= n_ref + self._settle_steps:
                 ref, _, _, tff, _ = self._references(np.array([n_ref - 1]))
                 self._set_hold(ref[0], tff[0])
@@ -500,11 +677,23 @@ class ControllerSimulation:
 
     @property
     def progress(self) -> float:
+        """Fraction of the trajectory's duration executed: during and after a path stop, the
+        trajectory time the re-timed reference has reached; after a stop from a fault, the time
+        of the fault."""
         if self.trajectory is None:
             return 0.0
         if self.state == STATE_SUCCEEDED:
             return 1.0
-        return float(min(1.0, self.time / self.trajectory.duration)) if self.trajectory.duration > 0 else 1.0
+        duration = self.trajectory.duration
+        if duration <= 0:
+            return 1.0
+        t = self.time
+        ref = self._brake_ref
+        if self._brake_ctl is not None and ref is not None and ref.path_times is not None:
+            t = float(ref.path_times[min(max(self._k - self._brake_k0, 0), self._brake_n - 1)])
+        elif self._frozen_time is not None:
+            t = self._frozen_time
+        return float(min(1.0, t / duration))
 
     def status(self, comparison: PathComparison | None = None) -> ControllerStatusData:
         rms = math.sqrt(self._sum_sq / self._n_err) if self._n_err else 0.0

@@ -4,8 +4,8 @@ Codes (strings, stable): ``SLACK_CABLE``, ``OVER_TENSION``, ``COLLISION``,
 ``TRACKING_ERROR``, ``MALFORMED_TRAJECTORY``, ``INTERNAL_ERROR``. A fault's
 :attr:`Fault.label` is what ``ControllerStatus.active_faults`` carries, e.g.
 ``"SLACK_CABLE cable_3"``. Refusals that are not faults (a trajectory arriving while another
-runs, a stale latched one) are the node's business: ``BUSY``, ``STALE_TRAJECTORY`` (see
-``docs/controller.md``).
+runs, a stale latched one) are the intake's business: ``BUSY``, ``STALE_TRAJECTORY``
+(:mod:`.intake`, ``docs/controller.md``).
 """
 from __future__ import annotations
 
@@ -105,13 +105,17 @@ def check_limits(robot: RobotModel, times: NDArray[np.float64], positions: NDArr
 
     Columns in the robot's cable order; ``velocities``/``accelerations`` may be empty.
     Checked, in this order: duration ``times[-1] − times[0]`` ≤ ``max_duration`` [s]
-    (reason ``duration over the cap``); lengths in :func:`cable_length_range` (``length out of
-    range``); ``|velocities|`` and the finite-difference rates of ``positions`` ≤
+    (reason ``duration over the cap``); lengths positive (``non-positive length``) and in
+    :func:`cable_length_range` (``length out of range``); ``|velocities|`` and the finite-difference rates of ``positions`` ≤
     ``cable_max_speed · (1 + tolerance)`` (``speed over the limit``); ``|accelerations|`` ≤
     ``cable_max_acceleration · (1 + tolerance)`` (``acceleration over the limit``).
     Inputs must already be finite and ``times`` strictly increasing.
     """
     _check_duration(times, max_duration)
+    if np.any(positions <= 0):
+        k, i = np.unravel_index(int(np.argmin(positions)), positions.shape)
+        raise TrajectoryError(f"cable_{i + 1} length {positions[k, i]:.6g} m at point {k}: cable lengths must be "
+                              "positive", reason="non-positive length")
     _, hi = cable_length_range(robot)
     over = positions > hi[None, :]
     if np.any(over):

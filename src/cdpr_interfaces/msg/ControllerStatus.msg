@@ -4,9 +4,11 @@ std_msgs/Header header
 uint8 STATE_IDLE=0        # holding the current pose, no trajectory
 uint8 STATE_RUNNING=1     # executing a trajectory
 uint8 STATE_SUCCEEDED=2   # last trajectory finished
-uint8 STATE_FAULTED=3     # stopped on a fault (see active_faults); holding the last safe pose
+uint8 STATE_FAULTED=3     # stopped on a fault (see active_faults): braking to rest, then holding there
+uint8 STATE_STOPPING=4    # a commanded stop (cancel, tolerance abort, scene change) decelerating to rest
+uint8 STATE_STOPPED=5     # the last trajectory was stopped before its end; holding where it came to rest
 uint8 state
-string state_name         # IDLE | RUNNING | SUCCEEDED | FAULTED
+string state_name         # IDLE | RUNNING | SUCCEEDED | FAULTED | STOPPING | STOPPED
 
 float64 progress          # fraction of the trajectory's duration executed, 0..1
 float64 sim_time          # simulated time since the trajectory started [s]

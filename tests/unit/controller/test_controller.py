@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from cdpr_model import pose_from_xyz_yaw
+from cdpr_controller_sim.stopping import MIN_STOP_TIME
 from cdpr_controller_sim import (COLLISION, MALFORMED_TRAJECTORY, OVER_TENSION, SLACK_CABLE, TRACKING_ERROR,
                                  CablePid, ControllerConfig, ControllerSimulation, PidGains, SimpleTrajectory,
                                  TrajectoryError, pose_trajectory, run_trajectory)
@@ -260,7 +261,9 @@ def test_collision_check_uses_state_valid_and_lists_only_on_a_hit(robot, free_tr
     assert scene.calls == 1                                  # the labelled query only once, at the hit
     # 50 Hz while running and, since the safe stop keeps monitoring, during the hold after it
     assert scene.quick_calls == pytest.approx(res.sim_time * 50, abs=2)
-    assert res.sim_time == pytest.approx(res.faults[0].time + config.fault_hold_time, abs=0.01)
+    # the collision stop (at most collision_stop_time, at least MIN_STOP_TIME), then the hold
+    stop = res.sim_time - res.faults[0].time - config.fault_hold_time
+    assert MIN_STOP_TIME - 0.01 <= stop <= config.collision_stop_time + 0.01
     # if the two queries disagree the controller still stops (the safe side)
     res = run_trajectory(robot, _CeilingSceneWithQuickCheck(list_hits=False), free_trajectory, config, compare=False)
     assert res.faults[0].code == COLLISION and res.faults[0].subject == "scene"

@@ -216,9 +216,11 @@ def boxed(robot):
 
 
 def _collide(robot, scene, start_pose, config):
+    """Into the wall; with collision_stop_time 0 (the measured pose held at once) the platform stops
+    where the collision was detected, not overlapping the wall (the recovery cases below need that)."""
     into = pose_trajectory(robot, np.vstack([start_pose, pose_from_xyz_yaw(np.array([2.3, 0.4, 0.1]))]), 3.0,
                            rate=100.0)
-    sim = ControllerSimulation(robot, scene, config)
+    sim = ControllerSimulation(robot, scene, replace(config, collision_stop_time=0.0))
     sim.hold(start_pose)
     sim.load(into)
     sim.advance(4.0, stop_when_finished=False)
