@@ -27,6 +27,7 @@ setup(
             "recorder_node = cdpr_bringup.recorder_node:main",
             "cdpr-replay = cdpr_bringup.replay:main",
             "cdpr-review = cdpr_bringup.review:main",
+            "cdpr-go = cdpr_bringup.go:main",
             "demo = cdpr_bringup.demo:main",
             "viz_node = cdpr_bringup.viz_node:main",
         ],

@@ -57,6 +57,8 @@ def test_demo_end_to_end(ros_env, node_cmd, tmp_path):
     bag = runs / "demo_test"
     assert f"bag: {bag}" in out
     assert "[demo" in out and "suite ready" in out and "execution SUCCEEDED" in out
+    # through the actions, with their progress bars (issue 20)
+    assert "/cdpr/compute_path" in out and "planning: path of" in out and "executing [" in out
     t_end = time.time_ns()
 
     summary = json.loads((bag / "summary.json").read_text())

@@ -4,9 +4,11 @@
    ``runs/demo_<timestamp>/``, on a private ``ROS_DOMAIN_ID`` unless one other than 0 is set
    (or ``--domain-id`` is given) and with discovery limited to this host;
    and waits until the recorder reports every topic of the suite subscribed (matched publishers);
-2. calls ``/cdpr/plan_path`` for the default scenario with only the goal set;
-3. waits for the controller (run as fast as possible, ``real_time_factor:=0``) to report
-   SUCCEEDED or FAULTED on ``/cdpr/controller_status``;
+2. plans through the ``/cdpr/compute_path`` action for the default scenario, from the measured
+   platform pose to the paper's goal (progress bar from the feedback);
+3. executes the result through the ``/cdpr/follow_cable_trajectory`` action (the controller runs
+   as fast as possible, ``real_time_factor:=0``) and waits for its result (cdpr-go's
+   :class:`~cdpr_bringup.go.Session`, the same flow as ``cdpr-go``);
 4. stops every node (recorder last), reviews the bag (``summary.json`` + plots) and prints the
    summary and the bag path.
 
@@ -27,8 +29,20 @@ from pathlib import Path
 from typing import Any
 
 from .bringup import BringupError, Suite, default_runs_dir, repair_if_killed, suite_specs
+from .go import EXEC_CODES, Session
 
 DEFAULT_GOAL = (1.8, 3.6, 0.1)  # the paper's goal of the default scenario (platform centre) [m]
+
+
+class _StopFlag:
+    """The demo's stop event seen as cdpr-go's interrupt flag (Session polls ``.set``)."""
+
+    def __init__(self, event: threading.Event) -> None:
+        self.event = event
+
+    @property
+    def set(self) -> bool:
+        return self.event.is_set()
 
 
 class Progress:
@@ -48,7 +62,6 @@ def isolated_domain_id() -> str:
 
 def run_demo(args: argparse.Namespace, say: Progress) -> int:
     import rclpy
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
 
     from .review import format_summary, review
@@ -67,83 +80,56 @@ def run_demo(args: argparse.Namespace, say: Progress) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     plan_ok = exec_ok = False
-    node = None
+    session: Session | None = None
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
         say(f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, recording to {bag}")
         suite.start()
         suite.wait_recorder_subscribed()     # planning starts only once the bag will hold all of it
         say("suite ready")
-        from cdpr_interfaces.msg import ControllerStatus
-        from cdpr_interfaces.srv import PlanPath
-
-        node = rclpy.create_node("cdpr_demo")
-        statuses: list[Any] = []
-        node.create_subscription(ControllerStatus, "/cdpr/controller_status", statuses.append,
-                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                                            durability=DurabilityPolicy.VOLATILE))
-        client = node.create_client(PlanPath, "/cdpr/plan_path")
-        deadline = time.monotonic() + 30.0
-        while not client.wait_for_service(timeout_sec=0.2):
-            rclpy.spin_once(node, timeout_sec=0.0)
-            if stop.is_set() or time.monotonic() > deadline:
-                raise BringupError("/cdpr/plan_path did not appear within 30 s")
-        req = PlanPath.Request()
-        req.goal.position.x, req.goal.position.y, req.goal.position.z = DEFAULT_GOAL
-        req.goal.orientation.w = 1.0
-        req.seed = int(args.seed)
-        req.time_limit = float(args.time_limit)
-        say(f"calling /cdpr/plan_path: default scenario, goal {list(DEFAULT_GOAL)}, seed {req.seed}")
-        future = client.call_async(req)
-        deadline = time.monotonic() + args.timeout
-        last_note = time.monotonic()
-        while not future.done():
-            rclpy.spin_once(node, timeout_sec=0.1)
-            if stop.is_set():
-                raise KeyboardInterrupt
-            if time.monotonic() > deadline:
-                raise BringupError(f"no plan response within {args.timeout:.0f} s")
-            if time.monotonic() - last_note > 5.0:
-                say("planning ...")
-                last_note = time.monotonic()
-        resp = future.result()
-        st = resp.stats
-        plan_ok = resp.error_code == 0
-        say(f"plan: error_code {resp.error_code} ({resp.message}); planning {st.planning_time:.2f} s, "
-            f"{st.iterations} iterations, path {st.path_length:.2f} m, trajectory {st.trajectory_duration:.1f} s")
+        session = Session(argparse.Namespace(scenario="", seed=int(args.seed), time_limit=float(args.time_limit),
+                                             objective="", anytime=False, plan_only=False, quiet=False,
+                                             server_timeout=30.0, timeout=float(args.timeout)),
+                          _StopFlag(stop), sys.stdout)
+        missing = session.wait_for_servers()
+        if stop.is_set():
+            raise KeyboardInterrupt
+        if missing:
+            raise BringupError(f"no {missing} within 30 s")
+        start = session.measured_pose()
+        if start is None:
+            raise BringupError("no /cdpr/platform_pose from controller_node")
+        goal = [*DEFAULT_GOAL, 0.0, 0.0, 0.0, 1.0]
+        say(f"planning through /cdpr/compute_path: default scenario, from {[round(v, 3) for v in start[:3]]} "
+            f"to {list(DEFAULT_GOAL)}, seed {args.seed}")
+        plan = session.plan(start, goal)
+        if plan.interrupted:
+            raise KeyboardInterrupt
+        if plan.timed_out:
+            raise BringupError(f"no plan within {args.timeout:.0f} s")
+        plan_ok = plan.ok
+        say(f"plan: error_code {plan.code} ({plan.message})")
         if plan_ok:
-            say("executing on the controller (as fast as possible)")
-            final = None
-            last_progress = -1.0
-            while final is None:
-                rclpy.spin_once(node, timeout_sec=0.1)
-                while statuses:
-                    s = statuses.pop(0)
-                    if s.state == ControllerStatus.STATE_RUNNING and s.progress - last_progress >= 0.2:
-                        say(f"executing: {100 * s.progress:3.0f} % (sim {s.sim_time:.1f} s, "
-                            f"tracking rms {1000 * s.tracking_error_rms:.2f} mm)")
-                        last_progress = s.progress
-                    if s.state in (ControllerStatus.STATE_SUCCEEDED, ControllerStatus.STATE_FAULTED):
-                        final = s
-                if stop.is_set():
-                    raise KeyboardInterrupt
-                if time.monotonic() > deadline:
-                    raise BringupError(f"controller did not finish within {args.timeout:.0f} s")
-            exec_ok = final.state == ControllerStatus.STATE_SUCCEEDED
-            say(f"execution {final.state_name}: tracking rms {1000 * final.tracking_error_rms:.2f} mm, "
-                f"max {1000 * final.tracking_error_max:.2f} mm, tensions {final.min_tension:.1f}..{final.max_tension:.1f} N"
-                + (f", faults: {', '.join(final.active_faults)}" if final.active_faults else ""))
+            say("executing through /cdpr/follow_cable_trajectory (the controller runs as fast as possible)")
+            ex = session.execute(plan.trajectory)
+            if ex.interrupted:
+                raise KeyboardInterrupt
+            if ex.timed_out:
+                raise BringupError(f"controller did not finish within {args.timeout:.0f} s")
+            exec_ok = ex.code == 0
+            say(f"execution {'SUCCEEDED' if exec_ok else 'FAILED ' + EXEC_CODES.get(ex.code, str(ex.code))}: "
+                f"{ex.text}")
         # let the last messages reach the recorder before it is stopped
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            rclpy.spin_once(session.node, timeout_sec=0.05)
     except KeyboardInterrupt:
         say("interrupted")
     except BringupError as exc:
         say(f"ERROR: {exc}")
     finally:
-        if node is not None:
-            node.destroy_node()
+        if session is not None:
+            session.close()
         if rclpy.ok():
             rclpy.shutdown()
         say("stopping the suite")

@@ -21,8 +21,10 @@ Publishes ``/cdpr/joint_states`` (sensor_msgs/JointState: encoder cable length a
 its rate as velocity [m/s], tension as effort [N]), ``/cdpr/platform_pose``
 (geometry_msgs/PoseStamped, frame ``cdpr_base``), ``/cdpr/controller_status``
 (cdpr_interfaces/ControllerStatus, at ``status_rate`` and once more at the end of a run with
-the executed-vs-planned comparison), ``/cdpr/active_trajectory`` (latched: the trajectory of
-the run that started last, from either input), ``/diagnostics`` and ``/clock`` (sim time).
+the executed-vs-planned comparison), ``/diagnostics`` and ``/clock`` (sim time), and on
+``/cdpr/cable_trajectory`` the trajectory of an action goal when it starts (so that viz, the
+recorder and the review see what runs, as with the planner's service; the intake recognizes
+that echo — the same message, once — and ignores it).
 
 The simulation runs in its own thread, paced at ``real_time_factor`` simulated seconds per
 wall second (0 = as fast as possible); stamps are simulated time. While no trajectory runs
@@ -202,7 +204,10 @@ class ControllerNode(Node):
         self.pub_joints = self.create_publisher(JointState, "/cdpr/joint_states", stream)
         self.pub_pose = self.create_publisher(PoseStamped, "/cdpr/platform_pose", stream)
         self.pub_status = self.create_publisher(ControllerStatus, "/cdpr/controller_status", latched)
-        self.pub_active = self.create_publisher(JointTrajectory, "/cdpr/active_trajectory", latched)
+        # an action goal's trajectory is republished on the topic when it starts (for viz, the
+        # recorder and the review, as the planner's service publishes it); the intake ignores that echo
+        self.pub_traj = self.create_publisher(JointTrajectory, "/cdpr/cable_trajectory", latched)
+        self._echo: JointTrajectory | None = None
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pub_clock = self.create_publisher(Clock, "/clock", stream)
         self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory, intake_qos, raw=True)
@@ -421,14 +426,6 @@ class ControllerNode(Node):
         if goal is not None and goal.cancel_requested:
             goal.resolve(self._outcome(ResultCode.CANCELED, "canceled before it started"))
             return
-        if item.stale:
-            self._refuse(item, item.stale)
-            return
-        with self._lock:
-            busy = self._busy_text()
-        if busy:
-            self._refuse(item, f"{busy}; {self._points(item)} ignored")
-            return
         msg = item.message
         if isinstance(msg, (bytes, bytearray, memoryview)):
             try:
@@ -436,6 +433,17 @@ class ControllerNode(Node):
             except Exception as exc:  # noqa: BLE001 - a message rclpy cannot read
                 self._refuse(item, TrajectoryError(f"cannot deserialize the message: {exc}", reason="undecodable"))
                 return
+            if self._echo is not None and msg == self._echo:
+                self._echo = None             # our own republication of an action goal's trajectory
+                return
+        if item.stale:
+            self._refuse(item, item.stale)
+            return
+        with self._lock:
+            busy = self._busy_text()
+        if busy:
+            self._refuse(item, f"{busy}; {len(msg.points)} points ignored")
+            return
         tolerances = None
         try:
             if goal is not None:
@@ -469,15 +477,11 @@ class ControllerNode(Node):
         except CdprError as exc:
             self._refuse(item, exc)
             return
-        self._publish(self.pub_active, msg)
+        if item.source == "action":
+            self._echo = msg
+            self._publish(self.pub_traj, msg)
         self.get_logger().info(f"executing a trajectory of {len(checked.times)} points, {checked.duration:.2f} s "
                                f"(from the {item.source})")
-
-    @staticmethod
-    def _points(item: IntakeItem) -> str:
-        msg = item.message
-        n = cdr_point_count(msg) if isinstance(msg, (bytes, bytearray, memoryview)) else len(msg.points)
-        return f"{n} points" if n is not None else "the trajectory"
 
     def _refuse(self, item: IntakeItem, why: Any, code: ResultCode | None = None) -> None:
         """Count, report and log a refusal; answer the goal (if any) with its result code.

@@ -20,6 +20,17 @@ Shutdown (SIGINT / context shutdown): the running search stops at its next itera
 planner's ``should_stop``), nothing is published any more, and ``main`` waits for that callback
 to return before destroying the node, so Ctrl-C during a plan exits promptly with code 0.
 
+Action ``/cdpr/compute_path`` (``cdpr_interfaces/action/ComputePath``): the goal is PlanPath's
+request, the result PlanPath's response (+ ``canceled``), answered by the same implementation
+(:meth:`PlannerNode._answer`). One plan runs at a time, service or action; action goals wait in
+arrival order without holding a thread. Feedback at :data:`COMPUTE_FEEDBACK_RATE` (iterations,
+tree size, solutions found, best cost, elapsed, stage). A cancel stops the search at its next
+iteration: with a path found, the answer is that path (SUCCESS, ``canceled`` true) after the
+shortcut, spline, dense re-check and timing — the path optimizer and the clearance statistics
+are skipped; with none, CANCELED. The action publishes the path on ``/cdpr/planned_path`` but
+not the trajectory on ``/cdpr/cable_trajectory`` (that topic starts execution: a ComputePath
+client executes through ``/cdpr/follow_cable_trajectory`` when it decides to).
+
 Topics (frame ``cdpr_base``):
 * ``/cdpr/planned_path`` (nav_msgs/Path, reliable, transient-local, depth 1) — last smoothed path;
 * ``/cdpr/cable_trajectory`` (trajectory_msgs/JointTrajectory, reliable, transient-local, depth 1);
@@ -32,6 +43,7 @@ from __future__ import annotations
 
 import functools
 import json
+from collections import deque
 import math
 import sys
 import threading
@@ -44,7 +56,8 @@ from typing import Any
 import numpy as np
 
 import rclpy
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -56,6 +69,7 @@ from nav_msgs.msg import Path as PathMsg
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from cdpr_interfaces.action import ComputePath
 from cdpr_interfaces.msg import Margins, PlannerStats as PlannerStatsMsg
 from cdpr_interfaces.srv import PlanPath
 
@@ -89,6 +103,9 @@ TIME_LIMIT_MIN = 1e-3
 #: scene with the extra obstacles, one validity call past the budget, time parameterization and
 #: the response message (measured ≲ 0.5 s on the default scenario on 2 loaded cores).
 ANSWER_MARGIN = 2.0
+
+#: Feedback rate of a /cdpr/compute_path goal [Hz] (a timer: also during post-processing).
+COMPUTE_FEEDBACK_RATE = 4.0
 
 #: Descriptions and ranges of the planner parameters (name -> (description, range or None)).
 _PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
@@ -212,6 +229,83 @@ def _unset(pose: np.ndarray) -> bool:
     return bool(np.all(pose[3:] == 0.0) or np.array_equal(pose, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]))
 
 
+class _ComputeGoal:
+    """A /cdpr/compute_path goal: its handle, the cancel request and the search's progress (the
+    feedback). ``stop_search()`` is the search's stop request: True once canceled, until the
+    search has ended; post-processing then goes on (without the optional parts, see
+    :class:`_GoalPlanner`) so that the best path found is still returned."""
+
+    def __init__(self, handle: Any) -> None:
+        self.handle = handle
+        self.t0 = time.monotonic()
+        self.cancel = threading.Event()
+        self.started = False
+        self.search_done = False
+        self.stage = "check"
+        self.iterations = 0
+        self.tree_size = 0
+        self.solutions = 0
+        self.best_cost = math.inf
+        self.skipped: list[str] = []
+        self.canceled_at: float | None = None
+
+    @property
+    def canceled(self) -> bool:
+        return self.cancel.is_set()
+
+    def stop_search(self) -> bool:
+        return self.cancel.is_set() and not self.search_done
+
+    def on_progress(self, info: dict) -> None:
+        cost = float(info.get("best_cost", math.inf))
+        if math.isfinite(cost) and cost < self.best_cost:
+            self.solutions += 1          # an improvement seen by the progress reports (about 2 Hz)
+        self.best_cost = min(self.best_cost, cost) if math.isfinite(cost) else self.best_cost
+        self.iterations = int(info.get("iterations", self.iterations))
+        self.tree_size = int(info.get("tree_size", self.tree_size))
+        self.stage = str(info.get("stage") or "search")
+        if info.get("done"):
+            self.search_done = True
+            self.stage = "simplify"
+
+    def feedback(self) -> Any:
+        fb = ComputePath.Feedback()
+        fb.iterations, fb.tree_size, fb.solutions_found = self.iterations, self.tree_size, self.solutions
+        fb.best_cost = float(self.best_cost)
+        fb.elapsed = time.monotonic() - self.t0
+        fb.stage = self.stage
+        return fb
+
+
+class _GoalPlanner(AfgRrtStar):
+    """:class:`AfgRrtStar` for a ComputePath goal: reports its stage to the goal's feedback, and
+    once the goal is canceled skips what the best path found does not need to be valid and timed:
+    the path optimizer and the clearance statistics (shortcut, spline, dense re-check and timing
+    still run). Overrides two private steps of the core (AfgRrtStar._optimized,
+    _clearance_stats); tests/integration/test_planner_action.py checks the skip."""
+
+    def __init__(self, *args: Any, goal: _ComputeGoal, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._goal = goal
+
+    def _optimized(self, smoothed: Any, knots: Any, vm: Any, obj: Any, stats: Any) -> Any:
+        if self._goal.canceled:
+            self._goal.skipped.append("path optimizer")
+            return smoothed, knots
+        self._goal.stage = "optimize"
+        try:
+            return super()._optimized(smoothed, knots, vm, obj, stats)
+        finally:
+            self._goal.stage = "time"
+
+    def _clearance_stats(self, path: Any, stats: Any, budget: Any) -> str:
+        if self._goal.canceled:
+            self._goal.skipped.append("clearance statistics")
+            return ""
+        self._goal.stage = "stats"
+        return super()._clearance_stats(path, stats, budget)
+
+
 class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner_node")
@@ -236,6 +330,18 @@ class PlannerNode(Node):
                               durability=DurabilityPolicy.VOLATILE)
         self.srv = self.create_service(PlanPath, "/cdpr/plan_path", self._on_plan, qos_profile=requests,
                                        callback_group=self._plan_group)
+        # the action: goals wait in arrival order (no thread held); one plan at a time overall
+        self._plan_lock = threading.Lock()
+        self._compute_lock = threading.Lock()
+        self._compute_active: _ComputeGoal | None = None
+        self._compute_queue: deque[_ComputeGoal] = deque()
+        self._compute_by_id: dict[bytes, _ComputeGoal] = {}
+        self._compute_group = ReentrantCallbackGroup()
+        self.compute_server = ActionServer(
+            self, ComputePath, "/cdpr/compute_path", execute_callback=self._execute_compute,
+            goal_callback=self._on_compute_goal, cancel_callback=self._on_compute_cancel,
+            handle_accepted_callback=self._on_compute_accepted, callback_group=self._compute_group)
+        self.create_timer(1.0 / COMPUTE_FEEDBACK_RATE, self._compute_feedback, callback_group=self._compute_group)
         # load the default scenario now so the first request is not slower, and so that a typo in
         # the parameter stops the node at start (main() exits with code 2 and the message)
         # instead of failing every goal-only request later
@@ -344,8 +450,9 @@ class PlannerNode(Node):
         node can be destroyed under no running callback. True if it has."""
         self._stopping.set()
         deadline = time.monotonic() + timeout
-        # the group is busy from the take of a request until its response is sent
-        while not self._plan_group.can_execute(self.srv):
+        # the group is busy from the take of a request until its response is sent; an action
+        # plan holds the plan lock
+        while not self._plan_group.can_execute(self.srv) or self._plan_lock.locked():
             if time.monotonic() >= deadline:
                 return False
             time.sleep(0.01)
@@ -365,16 +472,27 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ service
     @_guarded("plan request", _plan_error)
     def _on_plan(self, request: PlanPath.Request, response: PlanPath.Response) -> PlanPath.Response:
+        return self._answer(request, response)
+
+    def _answer(self, request: Any, response: Any, goal: "_ComputeGoal | None" = None) -> Any:
+        """The one request → response implementation of ``/cdpr/plan_path`` and (with ``goal``)
+        ``/cdpr/compute_path``: the goal/result types have the request/response fields."""
         if self.stopping():
             response.error_code = int(PlanErrorCode.INTERNAL_ERROR)
             response.message = "planner_node is shutting down"
             return response
-        self._request_count += 1     # only this group's one callback at a time touches it
+        with self._plan_lock:       # one plan at a time, service or action
+            return self._answer_locked(request, response, goal)
+
+    def _answer_locked(self, request: Any, response: Any, goal: "_ComputeGoal | None") -> Any:
+        self._request_count += 1     # only one plan at a time touches it (the plan lock)
         number = self._request_count
         query = self._request_summary(request)
+        if goal is not None:
+            query["action"] = "compute_path"
         try:
             self._event({"event": "request", "request": number, **query})
-            self._plan(request, response, number, query)
+            self._plan(request, response, number, query, action=goal)
         except Exception as exc:   # a node must answer; the error is in the response
             response.error_code = int(PlanErrorCode.INTERNAL_ERROR)
             response.message = f"internal error: {type(exc).__name__}: {exc}"
@@ -385,6 +503,106 @@ class PlannerNode(Node):
                      "smoothed_poses": len(response.smoothed_path.poses),
                      "trajectory_points": len(response.trajectory.points)})
         return response
+
+    # ------------------------------------------------------------------ action /cdpr/compute_path
+    def _on_compute_goal(self, _goal: Any) -> GoalResponse:
+        return GoalResponse.REJECT if self.stopping() else GoalResponse.ACCEPT
+
+    def _on_compute_accepted(self, goal_handle: Any) -> None:
+        """Start the goal now if no action goal runs, else queue it (arrival order)."""
+        goal = _ComputeGoal(goal_handle)
+        with self._compute_lock:
+            start = self._compute_active is None
+            if start:
+                self._compute_active = goal
+            else:
+                self._compute_queue.append(goal)
+            self._compute_by_id[bytes(goal_handle.goal_id.uuid)] = goal
+        if start:
+            goal_handle.execute()
+
+    def _on_compute_cancel(self, goal_handle: Any) -> CancelResponse:
+        """Accept: a running goal's search stops at its next iteration; a queued one ends now."""
+        with self._compute_lock:
+            goal = self._compute_by_id.get(bytes(goal_handle.goal_id.uuid))
+            if goal is None:
+                return CancelResponse.REJECT
+            goal.cancel.set()
+            goal.canceled_at = time.monotonic()
+            queued = goal in self._compute_queue
+            if queued:
+                self._compute_queue.remove(goal)
+        if queued:
+            goal_handle.execute()            # ends at once, CANCELED (see _execute_compute)
+        return CancelResponse.ACCEPT
+
+    def _compute_feedback(self) -> None:
+        goal = self._compute_active
+        if goal is not None and goal.started and not self.stopping():
+            try:
+                goal.handle.publish_feedback(goal.feedback())
+            except Exception:  # noqa: BLE001 - a goal that just ended
+                pass
+
+    def _execute_compute(self, goal_handle: Any) -> Any:
+        key = bytes(goal_handle.goal_id.uuid)
+        with self._compute_lock:
+            goal = self._compute_by_id.get(key) or _ComputeGoal(goal_handle)
+        result = ComputePath.Result()
+        try:
+            if goal.canceled and not goal.started:
+                result.error_code = int(ComputePath.Result.CANCELED)
+                result.message = "canceled before planning started"
+            else:
+                goal.started = True
+                try:
+                    self._answer(goal_handle.request, result, goal)
+                except Exception as exc:  # noqa: BLE001 - the boundary: an answer, never a crash
+                    result = ComputePath.Result()
+                    result.error_code = int(PlanErrorCode.INTERNAL_ERROR)
+                    result.message = f"internal error: {type(exc).__name__}: {exc}"
+                    self.get_logger().error(f"compute_path goal: {result.message}")
+            self._finish_compute(goal_handle, goal, result)
+        finally:
+            with self._compute_lock:
+                self._compute_by_id.pop(key, None)
+                nxt = None
+                if self._compute_active is goal:
+                    nxt = self._compute_queue.popleft() if self._compute_queue else None
+                    self._compute_active = nxt
+            if nxt is not None:
+                nxt.handle.execute()
+        return result
+
+    def _finish_compute(self, goal_handle: Any, goal: _ComputeGoal, result: Any) -> None:
+        """The goal's terminal state: a canceled goal with a path SUCCEEDS with ``canceled``; without
+        one it is CANCELED; otherwise SUCCEEDED / ABORTED by the error code."""
+        ok = int(result.error_code) == int(PlanErrorCode.SUCCESS)
+        if goal.canceled:
+            # the cancel callback has returned before rclpy marks the goal CANCELING: wait for it
+            deadline = time.monotonic() + 1.0
+            while not goal_handle.is_cancel_requested and time.monotonic() < deadline:
+                time.sleep(0.001)
+            waited = f"{time.monotonic() - goal.canceled_at:.3f} s" if goal.canceled_at is not None else "?"
+            if ok:
+                result.canceled = True
+                skipped = ", ".join(dict.fromkeys(goal.skipped)) or "nothing"
+                result.message += f" (canceled: the best path so far, answered {waited} after the cancel; skipped: {skipped})"
+                goal_handle.succeed()
+                return
+            if int(result.error_code) in (int(PlanErrorCode.NO_PATH_FOUND), int(PlanErrorCode.POSTPROCESS_FAILED),
+                                          int(ComputePath.Result.CANCELED)):
+                result.error_code = int(ComputePath.Result.CANCELED)
+                result.message = f"canceled before a path was found ({result.message})"
+                if goal_handle.is_cancel_requested:
+                    goal_handle.canceled()
+                    return
+            goal_handle.abort()
+            return
+        if ok:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
 
     @staticmethod
     def _request_summary(req: PlanPath.Request) -> dict[str, Any]:
@@ -399,7 +617,7 @@ class PlannerNode(Node):
             data = json.dumps(doc, allow_nan=True)
         self._publish(self.pub_events, String(data=data))
 
-    def _plan(self, req: PlanPath.Request, res: PlanPath.Response, number: int, query: dict) -> None:
+    def _plan(self, req: Any, res: Any, number: int, query: dict, action: "_ComputeGoal | None" = None) -> None:
         name = req.scenario or self.get_parameter("scenario").value
         try:
             scene = self._scene(name)
@@ -431,27 +649,32 @@ class PlannerNode(Node):
         if clamp_note:
             query["time_limit_used"] = time_limit
         cfg = self._config()
-        planner = AfgRrtStar(self.robot, scene, cfg,
-                             margin_function=functools.partial(self.robot.margins, wrench_space=cfg.wrench_space))
+        margin_function = functools.partial(self.robot.margins, wrench_space=cfg.wrench_space)
+        planner = (AfgRrtStar(self.robot, scene, cfg, margin_function=margin_function) if action is None else
+                   _GoalPlanner(self.robot, scene, cfg, margin_function=margin_function, goal=action))
         period = 1.0 / float(self.get_parameter("progress_rate").value)
         last = [0.0]
 
         def progress(info: dict) -> None:
+            if action is not None:
+                action.on_progress(info)
             now = time.monotonic()
             if now - last[0] >= period or info.get("done"):
                 last[0] = now
                 doc = {"request": number, **{k: (_finite(v) if isinstance(v, float) else v) for k, v in info.items()}}
                 self._publish(self.pub_progress, String(data=json.dumps(doc)))
 
+        should_stop = self.stopping if action is None else (lambda: self.stopping() or action.stop_search())
         result = planner.plan(start, goal, seed=int(req.seed) or None, time_limit=time_limit,
                               objective=req.objective or None, anytime=bool(req.anytime), progress=progress,
-                              should_stop=self.stopping)
+                              should_stop=should_stop)
         self._fill(res, result)
         if clamp_note:
             res.message += clamp_note
         if result.success:
             self._publish(self.pub_path, res.smoothed_path)
-            self._publish(self.pub_traj, res.trajectory)
+            if action is None:          # the topic starts execution; an action client decides itself
+                self._publish(self.pub_traj, res.trajectory)
 
     def _time_limit(self, requested: float) -> tuple[float | None, str]:
         """(time limit to plan with, note for the message). 0 = the node's parameter; a finite

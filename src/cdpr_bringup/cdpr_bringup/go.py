@@ -1,0 +1,427 @@
+"""cdpr-go: move the platform to a goal — plan through ``/cdpr/compute_path``, execute through
+``/cdpr/follow_cable_trajectory`` — with a progress bar for each; Ctrl-C cancels.
+
+Usage::
+
+    cdpr-go X Y Z [YAW]       goal of the platform centre in cdpr_base [m], yaw about z [rad] (default 0)
+    cdpr-go --goal NAME       a named goal of the scenario: 'goal' or 'start' (of --scenario)
+
+Options: ``--scenario NAME`` (planning scene; default: the planner's, icra2021 for named goals),
+``--seed N``, ``--time-limit S``, ``--anytime``, ``--objective NAME``, ``--plan-only``,
+``--server-timeout S`` (wait for the servers and the platform pose, default 15 s), ``--timeout S``
+(planning + execution budget, default 900 s), ``--quiet`` (no progress bars).
+
+The plan starts at the platform's measured pose (``/cdpr/platform_pose``, projected to x, y, z,
+yaw): the trajectory then starts where the controller holds the platform.
+
+Ctrl-C while planning cancels the planning goal; while executing it cancels the execution goal,
+and the controller brings the platform to rest (a decelerating stop, docs/controller.md) before
+cdpr-go exits. A second Ctrl-C exits at once.
+
+Exit codes (:data:`EXIT_CODES`): 0 the platform reached the goal; 1 planning failed (the
+planner's code and message are printed); 2 bad arguments; 3 execution failed (the controller's
+result code and error string); 4 no server (``/cdpr/compute_path``, ``/cdpr/follow_cable_trajectory``
+or the platform pose) within ``--server-timeout``, or no answer within ``--timeout``; 130
+interrupted by Ctrl-C (planning canceled, or the platform brought to rest).
+
+Structure: :func:`go` loops *measure → plan → execute*; an outcome that asks for a new plan
+(SCENE_CHANGED) can loop again (``max_replans``, 0 for now: the ``--replan`` of the next wave).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, TextIO
+
+EXIT_OK = 0
+EXIT_PLAN_FAILED = 1
+EXIT_BAD_ARGUMENTS = 2
+EXIT_EXECUTION_FAILED = 3
+EXIT_NO_SERVER = 4
+EXIT_INTERRUPTED = 130
+EXIT_CODES = {EXIT_OK: "the platform reached the goal", EXIT_PLAN_FAILED: "planning failed",
+              EXIT_BAD_ARGUMENTS: "bad arguments", EXIT_EXECUTION_FAILED: "execution failed",
+              EXIT_NO_SERVER: "no server (or no answer in time)", EXIT_INTERRUPTED: "interrupted (Ctrl-C)"}
+
+#: Named goals (``--goal NAME``): the scenario file's poses.
+NAMED_GOALS = ("goal", "start")
+#: How long a canceled goal may take to answer (the stop is at most stop_time; 10 s spare) [s].
+CANCEL_WAIT = 15.0
+
+PLAN_CODES = {0: "SUCCESS", 1: "MALFORMED_REQUEST", 2: "UNKNOWN_SCENARIO", 3: "UNKNOWN_OBJECTIVE",
+              4: "START_OUTSIDE_FRAME", 5: "GOAL_OUTSIDE_FRAME", 6: "START_IN_COLLISION", 7: "GOAL_IN_COLLISION",
+              8: "START_NOT_WRENCH_FEASIBLE", 9: "GOAL_NOT_WRENCH_FEASIBLE", 10: "NO_PATH_FOUND",
+              11: "POSTPROCESS_FAILED", 12: "INTERNAL_ERROR", 13: "TIMING_INFEASIBLE", 14: "CANCELED"}
+EXEC_CODES = {0: "SUCCESSFUL", -1: "INVALID_GOAL", -2: "INVALID_JOINTS", -3: "OLD_HEADER_TIMESTAMP",
+              -4: "PATH_TOLERANCE_VIOLATED", -5: "GOAL_TOLERANCE_VIOLATED", -10: "CONTROLLER_FAULT",
+              -11: "SCENE_CHANGED", -12: "CANCELED"}
+SCENE_CHANGED = -11
+
+
+# ---------------------------------------------------------------------------------- progress
+class ProgressBar:
+    """One line per task: redrawn in place on a terminal, else printed every 10 % / 2 s."""
+
+    def __init__(self, label: str, stream: TextIO, *, enabled: bool = True, width: int = 30) -> None:
+        self.label, self.stream, self.enabled, self.width = label, stream, enabled, width
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self._last_step = -1
+        self._last_time = -math.inf
+        self._drawn = False
+
+    def update(self, fraction: float, text: str) -> None:
+        if not self.enabled:
+            return
+        f = min(max(fraction if math.isfinite(fraction) else 0.0, 0.0), 1.0)
+        n = int(round(f * self.width))
+        line = f"{self.label:<9} [{'#' * n}{'.' * (self.width - n)}] {100 * f:3.0f} %  {text}"
+        now = time.monotonic()
+        step = int(f * 10)
+        if self.tty:
+            self.stream.write("\r" + line[:160].ljust(100))
+            self._drawn = True
+        elif step != self._last_step or now - self._last_time >= 2.0:
+            self.stream.write(line + "\n")
+        else:
+            return
+        self._last_step, self._last_time = step, now
+        self.stream.flush()
+
+    def done(self, text: str) -> None:
+        if self._drawn:
+            self.stream.write("\n")
+            self._drawn = False
+        self.stream.write(f"{self.label}: {text}\n")
+        self.stream.flush()
+
+
+# ---------------------------------------------------------------------------------- outcomes
+@dataclass
+class PlanOutcome:
+    code: int
+    message: str
+    trajectory: Any = None
+    duration: float = 0.0
+    interrupted: bool = False
+    timed_out: bool = False
+
+    @property
+    def ok(self) -> bool:
+        return self.code == 0 and not self.interrupted
+
+
+@dataclass
+class ExecOutcome:
+    code: int
+    text: str
+    final_pose: list[float] | None = None
+    stop_duration: float = 0.0
+    progress: float = 0.0
+    interrupted: bool = False
+    timed_out: bool = False
+
+
+class Interrupted:
+    """SIGINT/SIGTERM counter (the first one cancels, the second exits)."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def __call__(self, signum: int, _frame: Any) -> None:
+        self.count += 1
+        if self.count >= 2:
+            os._exit(EXIT_INTERRUPTED)
+
+    @property
+    def set(self) -> bool:
+        return self.count > 0
+
+
+# ---------------------------------------------------------------------------------- session
+class Session:
+    """rclpy node, the two action clients and the platform-pose subscription."""
+
+    def __init__(self, args: argparse.Namespace, interrupted: Interrupted, out: TextIO) -> None:
+        import rclpy
+        from rclpy.action import ActionClient
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from geometry_msgs.msg import PoseStamped
+
+        from cdpr_interfaces.action import ComputePath, FollowCableTrajectory
+
+        self.rclpy = rclpy
+        self.args, self.interrupted, self.out = args, interrupted, out
+        self.node = rclpy.create_node("cdpr_go")
+        self.ComputePath, self.Follow = ComputePath, FollowCableTrajectory
+        self.plan_client = ActionClient(self.node, ComputePath, "/cdpr/compute_path")
+        self.exec_client = ActionClient(self.node, FollowCableTrajectory, "/cdpr/follow_cable_trajectory")
+        self.pose: Any = None
+        self.node.create_subscription(PoseStamped, "/cdpr/platform_pose", self._on_pose,
+                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        self.deadline = time.monotonic() + float(args.timeout)
+
+    def _on_pose(self, msg: Any) -> None:
+        self.pose = msg.pose
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, *, interruptible: bool = True) -> bool:
+        end = time.monotonic() + timeout
+        while not done():
+            if (interruptible and self.interrupted.set) or time.monotonic() > end:
+                return False
+            self.rclpy.spin_once(self.node, timeout_sec=0.05)
+        return True
+
+    def wait_for_servers(self) -> str:
+        """"" when both servers and the platform pose are there, else what is missing."""
+        t = float(self.args.server_timeout)
+        ok = self.spin_until(lambda: self.plan_client.server_is_ready() and self.exec_client.server_is_ready()
+                             and self.pose is not None, t)
+        if ok:
+            return ""
+        missing = [name for name, there in (("/cdpr/compute_path (planner_node)", self.plan_client.server_is_ready()),
+                                            ("/cdpr/follow_cable_trajectory (controller_node)",
+                                             self.exec_client.server_is_ready()),
+                                            ("/cdpr/platform_pose (controller_node)", self.pose is not None))
+                   if not there]
+        return ", ".join(missing)
+
+    def measured_pose(self) -> list[float] | None:
+        """The platform's pose now, projected to x, y, z and yaw (the planner plans in yaw);
+        None when no pose comes within the server timeout."""
+        self.pose = None
+        if not self.spin_until(lambda: self.pose is not None, float(self.args.server_timeout)):
+            return None
+        p = self.pose
+        q = p.orientation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        return [p.position.x, p.position.y, p.position.z, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
+
+    # ------------------------------------------------------------------ plan
+    def plan(self, start: list[float], goal: list[float] | None) -> PlanOutcome:
+        a = self.args
+        g = self.ComputePath.Goal()
+        g.start.position.x, g.start.position.y, g.start.position.z = start[:3]
+        g.start.orientation.x, g.start.orientation.y, g.start.orientation.z, g.start.orientation.w = start[3:]
+        if goal is not None:
+            g.goal.position.x, g.goal.position.y, g.goal.position.z = goal[:3]
+            g.goal.orientation.x, g.goal.orientation.y, g.goal.orientation.z, g.goal.orientation.w = goal[3:]
+        g.scenario = a.scenario or ""
+        g.seed = int(a.seed)
+        g.time_limit = float(a.time_limit)
+        g.objective = a.objective or ""
+        g.anytime = bool(a.anytime)
+        bar = ProgressBar("planning", self.out, enabled=not a.quiet)
+        limit = a.time_limit if a.time_limit > 0 else 30.0
+
+        def on_feedback(msg: Any) -> None:
+            f = msg.feedback
+            best = f"{f.best_cost:.3g}" if math.isfinite(f.best_cost) else "-"
+            searching = f.stage in ("check", "search")
+            bar.update(min(f.elapsed / limit, 0.95) if searching else 0.95,
+                       f"{f.elapsed:5.1f} s  {f.iterations} it  tree {f.tree_size}  solutions {f.solutions_found}  "
+                       f"best {best}  ({f.stage})")
+
+        result = self._run_goal(self.plan_client, g, on_feedback)
+        if result is None:
+            bar.done("no answer (timeout)")
+            return PlanOutcome(code=-1, message="no answer from /cdpr/compute_path", timed_out=True)
+        status, r, interrupted = result
+        outcome = PlanOutcome(code=int(r.error_code), message=str(r.message), trajectory=r.trajectory,
+                              duration=float(r.stats.trajectory_duration), interrupted=interrupted)
+        name = PLAN_CODES.get(outcome.code, str(outcome.code))
+        if interrupted:
+            bar.done(f"canceled ({name}: {r.message})")
+        elif outcome.ok:
+            bar.done(f"path of {r.stats.path_length:.2f} m, trajectory {outcome.duration:.2f} s "
+                     f"({r.stats.iterations} iterations, {r.stats.total_time:.2f} s)")
+        else:
+            bar.done(f"FAILED {name}: {r.message}")
+        return outcome
+
+    # ------------------------------------------------------------------ execute
+    def execute(self, trajectory: Any) -> ExecOutcome:
+        g = self.Follow.Goal(trajectory=trajectory)
+        duration = 0.0
+        if trajectory.points:
+            t = trajectory.points[-1].time_from_start
+            duration = t.sec + 1e-9 * t.nanosec
+        bar = ProgressBar("executing", self.out, enabled=not self.args.quiet)
+
+        def on_feedback(msg: Any) -> None:
+            f = msg.feedback
+            bar.update(f.progress, f"t {f.progress * duration:5.2f} / {duration:.2f} s  tension "
+                                   f"{f.min_tension:.1f}..{f.max_tension:.1f} N  {f.state}")
+
+        result = self._run_goal(self.exec_client, g, on_feedback)
+        if result is None:
+            bar.done("no answer (timeout)")
+            return ExecOutcome(code=-100, text="no answer from /cdpr/follow_cable_trajectory", timed_out=True)
+        status, r, interrupted = result
+        p = r.final_pose
+        pose = [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z,
+                p.orientation.w]
+        out = ExecOutcome(code=int(r.error_code), text=str(r.error_string), final_pose=pose,
+                          stop_duration=float(r.stop_duration), progress=float(r.progress), interrupted=interrupted)
+        name = EXEC_CODES.get(out.code, str(out.code))
+        where = f"[{pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:.3f}]"
+        if out.code == 0:
+            bar.done(f"done, platform at {where}, tensions {r.min_tension:.1f}..{r.max_tension:.1f} N")
+        elif interrupted:
+            bar.done(f"canceled at {100 * out.progress:.0f} %: {name}, platform at rest at {where} after a "
+                     f"{out.stop_duration:.2f} s stop")
+        else:
+            bar.done(f"FAILED {name}: {r.error_string} (platform at {where})")
+        return out
+
+    def _run_goal(self, client: Any, goal: Any, on_feedback: Callable[[Any], None]) -> tuple[int, Any, bool] | None:
+        """Send ``goal``, follow its feedback, cancel it on Ctrl-C; (status, result, interrupted)
+        or None when no answer came within the budget."""
+        sent = client.send_goal_async(goal, feedback_callback=on_feedback)
+        if not self.spin_until(sent.done, max(0.0, self.deadline - time.monotonic()), interruptible=False):
+            return None
+        handle = sent.result()
+        if not handle.accepted:
+            return None
+        res = handle.get_result_async()
+        self.spin_until(res.done, max(0.0, self.deadline - time.monotonic()))
+        interrupted = self.interrupted.set
+        if interrupted and not res.done():
+            handle.cancel_goal_async()
+            self.spin_until(res.done, CANCEL_WAIT, interruptible=False)
+        if not res.done():
+            return None
+        out = res.result()
+        return int(out.status), out.result, interrupted
+
+    def close(self) -> None:
+        try:
+            self.node.destroy_node()
+        except Exception:  # noqa: BLE001 - exiting anyway
+            pass
+
+
+# ---------------------------------------------------------------------------------- main flow
+def resolve_goal(args: argparse.Namespace) -> tuple[list[float] | None, str]:
+    """(goal pose or None = the scenario's goal, description); ValueError for a bad one."""
+    if args.goal:
+        if args.goal not in NAMED_GOALS:
+            raise ValueError(f"unknown named goal {args.goal!r}; expected one of {', '.join(NAMED_GOALS)}")
+        from cdpr_model.errors import CdprError
+        from cdpr_model.scenario import parse_scenario, read_scenario, scenario_file
+        name = args.scenario or "icra2021"
+        try:
+            path = scenario_file(name)
+            pose = parse_scenario(read_scenario(path), str(path))[args.goal]
+        except CdprError as exc:
+            raise ValueError(str(exc)) from None
+        if pose is None:
+            raise ValueError(f"scenario {name!r} has no {args.goal} pose")
+        return [float(v) for v in pose], f"the {args.goal} of scenario {name} {[round(float(v), 3) for v in pose[:3]]}"
+    values = args.position
+    if len(values) not in (3, 4):
+        raise ValueError("give X Y Z [YAW] or --goal NAME")
+    x, y, z = values[:3]
+    yaw = values[3] if len(values) == 4 else 0.0
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"the goal must be finite numbers, got {values}")
+    return [x, y, z, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)], f"[{x:g}, {y:g}, {z:g}] yaw {yaw:g} rad"
+
+
+def go(args: argparse.Namespace, out: TextIO = sys.stdout, *, max_replans: int = 0) -> int:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    try:
+        goal, what = resolve_goal(args)
+    except ValueError as exc:
+        print(f"cdpr-go: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_ARGUMENTS
+    interrupted = Interrupted()
+    signal.signal(signal.SIGINT, interrupted)
+    signal.signal(signal.SIGTERM, interrupted)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    session = Session(args, interrupted, out)
+    try:
+        missing = session.wait_for_servers()
+        if interrupted.set:
+            return EXIT_INTERRUPTED
+        if missing:
+            print(f"cdpr-go: no answer from {missing} within {args.server_timeout:g} s: is the suite running "
+                  f"(bringup) on ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}?", file=sys.stderr)
+            return EXIT_NO_SERVER
+        replans = 0
+        while True:
+            start = session.measured_pose()
+            if start is None:
+                if interrupted.set:
+                    return EXIT_INTERRUPTED
+                print("cdpr-go: no /cdpr/platform_pose any more: is controller_node running?", file=sys.stderr)
+                return EXIT_NO_SERVER
+            print(f"cdpr-go: from [{start[0]:.3f}, {start[1]:.3f}, {start[2]:.3f}] to {what}", file=out, flush=True)
+            plan = session.plan(start, goal)
+            if plan.interrupted:
+                return EXIT_INTERRUPTED
+            if plan.timed_out:
+                return EXIT_NO_SERVER
+            if not plan.ok:
+                return EXIT_PLAN_FAILED
+            if args.plan_only:
+                return EXIT_OK
+            ex = session.execute(plan.trajectory)
+            if ex.interrupted:
+                return EXIT_INTERRUPTED
+            if ex.timed_out:
+                return EXIT_NO_SERVER
+            if ex.code == SCENE_CHANGED and replans < max_replans:   # the next wave's --replan
+                replans += 1
+                continue
+            return EXIT_OK if ex.code == 0 else EXIT_EXECUTION_FAILED
+    finally:
+        session.close()
+        rclpy.try_shutdown()
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="cdpr-go", description="Plan to a goal (/cdpr/compute_path) and execute it "
+        "(/cdpr/follow_cable_trajectory). Ctrl-C cancels (the platform is brought to rest).",
+        epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()))
+    ap.add_argument("position", nargs="*", type=float, metavar="X Y Z [YAW]",
+                    help="goal of the platform centre [m] and yaw [rad]")
+    ap.add_argument("--goal", default=None, metavar="NAME", help=f"a named goal of the scenario: {', '.join(NAMED_GOALS)}")
+    ap.add_argument("--scenario", default="", help="planning scenario (default: the planner's; icra2021 for --goal)")
+    ap.add_argument("--seed", type=int, default=0, help="planner seed (0 = random)")
+    ap.add_argument("--time-limit", type=float, default=0.0, help="planning time limit [s] (0 = the planner's)")
+    ap.add_argument("--anytime", action="store_true", help="keep improving the path until the time limit")
+    ap.add_argument("--objective", default="", help="combined | capacity | dexterity | length")
+    ap.add_argument("--plan-only", action="store_true", help="plan, print, do not execute")
+    ap.add_argument("--server-timeout", type=float, default=15.0, help="wait for the servers and the pose [s]")
+    ap.add_argument("--timeout", type=float, default=900.0, help="planning + execution budget [s]")
+    ap.add_argument("--quiet", action="store_true", help="no progress bars")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)             # bad arguments: exit 2 (argparse)
+    if args.goal and args.position:
+        print("cdpr-go: error: give X Y Z [YAW] or --goal NAME, not both", file=sys.stderr)
+        return EXIT_BAD_ARGUMENTS
+    if not args.goal and len(args.position) not in (3, 4):
+        parser().print_usage(sys.stderr)
+        print("cdpr-go: error: give X Y Z [YAW] or --goal NAME", file=sys.stderr)
+        return EXIT_BAD_ARGUMENTS
+    for name in ("server_timeout", "timeout", "time_limit"):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v >= 0):
+            print(f"cdpr-go: error: --{name.replace('_', '-')} must be >= 0, got {v}", file=sys.stderr)
+            return EXIT_BAD_ARGUMENTS
+    return go(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
