@@ -16,6 +16,21 @@ controller_node:
     stream_depth: 2000          # 1..1000000; keep-last depth of /cdpr/joint_states, /cdpr/platform_pose and /clock (reliable): also the resend buffer, so a subscriber (the recorder) that stalls for less than this many messages loses none (20 s at 100 Hz; 3 s at real_time_factor 0)
     frame_id: "cdpr_base"       # frame of /cdpr/platform_pose
     execute_latched_trajectory: false  # run a trajectory published before this node started (a latched one of an earlier session)? false = refuse it (STALE_TRAJECTORY)
+    feedback_rate: 25.0         # FollowCableTrajectory feedback [Hz, sim time] (100 Hz of wall time at real_time_factor 4)
+    max_trajectory_points: 20000  # more points: refused at once (MALFORMED_TRAJECTORY: too many points), from the message header, before deserialization
+
+    # ---- goals (/cdpr/follow_cable_trajectory): default tolerances, FollowJointTrajectory's meaning; 0 = not checked
+    path_position_tolerance: 0.01      # |desired - actual| cable length while running [m] -> PATH_TOLERANCE_VIOLATED (and a stop)
+    path_velocity_tolerance: 0.0       # [m/s]
+    path_acceleration_tolerance: 0.0   # [m/s^2]
+    goal_position_tolerance: 0.005     # at and after the end [m]
+    goal_velocity_tolerance: 0.01      # [m/s]
+    goal_acceleration_tolerance: 0.0   # [m/s^2]
+    goal_time_tolerance: 0.5           # time after the end to get inside the goal tolerance, else GOAL_TOLERANCE_VIOLATED [s]
+
+    # ---- stops (docs/controller.md "Stops")
+    stop_time: 1.0              # a cancel, a tolerance abort or a fault brings the platform to rest within this [s] (0.75 s at the default robot's full cable speed)
+    collision_stop_time: 0.1    # a COLLISION stops harder, within this [s]; 0 = hold the measured pose at once
 
     # ---- scaling to the robot (docs/controller.md "Scaling to the robot") ----------------------
     # The winch, cable and PID numbers below are tuned for a robot of t_max = reference_max_tension
@@ -63,6 +78,6 @@ controller_node:
 
     # ---- run / report ------------------------------------------------------------------------
     settle_time: 0.5            # hold the final point this long before SUCCEEDED [s]
-    fault_hold_time: 0.2        # library runs: keep simulating the safe stop after a fault [s]
+    fault_hold_time: 0.2        # after a fault stop, simulate the hold this long before the run is reported finished [s]
     log_rate: 100.0             # executed-path recording rate [Hz]
     comparison_max_samples: 300 # poses per path in the executed-vs-planned margin/clearance comparison

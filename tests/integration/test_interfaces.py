@@ -28,7 +28,7 @@ ENTRY_POINTS = {
     "cdpr_model": ["model_node", "workspace_map"],
     "cdpr_planner": ["planner_node"],
     "cdpr_controller_sim": ["controller_node"],
-    "cdpr_bringup": ["bringup", "recorder_node", "cdpr-replay", "cdpr-review", "demo", "viz_node"],
+    "cdpr_bringup": ["bringup", "recorder_node", "cdpr-replay", "cdpr-review", "cdpr-go", "demo", "viz_node"],
 }
 
 # A request exercising every kind of nested field: poses, a list of obstacles with each
@@ -247,7 +247,7 @@ def test_console_scripts_and_config_are_installed():
             assert path.read_text().startswith(f"#!{REPO}/.venv/bin/python"), path
         dist = importlib.metadata.distribution(pkg)
         scripts = {ep.name: ep.value for ep in dist.entry_points if ep.group == "console_scripts"}
-        module = {"cdpr-replay": "replay", "cdpr-review": "review"}
+        module = {"cdpr-replay": "replay", "cdpr-review": "review", "cdpr-go": "go"}
         assert scripts == {exe: f"{pkg}.{module.get(exe, exe)}:main" for exe in exes}
     installed = INSTALL / "cdpr_model" / "share" / "cdpr_model" / "config"
     for src in (REPO / "config").rglob("*.yaml"):
