@@ -76,8 +76,6 @@ from .faults import TrajectoryError
 from .intake import (BUSY, INTAKE_LIMIT, STALE_TRAJECTORY, Intake, IntakeItem, build_trajectory, cdr_point_count,
                      trajectory_arrays)
 from .parameters import BY_NAME, SPECS, config_problem, defaults, problem
-from .stopping import reference_point_twist
-from .trajectory import cable_kinematics
 
 DEFAULT_START = (1.8, 0.4, 0.1)
 
@@ -535,18 +533,17 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ supervision (sim thread)
     def _actual(self, run: _Run, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """Measured cable lengths [m] (geometric, homed), rates [m/s] (from the platform's twist)
-        and accelerations (finite difference of the rates since the last sample; None at first)."""
+        """Measured cable lengths [m] (geometric, homed), their rates [m/s] (the encoder rates
+        stretched as the cables are, λ̇ (1 + t/EA): within 0.1 % of l̇ here) and accelerations
+        (finite difference of the rates since the last sample; None at first)."""
         proto = self.sim.proto
-        pose = proto.pose
-        lin, ang = reference_point_twist(self.robot, proto.x)
-        _, rates = cable_kinematics(self.robot, pose[None], lin[None], ang[None])
         lengths = proto.measured_cable_lengths
+        rates = proto.free_length_rates * (1.0 + proto.tensions / self.sim.config.prototype.cable_ea)
         acc = None
         if run.last_rates is not None and t > run.last_t:
-            acc = (rates[0] - run.last_rates) / (t - run.last_t)
-        run.last_rates, run.last_t = rates[0], t
-        return lengths, rates[0], acc
+            acc = (rates - run.last_rates) / (t - run.last_t)
+        run.last_rates, run.last_t = rates, t
+        return lengths, rates, acc
 
     def _supervise(self) -> tuple[Any, _Goal | None, Outcome | None]:
         """After a chunk (lock held): decide and deliver the running trajectory's outcome, and the

@@ -12,6 +12,7 @@ GOAL_TOLERANCE_VIOLATED if that has not happened ``goal_time_tolerance`` after t
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from enum import IntEnum
@@ -80,6 +81,10 @@ class Tolerances:
     velocity: NDArray[np.float64]
     acceleration: NDArray[np.float64]
 
+    @functools.cached_property
+    def _checked(self) -> tuple[bool, bool, bool]:
+        return tuple(bool(np.any(np.isfinite(b))) for b in (self.position, self.velocity, self.acceleration))  # type: ignore[return-value]
+
     @classmethod
     def uniform(cls, m: int, position: float = 0.0, velocity: float = 0.0, acceleration: float = 0.0) -> "Tolerances":
         """The same bounds for every cable, in the parameters' meaning (0 = not checked)."""
@@ -90,8 +95,8 @@ class Tolerances:
         """"" when every checked error is inside its bound, else the first violation in words."""
         quantities = (("position", self.position, position_error, "m"), ("velocity", self.velocity, velocity_error, "m/s"),
                       ("acceleration", self.acceleration, acceleration_error, "m/s²"))
-        for label, bound, err, unit in quantities:
-            if err is None or not np.any(np.isfinite(bound)):
+        for (label, bound, err, unit), checked in zip(quantities, self._checked):
+            if err is None or not checked:
                 continue
             e = np.abs(np.asarray(err, dtype=np.float64))
             bad = ~(e <= bound) & np.isfinite(bound)     # a NaN error on a checked quantity violates

@@ -122,7 +122,10 @@ def sample_reference(times: NDArray[np.float64], positions: NDArray[np.float64],
                      ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Lengths, rates and accelerations of a trajectory at times ``at`` (clipped to its span):
     cubic Hermite positions from the knots' positions and velocities, linear accelerations —
-    the interpolation the controller runs the trajectory with."""
+    the interpolation the controller runs the trajectory with. A scalar ``at`` gives (1, m)
+    arrays (a faster path: the node samples one instant per control chunk)."""
+    if np.ndim(at) == 0:
+        return _sample_one(times, positions, velocities, accelerations, float(at))
     t = np.clip(np.atleast_1d(np.asarray(at, dtype=np.float64)), times[0], times[-1])
     idx = np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 2)
     h = (times[idx + 1] - times[idx])[:, None]
@@ -134,6 +137,24 @@ def sample_reference(times: NDArray[np.float64], positions: NDArray[np.float64],
     vel = ((6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * v0 + (-6 * s2 + 6 * s) * p1 + (3 * s2 - 2 * s) * v1) / h
     a0, a1 = accelerations[idx], accelerations[idx + 1]
     return pos, vel, a0 + s * (a1 - a0)
+
+
+def _sample_one(times: NDArray[np.float64], positions: NDArray[np.float64], velocities: NDArray[np.float64],
+                accelerations: NDArray[np.float64], at: float
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`sample_reference` at one instant (the same formulas on (m,) rows)."""
+    t = min(max(at, float(times[0])), float(times[-1]))
+    i = min(max(int(np.searchsorted(times, t, side="right")) - 1, 0), times.size - 2)
+    t0, t1 = float(times[i]), float(times[i + 1])
+    h = t1 - t0
+    s = (t - t0) / h
+    s2, s3 = s * s, s * s * s
+    p0, p1 = positions[i], positions[i + 1]
+    v0, v1 = velocities[i] * h, velocities[i + 1] * h
+    pos = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * v0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * v1
+    vel = ((6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * v0 + (-6 * s2 + 6 * s) * p1 + (3 * s2 - 2 * s) * v1) / h
+    acc = accelerations[i] + s * (accelerations[i + 1] - accelerations[i])
+    return pos[None], vel[None], acc[None]
 
 
 def _poses_at(times: NDArray[np.float64], poses: NDArray[np.float64], at: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -173,3 +173,13 @@ def test_a_collision_stops_within_collision_stop_time(robot, start_pose, config)
         assert np.max(np.abs(sim.proto.free_length_rates)) < 5e-3
     # the softer collision stop (0.25 s) keeps the tensions in bounds; 0.1 s (the default) may not
     assert {f.code for f in sim.faults} == {"COLLISION"}
+
+
+def test_sample_reference_one_instant_is_the_vector_path(gentle):
+    tr = gentle
+    rng = np.random.default_rng(7)
+    for t in np.concatenate([rng.uniform(-1.0, tr.times[-1] + 1.0, 50), tr.times[[0, 1, -2, -1]]]):
+        one = sample_reference(tr.times, tr.positions, tr.velocities, tr.accelerations, float(t))
+        many = sample_reference(tr.times, tr.positions, tr.velocities, tr.accelerations, np.array([t, t]))
+        for a, b in zip(one, many):
+            np.testing.assert_allclose(a[0], b[0], rtol=0, atol=1e-13)
