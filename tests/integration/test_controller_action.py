@@ -197,7 +197,6 @@ def test_one_intake_for_topic_and_action_first_runs_the_rest_is_busy(launch, nod
     an action goal during the run is refused BUSY too; two goals back to back: the first runs."""
     statuses = ros_node.collect(ControllerStatus, "/cdpr/controller_status", LATCHED)
     _controller(launch, node_cmd, "real_time_factor:=1.0")
-    goals = Goals(ros_node)
     pub = ros_node.create_publisher(JointTrajectory, "/cdpr/cable_trajectory", BURST)
     assert ros_node.spin_until(lambda: pub.get_subscription_count() > 0, 15)
     up = _msg(_move(START, UP, 3.0))
@@ -207,6 +206,7 @@ def test_one_intake_for_topic_and_action_first_runs_the_rest_is_busy(launch, nod
         [(s.state_name, s.trajectories_refused, s.last_refusal) for s in statuses[-3:]]
     busy = next(s for s in statuses if s.trajectories_refused == 4)
     assert busy.state == ControllerStatus.STATE_RUNNING and busy.last_refusal.startswith("BUSY:")
+    goals = Goals(ros_node)
     out, _ = goals.run(FollowCableTrajectory.Goal(trajectory=up))
     assert out.status == GoalStatus.STATUS_ABORTED and out.result.error_code == R.INVALID_GOAL
     assert out.result.error_string.startswith("BUSY:")
