@@ -337,3 +337,27 @@ def test_a_million_point_trajectory_is_refused_at_once_and_the_topics_go_on(laun
     # and a good trajectory still runs
     out, _ = Goals(ros_node).run(FollowCableTrajectory.Goal(trajectory=_msg(_move(START, UP, 4.0))))
     assert out.result.error_code == R.SUCCESSFUL, out.result.error_string
+
+
+def test_a_scene_change_ends_the_goal_with_scene_changed_after_a_stop(launch, helper_cmd, ros_node):
+    """The executor's SCENE_CHANGED path (the scene helper's monitor will call it next wave)."""
+    from std_msgs.msg import String
+    launch(helper_cmd("scene_change_controller.py", "--ros-args", "-p", "real_time_factor:=1.0"), "controller",
+           ready_line="controller_node ready", timeout=60)
+    trigger = ros_node.create_publisher(String, "/test/scene_changed", 10)
+    goals = Goals(ros_node)
+    assert ros_node.spin_until(lambda: trigger.get_subscription_count() > 0, 15)
+    fb: list = []
+    handle = goals.send(FollowCableTrajectory.Goal(trajectory=_msg(_move(START, UP, 4.0))), fb)
+    sent = []
+
+    def trigger_once() -> bool:
+        if fb and fb[-1].progress >= 0.3 and not sent:
+            trigger.publish(String(data="box_99 added on the path"))
+            sent.append(True)
+        return False
+    out = goals.result(handle, cancel_when=trigger_once)
+    r = out.result
+    assert out.status == GoalStatus.STATUS_ABORTED and r.error_code == R.SCENE_CHANGED, r.error_string
+    assert "box_99 added on the path" in r.error_string and 0 < r.stop_duration <= STOP_TIME
+    assert 0.3 <= r.progress < 1.0 and r.min_tension >= ROBOT.t_min

@@ -36,7 +36,7 @@ import signal
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, TextIO
+from typing import Any, Callable, Protocol, TextIO
 
 EXIT_OK = 0
 EXIT_PLAN_FAILED = 1
@@ -126,6 +126,13 @@ class ExecOutcome:
     timed_out: bool = False
 
 
+class InterruptFlag(Protocol):
+    """What :class:`Session` polls: ``set`` once the user asked to stop."""
+
+    @property
+    def set(self) -> bool: ...
+
+
 class Interrupted:
     """SIGINT/SIGTERM counter (the first one cancels, the second exits)."""
 
@@ -146,7 +153,7 @@ class Interrupted:
 class Session:
     """rclpy node, the two action clients and the platform-pose subscription."""
 
-    def __init__(self, args: argparse.Namespace, interrupted: Interrupted, out: TextIO) -> None:
+    def __init__(self, args: argparse.Namespace, interrupted: InterruptFlag, out: TextIO) -> None:
         import rclpy
         from rclpy.action import ActionClient
         from rclpy.qos import QoSProfile, ReliabilityPolicy

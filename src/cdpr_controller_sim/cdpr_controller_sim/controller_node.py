@@ -208,7 +208,8 @@ class ControllerNode(Node):
         self._echo: JointTrajectory | None = None
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pub_clock = self.create_publisher(Clock, "/clock", stream)
-        self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory, intake_qos, raw=True)
+        self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory,  # type: ignore[arg-type]
+                                 intake_qos, raw=True)   # rclpy passes (bytes, message info) to a 2-argument callback
         self._action = ActionServer(self, FollowCableTrajectory, "/cdpr/follow_cable_trajectory",
                                     execute_callback=self._execute_goal, goal_callback=self._on_goal,
                                     cancel_callback=self._on_cancel)
@@ -234,14 +235,13 @@ class ControllerNode(Node):
                 f" [range {spec.low:g} .. {spec.high:g}{' or 0' if spec.zero_ok else ''}]"
             d = ParameterDescriptor(description=spec.description + rng + ("" if spec.live else " (read-only)"),
                                     read_only=not spec.live)
-            finite = spec.low is not None and spec.high is not None and math.isfinite(spec.high)
-            if finite and spec.kind is float and not spec.zero_ok:
-                d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high),
-                                                             step=0.0)]
-            elif finite and spec.kind is float:
-                d.floating_point_range = [FloatingPointRange(from_value=0.0, to_value=float(spec.high), step=0.0)]
-            elif finite and spec.kind is int:
-                d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+            lo, hi = spec.low, spec.high
+            if lo is not None and hi is not None and math.isfinite(hi):     # (limit_tolerance: up to .inf)
+                if spec.kind is float:
+                    d.floating_point_range = [FloatingPointRange(from_value=0.0 if spec.zero_ok else float(lo),
+                                                                 to_value=float(hi), step=0.0)]
+                elif spec.kind is int:
+                    d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
             self.declare_parameter(spec.name, value, d)
 
     def _apply_node_parameters(self, p: dict[str, Any]) -> None:

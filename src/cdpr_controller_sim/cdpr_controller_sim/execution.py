@@ -187,17 +187,19 @@ class Supervisor:
                actual: tuple[ArrayLike, ArrayLike, ArrayLike | None]) -> Verdict | None:
         """``t`` [s] since the trajectory started; ``desired``/``actual`` = (positions, velocities,
         accelerations) per cable (actual accelerations may be None: not checked)."""
-        err = [np.asarray(d, dtype=np.float64) - np.asarray(a, dtype=np.float64) if a is not None else None
-               for d, a in zip(desired, actual)]
+        dp, dv, da = (np.asarray(d, dtype=np.float64) for d in desired)
+        ap, av, aa = actual
+        ep, ev = dp - np.asarray(ap, dtype=np.float64), dv - np.asarray(av, dtype=np.float64)
+        ea = None if aa is None else da - np.asarray(aa, dtype=np.float64)
         if t < self.duration:
-            why = self.tolerances.path.violation(self.names, *err)
+            why = self.tolerances.path.violation(self.names, ep, ev, ea)
             if why:
                 return Verdict(ResultCode.PATH_TOLERANCE_VIOLATED, f"path tolerance violated at t = {t:.3f} s: {why}",
                                stop=True)
             return None
         if self.goal_reached:
             return None
-        why = self.tolerances.goal.violation(self.names, *err)
+        why = self.tolerances.goal.violation(self.names, ep, ev, ea)
         if not why:
             self.goal_reached, self.goal_reached_at = True, t
             return None

@@ -361,8 +361,8 @@ class ControllerSimulation:
         k, dt = self._k, self.dt
         t0 = k * dt
         if t0 >= tr.duration - 0.5 * dt:
-            ref, _, _, tff, _ = self._references(np.array([self._n_ref - 1]))
-            self._set_hold(ref[0], tff[0])
+            last, _, _, tff, _ = self._references(np.array([self._n_ref - 1]))
+            self._set_hold(last[0], tff[0])
             self.state = STATE_STOPPED
             self._frozen_time = tr.duration
             self.stop_duration = 0.0

@@ -125,7 +125,7 @@ def sample_reference(times: NDArray[np.float64], positions: NDArray[np.float64],
     the interpolation the controller runs the trajectory with. A scalar ``at`` gives (1, m)
     arrays (a faster path: the node samples one instant per control chunk)."""
     if np.ndim(at) == 0:
-        return _sample_one(times, positions, velocities, accelerations, float(at))
+        return _sample_one(times, positions, velocities, accelerations, float(np.asarray(at, dtype=np.float64)))
     t = np.clip(np.atleast_1d(np.asarray(at, dtype=np.float64)), times[0], times[-1])
     idx = np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 2)
     h = (times[idx + 1] - times[idx])[:, None]
