@@ -30,10 +30,10 @@ def _recorder_pid(bag_name: str) -> int | None:
 
 
 @pytest.mark.parametrize("trigger, delay", [
-    ("executing on the controller", 0.2),   # mid-execution: the controller's streams at full rate
-    # around the plan response and the start of execution (the call's round trip is ≈ 2 s here):
+    ("executing through /cdpr/follow_cable_trajectory", 0.2),   # mid-execution: the streams at full rate
+    # around the plan result and the start of execution (planning takes ≈ 2–4 s here):
     # without the publishers' drain at shutdown this lost the streams' last 1–5 s in 2 of 3 runs
-    ("calling /cdpr/plan_path", 2.0),
+    ("planning through /cdpr/compute_path", 2.0),
 ])
 def test_recorder_stalled_for_a_second_loses_no_message(ros_env, node_cmd, tmp_path, trigger, delay):
     runs = tmp_path / "runs"
