@@ -10,14 +10,18 @@ recorder subscribed). The bag is ``<output_dir>/<bag_name>/`` (see :mod:`cdpr_br
 publisher, the recorder prints :data:`ALL_SUBSCRIBED` (once) — ``demo`` and ``bringup --record``
 wait for that line before anything is planned, so the bag holds the run from its start.
 
-SIGINT / SIGTERM close the bag (last chunk, indexes, summary, final ``metadata.yaml``). Prints
-``recorder_node ready`` and ``recorder_node bag: <path>`` on stdout when recording.
+SIGINT / SIGTERM (the first; repeats do nothing, :func:`cdpr_model.node_main.install_stop_handlers`)
+stop the recording: the recorder first takes what is still on its way — until no recorded topic
+has a publisher left (the other nodes drain their publishers into it before they exit, so under
+``ros2 launch``, where every node gets the signal at once, it waits for them) or nothing arrived
+for ``DRAIN_QUIET`` s, ``DRAIN_MAX`` s at most — then closes the bag (last chunk, indexes,
+summary, final ``metadata.yaml``) and exits with code 0. Prints ``recorder_node ready`` and
+``recorder_node bag: <path>`` on stdout when recording.
 """
 from __future__ import annotations
 
 import importlib
 import os
-import signal
 import sys
 import time
 from datetime import datetime
@@ -29,8 +33,17 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from cdpr_model.errors import CdprError
+from cdpr_model.node_main import exit_now, install_stop_handlers, use_dds_profile
+
 from .bagdir import BagWriter, duration_from_ns, qos_profile
 from .bringup import ALL_SUBSCRIBED
+
+#: At the stop, the recorder takes messages until no recorded topic has a publisher left, or
+#: nothing arrived for DRAIN_QUIET [s], or DRAIN_MAX [s] passed (and at least DRAIN_MIN [s]).
+DRAIN_MIN = 0.05
+DRAIN_QUIET = 0.5
+DRAIN_MAX = 2.5
 
 _HISTORY = {HistoryPolicy.KEEP_LAST: "keep_last", HistoryPolicy.KEEP_ALL: "keep_all",
             HistoryPolicy.SYSTEM_DEFAULT: "system_default"}
@@ -111,6 +124,7 @@ class RecorderNode(Node):
                              compression=str(self.get_parameter("compression").value),
                              custom_data={"recorder": "cdpr_bringup.recorder_node"})
         self._subs: dict[str, Any] = {}
+        self.last_message = time.monotonic()     # when a message last arrived
         self._skipped: set[str] = set()
         self.expected = [t for t in self.get_parameter("expected_topics").value if t]
         self.all_subscribed = False
@@ -173,9 +187,27 @@ class RecorderNode(Node):
             if self.bag.closed:
                 return
             now = time.time_ns()
+            self.last_message = time.monotonic()
             sent = info.get("source_timestamp", 0) if isinstance(info, dict) else 0
             self.bag.write(topic, data, now, publish_time_ns=sent if sent and sent > 0 else now)
         return callback
+
+    def publishers_left(self) -> int:
+        """Matched publishers of the recorded topics (0: every recorded node has gone)."""
+        return sum(sub.get_publisher_count() for sub in self._subs.values())
+
+    def drain(self, spin_once: Callable[[float], None]) -> None:
+        """Take what is still on its way before the bag is closed (see the module doc)."""
+        self.discover()    # a latched topic whose publisher was discovered late
+        start = time.monotonic()
+        while True:
+            spin_once(0.02)
+            now = time.monotonic()
+            quiet = now - max(self.last_message, start)
+            if now - start >= DRAIN_MAX or quiet >= DRAIN_QUIET:
+                return
+            if quiet >= DRAIN_MIN and self.publishers_left() == 0:
+                return
 
     def close(self) -> None:
         if not self.bag.closed:
@@ -198,35 +230,30 @@ def _desc(text: str):
 def main(argv: list[str] | None = None) -> int:
     """Entry point ``recorder_node`` (``ros2 run cdpr_bringup recorder_node --ros-args ...``)."""
     args = sys.argv if argv is None else [sys.argv[0], *argv]
+    stop = install_stop_handlers()      # the first SIGINT/SIGTERM sets it, repeats do nothing
+    use_dds_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"flag": False}
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop["flag"] = True
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
     node = None
     try:
-        node = RecorderNode()
+        try:
+            node = RecorderNode()
+        except CdprError as exc:        # e.g. a bag directory that exists already
+            print(f"recorder_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
+            return 2
         print("recorder_node ready", flush=True)
         print(f"recorder_node bag: {node.bag.path}", flush=True)
-        while not stop["flag"] and rclpy.ok():
+        while not stop.is_set() and rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.05)
-        # Drain what already arrived before closing (messages sent just before the signal), and
-        # pick up a latched topic whose publisher was discovered late: transient-local samples are
-        # delivered only after the subscription matched, which takes a few hundred ms under load.
-        node.discover()
-        deadline = time.monotonic() + 0.8
-        while time.monotonic() < deadline and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.02)
+        if rclpy.ok():
+            node.drain(lambda timeout: rclpy.spin_once(node, timeout_sec=timeout))
     finally:
         if node is not None:
             node.close()
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
     print("recorder_node stopped", flush=True)
+    if argv is None:                    # the process's entry point: no interpreter teardown
+        exit_now(0)
     return 0
 
 

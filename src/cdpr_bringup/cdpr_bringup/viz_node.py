@@ -44,7 +44,7 @@ from visualization_msgs.msg import MarkerArray
 
 from cdpr_interfaces.msg import ControllerStatus, Margins
 from cdpr_model.errors import CdprError
-from cdpr_model.node_main import run_node
+from cdpr_model.node_main import CaughtError, ErrorBoundary, run_node
 from cdpr_model.robot_files import load_robot
 
 from .viz.scene import (JSON_CHANNELS, SCENE_TOPIC, SCHEMAS, TRACKING_TOPIC, ObstacleShape, SceneBuilder,
@@ -65,6 +65,8 @@ def _pose7(p: Any) -> list[float]:
 
 #: Keep-last depth of the viz node's subscriptions to the full-rate streams (see __init__).
 STREAM_DEPTH = 2000
+#: Exceptions that mean a bad message (logged as a warning, without traceback, and skipped).
+_BAD_INPUT: tuple[type[BaseException], ...] = (CdprError, ValueError, TypeError)
 
 class _Listener:
     """foxglove ServerListener: remembers that a client subscribed to the scene (called from the
@@ -136,20 +138,27 @@ class VizNode(Node):
         # bytes and are deserialized in a worker thread, so the executor keeps taking the
         # full-rate topics meanwhile. One lock guards the state both touch, held only briefly.
         self._lock = threading.Lock()
+        # every callback runs inside the suite's error boundary: a bad message is skipped with a
+        # warning, a bug is logged with its traceback; the view goes on
+        self.error_boundary = ErrorBoundary(self, on_caught=self._count_error, throttle=2.0)
+        guard = self.error_boundary.wrap
         # Deep queues for the full-rate streams: while the worker thread deserializes a large
         # trajectory it holds the GIL for a few hundred ms, just when the controller starts
         # (~500 poses/s at real_time_factor 4); with 50 the first part of the run was dropped
         # from the view and its trail. 2000 = the controller's own stream_depth.
         self.create_subscription(PoseStamped, "/cdpr/platform_pose", self._on_pose, STREAM_DEPTH)
-        self.create_subscription(JointState, "/cdpr/joint_states", self._on_joints, STREAM_DEPTH)
-        self.create_subscription(Margins, "/cdpr/margins", self._on_margins, STREAM_DEPTH)
-        self.create_subscription(ControllerStatus, "/cdpr/controller_status", self._on_status, latched)
+        self.create_subscription(JointState, "/cdpr/joint_states", guard("joint states", self._on_joints,
+                                                                           expected=_BAD_INPUT), STREAM_DEPTH)
+        self.create_subscription(Margins, "/cdpr/margins", guard("margins", self._on_margins, expected=_BAD_INPUT),
+                                 STREAM_DEPTH)
+        self.create_subscription(ControllerStatus, "/cdpr/controller_status",
+                                 guard("controller status", self._on_status, expected=_BAD_INPUT), latched)
         self.create_subscription(PathMsg, "/cdpr/planned_path", self._in_background(PathMsg, self._on_path),
                                  latched, raw=True)
         self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory",
                                  self._in_background(JointTrajectory, self._on_trajectory), latched, raw=True)
         self.create_subscription(MarkerArray, "/cdpr/scene", self._on_markers, latched)
-        self.create_timer(0.1, self._on_timer)
+        self.create_timer(0.1, guard("timer", self._on_timer))
         self.get_logger().info(f"robot '{self.robot.name}', frame '{self.frame_id}', "
                                f"scene {'every pose' if rate <= 0 else f'<= {rate:g} Hz'}")
         print(f"viz_node ready: serving ws://{self.host}:{self.port} (Foxglove WebSocket, foxglove.sdk.v1)",
@@ -157,22 +166,21 @@ class VizNode(Node):
 
     # ------------------------------------------------------------------ helpers
     def _guard(self, what: str, fn: Any, *args: Any) -> None:
-        """Run ``fn`` under the lock; bad input on one topic is logged (throttled) and skipped."""
-        try:
+        """Run ``fn(*args)`` under the lock inside the error boundary (bad input: skipped)."""
+        def locked() -> None:
             with self._lock:
                 fn(*args)
-        except (CdprError, ValueError, TypeError) as exc:
-            self.counts["errors"] += 1
-            self.get_logger().warning(f"ignoring {what}: {exc}", throttle_duration_sec=2.0)
+        self.error_boundary.run(what, locked, expected=_BAD_INPUT)
+
+    def _count_error(self, err: CaughtError) -> None:
+        self.counts["errors"] += 1
 
     def _in_background(self, msg_type: Any, handler: Any) -> Any:
         """A raw-subscription callback that deserializes and handles the message in a thread."""
+        what = f"a {msg_type.__name__} message"
+
         def work(data: bytes) -> None:
-            try:
-                handler(deserialize_message(data, msg_type))
-            except Exception as exc:  # noqa: BLE001 - a bad message must not kill the view
-                self.counts["errors"] += 1
-                self.get_logger().warning(f"ignoring a {msg_type.__name__} message: {exc}")
+            self.error_boundary.run(what, lambda: handler(deserialize_message(data, msg_type)), expected=_BAD_INPUT)
 
         def callback(data: bytes) -> None:
             threading.Thread(target=work, args=(bytes(data),), name=f"viz-{msg_type.__name__}", daemon=True).start()

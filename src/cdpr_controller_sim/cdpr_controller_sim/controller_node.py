@@ -20,7 +20,9 @@ an earlier session; executed only with ``execute_latched_trajectory: true``); a 
 (``MALFORMED_TRAJECTORY: <reason>``, also the state FAULTED with that fault when nothing runs;
 limits: see :func:`~cdpr_controller_sim.faults.check_limits`). An unexpected exception in a
 callback or in the simulation loop is logged and becomes an ``INTERNAL_ERROR`` fault (the
-platform holds its measured pose); the node keeps running. Ctrl-C exits with code 0.
+platform holds its measured pose); the node keeps running. Ctrl-C / SIGTERM (also repeated, as
+under ``ros2 launch``) ends the simulation thread, drains the publishers and exits with code 0
+(:func:`cdpr_model.node_main.run_node`).
 """
 from __future__ import annotations
 
@@ -443,10 +445,16 @@ class ControllerNode(Node):
         arr.status = [diag]
         self.pub_diag.publish(arr)
 
-    def destroy_node(self) -> None:
+    def stop(self, timeout: float) -> bool:
+        """End the simulation thread (at shutdown, before the publishers are drained: nothing is
+        published after it); True once it has ended, within ``timeout`` [s]."""
         self._stop.set()
         if self._thread.is_alive():
-            self._thread.join(timeout=2.0)
+            self._thread.join(timeout=timeout)
+        return not self._thread.is_alive()
+
+    def destroy_node(self) -> None:
+        self.stop(2.0)
         super().destroy_node()
 
 

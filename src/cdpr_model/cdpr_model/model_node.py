@@ -9,9 +9,10 @@ Publishes   ``/cdpr/cable_lengths``   sensor_msgs/JointState (cable_1..m, positi
                                       callback failed or an input was refused)
 Serves      ``/cdpr/evaluate_pose``   cdpr_interfaces/srv/EvaluatePose
 
-Reliability: every callback runs inside one boundary (:meth:`ModelNode._guarded`): an
-unexpected exception is logged, published on ``/diagnostics`` and (for the service) answered
-with ``INTERNAL_ERROR``; the node keeps spinning. Poses farther than
+Reliability: every callback runs inside the suite's one error boundary
+(:class:`cdpr_model.node_main.ErrorBoundary`, via :meth:`ModelNode._guarded`): an unexpected
+exception is logged with its traceback, published on ``/diagnostics`` and (for a service)
+answered with ``INTERNAL_ERROR`` and the exception's text; the node keeps spinning. Poses farther than
 :data:`~cdpr_model.robot.MAX_POSE_OFFSET` frame diagonals outside the frame are malformed
 input (``MALFORMED_REQUEST``, via :meth:`RobotModel.checked_poses`; ignored with a warning on
 the topic). Callbacks that fire while the context shuts down (Ctrl-C) return quietly; the exit
@@ -27,14 +28,11 @@ changed; 0 = only once at start).
 """
 from __future__ import annotations
 
-import functools
 import math
 import sys
-import traceback
 from typing import Any, Callable
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
@@ -48,7 +46,7 @@ from cdpr_interfaces.msg import Margins
 from cdpr_interfaces.srv import EvaluatePose
 
 from .errors import CdprError, PoseError
-from .node_main import run_node
+from .node_main import CaughtError, ErrorBoundary, error_text, run_node
 from .margins import MarginSet, task_rows
 from .margins import jit as margins_jit
 from .robot import SingularPoseError
@@ -90,6 +88,15 @@ def _point(v) -> Point:
 def _set_pose(pose: Pose, arr: np.ndarray) -> None:
     pose.position = _point(arr[:3])
     pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (float(v) for v in arr[3:7])
+
+
+def _internal_error(exc: Exception, *args: Any) -> Any:
+    """A service's answer when the boundary caught ``exc``: its response (the callback's last
+    argument) with the service's ``INTERNAL_ERROR`` code and the exception's text."""
+    response = args[-1]
+    response.error_code = getattr(type(response), "INTERNAL_ERROR", EvaluatePose.Response.INTERNAL_ERROR)
+    response.message = f"internal error: {error_text(exc)}"
+    return response
 
 
 #: keep-last depth of /cdpr/cable_lengths and /cdpr/margins (as controller_node's stream_depth)
@@ -138,6 +145,7 @@ class ModelNode(Node):
         self.scene_pub = self.create_publisher(MarkerArray, "/cdpr/scene", latched)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.errors = 0                     # exceptions caught by the callback boundary
+        self.error_boundary = ErrorBoundary(self, on_caught=self._on_caught)
         self.create_subscription(PoseStamped, "/cdpr/platform_pose", self._guarded(self._on_pose), 10)
         self.create_service(EvaluatePose, "/cdpr/evaluate_pose", self._guarded(self._on_evaluate, service=True))
         self._publish_scene()
@@ -152,25 +160,13 @@ class ModelNode(Node):
 
     # ------------------------------------------------------------------ callback boundary
     def _guarded(self, fn: Callable[..., Any], *, service: bool = False) -> Callable[..., Any]:
-        """``fn`` inside the node's one error boundary (see the module docstring)."""
-        @functools.wraps(fn)
-        def wrapper(*args: Any) -> Any:
-            try:
-                return fn(*args)
-            except Exception as exc:  # noqa: BLE001 - the boundary: log, diagnose, answer, keep spinning
-                if not rclpy.ok(context=self.context):
-                    return args[-1] if service else None       # shutting down: nothing to report to
-                self.errors += 1
-                text = f"{fn.__name__}: {type(exc).__name__}: {exc}"
-                self.get_logger().error(f"{text}\n{traceback.format_exc(limit=4)}", throttle_duration_sec=1.0)
-                self._diagnose(DiagnosticStatus.ERROR, text)
-                if service:
-                    response = args[-1]
-                    response.error_code = EvaluatePose.Response.INTERNAL_ERROR
-                    response.message = f"internal error: {type(exc).__name__}: {exc}"
-                    return response
-                return None
-        return wrapper
+        """``fn`` inside the node's error boundary (see the module docstring); a service's
+        answer to an exception is :func:`_internal_error`."""
+        return self.error_boundary.wrap(fn.__name__, fn, on_error=_internal_error if service else None)
+
+    def _on_caught(self, err: CaughtError) -> None:
+        self.errors += 1
+        self._diagnose(DiagnosticStatus.ERROR, f"{err.what}: {err.message}")
 
     def _diagnose(self, level: bytes, message: str) -> None:
         try:

@@ -8,17 +8,20 @@ the service's request queue (reliable, KEEP_ALL history: none is dropped) and ar
 by one. A waiting request holds no thread, so no burst of requests can starve the executor.
 
 Robustness (docs/interfaces.md lists every code with the input that produces it): every callback
-runs inside one boundary (:func:`_guarded`) that turns an exception into a logged error and, for
-the service, ``INTERNAL_ERROR``; the node keeps spinning. A request's ``time_limit`` is clamped to
+runs inside the suite's one error boundary (:func:`cdpr_model.node_main.guarded`) that turns an
+exception into a logged error with its traceback and, for the service, ``INTERNAL_ERROR`` with
+the exception's text; the node keeps spinning. A request's ``time_limit`` is clamped to
 [``TIME_LIMIT_MIN``, ``max_time_limit``] and post-processing has its own budget
 (``postprocess_time_limit``), so an answer takes at most ``max_time_limit`` +
 ``postprocess_time_limit`` + :data:`ANSWER_MARGIN`; more than ``max_extra_obstacles`` extra
 obstacles are refused (MALFORMED_REQUEST). Parameter changes are validated before they take
 effect (choices, ranges, cross-field rules, the scenario must load); ``robot_file`` is read-only.
 
-Shutdown (SIGINT / context shutdown): the running search stops at its next iteration (the
-planner's ``should_stop``), nothing is published any more, and ``main`` waits for that callback
-to return before destroying the node, so Ctrl-C during a plan exits promptly with code 0.
+Shutdown (SIGINT / SIGTERM, :func:`cdpr_model.node_main.run_node`): :meth:`PlannerNode.stop` makes
+the running search stop at its next iteration (the planner's ``should_stop``), nothing is
+published any more, and it waits up to ``WORKER_TIMEOUT`` for that callback to return; a plan
+that does not return by then (a loop that never looks at ``should_stop``) is abandoned, not
+joined. Then the publishers are drained and the process exits with code 0.
 
 Topics (frame ``cdpr_base``):
 * ``/cdpr/planned_path`` (nav_msgs/Path, reliable, transient-local, depth 1) — last smoothed path;
@@ -33,19 +36,16 @@ from __future__ import annotations
 import functools
 import json
 import math
-import sys
 import threading
 import time
-import traceback
 from dataclasses import asdict, fields
 
 from typing import Any
 
 import numpy as np
 
-import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
@@ -64,7 +64,8 @@ from cdpr_model.errors import CdprError
 from cdpr_model.collision import jit as collision_jit
 from cdpr_model.collision import jit_motion as motion_jit
 from cdpr_model.margins import jit as margins_jit
-from cdpr_model.node_main import drain_publishers, init_without_signal_handlers, wake_for_signals
+from cdpr_model.node_main import WORKER_TIMEOUT, error_text, run_node
+from cdpr_model.node_main import guarded as _guarded
 from cdpr_model.scene import Scene
 
 from . import kernels as planner_kernels
@@ -77,10 +78,10 @@ from .timing import preload as preload_timing
 #: services, a second node in the same process); waiting plan requests need none.
 EXECUTOR_THREADS = 4
 
-#: How long ``main`` waits at shutdown for the running plan callback to return [s]. The search
-#: stops within one iteration (milliseconds); an anytime plan that already has a solution still
-#: post-processes and times it (≈ 0.1–0.3 s) before returning.
-SHUTDOWN_TIMEOUT = 5.0
+#: How long :meth:`PlannerNode.stop` waits at shutdown for the running plan callback to return
+#: [s]. The search stops within one iteration (milliseconds); an anytime plan that already has a
+#: solution still post-processes and times it (≈ 0.1–0.3 s) before returning.
+SHUTDOWN_TIMEOUT = WORKER_TIMEOUT
 
 #: Shortest request time limit [s] (a request below it is raised to it).
 TIME_LIMIT_MIN = 1e-3
@@ -141,37 +142,17 @@ _PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
 }
 
 
-def _guarded(what: str, on_error: Any = None):
-    """The one exception boundary of the node's callbacks: an exception becomes a logged error
-    (with its traceback at debug level) and ``on_error(node, exc, *args)`` decides the return
-    value (None: return None); the executor never sees it, so the node keeps spinning."""
-    def wrap(fn):
-        @functools.wraps(fn)
-        def call(self, *args):
-            try:
-                return fn(self, *args)
-            except Exception as exc:  # noqa: BLE001 - the boundary
-                try:
-                    self.get_logger().error(f"{what}: {type(exc).__name__}: {exc}")
-                    self.get_logger().debug(traceback.format_exc())
-                except Exception:  # noqa: BLE001 - logging after shutdown
-                    pass
-                return on_error(self, exc, *args) if on_error is not None else None
-        return call
-    return wrap
-
-
 def _plan_error(node: "PlannerNode", exc: Exception, request: Any, response: Any) -> Any:
     """The service's answer when the boundary caught an exception: a fresh response (the one in
     progress may be half filled) with INTERNAL_ERROR and the exception's text."""
     fresh = PlanPath.Response()
     fresh.error_code = int(PlanErrorCode.INTERNAL_ERROR)
-    fresh.message = f"internal error: {type(exc).__name__}: {exc}"
+    fresh.message = f"internal error: {error_text(exc)}"
     return fresh
 
 
 def _refuse(node: "PlannerNode", exc: Exception, params: Any) -> SetParametersResult:
-    return SetParametersResult(successful=False, reason=f"internal error while validating: {exc}")
+    return SetParametersResult(successful=False, reason=f"internal error while validating: {error_text(exc)}")
 
 
 def _pose_array(msg: Pose) -> np.ndarray:
@@ -523,34 +504,10 @@ class PlannerNode(Node):
                                        wrench_space=str(getattr(m, "wrench_space", "full"))))
 
 
-def main(args: list[str] | None = None) -> None:
-    init_without_signal_handlers(args)    # SIGINT/SIGTERM -> KeyboardInterrupt; the context outlives the drain
-    node = None
-    executor = None
-    try:
-        node = PlannerNode()
-        wake_for_signals(node)
-        executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except CdprError as exc:   # bad robot file or default scenario: a clear message, no traceback
-        print(f"planner_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
-        raise SystemExit(2) from None
-    finally:
-        try:
-            if node is not None and not node.stop():
-                node.get_logger().warning(f"a plan callback was still running {SHUTDOWN_TIMEOUT} s after shutdown")
-            if executor is not None:
-                executor.shutdown(timeout_sec=1.0)
-            if node is not None:
-                drain_publishers(node)       # the latched path/trajectory/events reach every matched reader
-                node.destroy_node()
-        except KeyboardInterrupt:   # a second Ctrl-C while shutting down: just go
-            pass
-        rclpy.try_shutdown()
+def main(args: list[str] | None = None) -> int:
+    return run_node("planner_node", PlannerNode, args,
+                    executor=lambda: MultiThreadedExecutor(num_threads=EXECUTOR_THREADS))
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
