@@ -5,10 +5,12 @@ Processes (in start order): recorder (so it sees everything from the first messa
 ``AMENT_PREFIX_PATH``) or, from a source checkout, ``python -c 'from <module> import main'``;
 each gets ``--ros-args --params-file config/<node>.yaml`` and runs in its own process group.
 
-Stopping (Ctrl-C, SIGTERM, a child dying, or :meth:`Suite.stop`): the nodes in reverse start
-order, the recorder last so the bag holds everything; each gets SIGINT, then SIGTERM, then
-SIGKILL after grace periods, to its whole process group (no orphans). A recorder that had to be
-killed leaves a bag that is repaired with :func:`cdpr_bringup.bagdir.reindex`.
+Stopping (Ctrl-C, SIGTERM, a child dying, or :meth:`Suite.stop`): every node at once, the recorder
+last so the bag holds everything (each node drains its publishers into it before it exits,
+:mod:`cdpr_model.node_main`); each gets SIGINT, then SIGTERM, then SIGKILL after grace periods,
+to its whole process group (no orphans). A Ctrl-C while the suite starts stops what was started.
+A recorder that had to be killed leaves a bag that is repaired with
+:func:`cdpr_bringup.bagdir.reindex`.
 
 Children die with their parent: each node is started with ``PR_SET_PDEATHSIG = SIGTERM``
 (Linux ``prctl``, set in the child between fork and exec), so when bringup itself is killed —
@@ -38,6 +40,7 @@ from pathlib import Path
 from typing import IO, Callable, Sequence
 
 from cdpr_model.errors import CdprError
+from cdpr_model.node_main import exit_now, install_stop_handlers
 
 # node name -> (package, executable, python module with main(), ready line)
 NODES: dict[str, tuple[str, str, str, str]] = {
@@ -75,8 +78,12 @@ except (OSError, AttributeError):  # pragma: no cover - not Linux/glibc: no pare
 
 def _die_with_parent(parent_pid: int, sig: int = signal.SIGTERM) -> Callable[[], None]:
     """A ``preexec_fn``: ask the kernel to send ``sig`` to the child when its parent dies; if the
-    parent already died between fork and here (the child was re-parented), exit at once."""
+    parent already died between fork and here (the child was re-parented), exit at once. The
+    child starts with the default SIGINT/SIGTERM actions (an ignored signal is inherited across
+    exec, e.g. SIGINT from a shell that started bringup in the background)."""
     def preexec() -> None:
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_DFL)
         if _PRCTL is not None:
             _PRCTL(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
         if os.getppid() != parent_pid:
@@ -224,12 +231,15 @@ class Suite:
         echo: called with each output line prefixed ``[name]``; None = silent.
         log_dir: write ``<name>.log`` per process there.
         progress: called with short progress messages.
+        cancelled: polled while starting; once it returns True, :meth:`start` stops what it
+            started and raises :class:`BringupError` (code ``CANCELLED``).
     """
 
     def __init__(self, specs: Sequence[ProcessSpec], stop_last: Sequence[str] = ("recorder_node",),
                  echo: Callable[[str], None] | None = print, log_dir: Path | None = None,
-                 progress: Callable[[str], None] = print) -> None:
+                 progress: Callable[[str], None] = print, cancelled: Callable[[], bool] | None = None) -> None:
         self.specs = list(specs)
+        self.cancelled = cancelled
         self.stop_last = list(stop_last)
         self.echo = echo
         self.log_dir = log_dir
@@ -242,6 +252,7 @@ class Suite:
         started) if one exits or misses its ready timeout."""
         try:
             for spec in self.specs:
+                self._check_cancelled()
                 self.progress(f"bringup: starting {spec.name}")
                 p = ManagedProcess(spec, self.echo, self.log_dir)
                 self.procs[spec.name] = p
@@ -249,6 +260,7 @@ class Suite:
                     continue
                 deadline = time.monotonic() + spec.ready_timeout
                 while not p.ready.wait(0.05):
+                    self._check_cancelled()
                     if not p.alive():
                         p._reader.join(timeout=1.0)
                         raise BringupError(f"{spec.name} exited with code {p.proc.returncode} before it was ready; "
@@ -261,26 +273,42 @@ class Suite:
             self.stop()
             raise
 
+    def _check_cancelled(self) -> None:
+        if self.cancelled is not None and self.cancelled():
+            raise BringupError("stopped while starting", code="CANCELLED")
+
     def dead(self) -> list[str]:
         """Names of processes that exited on their own."""
         return [n for n, p in self.procs.items() if not p.alive() and n not in self.stop_results]
 
     def stop(self) -> dict[str, tuple[int | None, str]]:
-        """Stop all: reverse start order, ``stop_last`` ones at the very end. Idempotent."""
-        order = [n for n in reversed(list(self.procs)) if n not in self.stop_last]
-        order += [n for n in self.stop_last if n in self.procs]
-        for name in order:
-            if name in self.stop_results:
-                continue
-            p = self.procs[name]
-            was_alive = p.alive()
-            code, how = p.stop()
-            self.stop_results[name] = (code, how)
-            if was_alive:
-                self.progress(f"bringup: {name} stopped ({how}, exit code {code})")
-            else:
-                self.progress(f"bringup: {name} had exited (exit code {code})")
+        """Stop all: every node at once, then the ``stop_last`` ones (in their order). Idempotent."""
+        first = [n for n in reversed(list(self.procs)) if n not in self.stop_last]
+        self._stop_together(first)
+        for name in self.stop_last:
+            if name in self.procs:
+                self._stop_together([name])
         return self.stop_results
+
+    def _stop_together(self, names: Sequence[str]) -> None:
+        """Signal every process of ``names`` at once (each escalates on its own) and wait for all."""
+        todo = [n for n in names if n not in self.stop_results]
+        alive = {n: self.procs[n].alive() for n in todo}
+        lock = threading.Lock()
+
+        def one(name: str) -> None:
+            code, how = self.procs[name].stop()
+            with lock:
+                self.stop_results[name] = (code, how)
+                if alive[name]:
+                    self.progress(f"bringup: {name} stopped ({how}, exit code {code})")
+                else:
+                    self.progress(f"bringup: {name} had exited (exit code {code})")
+        threads = [threading.Thread(target=one, args=(n,), name=f"stop-{n}") for n in todo]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
 
     def wait_recorder_subscribed(self, timeout: float = 30.0) -> None:
         """Wait until the recorder (if started) reports every expected topic subscribed with a
@@ -387,14 +415,8 @@ def main(argv: list[str] | None = None) -> int:
     runs_dir = (args.runs_dir or default_runs_dir()).resolve()
     specs = suite_specs(record=record, runs_dir=runs_dir, controller=not args.no_controller, viz=args.viz,
                         params=params, ready_timeout=args.ready_timeout)
-    suite = Suite(specs, echo=None if args.quiet else print)
-    stop = threading.Event()
-
-    def on_signal(signum: int, _frame: object) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = install_stop_handlers()      # the first SIGINT/SIGTERM sets it, repeats do nothing
+    suite = Suite(specs, echo=None if args.quiet else print, cancelled=stop.is_set)
     rc = 0
     try:
         suite.start()
@@ -408,13 +430,16 @@ def main(argv: list[str] | None = None) -> int:
                 rc = 1
                 break
     except BringupError as exc:
-        print(f"bringup: {exc}", file=sys.stderr)
-        rc = 1
+        if exc.code != "CANCELLED":
+            print(f"bringup: {exc}", file=sys.stderr)
+            rc = 1
     finally:
         suite.stop()
         repair_if_killed(suite, runs_dir / record if record else None)
     if record:
         print(f"bringup: bag {runs_dir / record}", flush=True)
+    if argv is None:        # the process's entry point: end before Python restores the default
+        exit_now(rc)        # signal actions (a late Ctrl-C would kill bringup with -2)
     return rc
 
 

@@ -1,4 +1,4 @@
-"""ros2 launch cdpr_bringup cdpr.launch.py [record:=true] [bag_name:=NAME] [scenario:=icra2021] [viz:=true] [viz:=true]
+"""ros2 launch cdpr_bringup cdpr.launch.py [record:=true] [bag_name:=NAME] [scenario:=icra2021] [viz:=true]
 
 For a real ROS 2 Jazzy install (the PyPI wheels used by `make demo` have no `launch` package;
 there `bringup` / `demo` of cdpr_bringup do the same job). Starts model_node, planner_node,
@@ -8,10 +8,15 @@ share/cdpr_model/config/. Then plan with
   ros2 service call /cdpr/plan_path cdpr_interfaces/srv/PlanPath \
     "{goal: {position: {x: 1.8, y: 3.6, z: 0.1}, orientation: {w: 1.0}}}"
 
-Every node is required: when one exits (a crash, or Ctrl-C reaching it first), the whole launch
+Every node is required: when one exits on its own (a crash, a bad parameter), the whole launch
 shuts down (OnProcessExit -> Shutdown), so no half suite keeps running (a controller without a
-model, a recorder of nothing). Ctrl-C sends SIGINT to every node, which each handle as a clean
-shutdown (exit code 0; tested under `bringup`, where launch is not available).
+model, a recorder of nothing). Ctrl-C: the terminal sends SIGINT to launch and every node, launch
+sends each node its own SIGINT right after; each node takes the first as a clean stop, ignores
+the repeats, drains its publishers and exits with code 0 within about a second ("process has
+finished cleanly"); the recorder closes its bag once the others have gone. A node that exits
+while the launch is already shutting down is expected and triggers nothing. docs/setup.md
+("Stopping") says how stops work; tests/integration/test_shutdown_signals.py sends the same
+signals to the five nodes.
 """
 import os
 
@@ -26,10 +31,15 @@ from launch_ros.actions import Node
 
 
 def _required(node, name):
-    """The launch shuts down when ``node`` exits, whatever its exit code."""
-    return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=[
-        LogInfo(msg=f"cdpr.launch.py: {name} exited; shutting the suite down"),
-        EmitEvent(event=Shutdown(reason="a required node exited"))]))
+    """The launch shuts down when ``node`` exits on its own, whatever its exit code (a node that
+    stops because the launch is shutting down, e.g. after Ctrl-C, triggers nothing)."""
+    def on_exit(event, context):
+        if context.is_shutdown:
+            return None
+        return [LogInfo(msg=f"cdpr.launch.py: {name} exited (exit code {event.returncode}); "
+                            "shutting the suite down"),
+                EmitEvent(event=Shutdown(reason=f"{name}, a required node, exited"))]
+    return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
 
 
 NAMES = ("model_node", "planner_node", "controller_node", "recorder_node", "viz_node")

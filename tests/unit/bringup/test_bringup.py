@@ -22,6 +22,15 @@ FAKE = textwrap.dedent("""
     def on_int(s, f):
         if mode in ('normal', 'grandchild'):
             note('SIGINT'); sys.exit(0)
+        if mode == 'wait_peer':   # exit only once the peer got its SIGINT too (bounded: a hang guard)
+            note('SIGINT')
+            peer = 'b' if name == 'a' else 'a'
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline:
+                if any(l.split()[1:] == [peer, 'SIGINT'] for l in open(log).read().splitlines()):
+                    note('saw-peer'); sys.exit(0)
+                time.sleep(0.01)
+            sys.exit(5)
     def on_term(s, f):
         if mode in ('normal', 'ignore_int'):
             note('SIGTERM'); sys.exit(0)
@@ -76,10 +85,41 @@ def test_start_waits_for_ready_and_stops_recorder_last(tmp_path):
     assert all(p.ready.is_set() and p.alive() for p in suite.procs.values())
     assert "[model_node] model_node ready" in lines
     results = suite.stop()
-    assert [n for n, _ in events(tmp_path)] == ["planner_node", "model_node", "recorder_node"]
+    order = [n for n, _ in events(tmp_path)]
+    assert sorted(order[:2]) == ["model_node", "planner_node"] and order[2:] == ["recorder_node"]
     assert all(how == "SIGINT" and code == 0 for code, how in results.values())
     assert (tmp_path / "logs" / "model_node.log").read_text().strip() == "model_node ready"
     assert suite.stop() == results  # idempotent
+
+
+def test_the_nodes_are_stopped_together_and_the_recorder_after_them(tmp_path):
+    """a and b each exit only after the other one got its SIGINT: a stop one after the other
+    would leave the first waiting (exit 5 after 20 s, or SIGTERM after the 8 s grace)."""
+    specs = [spec(tmp_path, "recorder_node"), spec(tmp_path, "a", "wait_peer"), spec(tmp_path, "b", "wait_peer")]
+    lines: list[str] = []
+    suite = Suite(specs, echo=None, progress=lines.append)
+    suite.start()
+    results = suite.stop()
+    assert results == {"a": (0, "SIGINT"), "b": (0, "SIGINT"), "recorder_node": (0, "SIGINT")}
+    ev = events(tmp_path)
+    assert ("a", "saw-peer") in ev and ("b", "saw-peer") in ev
+    assert ev[-1] == ("recorder_node", "SIGINT")              # after both had exited
+    assert lines[-1] == "bringup: recorder_node stopped (SIGINT, exit code 0)"
+
+
+def test_a_stop_while_starting_stops_what_was_started(tmp_path):
+    started: list[str] = []
+
+    def progress(text: str) -> None:
+        started.append(text)
+    specs = [spec(tmp_path, "recorder_node"), spec(tmp_path, "model_node"), spec(tmp_path, "planner_node")]
+    suite = Suite(specs, echo=None, progress=progress,
+                  cancelled=lambda: any("model_node ready" in t for t in started))
+    with pytest.raises(BringupError) as err:
+        suite.start()
+    assert err.value.code == "CANCELLED"
+    assert "planner_node" not in suite.procs                      # never started
+    assert suite.stop_results == {"recorder_node": (0, "SIGINT"), "model_node": (0, "SIGINT")}
 
 
 def test_escalation_to_sigterm_and_sigkill(tmp_path, monkeypatch):
