@@ -10,7 +10,7 @@ A stall also delays DDS's repair of what the reader missed until the writer's ne
 (≈ 3 s): a node stopped before that took the repair with it — the last 4–5 s of the streams, or
 the planner's latched path, trajectory and plan events, were missing (stall right after the
 plan response). The nodes now wait for their reliable publishers to be acknowledged before they
-exit (``cdpr_model.node_main.drain_publishers``, ≤ 3 s).
+exit (``cdpr_model.node_main.drain_publishers``, ≤ ``DRAIN_TIMEOUT``).
 """
 from __future__ import annotations
 
