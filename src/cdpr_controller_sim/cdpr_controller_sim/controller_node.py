@@ -32,7 +32,9 @@ the platform holds the scenario's start pose (or where the last run came to rest
 parameter has a type and a range and is validated on set (:mod:`.parameters`; the read-only
 ones are refused at run time). An unexpected exception in a callback or in the simulation
 loop is logged and becomes an ``INTERNAL_ERROR`` fault (the platform is brought to rest); the
-node keeps running. Ctrl-C exits with code 0.
+node keeps running. Ctrl-C / SIGTERM (also repeated, as under ``ros2 launch``) ends the
+simulation thread, drains the publishers and exits with code 0
+(:func:`cdpr_model.node_main.run_node`).
 """
 from __future__ import annotations
 
@@ -746,18 +748,25 @@ class ControllerNode(Node):
         arr.status = [diag]
         self.pub_diag.publish(arr)
 
-    def destroy_node(self) -> None:
+    def stop(self, timeout: float) -> bool:
+        """End the simulation thread (at shutdown, before the publishers are drained: nothing is
+        published after it); True once it has ended, within ``timeout`` [s]."""
         self._stop.set()
         for item in self.intake.close():
             if item.goal is not None:
                 item.goal.resolve(Outcome(ResultCode.CONTROLLER_FAULT, "controller_node is shutting down"))
+        deadline = time.monotonic() + timeout
         for thread in (self._thread, self._worker):
             if thread.is_alive():
-                thread.join(timeout=2.0)
+                thread.join(timeout=max(0.0, deadline - time.monotonic()))
         with self._lock:
             run = self._active
         if run is not None and run.goal is not None:
             run.goal.resolve(Outcome(ResultCode.CONTROLLER_FAULT, "controller_node is shutting down"))
+        return not (self._thread.is_alive() or self._worker.is_alive())
+
+    def destroy_node(self) -> None:
+        self.stop(2.0)
         super().destroy_node()
 
 
