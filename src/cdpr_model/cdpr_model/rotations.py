@@ -1,5 +1,6 @@
 """The one home of rotation code: quaternions (ROS order qx, qy, qz, qw), rotation matrices,
-slerp and the lerp + slerp pose motion.
+slerp and the lerp + slerp pose motion (:func:`pose_motion`, with its scalar twin for compiled
+kernels, :func:`pose_motion_into`).
 
 Every other module imports these; none writes its own quaternion -> matrix or slerp.
 """
@@ -210,19 +211,81 @@ def _slerp_pair(a: NDArray[np.float64], b: NDArray[np.float64], t: NDArray[np.fl
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
-def interpolate_poses(pose_a: ArrayLike, pose_b: ArrayLike, ts: ArrayLike) -> Array:
-    """Poses along the motion ``a -> b`` at fractions ``ts`` in [0, 1]: ``(..., T, 7)``.
+def pose_motion(pose_a: ArrayLike, pose_b: ArrayLike, t: ArrayLike) -> Array:
+    """THE motion model: poses at fractions ``t`` of the motion ``a -> b``.
 
-    Position: linear interpolation. Orientation: spherical linear interpolation along the
-    shortest arc (constant angular velocity about a fixed base-frame axis). This is the
-    motion model that :meth:`cdpr_model.Scene.motion_valid` certifies; planners should move
-    with the same interpolation. ``pose_a``/``pose_b`` are ``(..., 7)``.
+    Position: linear interpolation; orientation: :func:`slerp` along the shortest arc (constant
+    angular velocity about a fixed base-frame axis). This is the motion
+    :meth:`cdpr_model.Scene.motion_valid` certifies, the transition law of the planner (eqs.
+    12-13), its edge samples and its post-processing polylines; the compiled planner kernels
+    use its scalar twin :func:`pose_motion_into` (``tests/unit/planner/test_backend.py`` pins
+    the two together to 1e-12).
+
+    Shapes broadcast like :func:`slerp`: ``a``, ``b`` ``(..., 7)``, ``t`` scalar or an array
+    that broadcasts against their leading axes. ``(7,), (7,), scalar -> (7,)`` (one pose);
+    ``(7,), (7,), (K,) -> (K, 7)`` (samples of one motion); ``(R, 7), (R, 7), (R,) -> (R, 7)``
+    (row-wise: one fraction on each of R motions); ``(N, 1, 7), (N, 1, 7), (T,) -> (N, T, 7)``.
     """
     a = np.asarray(pose_a, dtype=np.float64)
     b = np.asarray(pose_b, dtype=np.float64)
-    t = np.asarray(ts, dtype=np.float64)
-    angle, axis = relative_rotation(a[..., 3:], b[..., 3:])
-    tt = t.reshape((1,) * (a.ndim - 1) + (-1,))             # (..., T)
-    pos = a[..., None, :3] + tt[..., None] * (b[..., None, :3] - a[..., None, :3])
-    quat = rotate_quaternions(a[..., None, 3:], axis[..., None, :], angle[..., None] * tt)
+    tt = np.asarray(t, dtype=np.float64)
+    quat = slerp(a[..., 3:], b[..., 3:], tt)
+    pos = a[..., :3] + tt[..., None] * (b[..., :3] - a[..., :3])
     return np.concatenate([pos, quat], axis=-1)
+
+
+def interpolate_poses(pose_a: ArrayLike, pose_b: ArrayLike, ts: ArrayLike) -> Array:
+    """Poses along the motion ``a -> b`` at fractions ``ts`` in [0, 1]: ``(..., T, 7)``.
+
+    :func:`pose_motion` (the one motion model) for every fraction of every motion:
+    ``pose_a``/``pose_b`` are ``(..., 7)``, ``ts`` ``(T,)``. Planners should move with the same
+    interpolation, since it is what :meth:`cdpr_model.Scene.motion_valid` certifies.
+    """
+    a = np.asarray(pose_a, dtype=np.float64)
+    b = np.asarray(pose_b, dtype=np.float64)
+    t = np.asarray(ts, dtype=np.float64).reshape(-1)
+    if a.ndim == 1 and b.ndim == 1:
+        return pose_motion(a, b, t)
+    return pose_motion(a[..., None, :], b[..., None, :], t)
+
+
+# ---------------------------------------------------------------------------------- scalar twins
+# Plain-math versions of slerp and of the motion model for one pose, written so that numba can
+# compile them (``cdpr_planner.kernels`` does; without numba they are ordinary Python). They are
+# the twins of :func:`slerp` / :func:`pose_motion` above: the same formulas, the same threshold.
+
+def slerp_into(a: NDArray[np.float64], b: NDArray[np.float64], t: float, out: NDArray[np.float64],
+               o: int) -> None:
+    """``out[o:o+4]`` = slerp(a, b, t) of unit quaternions ``a``, ``b`` (:func:`slerp`'s math)."""
+    dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
+    sign = 1.0
+    if dot < 0.0:
+        sign = -1.0
+        dot = -dot
+    if dot > 1.0:
+        dot = 1.0
+    omega = math.acos(dot)
+    so = math.sin(omega)
+    if so < _SLERP_EPS:
+        w1 = 1.0 - t
+        w2 = t
+    else:
+        w1 = math.sin((1.0 - t) * omega) / so
+        w2 = math.sin(t * omega) / so
+    w2 *= sign
+    x0 = w1 * a[0] + w2 * b[0]
+    x1 = w1 * a[1] + w2 * b[1]
+    x2 = w1 * a[2] + w2 * b[2]
+    x3 = w1 * a[3] + w2 * b[3]
+    nrm = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3)
+    out[o] = x0 / nrm
+    out[o + 1] = x1 / nrm
+    out[o + 2] = x2 / nrm
+    out[o + 3] = x3 / nrm
+
+
+def pose_motion_into(a: NDArray[np.float64], b: NDArray[np.float64], t: float, out: NDArray[np.float64]) -> None:
+    """``out[:7]`` = :func:`pose_motion` ``(a, b, t)`` for one pose pair and one fraction."""
+    for k in range(3):
+        out[k] = a[k] + t * (b[k] - a[k])
+    slerp_into(a[3:], b[3:], t, out, 3)

@@ -31,13 +31,18 @@ motion (lerp + slerp is split exactly at its own fractions) in pieces of at most
 """
 from __future__ import annotations
 
+import copy
+from typing import cast
+
 import numpy as np
 from numpy.typing import NDArray
+
+from cdpr_model.rotations import pose_motion
 
 from .config import PlannerConfig
 from .interfaces import Objective, Sampler
 from .search import RrtStarSearch
-from .transition import edge_fractions, interpolate
+from .transition import edge_fractions
 from .validity import ValidityModel
 
 __all__ = ["EndpointSplitValidity", "GoalTreeConnect"]
@@ -54,8 +59,7 @@ class EndpointSplitValidity(ValidityModel):
     @classmethod
     def wrap(cls, vm: ValidityModel, endpoints: NDArray[np.float64], piece: float,
              max_length: float = 0.3) -> "EndpointSplitValidity":
-        import copy
-        out = copy.copy(vm)                 # shares the validators and the Counters object
+        out = cast(EndpointSplitValidity, copy.copy(vm))   # shares the validators and the Counters object
         out.__class__ = cls
         out.endpoints = np.asarray(endpoints, dtype=np.float64).reshape(-1, 7)
         out.piece = float(piece)
@@ -73,7 +77,7 @@ class EndpointSplitValidity(ValidityModel):
             fr, length = edge_fractions(starts[k], ends[k], self.piece, self.angle_weight)
             if fr.size <= 2 or length > self.max_length:
                 continue
-            pts = interpolate(starts[k], ends[k], fr)
+            pts = pose_motion(starts[k], ends[k], fr)
             ok[k] = bool(np.all(super().motions_valid(pts[:-1], pts[1:])))
         return ok
 
@@ -100,7 +104,7 @@ class GoalTreeConnect:
     # ------------------------------------------------------------------ the hook
     def __call__(self, fw: RrtStarSearch) -> None:
         """One goal-tree iteration, then join attempts (``after_step`` of the start tree)."""
-        if fw.goal_index >= 0 and not fw.cfg.anytime:
+        if fw.goal_index >= 0 and not fw.cfg.search.anytime:
             return
         rev = self.rev
         if rev.goal_index < 0:
@@ -128,9 +132,9 @@ class GoalTreeConnect:
     def _join(self, a: RrtStarSearch, node: int, b: RrtStarSearch) -> int:
         """The nearest node of ``b`` that ``a``'s ``node`` joins by a valid straight edge, or −1."""
         cfg = self.cfg
-        d = b.tree.distances(a.tree.poses[node], cfg.angle_weight)
+        d = b.tree.distances(a.tree.poses[node], cfg.space.angle_weight)
         m = int(np.argmin(d))
-        if not np.isfinite(d[m]) or d[m] > cfg.connect_distance:
+        if not np.isfinite(d[m]) or d[m] > cfg.search.connect_distance:
             return -1
         self.connects += 1
         return m if self._edge_ok(a.tree.poses[node], b.tree.poses[m], a, node) else -1
@@ -155,8 +159,9 @@ class GoalTreeConnect:
         chain = rt.path_to(m)[::-1]                 # m, parent(m), ..., 0 (the goal)
         p = fw.tree.poses[n]
         _, _, (e,), _ = self.vm.star_edges(p[None], fw.tree.capacity[n:n + 1], fw.tree.dexterity[n:n + 1],
-                                           rt.poses[m])
-        cost = float(fw.tree.cost[n]) + self.obj.edge_cost(e.arc, e.capacity, e.dexterity)
+                                           rt.poses[m], poses=True)
+        assert e.poses is not None
+        cost = float(fw.tree.cost[n]) + self.obj.motion_cost(e.poses, e.arc, e.margins())
         total = cost + float(rt.cost[m])            # the goal tree's cost-to-come is the cost-to-goal
         if fw.goal_index >= 0 and total >= fw.tree.cost[fw.goal_index]:
             return

@@ -1,9 +1,9 @@
 """Bounds and edge cases of one planning request, kept out of the search code.
 
 * :class:`Budget` — a wall-clock deadline (and stop request) for post-processing: the validity
-  model handed to :func:`cdpr_planner.postprocess.smooth_path` is wrapped so that every check
-  it makes first looks at the clock and raises :class:`PostprocessError` once the budget is
-  spent. The answer time of a request is then at most ``time_limit`` (search) +
+  model handed to :func:`cdpr_planner.postprocess.smooth_path` (stage ``simplify``) is wrapped
+  so that every check it makes first looks at the clock and raises :class:`PostprocessError`
+  once the budget is spent. The answer time of a request is then at most ``time_limit`` (search) +
   ``postprocess_time_limit`` + one validity call + time parameterization (docs/interfaces.md).
 * :func:`timing_grid`, :func:`timing_poses`, :func:`hold_if_still` — tiny and zero moves. A move shorter than the
   output step is smoothed into two poses, too few for the timing's second-order derivatives;
@@ -16,15 +16,18 @@
 from __future__ import annotations
 
 import time
-from typing import Any, Callable
+from typing import Any, Callable, TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
+from cdpr_model.rotations import pose_motion
 from cdpr_model.trajectory import CableTrajectory
 
 from .postprocess import PostprocessError
-from .transition import interpolate, pose_distance
+from .transition import pose_distance
+
+T = TypeVar("T")
 
 #: Pose-metric length [m] below which a move is a zero move (a hold at the start).
 ZERO_MOVE = 1e-6
@@ -51,9 +54,10 @@ class Budget:
             raise PostprocessError(f"post-processing exceeded its time budget of {self.seconds:g} s "
                                    "(parameter postprocess_time_limit)")
 
-    def wrap(self, checker: Any) -> "_Budgeted":
-        """``checker`` whose methods check the budget before each call."""
-        return _Budgeted(checker, self)
+    def wrap(self, checker: T) -> T:
+        """``checker`` whose methods check the budget before each call (an attribute proxy that
+        stands in for it)."""
+        return cast(T, _Budgeted(checker, self))
 
 
 class _Budgeted:
@@ -88,7 +92,7 @@ def timing_grid(path: NDArray[np.float64], angle_weight: float) -> NDArray[np.fl
         return path
     if move_length(path[0], path[-1], angle_weight) < ZERO_MOVE:
         return path
-    grid = interpolate(path[0], path[-1], np.linspace(0.0, 1.0, MIN_GRID_POSES))
+    grid = pose_motion(path[0], path[-1], np.linspace(0.0, 1.0, MIN_GRID_POSES))
     grid[0], grid[-1] = path[0], path[-1]
     return grid
 

@@ -4,7 +4,7 @@
 |---|---|---|
 | :class:`StateValidator` | ``StateValidityChecker`` | :class:`SceneStateValidator` (``Scene.state_valid``) |
 | :class:`MotionValidator` | ``MotionValidator`` | :class:`SceneMotionValidator` (``Scene.motion_valid[_batch]``) |
-| :class:`Objective` | ``OptimizationObjective`` | :mod:`cdpr_planner.objectives` |
+| :class:`Objective` | ``OptimizationObjective`` (``stateCost``, ``motionCost``) | :mod:`cdpr_planner.objectives` |
 | :class:`Sampler` | ``StateSampler`` | :mod:`cdpr_planner.samplers` (AFG, uniform) |
 
 All are batched: a call takes ``(N, 7)`` poses (x y z qx qy qz qw) and answers for every row,
@@ -22,6 +22,7 @@ any of them in a notebook and hand it to :class:`cdpr_planner.AfgRrtStar`::
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
@@ -40,7 +41,7 @@ class StateValidator(Protocol):
 @runtime_checkable
 class MotionValidator(Protocol):
     """Collision validity of the straight motions ``starts[k] -> ends[k]`` (lerp of position +
-    shortest-arc slerp, :func:`cdpr_planner.transition.interpolate`): ``(M,) bool``."""
+    shortest-arc slerp, :func:`cdpr_model.rotations.pose_motion`): ``(M,) bool``."""
 
     def valid(self, starts: Poses, ends: Poses) -> NDArray[np.bool_]: ...
 
@@ -58,33 +59,92 @@ SamplerFactory = Callable[[NDArray[np.float64], NDArray[np.float64], NDArray[np.
                            np.random.Generator], Sampler]
 
 
-class Objective(ABC):
-    """An additive, positive edge cost (OMPL's ``OptimizationObjective.motionCost``).
+class MarginLike(Protocol):
+    """What a margin function returns (``cdpr_model.margins.MarginSet`` for the real model):
+    normalized γC and γD ``(N,)`` at the poses it was given."""
 
-    An edge is given by its samples: arc-length positions ``arc (K,)`` [m] (pose metric,
-    increasing, K ≥ 2) and the normalized γC and γD there. ``edge_cost`` must be additive when
-    an edge is split at one of its samples and positive for a non-degenerate edge.
+    @property
+    def capacity(self) -> NDArray[np.float64]: ...
+
+    @property
+    def dexterity(self) -> NDArray[np.float64]: ...
+
+
+@dataclass(frozen=True)
+class StateMargins:
+    """The margins at a run of states, already computed (what an :class:`Objective` is given):
+    ``capacity`` = normalized γC, ``dexterity`` = γD, both ``(K,)``."""
+
+    capacity: NDArray[np.float64]
+    dexterity: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DeficitCost:
+    """The compiled form of a built-in objective: the cost the search's kernel evaluates itself,
+
+        c(motion) = ∫ max(γ_max − (w_C γC + w_D γD), 0) ds + η L
+
+    (``combined`` = (1, 1, 2, η), ``capacity`` = (1, 0, 1, η), ``dexterity`` = (0, 1, 1, η),
+    ``length`` = (0, 0, 0, 1)). An objective that returns one from :meth:`Objective.compiled`
+    promises that its :meth:`~Objective.motion_costs` computes exactly this."""
+
+    capacity_weight: float
+    dexterity_weight: float
+    gamma_max: float
+    length_weight: float
+
+
+class Objective(ABC):
+    """An optimization objective that sees the states (OMPL's ``OptimizationObjective``).
+
+    ``state_cost(poses, margins)`` is the cost per metre of travel at each state (OMPL's
+    ``stateCost``; it must be > 0 so that every motion costs something); ``motion_cost(poses,
+    arc, margins)`` the cost of one motion from its samples (OMPL's ``motionCost``): the poses
+    ``(K, 7)`` along it (K ≥ 2, lerp + slerp, both ends included), their arc-length positions
+    ``arc (K,)`` [m] (pose metric, increasing) and :class:`StateMargins` there, computed by the
+    planner already. The default ``motion_cost`` integrates ``state_cost`` over the arc (the
+    trapezoid rule: additive when a motion is split at one of its samples, as RRT* needs).
+    Override ``motion_cost`` for a cost that is not a state-cost integral (keep it additive
+    and positive); ``motion_costs`` to vectorize over many motions.
     """
 
     #: the name reported in ``PlannerStats.objective``
     name: str = "custom"
 
     @abstractmethod
-    def edge_cost(self, arc: NDArray[np.float64], capacity: NDArray[np.float64],
-                  dexterity: NDArray[np.float64]) -> float:
-        """Cost of one edge from its samples."""
+    def state_cost(self, poses: Poses, margins: StateMargins) -> NDArray[np.float64]:
+        """Cost per metre of travel at each of ``poses (K, 7)``: ``(K,)``, > 0."""
+
+    def motion_cost(self, poses: Poses, arc: NDArray[np.float64], margins: StateMargins) -> float:
+        """Cost of one motion sampled at ``poses`` / ``arc`` with ``margins`` there (see the class doc)."""
+        rate = np.asarray(self.state_cost(poses, margins), dtype=np.float64).reshape(-1)
+        return float(np.sum(0.5 * (rate[1:] + rate[:-1]) * np.diff(arc)))
+
+    def motion_costs(self, poses: Poses, arc: NDArray[np.float64], margins: StateMargins,
+                     offsets: NDArray[np.int64]) -> NDArray[np.float64]:
+        """:meth:`motion_cost` of J motions stored back to back: motion j is rows
+        ``[offsets[j], offsets[j + 1])`` of the flat ``poses``/``arc``/``margins`` (``offsets
+        (J + 1,)``). Override to vectorize."""
+        c, d = margins.capacity, margins.dexterity
+        return np.array([self.motion_cost(poses[a:b], arc[a:b], StateMargins(c[a:b], d[a:b]))
+                         for a, b in zip(offsets[:-1].tolist(), offsets[1:].tolist())], dtype=np.float64)
 
     def lower_bound(self, length: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
-        """Admissible lower bound of an edge's cost from its pose-metric length [m] alone
+        """Admissible lower bound of a motion's cost from its pose-metric length [m] alone
         (OMPL's ``motionCostHeuristic``). The default, 0, is always admissible."""
         return 0.0 * np.asarray(length, dtype=np.float64)
 
-    def edge_costs(self, arc: NDArray[np.float64], capacity: NDArray[np.float64],
-                   dexterity: NDArray[np.float64], offsets: NDArray[np.int64]) -> NDArray[np.float64]:
-        """:meth:`edge_cost` of J edges stored back to back: edge j is ``[offsets[j], offsets[j + 1])``
-        of the flat ``arc``/``capacity``/``dexterity`` (``offsets (J + 1,)``). Override to vectorize."""
-        return np.array([self.edge_cost(arc[a:b], capacity[a:b], dexterity[a:b])
-                         for a, b in zip(offsets[:-1], offsets[1:])], dtype=np.float64)
+    def compiled(self) -> DeficitCost | None:
+        """The :class:`DeficitCost` this objective's costs equal, for the compiled kernels; None
+        (the default) has the planner call :meth:`motion_costs`."""
+        return None
+
+    @property
+    def is_metric(self) -> bool:
+        """True when the cost is the pose-metric length itself (``length``): a straight motion is
+        then never dearer than a path it replaces, so the shortcut needs no cost check."""
+        return False
 
     def index(self, capacity: NDArray[np.float64], dexterity: NDArray[np.float64]) -> NDArray[np.float64]:
         """The margin index γ this objective rewards at samples (0: it rewards none). The
@@ -99,14 +159,8 @@ class Objective(ABC):
     @property
     def shapes_path(self) -> bool:
         """True when post-processing should raise :meth:`index` along the path (margin
-        objectives); False keeps the shortest path (``length``)."""
+        objectives): the path optimizer runs. False keeps the simplified path."""
         return False
-
-    def path_cost(self, arc: NDArray[np.float64], capacity: NDArray[np.float64],
-                  dexterity: NDArray[np.float64]) -> float:
-        """Cost of a whole path sampled like an edge (equal to the sum of its edges' costs
-        when the samples include the edges' end points)."""
-        return self.edge_cost(arc, capacity, dexterity)
 
 
 # ---------------------------------------------------------------------- adapters
@@ -117,7 +171,8 @@ class SceneStateValidator:
         self._fn = fn
 
     def valid(self, poses: Poses) -> NDArray[np.bool_]:
-        return np.asarray(self._fn(poses), dtype=bool).reshape(poses.shape[0])
+        out: NDArray[np.bool_] = np.asarray(self._fn(poses), dtype=bool).reshape(poses.shape[0])
+        return out
 
 
 class SceneMotionValidator:
@@ -134,7 +189,8 @@ class SceneMotionValidator:
         if m == 0:
             return np.zeros(0, dtype=bool)
         if self._batch is not None:
-            return np.asarray(self._batch(starts, ends), dtype=bool).reshape(m)
+            out: NDArray[np.bool_] = np.asarray(self._batch(starts, ends), dtype=bool).reshape(m)
+            return out
         return np.array([bool(self._fn(a, b)) for a, b in zip(starts, ends)], dtype=bool)
 
 

@@ -37,7 +37,7 @@ import sys
 import threading
 import time
 import traceback
-from dataclasses import asdict, fields
+from dataclasses import asdict
 
 from typing import Any
 
@@ -61,17 +61,14 @@ from cdpr_interfaces.srv import PlanPath
 
 from cdpr_model import RobotModel
 from cdpr_model.errors import CdprError
-from cdpr_model.collision import jit as collision_jit
-from cdpr_model.collision import jit_motion as motion_jit
-from cdpr_model.margins import jit as margins_jit
 from cdpr_model.node_main import drain_publishers, init_without_signal_handlers, wake_for_signals
 from cdpr_model.scene import Scene
 
-from . import kernels as planner_kernels
-from .config import OBJECTIVES, PlannerConfig
+from .config import PlannerConfig
 from .errors import PlanErrorCode
+from .objectives import objective_names
 from .rrt_star import AfgRrtStar
-from .timing import preload as preload_timing
+from .warmup import warm_up
 
 #: Executor threads: one for the plan in progress, the others for everything else (parameter
 #: services, a second node in the same process); waiting plan requests need none.
@@ -242,17 +239,14 @@ class PlannerNode(Node):
         default_scene = self._scene(self.get_parameter("scenario").value)
         self._check_start_config()
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        preload_timing()        # import toppra (and the matplotlib it pulls in) now, not in the first plan
-        margins_jit.warm_up(self.robot)   # compile (first run after an install) or load the margins kernel now
-        collision_jit.warm_up(default_scene)   # and the collision broad phases (states, motions)
-        motion_jit.warm_up(default_scene)
-        planner_kernels.warm_up()         # and the search's bookkeeping kernels
+        # toppra (and the matplotlib it pulls in), the margins kernels, the collision broad phases
+        # and the search's kernels: compiled (first run after an install) or loaded now, not in the first plan
+        warm_up(self.robot, default_scene)
         self.get_logger().info("planner_node ready")
         print("planner_node ready", flush=True)
 
     # ------------------------------------------------------------------ parameters
     def _declare_parameters(self) -> None:
-        defaults = PlannerConfig()
         self.declare_parameter("scenario", "icra2021", ParameterDescriptor(
             description="default scenario name (config/scenarios/<name>.yaml)"))
         self.declare_parameter("robot_file", "", ParameterDescriptor(
@@ -268,23 +262,23 @@ class PlannerNode(Node):
             description="plan_progress messages per second while planning [Hz]",
             floating_point_range=[FloatingPointRange(from_value=0.1, to_value=100.0, step=0.0)]))
         self.declare_parameter("frame_id", "cdpr_base", ParameterDescriptor(description="base frame id"))
-        for f in fields(PlannerConfig):
-            value = getattr(defaults, f.name)
-            desc, rng = _PARAM_DOC.get(f.name, (f.name, None))
+        for name in PlannerConfig.flat_names():      # the flat parameters of config/planner.yaml
+            value = PlannerConfig.flat_default(name)
+            desc, rng = _PARAM_DOC.get(name, (name, None))
             d = ParameterDescriptor(description=desc)
             if rng is not None and isinstance(value, float):
                 d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]), to_value=float(rng[1]), step=0.0)]
             elif rng is not None and isinstance(value, int) and not isinstance(value, bool):
                 d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=0)]
-            self.declare_parameter(f.name, value, d)
+            self.declare_parameter(name, value, d)
 
     def _config(self) -> PlannerConfig:
-        params = {f.name: self.get_parameter(f.name).value for f in fields(PlannerConfig)}
+        params = {name: self.get_parameter(name).value for name in PlannerConfig.flat_names()}
         return PlannerConfig.from_mapping(params, source="planner_node parameters")
 
     def _check_start_config(self) -> None:
         """Stop at start (main: exit 2) on a parameter file whose planner settings are invalid."""
-        params = {f.name: self.get_parameter(f.name).value for f in fields(PlannerConfig)}
+        params = {name: self.get_parameter(name).value for name in PlannerConfig.flat_names()}
         why = self._config_problem(params)
         if why:
             raise CdprError(f"planner_node parameters: {why}")
@@ -296,8 +290,8 @@ class PlannerNode(Node):
             PlannerConfig.from_mapping(params, source="planner_node parameters")
         except CdprError as exc:
             return str(exc)
-        if params.get("objective") not in OBJECTIVES:
-            return f"'objective' must be one of {OBJECTIVES}, got {params.get('objective')!r}"
+        if params.get("objective") not in objective_names():
+            return f"'objective' must be one of {objective_names()}, got {params.get('objective')!r}"
         return ""
 
     @_guarded("parameter validation", _refuse)
@@ -306,7 +300,7 @@ class PlannerNode(Node):
         must form a valid :class:`PlannerConfig` (choices, ranges, cross-field rules) with a known
         objective, a new ``scenario`` must load, ``frame_id`` must not be empty."""
         new = {p.name: p.value for p in params}
-        planner_keys = {f.name for f in fields(PlannerConfig)}
+        planner_keys = set(PlannerConfig.flat_names())
         if planner_keys & new.keys():
             merged = {k: new.get(k, self.get_parameter(k).value) for k in planner_keys}
             why = self._config_problem(merged)
@@ -432,7 +426,7 @@ class PlannerNode(Node):
             query["time_limit_used"] = time_limit
         cfg = self._config()
         planner = AfgRrtStar(self.robot, scene, cfg,
-                             margin_function=functools.partial(self.robot.margins, wrench_space=cfg.wrench_space))
+                             margin_function=functools.partial(self.robot.margins, wrench_space=cfg.validity.wrench_space))
         period = 1.0 / float(self.get_parameter("progress_rate").value)
         last = [0.0]
 
@@ -446,6 +440,8 @@ class PlannerNode(Node):
         result = planner.plan(start, goal, seed=int(req.seed) or None, time_limit=time_limit,
                               objective=req.objective or None, anytime=bool(req.anytime), progress=progress,
                               should_stop=self.stopping)
+        if result.traceback:      # an exception in the planner (or in code it called): the code and text answer
+            self.get_logger().error(f"plan request {number}: {result.message}\n{result.traceback}")
         self._fill(res, result)
         if clamp_note:
             res.message += clamp_note
@@ -516,10 +512,10 @@ class PlannerNode(Node):
             jt.points.append(pt)
         res.trajectory = jt
         m = result.margins
-        for k in range(len(m.capacity)):
-            res.margins.append(Margins(capacity=float(m.capacity[k]), capacity_raw=float(m.capacity_raw[k]),
-                                       dexterity=float(m.dexterity[k]), global_index=float(m.global_index[k]),
-                                       wrench_feasible=bool(m.wrench_feasible[k]),
+        for i in range(len(m.capacity)):
+            res.margins.append(Margins(capacity=float(m.capacity[i]), capacity_raw=float(m.capacity_raw[i]),
+                                       dexterity=float(m.dexterity[i]), global_index=float(m.global_index[i]),
+                                       wrench_feasible=bool(m.wrench_feasible[i]),
                                        wrench_space=str(getattr(m, "wrench_space", "full"))))
 
 

@@ -21,10 +21,10 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from cdpr_model.rotations import yaw_of, yaw_quaternion
+from cdpr_model.rotations import pose_motion, yaw_of, yaw_quaternion
 
-from .transition import edge_fractions, interpolate, interpolate_rows, pose_distance
-from .interfaces import Objective
+from .interfaces import Objective, StateMargins
+from .transition import edge_fractions, pose_distance
 from .validity import ValidityModel
 
 
@@ -64,7 +64,7 @@ def furthest_valid(checker: ValidityModel, sources: NDArray[np.float64], target:
     for j in np.flatnonzero(inside):
         fr, _ = edge_fractions(sources[j], target, coarse_step, checker.angle_weight)
         if fr.shape[0] > 2:
-            pieces.append(interpolate(sources[j], target, fr[1:-1]))
+            pieces.append(pose_motion(sources[j], target, fr[1:-1]))
             owners.append(np.full(fr.shape[0] - 2, j))
     ok = inside.copy()
     if pieces:
@@ -80,7 +80,7 @@ def furthest_valid(checker: ValidityModel, sources: NDArray[np.float64], target:
         # fractions (2k+1)/2^level: the points not sampled at the coarser levels
         fr = (2.0 * np.arange(2 ** (level - 1)) + 1.0) / 2 ** level
         rows = np.repeat(np.arange(idx.size), fr.size)
-        pts = interpolate_rows(sources[idx[rows]], np.broadcast_to(target, (rows.size, 7)),
+        pts = pose_motion(sources[idx[rows]], np.broadcast_to(target, (rows.size, 7)),
                                np.tile(fr, idx.size))
         free = checker.collision_free(pts).reshape(idx.size, fr.size).all(axis=1)
         idx, lengths = idx[free], lengths[free]
@@ -93,7 +93,7 @@ def furthest_valid(checker: ValidityModel, sources: NDArray[np.float64], target:
         free = checker.motions_valid(sources[chunk], np.repeat(target[None], chunk.size, axis=0))
         for j in chunk[free]:
             fr, _ = edge_fractions(sources[j], target, checker.edge_resolution, checker.angle_weight)
-            c, _ = checker.margins(interpolate(sources[j], target, fr))
+            c, _ = checker.margins(pose_motion(sources[j], target, fr))
             if np.all(c >= checker.capacity_threshold):
                 return int(j)
     return -1
@@ -106,15 +106,16 @@ def path_edge_costs(path: NDArray[np.float64], checker: ValidityModel, objective
     parts, meta = [], []
     for a, b in zip(path[:-1], path[1:]):
         fr, length = edge_fractions(a, b, checker.edge_resolution, checker.angle_weight)
-        parts.append(interpolate(a, b, fr))
+        parts.append(pose_motion(a, b, fr))
         meta.append((fr.shape[0], fr * length))
     if n < 2:
         return np.empty(0)
-    cap, dex = checker.margins(np.concatenate(parts))
+    poses = np.concatenate(parts)
+    cap, dex = checker.margins(poses)
     out = np.empty(n - 1)
     o = 0
     for k, (m, arc) in enumerate(meta):
-        out[k] = objective.edge_cost(arc, cap[o:o + m], dex[o:o + m])
+        out[k] = objective.motion_cost(poses[o:o + m], arc, StateMargins(cap[o:o + m], dex[o:o + m]))
         o += m
     return out
 
@@ -123,27 +124,29 @@ def straight_cost(a: NDArray[np.float64], b: NDArray[np.float64], checker: Valid
                   objective: Objective) -> float:
     """Cost of the straight edge a → b under ``objective`` (margins at ``edge_resolution``)."""
     fr, length = edge_fractions(a, b, checker.edge_resolution, checker.angle_weight)
-    cap, dex = checker.margins(interpolate(a, b, fr))
-    return float(objective.edge_cost(fr * length, cap, dex))
+    poses = pose_motion(a, b, fr)
+    cap, dex = checker.margins(poses)
+    return float(objective.motion_cost(poses, fr * length, StateMargins(cap, dex)))
 
 
 def shortcut(path: NDArray[np.float64], checker: ValidityModel, objective: Objective | None = None) -> list[int]:
     """Indices of the kept raw nodes, start and goal included (ascending).
 
     From the goal back, each kept node i is joined to the furthest earlier node j (lowest index)
-    whose straight motion to it is valid (:func:`furthest_valid`). With a margin ``objective``
-    (one whose :attr:`~cdpr_planner.interfaces.Objective.shapes_path` is True) the shortcut is
-    *cost-aware*: j → i is taken only when its cost under the objective is not above the cost of
-    the raw sub-path j … i it replaces; otherwise the next valid candidate closer to i is tried.
-    ``None`` or the ``length`` objective keep visibility only (under a metric cost a straight
-    segment is never dearer than the sub-path it replaces). Consecutive raw nodes are joined by
-    tree edges that are valid already, so they are never re-checked.
+    whose straight motion to it is valid (:func:`furthest_valid`). With an ``objective`` that
+    is not the metric itself (:attr:`~cdpr_planner.interfaces.Objective.is_metric` False: the
+    margin objectives, a user's pose-aware one) the shortcut is *cost-aware*: j → i is taken
+    only when its cost under the objective is not above the cost of the raw sub-path j … i it
+    replaces; otherwise the next valid candidate closer to i is tried. ``None`` or the
+    ``length`` objective keep visibility only (under a metric cost a straight segment is never
+    dearer than the sub-path it replaces). Consecutive raw nodes are joined by tree edges that
+    are valid already, so they are never re-checked.
     """
     n = path.shape[0]
-    cost_aware = objective is not None and objective.shapes_path
+    costed = objective if objective is not None and not objective.is_metric else None
     cum = None
-    if cost_aware and n > 2:
-        cum = np.concatenate([[0.0], np.cumsum(path_edge_costs(path, checker, objective))])
+    if costed is not None and n > 2:
+        cum = np.concatenate([[0.0], np.cumsum(path_edge_costs(path, checker, costed))])
     kept = [n - 1]
     i = n - 1
     while i > 0:
@@ -154,7 +157,8 @@ def shortcut(path: NDArray[np.float64], checker: ValidityModel, objective: Objec
             if j < 0:
                 break
             j += lo
-            if cum is None or straight_cost(path[j], path[i], checker, objective) <= (cum[i] - cum[j]) * (1 + 1e-12):
+            if cum is None or costed is None or \
+                    straight_cost(path[j], path[i], checker, costed) <= (cum[i] - cum[j]) * (1 + 1e-12):
                 nxt = j
                 break
             lo = j + 1
@@ -177,7 +181,8 @@ class _Curve:
         self.u = _chord(knots, angle_weight)
         self.linear = linear
         self.rotation_mode = rotation_mode
-        self.runs: list[tuple[int, int, object]] = []   # (first interval, last interval + 1, fit)
+        # (first interval, last interval + 1, fit)
+        self.runs: list[tuple[int, int, tuple[CubicSpline, CubicSpline | RotationSpline] | None]] = []
         j = 0
         m = len(knots) - 1
         while j < m:
@@ -190,7 +195,7 @@ class _Curve:
             self.runs.append((j, k, self._fit(j, k)))
             j = k
 
-    def _fit(self, j: int, k: int):
+    def _fit(self, j: int, k: int) -> tuple[CubicSpline, CubicSpline | RotationSpline] | None:
         u = self.u[j:k + 1]
         kn = self.knots[j:k + 1]
         if k - j == 1:
@@ -202,7 +207,7 @@ class _Curve:
             rot = RotationSpline(u, Rotation.from_quat(kn[:, 3:]))
         return pos, rot
 
-    def run_of(self, interval: int):
+    def run_of(self, interval: int) -> tuple[CubicSpline, CubicSpline | RotationSpline] | None:
         for j, k, fit in self.runs:
             if j <= interval < k:
                 return fit
@@ -213,7 +218,7 @@ class _Curve:
         a, b = self.knots[interval], self.knots[interval + 1]
         fit = None if self.linear[interval] else self.run_of(interval)
         if fit is None:
-            return interpolate(a, b, fractions)
+            return pose_motion(a, b, fractions)
         pos, rot = fit
         uu = self.u[interval] + fractions * (self.u[interval + 1] - self.u[interval])
         out = np.empty((fractions.shape[0], 7))
@@ -266,7 +271,7 @@ def _intervals_valid(checker: ValidityModel, pieces: list[NDArray[np.float64]], 
         return good
     fr = np.arange(1, substeps) / substeps
     rows = np.repeat(starts, fr.size)
-    mids = interpolate_rows(pts[rows], pts[rows + 1], np.tile(fr, starts.size))
+    mids = pose_motion(pts[rows], pts[rows + 1], np.tile(fr, starts.size))
     probe = np.concatenate([pts[good[owner]], mids])
     probe_owner = np.concatenate([owner[good[owner]], owner[rows]])
     cap, _ = checker.margins(probe)
@@ -330,3 +335,37 @@ def smooth_path(raw: NDArray[np.float64], checker: ValidityModel, *, rotation_mo
     poses[0], poses[-1] = raw[0], raw[-1]
     return SmoothedPath(poses=poses, knot_indices=np.asarray(kept, dtype=np.int64),
                         linear_segments=int(np.sum(linear)), refinements=refinements)
+
+
+def polyline_problem(checker: ValidityModel, poses: NDArray[np.float64], check_step: float) -> str:
+    """Why the polyline ``poses (K, 7)`` (moved along by lerp + slerp) is not a valid path, or "".
+
+    The dense re-check of :func:`smooth_path` for a path that did not come from it (a replaced
+    stage's): every pose inside the frame and collision-free, γC ≥ the threshold at every pose
+    and at points ≤ ``check_step`` apart (pose metric) inside every piece (one margin call),
+    and the motion validator on every piece (one batch)."""
+    if poses.shape[0] < 2:
+        return f"a path needs at least two poses, got {poses.shape[0]}"
+    inside = checker.inside_frame(poses)
+    if not inside.all():
+        k = int(np.flatnonzero(~inside)[0])
+        return f"pose {k} {poses[k, :3].round(4).tolist()} is outside the frame"
+    free = checker.collision_free(poses)
+    if not free.all():
+        k = int(np.flatnonzero(~free)[0])
+        return f"pose {k} {poses[k, :3].round(4).tolist()} is in collision"
+    lengths = pose_distance(poses[1:], poses[:-1], checker.angle_weight)
+    sub = np.maximum(1, np.ceil(lengths / check_step - 1e-9)).astype(np.int64)
+    piece = np.repeat(np.arange(sub.size), sub - 1)
+    frac = (np.arange(piece.size) - np.repeat(np.cumsum(sub - 1) - (sub - 1), sub - 1) + 1) / np.repeat(sub, sub - 1)
+    mids = pose_motion(poses[piece], poses[piece + 1], frac)
+    cap, _ = checker.margins(np.concatenate([poses, mids]))
+    low = cap < checker.capacity_threshold
+    if low.any():
+        k = int(np.flatnonzero(low)[0])
+        where = f"pose {k}" if k < poses.shape[0] else f"inside piece {int(piece[k - poses.shape[0]])}"
+        return f"γC = {cap[k]:.4g} < {checker.capacity_threshold:g} at {where}"
+    ok = checker.motions_valid(poses[:-1], poses[1:])
+    if not ok.all():
+        return f"the motion of piece {int(np.flatnonzero(~ok)[0])} is in collision"
+    return ""

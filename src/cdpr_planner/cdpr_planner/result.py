@@ -7,8 +7,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from cdpr_model.trajectory import CableTrajectory
+
 from .errors import PlanErrorCode
-from .timing import CableTrajectory
+from .interfaces import MarginLike
 
 
 @dataclass
@@ -61,7 +63,12 @@ class TreeSnapshot:
 
 @dataclass
 class PlanResult:
-    """Outcome of :meth:`cdpr_planner.AfgRrtStar.plan`; never raised, always returned."""
+    """Outcome of :meth:`cdpr_planner.AfgRrtStar.plan`; never raised, always returned.
+
+    ``INTERNAL_ERROR`` (an exception in the planner or in user code it called: an objective,
+    a validator, a replaced stage) carries the exception itself in ``exception`` (its
+    ``__traceback__`` intact: ``raise result.exception`` re-raises it where it happened) and the
+    formatted traceback in ``traceback``; ``message`` names the stage and the exception."""
 
     success: bool
     error_code: int
@@ -69,10 +76,13 @@ class PlanResult:
     raw_path: NDArray[np.float64] = field(default_factory=lambda: np.empty((0, 7)))
     smoothed_path: NDArray[np.float64] = field(default_factory=lambda: np.empty((0, 7)))
     trajectory: CableTrajectory | None = None
-    margins: Any = None                       # MarginSet along smoothed_path
+    margins: MarginLike | None = None          # MarginSet along smoothed_path
     stats: PlannerStats = field(default_factory=PlannerStats)
     knots: NDArray[np.float64] = field(default_factory=lambda: np.empty((0, 7)))  # shortcut nodes
     tree: TreeSnapshot | None = None
+    stage: str = ""                             # the stage that failed ("" on success)
+    exception: BaseException | None = None      # INTERNAL_ERROR: what was raised
+    traceback: str = ""                         # INTERNAL_ERROR: its formatted traceback
 
     @classmethod
     def failure(cls, code: PlanErrorCode, message: str, stats: PlannerStats | None = None,

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from cdpr_model.rotations import quaternion_multiply, slerp, yaw_quaternion
 
-from . import kernels
+from .backend import Backend, current
 from .config import PlannerConfig
 
 
@@ -41,17 +41,20 @@ class _BoxSampler:
     """Shared pieces: the frame box, the goal, the config and the generator."""
 
     def __init__(self, frame_min: NDArray[np.float64], frame_max: NDArray[np.float64],
-                 goal: NDArray[np.float64], config: PlannerConfig, rng: np.random.Generator):
+                 goal: NDArray[np.float64], config: PlannerConfig, rng: np.random.Generator,
+                 backend: Backend | None = None):
         self.lo = np.asarray(frame_min, dtype=np.float64)
         self.hi = np.asarray(frame_max, dtype=np.float64)
         self.goal = np.asarray(goal, dtype=np.float64)
         self.config = config
         self.rng = rng
+        #: numba or numpy for the candidates' trigonometry (taken once, :mod:`cdpr_planner.backend`)
+        self.backend: Backend = backend if backend is not None else current()
 
     def uniform_poses(self, n: int) -> NDArray[np.float64]:
         """Uniform positions in the frame box and uniform orientations (yaw, or SO(3))."""
         p = self.lo + self.rng.random((n, 3)) * (self.hi - self.lo)
-        if self.config.rotation_mode == "yaw":
+        if self.config.space.rotation_mode == "yaw":
             q = yaw_quaternion(self.rng.uniform(-np.pi, np.pi, n))
         else:
             q = random_quaternions(self.rng, n)
@@ -72,7 +75,7 @@ class UniformSampler(_BoxSampler):
     def draw_with_centres(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
         """Candidates, their 'centres' (the candidates themselves, D = 0) and the goal flags."""
         poses = self.uniform_poses(n)
-        is_goal = self.rng.random(n) < self.config.uniform_goal_bias
+        is_goal = self.rng.random(n) < self.config.sampling.uniform_goal_bias
         poses[is_goal] = self.goal
         return poses, poses.copy(), is_goal
 
@@ -85,11 +88,13 @@ class AfgSampler(_BoxSampler):
     """
 
     def __init__(self, frame_min: NDArray[np.float64], frame_max: NDArray[np.float64],
-                 goal: NDArray[np.float64], config: PlannerConfig, rng: np.random.Generator):
-        super().__init__(frame_min, frame_max, goal, config, rng)
+                 goal: NDArray[np.float64], config: PlannerConfig, rng: np.random.Generator,
+                 backend: Backend | None = None):
+        super().__init__(frame_min, frame_max, goal, config, rng, backend)
         extent = float(np.max(self.hi - self.lo))
-        self.d_min = config.d_min
-        self.d_max = config.d_max if config.d_max > 0 else extent
+        c = config.sampling
+        self.d_min = c.d_min
+        self.d_max = c.d_max if c.d_max > 0 else extent
 
     def distances(self, n: int) -> NDArray[np.float64]:
         """D on [D_min, D_max] with density ∝ 1/D (eq. 15), by inverse CDF."""
@@ -104,7 +109,7 @@ class AfgSampler(_BoxSampler):
 
     def _angles(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """ψ, φ of eq. 14 (``direction_mode`` "paper": both U(0, 2π); "sphere": uniform on S²)."""
-        if self.config.direction_mode == "paper":
+        if self.config.sampling.direction_mode == "paper":
             psi = self.rng.uniform(0.0, 2 * np.pi, n)
             phi = self.rng.uniform(0.0, 2 * np.pi, n)
         else:
@@ -122,26 +127,21 @@ class AfgSampler(_BoxSampler):
 
     def draw_with_centres(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
         """Candidates ``(n, 7)``, their AFG centres ``(n, 7)`` and whether each centre is the goal."""
-        to_goal = self.rng.random(n) < self.config.goal_bias
+        to_goal = self.rng.random(n) < self.config.sampling.goal_bias
         centres = self.uniform_poses(n)
         centres[to_goal] = self.goal
-        if kernels.enabled():
-            # the same draws in the same order as below; the trigonometry and slerp compiled
-            dist = self.distances(n)
-            psi, phi = self._angles(n)
-            omega = self.rng.uniform(0.0, 2 * np.pi, n)
-            lam = self.rng.random(n)
-            return kernels.afg_candidates(centres, dist, psi, phi, omega, lam), centres, to_goal
-        out = np.empty((n, 7))
-        out[:, :3] = centres[:, :3] + self.distances(n)[:, None] * self.directions(n)
-        out[:, 3:] = self.orientations(centres[:, 3:])
-        return out, centres, to_goal
+        # the numbers in a fixed order (D, ψ, φ, Ω_r, λ_r); eqs. 14-16 from them by the backend
+        dist = self.distances(n)
+        psi, phi = self._angles(n)
+        omega = self.rng.uniform(0.0, 2 * np.pi, n)
+        lam = self.rng.random(n)
+        return self.backend.afg_candidates(centres, dist, psi, phi, omega, lam), centres, to_goal
 
 
-SAMPLER_CLASSES = {"afg": AfgSampler, "uniform": UniformSampler}
+SAMPLER_CLASSES: dict[str, type[AfgSampler] | type[UniformSampler]] = {"afg": AfgSampler, "uniform": UniformSampler}
 
 
 def make_sampler(frame_min: NDArray[np.float64], frame_max: NDArray[np.float64], goal: NDArray[np.float64],
                  config: PlannerConfig, rng: np.random.Generator) -> AfgSampler | UniformSampler:
-    """The sampler named by ``config.sampler`` (a :data:`cdpr_planner.interfaces.SamplerFactory`)."""
-    return SAMPLER_CLASSES[config.sampler](frame_min, frame_max, goal, config, rng)
+    """The sampler named by ``config.sampling.sampler`` (a :data:`cdpr_planner.interfaces.SamplerFactory`)."""
+    return SAMPLER_CLASSES[config.sampling.sampler](frame_min, frame_max, goal, config, rng)

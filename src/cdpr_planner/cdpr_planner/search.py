@@ -1,31 +1,67 @@
-"""The AFG-RRT* search loop (Algorithm 1) as an object with explicit state.
+"""The AFG-RRT* search (paper §IV, Algorithm 1): the loop only searches.
+
+One iteration (an *iteration* is one valid X_rand popped from the sample queue — or one round
+of ``sample_max_tries`` candidates without a valid one — whether or not it adds a node: the loop
+count of Algorithm 1, as in the paper's Table II), :meth:`RrtStarSearch.step`:
+
+1. X_rand from the AFG sampler (or uniform), rejected until inside the frame, collision-free and
+   γC ≥ threshold. The sampler does not depend on the tree, so candidates are drawn and checked
+   ``sample_batch`` at a time (one collision call, one margin call) and queued (:class:`SampleQueue`);
+2. X_nearest by the pose metric d = ‖Δp‖ + w·Δθ (over the tree arrays, :meth:`Tree.distances`);
+3. X_new = Transition(X_nearest, X_rand, λ) (eqs. 12–13, :meth:`RrtStarSearch.steer`); steps
+   shorter than ``min_step`` are stretched to it (never past X_rand) and longer than
+   ``max_step`` shortened, because with λ = 0.05 a sample close to the tree would otherwise add
+   millimetre steps that cost checks and nodes without exploring. X_new must be collision-free
+   (one state check);
+4. choose-parent among the neighbours within D_N (and X_nearest): γC/γD at X_new and along every
+   candidate edge (``edge_resolution``) in ONE margin call
+   (:meth:`~cdpr_planner.validity.ValidityModel.star_edges`); edges with γC < threshold anywhere
+   are out; the parent is the candidate of least cost-to-come + motion cost under the objective;
+5. rewire the neighbours through X_new when that lowers their cost (subtree costs updated,
+   :meth:`RrtStarSearch.rewire`);
+6. if X_new is in the goal region (‖Δp‖ < ε and Δθ < δ) connect it to the exact goal pose by a
+   checked edge (:meth:`RrtStarSearch.try_goal`). First-solution mode stops there (the paper);
+   anytime mode keeps improving until the time or iteration limit, and the goal node gets
+   rewired like any other.
+
+Motion (collision) checks of edges. ``lazy_motion_checks=False`` (Algorithm 1 literally): the
+cheapest parent is motion-checked at insertion (then the others, in one batch, if it fails) and
+the rewire edges in one batch. ``True`` (default): insertion edges are queued and motion-checked
+``motion_check_batch`` at a time, and all unchecked edges of a path before the goal is joined
+to it (:meth:`RrtStarSearch.verify`); an edge that fails prunes its subtree (those nodes are
+dropped; nothing else changes). Rewires replace checked edges, so before one X_new's path is
+checked and the rewire motions are checked in one batch (both modes): a goal path, once
+accepted, stays fully checked. On the default scenario < 1 % of edges between valid states
+fail, so this keeps the search of the eager mode while paying the motion validator's per-call
+overhead once per batch. The returned raw path is always fully motion-checked.
+
+Every run stops at ``time_limit`` or ``max_iterations`` (or ``should_stop()``). All randomness
+comes from one ``numpy.random.Generator`` seeded by the request: a seeded run is bit-for-bit
+reproducible (the time limit only decides *when* to stop, never what is computed).
 
 :class:`RrtStarSearch` holds the tree, the goal node, the edges still to motion-check and the
-counters; :meth:`RrtStarSearch.run` grows the tree until the first solution (or, anytime, the
-limit). The steps are methods — :meth:`~RrtStarSearch.step` (one iteration),
-:meth:`~RrtStarSearch.steer`, :meth:`~RrtStarSearch.verify`, :meth:`~RrtStarSearch.try_goal` —
-so a reader (or a test) can drive the search one iteration at a time, OMPL-style
-(``Planner::solve`` + a termination condition). See :mod:`cdpr_planner.rrt_star` for the
-algorithm's description and :class:`cdpr_planner.AfgRrtStar` for the request around it.
+counters, so a reader (or a test) can drive the search one iteration at a time, OMPL-style
+(``Planner::solve`` + a termination condition). The ``search`` stage
+(:class:`cdpr_planner.stages.search.Search`) builds one per request; what runs before and
+after it is the rest of :mod:`cdpr_planner.stages`.
 """
 from __future__ import annotations
 
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from . import kernels
 from .config import PlannerConfig
 from .interfaces import Objective, Sampler
-from .transition import transition
 from .tree import Tree
 from .validity import EdgeEval, ValidityModel
 
-ProgressFn = Callable[[dict], None]
+#: ``progress(info)`` with ``iterations``, ``tree_size``, ``solutions_found``, ``best_cost``, ``elapsed`` [s]
+ProgressFn = Callable[[dict[str, Any]], None]
 
 
 class SampleQueue:
@@ -57,7 +93,7 @@ class SampleQueue:
             ok, _, _ = self.vm.check_states(cand)
             self._rows = cand[ok]
             self._next = 0
-        row = self._rows[self._next]
+        row: NDArray[np.float64] = self._rows[self._next]
         self._next += 1
         return row
 
@@ -71,6 +107,7 @@ class SearchOutcome:
     iterations: int
     rewires: int
     elapsed: float           # [s]
+    solutions: int = 0       # times a better path to the goal was found
 
 
 class RrtStarSearch:
@@ -85,26 +122,30 @@ class RrtStarSearch:
                  start: NDArray[np.float64], goal: NDArray[np.float64],
                  start_m: tuple[float, float], goal_m: tuple[float, float]):
         self.cfg = config
+        self.search_cfg = config.search
+        self.angle_weight = config.space.angle_weight
         self.vm = vm
         self.obj = objective
         self.goal = goal
         self._goal_list = [float(v) for v in goal]
         self.goal_m = (float(goal_m[0]), float(goal_m[1]))
-        self.lazy = config.lazy_motion_checks
-        self.tree = Tree()
+        self.lazy = config.search.lazy_motion_checks
+        self.backend = vm.backend
+        self.tree = Tree(backend=self.backend)
         self.tree.add(start, -1, 0.0, float(start_m[0]), float(start_m[1]), True)
-        self.queue = SampleQueue(sampler, vm, config.sample_batch, config.sample_max_tries)
+        self.queue = SampleQueue(sampler, vm, config.sampling.sample_batch, config.sampling.sample_max_tries)
         self.goal_index = -1
         self.pending: list[int] = []
         self.iterations = 0
         self.rewires = 0
+        self.solutions = 0       # times run() saw the goal's cost improve (a first path counts)
         #: called after every iteration of :meth:`run` (e.g. :class:`cdpr_planner.bidirectional.GoalTreeConnect`)
         self.after_step: Callable[["RrtStarSearch"], None] | None = None
 
     # ------------------------------------------------------------------ pieces
     def in_goal_region(self, pose: NDArray[np.float64]) -> bool:
         """‖p − p_goal‖ < ε and the rotation angle to the goal's < δ (scalar math: one pose)."""
-        cfg = self.cfg
+        cfg = self.search_cfg
         x, y, z, qx, qy, qz, qw = pose.tolist()
         gx, gy, gz, hx, hy, hz, hw = self._goal_list
         if not math.sqrt((x - gx) ** 2 + (y - gy) ** 2 + (z - gz) ** 2) < cfg.goal_tolerance:
@@ -114,8 +155,8 @@ class RrtStarSearch:
 
     def steer(self, x_rand: NDArray[np.float64]) -> tuple[int, NDArray[np.float64] | None]:
         """Step 2-3: X_nearest and X_new = Transition(X_nearest, X_rand) (None if X_rand is a node)."""
-        cfg = self.cfg
-        d_all = self.tree.distances(x_rand, cfg.angle_weight)
+        cfg = self.search_cfg
+        d_all = self.tree.distances(x_rand, self.angle_weight)
         nearest = int(np.argmin(d_all))
         dist = float(d_all[nearest])
         if dist <= 1e-12:
@@ -126,9 +167,7 @@ class RrtStarSearch:
             frac = min(1.0, cfg.min_step / dist)
         elif cfg.max_step and step > cfg.max_step:
             frac = cfg.max_step / dist
-        if kernels.enabled():
-            return nearest, kernels.transition(self.tree.poses[nearest], np.ascontiguousarray(x_rand), frac)
-        return nearest, transition(self.tree.poses[nearest], x_rand, frac)
+        return nearest, self.backend.transition(self.tree.poses[nearest], x_rand, frac)
 
     def verify(self, nodes: NDArray[np.int64]) -> None:
         """Lazy mode: motion-check the edges into ``nodes`` in one batch; prune the subtree
@@ -153,10 +192,11 @@ class RrtStarSearch:
             return
         gc, gd = self.goal_m
         _, _, (e,), _ = vm.star_edges(tree.poses[node][None], tree.capacity[node:node + 1],
-                                      tree.dexterity[node:node + 1], goal)
+                                      tree.dexterity[node:node + 1], goal, poses=True)
         e.capacity[-1], e.dexterity[-1] = gc, gd
         e.margins_ok = bool(np.all(e.capacity >= vm.capacity_threshold))
-        e.cost = self.obj.edge_cost(e.arc, e.capacity, e.dexterity)
+        assert e.poses is not None
+        e.cost = self.obj.motion_cost(e.poses, e.arc, e.margins())
         c = tree.cost[node] + e.cost
         if not e.margins_ok or (self.goal_index >= 0 and c >= tree.cost[self.goal_index]):
             return
@@ -215,7 +255,7 @@ class RrtStarSearch:
     # ------------------------------------------------------------------ one iteration
     def step(self) -> None:
         """One iteration of Algorithm 1 (one valid X_rand popped, or a failed sampling round)."""
-        cfg, vm, tree = self.cfg, self.vm, self.tree
+        cfg, vm, tree = self.search_cfg, self.vm, self.tree
         self.iterations += 1
         # 1. a valid X_rand (frame, collision, γC; drawn and checked in batches)
         x_rand = self.queue.pop()
@@ -226,7 +266,7 @@ class RrtStarSearch:
         if x_new is None or not vm.collision_free(x_new[None])[0]:
             return
         # 4. neighbours; margins of X_new and of every candidate edge in one call
-        d_new_all = tree.distances(x_new, cfg.angle_weight)
+        d_new_all = tree.distances(x_new, self.angle_weight)
         near = np.flatnonzero(d_new_all <= cfg.neighbor_radius)
         cand = near if np.any(near == nearest) else np.append(near, nearest)
         c_new, d_new, evals, _ = vm.star_edges(tree.poses[cand], tree.capacity[cand], tree.dexterity[cand],
@@ -263,11 +303,14 @@ class RrtStarSearch:
     def run(self, time_limit: float, anytime: bool, progress: ProgressFn | None = None,
             should_stop: Callable[[], bool] | None = None) -> SearchOutcome:
         """Grow the tree until a solution (``anytime``: until the limit), ``time_limit`` [s],
-        ``max_iterations`` or ``should_stop()``. ``progress`` gets a dict about twice a second."""
-        cfg = self.cfg
+        ``max_iterations`` or ``should_stop()``. ``progress`` gets a dict about twice a second
+        (:data:`ProgressFn`) and a last one with ``done: True``."""
+        cfg = self.search_cfg
         t0 = time.perf_counter()
         next_progress = t0 + 0.5
         self.try_goal(0)
+        best = self.best_cost()
+        self.solutions += best < math.inf
         while self.goal_index < 0 or anytime:
             now = time.perf_counter()
             if self.iterations >= cfg.max_iterations or now - t0 >= time_limit:
@@ -276,13 +319,19 @@ class RrtStarSearch:
                 break
             if progress is not None and now >= next_progress:
                 next_progress = now + 0.5
-                progress({"iterations": self.iterations, "tree_size": self.tree.size,
-                          "best_cost": self.best_cost(), "elapsed": now - t0})
+                progress(self.progress_info(now - t0))
             self.step()
             if self.after_step is not None:
                 self.after_step(self)
+            cost = self.best_cost()
+            self.solutions += cost < best
+            best = cost
         elapsed = time.perf_counter() - t0
         if progress is not None:
-            progress({"iterations": self.iterations, "tree_size": self.tree.size,
-                      "best_cost": self.best_cost(), "elapsed": elapsed, "done": True})
-        return SearchOutcome(self.tree, self.goal_index, self.iterations, self.rewires, elapsed)
+            progress({**self.progress_info(elapsed), "done": True})
+        return SearchOutcome(self.tree, self.goal_index, self.iterations, self.rewires, elapsed, self.solutions)
+
+    def progress_info(self, elapsed: float) -> dict[str, Any]:
+        """The search's progress now (the keys of :data:`ProgressFn`)."""
+        return {"iterations": self.iterations, "tree_size": self.tree.size, "solutions_found": self.solutions,
+                "best_cost": self.best_cost(), "elapsed": elapsed}

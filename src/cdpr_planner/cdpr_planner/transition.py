@@ -2,49 +2,26 @@
 
 Poses are ``(7,)`` / ``(N, 7)`` arrays ``x y z qx qy qz qw`` (metres, unit quaternion).
 Position is interpolated linearly (eq. 12), orientation by slerp (eq. 13) along the shorter
-arc (the sign of Q₂ is flipped when Q₁·Q₂ < 0, since Q and −Q are the same rotation).
+arc (the sign of Q₂ is flipped when Q₁·Q₂ < 0, since Q and −Q are the same rotation): the one
+motion model :func:`cdpr_model.rotations.pose_motion`, which the planner uses everywhere (the
+transition, edge samples, post-processing) and the compiled kernels as its scalar twin.
 """
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cdpr_model.rotations import slerp  # noqa: F401 (eq. 13; re-exported)
+from cdpr_model.rotations import pose_motion, slerp  # noqa: F401 (eq. 13; re-exported)
 
 
 def transition(pose_from: ArrayLike, pose_to: ArrayLike, lam: float) -> NDArray[np.float64]:
     """X_new = Transition(X_nearest, X_rand) with ratio ``lam`` (eqs. 12–13): ``(7,)``."""
-    a = np.asarray(pose_from, dtype=np.float64)
-    b = np.asarray(pose_to, dtype=np.float64)
-    out = np.empty(7)
-    out[:3] = a[:3] + lam * (b[:3] - a[:3])
-    out[3:] = slerp(a[3:], b[3:], lam)
-    return out
+    return pose_motion(pose_from, pose_to, lam)
 
 
 def interpolate(pose_from: ArrayLike, pose_to: ArrayLike, fractions: ArrayLike) -> NDArray[np.float64]:
-    """Poses along the transition path at ``fractions`` in [0, 1]: ``(K, 7)``."""
-    a = np.asarray(pose_from, dtype=np.float64)
-    b = np.asarray(pose_to, dtype=np.float64)
-    t = np.atleast_1d(np.asarray(fractions, dtype=np.float64))
-    out = np.empty((t.shape[0], 7))
-    out[:, :3] = a[:3] + t[:, None] * (b[:3] - a[:3])
-    out[:, 3:] = slerp(a[3:], b[3:], t)
-    return out
-
-
-def interpolate_rows(starts: ArrayLike, ends: ArrayLike, fractions: ArrayLike) -> NDArray[np.float64]:
-    """Row-wise :func:`interpolate`: pose ``k`` on the motion ``starts[k] -> ends[k]`` at
-    ``fractions[k]``; all three have R rows. ``(R, 7)``. Used to sample many edges in one go."""
-    a = np.asarray(starts, dtype=np.float64)
-    b = np.asarray(ends, dtype=np.float64)
-    t = np.asarray(fractions, dtype=np.float64)
-    out = np.empty((t.shape[0], 7))
-    if t.shape[0] == 0:
-        return out
-    out[:, :3] = a[:, :3] + t[:, None] * (b[:, :3] - a[:, :3])
-    out[:, 3:] = slerp(a[:, 3:], b[:, 3:], t)
-    return out
+    """Poses along the motion at ``fractions`` in [0, 1]: ``(K, 7)`` (:func:`pose_motion`)."""
+    return pose_motion(pose_from, pose_to, np.atleast_1d(np.asarray(fractions, dtype=np.float64)))
 
 
 def rotation_angle(q1: ArrayLike, q2: ArrayLike) -> NDArray[np.float64]:
@@ -52,7 +29,8 @@ def rotation_angle(q1: ArrayLike, q2: ArrayLike) -> NDArray[np.float64]:
     a = np.asarray(q1, dtype=np.float64)
     b = np.asarray(q2, dtype=np.float64)
     d = np.abs(np.sum(a * b, axis=-1))
-    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+    out: NDArray[np.float64] = 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+    return out
 
 
 def pose_distance(poses: ArrayLike, pose: ArrayLike, angle_weight: float) -> NDArray[np.float64]:
@@ -64,7 +42,8 @@ def pose_distance(poses: ArrayLike, pose: ArrayLike, angle_weight: float) -> NDA
     p = np.asarray(poses, dtype=np.float64)
     q = np.asarray(pose, dtype=np.float64)
     dp = np.linalg.norm(p[..., :3] - q[..., :3], axis=-1)
-    return dp + angle_weight * rotation_angle(p[..., 3:], q[..., 3:])
+    out: NDArray[np.float64] = dp + angle_weight * rotation_angle(p[..., 3:], q[..., 3:])
+    return out
 
 
 def edge_fractions(pose_from: ArrayLike, pose_to: ArrayLike, resolution: float,

@@ -1,14 +1,11 @@
 """The RRT* tree as growable arrays (poses, parents, costs, cached margins, children)."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
-from . import kernels
+from .backend import Backend, current
 from .result import TreeSnapshot
-from .transition import pose_distance
 
 __all__ = ["Tree"]
 
@@ -23,7 +20,7 @@ class Tree:
 
     _ARRAYS = ("poses", "parent", "cost", "capacity", "dexterity", "verified", "alive")
 
-    def __init__(self, capacity: int = 1024):
+    def __init__(self, capacity: int = 1024, backend: Backend | None = None):
         self.poses = np.empty((capacity, 7))
         self.parent = np.full(capacity, -1, dtype=np.int64)
         self.cost = np.empty(capacity)
@@ -34,6 +31,8 @@ class Tree:
         self.children: list[list[int]] = []
         self.n = 0
         self.pruned = 0
+        #: numba or numpy for :meth:`distances` (taken once, :mod:`cdpr_planner.backend`)
+        self.backend: Backend = backend if backend is not None else current()
 
     def _grow(self) -> None:
         cap = self.poses.shape[0] * 2
@@ -63,13 +62,7 @@ class Tree:
 
     def distances(self, pose: NDArray[np.float64], w: float) -> NDArray[np.float64]:
         """Pose-metric distance of every node to ``pose``; inf for pruned nodes."""
-        if kernels.enabled():
-            return kernels.pose_distances(self.poses, self.n, np.ascontiguousarray(pose, dtype=np.float64),
-                                          w, self.alive)
-        d = pose_distance(self.poses[: self.n], pose, w)
-        if self.pruned:
-            d[~self.alive[: self.n]] = math.inf
-        return d
+        return self.backend.pose_distances(self.poses, self.n, pose, w, self.alive)
 
     def reparent(self, node: int, new_parent: int, new_cost: float, verified: bool = True) -> None:
         old = int(self.parent[node])
@@ -100,7 +93,7 @@ class Tree:
             self.children[k] = []
 
     def path_to(self, node: int) -> list[int]:
-        out = []
+        out: list[int] = []
         while node >= 0:
             out.append(node)
             node = int(self.parent[node])

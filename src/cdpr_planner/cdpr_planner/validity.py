@@ -16,23 +16,22 @@ An edge is valid when its end states are, γC stays above the threshold at sampl
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from . import kernels
-from .interfaces import MotionValidator, StateValidator, as_motion_validator, as_state_validator
-from .transition import interpolate_rows, pose_distance
+from cdpr_model.robot import RobotModel
+from cdpr_model.scene import Scene
+
+from .backend import Backend, current, layout_rows
+from .interfaces import (MarginLike, MotionValidator, Objective, StateMargins, StateValidator,
+                         as_motion_validator, as_state_validator)
+from .transition import pose_distance
 
 StateFn = Callable[[NDArray[np.float64]], NDArray[np.bool_]]
 MotionFn = Callable[[NDArray[np.float64], NDArray[np.float64]], bool]
 MotionBatchFn = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.bool_]]
-
-
-class MarginLike(Protocol):
-    capacity: NDArray[np.float64]
-    dexterity: NDArray[np.float64]
 
 
 MarginFn = Callable[[NDArray[np.float64]], MarginLike]
@@ -58,6 +57,11 @@ class EdgeEval:
     margins_ok: bool                   # γC >= threshold at every sample
     cost: float = float("nan")
     collision_free: bool | None = None
+    poses: NDArray[np.float64] | None = None   # (K, 7) the samples, when asked for
+
+    def margins(self) -> StateMargins:
+        """γC and γD at the samples, as an objective takes them."""
+        return StateMargins(self.capacity, self.dexterity)
 
 
 class ValidityModel:
@@ -73,7 +77,8 @@ class ValidityModel:
     def __init__(self, frame_min: NDArray[np.float64], frame_max: NDArray[np.float64],
                  state_valid: StateValidator | StateFn, motion_valid: MotionValidator | MotionFn,
                  margin_fn: MarginFn, *, capacity_threshold: float = 0.0, angle_weight: float = 0.25,
-                 edge_resolution: float = 0.01, motion_valid_batch: MotionBatchFn | None = None):
+                 edge_resolution: float = 0.01, motion_valid_batch: MotionBatchFn | None = None,
+                 backend: Backend | None = None):
         self.lo = np.asarray(frame_min, dtype=np.float64)
         self.hi = np.asarray(frame_max, dtype=np.float64)
         self.state_validator = as_state_validator(state_valid)
@@ -83,9 +88,11 @@ class ValidityModel:
         self.angle_weight = float(angle_weight)
         self.edge_resolution = float(edge_resolution)
         self.counters = Counters()
+        #: the numba/numpy implementation of :meth:`star_edges` (taken once, :mod:`cdpr_planner.backend`)
+        self.backend: Backend = backend if backend is not None else current()
 
     @classmethod
-    def from_model(cls, robot: Any, scene: Any, **kwargs: Any) -> "ValidityModel":
+    def from_model(cls, robot: RobotModel, scene: Scene, **kwargs: Any) -> "ValidityModel":
         """Defaults: ``scene.state_valid``, ``scene.motion_valid``, ``robot.margins``."""
         return cls(robot.frame_min, robot.frame_max, scene.state_valid, scene.motion_valid,
                    robot.margins, motion_valid_batch=getattr(scene, "motion_valid_batch", None), **kwargs)
@@ -93,11 +100,13 @@ class ValidityModel:
     # ------------------------------------------------------------------ primitives
     def inside_frame(self, poses: NDArray[np.float64]) -> NDArray[np.bool_]:
         p = poses[:, :3]
-        return np.all((p >= self.lo) & (p <= self.hi), axis=1)
+        out: NDArray[np.bool_] = np.all((p >= self.lo) & (p <= self.hi), axis=1)
+        return out
 
     def collision_free(self, poses: NDArray[np.float64]) -> NDArray[np.bool_]:
         self.counters.state_checks += poses.shape[0]
-        return np.asarray(self.state_validator.valid(poses), dtype=bool).reshape(poses.shape[0])
+        out: NDArray[np.bool_] = np.asarray(self.state_validator.valid(poses), dtype=bool).reshape(poses.shape[0])
+        return out
 
     def margins(self, poses: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(γC normalized, γD) at ``poses (N, 7)``."""
@@ -108,7 +117,7 @@ class ValidityModel:
         return (np.asarray(ms.capacity, dtype=np.float64).reshape(-1),
                 np.asarray(ms.dexterity, dtype=np.float64).reshape(-1))
 
-    def margin_set(self, poses: NDArray[np.float64]) -> Any:
+    def margin_set(self, poses: NDArray[np.float64]) -> MarginLike:
         """The margin function's full result object (a ``MarginSet`` for the real model)."""
         self.counters.margin_evaluations += poses.shape[0]
         return self._margin_fn(poses)
@@ -122,7 +131,8 @@ class ValidityModel:
         if m == 0:
             return np.zeros(0, dtype=bool)
         self.counters.motion_checks += m
-        return np.asarray(self.motion_validator.valid(starts, ends), dtype=bool).reshape(m)
+        out: NDArray[np.bool_] = np.asarray(self.motion_validator.valid(starts, ends), dtype=bool).reshape(m)
+        return out
 
     # ------------------------------------------------------------------ states
     def check_states(self, poses: NDArray[np.float64]
@@ -149,90 +159,45 @@ class ValidityModel:
     # ------------------------------------------------------------------ edges
     def star_edges(self, sources: NDArray[np.float64], source_capacity: NDArray[np.float64],
                    source_dexterity: NDArray[np.float64], target: NDArray[np.float64],
-                   extra: NDArray[np.float64] | None = None, objective: Any = None,
-                   lengths: NDArray[np.float64] | None = None
+                   extra: NDArray[np.float64] | None = None, objective: Objective | None = None,
+                   lengths: NDArray[np.float64] | None = None, poses: bool = False
                    ) -> tuple[float, float, list[EdgeEval], tuple[NDArray[np.float64], NDArray[np.float64]]]:
         """Margins at ``target`` and along every edge ``sources[j] -> target``, in ONE margin call.
 
         ``sources (J, 7)`` with known margins ``source_capacity/dexterity (J,)``; edges are
-        sampled ≤ ``edge_resolution`` apart (pose metric); ``lengths`` (J,), when given, are
-        their pose-metric lengths (``pose_distance(sources, target)``, saves recomputing them).
-        With an ``objective``, the cost of every edge whose margins are ok is filled in (one
-        vectorized :meth:`~cdpr_planner.interfaces.Objective.edge_costs` call).
+        sampled ≤ ``edge_resolution`` apart (pose metric, the one motion model); ``lengths``
+        (J,), when given, are their pose-metric lengths (``pose_distance(sources, target)``,
+        saves recomputing them). With an ``objective``, the cost of every edge whose margins are
+        ok is filled in: by the backend when the objective has a compiled form, else by one
+        :meth:`~cdpr_planner.interfaces.Objective.motion_costs` call (which sees the poses).
+        ``poses``: also give each :class:`EdgeEval` its sample poses.
         Returns ``(γC_target, γD_target, edges, (γC, γD) at extra)``. One call matters: the
         margin model's fixed cost per call is worth tens of poses.
         """
         j_count = sources.shape[0]
         if lengths is None:
             lengths = pose_distance(sources, target, self.angle_weight) if j_count else np.empty(0)
-        if kernels.enabled() and j_count:
-            got = self._star_edges_jit(sources, source_capacity, source_dexterity, target, extra, objective,
-                                       np.ascontiguousarray(lengths, dtype=np.float64))
-            if got is not None:
-                return got
-        nseg = np.maximum(1, np.ceil(lengths / self.edge_resolution - 1e-12)).astype(np.int64)
-        inner = nseg - 1
-        n_pts = int(inner.sum())
-        owner = np.repeat(np.arange(j_count), inner)
-        starts = np.cumsum(inner) - inner
-        k = np.arange(n_pts) - np.repeat(starts, inner) + 1
-        frac = k / np.repeat(nseg, inner)
-        pts = interpolate_rows(sources[owner], np.broadcast_to(target, (n_pts, 7)), frac)
-        n_extra = 0 if extra is None else extra.shape[0]
-        parts = [target[None], pts] + ([extra] if extra is not None else [])
-        c_all, d_all = self.margins(np.concatenate(parts))
-        ct, dt = float(c_all[0]), float(d_all[0])
-        # every edge's samples back to back: [source j, its inner samples, target]
-        size = inner + 2
-        offsets = np.zeros(j_count + 1, dtype=np.int64)
-        np.cumsum(size, out=offsets[1:])
-        total = int(offsets[-1])
-        local = np.arange(total) - np.repeat(offsets[:-1], size)        # 0 .. inner_j + 1
-        src = np.repeat(np.arange(j_count), size)
-        # index into [target, inner samples..., sources...]
-        pick = np.where(local == 0, 1 + n_pts + src,
-                        np.where(local == np.repeat(size - 1, size), 0, 1 + np.repeat(starts, size) + local - 1))
-        pool_c = np.concatenate([c_all[:1 + n_pts], source_capacity])
-        pool_d = np.concatenate([d_all[:1 + n_pts], source_dexterity])
-        cap, dex = pool_c[pick], pool_d[pick]
-        arc = local * np.repeat(lengths / nseg, size)
-        ok = np.minimum.reduceat(cap, offsets[:-1]) >= self.capacity_threshold if j_count else np.zeros(0, bool)
-        costs = np.full(j_count, np.nan)
-        if objective is not None and ok.any():
-            costs = np.asarray(objective.edge_costs(arc, cap, dex, offsets), dtype=np.float64)
-        out = [EdgeEval(length=float(lengths[j]), arc=arc[a:b], capacity=cap[a:b], dexterity=dex[a:b],
-                        margins_ok=bool(ok[j]), cost=float(costs[j]) if ok[j] else float("nan"))
-               for j, (a, b) in enumerate(zip(offsets[:-1].tolist(), offsets[1:].tolist()))]
-        o = 1 + n_pts
-        return ct, dt, out, (c_all[o:o + n_extra], d_all[o:o + n_extra])
-
-    def _star_edges_jit(self, sources, source_capacity, source_dexterity, target, extra, objective, lengths):
-        """:meth:`star_edges` through :mod:`.kernels` (the same samples, layout and costs)."""
-        target = np.ascontiguousarray(target, dtype=np.float64)
-        got = kernels.edge_samples(sources, target, lengths, self.edge_resolution)
-        if got is None:
-            return None                   # a length that is not finite: the numpy path decides
-        pts, nseg, inner = got
-        n_pts = pts.shape[0]
-        n_extra = 0 if extra is None else extra.shape[0]
-        parts = [target[None], pts] + ([extra] if extra is not None else [])
-        c_all, d_all = self.margins(np.concatenate(parts))
-        c_all = np.ascontiguousarray(c_all, dtype=np.float64)
-        d_all = np.ascontiguousarray(d_all, dtype=np.float64)
-        kind, gamma_max, eta = kernels.objective_kind(objective) if objective is not None else (kernels.KIND_NONE, 0.0, 0.0)
-        cap, dex, arc, offsets, ok, costs = kernels.edge_layout(
-            c_all, d_all, source_capacity, source_dexterity, inner, nseg, lengths, self.capacity_threshold,
-            kind, gamma_max, eta)
-        if objective is not None and kind == kernels.KIND_NONE and ok.any():
-            costs = np.asarray(objective.edge_costs(arc, cap, dex, offsets), dtype=np.float64)
-        bounds = offsets.tolist()
-        okl = ok.tolist()
-        costl = costs.tolist()
-        out = [EdgeEval(length=float(lengths[j]), arc=arc[a:b], capacity=cap[a:b], dexterity=dex[a:b],
-                        margins_ok=okl[j], cost=costl[j] if okl[j] else float("nan"))
+        cost = objective.compiled() if objective is not None else None
+        lay = self.backend.star(sources, source_capacity, source_dexterity, target, lengths, self.edge_resolution,
+                                self.margins, extra, self.capacity_threshold, cost)
+        costs = lay.costs
+        flat_poses = None
+        if poses or (objective is not None and costs is None and lay.ok.any()):
+            pick, _ = layout_rows(lay.inner)
+            flat_poses = np.concatenate([target[None], lay.samples, sources])[pick]
+        if objective is not None and costs is None and lay.ok.any():
+            assert flat_poses is not None
+            costs = np.asarray(objective.motion_costs(flat_poses, lay.arc, StateMargins(lay.capacity, lay.dexterity),
+                                                      lay.offsets), dtype=np.float64)
+        bounds = lay.offsets.tolist()
+        okl = lay.ok.tolist()
+        costl = costs.tolist() if costs is not None else [float("nan")] * j_count
+        out = [EdgeEval(length=float(lengths[j]), arc=lay.arc[a:b], capacity=lay.capacity[a:b],
+                        dexterity=lay.dexterity[a:b], margins_ok=okl[j],
+                        cost=costl[j] if okl[j] else float("nan"),
+                        poses=flat_poses[a:b] if flat_poses is not None else None)
                for j, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))]
-        o = 1 + n_pts
-        return float(c_all[0]), float(d_all[0]), out, (c_all[o:o + n_extra], d_all[o:o + n_extra])
+        return lay.target_margins[0], lay.target_margins[1], out, lay.extra_margins
 
     def edge_collision_free(self, edge: EdgeEval, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
         if edge.collision_free is None:

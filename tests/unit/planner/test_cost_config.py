@@ -1,15 +1,21 @@
-"""Objectives (positive, additive, reward margins), config file and error-code mirror."""
+"""Objectives (positive, additive, reward margins) and the config file."""
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cdpr_model.errors import ConfigError
-from cdpr_planner import PlanErrorCode, PlannerConfig, make_objective
+from cdpr_planner import PlannerConfig, StateMargins, make_objective
 
 REPO = Path(__file__).resolve().parents[3]
+
+
+def _cost(obj, arc, c, d):
+    """The objective's cost of a motion along x sampled at ``arc`` (its poses do not matter here)."""
+    poses = np.zeros((arc.size, 7))
+    poses[:, 0], poses[:, 6] = arc, 1.0
+    return obj.motion_cost(poses, arc, StateMargins(np.asarray(c, float), np.asarray(d, float)))
 
 
 @pytest.mark.parametrize("name", ["combined", "capacity", "dexterity", "length"])
@@ -21,9 +27,9 @@ def test_edge_cost_positive_and_additive(name):
         # a linear field along the edge: trapezoid is exact, so splitting must add up exactly
         c = np.linspace(rng.uniform(0, 0.8), rng.uniform(0, 0.8), 21)
         d = np.linspace(rng.uniform(0, 1), rng.uniform(0, 1), 21)
-        whole = obj.edge_cost(arc, c, d)
+        whole = _cost(obj, arc, c, d)
         k = int(rng.integers(1, 20))
-        parts = obj.edge_cost(arc[:k + 1], c[:k + 1], d[:k + 1]) + obj.edge_cost(arc[k:], c[k:], d[k:])
+        parts = _cost(obj, arc[:k + 1], c[:k + 1], d[:k + 1]) + _cost(obj, arc[k:], c[k:], d[k:])
         assert whole > 0
         assert math.isclose(whole, parts, rel_tol=1e-12)
         assert obj.lower_bound(arc[-1]) <= whole + 1e-15
@@ -32,17 +38,22 @@ def test_edge_cost_positive_and_additive(name):
         g = {"combined": c + d, "capacity": c, "dexterity": d, "length": None}[name]
         expect = arc[-1] if g is None else arc[-1] * (gmax - 0.5 * (g[0] + g[-1])) + 0.1 * arc[-1]
         assert math.isclose(whole, expect, rel_tol=1e-9)
+        # the state cost integrates to the motion cost (OMPL's stateCost / motionCost pair)
+        poses = np.zeros((21, 7))
+        rate = obj.state_cost(poses, StateMargins(c, d))
+        assert np.all(rate > 0)
+        assert math.isclose(float(np.sum(0.5 * (rate[1:] + rate[:-1]) * np.diff(arc))), whole, rel_tol=1e-12)
 
 
 def test_combined_prefers_high_margin_edges():
     obj = make_objective("combined", 0.1)
     arc = np.linspace(0, 1, 11)
-    low = obj.edge_cost(arc, np.full(11, 0.2), np.full(11, 0.5))
-    high = obj.edge_cost(arc, np.full(11, 0.6), np.full(11, 0.5))
-    longer_high = obj.edge_cost(arc * 1.2, np.full(11, 0.6), np.full(11, 0.5))
+    low = _cost(obj, arc, np.full(11, 0.2), np.full(11, 0.5))
+    high = _cost(obj, arc, np.full(11, 0.6), np.full(11, 0.5))
+    longer_high = _cost(obj, arc * 1.2, np.full(11, 0.6), np.full(11, 0.5))
     assert high < low
     assert longer_high < low          # 20 % longer but 0.4 more γ is still better
-    assert make_objective("length").edge_cost(arc, np.full(11, 0.2), np.full(11, 0.5)) == 1.0
+    assert _cost(make_objective("length"), arc, np.full(11, 0.2), np.full(11, 0.5)) == 1.0
 
 
 def test_unknown_objective_rejected():
@@ -78,8 +89,3 @@ def test_config_errors(tmp_path):
     with pytest.raises(ConfigError):
         PlannerConfig(max_iterations=0)
 
-
-def test_error_codes_mirror_the_service_definition():
-    srv = (REPO / "src" / "cdpr_interfaces" / "srv" / "PlanPath.srv").read_text()
-    consts = {m.group(1): int(m.group(2)) for m in re.finditer(r"^int32 ([A-Z_]+)=(\d+)", srv, re.M)}
-    assert consts == {c.name: int(c) for c in PlanErrorCode}

@@ -106,16 +106,16 @@ def test_postprocessing_stops_on_request(world):
     robot, scene = world
     flag = {"stop": False}
     planner = AfgRrtStar(robot, scene, PlannerConfig())
-    real_margins = planner._margin_fn
+    real_margins = planner.margin_function
 
     def margins_then_stop(poses):       # the first post-processing margin call raises the flag
         if flag.get("searching_done"):
             flag["stop"] = True
         return real_margins(poses)
-    planner._margin_fn = margins_then_stop
+    planner.margin_function = margins_then_stop
 
-    def progress(info):
-        if info.get("done"):
+    def progress(info):             # post-processing starts with the simplify stage's report
+        if info.get("stage") == "simplify":
             flag["searching_done"] = True
     res = planner.plan(scene.start, scene.goal, seed=1, progress=progress, should_stop=lambda: flag["stop"])
     assert res.error_code == PlanErrorCode.POSTPROCESS_FAILED, res.message

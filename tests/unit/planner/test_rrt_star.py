@@ -4,16 +4,17 @@ import math
 import numpy as np
 import pytest
 
-from cdpr_planner import PlanErrorCode, make_objective
-from cdpr_planner import rrt_star as rrt_mod
+from cdpr_planner import PlanErrorCode, StateMargins, make_objective
 from cdpr_planner.transition import edge_fractions, interpolate
+from cdpr_planner.tree import Tree
 
 
 def _edge_cost_oracle(world, obj, a, b, resolution=0.01, w=0.25):
     """Edge cost recomputed from the analytic field (independent of the planner's caches)."""
     fr, length = edge_fractions(a, b, resolution, w)
-    ms = world.margins(interpolate(a, b, fr))
-    return obj.edge_cost(fr * length, ms.capacity, ms.dexterity)
+    poses = interpolate(a, b, fr)
+    ms = world.margins(poses)
+    return obj.motion_cost(poses, fr * length, StateMargins(ms.capacity, ms.dexterity))
 
 
 def test_finds_a_valid_path_and_tree_costs_are_consistent(world, make_planner, endpoints):
@@ -40,12 +41,12 @@ def test_finds_a_valid_path_and_tree_costs_are_consistent(world, make_planner, e
 
 def test_rewiring_never_increases_a_cost(world, make_planner, endpoints, monkeypatch):
     changes = []
-    original = rrt_mod._Tree.reparent
+    original = Tree.reparent
 
     def spy(self, node, new_parent, new_cost, *args):
         changes.append(new_cost - self.cost[node])
         original(self, node, new_parent, new_cost, *args)
-    monkeypatch.setattr(rrt_mod._Tree, "reparent", spy)
+    monkeypatch.setattr(Tree, "reparent", spy)
     res = make_planner(world, anytime=True, max_iterations=600, time_limit=20.0).plan(*endpoints, seed=3)
     assert res.success
     assert len(changes) > 0, "the anytime run should rewire at least once"
@@ -181,12 +182,12 @@ def test_lazy_motion_checks_prune_bad_edges_and_return_valid_paths(robot, endpoi
     from cdpr_planner import AfgRrtStar, PlannerConfig
     world = _PlateWorld()
     pruned = []
-    original = rrt_mod._Tree.prune
+    original = Tree.prune
 
     def spy(self, node):
         pruned.append(node)
         original(self, node)
-    monkeypatch.setattr(rrt_mod._Tree, "prune", spy)
+    monkeypatch.setattr(Tree, "prune", spy)
     for lazy in (True, False):
         for seed in (1, 3):
             res = AfgRrtStar(robot, None, PlannerConfig(lazy_motion_checks=lazy, max_iterations=5000),

@@ -39,16 +39,21 @@ class SlabMotion:
 
 
 class SquaredCapacityDeficit(Objective):
-    """A user's Objective: ∫ (1 − γC)² ds + 0.05 L (additive, positive)."""
+    """A user's Objective: ∫ ((1 − γC)² + 0.05) ds (a state-cost integral: additive, positive)."""
 
     name = "squared_capacity_deficit"
 
-    def edge_cost(self, arc, capacity, dexterity):
-        f = (1.0 - np.asarray(capacity)) ** 2
-        return float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(arc))) + 0.05 * float(arc[-1] - arc[0])
+    def state_cost(self, poses, margins):
+        return (1.0 - np.asarray(margins.capacity)) ** 2 + 0.05
 
     def lower_bound(self, length):
         return 0.05 * length
+
+
+def _user_cost(arc, capacity):
+    """The user's objective written out (the oracle of the tree costs)."""
+    f = (1.0 - np.asarray(capacity)) ** 2 + 0.05
+    return float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(arc)))
 
 
 def test_interfaces_are_runtime_checkable(world):
@@ -59,7 +64,7 @@ def test_interfaces_are_runtime_checkable(world):
                              PlannerConfig(), np.random.default_rng(0))
     assert isinstance(sampler, Sampler)
     with pytest.raises(TypeError):
-        Objective()                                                # abstract: edge_cost is required
+        Objective()                                                # abstract: state_cost is required
 
 
 def test_custom_state_validator_and_objective_plan(robot, world, endpoints):
@@ -81,7 +86,7 @@ def test_custom_state_validator_and_objective_plan(robot, world, endpoints):
         a, b = tree.poses[tree.parents[k]], tree.poses[k]
         fr, length = edge_fractions(a, b, 0.01, 0.25)
         m = world.margins(interpolate(a, b, fr))
-        expect = tree.costs[tree.parents[k]] + obj.edge_cost(fr * length, m.capacity, m.dexterity)
+        expect = tree.costs[tree.parents[k]] + _user_cost(fr * length, m.capacity)
         assert math.isclose(tree.costs[k], expect, rel_tol=1e-9, abs_tol=1e-12)
 
 

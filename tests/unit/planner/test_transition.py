@@ -3,7 +3,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from cdpr_model import yaw_quaternion
-from cdpr_planner import interpolate, pose_distance, rotation_angle, slerp, transition
+from cdpr_planner import interpolate, pose_distance, rotation_angle, slerp
+from cdpr_planner.transition import transition
 
 
 def _random_quats(rng, n):
