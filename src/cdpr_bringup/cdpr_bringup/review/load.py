@@ -16,6 +16,8 @@ import numpy as np
 from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 
+from cdpr_planner.errors import PLAN_ERROR_NAMES  # noqa: F401 (the one table; re-exported) - light: no numpy/model
+
 from ..bagdir import BagError, is_finalized, iter_raw_messages, mcap_files
 
 EXPECTED_TOPICS = {
@@ -32,10 +34,6 @@ EXPECTED_TOPICS = {
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 
-PLAN_ERROR_NAMES = {0: "SUCCESS", 1: "MALFORMED_REQUEST", 2: "UNKNOWN_SCENARIO", 3: "UNKNOWN_OBJECTIVE",
-                    4: "START_OUTSIDE_FRAME", 5: "GOAL_OUTSIDE_FRAME", 6: "START_IN_COLLISION",
-                    7: "GOAL_IN_COLLISION", 8: "START_NOT_WRENCH_FEASIBLE", 9: "GOAL_NOT_WRENCH_FEASIBLE",
-                    10: "NO_PATH_FOUND", 11: "POSTPROCESS_FAILED", 12: "INTERNAL_ERROR", 13: "TIMING_INFEASIBLE"}
 CONTROLLER_STATES = {0: "IDLE", 1: "RUNNING", 2: "SUCCEEDED", 3: "FAULTED"}
 
 
