@@ -71,7 +71,7 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     from cdpr_model import RobotModel
     from cdpr_model.poses import yaw_quaternion
     from _scenes import load_scene
-    from cdpr_planner import PlannerConfig, ValidityModel, make_objective, smooth_path, time_parameterize
+    from cdpr_planner import PlannerConfig, StateMargins, ValidityModel, make_objective, smooth_path, time_parameterize
     from cdpr_planner.postprocess import PostprocessError, furthest_valid
     from cdpr_planner.timing import TimingInfeasibleError
     from cdpr_planner.transition import edge_fractions, interpolate
@@ -146,7 +146,7 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
         ms = mg.margins(robot, poses)
         cap = np.asarray(ms.capacity, dtype=float)
         ok = bool(np.all(cap >= thr))
-        cost = obj.edge_cost(arc, cap, np.asarray(ms.dexterity, dtype=float))
+        cost = obj.motion_cost(poses, arc, StateMargins(cap, np.asarray(ms.dexterity, dtype=float)))
         cache[key] = (ok, cost)
         return ok, cost
 

@@ -78,9 +78,8 @@ def _init(scenario: str, n: int, query_seed: int, yaw_max_deg: float = 180.0) ->
 
 
 def _config(variant: str, limit: float):
-    from dataclasses import fields
     from cdpr_planner import PlannerConfig
-    known = {f.name for f in fields(PlannerConfig)}
+    known = set(PlannerConfig.flat_names())
     opts = {k: v for k, v in VARIANTS[variant].items() if k in known}
     return PlannerConfig(time_limit=limit, **opts), sorted(set(VARIANTS[variant]) - known)
 

@@ -59,7 +59,7 @@ class _Timed:
     """Wraps ``RrtStarSearch.run`` to record its CPU and wall time (the search alone)."""
 
     def __init__(self) -> None:
-        import cdpr_planner.rrt_star as rs
+        import cdpr_planner.stages.search as rs   # the search stage builds its RrtStarSearch there
         self.last: tuple[float, float] = (math.nan, math.nan)
         base = rs.RrtStarSearch
         timed = self

@@ -13,6 +13,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "tests"]),
+    package_data={PACKAGE: ["py.typed"]},      # typed (PEP 561): mypy checks users of the library
     data_files=DATA_FILES,
     install_requires=["setuptools"],
     zip_safe=False,
