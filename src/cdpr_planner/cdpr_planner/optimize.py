@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -101,7 +102,7 @@ class ClearanceProxy:
     ``robot.platform_size``).
     """
 
-    def __init__(self, robot, scene, obstacles: list | None = None):
+    def __init__(self, robot: Any, scene: Any, obstacles: list[Any] | None = None):
         self.robot, self.scene = robot, scene
         obs = list(getattr(scene, "obstacles", [])) if obstacles is None else list(obstacles)
         self.obstacles = obs
@@ -115,7 +116,7 @@ class ClearanceProxy:
         self.corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * self.h_p
 
     @classmethod
-    def available(cls, robot, scene) -> bool:
+    def available(cls, robot: Any, scene: Any) -> bool:
         return (scene is not None and hasattr(scene, "obstacles") and hasattr(robot, "exit_points")
                 and hasattr(robot, "anchor_positions") and hasattr(robot, "platform_size"))
 
@@ -132,7 +133,8 @@ class ClearanceProxy:
         q = np.abs(local) - half
         qx, qy, qz = q[..., 0], q[..., 1], q[..., 2]
         outside = np.sqrt(np.maximum(qx, 0.0) ** 2 + np.maximum(qy, 0.0) ** 2 + np.maximum(qz, 0.0) ** 2)
-        return outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0.0)
+        out: NDArray[np.float64] = outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0.0)
+        return out
 
     def per_obstacle(self, poses: NDArray[np.float64]) -> NDArray[np.float64]:
         """Smallest signed distance of platform and cables to each obstacle: ``(N, O)``."""
@@ -152,16 +154,18 @@ class ClearanceProxy:
         pts = self.exit[None, :, None] + t[..., None] * d[:, :, None]                  # (N, m, O, 3)
         local = np.einsum("oji,nmoj->nmoi", self.rot, pts - self.centre[None, None])
         cab = self._box_sd(local, self.half[None, None]).min(axis=1)                   # (N, O)
-        return np.minimum(plat, cab)
+        out: NDArray[np.float64] = np.minimum(plat, cab)
+        return out
 
     def __call__(self, poses: NDArray[np.float64]) -> NDArray[np.float64]:
         """Proxy clearance [m] of each pose: ``(N,)``."""
         rot = rotation_matrices(poses[:, 3:])
         low = poses[:, 2] + np.einsum("nj,kj->nk", rot[:, 2], self.corners).min(axis=1)
-        floor = low - self.floor_z
+        floor: NDArray[np.float64] = low - self.floor_z
         if self.n_obs == 0:
             return floor
-        return np.minimum(self.per_obstacle(poses).min(axis=1), floor)
+        out: NDArray[np.float64] = np.minimum(self.per_obstacle(poses).min(axis=1), floor)
+        return out
 
 
 class _CurveModel:
@@ -286,7 +290,8 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
     ref = np.array([max(path_measures(path, t)[1], 0.05) for t in objective.index_terms(c_in, d_in)])
     res.length_before, res.mean_index_before = path_measures(path, objective.index(c_in, d_in))
 
-    def measure(probes: NDArray[np.float64], cap: NDArray[np.float64], dex: NDArray[np.float64]):
+    def measure(probes: NDArray[np.float64], cap: NDArray[np.float64], dex: NDArray[np.float64]
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """J (to minimize), constraints g (≥ 0 wanted), mean index, length — batched over the
         leading axis of ``probes (B, P, 7)``."""
         terms = np.stack(objective.index_terms(cap, dex))                       # (T, B, P)
@@ -300,7 +305,7 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
             parts.append(clearance(probes[:, 1:-1].reshape(-1, 7)).reshape(b, -1) - clearance_target)
         return j, np.concatenate(parts, axis=1), length
 
-    def batch(xs: NDArray[np.float64]):
+    def batch(xs: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
         probes = np.stack([model.probes(xi) for xi in xs])                      # (B, P, 7)
         cap, dex = checker.margins(probes.reshape(-1, 7))                        # ONE margin call
         b = xs.shape[0]
@@ -308,9 +313,9 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
 
     calls = [0]
     max_calls = 3 * int(max_iterations) + 5           # SLSQP's line searches add evaluations
-    vcache: dict[bytes, tuple] = {}
-    gcache: dict[bytes, tuple] = {}
-    best: list = [np.inf, x0.copy()]                   # best feasible (J, x) seen
+    vcache: dict[bytes, tuple[float, NDArray[np.float64]]] = {}
+    gcache: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+    best: list[Any] = [np.inf, x0.copy()]              # best feasible (J, x) seen
     relax = np.zeros(0)
 
     def value(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:

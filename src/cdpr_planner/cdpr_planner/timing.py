@@ -68,7 +68,7 @@ class TimingInfeasibleError(CdprError):
 
 
 # ---------------------------------------------------------------------------------- geometric path
-def _toppra():
+def _toppra() -> Any:
     import toppra  # deferred: toppra imports matplotlib.pyplot, which costs ≈ 0.5-1 s
     return toppra
 
@@ -146,17 +146,17 @@ class PlatformPath:
         l2 = (np.einsum("nmi,nmi->nm", dv1, dv1) - l1 ** 2) / length + np.einsum("nmi,nmi->nm", u, dv2)
         return length, l1, l2
 
-    def toppra_path(self):
+    def toppra_path(self) -> Any:
         """This path as a ``toppra`` geometric path whose coordinates are the cable lengths."""
         tp = _toppra()
         outer = self
 
-        class _CablePath(tp.interpolator.AbstractGeometricPath):
+        class _CablePath(tp.interpolator.AbstractGeometricPath):  # type: ignore[misc, name-defined]
             platform = outer
 
-            _cache: tuple[bytes, tuple] | None = None
+            _cache: tuple[bytes, tuple[Any, ...]] | None = None
 
-            def __call__(self, path_positions, order=0):
+            def __call__(self, path_positions: Any, order: int = 0) -> Any:
                 s = np.atleast_1d(np.asarray(path_positions, dtype=np.float64))
                 key = s.tobytes()
                 if self._cache is None or self._cache[0] != key:     # toppra asks for the grid 3 times
@@ -169,13 +169,14 @@ class PlatformPath:
                 return int(outer._a.shape[0])
 
             @property
-            def path_interval(self):
+            def path_interval(self) -> NDArray[np.float64]:
                 return np.array([0.0, outer.length])
 
         return _CablePath()
 
 
-def _prune_rows(f, g, a, b, c, u_abs, x_hi):
+def _prune_rows(f: NDArray[np.float64], g: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], u_abs: NDArray[np.float64], x_hi: NDArray[np.float64]
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Drop the rows ``F_r v ≤ g_r`` that hold on the whole box |s̈| ≤ u_abs, 0 ≤ ṡ² ≤ x_hi of
     each grid point (the cable limits already confine (s̈, ṡ²) to it), then pack the rest into
     as few rows as the worst grid point needs (padding rows 0 ≤ 1): toppra's per-stage LPs get
@@ -198,7 +199,7 @@ def _prune_rows(f, g, a, b, c, u_abs, x_hi):
 
 def tension_constraint(robot: Any, lo: float, hi: float, speed_margin: float = 0.0,
                        facets: tuple[NDArray[np.float64], ...] | None = None,
-                       box: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None):
+                       box: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None) -> Any:
     """toppra canonical linear constraint: a tension distribution exists in
     ``[lo + β ṡ², hi − β ṡ²]`` (β = ``speed_margin`` [N s²/m²]).
 
@@ -210,7 +211,7 @@ def tension_constraint(robot: Any, lo: float, hi: float, speed_margin: float = 0
     tp = _toppra()
     from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate
 
-    class TensionConstraint(tp.constraint.LinearConstraint):
+    class TensionConstraint(tp.constraint.LinearConstraint):  # type: ignore[misc, name-defined]
         def __init__(self) -> None:
             super().__init__()
             self.set_discretization_type(tp.constraint.DiscretizationType.Interpolation)
@@ -218,7 +219,7 @@ def tension_constraint(robot: Any, lo: float, hi: float, speed_margin: float = 0
             self._format_string = (f"    Tension bounds: [{lo} + {speed_margin} sd^2, {hi} - {speed_margin} sd^2] N "
                                    "through the platform dynamics\n")
 
-        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+        def compute_constraint_params(self, path: Any, gridpoints: Any, *args: Any, **kwargs: Any) -> Any:
             plat: PlatformPath = path.platform
             poses = plat.pose(gridpoints)
             d1, d2 = plat.twist_derivatives(gridpoints)
@@ -239,8 +240,9 @@ def tension_constraint(robot: Any, lo: float, hi: float, speed_margin: float = 0
     return TensionConstraint()
 
 
-def _rest_excess(f, g, robot: Any, poses: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.max(np.einsum("nkj,nj->nk", f, cable_wrench_demand(robot, poses)) - g, axis=1)
+def _rest_excess(f: NDArray[np.float64], g: NDArray[np.float64], robot: Any, poses: NDArray[np.float64]) -> NDArray[np.float64]:
+    out: NDArray[np.float64] = np.max(np.einsum("nkj,nj->nk", f, cable_wrench_demand(robot, poses)) - g, axis=1)
+    return out
 
 
 def rest_excess(robot: Any, poses: ArrayLike, tension_margin: float) -> NDArray[np.float64]:
@@ -255,7 +257,7 @@ def rest_excess(robot: Any, poses: ArrayLike, tension_margin: float) -> NDArray[
 
 
 # ---------------------------------------------------------------------------------- profiles
-def _toppra_profile(robot: Any, plat: PlatformPath, vmax, amax, lo: float, hi: float, grid_step: float,
+def _toppra_profile(robot: Any, plat: PlatformPath, vmax: NDArray[np.float64], amax: NDArray[np.float64], lo: float, hi: float, grid_step: float,
                     speed_margin: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Grid s and ṡ² at its points (rest to rest) from TOPP-RA, or TimingInfeasibleError."""
     tp = _toppra()
@@ -304,7 +306,8 @@ def _acceleration_limited_u(dl: NDArray[np.float64], ddl: NDArray[np.float64],
     rhs = half[:, :, None] + half[:, None, :]
     with np.errstate(divide="ignore", invalid="ignore"):
         bound = np.where(db > 0, rhs / db, np.inf)
-    return bound.reshape(bound.shape[0], -1).min(axis=1)
+    out: NDArray[np.float64] = bound.reshape(bound.shape[0], -1).min(axis=1)
+    return out
 
 
 def _sdd_bounds(dl: NDArray[np.float64], ddl: NDArray[np.float64], amax: NDArray[np.float64],
@@ -315,7 +318,7 @@ def _sdd_bounds(dl: NDArray[np.float64], ddl: NDArray[np.float64], amax: NDArray
     return float(np.max(np.minimum(a, b))), float(np.min(np.maximum(a, b)))
 
 
-def _kinematic_profile(lengths: NDArray[np.float64], s: NDArray[np.float64], vmax, amax
+def _kinematic_profile(lengths: NDArray[np.float64], s: NDArray[np.float64], vmax: NDArray[np.float64], amax: NDArray[np.float64]
                        ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """The former timing: u = ṡ² on the sample grid from forward/backward passes; also l', l''."""
     dl = np.gradient(lengths, s, axis=0, edge_order=2)
@@ -365,7 +368,7 @@ class _TimeLaw:
         piece = grid[:-1] * dt + self.sd[:-1] * dt ** 2 / 2 + self.sdd * dt ** 3 / 6
         self.int_grid = np.concatenate([[0.0], np.cumsum(piece)])
 
-    def __call__(self, t: NDArray[np.float64]):
+    def __call__(self, t: NDArray[np.float64]) -> tuple[Any, ...]:
         """(s, ṡ, s̈, ∫s, interval index) at times ``t`` (rest before 0 and after the end)."""
         T, S = self.duration, float(self.grid[-1])
         tc = np.clip(t, 0.0, T)
@@ -441,7 +444,7 @@ def time_parameterize(robot: Any, poses: NDArray[np.float64], *, rate: float = 1
     if poses.shape[0] < 2:
         lengths = robot.cable_lengths(poses[:1])
         z = np.zeros_like(lengths)
-        band = (lo, hi) if method == "toppra" else (float(robot.t_min), float(robot.t_max))
+        band: tuple[Any, Any] = (lo, hi) if method == "toppra" else (float(robot.t_min), float(robot.t_max))
         rest = distribute_tensions(robot.wrench_matrix(poses[:1], homogenized=False),
                                    cable_wrench_demand(robot, poses[:1]), *band)
         if method == "toppra" and not rest.feasible[0]:
