@@ -1,6 +1,8 @@
 # Parameters of planner_node (ROS 2 parameter file) and of cdpr_planner.PlannerConfig.
 # Load with:  ros2 run cdpr_planner planner_node --ros-args --params-file config/planner.yaml
 # or in Python:  PlannerConfig.from_yaml("config/planner.yaml")
+# PlannerConfig holds these flat names in groups (space, validity, request, sampling, search,
+# simplify, optimize, postprocess, timing: one per pipeline stage; docs/planner.md "The pipeline").
 # Table I of Mishra, Métillon, Caro (ICRA 2021) gives D_N, ε, δ, λ, D_min and P_g; the other
 # values are ours (see docs/planner.md). Units: m, rad, s.
 planner_node:
