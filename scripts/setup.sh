@@ -186,7 +186,7 @@ echo "$build_key" >"$STAMPS/build"
 # compile the numba margins, collision and planner kernels once into their on-disk cache, so that no node or test pays the
 # compilation (a few seconds) at its first margin call; a failure here only costs that later
 t="$(now)"
-if "$ROOT/scripts/in_env.sh" python -c "from cdpr_model import RobotModel, Scene; from cdpr_model.margins import jit; from cdpr_model.collision import jit as cjit, jit_motion as mjit; r = RobotModel.default(); jit.warm_up(r); s = Scene.load('icra2021', r); cjit.warm_up(s); mjit.warm_up(s); from cdpr_planner import kernels; kernels.warm_up()" \
+if "$ROOT/scripts/in_env.sh" python -c "from cdpr_model import RobotModel, Scene; from cdpr_planner import warm_up; r = RobotModel.default(); warm_up(r, Scene.load('icra2021', r))" \
         >"$STAMPS/jit.log" 2>&1; then
     say "margins, collision and planner kernels compiled ($(elapsed "$t") s)"
 else
