@@ -4,6 +4,7 @@ is acyclic, and the stages sit above the algorithms they wrap."""
 from __future__ import annotations
 
 import ast
+from graphlib import CycleError, TopologicalSorter
 from pathlib import Path
 
 PKG = Path(__file__).resolve().parents[3] / "src" / "cdpr_planner" / "cdpr_planner"
@@ -39,39 +40,13 @@ def _imports(name: str, path: Path, known: set[str]) -> set[str]:
     return found
 
 
-def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
-    """Strongly connected components with more than one module (Tarjan)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on: set[str] = set()
-    out: list[list[str]] = []
-
-    def visit(v: str) -> None:
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on.add(v)
-        for w in graph[v]:
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            comp = []
-            while True:
-                w = stack.pop()
-                on.discard(w)
-                comp.append(w)
-                if w == v:
-                    break
-            if len(comp) > 1:
-                out.append(sorted(comp))
-
-    for v in sorted(graph):
-        if v not in index:
-            visit(v)
-    return out
+def _cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One import cycle of ``graph`` (stdlib graphlib), or [] when it is acyclic."""
+    try:
+        tuple(TopologicalSorter(graph).static_order())
+    except CycleError as exc:
+        return list(exc.args[1])
+    return []
 
 
 def test_no_import_cycle_inside_cdpr_planner():
@@ -79,7 +54,7 @@ def test_no_import_cycle_inside_cdpr_planner():
     graph = {m: _imports(m, p, set(mods)) for m, p in mods.items()}
     assert len(graph) > 25 and "cdpr_planner.stages.pipeline" in graph
     assert graph["cdpr_planner.stages.search"] >= {"cdpr_planner.search", "cdpr_planner.bidirectional"}
-    assert _cycles(graph) == []
+    assert _cycle(graph) == []
     # layering: the algorithm modules never reach up to the stages or the facade
     for m, deps in graph.items():
         if m.startswith("cdpr_planner.stages") or m in ("cdpr_planner", "cdpr_planner.rrt_star",
@@ -89,5 +64,5 @@ def test_no_import_cycle_inside_cdpr_planner():
 
 
 def test_the_cycle_finder_finds_cycles():
-    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
-    assert _cycles({"a": {"b"}, "b": set()}) == []
+    assert sorted(set(_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}))) == ["a", "b", "c"]
+    assert _cycle({"a": {"b"}, "b": set()}) == []
