@@ -113,9 +113,9 @@ class AfgRrtStar:
         ``seed``: None or 0 draws a random seed (reported in ``stats.seed``, as in PlanPath);
         ``time_limit`` [s], ``objective`` (a registered name, :func:`cdpr_planner.objectives.objective_names`,
         or an :class:`Objective` instance) and ``anytime`` default to the config. ``progress``
-        gets dicts ``{stage, iterations, tree_size, solutions_found, best_cost, elapsed}``: at the
-        start of every stage from the search on, about twice a second while searching, and a last
-        one with ``done: True``; ``should_stop()`` returning True aborts the search (treated like
+        gets dicts ``{stage, iterations, tree_size, solutions_found, best_cost, elapsed}``: about
+        twice a second while searching, at the start of every later stage, and a last one with
+        ``done: True`` (nothing for a request refused by the check); ``should_stop()`` returning True aborts the search (treated like
         the time limit) and post-processing (POSTPROCESS_FAILED). Never raises for a bad request:
         failures come back as ``error_code`` + ``message`` (INTERNAL_ERROR with the exception and
         its traceback on the result); only an ``objective`` of the wrong type is a TypeError.

@@ -291,7 +291,8 @@ def test_progress_names_the_stages_and_counts_solutions(world, make_planner, end
     assert res.success, res.message
     stages = [d["stage"] for d in seen]
     order = [s for i, s in enumerate(stages) if i == 0 or s != stages[i - 1]]
-    assert order == ["search", "simplify", "optimize", "recheck", "time", "stats"]
+    # (the search reports every 0.5 s: none when it took less, as on an idle machine)
+    assert order[-5:] == ["simplify", "optimize", "recheck", "time", "stats"] and order[:-5] in ([], ["search"])
     assert seen[-1].get("done") is True and not any(d.get("done") for d in seen[:-1])
     last = seen[-1]
     assert last["iterations"] == res.stats.iterations and last["best_cost"] == pytest.approx(res.stats.best_cost)

@@ -67,7 +67,8 @@ class PlanContext:
     #: in the reports of the later stages
     search_info: dict[str, Any] = field(default_factory=lambda: {"iterations": 0, "tree_size": 0,
                                                                   "solutions_found": 0, "best_cost": math.inf})
-    reported: bool = False
+    #: the search has started: progress reports go out from here on (a refused request sends none)
+    active: bool = False
 
     def elapsed(self) -> float:
         """Seconds since the request started."""
@@ -77,7 +78,6 @@ class PlanContext:
         """Send ``progress`` a message: ``stage``, the search's figures, ``elapsed`` (+ ``info``)."""
         if self.progress is None:
             return
-        self.reported = True
         self.progress({"stage": stage, **self.search_info, "elapsed": self.elapsed(), **info})
 
     def search_progress(self, info: dict[str, Any]) -> None:

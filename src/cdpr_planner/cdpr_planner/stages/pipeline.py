@@ -4,8 +4,8 @@
 ``simplify`` → ``optimize`` → ``recheck`` → ``time`` and hands what they produced to ``stats``,
 which answers. A :class:`~.base.StageFailure` stops the chain with its code; any other exception
 becomes INTERNAL_ERROR (the exception and its traceback on the result). Progress: a report at the
-start of every stage from ``search`` on (a request refused by ``check`` reports nothing), the
-search's own reports every 0.5 s, and a last one with ``done: True``.
+start of every stage after ``search``, the search's own reports every 0.5 s, and a last one
+with ``done: True`` (a request refused by ``check`` reports nothing).
 
 Skipping a stage (:meth:`Pipeline.skip`) puts its pass-through in its place:
 
@@ -115,19 +115,21 @@ class Pipeline:
             out.error, out.failed_stage = exc, stage
         t0 = time.perf_counter()
         try:
-            if ctx.reported:
+            if ctx.active:
                 ctx.report("stats")
             result = self.stats.run(ctx, out)
         except Exception as exc:  # noqa: BLE001 - a broken stats stage still answers
             result = _bare_failure(ctx, out, exc)
         out.times["stats"] = time.perf_counter() - t0
-        if ctx.reported:
+        if ctx.active:
             ctx.report("stats", done=True)
         return result
 
     def _stage(self, ctx: PlanContext, out: PlanOutcome, name: str, run: Callable[[], T],
                passthrough: Callable[[], T]) -> T:
-        if name != "check":
+        if name == "search":
+            ctx.active = True            # the search reports itself (every 0.5 s, iterations > 0)
+        elif name != "check":
             ctx.report(name)
         t0 = time.perf_counter()
         try:
