@@ -50,7 +50,7 @@ from collections import deque
 import math
 import threading
 import time
-from dataclasses import asdict, fields
+from dataclasses import asdict
 
 from typing import Any
 
@@ -75,18 +75,19 @@ from cdpr_interfaces.srv import PlanPath
 
 from cdpr_model import RobotModel
 from cdpr_model.errors import CdprError
-from cdpr_model.collision import jit as collision_jit
-from cdpr_model.collision import jit_motion as motion_jit
-from cdpr_model.margins import jit as margins_jit
 from cdpr_model.node_main import WORKER_TIMEOUT, error_text, run_node
 from cdpr_model.node_main import guarded as _guarded
 from cdpr_model.scene import Scene
 
-from . import kernels as planner_kernels
-from .config import OBJECTIVES, PlannerConfig
+from .config import PlannerConfig
 from .errors import PlanErrorCode
+from .objectives import objective_names
 from .rrt_star import AfgRrtStar
-from .timing import preload as preload_timing
+from .stages import Pipeline, PlanContext
+from .stages.base import PathState, PlanRequest
+from .stages.optimize import Optimize
+from .stages.stats import Statistics
+from .warmup import warm_up
 
 #: Executor threads: one for the plan in progress, the others for everything else (parameter
 #: services, a second node in the same process); waiting plan requests need none.
@@ -258,33 +259,38 @@ class _ComputeGoal:
         return fb
 
 
-class _GoalPlanner(AfgRrtStar):
-    """:class:`AfgRrtStar` for a ComputePath goal: reports its stage to the goal's feedback, and
-    once the goal is canceled skips what the best path found does not need to be valid and timed:
-    the path optimizer and the clearance statistics (shortcut, spline, dense re-check and timing
-    still run). Overrides two private steps of the core (AfgRrtStar._optimized,
-    _clearance_stats); tests/integration/test_planner_action.py checks the skip."""
+class _CancelAwareOptimize(Optimize):
+    """The ``optimize`` stage of a ComputePath goal: once the goal is canceled the best path found
+    only needs to be valid and timed, so the path optimizer is skipped (shortcut, spline, dense
+    re-check and timing still run); tests/integration/test_planner_action.py checks the skip."""
 
-    def __init__(self, *args: Any, goal: _ComputeGoal, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
+    def __init__(self, goal: "_ComputeGoal") -> None:
+        super().__init__()
         self._goal = goal
 
-    def _optimized(self, smoothed: Any, knots: Any, vm: Any, obj: Any, stats: Any) -> Any:
+    def run(self, ctx: PlanContext, request: PlanRequest, path: PathState) -> PathState:
         if self._goal.canceled:
             self._goal.skipped.append("path optimizer")
-            return smoothed, knots
-        self._goal.stage = "optimize"
-        try:
-            return super()._optimized(smoothed, knots, vm, obj, stats)
-        finally:
-            self._goal.stage = "time"
+            return path
+        return super().run(ctx, request, path)
 
-    def _clearance_stats(self, path: Any, stats: Any, budget: Any) -> str:
+
+class _CancelAwareStatistics(Statistics):
+    """The ``stats`` stage of a ComputePath goal: no clearance statistics once canceled."""
+
+    def __init__(self, goal: "_ComputeGoal") -> None:
+        self._goal = goal
+
+    def clearances(self, ctx: PlanContext, poses: Any, stats: Any) -> str:  # type: ignore[override]
         if self._goal.canceled:
             self._goal.skipped.append("clearance statistics")
             return ""
-        self._goal.stage = "stats"
-        return super()._clearance_stats(path, stats, budget)
+        return Statistics.clearances(ctx, poses, stats)
+
+
+def _goal_pipeline(goal: "_ComputeGoal") -> Pipeline:
+    """The stages of a ComputePath goal: the default ones, cancel-aware where a cancel saves time."""
+    return Pipeline().replace(optimize=_CancelAwareOptimize(goal), stats=_CancelAwareStatistics(goal))
 
 
 class PlannerNode(Node):
@@ -329,17 +335,14 @@ class PlannerNode(Node):
         default_scene = self._scene(self.get_parameter("scenario").value)
         self._check_start_config()
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        preload_timing()        # import toppra (and the matplotlib it pulls in) now, not in the first plan
-        margins_jit.warm_up(self.robot)   # compile (first run after an install) or load the margins kernel now
-        collision_jit.warm_up(default_scene)   # and the collision broad phases (states, motions)
-        motion_jit.warm_up(default_scene)
-        planner_kernels.warm_up()         # and the search's bookkeeping kernels
+        # toppra (and the matplotlib it pulls in), the margins kernels, the collision broad phases
+        # and the search's kernels: compiled (first run after an install) or loaded now, not in the first plan
+        warm_up(self.robot, default_scene)
         self.get_logger().info("planner_node ready")
         print("planner_node ready", flush=True)
 
     # ------------------------------------------------------------------ parameters
     def _declare_parameters(self) -> None:
-        defaults = PlannerConfig()
         self.declare_parameter("scenario", "icra2021", ParameterDescriptor(
             description="default scenario name (config/scenarios/<name>.yaml)"))
         self.declare_parameter("robot_file", "", ParameterDescriptor(
@@ -355,23 +358,23 @@ class PlannerNode(Node):
             description="plan_progress messages per second while planning [Hz]",
             floating_point_range=[FloatingPointRange(from_value=0.1, to_value=100.0, step=0.0)]))
         self.declare_parameter("frame_id", "cdpr_base", ParameterDescriptor(description="base frame id"))
-        for f in fields(PlannerConfig):
-            value = getattr(defaults, f.name)
-            desc, rng = _PARAM_DOC.get(f.name, (f.name, None))
+        for name in PlannerConfig.flat_names():      # the flat parameters of config/planner.yaml
+            value = PlannerConfig.flat_default(name)
+            desc, rng = _PARAM_DOC.get(name, (name, None))
             d = ParameterDescriptor(description=desc)
             if rng is not None and isinstance(value, float):
                 d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]), to_value=float(rng[1]), step=0.0)]
             elif rng is not None and isinstance(value, int) and not isinstance(value, bool):
                 d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=0)]
-            self.declare_parameter(f.name, value, d)
+            self.declare_parameter(name, value, d)
 
     def _config(self) -> PlannerConfig:
-        params = {f.name: self.get_parameter(f.name).value for f in fields(PlannerConfig)}
+        params = {name: self.get_parameter(name).value for name in PlannerConfig.flat_names()}
         return PlannerConfig.from_mapping(params, source="planner_node parameters")
 
     def _check_start_config(self) -> None:
         """Stop at start (main: exit 2) on a parameter file whose planner settings are invalid."""
-        params = {f.name: self.get_parameter(f.name).value for f in fields(PlannerConfig)}
+        params = {name: self.get_parameter(name).value for name in PlannerConfig.flat_names()}
         why = self._config_problem(params)
         if why:
             raise CdprError(f"planner_node parameters: {why}")
@@ -383,8 +386,8 @@ class PlannerNode(Node):
             PlannerConfig.from_mapping(params, source="planner_node parameters")
         except CdprError as exc:
             return str(exc)
-        if params.get("objective") not in OBJECTIVES:
-            return f"'objective' must be one of {OBJECTIVES}, got {params.get('objective')!r}"
+        if params.get("objective") not in objective_names():
+            return f"'objective' must be one of {objective_names()}, got {params.get('objective')!r}"
         return ""
 
     @_guarded("parameter validation", _refuse)
@@ -393,7 +396,7 @@ class PlannerNode(Node):
         must form a valid :class:`PlannerConfig` (choices, ranges, cross-field rules) with a known
         objective, a new ``scenario`` must load, ``frame_id`` must not be empty."""
         new = {p.name: p.value for p in params}
-        planner_keys = {f.name for f in fields(PlannerConfig)}
+        planner_keys = set(PlannerConfig.flat_names())
         if planner_keys & new.keys():
             merged = {k: new.get(k, self.get_parameter(k).value) for k in planner_keys}
             why = self._config_problem(merged)
@@ -630,9 +633,9 @@ class PlannerNode(Node):
         if clamp_note:
             query["time_limit_used"] = time_limit
         cfg = self._config()
-        margin_function = functools.partial(self.robot.margins, wrench_space=cfg.wrench_space)
-        planner = (AfgRrtStar(self.robot, scene, cfg, margin_function=margin_function) if action is None else
-                   _GoalPlanner(self.robot, scene, cfg, margin_function=margin_function, goal=action))
+        margin_function = functools.partial(self.robot.margins, wrench_space=cfg.validity.wrench_space)
+        planner = AfgRrtStar(self.robot, scene, cfg, margin_function=margin_function,
+                             pipeline=None if action is None else _goal_pipeline(action))
         period = 1.0 / float(self.get_parameter("progress_rate").value)
         last = [0.0]
 
@@ -649,6 +652,8 @@ class PlannerNode(Node):
         result = planner.plan(start, goal, seed=int(req.seed) or None, time_limit=time_limit,
                               objective=req.objective or None, anytime=bool(req.anytime), progress=progress,
                               should_stop=should_stop)
+        if result.traceback:      # an exception in the planner (or in code it called): the code and text answer
+            self.get_logger().error(f"plan request {number}: {result.message}\n{result.traceback}")
         self._fill(res, result)
         if clamp_note:
             res.message += clamp_note
@@ -720,10 +725,10 @@ class PlannerNode(Node):
             jt.points.append(pt)
         res.trajectory = jt
         m = result.margins
-        for k in range(len(m.capacity)):
-            res.margins.append(Margins(capacity=float(m.capacity[k]), capacity_raw=float(m.capacity_raw[k]),
-                                       dexterity=float(m.dexterity[k]), global_index=float(m.global_index[k]),
-                                       wrench_feasible=bool(m.wrench_feasible[k]),
+        for i in range(len(m.capacity)):
+            res.margins.append(Margins(capacity=float(m.capacity[i]), capacity_raw=float(m.capacity_raw[i]),
+                                       dexterity=float(m.dexterity[i]), global_index=float(m.global_index[i]),
+                                       wrench_feasible=bool(m.wrench_feasible[i]),
                                        wrench_space=str(getattr(m, "wrench_space", "full"))))
 
 
