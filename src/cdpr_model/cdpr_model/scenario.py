@@ -1,7 +1,8 @@
 """Scenario files -> obstacles, start, goal and the scene's parameters (schema: docs/collision.md).
 
 Pure parsing and validation, no collision code: :class:`Obstacle` (a ``shape_msgs/SolidPrimitive``
-box, sphere or cylinder with a pose), :func:`parse_scenario` (a parsed YAML document -> the
+box, sphere or cylinder, or a triangle mesh (:mod:`cdpr_model.meshes`), with a pose),
+:func:`parse_scenario` (a parsed YAML document -> the
 keyword arguments of :class:`cdpr_model.scene.Scene`), :func:`read_scenario` (a file -> a
 document), :func:`scenario_names` / :func:`scenario_file` (``config/scenarios``) and
 :func:`merge_obstacles` (extra obstacles with unique ids). Errors are :class:`ConfigError`
@@ -20,6 +21,7 @@ import yaml
 from numpy.typing import NDArray
 
 from .errors import ConfigError, PoseError
+from .meshes import MeshError, TriangleMesh
 from .paths import config_path
 from .poses import QUATERNION_TOLERANCE, as_pose_batch
 from .rotations import rotation_matrices, yaw_quaternion
@@ -27,14 +29,18 @@ from .rotations import rotation_matrices, yaw_quaternion
 Array = NDArray[np.float64]
 
 SHAPES: dict[str, int] = {"box": 3, "sphere": 1, "cylinder": 2}
-"""Supported shapes and their number of ``dimensions`` (SolidPrimitive conventions)."""
+"""Supported primitive shapes and their number of ``dimensions`` (SolidPrimitive conventions)."""
+MESH = "mesh"
+"""The shape of a mesh obstacle (``Obstacle.mesh`` holds the triangles; no ``dimensions``)."""
 _SOLID_PRIMITIVE_TYPES = {1: "box", 2: "sphere", 3: "cylinder"}   # shape_msgs/SolidPrimitive.type
 
 _TOP_KEYS = {"name", "description", "reconstruction", "safety_clearance", "floor", "collision",
              "start", "goal", "obstacles", "robot"}
 _COLLISION_KEYS = {"shared_end_exclusion", "anchor_exclusion", "motion_tolerance", "cable_platform_clearance"}
 _FLOOR_KEYS = {"z", "contact_tolerance"}
-_OBSTACLE_KEYS = {"id", "shape", "dimensions", "position", "orientation", "yaw"}
+_OBSTACLE_KEYS = {"id", "shape", "dimensions", "mesh", "position", "orientation", "yaw"}
+_MESH_FILE_KEYS = {"file", "scale"}
+_MESH_ARRAY_KEYS = {"vertices", "triangles"}
 _POSE_KEYS = {"position", "orientation", "yaw"}
 
 
@@ -44,24 +50,34 @@ class Obstacle:
 
     ``dimensions`` follow ``shape_msgs/SolidPrimitive``: box ``[x, y, z]`` full lengths,
     sphere ``[radius]``, cylinder ``[height, radius]`` (axis = local z). ``pose`` is the
-    shape's centre and orientation ``(7,)`` ``x y z qx qy qz qw``. Units: metres.
+    shape's centre (a mesh: its frame's origin) and orientation ``(7,)`` ``x y z qx qy qz qw``.
+    A mesh obstacle has ``shape == "mesh"``, ``mesh`` = its :class:`~cdpr_model.meshes.TriangleMesh`
+    (in the obstacle's frame) and no dimensions. Units: metres. Bad values raise
+    :class:`ConfigError` (a :class:`~cdpr_model.meshes.MeshError` for the mesh).
     """
 
     id: str
     shape: str
     dimensions: Array
     pose: Array
+    mesh: TriangleMesh | None = None
 
     def __post_init__(self) -> None:
         shape = str(self.shape).lower()
-        if shape not in SHAPES:
+        if self.mesh is not None or shape == MESH:
+            if not isinstance(self.mesh, TriangleMesh):
+                raise MeshError(f"obstacle '{self.id}': a mesh obstacle needs a TriangleMesh, got {type(self.mesh).__name__}")
+            shape = MESH
+            dims = np.zeros(0)
+        elif shape not in SHAPES:
             raise ConfigError(f"obstacle '{self.id}': unknown shape '{self.shape}' "
-                              f"(supported: {', '.join(SHAPES)})")
-        dims = np.asarray(self.dimensions, dtype=np.float64).reshape(-1)
-        if dims.shape != (SHAPES[shape],):
-            raise ConfigError(f"obstacle '{self.id}': a {shape} needs {SHAPES[shape]} dimensions, got {dims.tolist()}")
-        if not np.all(np.isfinite(dims)) or np.any(dims <= 0):
-            raise ConfigError(f"obstacle '{self.id}': dimensions must be positive and finite, got {dims.tolist()}")
+                              f"(supported: {', '.join(SHAPES)}, {MESH})")
+        else:
+            dims = np.asarray(self.dimensions, dtype=np.float64).reshape(-1)
+            if dims.shape != (SHAPES[shape],):
+                raise ConfigError(f"obstacle '{self.id}': a {shape} needs {SHAPES[shape]} dimensions, got {dims.tolist()}")
+            if not np.all(np.isfinite(dims)) or np.any(dims <= 0):
+                raise ConfigError(f"obstacle '{self.id}': dimensions must be positive and finite, got {dims.tolist()}")
         try:
             pose = as_pose_batch(self.pose)[0]
         except PoseError as exc:
@@ -79,8 +95,11 @@ class Obstacle:
 
     @property
     def half_extents(self) -> Array:
-        """Half extents ``(3,)`` [m] of the obstacle's bounding box in its own frame."""
+        """Half extents ``(3,)`` [m] of the obstacle's bounding box in its own frame, centred on
+        ``pose`` (a mesh: the largest |coordinate| per axis)."""
         d = self.dimensions
+        if self.mesh is not None:
+            return np.array(self.mesh.extent)
         if self.shape == "box":
             return 0.5 * d
         if self.shape == "sphere":
@@ -89,26 +108,41 @@ class Obstacle:
 
     @property
     def bounding_radius(self) -> float:
-        """Radius [m] of a sphere about the centre containing the obstacle."""
+        """Radius [m] of a sphere about the centre (a mesh: its frame's origin) containing the obstacle."""
+        if self.mesh is not None:
+            return self.mesh.radius
         if self.shape == "sphere":
             return float(self.dimensions[0])
         return float(np.linalg.norm(self.half_extents))
 
     def fcl_geometry(self) -> fcl.CollisionGeometry:
-        """The FCL shape (in the obstacle's own frame) for the GJK narrow phase."""
+        """The FCL shape of a primitive (in the obstacle's own frame) for the GJK narrow phase
+        (a mesh is checked by its convex parts: :mod:`cdpr_model.collision.model`)."""
         d = self.dimensions
         if self.shape == "box":
             return fcl.Box(float(d[0]), float(d[1]), float(d[2]))
         if self.shape == "sphere":
             return fcl.Sphere(float(d[0]))
-        return fcl.Cylinder(float(d[1]), float(d[0]))
+        if self.shape == "cylinder":
+            return fcl.Cylinder(float(d[1]), float(d[0]))
+        raise ConfigError(f"obstacle '{self.id}': a mesh has no single FCL shape (use its convex parts)")
 
     def with_id(self, new_id: str) -> "Obstacle":
-        return Obstacle(new_id, self.shape, self.dimensions, self.pose)
+        return Obstacle(new_id, self.shape, self.dimensions, self.pose, self.mesh)
+
+    def with_pose(self, pose: Any) -> "Obstacle":
+        """The same shape (or mesh) at another pose ``(7,)`` (raises :class:`ConfigError`)."""
+        return Obstacle(self.id, self.shape, self.dimensions, pose, self.mesh)
 
     @classmethod
-    def from_dict(cls, doc: Any, *, where: str = "obstacle", default_id: str = "obstacle") -> "Obstacle":
-        """Build from a scenario-file entry; errors name ``where`` (e.g. ``file: obstacles[3]``)."""
+    def from_dict(cls, doc: Any, *, where: str = "obstacle", default_id: str = "obstacle",
+                  base_dir: str | Path | None = None) -> "Obstacle":
+        """Build from a scenario-file entry; errors name ``where`` (e.g. ``file: obstacles[3]``).
+
+        A mesh entry has ``mesh: {file: <STL/OBJ/PLY>, scale: 1.0}`` (a relative path is taken
+        from ``base_dir``, the scenario file's folder) or ``mesh: {vertices: [[x, y, z], ...],
+        triangles: [[i, j, k], ...]}``, and no ``dimensions`` (``shape`` absent or ``mesh``).
+        """
         if not isinstance(doc, dict):
             raise ConfigError(f"{where}: an obstacle must be a mapping, got {type(doc).__name__}")
         unknown = set(doc) - _OBSTACLE_KEYS
@@ -116,16 +150,42 @@ class Obstacle:
             raise ConfigError(f"{where}: unknown field(s) {sorted(unknown)} (allowed: {sorted(_OBSTACLE_KEYS)})")
         oid = str(doc.get("id", default_id))
         shape = doc.get("shape")
+        if doc.get("mesh") is not None:
+            if shape is not None and str(shape).lower() != MESH:
+                raise ConfigError(f"{where}: give either a shape or a mesh, not both (shape {shape!r})")
+            if doc.get("dimensions") is not None:
+                raise ConfigError(f"{where}.dimensions: a mesh obstacle has no dimensions (use mesh.scale)")
+            mesh = _mesh_from_doc(doc["mesh"], f"{where}.mesh", base_dir)
+            return cls(oid, MESH, np.zeros(0), _pose_from_doc(doc, where), mesh)
         if isinstance(shape, int) and not isinstance(shape, bool):
             shape = _SOLID_PRIMITIVE_TYPES.get(shape, shape)
         if not isinstance(shape, str) or shape.lower() not in SHAPES:
-            raise ConfigError(f"{where}.shape: unknown shape {shape!r} (supported: {', '.join(SHAPES)})")
+            raise ConfigError(f"{where}.shape: unknown shape {shape!r} (supported: {', '.join(SHAPES)}, or a mesh)")
         shape = shape.lower()
         dims = _float_list(doc.get("dimensions"), f"{where}.dimensions", SHAPES[shape])
         if np.any(dims <= 0):
             raise ConfigError(f"{where}.dimensions: must be positive for a {shape}, got {dims.tolist()}")
         pose = _pose_from_doc(doc, where)
         return cls(oid, shape, dims, pose)
+
+
+def _mesh_from_doc(doc: Any, where: str, base_dir: str | Path | None) -> TriangleMesh:
+    """``{file, scale}`` or ``{vertices, triangles}`` -> a validated mesh (:class:`MeshError`)."""
+    if isinstance(doc, TriangleMesh):
+        return doc
+    if not isinstance(doc, dict):
+        raise MeshError(f"{where}: expected a mapping {{file, scale}} or {{vertices, triangles}}")
+    keys = set(doc)
+    if "file" in keys:
+        if keys - _MESH_FILE_KEYS:
+            raise MeshError(f"{where}: unknown field(s) {sorted(keys - _MESH_FILE_KEYS)} (allowed: file, scale)")
+        path = Path(str(doc["file"]))
+        if not path.is_absolute():
+            path = Path(base_dir if base_dir is not None else ".") / path
+        return TriangleMesh.load(path, scale=doc.get("scale", 1.0), where=where)
+    if keys != _MESH_ARRAY_KEYS:
+        raise MeshError(f"{where}: expected the fields file (+ scale) or vertices and triangles, got {sorted(keys)}")
+    return TriangleMesh.from_arrays(doc["vertices"], doc["triangles"], source=where)
 
 
 # ============================================================================ documents
@@ -158,7 +218,9 @@ def parse_scenario(doc: Any, source: str) -> dict[str, Any]:
     raw_obs = doc.get("obstacles") or []
     if not isinstance(raw_obs, list):
         raise ConfigError(f"{src}: obstacles: expected a list")
-    obstacles = [Obstacle.from_dict(o, where=f"{src}: obstacles[{i}]", default_id=f"obstacle_{i + 1:02d}")
+    base_dir = Path(src).parent if src and not src.startswith("<") else None
+    obstacles = [Obstacle.from_dict(o, where=f"{src}: obstacles[{i}]", default_id=f"obstacle_{i + 1:02d}",
+                                    base_dir=base_dir)
                  for i, o in enumerate(raw_obs)]
     poses = {}
     for key in ("start", "goal"):

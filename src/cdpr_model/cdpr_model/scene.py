@@ -1,7 +1,8 @@
 """Scenes: a robot among obstacles, with collision queries (paper §IV-B, Fig. 4; GJK via python-fcl).
 
 A :class:`Scene` couples a :class:`~cdpr_model.robot.RobotModel` with rigid obstacles
-(``shape_msgs/SolidPrimitive`` shapes: box, sphere, cylinder), a floor, a start and a goal.
+(``shape_msgs/SolidPrimitive`` shapes: box, sphere, cylinder; triangle meshes checked by their
+convex parts, :mod:`cdpr_model.meshes`), a floor, a start and a goal.
 It answers, for platform poses ``x y z qx qy qz qw`` (ROS order, metres):
 
 * :meth:`Scene.state_valid` — batched, all pairs: cable/obstacle, cable/cable,
@@ -23,6 +24,7 @@ checks live in :mod:`cdpr_model.collision` (``state``, ``motion``, ``distance`` 
 """
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -171,19 +173,40 @@ class Scene:
         """The paper's cluttered 18-box scene (reconstruction), scenario ``icra2021``."""
         return cls.load("icra2021", robot if robot is not None else RobotModel.default())
 
-    def with_obstacles(self, extra: Iterable[Obstacle | dict]) -> "Scene":
+    def with_obstacles(self, extra: Iterable[Obstacle | dict[str, Any]]) -> "Scene":
         """A new scene with ``extra`` obstacles added (e.g. PlanPath ``extra_obstacles``).
 
         Start/goal are *not* required to be free (the caller reports that); ids already in
         use get a ``_2``, ``_3``... suffix.
         """
-        return Scene(self.robot, merge_obstacles(self.obstacles, extra), name=self.name,
-                     description=self.description, start=self.start, goal=self.goal,
-                     safety_clearance=self.safety_clearance, floor_z=self.floor_z,
-                     contact_tolerance=self.contact_tolerance, shared_end_exclusion=self.shared_end_exclusion,
-                     anchor_exclusion=self.anchor_exclusion, motion_tolerance=self.motion_tolerance,
-                     cable_platform_clearance=self.cable_platform_clearance, reconstruction=self.reconstruction,
-                     source=self.source)
+        return self.replace_obstacles(merge_obstacles(self.obstacles, extra))
+
+    def replace_obstacles(self, obstacles: Sequence[Obstacle]) -> "Scene":
+        """The same scene (robot, parameters, start, goal) with exactly ``obstacles`` (unique ids).
+
+        Cheap: the collision model's robot half is shared and only the obstacles' bodies are
+        rebuilt (from per-obstacle caches: a moved mesh keeps its convex parts), see
+        :meth:`~cdpr_model.collision.CollisionModel.with_obstacles`.
+        """
+        obstacles = list(obstacles)
+        ids = [o.id for o in obstacles]
+        if len(set(ids)) != len(ids):
+            dup = sorted({i for i in ids if ids.count(i) > 1})
+            raise ConfigError(f"{self.source}: duplicate obstacle id(s) {dup}")
+        out = copy.copy(self)
+        out.obstacles = obstacles
+        out.model = self.model.with_obstacles(obstacles)
+        return out
+
+    def subset(self, ids: Iterable[str]) -> "Scene":
+        """The same scene with only the obstacles whose id is in ``ids`` (e.g. those a scene
+        change added or moved: what a trajectory valid before the change must be checked against)."""
+        keep = set(ids)
+        return self.replace_obstacles([o for o in self.obstacles if o.id in keep])
+
+    def obstacle(self, oid: str) -> Obstacle | None:
+        """The obstacle with id ``oid``, or None."""
+        return next((o for o in self.obstacles if o.id == oid), None)
 
     def __repr__(self) -> str:
         return f"Scene(name={self.name!r}, obstacles={len(self.obstacles)}, robot={self.robot.name!r})"

@@ -66,7 +66,11 @@ def collisions(g: CollisionModel, pose: Array) -> list[Collision]:
     threshold = g.safety_clearance
     pairs, rot = _pair_distances(g, pose, prune=max(threshold, g.cable_platform_clearance) + 1e-9)
     limit = {"cable_platform": g.cable_platform_clearance}
-    hits = [Collision(a, b, (OVERLAP if d <= 0 else d)) for a, b, d, cls in pairs if d < limit.get(cls, threshold)]
+    nearest: dict[tuple[str, str], float] = {}              # a mesh's parts: one entry per obstacle
+    for a, b, d, cls in pairs:
+        if d < limit.get(cls, threshold):
+            nearest[(a, b)] = min(d, nearest.get((a, b), math.inf))
+    hits = [Collision(a, b, (OVERLAP if d <= 0 else d)) for (a, b), d in nearest.items()]
     corners = pose[:3] + g.corners @ rot.T
     floor_gap = float(corners[:, 2].min() - g.floor_z)
     if floor_gap < -g.contact_tolerance:
@@ -119,11 +123,11 @@ def _pair_distances(g: CollisionModel, pose: Array, *, prune: float):
         lbc = geo.point_segment_distance(g.oc[None], g.A[:, None], B0[:, None]) - g.orad - r
         for i, k in zip(*np.nonzero(lbc < prune)):
             d = g.segment_distance(g.A[i], B0[i], g.fcl_obs[k]) - r
-            out.append((names[i], g.obstacles[k].id, d, "cable_obstacle"))
+            out.append((names[i], g.body_ids[k], d, "cable_obstacle"))
         lbp = np.linalg.norm(g.oc - pose[:3], axis=1) - g.orad - g.rho_p
         for k in np.nonzero(lbp < prune)[0]:
             d = g.platform_distance(pose, rot0, g.fcl_obs[k])
-            out.append(("platform", g.obstacles[k].id, d, "platform_obstacle"))
+            out.append(("platform", g.body_ids[k], d, "platform_obstacle"))
     return out, rot0
 
 

@@ -15,6 +15,12 @@
 Lengths in metres; the checks themselves live in :mod:`.state`, :mod:`.motion` and
 :mod:`.distance`.
 
+Obstacles become convex *bodies* (:class:`Body`, :func:`bodies_of`): a primitive is one body, a
+mesh one body per convex part (:func:`cdpr_model.meshes.convex_parts`); the checks loop over
+bodies and name a body by its obstacle's id. Bodies are cached per obstacle and
+:meth:`CollisionModel.with_obstacles` reuses the robot's half of the model, so a scene change
+(one obstacle added or moved) costs only the arrays of the bodies, not a rebuild.
+
 Exit pulleys (``robot.pulleys``): a cable's straight span starts at the pulley's leaving
 (tangent) point C_i, which moves with the pose. :meth:`CollisionModel.cable_exits` gives C at
 poses and :meth:`CollisionModel.at_exits` the same model with the cables starting there, which
@@ -26,6 +32,8 @@ from __future__ import annotations
 
 import copy
 import math
+import weakref
+from dataclasses import dataclass
 from typing import Sequence
 
 import fcl
@@ -33,15 +41,69 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import geometry as geo
+from ..meshes import ConvexPart
 from ..robot import RobotModel
 from ..rotations import rotation_matrices, rotation_z_to
 from ..scenario import Obstacle
 
 Array = NDArray[np.float64]
 
-_KIND = {"box": 0, "sphere": 1, "cylinder": 2}
+#: Body kinds: the primitives and a convex part of a mesh (checked like a cylinder: slab tests on
+#: its box, then GJK on the part's hull).
+KIND_BOX, KIND_SPHERE, KIND_CYLINDER, KIND_CONVEX = 0, 1, 2, 3
+_KIND = {"box": KIND_BOX, "sphere": KIND_SPHERE, "cylinder": KIND_CYLINDER}
 #: ``(v * v) @ ONES3`` = squared norms over the last axis (one call, faster than einsum/sum).
 ONES3 = np.ones(3)
+
+
+@dataclass(frozen=True, eq=False)
+class Body:
+    """One convex collision body of an obstacle in the base frame: a primitive, or one convex
+    part of a mesh. ``centre``/``rotation``/``half_extents`` give a box holding it (the
+    primitive's own box; a part's axis-aligned box in the mesh frame), ``radius`` a sphere about
+    ``centre`` holding it, ``sphere_radius`` the radius of a sphere primitive (else 0)."""
+
+    owner: str
+    kind: int
+    centre: Array
+    rotation: Array
+    half_extents: Array
+    radius: float
+    sphere_radius: float
+    fcl_object: fcl.CollisionObject
+
+
+_BODIES: "weakref.WeakKeyDictionary[Obstacle, tuple[Body, ...]]" = weakref.WeakKeyDictionary()
+_PART_GEOMETRY: "weakref.WeakKeyDictionary[ConvexPart, fcl.Convex]" = weakref.WeakKeyDictionary()
+
+
+def bodies_of(obstacle: Obstacle) -> tuple[Body, ...]:
+    """The collision bodies of an obstacle (cached per obstacle object; a moved obstacle
+    reuses its mesh's convex parts and their FCL geometry)."""
+    got = _BODIES.get(obstacle)
+    if got is None:
+        got = _make_bodies(obstacle)
+        _BODIES[obstacle] = got
+    return got
+
+
+def _make_bodies(ob: Obstacle) -> tuple[Body, ...]:
+    rot = ob.rotation
+    pos = np.array(ob.pose[:3], dtype=np.float64)
+    if ob.mesh is None:
+        sphere_r = float(ob.dimensions[0]) if ob.shape == "sphere" else 0.0
+        obj = fcl.CollisionObject(ob.fcl_geometry(), fcl.Transform(rot, pos))
+        return (Body(ob.id, _KIND[ob.shape], pos, rot, np.array(ob.half_extents), ob.bounding_radius, sphere_r, obj),)
+    out = []
+    for part in ob.mesh.parts:
+        geom = _PART_GEOMETRY.get(part)
+        if geom is None:
+            geom = fcl.Convex(np.ascontiguousarray(part.vertices, dtype=np.float64), 0, [])
+            _PART_GEOMETRY[part] = geom
+        obj = fcl.CollisionObject(geom, fcl.Transform(rot, pos))
+        out.append(Body(ob.id, KIND_CONVEX, pos + rot @ part.centre, rot, np.array(part.half_extents),
+                        float(part.radius), 0.0, obj))
+    return tuple(out)
 
 
 class CollisionModel:
@@ -89,27 +151,13 @@ class CollisionModel:
         self._cc_ix = np.concatenate([ii * m + ii, ii * m + kk, kk * m + ii, kk * m + kk])     # in X
         self._cc_rr = np.sum((self.A[ii] - self.A[kk]) ** 2, axis=1)                         # (P,)
         self.cc_need2 = (c + 2.0 * r) ** 2
-        # ---------------------------------------------------------------- obstacles
-        obs = self.obstacles
-        self.K = K = len(obs)
-        self.oR = np.array([o.rotation for o in obs]).reshape(K, 3, 3)          # obstacle -> base
-        self.oc = np.array([o.pose[:3] for o in obs]).reshape(K, 3)
-        self.oh = np.array([o.half_extents for o in obs]).reshape(K, 3)
-        self.orad = np.array([o.bounding_radius for o in obs]).reshape(K)
-        kind = np.array([_KIND[o.shape] for o in obs], dtype=int).reshape(K)
-        self.is_box = kind == 0
-        self.is_sphere = kind == 1
-        self.any_sphere = bool(self.is_sphere.any())
-        self.osph_r = np.where(self.is_sphere, np.array([o.dimensions[0] for o in obs]).reshape(K), 0.0)
-        self.A_loc = np.einsum("mkc,kcd->mkd", self.A[:, None, :] - self.oc[None], self.oR)   # (m, K, 3)
-        # Cable/obstacle bounding spheres: centre-to-segment distance by |OA - t d|^2.
-        self.OA = self.oc[None, :, :] - self.A[:, None, :]                      # (m, K, 3)
-        self.OA2 = np.sum(self.OA ** 2, axis=2)                                 # (m, K)
-        self.sph_thr2 = np.where(self.is_sphere, (self.osph_r + r + c) ** 2, -1.0).reshape(K)
-        self.near_thr2 = np.where(self.is_sphere, -1.0, (self.orad + r + c) ** 2).reshape(K)
-        self.plat_thr2 = ((self.rho_p + self.orad + c) ** 2).reshape(K)
-        # ---------------------------------------------------------------- narrow phase (FCL)
-        self.fcl_obs = [fcl.CollisionObject(o.fcl_geometry(), fcl.Transform(o.rotation, o.pose[:3])) for o in obs]
+        self._set_obstacles(obstacles)
+        self._new_scratch()
+
+    def _new_scratch(self) -> None:
+        """The narrow phase's objects moved per query (one set per model: models may be used
+        from different threads) and the call counter."""
+        robot = self.robot
         self._cap = fcl.Capsule(0.0, 1.0)            # a bare segment; radii are added to thresholds
         self._cap_obj = fcl.CollisionObject(self._cap)
         self._plat_obj = fcl.CollisionObject(fcl.Box(*map(float, robot.platform_size)))
@@ -118,6 +166,43 @@ class CollisionModel:
         self._dres = fcl.DistanceResult()
         self._dres.min_distance = -math.inf          # never updated: we only use the return value
         self.fcl_calls = 0                           # narrow-phase counter (for benchmarks/profiling)
+
+    def _set_obstacles(self, obstacles: Sequence[Obstacle]) -> None:
+        """The per-body arrays of the broad phase and the bodies' FCL objects."""
+        r, c = self.r, self.safety_clearance
+        self.obstacles = list(obstacles)
+        bodies = [b for o in self.obstacles for b in bodies_of(o)]
+        self.bodies = bodies
+        self.body_ids = [b.owner for b in bodies]                               # obstacle id of each body
+        self.K = K = len(bodies)
+        self.oR = np.array([b.rotation for b in bodies], dtype=np.float64).reshape(K, 3, 3)   # body -> base
+        self.oc = np.array([b.centre for b in bodies], dtype=np.float64).reshape(K, 3)
+        self.oh = np.array([b.half_extents for b in bodies], dtype=np.float64).reshape(K, 3)
+        self.orad = np.array([b.radius for b in bodies], dtype=np.float64).reshape(K)
+        kind = np.array([b.kind for b in bodies], dtype=int).reshape(K)
+        self.is_box = kind == KIND_BOX
+        self.is_sphere = kind == KIND_SPHERE
+        self.any_sphere = bool(self.is_sphere.any())
+        self.osph_r = np.array([b.sphere_radius for b in bodies], dtype=np.float64).reshape(K)
+        self.A_loc = np.einsum("mkc,kcd->mkd", self.A[:, None, :] - self.oc[None], self.oR)   # (m, K, 3)
+        # Cable/obstacle bounding spheres: centre-to-segment distance by |OA - t d|^2.
+        self.OA = self.oc[None, :, :] - self.A[:, None, :]                      # (m, K, 3)
+        self.OA2 = np.sum(self.OA ** 2, axis=2)                                 # (m, K)
+        self.sph_thr2 = np.where(self.is_sphere, (self.osph_r + r + c) ** 2, -1.0).reshape(K)
+        self.near_thr2 = np.where(self.is_sphere, -1.0, (self.orad + r + c) ** 2).reshape(K)
+        self.plat_thr2 = ((self.rho_p + self.orad + c) ** 2).reshape(K)
+        self.fcl_obs = [b.fcl_object for b in bodies]
+
+    def with_obstacles(self, obstacles: Sequence[Obstacle]) -> "CollisionModel":
+        """This model with other obstacles: the robot's half (exit points, anchors, cable pairs,
+        thresholds) shared, the bodies' arrays rebuilt from cached bodies, fresh narrow-phase
+        scratch objects and counter (the compiled kernels' constants are rebuilt on first use)."""
+        g = copy.copy(self)
+        g.__dict__.pop("_jit_consts", None)
+        g.__dict__.pop("_jit_motion_consts", None)
+        g._new_scratch()
+        g._set_obstacles(obstacles)
+        return g
 
     # ------------------------------------------------------------------ narrow phase (FCL / GJK)
     def segment_distance(self, a: Array, b: Array, obj: fcl.CollisionObject) -> float:
