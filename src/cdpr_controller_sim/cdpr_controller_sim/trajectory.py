@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from cdpr_model import RobotModel, as_pose_batch, rotation_matrices
 from cdpr_model.errors import CdprError
-from cdpr_model.rotations import quaternion_multiply
+from cdpr_model.kinematics import forward_kinematics  # noqa: F401 (re-exported: the shared implementation)
 from cdpr_model.trajectory import CableTrajectory
 
 
@@ -108,43 +108,6 @@ def pose_trajectory(robot: RobotModel, waypoints: ArrayLike, durations: ArrayLik
     acc[-1] = 0.0
     return SimpleTrajectory(times=times, positions=lengths, velocities=rates, accelerations=acc,
                             poses=poses, joint_names=list(robot.cable_names))
-
-
-def forward_kinematics(robot: RobotModel, lengths: ArrayLike, initial_pose: ArrayLike, *,
-                       tolerance: float = 1e-9, max_iterations: int = 50) -> NDArray[np.float64]:
-    """Poses ``(N, 7)`` whose cable lengths are ``lengths (N, m)`` [m] (Gauss–Newton).
-
-    All N problems are solved at once from ``initial_pose``, each step a least-squares twist
-    ``J δ = l − l(pose)`` with the raw Jacobian (``l̇ = u·v + (R b × u)·ω``), position
-    updated additively and orientation by the rotation vector. Raises :class:`CdprError`
-    (code ``FK_FAILED``) if some point does not converge to ``tolerance`` [m].
-    """
-    target = np.asarray(lengths, dtype=np.float64)
-    if target.ndim != 2 or target.shape[1] != robot.num_cables or not np.all(np.isfinite(target)):
-        raise CdprError(f"forward_kinematics: lengths must be finite (N, {robot.num_cables})", code="FK_FAILED")
-    n = target.shape[0]
-    poses = np.repeat(as_pose_batch(initial_pose), n, axis=0)
-    res = np.inf
-    for _ in range(max_iterations):
-        w_raw = robot.wrench_matrix(poses, homogenized=False)            # (N, 6, m) = Jᵀ
-        err = target - robot.cable_lengths(poses)
-        res = np.max(np.abs(err))
-        if res < tolerance:
-            break
-        jtj = w_raw @ w_raw.transpose(0, 2, 1)
-        delta = np.linalg.solve(jtj, np.einsum("nij,nj->ni", w_raw, err)[..., None])[..., 0]
-        step = np.linalg.norm(delta, axis=1, keepdims=True)
-        delta *= np.minimum(1.0, 0.5 / np.maximum(step, 1e-300))    # trust region: ≤ 0.5 per step
-        poses[:, :3] += delta[:, :3]
-        rv = delta[:, 3:]
-        ang = np.linalg.norm(rv, axis=1, keepdims=True)
-        axis = rv / np.maximum(ang, 1e-300)
-        dq = np.hstack([axis * np.sin(ang / 2), np.cos(ang / 2)])
-        q = quaternion_multiply(dq, poses[:, 3:])
-        poses[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True)
-    if not res < tolerance * 10:
-        raise CdprError(f"forward_kinematics did not converge (max length residual {res:.3g} m)", code="FK_FAILED")
-    return poses
 
 
 def trajectory_from_lengths(robot: RobotModel, times: ArrayLike, positions: ArrayLike, velocities: ArrayLike,
