@@ -147,7 +147,8 @@ class TriangleMesh:
     def extent(self) -> Array:
         """Largest |coordinate| per axis ``(3,)`` [m]: the half extents of the smallest box
         centred on the mesh frame's origin that holds the mesh."""
-        return np.abs(self.vertices[np.unique(self.triangles)]).max(axis=0)
+        out: Array = np.abs(self.vertices[np.unique(self.triangles)]).max(axis=0)
+        return out
 
     @cached_property
     def radius(self) -> float:
@@ -379,7 +380,8 @@ def _scale(scale: Any, where: str) -> Array:
         raise MeshError(f"{where}.scale: expected a number or [sx, sy, sz], got {scale!r}") from None
     if s.shape not in ((1,), (3,)) or not np.all(np.isfinite(s)) or np.any(s <= 0):
         raise MeshError(f"{where}.scale: expected a positive number or [sx, sy, sz], got {scale!r}")
-    return np.broadcast_to(s, (3,)).copy()
+    out: Array = np.broadcast_to(s, (3,)).copy()
+    return out
 
 
 def _frozen(a: Array) -> Array:

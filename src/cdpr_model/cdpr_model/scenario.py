@@ -91,7 +91,8 @@ class Obstacle:
     @property
     def rotation(self) -> Array:
         """Rotation matrix ``(3, 3)`` from the obstacle frame to the base frame."""
-        return rotation_matrices(self.pose[None, 3:])[0]
+        rot: Array = rotation_matrices(self.pose[None, 3:])[0]
+        return rot
 
     @property
     def half_extents(self) -> Array:
@@ -222,7 +223,7 @@ def parse_scenario(doc: Any, source: str) -> dict[str, Any]:
     obstacles = [Obstacle.from_dict(o, where=f"{src}: obstacles[{i}]", default_id=f"obstacle_{i + 1:02d}",
                                     base_dir=base_dir)
                  for i, o in enumerate(raw_obs)]
-    poses = {}
+    poses: dict[str, Array | None] = {}
     for key in ("start", "goal"):
         entry = doc.get(key)
         if entry is None:
@@ -275,7 +276,7 @@ def scenario_file(name: str) -> Path:
     return config_path("scenarios", f"{name}.yaml")
 
 
-def merge_obstacles(obstacles: Sequence[Obstacle], extra: Iterable[Obstacle | dict]) -> list[Obstacle]:
+def merge_obstacles(obstacles: Sequence[Obstacle], extra: Iterable[Obstacle | dict[str, Any]]) -> list[Obstacle]:
     """``obstacles`` followed by ``extra`` (obstacles or scenario-file entries); ids already in
     use get a ``_2``, ``_3``... suffix."""
     new = list(obstacles)
@@ -295,7 +296,7 @@ def merge_obstacles(obstacles: Sequence[Obstacle], extra: Iterable[Obstacle | di
 def frozen_pose(p: Any, what: str) -> Array:
     """One validated, read-only pose ``(7,)``; errors are :class:`ConfigError` naming ``what``."""
     try:
-        out = as_pose_batch(p)[0]
+        out: Array = as_pose_batch(p)[0]
     except PoseError as exc:
         raise ConfigError(f"{what}: {exc}") from None
     out.flags.writeable = False
@@ -317,7 +318,7 @@ def _float_list(value: Any, where: str, n: int) -> Array:
     return arr
 
 
-def _pose_from_doc(doc: dict, where: str) -> Array:
+def _pose_from_doc(doc: dict[str, Any], where: str) -> Array:
     pos = _float_list(doc.get("position"), f"{where}.position", 3)
     has_q = doc.get("orientation") is not None
     has_yaw = doc.get("yaw") is not None
@@ -345,7 +346,7 @@ def _pose_from_doc(doc: dict, where: str) -> Array:
     return np.concatenate([pos, q])
 
 
-def _positive(doc: dict, key: str, default: float, where: str, *, allow_zero: bool = True) -> float:
+def _positive(doc: dict[str, Any], key: str, default: float, where: str, *, allow_zero: bool = True) -> float:
     value = doc.get(key, default)
     try:
         out = float(value)

@@ -27,7 +27,7 @@ from __future__ import annotations
 import copy
 import math
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -44,6 +44,7 @@ from .scenario import (frozen_pose, merge_obstacles, parse_scenario, read_scenar
                        scenario_names)
 
 Array = NDArray[np.float64]
+T = TypeVar("T")
 
 
 class Scene:
@@ -212,11 +213,12 @@ class Scene:
         return f"Scene(name={self.name!r}, obstacles={len(self.obstacles)}, robot={self.robot.name!r})"
 
     # ------------------------------------------------------------------ queries
-    def _per_pose(self, poses: Array, query):
+    def _per_pose(self, poses: Array, query: Callable[[CollisionModel, Array], T]) -> list[T]:
         """Exit pulleys: ``query(model, pose)`` for each pose on the model whose cables start at
         that pose's leaving points (GJK calls counted on :attr:`model`)."""
         g = self.model
         exits = g.cable_exits(poses)
+        assert exits is not None                  # only called for a robot with pulleys
         out = []
         for pose, c in zip(poses, exits):
             sub = g.at_exits(c)

@@ -23,7 +23,7 @@ Usage::
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -34,21 +34,22 @@ CLUTTER_START = (1.8, 0.4, 0.1)
 CLUTTER_GOAL = (1.8, 3.6, 0.1)
 
 
-def _robot(robot: Any):
+def _robot(robot: Any) -> Any:
     if robot is not None:
         return robot
     from .robot import RobotModel
     return RobotModel.default()
 
 
-def _pose_entry(position, yaw: float = 0.0) -> dict:
+def _pose_entry(position: Sequence[float], yaw: float = 0.0) -> dict[str, Any]:
     return {"position": [float(v) for v in position], "yaw": float(yaw)}
 
 
-def _endpoints_ok(doc: dict, robot: Any) -> tuple[bool, str]:
+def _endpoints_ok(doc: dict[str, Any], robot: Any) -> tuple[bool, str]:
     """(True, '') when start and goal of ``doc`` are collision-free and wrench feasible."""
     from .scene import Scene
     scene = Scene.from_dict(doc, robot, source=f"<{doc.get('name', 'generated')}>", validate=False)
+    assert scene.start is not None and scene.goal is not None     # generated documents have both
     poses = np.stack([scene.start, scene.goal])
     free = np.asarray(scene.state_valid(poses), dtype=bool)
     cap = np.asarray(robot.capacity_margin(poses), dtype=float)
@@ -64,7 +65,7 @@ def random_clutter(seed: int, n_boxes: int = 12, *, robot: Any = None,
                    size_range: tuple[float, float] = (0.30, 0.50), stack_probability: float = 0.3,
                    keep_out: float = 0.45, max_tries: int = 2000,
                    start: tuple[float, float, float] = CLUTTER_START,
-                   goal: tuple[float, float, float] = CLUTTER_GOAL) -> dict:
+                   goal: tuple[float, float, float] = CLUTTER_GOAL) -> dict[str, Any]:
     """A scene document with ``n_boxes`` boxes resting on the floor, drawn from ``seed``.
 
     Each box: side ~ U(``size_range``) in x and y, height ~ U(``size_range``), yaw ~ U(0, π/2),
@@ -88,7 +89,7 @@ def random_clutter(seed: int, n_boxes: int = 12, *, robot: Any = None,
     lo = np.asarray(robot.frame_min, dtype=float)
     hi = np.asarray(robot.frame_max, dtype=float)
     margin = 0.25
-    doc: dict = {
+    doc: dict[str, Any] = {
         "name": f"clutter_{int(n_boxes)}_s{int(seed)}",
         "description": f"Random clutter: {int(n_boxes)} boxes on the floor (seed {int(seed)}, generated)",
         "reconstruction": False,
@@ -137,7 +138,7 @@ def random_clutter(seed: int, n_boxes: int = 12, *, robot: Any = None,
 SHELF_TOP = 1.85           # top face of the top tray (the goal rests on it)
 
 
-def shelf(*, robot: Any = None, goal_x: float = 1.8) -> dict:
+def shelf(*, robot: Any = None, goal_x: float = 1.8) -> dict[str, Any]:
     """The pick-and-place shelf scene: pick on the floor at the start, place on a high tray.
 
     A rack stands at the far end of the frame (y ≈ 3.2–3.8): two side panels (x = 1.33 and
@@ -179,13 +180,13 @@ def shelf(*, robot: Any = None, goal_x: float = 1.8) -> dict:
 
 
 #: generator name -> ``fn(seed, robot) -> scene document`` (for the benches' ``--scenes``)
-GENERATORS: dict[str, Callable[[int, Any], dict]] = {
+GENERATORS: dict[str, Callable[[int, Any], dict[str, Any]]] = {
     "clutter": lambda seed, robot: random_clutter(seed, robot=robot),
     "shelf": lambda seed, robot: shelf(robot=robot),
 }
 
 
-def generate(name: str, seed: int = 1, robot: Any = None) -> dict:
+def generate(name: str, seed: int = 1, robot: Any = None) -> dict[str, Any]:
     """The document of generator ``name`` (:data:`GENERATORS`) for ``seed``."""
     if name not in GENERATORS:
         raise ConfigError(f"unknown scene generator '{name}'; available: {', '.join(GENERATORS)}",

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -96,7 +96,10 @@ def clearance(g: CollisionModel, pose: Array) -> Clearance:
     return Clearance(**vals)
 
 
-def _pair_distances(g: CollisionModel, pose: Array, *, prune: float):
+Pair = tuple[str, str, float, str]
+
+
+def _pair_distances(g: CollisionModel, pose: Array, *, prune: float) -> tuple[list[Pair], Array]:
     """Surface distances of every pair whose distance may be below ``prune`` [m].
 
     Returns [(first, second, distance, class)] and the rotation. Pairs certainly farther than
@@ -131,7 +134,7 @@ def _pair_distances(g: CollisionModel, pose: Array, *, prune: float):
     return out, rot0
 
 
-def _pruned_pairs(g: CollisionModel, pose: Array):
+def _pruned_pairs(g: CollisionModel, pose: Array) -> tuple[list[Pair], Array]:
     """Exact per-class minima with bounding-sphere pruning (few GJK calls per pose)."""
     r = g.r
     poses = pose[None]
@@ -158,7 +161,7 @@ def _pruned_pairs(g: CollisionModel, pose: Array):
 _SELECT_ABOVE = 512
 
 
-def _branch_bound(lower: Array, exact, cls: str):
+def _branch_bound(lower: Array, exact: Callable[[int], float], cls: str) -> list[Pair]:
     """min over q of ``exact(q)``, given ``lower[q] <= exact(q)``: exact distances in increasing
     order of their bound until the bound reaches the best found. For a path's N·m·K bounds the
     pair of the smallest bound goes first and only the pairs whose bound is below its distance

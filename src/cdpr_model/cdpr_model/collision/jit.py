@@ -28,11 +28,18 @@ import importlib.util
 import math
 import os
 import time
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+if TYPE_CHECKING:
+    from ..scene import Scene
+    from .model import CollisionModel
+
 Array = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
 
 AVAILABLE = (importlib.util.find_spec("numba") is not None
              and os.environ.get("CDPR_COLLISION_JIT", "1").strip().lower() not in ("0", "false", "no", "off"))
@@ -46,7 +53,8 @@ INVALID, FREE, NARROW, FALLBACK = 0, 1, 2, 3
 W_CABLE, W_PLATFORM, W_CP = 0, 1, 2
 
 
-def _seg_aabb(a0, a1, a2, b0, b1, b2, h0, h1, h2):
+def _seg_aabb(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
+              h0: float, h1: float, h2: float) -> bool:
     """:func:`cdpr_model.geometry.segments_overlap_aabb` for one segment (same slab test)."""
     enter = 0.0
     leave = 1.0
@@ -74,7 +82,7 @@ def _seg_aabb(a0, a1, a2, b0, b1, b2, h0, h1, h2):
     return enter <= leave
 
 
-def _push(work, n, nw, kind, i, k):
+def _push(work: NDArray[np.int32], n: int, nw: int, kind: int, i: int, k: int) -> int:
     """Append the narrow-phase item (kind, i, k) to pose n's list; the new count."""
     work[n, nw, 0] = kind
     work[n, nw, 1] = i
@@ -82,7 +90,7 @@ def _push(work, n, nw, kind, i, k):
     return nw + 1
 
 
-def _cc_min_gap2(dB, pi, pk, A, sel, nsel, out):
+def _cc_min_gap2(dB: Array, pi: IntArray, pk: IntArray, A: Array, sel: IntArray, nsel: int, out: Array) -> bool:
     """Squared cable/cable distances of the pairs ``sel[:nsel]`` (Gram form, cc_sqdist) into
     ``out``; False if a cable is degenerate (the caller falls back)."""
     for q in range(nsel):
@@ -112,9 +120,12 @@ def _cc_min_gap2(dB, pi, pk, A, sel, nsel, out):
     return True
 
 
-def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2, near_thr2, oc, oR,
-               A_loc, oh, is_box, is_sphere, osph_r, plat_thr2, anchor_exclusion, cp_half, cc_lean,
-               pi, pk, cc_need2, codes, work, nwork, rot_out, B_out, cp0_out, ap_out):
+def _kernel_py(poses: Array, A: Array, b: Array, hp: Array, corners: Array, lo_tol: Array, hi_tol: Array,
+               r: float, c: float, OA: Array, OA2: Array, sph_thr2: Array, near_thr2: Array, oc: Array,
+               oR: Array, A_loc: Array, oh: Array, is_box: BoolArray, is_sphere: BoolArray, osph_r: Array,
+               plat_thr2: Array, anchor_exclusion: float, cp_half: Array, cc_lean: bool, pi: IntArray,
+               pk: IntArray, cc_need2: float, codes: NDArray[np.int8], work: NDArray[np.int32],
+               nwork: NDArray[np.int32], rot_out: Array, B_out: Array, cp0_out: Array, ap_out: Array) -> None:
     """Codes (and narrow work) of poses ``(N, 7)``; compiled by numba below (see module doc)."""
     N = poses.shape[0]
     m = A.shape[0]
@@ -256,7 +267,7 @@ def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2
         codes[n] = NARROW if nw else FREE
 
 
-_kernel = None
+_kernel: Any = None
 
 
 def _compile() -> None:
@@ -273,7 +284,8 @@ def enabled() -> bool:
     return AVAILABLE and use_jit
 
 
-def broad_phase(g, poses: Array):
+def broad_phase(g: CollisionModel, poses: Array) -> tuple[NDArray[np.int8], NDArray[np.int32], NDArray[np.int32],
+                                                           Array, Array, Array, Array]:
     """Codes ``(N,)`` and the narrow-phase inputs of validated poses ``(N, 7)`` on the
     collision model ``g`` (a robot without pulleys): ``(codes, work (N, W, 3), nwork (N,),
     rot (N, 3, 3), B (N, m, 3), cp0 (N, m, 3), Ap (N, m, 3))``."""
@@ -297,12 +309,12 @@ def broad_phase(g, poses: Array):
     return codes, work, nwork, rot, B, cp0, ap
 
 
-def _consts(g) -> tuple:
+def _consts(g: CollisionModel) -> tuple[Any, ...]:
     """The kernel's per-model constants (cached on the model: they never change)."""
     k = g.__dict__.get("_jit_consts")
     if k is None or k[0] is not g.A:
         K = g.K
-        f = lambda a, shape: np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(shape))   # noqa: E731
+        f = _contiguous
         m = g.m
         k = (g.A, f(g.A, (m, 3)), f(g.b, (m, 3)), f(g.hp, (3,)), f(g.corners, (8, 3)), f(g.lo_tol, (3,)),
              f(g.hi_tol, (3,)), float(g.r), float(g.safety_clearance), f(g.OA, (m, K, 3)), f(g.OA2, (m, K)),
@@ -316,10 +328,15 @@ def _consts(g) -> tuple:
     return k[1:]
 
 
-def work_items(work: NDArray[np.int32], nwork: NDArray[np.int32], rows: NDArray[np.intp]) -> list[tuple]:
+def _contiguous(x: Any, shape: tuple[int, ...]) -> Array:
+    """``x`` as a C-contiguous float array of ``shape`` (a kernel constant)."""
+    return np.ascontiguousarray(np.asarray(x, dtype=np.float64).reshape(shape))
+
+
+def work_items(work: NDArray[np.int32], nwork: NDArray[np.int32], rows: NDArray[np.intp]) -> list[tuple[Any, ...]]:
     """The work list of :func:`.state.narrow_states` for poses ``rows``, renumbered 0, 1, ...
     (the caller passes those poses' rows only)."""
-    items: list[tuple] = []
+    items: list[tuple[Any, ...]] = []
     for idx, n in enumerate(rows):
         for kind, i, k in work[n, :nwork[n]].tolist():
             if kind == W_CABLE:
@@ -331,7 +348,7 @@ def work_items(work: NDArray[np.int32], nwork: NDArray[np.int32], rows: NDArray[
     return items
 
 
-def warm_up(scene) -> float:
+def warm_up(scene: Scene) -> float:
     """Compile (or load from numba's on-disk cache) and run the kernel once on ``scene``'s
     model; the seconds it took (0 when the kernel is off)."""
     if not enabled():

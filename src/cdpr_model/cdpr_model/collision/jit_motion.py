@@ -23,12 +23,17 @@ from __future__ import annotations
 
 import math
 import time
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import jit
-from .jit import FALLBACK, FREE, INVALID, NARROW, _cc_min_gap2
+from .jit import FALLBACK, FREE, INVALID, NARROW, _cc_min_gap2, _contiguous
+
+if TYPE_CHECKING:
+    from ..scene import Scene
+    from .model import CollisionModel
 
 Array = NDArray[np.float64]
 
@@ -39,7 +44,7 @@ WORK_CAP = 2048
 compile_seconds: float | None = None
 
 
-def _sat(v, nv, h0, h1, h2):
+def _sat(v: Array, nv: int, h0: float, h1: float, h2: float) -> bool:
     """:func:`cdpr_model.geometry.polygons_overlap_aabb` for one planar convex polygon
     ``v[:nv]`` (box frame) against the box ``|x| <= h`` (the same 4 + 3 nv axes)."""
     # the box normals
@@ -82,7 +87,7 @@ def _sat(v, nv, h0, h1, h2):
     return True
 
 
-def _rot_at(Ra, ax0, ax1, ax2, phi, out):
+def _rot_at(Ra: Array, ax0: float, ax1: float, ax2: float, phi: float, out: Array) -> None:
     """``out = Rot(axis, phi) Ra`` (Rodrigues; the slerp of the motion at angle ``phi``)."""
     s = math.sin(phi)
     c1 = 1.0 - math.cos(phi)
@@ -95,7 +100,8 @@ def _rot_at(Ra, ax0, ax1, ax2, phi, out):
         out[2, col] = x2 + s * u2 + c1 * v2
 
 
-def _cables_at(pa, pb, Ra, ax0, ax1, ax2, angle, tt, bp, A, Rt, dB):
+def _cables_at(pa: Array, pb: Array, Ra: Array, ax0: float, ax1: float, ax2: float, angle: float, tt: float,
+               bp: Array, A: Array, Rt: Array, dB: Array) -> None:
     """``dB = B(t) - A`` at the fraction ``tt`` of the motion ``pa -> pb`` (lerp + the slerp
     ``Rot(axis, angle tt) Ra``; ``Rt`` scratch): the cables of cable_cable_motions_ok's samples."""
     _rot_at(Ra, ax0, ax1, ax2, angle * tt, Rt)
@@ -105,8 +111,11 @@ def _cables_at(pa, pb, Ra, ax0, ax1, ax2, angle, tt, bp, A, Rt, dB):
                         + pa[u] + tt * (pb[u] - pa[u]) - A[i, u])
 
 
-def _kernel_py(a, b, A, bp, hp, corners, lo_tol, hi_tol, r, c, tol, rho_p, rho_b, oc, oR, oh, orad, is_box,
-               anchor_exclusion, cpc, cc_lean, pi, pk, codes, wkind, wmot, wobj, wthr, wverts):
+def _kernel_py(a: Array, b: Array, A: Array, bp: Array, hp: Array, corners: Array, lo_tol: Array, hi_tol: Array,
+               r: float, c: float, tol: float, rho_p: float, rho_b: Array, oc: Array, oR: Array, oh: Array,
+               orad: Array, is_box: NDArray[np.bool_], anchor_exclusion: float, cpc: float, cc_lean: bool,
+               pi: NDArray[np.int64], pk: NDArray[np.int64], codes: NDArray[np.int8], wkind: NDArray[np.int8],
+               wmot: NDArray[np.int64], wobj: NDArray[np.int64], wthr: Array, wverts: Array) -> int:
     """Codes of motions ``a -> b (M, 7)`` and their narrow-phase sets; returns the number of
     sets written (see module doc). Compiled by numba below."""
     M = a.shape[0]
@@ -380,7 +389,7 @@ def _kernel_py(a, b, A, bp, hp, corners, lo_tol, hi_tol, r, c, tol, rho_p, rho_b
     return nw
 
 
-_kernel = None
+_kernel: Any = None
 
 
 def _compile() -> None:
@@ -395,11 +404,11 @@ def _compile() -> None:
     _kernel = numba.njit(cache=True, nogil=True)(_kernel_py)
 
 
-def _consts(g) -> tuple:
+def _consts(g: CollisionModel) -> tuple[Any, ...]:
     k = g.__dict__.get("_jit_motion_consts")
     if k is None or k[0] is not g.A:
         K, m = g.K, g.m
-        f = lambda x, shape: np.ascontiguousarray(np.asarray(x, dtype=np.float64).reshape(shape))   # noqa: E731
+        f = _contiguous
         k = (g.A, f(g.A, (m, 3)), f(g.b, (m, 3)), f(g.hp, (3,)), f(g.corners, (8, 3)), f(g.lo_tol, (3,)),
              f(g.hi_tol, (3,)), float(g.r), float(g.safety_clearance), float(g.motion_tolerance), float(g.rho_p),
              f(g.rho_b, (m,)), f(g.oc, (K, 3)), f(g.oR, (K, 3, 3)), f(g.oh, (K, 3)), f(g.orad, (K,)),
@@ -410,7 +419,8 @@ def _consts(g) -> tuple:
     return k[1:]
 
 
-def broad_phase(g, a: Array, b: Array):
+def broad_phase(g: CollisionModel, a: Array, b: Array) -> tuple[NDArray[np.int8], int, NDArray[np.int8],
+                                                               NDArray[np.int64], NDArray[np.int64], Array, Array]:
     """``(codes (M,), n, kind, motion, obstacle, threshold, vertices)`` of motions ``a -> b``
     between validated poses ``(M, 7)`` (the first ``n`` rows of the work arrays are used)."""
     global compile_seconds
@@ -431,14 +441,14 @@ def broad_phase(g, a: Array, b: Array):
     return codes, int(n), wkind, wmot, wobj, wthr, wverts
 
 
-def motions_valid_fast(g, a: Array, b: Array) -> NDArray[np.bool_]:
+def motions_valid_fast(g: CollisionModel, a: Array, b: Array) -> NDArray[np.bool_]:
     """:func:`.motion.motions_valid` through the compiled broad phase when numba is there (the
     same answers; the same GJK calls on the surviving swept sets)."""
     from . import motion as _motion
     if not jit.enabled() or g.robot.pulleys is not None or a.shape[0] == 0:
         return _motion.motions_valid(g, a, b)
     codes, n, wkind, wmot, wobj, wthr, wverts = broad_phase(g, a, b)
-    ok = codes == FREE
+    ok: NDArray[np.bool_] = codes == FREE
     narrow = codes == NARROW
     ok |= narrow
     for q in range(n):
@@ -458,7 +468,7 @@ def motions_valid_fast(g, a: Array, b: Array) -> NDArray[np.bool_]:
 
 
 
-def motion_valid_one_fast(g, a: Array, b: Array) -> bool:
+def motion_valid_one_fast(g: CollisionModel, a: Array, b: Array) -> bool:
     """:func:`.motion.motion_valid_one` (one motion between validated poses ``(7,)``) through the
     compiled broad phase when numba is there; the numpy single-motion path otherwise."""
     from . import motion as _motion
@@ -467,7 +477,7 @@ def motion_valid_one_fast(g, a: Array, b: Array) -> bool:
     return bool(motions_valid_fast(g, a[None], b[None])[0])
 
 
-def warm_up(scene) -> float:
+def warm_up(scene: Scene) -> float:
     """Compile (or load) and run the kernel once on ``scene``'s model; seconds (0 when off)."""
     if not jit.enabled():
         return 0.0

@@ -253,7 +253,8 @@ class CollisionModel:
         """Signed distance (N,) of the platform corners to floor and frame walls [m] (inside > 0)."""
         gap_lo = corners_world - self.lo
         gap_hi = self.hi - corners_world
-        return np.minimum(gap_lo.min(axis=(-2, -1)), gap_hi.min(axis=(-2, -1)))
+        gap: Array = np.minimum(gap_lo.min(axis=(-2, -1)), gap_hi.min(axis=(-2, -1)))
+        return gap
 
     # ------------------------------------------------------------------ cable/cable distances
     def cable_cable_gap(self, A: Array, B: Array) -> Array:
@@ -320,7 +321,8 @@ class CollisionModel:
         t = np.minimum(np.maximum(t, 0.0), 1.0)
         s = np.where(out, np.minimum(np.maximum((b * t - cc) / a, 0.0), 1.0), s)
         # |(A_i - A_k) + s d_i - t d_k|^2 expanded (terms ~10 m^2: error ~1e-14 m^2, i.e. 1e-12 m here)
-        return np.maximum(rr + s * (s * a + 2.0 * cc) - t * (2.0 * f - t * e + 2.0 * s * b), 0.0)
+        d2: Array = np.maximum(rr + s * (s * a + 2.0 * cc) - t * (2.0 * f - t * e + 2.0 * s * b), 0.0)
+        return d2
 
     # ------------------------------------------------------------------ exit pulleys
     def cable_exits(self, poses: Array) -> Array | None:

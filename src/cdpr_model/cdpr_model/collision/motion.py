@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import copy
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +28,9 @@ from .. import geometry as geo
 from ..rotations import (relative_rotation, relative_rotation_one, rotate_quaternions, rotate_vectors,
                          rotation_matrices, rotation_matrix)
 from .model import ONES3, CollisionModel
+
+if TYPE_CHECKING:
+    from ..pulleys import Pulleys
 
 Array = NDArray[np.float64]
 
@@ -44,7 +48,8 @@ def motions_valid(g: CollisionModel, a: Array, b: Array) -> NDArray[np.bool_]:
     return out
 
 
-def subdivide(g: CollisionModel, a: Array, b: Array, nmin: NDArray[np.int_] | None = None):
+def subdivide(g: CollisionModel, a: Array, b: Array, nmin: NDArray[np.int_] | None = None
+              ) -> tuple[Array, Array, NDArray[np.intp], Array, Array, Array, Array, Array, Array]:
     """Split motions into sub-motions with bounded rotation; returns sub-motion data.
 
     For a sub-motion with rotation angle θ_s about a fixed axis and translation Δp_s,
@@ -81,7 +86,7 @@ def subdivide(g: CollisionModel, a: Array, b: Array, nmin: NDArray[np.int_] | No
             eps_rot, eps_A, perp, angle, axis, dp)
 
 
-def _narrow_hit(g: CollisionModel, kind: str, verts: Array, k: int, thr: float) -> bool:
+def _narrow_hit(g: CollisionModel, kind: str, verts: Any, k: int, thr: float) -> bool:
     """GJK on one swept set: a cable's triangle (A_i, B_i(s), B_i(s+1)) or the platform's
     hull vs obstacle ``k``, or a truncated cable's trapezoid vs the platform box."""
     if kind == "tri":
@@ -118,7 +123,7 @@ def _motions_chunk(g: CollisionModel, a: Array, b: Array) -> NDArray[np.bool_]:
     thr_cp = r + g.cable_platform_clearance + eps_A                                # (S,)
     cand_cp = geo.polygons_overlap_aabb(quad, g.hp + thr_cp[:, None, None]) & (lam < 1.0)
     cand_cp &= ok_sub[:, None]
-    work: list[tuple] = []
+    work: list[tuple[Any, ...]] = []
     if g.K:
         # Cable/obstacle: triangle (A_i, B_i(P0), B_i(P1)); prefilter by the bounding sphere.
         eps_b = eps_rot[:, None] * g.rho_b                                         # (S, m)
@@ -156,6 +161,7 @@ def _motions_chunk(g: CollisionModel, a: Array, b: Array) -> NDArray[np.bool_]:
     for kind, s, i, k, t in work:
         if not ok[owner[s]]:
             continue
+        verts: Any
         if kind == "tri":
             verts = (g.A[i], B0[s, i], B1[s, i])
         elif kind == "hull":
@@ -210,7 +216,7 @@ def motion_valid_one(g: CollisionModel, a: Array, b: Array) -> bool:
     if ((P - ext).min(axis=0) - dev < g.lo_tol).any() or ((P + ext).max(axis=0) + dev > g.hi_tol).any():
         return False
     B = g.b @ Rt + P[:, None, :]                                               # (n+1, m, 3)
-    work: list[tuple] = []
+    work: list[tuple[Any, ...]] = []
     if g.K:
         # Cable/obstacle: triangle (A_i, B_i(s), B_i(s+1)); bounding sphere grown by the motion.
         B0, B1 = B[:-1], B[1:]
@@ -315,7 +321,8 @@ def cable_cable_motions_ok(g: CollisionModel, a: Array, b: Array, angle: Array, 
         sl = slice(q, q + 1)
         gp = _gaps_along(g, Rb[sl], base[sl], delta[sl], axis[sl], angle[sl], rotating, tt, pairs)[0]   # (T, p)
         good[q] = not bool(np.any(gp.min(axis=0) < need + Lq[pairs] * (0.5 / (nt - 1))))
-    return good
+    out: NDArray[np.bool_] = good
+    return out
 
 
 def _gaps_along(g: CollisionModel, Rb: Array, base: Array, delta: Array, axis: Array, angle: Array,
@@ -331,7 +338,7 @@ def _gaps_along(g: CollisionModel, Rb: Array, base: Array, delta: Array, axis: A
 PULLEY_MAX_SUB = 64
 
 
-def exit_speed_factors(pulleys, B0: Array, B1: Array, eps: Array) -> Array:
+def exit_speed_factors(pulleys: Pulleys, B0: Array, B1: Array, eps: Array) -> Array:
     """k ``(..., m)`` with |dC_i| <= k_i |dB_i| (C_i the pulley's leaving point) while each anchor
     B_i stays within ``eps (..., m)`` of the chord ``B0 -> B1 (..., m, 3)``; inf where that is
     not proven (the anchor may come within ρ of the swivel axis or within 2ρ of D).
@@ -371,6 +378,7 @@ def _pulley_motions_chunk(g: CollisionModel, a: Array, b: Array) -> NDArray[np.b
     bounded (an anchor may pass within ρ of a swivel axis) are rejected.
     """
     pul = g.robot.pulleys
+    assert pul is not None                        # the pulley path runs for robots with pulleys only
     M = a.shape[0]
     out = np.zeros(M, dtype=bool)
     c, r, tol = g.safety_clearance, g.r, g.motion_tolerance
@@ -424,7 +432,7 @@ def _pulley_motions_chunk(g: CollisionModel, a: Array, b: Array) -> NDArray[np.b
     thr_cp = r + g.cable_platform_clearance + eps_A                                  # (S, m)
     cand_cp = geo.polygons_overlap_aabb(quad, g.hp + thr_cp[..., None]) & (lam < 1.0)
     cand_cp &= ok_sub[:, None]
-    work: list[tuple] = []
+    work: list[tuple[Any, ...]] = []
     if g.K:
         # Cable/obstacle: tetrahedron (C0, B0, B1, C1); it lies within max(|B1 - B0|, |C1 - C0|)
         # of the segment C0 -> B0 (bounding-sphere prefilter), then the (sound) SAT prefilter.
@@ -455,6 +463,7 @@ def _pulley_motions_chunk(g: CollisionModel, a: Array, b: Array) -> NDArray[np.b
     for kind, s, i, kk, t in work:
         if not ok[owner[s]]:
             continue
+        verts: Any
         if kind == "tet":
             verts = (C0[s, i], B0[s, i], B1[s, i], C1[s, i])
         elif kind == "hull":
@@ -467,7 +476,7 @@ def _pulley_motions_chunk(g: CollisionModel, a: Array, b: Array) -> NDArray[np.b
     return out
 
 
-def _pulley_narrow_hit(g: CollisionModel, kind: str, verts, k: int, thr: float) -> bool:
+def _pulley_narrow_hit(g: CollisionModel, kind: str, verts: Any, k: int, thr: float) -> bool:
     """GJK on one swept set of the pulley path: a cable's tetrahedron (C0, B0, B1, C1) (a
     triangle when the exit does not move), the platform's hull, a truncated cable's quad."""
     if kind == "tet":
@@ -487,6 +496,7 @@ def pulley_cable_cable_motions_ok(g: CollisionModel, a: Array, b: Array, angle: 
     v_i / l_min (|u'| <= (|B'| + |C'|)/l), l_min the smallest free span (spans move at most
     (1 + k_i) v_i). Exits never count as shared (two pulleys' leaving points differ)."""
     pul = g.robot.pulleys
+    assert pul is not None
     v = dp[:, None] + angle[:, None] * g.rho_b                                      # (M, m)
     li = v * np.maximum(1.0, k)
     if g.shared_b.any():
@@ -504,7 +514,8 @@ def pulley_cable_cable_motions_ok(g: CollisionModel, a: Array, b: Array, angle: 
     p0 = a[:, None, None, :3]
     delta = (b[:, :3] - a[:, :3])[:, None, None]
 
-    def gaps(sl, ts, pairs=None):
+    def gaps(sl: slice, ts: Array, pairs: NDArray[np.intp] | None = None) -> Array:
+        assert pul is not None
         Bt = rotate_vectors(Rb[sl], axis[sl], angle[sl, None] * ts) + (p0[sl] + ts[:, None, None] * delta[sl])
         gap = gm.cable_cable_gap(pul.geometry(Bt.reshape(-1, g.m, 3)).leave_points.reshape(Bt.shape), Bt)
         return gap if pairs is None else gap[..., pairs]
@@ -521,4 +532,5 @@ def pulley_cable_cable_motions_ok(g: CollisionModel, a: Array, b: Array, angle: 
         pairs = np.nonzero(unsure[q])[0]
         gp = gaps(slice(q, q + 1), tt, pairs)[0]
         good[q] = not bool(np.any(gp.min(axis=0) < need + Lq[pairs] * (0.5 / (nt - 1))))
-    return good
+    result: NDArray[np.bool_] = good
+    return result

@@ -14,6 +14,7 @@ near-contact poses). Both end in :func:`narrow_states` (FCL/GJK on the broad-pha
 from __future__ import annotations
 
 import math
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -25,6 +26,8 @@ from . import jit
 from .model import CollisionModel
 
 Array = NDArray[np.float64]
+#: a narrow-phase work item: ("cable", pose, cable, body), ("platform", pose, body) or ("cp", pose, cable)
+WorkItem = tuple[Any, ...]
 
 #: Number of poses processed per vectorized chunk (bounds temporary memory).
 CHUNK = 1024
@@ -36,7 +39,7 @@ def single_pose(p: ArrayLike) -> Array | None:
     Same acceptance and normalisation as :func:`as_pose_batch`, without its array
     machinery; anything it would reject is handed to it for the error message.
     """
-    arr = np.asarray(p, dtype=np.float64)
+    arr: Array = np.asarray(p, dtype=np.float64)
     if arr.shape == (1, 7):
         arr = arr[0]
     elif arr.shape != (7,):
@@ -44,8 +47,9 @@ def single_pose(p: ArrayLike) -> Array | None:
     x = arr.tolist()
     norm = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
     if not (math.isfinite(sum(x)) and abs(norm - 1.0) <= QUATERNION_TOLERANCE):
-        return as_pose_batch(arr)[0]          # raises PoseError, or handles an overflowing sum
-    out = arr.copy()
+        checked: Array = as_pose_batch(arr)[0]    # raises PoseError, or handles an overflowing sum
+        return checked
+    out: Array = arr.copy()
     out[3:] /= norm
     return out
 
@@ -69,7 +73,7 @@ def _states_chunk(g: CollisionModel, poses: Array) -> NDArray[np.bool_]:
     # Cable/platform, platform frame: slab test on the box inflated by r + c, GJK on survivors.
     cp0, cp1, cvoid = g.platform_cables(poses, rot)
     cand_cp = geo.segments_overlap_aabb(cp0, cp1, g.cp_half) & ~cvoid & valid[:, None]
-    work: list[tuple] = []
+    work: list[WorkItem] = []
     if g.K:
         # Cable/obstacle. Bounding spheres first (rotation-free, all pairs), then, for the few
         # pairs left, slab tests in the obstacle's frame: inflated by r + c (candidates) and
@@ -119,7 +123,7 @@ def state_valid_one(g: CollisionModel, pose: Array) -> bool:
         return False
     B = g.b @ rot.T + pos                                                     # (m, 3)
     dB = B - g.A
-    work: list[tuple] = []
+    work: list[WorkItem] = []
     if g.K:
         # Cable/obstacle: distance from each obstacle centre to each cable.
         len2 = np.einsum("mc,mc->m", dB, dB)[:, None]
@@ -179,7 +183,8 @@ def state_valid_one(g: CollisionModel, pose: Array) -> bool:
     return True
 
 
-def narrow_states(g: CollisionModel, poses, rot, B, cp0, cp1, work, valid) -> None:
+def narrow_states(g: CollisionModel, poses: Array, rot: Array, B: Array, cp0: Array, cp1: Array,
+                  work: Sequence[WorkItem], valid: NDArray[np.bool_]) -> None:
     """FCL/GJK on the broad-phase survivors ``work``; clears ``valid[n]`` at the first pair of
     pose n below its threshold (and skips the rest of that pose's pairs)."""
     c, r = g.safety_clearance, g.r
@@ -206,7 +211,7 @@ def states_valid_fast(g: CollisionModel, poses: Array) -> NDArray[np.bool_]:
     if not jit.enabled() or g.robot.pulleys is not None or poses.shape[0] == 0:
         return states_valid(g, poses)
     codes, work, nwork, rot, B, cp0, ap = jit.broad_phase(g, poses)
-    valid = codes == jit.FREE
+    valid: NDArray[np.bool_] = codes == jit.FREE
     if poses.shape[0] == 1 and codes[0] != jit.NARROW and codes[0] != jit.FALLBACK:
         return valid                              # the common single pose: decided by the broad phase
     narrow = np.flatnonzero(codes == jit.NARROW)
