@@ -4,10 +4,22 @@ Subscribes  ``/cdpr/platform_pose``   geometry_msgs/PoseStamped
 Publishes   ``/cdpr/cable_lengths``   sensor_msgs/JointState (cable_1..m, position = lengths [m])
             ``/cdpr/margins``         cdpr_interfaces/Margins (same stamp as the pose)
             ``/cdpr/scene``           visualization_msgs/MarkerArray (frame, exit points, cables,
-                                      platform, obstacles; reliable + transient local)
+                                      platform, obstacles — meshes as TRIANGLE_LIST in ns
+                                      ``obstacle_meshes`` — and the text ``scene v<version>``;
+                                      reliable + transient local)
+            ``/cdpr/planning_scene``  cdpr_interfaces/PlanningScene (the complete current scene
+                                      and its version; reliable + transient local)
             ``/diagnostics``          diagnostic_msgs/DiagnosticArray (an ERROR entry when a
                                       callback failed or an input was refused)
-Serves      ``/cdpr/evaluate_pose``   cdpr_interfaces/srv/EvaluatePose
+Serves      ``/cdpr/evaluate_pose``   cdpr_interfaces/srv/EvaluatePose (against the current scene)
+            ``/cdpr/apply_scene``     cdpr_interfaces/srv/ApplyScene (add / remove / move /
+                                      replace-all obstacles, all or nothing, version + 1)
+            ``/cdpr/check_path``      cdpr_interfaces/srv/CheckPath (a path or a cable-length
+                                      trajectory against the current scene)
+
+The node owns the scene: a :class:`~cdpr_model.scene_ops.VersionedScene` started from the
+``scenario`` (version 1); overlap refusals use the latest pose received on
+``/cdpr/platform_pose`` (the scenario's start before the first one).
 
 Reliability: every callback runs inside one boundary (:meth:`ModelNode._guarded`): an
 unexpected exception is logged, published on ``/diagnostics`` and (for the service) answered
@@ -19,7 +31,8 @@ code is 0.
 
 Parameters (see config/model.yaml): ``robot_file`` ("" = the default robot), ``wrench_space``
 (γC in "full" 6-D or "task" fx, fy, fz, mz), ``scenario``
-(obstacles shown and checked; default "icra2021"), ``frame_id`` ("cdpr_base"),
+(the initial scene, version 1; default "icra2021"; "" = no obstacles), ``frame_id`` ("cdpr_base"),
+``capacity_threshold`` (normalized γC CheckPath requires when the request gives 0; default 0),
 ``publish_rate`` [Hz] (how often the scene markers may be republished when the pose has
 changed; 0 = only once at start).
 
@@ -44,8 +57,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from cdpr_interfaces.msg import Margins
-from cdpr_interfaces.srv import EvaluatePose
+from cdpr_interfaces.msg import Margins, PlanningScene
+from cdpr_interfaces.srv import ApplyScene, CheckPath, EvaluatePose
 
 from .errors import CdprError, PoseError
 from .node_main import run_node
@@ -53,6 +66,7 @@ from .margins import MarginSet, task_rows
 from .margins import jit as margins_jit
 from .robot import SingularPoseError
 from .robot_files import load_robot
+from . import scene_msgs
 
 
 def pose_to_array(pose: Pose) -> np.ndarray:
@@ -94,6 +108,8 @@ def _set_pose(pose: Pose, arr: np.ndarray) -> None:
 
 #: keep-last depth of /cdpr/cable_lengths and /cdpr/margins (as controller_node's stream_depth)
 STREAM_DEPTH = 2000
+#: most poses (or trajectory points) one CheckPath request may have (more: MALFORMED_REQUEST)
+MAX_PATH_POSES = 100_000
 
 class ModelNode(Node):
     """Publishes the kinematics and margins of each platform pose it receives."""
@@ -113,18 +129,23 @@ class ModelNode(Node):
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=100.0, step=0.0)]))
         self.declare_parameter("wrench_space", "full", ParameterDescriptor(
             description="wrench space of the capacity margin: full (6-D) | task (fx, fy, fz, mz)", read_only=True))
+        self.declare_parameter("capacity_threshold", 0.0, ParameterDescriptor(
+            description="normalized gammaC CheckPath requires when a request gives 0 (0 = wrench feasible)"))
         self.wrench_space = self.get_parameter("wrench_space").value
         task_rows(self.wrench_space)                      # an unknown value stops the node at start (code 2)
         robot_file = self.get_parameter("robot_file").value
         self.robot = load_robot(robot_file)
         self.frame_id = self.get_parameter("frame_id").value
         self.scene_name = self.get_parameter("scenario").value
-        self.scene = self._load_scene(self.scene_name) if self.scene_name else None
-        self._scenes: dict[str, Any] = {} if self.scene is None else {self.scene_name: self.scene}
-        if self.scene is not None and getattr(self.scene, "start", None) is not None:
-            self._pose = np.asarray(self.scene.start, dtype=np.float64)
+        initial = self._load_scene(self.scene_name) if self.scene_name else None
+        self._scenes: dict[str, Any] = {} if initial is None else {self.scene_name: initial}
+        if initial is not None and getattr(initial, "start", None) is not None:
+            self._pose = np.asarray(initial.start, dtype=np.float64)
         else:
             self._pose = np.asarray(self.robot.reference_pose, dtype=np.float64)
+        from .scene import Scene
+        from .scene_ops import VersionedScene
+        self.live = VersionedScene(initial if initial is not None else Scene(self.robot, [], name="none"))
         self._scene_dirty = True
 
         latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -136,17 +157,21 @@ class ModelNode(Node):
         self.lengths_pub = self.create_publisher(JointState, "/cdpr/cable_lengths", stream)
         self.margins_pub = self.create_publisher(Margins, "/cdpr/margins", stream)
         self.scene_pub = self.create_publisher(MarkerArray, "/cdpr/scene", latched)
+        self.planning_scene_pub = self.create_publisher(PlanningScene, "/cdpr/planning_scene", latched)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.errors = 0                     # exceptions caught by the callback boundary
         self.create_subscription(PoseStamped, "/cdpr/platform_pose", self._guarded(self._on_pose), 10)
         self.create_service(EvaluatePose, "/cdpr/evaluate_pose", self._guarded(self._on_evaluate, service=True))
+        self.create_service(ApplyScene, "/cdpr/apply_scene", self._guarded(self._on_apply_scene, service=True))
+        self.create_service(CheckPath, "/cdpr/check_path", self._guarded(self._on_check_path, service=True))
+        self._publish_planning_scene()
         self._publish_scene()
         rate = float(self.get_parameter("publish_rate").value)
         if rate > 0:
             self.create_timer(1.0 / rate, self._guarded(self._on_timer))
         self.get_logger().info(
             f"robot '{self.robot.name}' ({self.robot.num_cables} cables, r = {self.robot.characteristic_length:.4f} m), "
-            f"scenario '{self.scene_name if self.scene is not None else '(none)'}', frame '{self.frame_id}'")
+            f"scenario '{self.scene_name or '(none)'}' (scene v{self.live.version}), frame '{self.frame_id}'")
         margins_jit.warm_up(self.robot)     # compile or load the margins kernel before the first pose
         print("model_node ready", flush=True)
 
@@ -165,12 +190,20 @@ class ModelNode(Node):
                 self.get_logger().error(f"{text}\n{traceback.format_exc(limit=4)}", throttle_duration_sec=1.0)
                 self._diagnose(DiagnosticStatus.ERROR, text)
                 if service:
-                    response = args[-1]
-                    response.error_code = EvaluatePose.Response.INTERNAL_ERROR
-                    response.message = f"internal error: {type(exc).__name__}: {exc}"
-                    return response
+                    return self._internal_error(args[-1], f"internal error: {type(exc).__name__}: {exc}")
                 return None
         return wrapper
+
+    @staticmethod
+    def _internal_error(response: Any, text: str) -> Any:
+        """``response`` of any of the node's services answering INTERNAL_ERROR."""
+        if isinstance(response, ApplyScene.Response):
+            response.codes = [ApplyScene.Response.INTERNAL_ERROR] * max(len(response.codes), 1)
+            response.messages = [text] * len(response.codes)
+            return response
+        response.error_code = type(response).INTERNAL_ERROR
+        response.message = text
+        return response
 
     def _diagnose(self, level: bytes, message: str) -> None:
         try:
@@ -195,8 +228,13 @@ class ModelNode(Node):
         from .scene import Scene
         return Scene.load(name, self.robot)
 
+    @property
+    def scene(self):
+        """The current scene (a snapshot; /cdpr/apply_scene replaces it)."""
+        return self.live.scene
+
     def _scene_for(self, name: str):
-        """Scene of a request: '' = the node's; raises CdprError(code=UNKNOWN_SCENARIO)."""
+        """Scene of a request: '' = the node's current one; raises CdprError(code=UNKNOWN_SCENARIO)."""
         if not name:
             return self.scene
         if name not in self._scenes:
@@ -248,36 +286,101 @@ class ModelNode(Node):
         response.cable_lengths = [float(v) for v in lengths]
         response.margins = margins_msg(ms, 0, Header(stamp=self.get_clock().now().to_msg(), frame_id=self.frame_id))
         response.inside_frame = bool(self.robot.inside_frame(pose)[0])
-        inf = math.inf
-        if scene is None:
-            response.in_collision = False
-            response.min_cable_obstacle_clearance = response.min_platform_obstacle_clearance = inf
-            response.min_cable_cable_clearance = response.min_cable_platform_clearance = inf
-            response.message = "ok (no collision scene loaded: clearances not computed)"
-        else:
-            try:
-                cols = scene.collisions(pose[0])
-                clr = scene.clearance(pose[0])
-            except CdprError as exc:
-                response.error_code, response.message = codes.MALFORMED_REQUEST, str(exc)
-                return response
-            response.collisions = [c.label for c in cols]
-            response.in_collision = bool(cols)
-            response.min_cable_obstacle_clearance = float(clr.cable_obstacle)
-            response.min_platform_obstacle_clearance = float(clr.platform_obstacle)
-            response.min_cable_cable_clearance = float(clr.cable_cable)
-            response.min_cable_platform_clearance = float(clr.cable_platform)
-            response.message = "ok"
+        try:
+            cols = scene.collisions(pose[0])
+            clr = scene.clearance(pose[0])
+        except CdprError as exc:
+            response.error_code, response.message = codes.MALFORMED_REQUEST, str(exc)
+            return response
+        response.collisions = [c.label for c in cols]
+        response.in_collision = bool(cols)
+        response.min_cable_obstacle_clearance = float(clr.cable_obstacle)
+        response.min_platform_obstacle_clearance = float(clr.platform_obstacle)
+        response.min_cable_cable_clearance = float(clr.cable_cable)
+        response.min_cable_platform_clearance = float(clr.cable_platform)
+        response.message = "ok"
         response.error_code = codes.SUCCESS
         return response
 
+    def _on_apply_scene(self, request: ApplyScene.Request, response: ApplyScene.Response) -> ApplyScene.Response:
+        ops = scene_msgs.operations_from_msgs(request.operations)
+        result = self.live.apply(ops, platform_pose=self._pose)
+        response.version = int(result.version)
+        response.codes = [int(c) for c in result.codes]
+        response.messages = list(result.messages)
+        if result.applied and (result.changed or result.removed):
+            self.get_logger().info(
+                f"scene v{result.version}: {len(result.changed)} added/moved {list(result.changed)[:8]}, "
+                f"{len(result.removed)} removed {list(result.removed)[:8]} ({result.seconds * 1000:.1f} ms)")
+            self._publish_planning_scene()
+            self._publish_scene()
+        elif not result.applied:
+            refused = [m for c, m in zip(result.codes, result.messages) if c != ApplyScene.Response.NOT_APPLIED]
+            self.get_logger().warning(f"apply_scene refused (scene stays v{result.version}): {'; '.join(refused)[:400]}",
+                                      throttle_duration_sec=1.0)
+            self._diagnose(DiagnosticStatus.WARN, f"apply_scene refused: {'; '.join(refused)}")
+        return response
+
+    def _on_check_path(self, request: CheckPath.Request, response: CheckPath.Response) -> CheckPath.Response:
+        from .path_validity import check_path, poses_from_lengths
+        codes = CheckPath.Response
+        scene, version = self.live.snapshot()
+        response.scene_version = int(version)
+        has_path, has_traj = len(request.path.poses) > 0, len(request.trajectory.points) > 0
+        times = None
+        try:
+            if has_path == has_traj:
+                raise CdprError("give either a path or a trajectory (exactly one of them non-empty)")
+            threshold = float(request.capacity_threshold) or float(self.get_parameter("capacity_threshold").value)
+            if not math.isfinite(threshold):
+                raise CdprError(f"capacity_threshold must be finite, got {request.capacity_threshold}")
+            if has_path:
+                frames = {request.path.header.frame_id} | {p.header.frame_id for p in request.path.poses}
+                wrong = sorted(f for f in frames if f not in ("", self.frame_id))
+                if wrong:
+                    raise CdprError(f"frame {wrong[0]!r}: poses must be in {self.frame_id!r} (or '')")
+                if len(request.path.poses) > MAX_PATH_POSES:
+                    raise CdprError(f"{len(request.path.poses)} poses: at most {MAX_PATH_POSES} per request")
+                poses = self.robot.checked_poses(np.array([pose_to_array(p.pose) for p in request.path.poses]))
+            else:
+                traj = request.trajectory
+                if traj.header.frame_id not in ("", self.frame_id):
+                    raise CdprError(f"frame {traj.header.frame_id!r}: the trajectory must be in {self.frame_id!r} (or '')")
+                if len(traj.points) > MAX_PATH_POSES:
+                    raise CdprError(f"{len(traj.points)} points: at most {MAX_PATH_POSES} per request")
+                lengths = [list(pt.positions) for pt in traj.points]
+                if any(len(row) != len(traj.joint_names) for row in lengths):
+                    raise CdprError("every trajectory point needs one position per joint name")
+                times = np.array([pt.time_from_start.sec + 1e-9 * pt.time_from_start.nanosec for pt in traj.points])
+                poses = self.robot.checked_poses(poses_from_lengths(scene, traj.joint_names, lengths, self._pose))
+        except CdprError as exc:
+            response.error_code, response.message = codes.MALFORMED_REQUEST, str(exc)
+            return response
+        got = check_path(scene, poses, capacity_threshold=threshold, wrench_space=self.wrench_space, times=times)
+        response.valid = bool(got.valid)
+        response.first_invalid_index = int(got.first_invalid_index)
+        response.first_invalid_arc_length = float(got.first_invalid_arc_length)
+        response.reason = got.reason
+        response.error_code = codes.SUCCESS
+        response.message = (f"valid: {poses.shape[0]} poses in scene v{version}" if got.valid else
+                            f"invalid at {got.at} {got.first_invalid_index} (arc length "
+                            f"{got.first_invalid_arc_length:.3f} m): {got.reason}")
+        return response
+
     # ------------------------------------------------------------------ markers
+    def _publish_planning_scene(self) -> None:
+        scene, version = self.live.snapshot()
+        self.planning_scene_pub.publish(scene_msgs.planning_scene_msg(
+            scene.obstacles, version, scenario=self.scene_name, robot=self.robot.name, frame_id=self.frame_id,
+            stamp=self.get_clock().now().to_msg()))
+
     def _publish_scene(self) -> None:
         self.scene_pub.publish(self.scene_markers(self._pose))
         self._scene_dirty = False
 
     def scene_markers(self, pose: np.ndarray) -> MarkerArray:
-        """Frame edges, exit points, cables and platform at ``pose``, plus the scenario's obstacles."""
+        """Frame edges, exit points, cables and platform at ``pose``, plus the current scene's
+        obstacles and its version (:func:`~cdpr_model.scene_msgs.obstacle_markers`)."""
         robot = self.robot
         stamp = self.get_clock().now().to_msg()
         out = MarkerArray()
@@ -324,22 +427,10 @@ class ModelNode(Node):
         platform.color = _color(0.9, 0.6, 0.1, 0.9)
         out.markers.append(platform)
 
-        if self.scene is not None:
-            kinds = {"box": Marker.CUBE, "sphere": Marker.SPHERE, "cylinder": Marker.CYLINDER}
-            for k, obs in enumerate(self.scene.obstacles):
-                m = marker("obstacles", k, kinds.get(obs.shape, Marker.CUBE))
-                _set_pose(m.pose, np.asarray(obs.pose, dtype=np.float64))
-                dims = np.asarray(obs.dimensions, dtype=np.float64)
-                if obs.shape == "box":
-                    m.scale.x, m.scale.y, m.scale.z = (float(v) for v in dims[:3])
-                elif obs.shape == "sphere":
-                    m.scale.x = m.scale.y = m.scale.z = float(2 * dims[0])
-                else:  # cylinder: (height, radius)
-                    m.scale.x = m.scale.y = float(2 * dims[1])
-                    m.scale.z = float(dims[0])
-                m.color = _color(0.5, 0.35, 0.2, 0.7)
-                m.text = str(obs.id)
-                out.markers.append(m)
+        scene, version = self.live.snapshot()
+        label = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), hi[2] + 0.2]
+        out.markers += scene_msgs.obstacle_markers(scene.obstacles, version, frame_id=self.frame_id, stamp=stamp,
+                                                   label_at=label)
         return out
 
 
