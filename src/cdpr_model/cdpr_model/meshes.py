@@ -265,15 +265,15 @@ class _Cluster:
         n = self.normals[self.worst_piece]
         if not signed and (v - t[0]) @ n < 0:
             n = -n
-        planes = [np.concatenate([n, [n @ t[0]]])]
+        face = np.concatenate([n, [n @ t[0]]])
         if not signed:
-            return planes                                 # an open surface: its own planes cut it best
+            return [face]                                 # an open surface: its own planes cut it best
         d = v - t.mean(axis=0)
         length = float(np.linalg.norm(d))
-        if length > 0:
-            d = d / length
-            planes.append(np.concatenate([d, [0.5 * (v + t.mean(axis=0)) @ d]]))
-        return planes
+        if length == 0:
+            return [face]
+        d = d / length
+        return [np.concatenate([d, [0.5 * (v + t.mean(axis=0)) @ d]]), face]
 
 
 def _cluster(pieces: Array, normals: Array, signed: bool, order: int) -> _Cluster:

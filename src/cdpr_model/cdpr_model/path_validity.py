@@ -23,6 +23,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import geometry as geo
 from .kinematics import forward_kinematics, ordered_lengths
 from .poses import as_pose_batch
 from .rotations import relative_rotation, rotate_quaternions
@@ -77,14 +78,17 @@ def poses_from_lengths(scene: Scene, joint_names: Sequence[str], positions: Arra
 def check_path(scene: Scene, poses: ArrayLike, *, capacity_threshold: float | None = 0.0,
                margin_fn: MarginFn | None = None, wrench_space: str = "full", edge_resolution: float = 0.01,
                angle_weight: float = 0.25, start_index: int = 0, times: ArrayLike | None = None,
-               chunk: int = CHUNK) -> PathValidity:
+               chunk: int = CHUNK, pose_mask: NDArray[np.bool_] | None = None,
+               motion_mask: NDArray[np.bool_] | None = None) -> PathValidity:
     """Check ``poses (N, 7)`` from ``start_index`` on (see the module doc).
 
     ``capacity_threshold``: normalized γC every pose and motion sample must reach (None: no
     margin check); ``margin_fn(poses) -> obj.capacity`` (default ``robot.margins`` in
     ``wrench_space``); ``edge_resolution`` [m] / ``angle_weight`` [m/rad]: the γC samples along
     motions, as the planner's (``ValidityModel``); ``times (N,)`` [s] to get the time of the
-    first invalid instant. Raises :class:`~cdpr_model.errors.PoseError` for malformed poses.
+    first invalid instant. ``pose_mask (N,)`` / ``motion_mask (N - 1,)``: check only these poses
+    and motions (the others count as valid; :func:`remaining_valid`'s broad phase). Raises
+    :class:`~cdpr_model.errors.PoseError` for malformed poses.
     """
     p = as_pose_batch(poses)
     n = p.shape[0]
@@ -105,19 +109,26 @@ def check_path(scene: Scene, poses: ArrayLike, *, capacity_threshold: float | No
     done_p = done_m = 0
     for s in range(s0, n, max(int(chunk), 1)):
         e = min(s + chunk, n)
-        block = p[s:e]
-        bad_pose = _first_bad_pose(scene, block, thr, margins)
-        done_p += e - s
+        sel = np.arange(s, e) if pose_mask is None else s + np.flatnonzero(pose_mask[s:e])
+        bad_pose = _first_bad_pose(scene, p[sel], thr, margins) if sel.size else None
+        if bad_pose is not None:
+            bad_pose = (int(sel[bad_pose[0]]) - s, *bad_pose[1:])
+        done_p += sel.size
         m_end = min(e, n - 1)                                  # motions s -> s+1, ..., m_end-1 -> m_end
         bad_motion = None
-        if m_end > s:
-            bad_motion = _first_bad_motion(scene, p[s:m_end], p[s + 1:m_end + 1], thr, margins,
-                                           edge_resolution, angle_weight, limit=bad_pose[0] if bad_pose else None)
-            done_m += m_end - s
+        msel = np.arange(s, m_end) if motion_mask is None else s + np.flatnonzero(motion_mask[s:m_end])
+        if bad_pose is not None:
+            msel = msel[msel < s + bad_pose[0]]                # a motion after the failed pose does not matter
+        if msel.size:
+            bad_motion = _first_bad_motion(scene, p[msel], p[msel + 1], thr, margins, edge_resolution, angle_weight)
+            if bad_motion is not None:
+                bad_motion = (int(msel[bad_motion[0]]) - s, *bad_motion[1:])
+            done_m += msel.size
         if bad_pose is None and bad_motion is None:
             continue
         if bad_pose is not None and (bad_motion is None or bad_pose[0] <= bad_motion[0]):
-            i, kind, reason, pair = bad_pose
+            i, kind, describe = bad_pose
+            reason, pair = describe()
             k = s + i
             return PathValidity(False, k, float(arc[k]), reason, kind, "pose", pair, float(arc[k]),
                                 math.nan if t is None else float(t[k]), done_p, done_m)
@@ -136,16 +147,53 @@ def remaining_valid(scene: Scene, poses: ArrayLike, changed_ids: Iterable[str], 
     ``poses[start_index:]`` against only the obstacles ``changed_ids`` (added or moved) of the new
     ``scene``: the rest of the scene did not change, and γC does not depend on obstacles."""
     ids = list(changed_ids)
+    p = as_pose_batch(poses)
     if not ids:
-        as_pose_batch(poses)                       # still refuse malformed poses
         return PathValidity(True)
-    return check_path(scene.subset(ids), poses, capacity_threshold=None, start_index=start_index, times=times)
+    sub = scene.subset(ids)
+    s0 = int(start_index)
+    near_pose = np.zeros(p.shape[0], dtype=bool)
+    near_motion = np.zeros(max(p.shape[0] - 1, 0), dtype=bool)
+    if 0 <= s0 < p.shape[0]:                       # (check_path refuses a bad start_index)
+        near_pose[s0:], near_motion[s0:] = _may_touch(sub, p[s0:])
+    return check_path(sub, p, capacity_threshold=None, start_index=start_index, times=times,
+                      pose_mask=near_pose, motion_mask=near_motion)
+
+
+def _may_touch(scene: Scene, p: Array) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Poses ``(N,)`` and motions ``(N - 1,)`` that may come within the thresholds (plus
+    2 ``motion_tolerance`` + 1 mm) of an obstacle body of ``scene``: a conservative broad phase
+    on bounding spheres. Along a motion every cable point stays within L_i = |Δp| + θ |b_i| of
+    the cable at its start (its anchor moves at most that far, the exit point not at all) and
+    every platform point within |Δp| + θ ρ_p of where it was; so a body whose sphere is farther
+    than that plus the threshold cannot be reached. Exit pulleys: everything may touch."""
+    g = scene.model
+    n = p.shape[0]
+    if g.robot.pulleys is not None or g.K == 0 or n == 0:
+        every = g.K > 0 or g.robot.pulleys is not None
+        return np.full(n, every), np.full(max(n - 1, 0), every)
+    margin = 2.0 * g.motion_tolerance + 1e-3
+    rot, B = g.anchors(p)
+    # (N, m, K) cable lower bounds and (N, K) platform lower bounds at the poses
+    lb_c = (geo.point_segment_distance(g.oc[None, None], g.A[None, :, None], B[:, :, None]) - g.orad - g.r
+            - g.safety_clearance - margin)
+    lb_p = np.linalg.norm(g.oc[None] - p[:, None, :3], axis=2) - g.orad - g.rho_p - g.safety_clearance - margin
+    near_pose = (lb_c.min(axis=(1, 2)) < 0) | (lb_p.min(axis=1) < 0)
+    if n < 2:
+        return near_pose, np.zeros(0, dtype=bool)
+    angle, _ = relative_rotation(p[:-1, 3:], p[1:, 3:])
+    dp = np.linalg.norm(p[1:, :3] - p[:-1, :3], axis=1)
+    L = dp[:, None] + angle[:, None] * g.rho_b[None]                          # (N-1, m)
+    reach_c = (lb_c[:-1] - L[:, :, None]).min(axis=(1, 2))
+    reach_p = (lb_p[:-1] - (dp + angle * g.rho_p)[:, None]).min(axis=1)
+    return near_pose, (reach_c < 0) | (reach_p < 0)
 
 
 # ============================================================================ pieces
 def _first_bad_pose(scene: Scene, block: Array, thr: float | None,
-                    margins: MarginFn) -> tuple[int, str, str, str] | None:
-    """(index in block, kind, reason, pair) of the first invalid pose, or None."""
+                    margins: MarginFn) -> tuple[int, str, Callable[[], tuple[str, str]]] | None:
+    """(index in block, kind, describe) of the first invalid pose, or None; ``describe()`` gives
+    (reason, pair) — called only for the failure that is reported (naming the pair costs GJK calls)."""
     robot = scene.robot
     n = block.shape[0]
     inside = robot.inside_frame(block)
@@ -161,24 +209,25 @@ def _first_bad_pose(scene: Scene, block: Array, thr: float | None,
         return None
     i = first[kind]
     assert i is not None
+    pose = block[i].copy()
     if kind == "frame":
         lo, hi = robot.frame_min, robot.frame_max
-        return i, kind, (f"outside the frame: platform centre {np.round(block[i, :3], 4).tolist()} not in "
-                         f"{np.round(lo, 4).tolist()} .. {np.round(hi, 4).tolist()}"), ""
+        text = (f"outside the frame: platform centre {np.round(pose[:3], 4).tolist()} not in "
+                f"{np.round(lo, 4).tolist()} .. {np.round(hi, 4).tolist()}")
+        return i, kind, lambda: (text, "")
     if kind == "collision":
-        pair, labels = _pairs_at(scene, block[i])
-        return i, kind, f"collision {labels}" if labels else "collision (state check)", pair
+        def collision() -> tuple[str, str]:
+            pair, labels = _pairs_at(scene, pose)
+            return (f"collision {labels}" if labels else "collision (state check)"), pair
+        return i, kind, collision
     assert cap is not None and thr is not None
-    return i, kind, f"capacity {cap[i]:.4g} < {thr:.4g}", ""
+    text = f"capacity {cap[i]:.4g} < {thr:.4g}"
+    return i, kind, lambda: (text, "")
 
 
 def _first_bad_motion(scene: Scene, a: Array, b: Array, thr: float | None, margins: MarginFn,
-                      edge_resolution: float, angle_weight: float,
-                      limit: int | None) -> tuple[int, str, str, str, float] | None:
-    """(index, kind, reason, pair, fraction) of the first invalid motion ``a[j] -> b[j]``
-    (only motions before ``limit``, where a pose already failed, matter), or None."""
-    if limit is not None:
-        a, b = a[:limit], b[:limit]
+                      edge_resolution: float, angle_weight: float) -> tuple[int, str, str, str, float] | None:
+    """(index, kind, reason, pair, fraction) of the first invalid motion ``a[j] -> b[j]``, or None."""
     if a.shape[0] == 0:
         return None
     ok = scene.motion_valid_batch(a, b)

@@ -166,3 +166,26 @@ def test_malformed_input(icra):
         check_path(icra, dense(OVER_THE_WALL), times=[0.0, 1.0])
     with pytest.raises(ValueError, match="start_index"):
         check_path(icra, dense(OVER_THE_WALL), start_index=10 ** 6)
+
+
+def test_the_broad_phase_of_remaining_valid_only_skips_what_cannot_touch(icra):
+    """Poses and motions _may_touch calls far are free of every obstacle pair (motion checks on the
+    same scene), so skipping them cannot hide an invalid one; and it does skip most of a path."""
+    from cdpr_model.path_validity import _may_touch
+    rng = np.random.default_rng(4)
+    sub = icra.subset(["box_07", "box_12", "box_15"])
+    p = np.cumsum(rng.normal(scale=0.03, size=(3000, 3)), axis=0) + [1.8, 2.0, 0.9]
+    p = np.clip(p, [0.3, 0.3, 0.15], [3.3, 3.9, 2.2])
+    yaw = np.cumsum(rng.normal(scale=0.01, size=3000))
+    poses = pose_from_xyz_yaw(p, yaw)
+    near_pose, near_motion = _may_touch(sub, poses)
+    assert 0.05 < near_motion.mean() < 0.95
+    ids = {"box_07", "box_12", "box_15"}
+    for k in np.flatnonzero(~near_motion)[::7][:300]:
+        for q in interpolate_poses(poses[k], poses[k + 1], np.linspace(0, 1, 6)):
+            assert not any(x.second in ids for x in sub.collisions(q)), k
+    for k in np.flatnonzero(~near_pose)[::7][:300]:
+        assert not any(x.second in ids for x in sub.collisions(poses[k]))
+    # and the near ones contain every colliding one
+    hit = np.array([any(x.second in ids for x in sub.collisions(q)) for q in poses[::5]])
+    assert hit.any() and near_pose[::5][hit].all()
