@@ -272,7 +272,29 @@ def test_compiled_and_numpy_checks_agree_on_meshes(mesh_scene):
     assert (ref_m != fast_m).sum() <= 2                  # the GJK band of test_twins (distances within µm)
     assert 0.1 < ref_m.mean() < 0.95
     if collision_jit.enabled():
-        assert np.bincount(collision_jit.broad_phase(scene.model, poses)[0], minlength=4)[collision_jit.NARROW] > 0
+        # the compiled broad phase decides most cable/part and platform/part pairs by the parts'
+        # face planes (separated, or crossing): far fewer GJK calls for the same answers
+        scene.fcl_calls = 0
+        states_valid(scene.model, poses)
+        numpy_calls = scene.fcl_calls
+        scene.fcl_calls = 0
+        states_valid_fast(scene.model, poses)
+        assert scene.fcl_calls < 0.2 * numpy_calls, (scene.fcl_calls, numpy_calls)
+
+
+def test_part_planes_hold_the_part_and_bound_it(part):
+    from cdpr_model.collision.model import part_planes
+    rng = np.random.default_rng(6)
+    for p in part.parts + torus(40, 16).parts:
+        pl = part_planes(p)
+        assert pl.shape[0] >= 4 and np.allclose(np.linalg.norm(pl[:, :3], axis=1), 1.0)
+        assert (p.vertices @ pl[:, :3].T - pl[:, 3]).max() <= 1e-12         # every vertex behind every plane
+        w = rng.dirichlet(np.ones(len(p.vertices)), size=50)
+        inside = w @ p.vertices
+        assert (inside @ pl[:, :3].T - pl[:, 3]).max() <= 1e-12
+        # a point 1 cm beyond a face (along its normal) is in front of that plane
+        out = pl[:, :3] * (pl[:, 3:] + 0.01)
+        assert np.all(np.einsum("fc,fc->f", out, pl[:, :3]) - pl[:, 3] > 0.009)
 
 
 def test_motion_checks_are_conservative_against_the_triangles(mesh_scene):

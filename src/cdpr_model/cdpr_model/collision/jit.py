@@ -7,8 +7,11 @@ batches of ~35 sample candidates). Here each pose runs the same tests in compile
 (~2 µs): frame and floor (``|R| h``), cable/obstacle by the obstacle centre's distance to the
 cable (spheres exact; boxes and cylinders: slab tests in the obstacle frame, inflated by
 ``r + c`` for candidates and bare for a sure hit), platform/obstacle (spheres exact, boxes and
-cylinders by the corners' AABB in the obstacle frame), cable/platform (face separation, then
-the slab test of the truncated cable) and cable/cable (the Gram form of Ericson's closest
+cylinders by the corners' AABB in the obstacle frame; a mesh's convex parts also by their face
+planes: a cable both of whose ends are farther than ``r + c`` in front of one plane is free, one
+that crosses every plane's half-space (the part) collides, a platform whose 8 corners are in
+front of one plane by more than ``c`` is free — only the rest goes to GJK), cable/platform (face
+separation, then the slab test of the truncated cable) and cable/cable (the Gram form of Ericson's closest
 points, :meth:`.model.CollisionModel.cc_sqdist`, pair by pair).
 
 A pose ends in one of three codes: ``INVALID`` (a broad-phase test proves a collision),
@@ -82,6 +85,52 @@ def _seg_aabb(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
     return enter <= leave
 
 
+def _seg_planes(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float, planes: Array, f0: int,
+                f1: int, thr: float, solid: bool) -> int:
+    """A segment (base frame) against a convex part's supporting planes ``planes[f0:f1]``
+    (``n·x <= d``): 0 = both ends more than ``thr`` in front of one plane (farther than ``thr``
+    from the part: free), 1 = it crosses the planes' intersection (``solid``: the part itself;
+    the segment meets it), 2 = undecided (the narrow phase decides)."""
+    t_in = 0.0
+    t_out = 1.0
+    miss = False
+    for f in range(f0, f1):
+        d0 = planes[f, 0] * a0 + planes[f, 1] * a1 + planes[f, 2] * a2 - planes[f, 3]
+        d1 = planes[f, 0] * b0 + planes[f, 1] * b1 + planes[f, 2] * b2 - planes[f, 3]
+        if d0 > thr and d1 > thr:
+            return 0
+        if miss:
+            continue
+        if d0 > 0.0 and d1 > 0.0:
+            miss = True
+        elif d0 > 0.0:
+            t = d0 / (d0 - d1)
+            if t > t_in:
+                t_in = t
+        elif d1 > 0.0:
+            t = d0 / (d0 - d1)
+            if t < t_out:
+                t_out = t
+    if solid and not miss and t_in <= t_out:
+        return 1
+    return 2
+
+
+def _points_free(pts: Array, npts: int, planes: Array, f0: int, f1: int, thr: float) -> bool:
+    """Whether the points ``pts[:npts]`` (base frame) are all more than ``thr`` in front of one of
+    the supporting planes ``planes[f0:f1]``: their convex hull is then farther than ``thr`` from
+    the part."""
+    for f in range(f0, f1):
+        far = True
+        for q in range(npts):
+            if planes[f, 0] * pts[q, 0] + planes[f, 1] * pts[q, 1] + planes[f, 2] * pts[q, 2] - planes[f, 3] <= thr:
+                far = False
+                break
+        if far:
+            return True
+    return False
+
+
 def _push(work: NDArray[np.int32], n: int, nw: int, kind: int, i: int, k: int) -> int:
     """Append the narrow-phase item (kind, i, k) to pose n's list; the new count."""
     work[n, nw, 0] = kind
@@ -124,8 +173,9 @@ def _kernel_py(poses: Array, A: Array, b: Array, hp: Array, corners: Array, lo_t
                r: float, c: float, OA: Array, OA2: Array, sph_thr2: Array, near_thr2: Array, oc: Array,
                oR: Array, A_loc: Array, oh: Array, is_box: BoolArray, is_sphere: BoolArray, osph_r: Array,
                plat_thr2: Array, anchor_exclusion: float, cp_half: Array, cc_lean: bool, pi: IntArray,
-               pk: IntArray, cc_need2: float, codes: NDArray[np.int8], work: NDArray[np.int32],
-               nwork: NDArray[np.int32], rot_out: Array, B_out: Array, cp0_out: Array, ap_out: Array) -> None:
+               pk: IntArray, cc_need2: float, fstart: IntArray, planes: Array, solid: BoolArray,
+               codes: NDArray[np.int8], work: NDArray[np.int32], nwork: NDArray[np.int32], rot_out: Array,
+               B_out: Array, cp0_out: Array, ap_out: Array) -> None:
     """Codes (and narrow work) of poses ``(N, 7)``; compiled by numba below (see module doc)."""
     N = poses.shape[0]
     m = A.shape[0]
@@ -136,6 +186,7 @@ def _kernel_py(poses: Array, A: Array, b: Array, hp: Array, corners: Array, lo_t
     dB = np.empty((m, 3))
     cc2 = np.empty(P)
     allp = np.arange(P)
+    Cw = np.empty((8, 3))
     for n in range(N):
         nwork[n] = 0
         px, py, pz = poses[n, 0], poses[n, 1], poses[n, 2]
@@ -196,6 +247,14 @@ def _kernel_py(poses: Array, A: Array, b: Array, hp: Array, corners: Array, lo_t
                         if is_box[k] and _seg_aabb(al0, al1, al2, bl0, bl1, bl2, oh[k, 0], oh[k, 1], oh[k, 2]):
                             code = INVALID       # the bare segment meets a box
                             break
+                        if fstart[k + 1] > fstart[k]:
+                            side = _seg_planes(A[i, 0], A[i, 1], A[i, 2], B[i, 0], B[i, 1], B[i, 2], planes,
+                                               fstart[k], fstart[k + 1], r + c, solid[k])
+                            if side == 1:
+                                code = INVALID   # the segment crosses a convex part
+                                break
+                            if side == 0:
+                                continue         # a face plane separates them
                         nw = _push(work, n, nw, W_CABLE, i, k)
         if code == INVALID:
             codes[n] = INVALID
@@ -231,6 +290,13 @@ def _kernel_py(poses: Array, A: Array, b: Array, hp: Array, corners: Array, lo_t
                 lo2, hi2 = min(lo2, l2), max(hi2, l2)
             h0, h1, h2 = oh[k, 0] + c, oh[k, 1] + c, oh[k, 2] + c
             if lo0 <= h0 and hi0 >= -h0 and lo1 <= h1 and hi1 >= -h1 and lo2 <= h2 and hi2 >= -h2:
+                if fstart[k + 1] > fstart[k]:
+                    for q in range(8):
+                        for j in range(3):
+                            Cw[q, j] = (R[j, 0] * corners[q, 0] + R[j, 1] * corners[q, 1] + R[j, 2] * corners[q, 2]
+                                        + pos[j])
+                    if _points_free(Cw, 8, planes, fstart[k], fstart[k + 1], c):
+                        continue         # a face plane separates the platform from the part
                 nw = _push(work, n, nw, W_PLATFORM, 0, k)
         if code == INVALID:
             codes[n] = INVALID
@@ -271,9 +337,11 @@ _kernel: Any = None
 
 
 def _compile() -> None:
-    global _kernel, _seg_aabb, _cc_min_gap2, _push
+    global _kernel, _seg_aabb, _cc_min_gap2, _push, _seg_planes, _points_free
     import numba
     _seg_aabb = numba.njit(cache=True, nogil=True, inline="always")(_seg_aabb)
+    _seg_planes = numba.njit(cache=True, nogil=True)(_seg_planes)
+    _points_free = numba.njit(cache=True, nogil=True)(_points_free)
     _cc_min_gap2 = numba.njit(cache=True, nogil=True)(_cc_min_gap2)
     _push = numba.njit(cache=True, nogil=True, inline="always")(_push)
     _kernel = numba.njit(cache=True, nogil=True)(_kernel_py)
@@ -323,7 +391,8 @@ def _consts(g: CollisionModel) -> tuple[Any, ...]:
              np.ascontiguousarray(g.is_sphere.reshape(K), dtype=np.bool_), f(g.osph_r, (K,)), f(g.plat_thr2, (K,)),
              float(g.anchor_exclusion), f(g.cp_half, (3,)), bool(g.cc_lean),
              np.ascontiguousarray(g.pi, dtype=np.int64), np.ascontiguousarray(g.pk, dtype=np.int64),
-             float(g.cc_need2))
+             float(g.cc_need2), np.ascontiguousarray(g.face_start, dtype=np.int64), f(g.face_planes, (-1, 4)),
+             np.ascontiguousarray(g.solid.reshape(K), dtype=np.bool_))
         g.__dict__["_jit_consts"] = k
     return k[1:]
 

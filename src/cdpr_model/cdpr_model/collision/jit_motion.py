@@ -7,7 +7,9 @@ deviation ``ρ_p θ²|ω × e|/8``), the truncated cable's trapezoid against the
 each cable's swept triangle against each obstacle (bounding-sphere prefilter, separating-axis
 test inflated by the threshold, bare for a sure hit on a box) and the platform's 16-corner
 hull against each obstacle (whole-motion sphere prefilter of :func:`.motion.motion_valid_one`,
-then the corners' AABB in the obstacle frame); last, cable/cable along the motion
+then the corners' AABB in the obstacle frame; for a mesh's convex part, a triangle or hull all of
+whose vertices are in front of one of the part's face planes by more than the threshold is
+free); last, cable/cable along the motion
 (:func:`.motion.cable_cable_motions_ok`: 9 coarse samples with a Lipschitz margin, the
 unsure pairs resampled to ``motion_tolerance``).
 
@@ -29,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import jit
-from .jit import FALLBACK, FREE, INVALID, NARROW, _cc_min_gap2, _contiguous
+from .jit import FALLBACK, FREE, INVALID, NARROW, _cc_min_gap2, _contiguous, _points_free
 
 if TYPE_CHECKING:
     from ..scene import Scene
@@ -114,8 +116,9 @@ def _cables_at(pa: Array, pb: Array, Ra: Array, ax0: float, ax1: float, ax2: flo
 def _kernel_py(a: Array, b: Array, A: Array, bp: Array, hp: Array, corners: Array, lo_tol: Array, hi_tol: Array,
                r: float, c: float, tol: float, rho_p: float, rho_b: Array, oc: Array, oR: Array, oh: Array,
                orad: Array, is_box: NDArray[np.bool_], anchor_exclusion: float, cpc: float, cc_lean: bool,
-               pi: NDArray[np.int64], pk: NDArray[np.int64], codes: NDArray[np.int8], wkind: NDArray[np.int8],
-               wmot: NDArray[np.int64], wobj: NDArray[np.int64], wthr: Array, wverts: Array) -> int:
+               pi: NDArray[np.int64], pk: NDArray[np.int64], fstart: NDArray[np.int64], planes: Array,
+               codes: NDArray[np.int8], wkind: NDArray[np.int8], wmot: NDArray[np.int64], wobj: NDArray[np.int64],
+               wthr: Array, wverts: Array) -> int:
     """Codes of motions ``a -> b (M, 7)`` and their narrow-phase sets; returns the number of
     sets written (see module doc). Compiled by numba below."""
     M = a.shape[0]
@@ -135,6 +138,8 @@ def _kernel_py(a: Array, b: Array, A: Array, bp: Array, hp: Array, corners: Arra
     Ap0 = np.empty((m, 3))
     Ap1 = np.empty((m, 3))
     poly = np.empty((4, 3))
+    tw = np.empty((3, 3))
+    C01 = np.empty((16, 3))
     dB = np.empty((m, 3))
     L = np.empty(P)
     gmin = np.empty(P)
@@ -294,6 +299,13 @@ def _kernel_py(a: Array, b: Array, A: Array, bp: Array, hp: Array, corners: Arra
                     if is_box[k] and _sat(poly, 3, oh[k, 0], oh[k, 1], oh[k, 2]):
                         code = INVALID
                         break
+                    if fstart[k + 1] > fstart[k]:
+                        for u in range(3):
+                            tw[0, u] = A[i, u]
+                            tw[1, u] = B0[i, u]
+                            tw[2, u] = B1[i, u]
+                        if _points_free(tw, 3, planes, fstart[k], fstart[k + 1], thr):
+                            continue             # a face plane of the convex part separates the triangle
                     if nw >= cap:
                         code = FALLBACK
                         break
@@ -327,6 +339,13 @@ def _kernel_py(a: Array, b: Array, A: Array, bp: Array, hp: Array, corners: Arra
                         break
                 if not inside:
                     continue
+                if fstart[k + 1] > fstart[k]:
+                    for q in range(8):
+                        for u in range(3):
+                            C01[q, u] = C0[q, u]
+                            C01[8 + q, u] = C1[q, u]
+                    if _points_free(C01, 16, planes, fstart[k], fstart[k + 1], thr_p):
+                        continue                 # a face plane of the convex part separates the hull
                 if nw >= cap:
                     code = FALLBACK
                     break
@@ -393,11 +412,12 @@ _kernel: Any = None
 
 
 def _compile() -> None:
-    global _kernel, _sat, _rot_at, _cc_min_gap2, _cables_at
+    global _kernel, _sat, _rot_at, _cc_min_gap2, _cables_at, _points_free
     import numba
     if jit._kernel is None:
         jit._compile()
     _cc_min_gap2 = jit._cc_min_gap2                  # the state kernel's compiled Gram form
+    _points_free = jit._points_free                  # and its plane separation test
     _sat = numba.njit(cache=True, nogil=True)(_sat)
     _rot_at = numba.njit(cache=True, nogil=True)(_rot_at)
     _cables_at = numba.njit(cache=True, nogil=True)(_cables_at)
@@ -414,7 +434,8 @@ def _consts(g: CollisionModel) -> tuple[Any, ...]:
              f(g.rho_b, (m,)), f(g.oc, (K, 3)), f(g.oR, (K, 3, 3)), f(g.oh, (K, 3)), f(g.orad, (K,)),
              np.ascontiguousarray(g.is_box.reshape(K), dtype=np.bool_), float(g.anchor_exclusion),
              float(g.cable_platform_clearance), bool(g.cc_lean),
-             np.ascontiguousarray(g.pi, dtype=np.int64), np.ascontiguousarray(g.pk, dtype=np.int64))
+             np.ascontiguousarray(g.pi, dtype=np.int64), np.ascontiguousarray(g.pk, dtype=np.int64),
+             np.ascontiguousarray(g.face_start, dtype=np.int64), f(g.face_planes, (-1, 4)))
         g.__dict__["_jit_motion_consts"] = k
     return k[1:]
 

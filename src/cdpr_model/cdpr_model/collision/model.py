@@ -71,10 +71,38 @@ class Body:
     radius: float
     sphere_radius: float
     fcl_object: fcl.CollisionObject
+    planes: Array          # (F, 4) supporting planes n·x <= d in the base frame (a convex part; else empty)
+    solid: bool            # the planes' intersection is the body (a full-dimensional part)
 
 
 _BODIES: "weakref.WeakKeyDictionary[Obstacle, tuple[Body, ...]]" = weakref.WeakKeyDictionary()
 _PART_GEOMETRY: "weakref.WeakKeyDictionary[ConvexPart, fcl.Convex]" = weakref.WeakKeyDictionary()
+_PART_PLANES: "weakref.WeakKeyDictionary[ConvexPart, Array]" = weakref.WeakKeyDictionary()
+
+
+def part_planes(part: ConvexPart) -> Array:
+    """Supporting planes ``(F, 4)`` ``(n, d)`` of a convex part in the mesh frame: one per face
+    direction of its hull (coplanar faces merged), ``n`` outward unit normals, ``d = max n·v``
+    over every vertex, so the whole part is behind each plane (``n·x <= d``); for a hull of full
+    dimension their intersection is the hull. Cached per part."""
+    got = _PART_PLANES.get(part)
+    if got is None:
+        v, f = part.vertices, part.faces
+        if f.shape[0] == 0:
+            got = np.zeros((0, 4))
+        else:
+            n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+            norm = np.linalg.norm(n, axis=1)
+            keep = norm > 1e-12 * max(float(np.abs(v).max()), 1.0) ** 2
+            n = n[keep] / norm[keep, None]
+            inward = np.einsum("fc,fc->f", n, v.mean(axis=0) - v[f[keep, 0]]) > 0
+            n[inward] = -n[inward]
+            n = np.unique(np.round(n, 12), axis=0)
+            n /= np.linalg.norm(n, axis=1)[:, None]
+            got = np.concatenate([n, (n @ v.T).max(axis=1)[:, None]], axis=1)
+        got.flags.writeable = False
+        _PART_PLANES[part] = got
+    return got
 
 
 def bodies_of(obstacle: Obstacle) -> tuple[Body, ...]:
@@ -93,7 +121,8 @@ def _make_bodies(ob: Obstacle) -> tuple[Body, ...]:
     if ob.mesh is None:
         sphere_r = float(ob.dimensions[0]) if ob.shape == "sphere" else 0.0
         obj = fcl.CollisionObject(ob.fcl_geometry(), fcl.Transform(rot, pos))
-        return (Body(ob.id, _KIND[ob.shape], pos, rot, np.array(ob.half_extents), ob.bounding_radius, sphere_r, obj),)
+        return (Body(ob.id, _KIND[ob.shape], pos, rot, np.array(ob.half_extents), ob.bounding_radius, sphere_r, obj,
+                     np.zeros((0, 4)), False),)
     out = []
     for part in ob.mesh.parts:
         geom = _PART_GEOMETRY.get(part)
@@ -101,8 +130,13 @@ def _make_bodies(ob: Obstacle) -> tuple[Body, ...]:
             geom = fcl.Convex(np.ascontiguousarray(part.vertices, dtype=np.float64), 0, [])
             _PART_GEOMETRY[part] = geom
         obj = fcl.CollisionObject(geom, fcl.Transform(rot, pos))
+        local = part_planes(part)
+        n = local[:, :3] @ rot.T                                             # normals in the base frame
+        planes = np.concatenate([n, (local[:, 3] + n @ pos)[:, None]], axis=1)
+        solid = bool(part.vertices.shape[0] >= 4 and part.faces.shape[0] >= 4
+                     and np.linalg.matrix_rank(part.vertices - part.vertices.mean(axis=0), tol=1e-9) == 3)
         out.append(Body(ob.id, KIND_CONVEX, pos + rot @ part.centre, rot, np.array(part.half_extents),
-                        float(part.radius), 0.0, obj))
+                        float(part.radius), 0.0, obj, planes, solid))
     return tuple(out)
 
 
@@ -192,6 +226,12 @@ class CollisionModel:
         self.near_thr2 = np.where(self.is_sphere, -1.0, (self.orad + r + c) ** 2).reshape(K)
         self.plat_thr2 = ((self.rho_p + self.orad + c) ** 2).reshape(K)
         self.fcl_obs = [b.fcl_object for b in bodies]
+        # Supporting planes of the convex parts (the compiled broad phases' exact separation and
+        # intersection tests): body k's planes are rows face_start[k]:face_start[k + 1].
+        counts = [b.planes.shape[0] for b in bodies]
+        self.face_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self.face_planes = (np.concatenate([b.planes for b in bodies]) if bodies else np.zeros((0, 4))).reshape(-1, 4)
+        self.solid = np.array([b.solid for b in bodies], dtype=bool).reshape(K)
 
     def with_obstacles(self, obstacles: Sequence[Obstacle]) -> "CollisionModel":
         """This model with other obstacles: the robot's half (exit points, anchors, cable pairs,
