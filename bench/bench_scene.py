@@ -128,6 +128,7 @@ def main() -> None:
         scene = empty.replace_obstacles([ob])
         for label, P in (("uniform", poses_uniform(rng, n)), ("within 0.5 m", poses_near(rng, n, ob.pose[:3]))):
             scene.state_valid(P[:50])
+            scene.motion_valid_batch(P[:20], P[1:21])                          # compile / load the kernels first
             valid, dt = timed(lambda: scene.state_valid(P), 1.0 if quick else 3.0)
             rows.append(dict(mesh=name, bodies=scene.model.K, poses=label, check="state_valid (batched)", n=n,
                              per_s=n / dt, valid_fraction=float(valid.mean())))
@@ -143,11 +144,22 @@ def main() -> None:
             ok, dt = timed(lambda: scene.motion_valid_batch(a, b), 0.5 if quick else 2.0)
             rows.append(dict(mesh=name, bodies=scene.model.K, poses=label, check="motion_valid_batch (0.15 m)", n=ns,
                              per_s=ns / dt, valid_fraction=float(ok.mean())))
+    # same-run reference: the 18-box default scene, the same uniform poses (bench_collision's rows)
+    icra_ref = Scene.load("icra2021", robot)
+    P = poses_uniform(rng, n)
+    icra_ref.state_valid(P[:50])
+    valid, dt = timed(lambda: icra_ref.state_valid(P), 1.0 if quick else 3.0)
+    rows.append(dict(mesh="(reference) icra2021, 18 boxes", bodies=18, poses="uniform", check="state_valid (batched)",
+                     n=n, per_s=n / dt, valid_fraction=float(valid.mean())))
+    ns = 300 if quick else 2000
+    _, dt = timed(lambda: [icra_ref.state_valid(p) for p in P[:ns]], 0.5 if quick else 2.0)
+    rows.append(dict(mesh="(reference) icra2021, 18 boxes", bodies=18, poses="uniform",
+                     check="state_valid (one per call)", n=ns, per_s=ns / dt))
     out["checks"] = rows
     print("\n| mesh | bodies | poses | check | n | per s | valid fraction | goal |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        goal = ">= 5,000" if r["check"].startswith("state_valid") else ""
+        goal = ">= 5,000" if r["check"].startswith("state_valid") and "reference" not in r["mesh"] else ""
         print(f"| {r['mesh']} | {r['bodies']} | {r['poses']} | {r['check']} | {r['n']} | {r['per_s']:,.0f} | "
               f"{r.get('valid_fraction', float('nan')):.3f} | {goal} |")
 

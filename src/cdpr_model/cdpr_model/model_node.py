@@ -190,16 +190,18 @@ class ModelNode(Node):
                 self.get_logger().error(f"{text}\n{traceback.format_exc(limit=4)}", throttle_duration_sec=1.0)
                 self._diagnose(DiagnosticStatus.ERROR, text)
                 if service:
-                    return self._internal_error(args[-1], f"internal error: {type(exc).__name__}: {exc}")
+                    return self._internal_error(args[-2], args[-1], f"internal error: {type(exc).__name__}: {exc}")
                 return None
         return wrapper
 
-    @staticmethod
-    def _internal_error(response: Any, text: str) -> Any:
-        """``response`` of any of the node's services answering INTERNAL_ERROR."""
+    def _internal_error(self, request: Any, response: Any, text: str) -> Any:
+        """``response`` of any of the node's services answering INTERNAL_ERROR (ApplyScene: one
+        code per operation of ``request``; the scene is unchanged)."""
         if isinstance(response, ApplyScene.Response):
-            response.codes = [ApplyScene.Response.INTERNAL_ERROR] * max(len(response.codes), 1)
-            response.messages = [text] * len(response.codes)
+            n = max(len(getattr(request, "operations", [])), 1)
+            response.codes = [ApplyScene.Response.INTERNAL_ERROR] * n
+            response.messages = [text] * n
+            response.version = int(self.live.version)
             return response
         response.error_code = type(response).INTERNAL_ERROR
         response.message = text

@@ -13,7 +13,8 @@ from pathlib import Path
 import cdpr_model
 
 PKG = Path(cdpr_model.__file__).resolve().parent
-LAYER = ("scene", "scenario", "collision", "geometry", "rotations", "poses")
+LAYER = ("scene", "scenario", "collision", "geometry", "rotations", "poses", "meshes", "scene_ops", "path_validity",
+         "kinematics")
 MAX_LINES = 600
 
 

@@ -77,16 +77,25 @@ class Body:
 
 _BODIES: "weakref.WeakKeyDictionary[Obstacle, tuple[Body, ...]]" = weakref.WeakKeyDictionary()
 _PART_GEOMETRY: "weakref.WeakKeyDictionary[ConvexPart, fcl.Convex]" = weakref.WeakKeyDictionary()
-_PART_PLANES: "weakref.WeakKeyDictionary[ConvexPart, Array]" = weakref.WeakKeyDictionary()
+_PART_PLANES: "weakref.WeakKeyDictionary[ConvexPart, tuple[Array, bool]]" = weakref.WeakKeyDictionary()
 
 
 def part_planes(part: ConvexPart) -> Array:
     """Supporting planes ``(F, 4)`` ``(n, d)`` of a convex part in the mesh frame: one per face
     direction of its hull (coplanar faces merged), ``n`` outward unit normals, ``d = max n·v``
     over every vertex, so the whole part is behind each plane (``n·x <= d``); for a hull of full
-    dimension their intersection is the hull. Cached per part."""
-    got = _PART_PLANES.get(part)
-    if got is None:
+    dimension (:func:`part_is_solid`) their intersection is the hull. Cached per part."""
+    return _planes_and_solid(part)[0]
+
+
+def part_is_solid(part: ConvexPart) -> bool:
+    """Whether the part's hull has full dimension (its planes' intersection is the part)."""
+    return _planes_and_solid(part)[1]
+
+
+def _planes_and_solid(part: ConvexPart) -> tuple[Array, bool]:
+    cached = _PART_PLANES.get(part)
+    if cached is None:
         v, f = part.vertices, part.faces
         if f.shape[0] == 0:
             got = np.zeros((0, 4))
@@ -101,8 +110,10 @@ def part_planes(part: ConvexPart) -> Array:
             n /= np.linalg.norm(n, axis=1)[:, None]
             got = np.concatenate([n, (n @ v.T).max(axis=1)[:, None]], axis=1)
         got.flags.writeable = False
-        _PART_PLANES[part] = got
-    return got
+        solid = bool(v.shape[0] >= 4 and f.shape[0] >= 4 and np.linalg.matrix_rank(v - v.mean(axis=0), tol=1e-9) == 3)
+        cached = (got, solid)
+        _PART_PLANES[part] = cached
+    return cached
 
 
 def bodies_of(obstacle: Obstacle) -> tuple[Body, ...]:
@@ -133,8 +144,7 @@ def _make_bodies(ob: Obstacle) -> tuple[Body, ...]:
         local = part_planes(part)
         n = local[:, :3] @ rot.T                                             # normals in the base frame
         planes = np.concatenate([n, (local[:, 3] + n @ pos)[:, None]], axis=1)
-        solid = bool(part.vertices.shape[0] >= 4 and part.faces.shape[0] >= 4
-                     and np.linalg.matrix_rank(part.vertices - part.vertices.mean(axis=0), tol=1e-9) == 3)
+        solid = part_is_solid(part)
         out.append(Body(ob.id, KIND_CONVEX, pos + rot @ part.centre, rot, np.array(part.half_extents),
                         float(part.radius), 0.0, obj, planes, solid))
     return tuple(out)
