@@ -46,18 +46,9 @@ from cdpr_model.meshes import TriangleMesh, convex_parts  # noqa: E402
 from cdpr_model.path_validity import check_path, remaining_valid  # noqa: E402
 from cdpr_model.scene_ops import SceneOperation as Op, VersionedScene  # noqa: E402
 
+from bench_collision import timed  # noqa: E402  (the same timing loop)
+
 STL = ROOT / "config" / "scenarios" / "meshes" / "machine_part.stl"
-
-
-def timed(fn, min_time):
-    t0 = time.perf_counter()
-    reps = 0
-    while True:
-        out = fn()
-        reps += 1
-        dt = time.perf_counter() - t0
-        if dt >= min_time:
-            return out, dt / reps
 
 
 def median_ms(fn, reps):
