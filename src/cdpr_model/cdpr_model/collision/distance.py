@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -66,7 +66,11 @@ def collisions(g: CollisionModel, pose: Array) -> list[Collision]:
     threshold = g.safety_clearance
     pairs, rot = _pair_distances(g, pose, prune=max(threshold, g.cable_platform_clearance) + 1e-9)
     limit = {"cable_platform": g.cable_platform_clearance}
-    hits = [Collision(a, b, (OVERLAP if d <= 0 else d)) for a, b, d, cls in pairs if d < limit.get(cls, threshold)]
+    nearest: dict[tuple[str, str], float] = {}              # a mesh's parts: one entry per obstacle
+    for a, b, d, cls in pairs:
+        if d < limit.get(cls, threshold):
+            nearest[(a, b)] = min(d, nearest.get((a, b), math.inf))
+    hits = [Collision(a, b, (OVERLAP if d <= 0 else d)) for (a, b), d in nearest.items()]
     corners = pose[:3] + g.corners @ rot.T
     floor_gap = float(corners[:, 2].min() - g.floor_z)
     if floor_gap < -g.contact_tolerance:
@@ -92,7 +96,10 @@ def clearance(g: CollisionModel, pose: Array) -> Clearance:
     return Clearance(**vals)
 
 
-def _pair_distances(g: CollisionModel, pose: Array, *, prune: float):
+Pair = tuple[str, str, float, str]
+
+
+def _pair_distances(g: CollisionModel, pose: Array, *, prune: float) -> tuple[list[Pair], Array]:
     """Surface distances of every pair whose distance may be below ``prune`` [m].
 
     Returns [(first, second, distance, class)] and the rotation. Pairs certainly farther than
@@ -119,15 +126,15 @@ def _pair_distances(g: CollisionModel, pose: Array, *, prune: float):
         lbc = geo.point_segment_distance(g.oc[None], g.A[:, None], B0[:, None]) - g.orad - r
         for i, k in zip(*np.nonzero(lbc < prune)):
             d = g.segment_distance(g.A[i], B0[i], g.fcl_obs[k]) - r
-            out.append((names[i], g.obstacles[k].id, d, "cable_obstacle"))
+            out.append((names[i], g.body_ids[k], d, "cable_obstacle"))
         lbp = np.linalg.norm(g.oc - pose[:3], axis=1) - g.orad - g.rho_p
         for k in np.nonzero(lbp < prune)[0]:
             d = g.platform_distance(pose, rot0, g.fcl_obs[k])
-            out.append(("platform", g.obstacles[k].id, d, "platform_obstacle"))
+            out.append(("platform", g.body_ids[k], d, "platform_obstacle"))
     return out, rot0
 
 
-def _pruned_pairs(g: CollisionModel, pose: Array):
+def _pruned_pairs(g: CollisionModel, pose: Array) -> tuple[list[Pair], Array]:
     """Exact per-class minima with bounding-sphere pruning (few GJK calls per pose)."""
     r = g.r
     poses = pose[None]
@@ -154,7 +161,7 @@ def _pruned_pairs(g: CollisionModel, pose: Array):
 _SELECT_ABOVE = 512
 
 
-def _branch_bound(lower: Array, exact, cls: str):
+def _branch_bound(lower: Array, exact: Callable[[int], float], cls: str) -> list[Pair]:
     """min over q of ``exact(q)``, given ``lower[q] <= exact(q)``: exact distances in increasing
     order of their bound until the bound reaches the best found. For a path's N·m·K bounds the
     pair of the smallest bound goes first and only the pairs whose bound is below its distance

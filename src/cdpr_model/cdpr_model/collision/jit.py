@@ -7,8 +7,11 @@ batches of ~35 sample candidates). Here each pose runs the same tests in compile
 (~2 µs): frame and floor (``|R| h``), cable/obstacle by the obstacle centre's distance to the
 cable (spheres exact; boxes and cylinders: slab tests in the obstacle frame, inflated by
 ``r + c`` for candidates and bare for a sure hit), platform/obstacle (spheres exact, boxes and
-cylinders by the corners' AABB in the obstacle frame), cable/platform (face separation, then
-the slab test of the truncated cable) and cable/cable (the Gram form of Ericson's closest
+cylinders by the corners' AABB in the obstacle frame; a mesh's convex parts also by their face
+planes: a cable both of whose ends are farther than ``r + c`` in front of one plane is free, one
+that crosses every plane's half-space (the part) collides, a platform whose 8 corners are in
+front of one plane by more than ``c`` is free — only the rest goes to GJK), cable/platform (face
+separation, then the slab test of the truncated cable) and cable/cable (the Gram form of Ericson's closest
 points, :meth:`.model.CollisionModel.cc_sqdist`, pair by pair).
 
 A pose ends in one of three codes: ``INVALID`` (a broad-phase test proves a collision),
@@ -28,11 +31,18 @@ import importlib.util
 import math
 import os
 import time
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+if TYPE_CHECKING:
+    from ..scene import Scene
+    from .model import CollisionModel
+
 Array = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
 
 AVAILABLE = (importlib.util.find_spec("numba") is not None
              and os.environ.get("CDPR_COLLISION_JIT", "1").strip().lower() not in ("0", "false", "no", "off"))
@@ -46,7 +56,8 @@ INVALID, FREE, NARROW, FALLBACK = 0, 1, 2, 3
 W_CABLE, W_PLATFORM, W_CP = 0, 1, 2
 
 
-def _seg_aabb(a0, a1, a2, b0, b1, b2, h0, h1, h2):
+def _seg_aabb(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
+              h0: float, h1: float, h2: float) -> bool:
     """:func:`cdpr_model.geometry.segments_overlap_aabb` for one segment (same slab test)."""
     enter = 0.0
     leave = 1.0
@@ -74,7 +85,53 @@ def _seg_aabb(a0, a1, a2, b0, b1, b2, h0, h1, h2):
     return enter <= leave
 
 
-def _push(work, n, nw, kind, i, k):
+def _seg_planes(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float, planes: Array, f0: int,
+                f1: int, thr: float, solid: bool) -> int:
+    """A segment (base frame) against a convex part's supporting planes ``planes[f0:f1]``
+    (``n·x <= d``): 0 = both ends more than ``thr`` in front of one plane (farther than ``thr``
+    from the part: free), 1 = it crosses the planes' intersection (``solid``: the part itself;
+    the segment meets it), 2 = undecided (the narrow phase decides)."""
+    t_in = 0.0
+    t_out = 1.0
+    miss = False
+    for f in range(f0, f1):
+        d0 = planes[f, 0] * a0 + planes[f, 1] * a1 + planes[f, 2] * a2 - planes[f, 3]
+        d1 = planes[f, 0] * b0 + planes[f, 1] * b1 + planes[f, 2] * b2 - planes[f, 3]
+        if d0 > thr and d1 > thr:
+            return 0
+        if miss:
+            continue
+        if d0 > 0.0 and d1 > 0.0:
+            miss = True
+        elif d0 > 0.0:
+            t = d0 / (d0 - d1)
+            if t > t_in:
+                t_in = t
+        elif d1 > 0.0:
+            t = d0 / (d0 - d1)
+            if t < t_out:
+                t_out = t
+    if solid and not miss and t_in <= t_out:
+        return 1
+    return 2
+
+
+def _points_free(pts: Array, npts: int, planes: Array, f0: int, f1: int, thr: float) -> bool:
+    """Whether the points ``pts[:npts]`` (base frame) are all more than ``thr`` in front of one of
+    the supporting planes ``planes[f0:f1]``: their convex hull is then farther than ``thr`` from
+    the part."""
+    for f in range(f0, f1):
+        far = True
+        for q in range(npts):
+            if planes[f, 0] * pts[q, 0] + planes[f, 1] * pts[q, 1] + planes[f, 2] * pts[q, 2] - planes[f, 3] <= thr:
+                far = False
+                break
+        if far:
+            return True
+    return False
+
+
+def _push(work: NDArray[np.int32], n: int, nw: int, kind: int, i: int, k: int) -> int:
     """Append the narrow-phase item (kind, i, k) to pose n's list; the new count."""
     work[n, nw, 0] = kind
     work[n, nw, 1] = i
@@ -82,7 +139,7 @@ def _push(work, n, nw, kind, i, k):
     return nw + 1
 
 
-def _cc_min_gap2(dB, pi, pk, A, sel, nsel, out):
+def _cc_min_gap2(dB: Array, pi: IntArray, pk: IntArray, A: Array, sel: IntArray, nsel: int, out: Array) -> bool:
     """Squared cable/cable distances of the pairs ``sel[:nsel]`` (Gram form, cc_sqdist) into
     ``out``; False if a cable is degenerate (the caller falls back)."""
     for q in range(nsel):
@@ -112,9 +169,13 @@ def _cc_min_gap2(dB, pi, pk, A, sel, nsel, out):
     return True
 
 
-def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2, near_thr2, oc, oR,
-               A_loc, oh, is_box, is_sphere, osph_r, plat_thr2, anchor_exclusion, cp_half, cc_lean,
-               pi, pk, cc_need2, codes, work, nwork, rot_out, B_out, cp0_out, ap_out):
+def _kernel_py(poses: Array, A: Array, b: Array, hp: Array, corners: Array, lo_tol: Array, hi_tol: Array,
+               r: float, c: float, OA: Array, OA2: Array, sph_thr2: Array, near_thr2: Array, oc: Array,
+               oR: Array, A_loc: Array, oh: Array, is_box: BoolArray, is_sphere: BoolArray, osph_r: Array,
+               plat_thr2: Array, anchor_exclusion: float, cp_half: Array, cc_lean: bool, pi: IntArray,
+               pk: IntArray, cc_need2: float, fstart: IntArray, planes: Array, solid: BoolArray,
+               codes: NDArray[np.int8], work: NDArray[np.int32], nwork: NDArray[np.int32], rot_out: Array,
+               B_out: Array, cp0_out: Array, ap_out: Array) -> None:
     """Codes (and narrow work) of poses ``(N, 7)``; compiled by numba below (see module doc)."""
     N = poses.shape[0]
     m = A.shape[0]
@@ -125,6 +186,7 @@ def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2
     dB = np.empty((m, 3))
     cc2 = np.empty(P)
     allp = np.arange(P)
+    Cw = np.empty((8, 3))
     for n in range(N):
         nwork[n] = 0
         px, py, pz = poses[n, 0], poses[n, 1], poses[n, 2]
@@ -185,6 +247,14 @@ def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2
                         if is_box[k] and _seg_aabb(al0, al1, al2, bl0, bl1, bl2, oh[k, 0], oh[k, 1], oh[k, 2]):
                             code = INVALID       # the bare segment meets a box
                             break
+                        if fstart[k + 1] > fstart[k]:
+                            side = _seg_planes(A[i, 0], A[i, 1], A[i, 2], B[i, 0], B[i, 1], B[i, 2], planes,
+                                               fstart[k], fstart[k + 1], r + c, solid[k])
+                            if side == 1:
+                                code = INVALID   # the segment crosses a convex part
+                                break
+                            if side == 0:
+                                continue         # a face plane separates them
                         nw = _push(work, n, nw, W_CABLE, i, k)
         if code == INVALID:
             codes[n] = INVALID
@@ -220,6 +290,13 @@ def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2
                 lo2, hi2 = min(lo2, l2), max(hi2, l2)
             h0, h1, h2 = oh[k, 0] + c, oh[k, 1] + c, oh[k, 2] + c
             if lo0 <= h0 and hi0 >= -h0 and lo1 <= h1 and hi1 >= -h1 and lo2 <= h2 and hi2 >= -h2:
+                if fstart[k + 1] > fstart[k]:
+                    for q in range(8):
+                        for j in range(3):
+                            Cw[q, j] = (R[j, 0] * corners[q, 0] + R[j, 1] * corners[q, 1] + R[j, 2] * corners[q, 2]
+                                        + pos[j])
+                    if _points_free(Cw, 8, planes, fstart[k], fstart[k + 1], c):
+                        continue         # a face plane separates the platform from the part
                 nw = _push(work, n, nw, W_PLATFORM, 0, k)
         if code == INVALID:
             codes[n] = INVALID
@@ -256,13 +333,15 @@ def _kernel_py(poses, A, b, hp, corners, lo_tol, hi_tol, r, c, OA, OA2, sph_thr2
         codes[n] = NARROW if nw else FREE
 
 
-_kernel = None
+_kernel: Any = None
 
 
 def _compile() -> None:
-    global _kernel, _seg_aabb, _cc_min_gap2, _push
+    global _kernel, _seg_aabb, _cc_min_gap2, _push, _seg_planes, _points_free
     import numba
     _seg_aabb = numba.njit(cache=True, nogil=True, inline="always")(_seg_aabb)
+    _seg_planes = numba.njit(cache=True, nogil=True)(_seg_planes)
+    _points_free = numba.njit(cache=True, nogil=True)(_points_free)
     _cc_min_gap2 = numba.njit(cache=True, nogil=True)(_cc_min_gap2)
     _push = numba.njit(cache=True, nogil=True, inline="always")(_push)
     _kernel = numba.njit(cache=True, nogil=True)(_kernel_py)
@@ -273,7 +352,8 @@ def enabled() -> bool:
     return AVAILABLE and use_jit
 
 
-def broad_phase(g, poses: Array):
+def broad_phase(g: CollisionModel, poses: Array) -> tuple[NDArray[np.int8], NDArray[np.int32], NDArray[np.int32],
+                                                           Array, Array, Array, Array]:
     """Codes ``(N,)`` and the narrow-phase inputs of validated poses ``(N, 7)`` on the
     collision model ``g`` (a robot without pulleys): ``(codes, work (N, W, 3), nwork (N,),
     rot (N, 3, 3), B (N, m, 3), cp0 (N, m, 3), Ap (N, m, 3))``."""
@@ -297,12 +377,12 @@ def broad_phase(g, poses: Array):
     return codes, work, nwork, rot, B, cp0, ap
 
 
-def _consts(g) -> tuple:
+def _consts(g: CollisionModel) -> tuple[Any, ...]:
     """The kernel's per-model constants (cached on the model: they never change)."""
     k = g.__dict__.get("_jit_consts")
     if k is None or k[0] is not g.A:
         K = g.K
-        f = lambda a, shape: np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(shape))   # noqa: E731
+        f = _contiguous
         m = g.m
         k = (g.A, f(g.A, (m, 3)), f(g.b, (m, 3)), f(g.hp, (3,)), f(g.corners, (8, 3)), f(g.lo_tol, (3,)),
              f(g.hi_tol, (3,)), float(g.r), float(g.safety_clearance), f(g.OA, (m, K, 3)), f(g.OA2, (m, K)),
@@ -311,15 +391,21 @@ def _consts(g) -> tuple:
              np.ascontiguousarray(g.is_sphere.reshape(K), dtype=np.bool_), f(g.osph_r, (K,)), f(g.plat_thr2, (K,)),
              float(g.anchor_exclusion), f(g.cp_half, (3,)), bool(g.cc_lean),
              np.ascontiguousarray(g.pi, dtype=np.int64), np.ascontiguousarray(g.pk, dtype=np.int64),
-             float(g.cc_need2))
+             float(g.cc_need2), np.ascontiguousarray(g.face_start, dtype=np.int64), f(g.face_planes, (-1, 4)),
+             np.ascontiguousarray(g.solid.reshape(K), dtype=np.bool_))
         g.__dict__["_jit_consts"] = k
     return k[1:]
 
 
-def work_items(work: NDArray[np.int32], nwork: NDArray[np.int32], rows: NDArray[np.intp]) -> list[tuple]:
+def _contiguous(x: Any, shape: tuple[int, ...]) -> Array:
+    """``x`` as a C-contiguous float array of ``shape`` (a kernel constant)."""
+    return np.ascontiguousarray(np.asarray(x, dtype=np.float64).reshape(shape))
+
+
+def work_items(work: NDArray[np.int32], nwork: NDArray[np.int32], rows: NDArray[np.intp]) -> list[tuple[Any, ...]]:
     """The work list of :func:`.state.narrow_states` for poses ``rows``, renumbered 0, 1, ...
     (the caller passes those poses' rows only)."""
-    items: list[tuple] = []
+    items: list[tuple[Any, ...]] = []
     for idx, n in enumerate(rows):
         for kind, i, k in work[n, :nwork[n]].tolist():
             if kind == W_CABLE:
@@ -331,7 +417,7 @@ def work_items(work: NDArray[np.int32], nwork: NDArray[np.int32], rows: NDArray[
     return items
 
 
-def warm_up(scene) -> float:
+def warm_up(scene: Scene) -> float:
     """Compile (or load from numba's on-disk cache) and run the kernel once on ``scene``'s
     model; the seconds it took (0 when the kernel is off)."""
     if not enabled():

@@ -7,7 +7,9 @@ deviation ``ρ_p θ²|ω × e|/8``), the truncated cable's trapezoid against the
 each cable's swept triangle against each obstacle (bounding-sphere prefilter, separating-axis
 test inflated by the threshold, bare for a sure hit on a box) and the platform's 16-corner
 hull against each obstacle (whole-motion sphere prefilter of :func:`.motion.motion_valid_one`,
-then the corners' AABB in the obstacle frame); last, cable/cable along the motion
+then the corners' AABB in the obstacle frame; for a mesh's convex part, a triangle or hull all of
+whose vertices are in front of one of the part's face planes by more than the threshold is
+free); last, cable/cable along the motion
 (:func:`.motion.cable_cable_motions_ok`: 9 coarse samples with a Lipschitz margin, the
 unsure pairs resampled to ``motion_tolerance``).
 
@@ -23,12 +25,17 @@ from __future__ import annotations
 
 import math
 import time
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import jit
-from .jit import FALLBACK, FREE, INVALID, NARROW, _cc_min_gap2
+from .jit import FALLBACK, FREE, INVALID, NARROW, _cc_min_gap2, _contiguous, _points_free
+
+if TYPE_CHECKING:
+    from ..scene import Scene
+    from .model import CollisionModel
 
 Array = NDArray[np.float64]
 
@@ -39,7 +46,7 @@ WORK_CAP = 2048
 compile_seconds: float | None = None
 
 
-def _sat(v, nv, h0, h1, h2):
+def _sat(v: Array, nv: int, h0: float, h1: float, h2: float) -> bool:
     """:func:`cdpr_model.geometry.polygons_overlap_aabb` for one planar convex polygon
     ``v[:nv]`` (box frame) against the box ``|x| <= h`` (the same 4 + 3 nv axes)."""
     # the box normals
@@ -82,7 +89,7 @@ def _sat(v, nv, h0, h1, h2):
     return True
 
 
-def _rot_at(Ra, ax0, ax1, ax2, phi, out):
+def _rot_at(Ra: Array, ax0: float, ax1: float, ax2: float, phi: float, out: Array) -> None:
     """``out = Rot(axis, phi) Ra`` (Rodrigues; the slerp of the motion at angle ``phi``)."""
     s = math.sin(phi)
     c1 = 1.0 - math.cos(phi)
@@ -95,7 +102,8 @@ def _rot_at(Ra, ax0, ax1, ax2, phi, out):
         out[2, col] = x2 + s * u2 + c1 * v2
 
 
-def _cables_at(pa, pb, Ra, ax0, ax1, ax2, angle, tt, bp, A, Rt, dB):
+def _cables_at(pa: Array, pb: Array, Ra: Array, ax0: float, ax1: float, ax2: float, angle: float, tt: float,
+               bp: Array, A: Array, Rt: Array, dB: Array) -> None:
     """``dB = B(t) - A`` at the fraction ``tt`` of the motion ``pa -> pb`` (lerp + the slerp
     ``Rot(axis, angle tt) Ra``; ``Rt`` scratch): the cables of cable_cable_motions_ok's samples."""
     _rot_at(Ra, ax0, ax1, ax2, angle * tt, Rt)
@@ -105,8 +113,12 @@ def _cables_at(pa, pb, Ra, ax0, ax1, ax2, angle, tt, bp, A, Rt, dB):
                         + pa[u] + tt * (pb[u] - pa[u]) - A[i, u])
 
 
-def _kernel_py(a, b, A, bp, hp, corners, lo_tol, hi_tol, r, c, tol, rho_p, rho_b, oc, oR, oh, orad, is_box,
-               anchor_exclusion, cpc, cc_lean, pi, pk, codes, wkind, wmot, wobj, wthr, wverts):
+def _kernel_py(a: Array, b: Array, A: Array, bp: Array, hp: Array, corners: Array, lo_tol: Array, hi_tol: Array,
+               r: float, c: float, tol: float, rho_p: float, rho_b: Array, oc: Array, oR: Array, oh: Array,
+               orad: Array, is_box: NDArray[np.bool_], anchor_exclusion: float, cpc: float, cc_lean: bool,
+               pi: NDArray[np.int64], pk: NDArray[np.int64], fstart: NDArray[np.int64], planes: Array,
+               codes: NDArray[np.int8], wkind: NDArray[np.int8], wmot: NDArray[np.int64], wobj: NDArray[np.int64],
+               wthr: Array, wverts: Array) -> int:
     """Codes of motions ``a -> b (M, 7)`` and their narrow-phase sets; returns the number of
     sets written (see module doc). Compiled by numba below."""
     M = a.shape[0]
@@ -126,6 +138,8 @@ def _kernel_py(a, b, A, bp, hp, corners, lo_tol, hi_tol, r, c, tol, rho_p, rho_b
     Ap0 = np.empty((m, 3))
     Ap1 = np.empty((m, 3))
     poly = np.empty((4, 3))
+    tw = np.empty((3, 3))
+    C01 = np.empty((16, 3))
     dB = np.empty((m, 3))
     L = np.empty(P)
     gmin = np.empty(P)
@@ -285,6 +299,13 @@ def _kernel_py(a, b, A, bp, hp, corners, lo_tol, hi_tol, r, c, tol, rho_p, rho_b
                     if is_box[k] and _sat(poly, 3, oh[k, 0], oh[k, 1], oh[k, 2]):
                         code = INVALID
                         break
+                    if fstart[k + 1] > fstart[k]:
+                        for u in range(3):
+                            tw[0, u] = A[i, u]
+                            tw[1, u] = B0[i, u]
+                            tw[2, u] = B1[i, u]
+                        if _points_free(tw, 3, planes, fstart[k], fstart[k + 1], thr):
+                            continue             # a face plane of the convex part separates the triangle
                     if nw >= cap:
                         code = FALLBACK
                         break
@@ -318,6 +339,13 @@ def _kernel_py(a, b, A, bp, hp, corners, lo_tol, hi_tol, r, c, tol, rho_p, rho_b
                         break
                 if not inside:
                     continue
+                if fstart[k + 1] > fstart[k]:
+                    for q in range(8):
+                        for u in range(3):
+                            C01[q, u] = C0[q, u]
+                            C01[8 + q, u] = C1[q, u]
+                    if _points_free(C01, 16, planes, fstart[k], fstart[k + 1], thr_p):
+                        continue                 # a face plane of the convex part separates the hull
                 if nw >= cap:
                     code = FALLBACK
                     break
@@ -380,37 +408,40 @@ def _kernel_py(a, b, A, bp, hp, corners, lo_tol, hi_tol, r, c, tol, rho_p, rho_b
     return nw
 
 
-_kernel = None
+_kernel: Any = None
 
 
 def _compile() -> None:
-    global _kernel, _sat, _rot_at, _cc_min_gap2, _cables_at
+    global _kernel, _sat, _rot_at, _cc_min_gap2, _cables_at, _points_free
     import numba
     if jit._kernel is None:
         jit._compile()
     _cc_min_gap2 = jit._cc_min_gap2                  # the state kernel's compiled Gram form
+    _points_free = jit._points_free                  # and its plane separation test
     _sat = numba.njit(cache=True, nogil=True)(_sat)
     _rot_at = numba.njit(cache=True, nogil=True)(_rot_at)
     _cables_at = numba.njit(cache=True, nogil=True)(_cables_at)
     _kernel = numba.njit(cache=True, nogil=True)(_kernel_py)
 
 
-def _consts(g) -> tuple:
+def _consts(g: CollisionModel) -> tuple[Any, ...]:
     k = g.__dict__.get("_jit_motion_consts")
     if k is None or k[0] is not g.A:
         K, m = g.K, g.m
-        f = lambda x, shape: np.ascontiguousarray(np.asarray(x, dtype=np.float64).reshape(shape))   # noqa: E731
+        f = _contiguous
         k = (g.A, f(g.A, (m, 3)), f(g.b, (m, 3)), f(g.hp, (3,)), f(g.corners, (8, 3)), f(g.lo_tol, (3,)),
              f(g.hi_tol, (3,)), float(g.r), float(g.safety_clearance), float(g.motion_tolerance), float(g.rho_p),
              f(g.rho_b, (m,)), f(g.oc, (K, 3)), f(g.oR, (K, 3, 3)), f(g.oh, (K, 3)), f(g.orad, (K,)),
              np.ascontiguousarray(g.is_box.reshape(K), dtype=np.bool_), float(g.anchor_exclusion),
              float(g.cable_platform_clearance), bool(g.cc_lean),
-             np.ascontiguousarray(g.pi, dtype=np.int64), np.ascontiguousarray(g.pk, dtype=np.int64))
+             np.ascontiguousarray(g.pi, dtype=np.int64), np.ascontiguousarray(g.pk, dtype=np.int64),
+             np.ascontiguousarray(g.face_start, dtype=np.int64), f(g.face_planes, (-1, 4)))
         g.__dict__["_jit_motion_consts"] = k
     return k[1:]
 
 
-def broad_phase(g, a: Array, b: Array):
+def broad_phase(g: CollisionModel, a: Array, b: Array) -> tuple[NDArray[np.int8], int, NDArray[np.int8],
+                                                               NDArray[np.int64], NDArray[np.int64], Array, Array]:
     """``(codes (M,), n, kind, motion, obstacle, threshold, vertices)`` of motions ``a -> b``
     between validated poses ``(M, 7)`` (the first ``n`` rows of the work arrays are used)."""
     global compile_seconds
@@ -431,14 +462,14 @@ def broad_phase(g, a: Array, b: Array):
     return codes, int(n), wkind, wmot, wobj, wthr, wverts
 
 
-def motions_valid_fast(g, a: Array, b: Array) -> NDArray[np.bool_]:
+def motions_valid_fast(g: CollisionModel, a: Array, b: Array) -> NDArray[np.bool_]:
     """:func:`.motion.motions_valid` through the compiled broad phase when numba is there (the
     same answers; the same GJK calls on the surviving swept sets)."""
     from . import motion as _motion
     if not jit.enabled() or g.robot.pulleys is not None or a.shape[0] == 0:
         return _motion.motions_valid(g, a, b)
     codes, n, wkind, wmot, wobj, wthr, wverts = broad_phase(g, a, b)
-    ok = codes == FREE
+    ok: NDArray[np.bool_] = codes == FREE
     narrow = codes == NARROW
     ok |= narrow
     for q in range(n):
@@ -458,7 +489,7 @@ def motions_valid_fast(g, a: Array, b: Array) -> NDArray[np.bool_]:
 
 
 
-def motion_valid_one_fast(g, a: Array, b: Array) -> bool:
+def motion_valid_one_fast(g: CollisionModel, a: Array, b: Array) -> bool:
     """:func:`.motion.motion_valid_one` (one motion between validated poses ``(7,)``) through the
     compiled broad phase when numba is there; the numpy single-motion path otherwise."""
     from . import motion as _motion
@@ -467,7 +498,7 @@ def motion_valid_one_fast(g, a: Array, b: Array) -> bool:
     return bool(motions_valid_fast(g, a[None], b[None])[0])
 
 
-def warm_up(scene) -> float:
+def warm_up(scene: Scene) -> float:
     """Compile (or load) and run the kernel once on ``scene``'s model; seconds (0 when off)."""
     if not jit.enabled():
         return 0.0
