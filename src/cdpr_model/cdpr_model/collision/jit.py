@@ -31,14 +31,20 @@ import importlib.util
 import math
 import os
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from ..scene import Scene
     from .model import CollisionModel
+
+
+class HasCollisionModel(Protocol):
+    """What the warm-up needs of a scene (a :class:`cdpr_model.Scene`): its collision model."""
+
+    @property
+    def model(self) -> CollisionModel: ...
 
 Array = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -417,7 +423,7 @@ def work_items(work: NDArray[np.int32], nwork: NDArray[np.int32], rows: NDArray[
     return items
 
 
-def warm_up(scene: Scene) -> float:
+def warm_up(scene: HasCollisionModel) -> float:
     """Compile (or load from numba's on-disk cache) and run the kernel once on ``scene``'s
     model; the seconds it took (0 when the kernel is off)."""
     if not enabled():

@@ -31,11 +31,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import jit
-from .jit import FALLBACK, FREE, INVALID, NARROW, _cc_min_gap2, _contiguous, _points_free
+from .jit import FALLBACK, FREE, INVALID, NARROW, HasCollisionModel, _cc_min_gap2, _contiguous, _points_free
 
 if TYPE_CHECKING:
-    from ..scene import Scene
     from .model import CollisionModel
+
 
 Array = NDArray[np.float64]
 
@@ -498,7 +498,7 @@ def motion_valid_one_fast(g: CollisionModel, a: Array, b: Array) -> bool:
     return bool(motions_valid_fast(g, a[None], b[None])[0])
 
 
-def warm_up(scene: Scene) -> float:
+def warm_up(scene: HasCollisionModel) -> float:
     """Compile (or load) and run the kernel once on ``scene``'s model; seconds (0 when off)."""
     if not jit.enabled():
         return 0.0
