@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from itertools import combinations
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -46,7 +47,7 @@ def _skew(v: Array) -> Array:
     return out
 
 
-def _com_and_inertia(robot, poses: ArrayLike) -> tuple[Array, Array, Array]:
+def _com_and_inertia(robot: Any, poses: ArrayLike) -> tuple[Array, Array, Array]:
     p = as_pose_batch(poses)
     rot = rotation_matrices(p[:, 3:])
     r = rot @ np.asarray(robot.center_of_mass, dtype=np.float64)                 # (N, 3)
@@ -54,7 +55,7 @@ def _com_and_inertia(robot, poses: ArrayLike) -> tuple[Array, Array, Array]:
     return p, r, inertia
 
 
-def gravity_wrench(robot, poses: ArrayLike) -> Array:
+def gravity_wrench(robot: Any, poses: ArrayLike) -> Array:
     """Weight of the platform as a wrench about P in F_b, ``(N, 6)`` [N, N m] (turns with the CoM)."""
     _, r, _ = _com_and_inertia(robot, poses)
     f = np.array([0.0, 0.0, -float(robot.mass) * float(robot.gravity)])
@@ -64,7 +65,7 @@ def gravity_wrench(robot, poses: ArrayLike) -> Array:
     return out
 
 
-def spatial_inertia(robot, poses: ArrayLike) -> Array:
+def spatial_inertia(robot: Any, poses: ArrayLike) -> Array:
     """Spatial inertia ``M(x)`` about P in F_b for twists ``(ṗ, ω)``: ``(N, 6, 6)``, symmetric."""
     _, r, inertia = _com_and_inertia(robot, poses)
     m = float(robot.mass)
@@ -77,7 +78,7 @@ def spatial_inertia(robot, poses: ArrayLike) -> Array:
     return out
 
 
-def bias_wrench(robot, poses: ArrayLike, twists: ArrayLike) -> Array:
+def bias_wrench(robot: Any, poses: ArrayLike, twists: ArrayLike) -> Array:
     """Velocity-product term ``C(x, ν) ν`` (centripetal, Coriolis, gyroscopic): ``(N, 6)``."""
     _, r, inertia = _com_and_inertia(robot, poses)
     nu = np.asarray(twists, dtype=np.float64).reshape(-1, 6)
@@ -90,7 +91,7 @@ def bias_wrench(robot, poses: ArrayLike, twists: ArrayLike) -> Array:
     return out
 
 
-def cable_wrench_demand(robot, poses: ArrayLike, twists: ArrayLike | None = None,
+def cable_wrench_demand(robot: Any, poses: ArrayLike, twists: ArrayLike | None = None,
                         twist_rates: ArrayLike | None = None) -> Array:
     """The wrench ``W t`` the cables must produce: ``w_g − M ν̇ − C(ν) ν``, ``(N, 6)``.
 
@@ -104,7 +105,7 @@ def cable_wrench_demand(robot, poses: ArrayLike, twists: ArrayLike | None = None
     return out
 
 
-def path_wrench_coefficients(robot, poses: ArrayLike, twist_1: ArrayLike, twist_2: ArrayLike
+def path_wrench_coefficients(robot: Any, poses: ArrayLike, twist_1: ArrayLike, twist_2: ArrayLike
                              ) -> tuple[Array, Array, Array]:
     """Demand along a path x(s) as ``a s̈ + b ṡ² + c`` (each ``(N, 6)``).
 
@@ -120,7 +121,7 @@ def path_wrench_coefficients(robot, poses: ArrayLike, twist_1: ArrayLike, twist_
 
 # ---------------------------------------------------------------------------------- feasible set
 def available_wrench_facets(w_mats: ArrayLike, lo: ArrayLike | float, hi: ArrayLike | float, *,
-                            return_shrink: bool = False):
+                            return_shrink: bool = False) -> tuple[Array, ...]:
     """H-representation ``F w ≤ g`` of ``{W t : lo ≤ t ≤ hi}`` for raw wrench matrices ``(N, 6, m)``.
 
     The set is a zonotope; each facet normal n is orthogonal to 5 columns of W (hyperplane
@@ -134,17 +135,37 @@ def available_wrench_facets(w_mats: ArrayLike, lo: ArrayLike | float, hi: ArrayL
     the box by δ on both sides lowers every g by ``δ Σ_S |λ_i|`` (used for a speed-dependent
     margin). W must have rank 6 (true wherever the pose is not singular).
     """
-    w = np.asarray(w_mats, dtype=np.float64)
-    if w.ndim != 3 or w.shape[1] != 6 or w.shape[2] < 7:
-        raise CdprError(f"available_wrench_facets: need W (N, 6, m >= 7), got {w.shape}")
-    _, _, m = w.shape
-    d = m - 6
+    w = _wrench_stack(w_mats, "available_wrench_facets")
+    m = w.shape[2]
     lo_v = np.broadcast_to(np.asarray(lo, dtype=np.float64), (m,))
     hi_v = np.broadcast_to(np.asarray(hi, dtype=np.float64), (m,))
     centre, half = 0.5 * (lo_v + hi_v), 0.5 * (hi_v - lo_v)
-    null, pinv = _null_and_pinv(w)                                            # (N, m, d), W⁺ (N, m, 6)
+    f, lam_s, subsets, good = _facet_normals(w)
+    mid = np.sum(lam_s * centre[subsets], axis=2)
+    spread = np.sum(np.abs(lam_s) * half[subsets], axis=2)
+    big = np.where(good, 0.0, 1.0)
+    f_all = np.concatenate([f, -f], axis=1)
+    g_all = np.concatenate([mid + spread + big, -mid + spread + big], axis=1)
+    if return_shrink:
+        shrink = np.sum(np.abs(lam_s), axis=2)
+        return f_all, g_all, np.concatenate([shrink, shrink], axis=1)
+    return f_all, g_all
+
+
+def _wrench_stack(w_mats: ArrayLike, who: str) -> Array:
+    w = np.asarray(w_mats, dtype=np.float64)
+    if w.ndim != 3 or w.shape[1] != 6 or w.shape[2] < 7:
+        raise CdprError(f"{who}: need W (N, 6, m >= 7), got {w.shape}")
+    return w
+
+
+def _subset_weights(null: Array) -> tuple[Array, NDArray[np.intp]]:
+    """``λ_S (N, S, d + 1)``: for each subset S of d + 1 cables (``subsets (S, d + 1)``) the
+    generalized cross product of the null-space rows ``N_S`` (a vector orthogonal to the null
+    space, zero outside S); for m = 8 a 3-D cross product."""
+    _, m, d = null.shape
     subsets = np.array(list(combinations(range(m), d + 1)))                   # (S, d + 1)
-    lam_s = np.empty((w.shape[0], subsets.shape[0], d + 1))                  # (N, S, d + 1)
+    lam_s = np.empty((null.shape[0], subsets.shape[0], d + 1))               # (N, S, d + 1)
     if d == 2:                           # m = 8, the usual case: the 3-D cross product, explicitly
         na, nb, nc = (null[:, subsets[:, k], :] for k in range(3))            # (N, S, 2) each
         lam_s[..., 0] = nb[..., 0] * nc[..., 1] - nb[..., 1] * nc[..., 0]
@@ -157,6 +178,17 @@ def available_wrench_facets(w_mats: ArrayLike, lo: ArrayLike | float, hi: ArrayL
             minor = rows_s[:, :, idx != k, :]
             det = minor[..., 0, 0] if d == 1 else np.linalg.det(minor)
             lam_s[..., k] = (-1.0) ** k * det
+    return lam_s, subsets
+
+
+def _facet_normals(w: Array) -> tuple[Array, Array, NDArray[np.intp], NDArray[np.bool_]]:
+    """The zonotope's facet normals, independent of the tension box: ``f (N, S, 6)`` unit rows
+    (zero where degenerate), the tension-space weights ``λ_S (N, S, d + 1)`` on the cables
+    ``subsets (S, d + 1)`` scaled alike, and ``good (N, S)`` (non-degenerate). For the box
+    [lo, hi] the facet pair is ``± f w ≤ ± λ_S·t_c + |λ_S|·ρ`` (see available_wrench_facets)."""
+    d = w.shape[2] - 6
+    null, pinv = _null_and_pinv(w)                                            # (N, m, d), W⁺ (N, m, 6)
+    lam_s, subsets = _subset_weights(null)
     f = lam_s[..., 0, None] * pinv[:, subsets[:, 0], :]                      # λ_Sᵀ W⁺_S, (N, S, 6)
     for k in range(1, d + 1):
         f += lam_s[..., k, None] * pinv[:, subsets[:, k], :]
@@ -165,15 +197,46 @@ def available_wrench_facets(w_mats: ArrayLike, lo: ArrayLike | float, hi: ArrayL
     scale = np.where(good, 1.0 / np.where(good, norm, 1.0), 0.0)
     f *= scale[..., None]
     lam_s *= scale[..., None]
-    mid = np.sum(lam_s * centre[subsets], axis=2)
-    spread = np.sum(np.abs(lam_s) * half[subsets], axis=2)
-    big = np.where(good, 0.0, 1.0)
-    f_all = np.concatenate([f, -f], axis=1)
-    g_all = np.concatenate([mid + spread + big, -mid + spread + big], axis=1)
-    if return_shrink:
-        shrink = np.sum(np.abs(lam_s), axis=2)
-        return f_all, g_all, np.concatenate([shrink, shrink], axis=1)
-    return f_all, g_all
+    return f, lam_s, subsets, good
+
+
+def max_min_tension(w_mats: ArrayLike, wrenches: ArrayLike, hi: ArrayLike | float) -> Array:
+    """The largest τ such that some tensions ``τ ≤ t ≤ hi`` give ``W t = w``: ``(N,)`` [N]
+    (−inf where even τ = −∞ fails, i.e. no t ≤ hi balances w).
+
+    Exact and vectorized, from the facets of the available wrench set: for the box [τ, hi] on
+    every cable, the facet pair of a cable subset S reads ``σ λ_S·t_p ≤ hi (σΛ + A)/2 +
+    τ (σΛ − A)/2`` (t_p any solution of W t = w, Λ = Σ_S λ_i, A = Σ_S |λ_i|, σ = ±1), an upper
+    bound on τ wherever A > σΛ; τ* is the smallest of them (and hi). This is the LP "maximize
+    the minimum tension" (tested against scipy's linprog)."""
+    w = _wrench_stack(w_mats, "max_min_tension")
+    wr = np.asarray(wrenches, dtype=np.float64).reshape(-1, 6)
+    null, pinv = _null_and_pinv(w)
+    return _max_min_from_null(null, np.einsum("nij,nj->ni", pinv, wr), hi)
+
+
+def _max_min_from_null(null: Array, t_p: Array, hi: ArrayLike | float) -> Array:
+    """:func:`max_min_tension` from an orthonormal null basis ``(N, m, d)`` and a particular
+    solution ``t_p (N, m)`` (the facet weights λ_S need no wrench-space normal)."""
+    n, m, d = null.shape
+    hi_v = np.broadcast_to(np.asarray(hi, dtype=np.float64), (n,))
+    lam_s, subsets = _subset_weights(null)
+    size = np.sum(np.abs(lam_s), axis=2)                                      # A = Σ_S |λ_i|  (N, S)
+    good = size > 1e-12 * np.max(size, axis=1, keepdims=True)
+    big_l = np.sum(lam_s, axis=2)                                             # Λ
+    lt = np.sum(lam_s * t_p[:, subsets], axis=2)                              # λ_S · t_p
+    tau = hi_v.copy()
+    for sigma in (1.0, -1.0):
+        slope = 0.5 * (size - sigma * big_l)                                  # ≥ 0: τ's coefficient, negated
+        rhs = 0.5 * hi_v[:, None] * (sigma * big_l + size) - sigma * lt
+        active = good & (slope > 1e-12 * size)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = np.where(active, rhs / np.where(active, slope, 1.0), np.inf)
+        tau = np.minimum(tau, bound.min(axis=1))
+        # rows that do not depend on τ (all λ_S of one sign): violated = no t ≤ hi balances w
+        fixed = good & ~active & (rhs < -1e-9 * size * (1.0 + np.abs(hi_v))[:, None])
+        tau = np.where(fixed.any(axis=1), -np.inf, tau)
+    return np.asarray(tau, dtype=np.float64)
 
 
 def _null_and_pinv(w: Array) -> tuple[Array, Array]:
@@ -198,7 +261,7 @@ def wrench_feasibility(w_mats: ArrayLike, wrenches: ArrayLike, lo: ArrayLike | f
     gives ``W t = w`` (units: N along the unit facet normal)."""
     f, g = available_wrench_facets(w_mats, lo, hi)
     w = np.asarray(wrenches, dtype=np.float64).reshape(-1, 6)
-    return np.max(np.einsum("nkj,nj->nk", f, w) - g, axis=1)
+    return np.asarray(np.max(np.einsum("nkj,nj->nk", f, w) - g, axis=1), dtype=np.float64)
 
 
 # ---------------------------------------------------------------------------------- distribution
@@ -212,16 +275,37 @@ class Tensions:
     residual: Array
 
 
+#: The ``max_min`` distribution raises its lower bound to lo + min(share · (τ* − lo), zone ·
+#: (hi − lo)), τ* the LP's largest minimum tension: ``MAX_MIN_SHARE`` of the possible raise (the
+#: rest keeps the second stage strictly inside a set that varies continuously along a path), at
+#: most ``MAX_MIN_ZONE`` of the band (beyond it no cable is near the edge: the distribution
+#: closest to the reference is kept, and τ* is not even computed).
+MAX_MIN_SHARE = 0.95
+MAX_MIN_ZONE = 0.05
+
+
 def distribute_tensions(w_mats: ArrayLike, wrenches: ArrayLike, lo: ArrayLike | float, hi: ArrayLike | float, *,
-                        t_ref: ArrayLike | float | None = None, tolerance: float = 1e-6) -> Tensions:
+                        t_ref: ArrayLike | float | None = None, tolerance: float = 1e-6,
+                        max_min: bool = False) -> Tensions:
     """Tensions in ``[lo, hi]`` with ``W t = w`` (raw W ``(N, 6, m)``, w ``(N, 6)``), closest to ``t_ref``.
 
-    The improved closed form of Pott (2009): ``t = t_ref + W⁺ (w − W t_ref)``; while some
-    tension leaves the box the worst is fixed at its bound and the rest re-solved (≥ 6 free
-    cables). Points where that fails get a bounded least-squares solution (scipy
-    ``lsq_linear``, equilibrium weighted 10⁴), which is exact whenever a solution exists.
-    ``t_ref`` (scalar, ``(m,)`` or ``(N, m)``) defaults to the middle of the bounds; ``lo``/``hi``
-    are scalars or ``(N,)`` (bounds that vary along a trajectory)."""
+    ``t = t_ref + W⁺ (w − W t_ref)`` where that is inside the box (the minimum-norm correction).
+    Elsewhere, for m = 8 (a 2-D null space N: t = t_p + N z, and ‖t − t_ref‖² = ‖t_p − t_ref‖²
+    + ‖z‖²) the exact closest point: the projection of z = 0 onto the polygon the box cuts in
+    the null space (vectorized over the points: candidates on the 16 edges and at their
+    pairwise vertices); for other m the improved closed form of Pott (2009) (the worst tension
+    fixed at its bound, the rest re-solved). Points where those fail get a bounded
+    least-squares solution (scipy ``lsq_linear``, equilibrium weighted 10⁴), which is exact
+    whenever a solution exists. ``t_ref`` (scalar, ``(m,)`` or ``(N, m)``) defaults to the middle
+    of the bounds; ``lo``/``hi`` are scalars or ``(N,)`` (bounds that vary along a trajectory).
+
+    ``max_min=True`` (the planner's and the controller's distribution, issue 22): where a
+    tension of that solution is within ``MAX_MIN_ZONE`` of the band from lo, the lower bound is
+    raised towards the largest minimum tension the equilibrium allows (τ* =
+    :func:`max_min_tension`), to ``lo + min(MAX_MIN_SHARE (τ* − lo), MAX_MIN_ZONE (hi − lo))``,
+    and the distribution closest to ``t_ref`` is taken inside that: cables the plain solution
+    leaves on lo (a platform on the floor: 1.5 N where 2.07 N is possible) keep a distance to
+    the edge for the elastic cables' ripple. ``feasible`` refers to [lo, hi]."""
     w_mats = np.asarray(w_mats, dtype=np.float64)
     wrenches = np.asarray(wrenches, dtype=np.float64)
     if w_mats.ndim != 3 or w_mats.shape[1] != 6 or wrenches.shape != (w_mats.shape[0], 6):
@@ -233,10 +317,40 @@ def distribute_tensions(w_mats: ArrayLike, wrenches: ArrayLike, lo: ArrayLike | 
         raise CdprError(f"distribute_tensions: empty tension interval [{np.max(lo_v)}, {np.min(hi_v)}]")
     ref = np.broadcast_to(np.asarray(0.5 * (lo_v + hi_v)[:, None] if t_ref is None else t_ref,
                                      dtype=np.float64), (n, m)).copy()
-    pinv = np.linalg.pinv(w_mats)
+    out = _closest_in_box(w_mats, wrenches, ref, lo_v, hi_v, tolerance)
+    if not max_min or m < 7:
+        return out
+    zone = MAX_MIN_ZONE * (hi_v - lo_v)
+    near = np.flatnonzero(out.feasible & (np.min(out.tensions, axis=1) < lo_v + zone))
+    if near.size == 0:
+        return out
+    null, pinv = _null_and_pinv(w_mats[near])
+    tau = _max_min_from_null(null, np.einsum("nij,nj->ni", pinv, wrenches[near]), hi_v[near])
+    raise_by = np.where(np.isfinite(tau), np.minimum(MAX_MIN_SHARE * (tau - lo_v[near]), zone[near]), 0.0)
+    up = raise_by > 1e-9 * np.maximum(1.0, np.abs(hi_v[near]))
+    idx = near[up]
+    if idx.size == 0:
+        return out
+    high = _closest_in_box(w_mats[idx], wrenches[idx], ref[idx], lo_v[idx] + raise_by[up], hi_v[idx], tolerance)
+    keep = idx[high.feasible]
+    tens, res = out.tensions.copy(), out.residual.copy()
+    tens[keep], res[keep] = high.tensions[high.feasible], high.residual[high.feasible]
+    return Tensions(tensions=tens, feasible=out.feasible, residual=res)
+
+
+def _closest_in_box(w_mats: Array, wrenches: Array, ref: Array, lo_v: Array, hi_v: Array,
+                    tolerance: float) -> Tensions:
+    """:func:`distribute_tensions` without the ``max_min`` stage (arrays already checked)."""
+    n, _, m = w_mats.shape
+    null, pinv = _null_and_pinv(w_mats)
     tens = ref + np.einsum("nij,nj->ni", pinv, wrenches - np.einsum("nij,nj->ni", w_mats, ref))
     tol = 1e-9 * max(1.0, float(np.max(hi_v)))
-    for k in np.flatnonzero(np.any((tens < lo_v[:, None] - tol) | (tens > hi_v[:, None] + tol), axis=1)):
+    todo = np.flatnonzero(np.any((tens < lo_v[:, None] - tol) | (tens > hi_v[:, None] + tol), axis=1))
+    if todo.size and m == 8:
+        z, ok = _project_null_2d(tens[todo], null[todo], lo_v[todo], hi_v[todo], tol)
+        tens[todo[ok]] = tens[todo[ok]] + np.einsum("nij,nj->ni", null[todo[ok]], z[ok])
+        todo = todo[~ok]
+    for k in todo:
         lk, hk = float(lo_v[k]), float(hi_v[k])
         t = _closed_form(w_mats[k], wrenches[k], ref[k], lk, hk, tol)
         if t is None:
@@ -250,10 +364,59 @@ def distribute_tensions(w_mats: ArrayLike, wrenches: ArrayLike, lo: ArrayLike | 
     return Tensions(tensions=tens, feasible=feasible, residual=residual)
 
 
+#: Edge pairs of the 16 half-planes (8 cables × 2 bounds) of the 2-D null-space polygon.
+_PAIRS_16 = np.array(list(combinations(range(16), 2)))
+#: Candidates checked at a time, nearest first, by :func:`_project_null_2d`.
+_CHUNK = 8
+
+
+def _project_null_2d(t_p: Array, null: Array, lo: Array, hi: Array, tol: float
+                     ) -> tuple[Array, NDArray[np.bool_]]:
+    """The smallest z ``(K, 2)`` with ``lo ≤ t_p + N z ≤ hi`` (rows ``t_p (K, 8)``, ``N (K, 8, 2)``
+    orthonormal), i.e. the projection of 0 onto the polygon ``A z ≤ b`` (16 half-planes): the
+    nearest feasible point among the projections onto each edge line and the pairwise
+    intersections (the optimum is one of them when 0 is outside). ``ok`` False where the
+    polygon is empty (up to ``tol``)."""
+    ax = np.concatenate([-null[..., 0], null[..., 0]], axis=1)                # (K, 16): a_j = (ax, ay)
+    ay = np.concatenate([-null[..., 1], null[..., 1]], axis=1)
+    b = np.concatenate([t_p - lo[:, None], hi[:, None] - t_p], axis=1)        # (K, 16)
+    nrm2 = ax * ax + ay * ay
+    i1, i2 = _PAIRS_16[:, 0], _PAIRS_16[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = b / np.where(nrm2 > 1e-24, nrm2, np.inf)
+        det = ax[:, i1] * ay[:, i2] - ay[:, i1] * ax[:, i2]                   # (K, 120)
+        okd = np.abs(det) > 1e-12 * np.sqrt(nrm2[:, i1] * nrm2[:, i2])
+        inv = np.where(okd, 1.0 / np.where(okd, det, 1.0), np.nan)
+        cx = np.concatenate([ax * scale, (b[:, i1] * ay[:, i2] - b[:, i2] * ay[:, i1]) * inv], axis=1)   # (K, 136)
+        cy = np.concatenate([ay * scale, (ax[:, i1] * b[:, i2] - ax[:, i2] * b[:, i1]) * inv], axis=1)
+    dist = cx * cx + cy * cy
+    dist[~(np.isfinite(dist))] = np.inf
+    # nearest candidates first: the optimum is the nearest feasible one, usually among the first
+    order = np.argsort(dist, axis=1)
+    k_rows = np.arange(cx.shape[0])
+    z = np.full((cx.shape[0], 2), np.nan)
+    found = np.zeros(cx.shape[0], dtype=bool)
+    for lo_c in range(0, order.shape[1], _CHUNK):
+        rows = k_rows[~found]
+        if rows.size == 0:
+            break
+        sel = order[rows, lo_c:lo_c + _CHUNK]                                 # (R, C)
+        px, py = cx[rows[:, None], sel], cy[rows[:, None], sel]
+        viol = px[:, :, None] * ax[rows, None, :] + py[:, :, None] * ay[rows, None, :] - b[rows, None, :]
+        feas = (viol.max(axis=2) <= tol) & np.isfinite(dist[rows[:, None], sel])
+        hit = feas.any(axis=1)
+        first = np.argmax(feas, axis=1)
+        r_hit = rows[hit]
+        z[r_hit, 0] = px[hit, first[hit]]
+        z[r_hit, 1] = py[hit, first[hit]]
+        found[r_hit] = True
+    return z, found
+
+
 def _closed_form(w: Array, wrench: Array, ref: Array, lo: float, hi: float, tol: float) -> Array | None:
     m = w.shape[1]
     free = np.ones(m, dtype=bool)
-    t = ref.copy()
+    t: Array = np.array(ref, dtype=np.float64)
     for _ in range(m - 5):
         idx = np.flatnonzero(free)
         fixed = w[:, ~free] @ t[~free]

@@ -93,16 +93,22 @@ def test_a_force_scaled_twin_runs_the_same_motion_with_scaled_tensions(config):
 
 def test_the_hold_keeps_the_scaled_margin_off_the_tension_bounds(config):
     """Held without planned tensions, CoGiRo's distribution closest to the middle of [100, 5000] N
-    puts cables on t_min (the suspended robot cannot raise them); with the margin (0.5 N at 86 N,
-    29 N here) they rest at t_min + 29 N, and the weight is still balanced exactly."""
+    puts cables on t_min; the controller's distribution (max-min first, issue 22) raises them as
+    far as the equilibrium allows (the LP's τ* ≈ 215 N), and with the margin (0.5 N at 86 N, 29 N
+    here) they rest at least at t_min + 29 N, the weight still balanced exactly."""
     from cdpr_model import Scene
+    from cdpr_model.dynamics import distribute_tensions, max_min_tension
     from cdpr_controller_sim import distribute
     from cdpr_controller_sim.tension import distribute_with_margin, gravity_wrenches, raw_wrench_matrices
     robot = load_robot("cogiro")
     start = Scene.load("cogiro_empty", robot).start
     w_mat, w = raw_wrench_matrices(robot, start[None]), gravity_wrenches(robot, start[None])
+    centred = distribute_tensions(w_mat, w, robot.t_min, robot.t_max)
+    assert centred.feasible[0] and centred.tensions.min() == pytest.approx(robot.t_min, abs=1e-9)
     bare = distribute(w_mat, w, robot.t_min, robot.t_max)
-    assert bare.feasible[0] and bare.tensions.min() == pytest.approx(robot.t_min, abs=1e-9)
+    tau = float(max_min_tension(w_mat, w, robot.t_max)[0])
+    assert bare.feasible[0] and tau > robot.t_min + 50.0
+    assert bare.tensions.min() >= robot.t_min + 0.95 * (tau - robot.t_min) - 1e-6
     sim = ControllerSimulation(robot, None, config)
     margin = sim.config.pid.feedforward_tension_margin
     assert margin == pytest.approx(0.5 * 5000 / 86)
