@@ -38,6 +38,7 @@ error, which grows with speed).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -68,7 +69,7 @@ class TimingInfeasibleError(CdprError):
 
 
 # ---------------------------------------------------------------------------------- geometric path
-def _toppra():
+def _toppra() -> Any:
     import toppra  # deferred: toppra imports matplotlib.pyplot, which costs ≈ 0.5-1 s
     return toppra
 
@@ -146,17 +147,17 @@ class PlatformPath:
         l2 = (np.einsum("nmi,nmi->nm", dv1, dv1) - l1 ** 2) / length + np.einsum("nmi,nmi->nm", u, dv2)
         return length, l1, l2
 
-    def toppra_path(self):
+    def toppra_path(self) -> Any:
         """This path as a ``toppra`` geometric path whose coordinates are the cable lengths."""
         tp = _toppra()
         outer = self
 
-        class _CablePath(tp.interpolator.AbstractGeometricPath):
+        class _CablePath(tp.interpolator.AbstractGeometricPath):  # type: ignore[misc,name-defined]
             platform = outer
 
-            _cache: tuple[bytes, tuple] | None = None
+            _cache: tuple[bytes, tuple[NDArray[np.float64], ...]] | None = None
 
-            def __call__(self, path_positions, order=0):
+            def __call__(self, path_positions: Any, order: int = 0) -> NDArray[np.float64]:
                 s = np.atleast_1d(np.asarray(path_positions, dtype=np.float64))
                 key = s.tobytes()
                 if self._cache is None or self._cache[0] != key:     # toppra asks for the grid 3 times
@@ -169,13 +170,15 @@ class PlatformPath:
                 return int(outer._a.shape[0])
 
             @property
-            def path_interval(self):
+            def path_interval(self) -> NDArray[np.float64]:
                 return np.array([0.0, outer.length])
 
         return _CablePath()
 
 
-def _prune_rows(f, g, a, b, c, u_abs, x_hi):
+def _prune_rows(f: NDArray[np.float64], g: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64],
+                c: NDArray[np.float64], u_abs: NDArray[np.float64], x_hi: NDArray[np.float64]
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Drop the rows ``F_r v ≤ g_r`` that hold on the whole box |s̈| ≤ u_abs, 0 ≤ ṡ² ≤ x_hi of
     each grid point (the cable limits already confine (s̈, ṡ²) to it), then pack the rest into
     as few rows as the worst grid point needs (padding rows 0 ≤ 1): toppra's per-stage LPs get
@@ -198,7 +201,7 @@ def _prune_rows(f, g, a, b, c, u_abs, x_hi):
 
 def tension_constraint(robot: Any, lo: float, hi: float, speed_margin: float = 0.0,
                        facets: tuple[NDArray[np.float64], ...] | None = None,
-                       box: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None):
+                       box: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None) -> Any:
     """toppra canonical linear constraint: a tension distribution exists in
     ``[lo + β ṡ², hi − β ṡ²]`` (β = ``speed_margin`` [N s²/m²]).
 
@@ -210,7 +213,7 @@ def tension_constraint(robot: Any, lo: float, hi: float, speed_margin: float = 0
     tp = _toppra()
     from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate
 
-    class TensionConstraint(tp.constraint.LinearConstraint):
+    class TensionConstraint(tp.constraint.LinearConstraint):  # type: ignore[misc,name-defined]
         def __init__(self) -> None:
             super().__init__()
             self.set_discretization_type(tp.constraint.DiscretizationType.Interpolation)
@@ -218,7 +221,7 @@ def tension_constraint(robot: Any, lo: float, hi: float, speed_margin: float = 0
             self._format_string = (f"    Tension bounds: [{lo} + {speed_margin} sd^2, {hi} - {speed_margin} sd^2] N "
                                    "through the platform dynamics\n")
 
-        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+        def compute_constraint_params(self, path: Any, gridpoints: NDArray[np.float64], *args: Any, **kwargs: Any) -> Any:
             plat: PlatformPath = path.platform
             poses = plat.pose(gridpoints)
             d1, d2 = plat.twist_derivatives(gridpoints)
@@ -239,8 +242,10 @@ def tension_constraint(robot: Any, lo: float, hi: float, speed_margin: float = 0
     return TensionConstraint()
 
 
-def _rest_excess(f, g, robot: Any, poses: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.max(np.einsum("nkj,nj->nk", f, cable_wrench_demand(robot, poses)) - g, axis=1)
+def _rest_excess(f: NDArray[np.float64], g: NDArray[np.float64], robot: Any, poses: NDArray[np.float64]
+                 ) -> NDArray[np.float64]:
+    return np.asarray(np.max(np.einsum("nkj,nj->nk", f, cable_wrench_demand(robot, poses)) - g, axis=1),
+                      dtype=np.float64)
 
 
 def rest_excess(robot: Any, poses: ArrayLike, tension_margin: float) -> NDArray[np.float64]:
@@ -255,42 +260,86 @@ def rest_excess(robot: Any, poses: ArrayLike, tension_margin: float) -> NDArray[
 
 
 # ---------------------------------------------------------------------------------- profiles
-def _toppra_profile(robot: Any, plat: PlatformPath, vmax, amax, lo: float, hi: float, grid_step: float,
-                    speed_margin: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Grid s and ṡ² at its points (rest to rest) from TOPP-RA, or TimingInfeasibleError."""
+class _Profile:
+    """TOPP-RA along one path: the grid, its wrench facets and the constraints, solved (rest to
+    rest) with optional local tightening for re-timing: ``extra (K,)`` [N] narrows the tension
+    band at each grid point (capped where the rest demand would no longer fit), ``acc_scale (K,)``
+    ∈ (0, 1] scales the cable acceleration limits there."""
+
+    def __init__(self, robot: Any, plat: PlatformPath, vmax: NDArray[np.float64], amax: NDArray[np.float64],
+                 lo: float, hi: float, grid_step: float, speed_margin: float):
+        self.robot, self.plat, self.vmax, self.amax = robot, plat, vmax, amax
+        self.lo, self.hi, self.speed_margin = lo, hi, speed_margin
+        length = plat.length
+        n = int(min(4000, max(20, math.ceil(length / grid_step)))) + 1
+        self.grid = grid = np.linspace(0.0, length, n)
+        poses = plat.pose(grid)
+        w_mats = robot.wrench_matrix(poses, homogenized=False)
+        self.f, self.g, self.shrink = available_wrench_facets(w_mats, lo, hi, return_shrink=True)
+        room = self.g - np.einsum("nkj,nj->nk", self.f, cable_wrench_demand(robot, poses))
+        rest = -np.min(room, axis=1)
+        if np.any(rest > 0):
+            k = int(np.argmax(rest > 0))
+            raise TimingInfeasibleError(
+                f"no tension distribution in [{lo:g}, {hi:g}] N holds the platform at rest at s = {grid[k]:.3f} m "
+                f"(pose {np.round(poses[k, :3], 4).tolist()}): lower the tension margin or change the path")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            #: the most the band may narrow at each grid point before rest no longer fits [N]
+            self.max_extra = np.min(np.where(self.shrink > 1e-12, room / self.shrink, np.inf), axis=1)
+        self.path = plat.toppra_path()
+        # (s̈, ṡ²) box per grid point implied by the cable limits: ṡ² ≤ min (v/|l'|)², and any one
+        # cable bounds |s̈| by (a + |l''| ṡ²_max)/|l'| (the tightest over the cables is kept).
+        dl = np.maximum(np.abs(self.path(grid, 1)), _MIN_DERIVATIVE)
+        ddl = np.abs(self.path(grid, 2))
+        x_hi = np.min((vmax[None, :] / dl) ** 2, axis=1)
+        self.box = (np.min((amax[None, :] + ddl * x_hi[:, None]) / dl, axis=1), x_hi)
+
+    def solve(self, extra: NDArray[np.float64] | None = None,
+              acc_scale: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """ṡ² at the grid points, or TimingInfeasibleError."""
+        tp = _toppra()
+        g = self.g
+        if extra is not None:
+            g = g - np.minimum(extra, 0.9 * self.max_extra)[:, None] * self.shrink
+        interp = tp.constraint.DiscretizationType.Interpolation
+        acc = (tp.constraint.JointAccelerationConstraint(np.column_stack([-self.amax, self.amax]),
+                                                         discretization_scheme=interp)
+               if acc_scale is None else _varying_acceleration_constraint(self.amax, acc_scale))
+        constraints = [
+            tp.constraint.JointVelocityConstraint(np.column_stack([-self.vmax, self.vmax])),
+            acc,
+            tension_constraint(self.robot, self.lo, self.hi, self.speed_margin, (self.f, g, self.shrink), self.box),
+        ]
+        algo = tp.algorithm.TOPPRA(constraints, self.path, gridpoints=self.grid, solver_wrapper="seidel")
+        _, sd, _ = algo.compute_parameterization(0.0, 0.0)
+        if sd is None or not np.all(np.isfinite(sd)):
+            raise TimingInfeasibleError(
+                f"TOPP-RA found no time law within the cable limits and the tension band [{self.lo:g}, {self.hi:g}] N "
+                f"({algo.problem_data.return_code.value})")
+        return np.maximum(np.asarray(sd, dtype=np.float64), 0.0) ** 2
+
+
+def _varying_acceleration_constraint(amax: NDArray[np.float64], scale: NDArray[np.float64]) -> Any:
+    """toppra constraint ``|l' s̈ + l'' ṡ²| ≤ a · scale_k`` per grid point k (first-order hold)."""
     tp = _toppra()
-    length = plat.length
-    n = int(min(4000, max(20, math.ceil(length / grid_step)))) + 1
-    grid = np.linspace(0.0, length, n)
-    poses = plat.pose(grid)
-    w_mats = robot.wrench_matrix(poses, homogenized=False)
-    f, g, shrink = available_wrench_facets(w_mats, lo, hi, return_shrink=True)
-    rest = _rest_excess(f, g, robot, poses)
-    if np.any(rest > 0):
-        k = int(np.argmax(rest > 0))
-        raise TimingInfeasibleError(
-            f"no tension distribution in [{lo:g}, {hi:g}] N holds the platform at rest at s = {grid[k]:.3f} m "
-            f"(pose {np.round(poses[k, :3], 4).tolist()}): lower the tension margin or change the path")
-    path = plat.toppra_path()
-    # (s̈, ṡ²) box per grid point implied by the cable limits: ṡ² ≤ min (v/|l'|)², and any one
-    # cable bounds |s̈| by (a + |l''| ṡ²_max)/|l'| (the tightest over the cables is kept).
-    dl = np.maximum(np.abs(path(grid, 1)), _MIN_DERIVATIVE)
-    ddl = np.abs(path(grid, 2))
-    x_hi = np.min((vmax[None, :] / dl) ** 2, axis=1)
-    u_abs = np.min((amax[None, :] + ddl * x_hi[:, None]) / dl, axis=1)
-    constraints = [
-        tp.constraint.JointVelocityConstraint(np.column_stack([-vmax, vmax])),
-        tp.constraint.JointAccelerationConstraint(np.column_stack([-amax, amax]),
-                                                  discretization_scheme=tp.constraint.DiscretizationType.Interpolation),
-        tension_constraint(robot, lo, hi, speed_margin, (f, g, shrink), (u_abs, x_hi)),
-    ]
-    algo = tp.algorithm.TOPPRA(constraints, path, gridpoints=grid, solver_wrapper="seidel")
-    _, sd, _ = algo.compute_parameterization(0.0, 0.0)
-    if sd is None or not np.all(np.isfinite(sd)):
-        raise TimingInfeasibleError(
-            f"TOPP-RA found no time law within the cable limits and the tension band [{lo:g}, {hi:g}] N "
-            f"({algo.problem_data.return_code.value})")
-    return grid, np.maximum(np.asarray(sd, dtype=np.float64), 0.0) ** 2
+    from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate
+
+    class VaryingAcceleration(tp.constraint.LinearConstraint):  # type: ignore[misc,name-defined]
+        def __init__(self) -> None:
+            super().__init__()
+            self.set_discretization_type(tp.constraint.DiscretizationType.Interpolation)
+            self.dof = int(amax.shape[0])
+            self._format_string = "    Cable acceleration limits, locally scaled\n"
+
+        def compute_constraint_params(self, path: Any, gridpoints: NDArray[np.float64], *args: Any, **kwargs: Any) -> Any:
+            n, m = len(gridpoints), self.dof
+            ps, pss = path(gridpoints, 1).reshape(n, m), path(gridpoints, 2).reshape(n, m)
+            f = np.broadcast_to(np.vstack([np.eye(m), -np.eye(m)]), (n, 2 * m, m)).copy()
+            lim = amax[None, :] * scale[:, None]
+            return canlinear_colloc_to_interpolate(ps, pss, np.zeros_like(ps), f, np.hstack([lim, lim]),
+                                                   None, None, gridpoints, identical=False)
+
+    return VaryingAcceleration()
 
 
 def _acceleration_limited_u(dl: NDArray[np.float64], ddl: NDArray[np.float64],
@@ -304,7 +353,7 @@ def _acceleration_limited_u(dl: NDArray[np.float64], ddl: NDArray[np.float64],
     rhs = half[:, :, None] + half[:, None, :]
     with np.errstate(divide="ignore", invalid="ignore"):
         bound = np.where(db > 0, rhs / db, np.inf)
-    return bound.reshape(bound.shape[0], -1).min(axis=1)
+    return np.asarray(bound.reshape(bound.shape[0], -1).min(axis=1), dtype=np.float64)
 
 
 def _sdd_bounds(dl: NDArray[np.float64], ddl: NDArray[np.float64], amax: NDArray[np.float64],
@@ -315,7 +364,8 @@ def _sdd_bounds(dl: NDArray[np.float64], ddl: NDArray[np.float64], amax: NDArray
     return float(np.max(np.minimum(a, b))), float(np.min(np.maximum(a, b)))
 
 
-def _kinematic_profile(lengths: NDArray[np.float64], s: NDArray[np.float64], vmax, amax
+def _kinematic_profile(lengths: NDArray[np.float64], s: NDArray[np.float64], vmax: NDArray[np.float64],
+                       amax: NDArray[np.float64]
                        ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """The former timing: u = ṡ² on the sample grid from forward/backward passes; also l', l''."""
     dl = np.gradient(lengths, s, axis=0, edge_order=2)
@@ -365,7 +415,8 @@ class _TimeLaw:
         piece = grid[:-1] * dt + self.sd[:-1] * dt ** 2 / 2 + self.sdd * dt ** 3 / 6
         self.int_grid = np.concatenate([[0.0], np.cumsum(piece)])
 
-    def __call__(self, t: NDArray[np.float64]):
+    def __call__(self, t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                                                       NDArray[np.float64], NDArray[np.intp]]:
         """(s, ṡ, s̈, ∫s, interval index) at times ``t`` (rest before 0 and after the end)."""
         T, S = self.duration, float(self.grid[-1])
         tc = np.clip(t, 0.0, T)
@@ -413,6 +464,181 @@ def _sample(grid: NDArray[np.float64], u: NDArray[np.float64], rate: float, smoo
     return times, s_t, s_dot, s_ddot, k
 
 
+# ---------------------------------------------------------------------------------- dense verification
+#: Rate [Hz] of the dense check of the cable speed and acceleration limits (the controller's 1 kHz).
+DENSE_CHECK_RATE = 1000.0
+#: Local re-timings (TOPP-RA again with the constraints tightened where the check failed), then
+#: uniform ones (the whole law slower), before the trajectory is given up as TIMING_INFEASIBLE.
+LOCAL_RETIMES = 3
+#: The tension band is narrowed by this times the excess found (the smoothing mixes the change in)
+LOCAL_GAIN = 1.0
+MAX_RETIMES = 4
+#: Each re-timing stretches this much more than the checked samples need (new samples fall
+#: between the old ones).
+RETIME_SLACK = 0.01
+
+
+def hermite_rates(times: NDArray[np.float64], positions: NDArray[np.float64], velocities: NDArray[np.float64],
+                  rate: float = DENSE_CHECK_RATE) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """First and second derivative ``(K, m)`` at ``rate`` Hz of the cubic Hermite interpolation of
+    sampled positions and velocities: the cable-length reference the controller follows between
+    the trajectory's points (``cdpr_controller_sim``: positions by cubic Hermite)."""
+    t = np.arange(0.0, float(times[-1]), 1.0 / rate)
+    k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 2)
+    h = (times[k + 1] - times[k])[:, None]
+    x = (t - times[k])[:, None] / h
+    p0, p1, v0, v1 = positions[k], positions[k + 1], velocities[k] * h, velocities[k + 1] * h
+    d1 = ((6 * x * x - 6 * x) * p0 + (3 * x * x - 4 * x + 1) * v0 + (-6 * x * x + 6 * x) * p1
+          + (3 * x * x - 2 * x) * v1) / h
+    d2 = ((12 * x - 6) * p0 + (6 * x - 4) * v0 + (-12 * x + 6) * p1 + (6 * x - 2) * v1) / h ** 2
+    return d1, d2
+
+
+def limit_ratios(robot: Any, times: NDArray[np.float64], positions: NDArray[np.float64],
+                 velocities: NDArray[np.float64], accelerations: NDArray[np.float64]) -> tuple[float, float]:
+    """Worst |l̇|/v_max and |l̈|/a_max of a sampled cable trajectory against the robot's limits (not
+    the timing's scaled ones): at the samples and, between them, along the cubic Hermite
+    interpolation at :data:`DENSE_CHECK_RATE` that the controller follows."""
+    speed, acc, _, _ = _limit_violations(robot, times, positions, velocities, accelerations)
+    return speed, acc
+
+
+def _limit_violations(robot: Any, times: NDArray[np.float64], positions: NDArray[np.float64],
+                      velocities: NDArray[np.float64], accelerations: NDArray[np.float64]
+                      ) -> tuple[float, float, NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`limit_ratios` and the instants [s] where the acceleration ratio exceeds 1, with it."""
+    vmax = np.asarray(robot.cable_max_speed, dtype=np.float64)
+    amax = np.asarray(robot.cable_max_acceleration, dtype=np.float64)
+    v_h, a_h = hermite_rates(times, positions, velocities)
+    t_h = np.arange(v_h.shape[0]) / DENSE_CHECK_RATE
+    speed = max(float(np.max(np.abs(v_h) / vmax, initial=0.0)), float(np.max(np.abs(velocities) / vmax)))
+    ra = np.concatenate([np.max(np.abs(a_h) / amax, axis=1, initial=0.0), np.max(np.abs(accelerations) / amax, axis=1)])
+    ta = np.concatenate([t_h, times])
+    over = ra > 1.0
+    return speed, float(ra.max()), ta[over], ra[over]
+
+
+def _tension_terms(robot: Any, plat: PlatformPath, s: NDArray[np.float64], s_dot: NDArray[np.float64],
+                   s_ddot: NDArray[np.float64], lo: float, hi: float, speed_margin: float
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Per facet row at path points ``s``: the dynamic part ``p`` (what a time stretch k divides
+    by k²: ``F_r (a s̈ + b ṡ²) + β ṡ² Σ_S|λ|``), the room ``g_r − F_r c`` the rest demand leaves
+    in [lo, hi] and the row's ``Σ_S|λ|`` (how fast g_r falls as the band narrows)."""
+    poses = plat.pose(s)
+    d1, d2 = plat.twist_derivatives(s)
+    a, b, c = path_wrench_coefficients(robot, poses, d1, d2)
+    f, g, shrink = available_wrench_facets(robot.wrench_matrix(poses, homogenized=False), lo, hi, return_shrink=True)
+    dyn = a * s_ddot[:, None] + b * (s_dot ** 2)[:, None]
+    p = np.einsum("nkj,nj->nk", f, dyn) + speed_margin * (s_dot ** 2)[:, None] * shrink
+    return p, g - np.einsum("nkj,nj->nk", f, c), shrink
+
+
+def tension_stretch(robot: Any, plat: PlatformPath, s: NDArray[np.float64], s_dot: NDArray[np.float64],
+                    s_ddot: NDArray[np.float64], lo: float, hi: float, speed_margin: float) -> float:
+    """The uniform time stretch k ≥ 1 after which the dynamics demand at path points ``s`` (with
+    ṡ, s̈ there) has a distribution in ``[lo + β ṡ², hi − β ṡ²]``; ∞ where rest itself fails.
+
+    Run k times slower, the same law has the demand ``c + (a s̈ + b ṡ²)/k²`` and the band
+    narrows by β ṡ²/k²: with θ = 1/k², each facet row r of the band's wrench set is the linear
+    condition ``θ (F_r (a s̈ + b ṡ²) + β ṡ² Σ_S|λ|) ≤ g_r − F_r c`` (room ≥ 0 where the rest demand c
+    holds inside the band), so the largest θ is exact at these points."""
+    p, room, _ = _tension_terms(robot, plat, s, s_dot, s_ddot, lo, hi, speed_margin)
+    if np.min(room) < -1e-9:
+        return math.inf
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(p > 1e-12, room / p, np.inf)
+    theta = float(np.min(ratio))
+    return math.inf if theta <= 0 else max(1.0, 1.0 / math.sqrt(theta))
+
+
+def _windows(law: _TimeLaw, smoothing: float, t: NDArray[np.float64], grid: NDArray[np.float64]
+             ) -> list[NDArray[np.intp]]:
+    """Grid indices whose path points the smoothed law mixes into its value at each instant of
+    ``t``: the raw law over [t − T_f, t] (see :func:`_sample`), one grid step wider each side."""
+    s_hi = law(t)[0]
+    s_lo = law(t - smoothing)[0]
+    i0 = np.clip(np.searchsorted(grid, s_lo, side="right") - 2, 0, grid.size - 1)
+    i1 = np.clip(np.searchsorted(grid, s_hi, side="left") + 1, 0, grid.size - 1)
+    return [np.arange(a, b + 1) for a, b in zip(i0, i1)]
+
+
+_Samples = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                 NDArray[np.float64], NDArray[np.float64]]
+
+
+def _toppra_samples(prof: _Profile, rate: float, smoothing: float) -> _Samples:
+    """Sample the smoothed TOPP-RA law, verify it densely and re-time until it holds.
+
+    The moving-average smoothing mixes (s̈, ṡ²) of different path points, and TOPP-RA holds its
+    constraints at its grid points only: between them, and after smoothing, a cable can exceed
+    its limit (issue 22: 1.42 m/s² against 1 m/s², refused by the controller) or the demand can
+    leave the tension band (the fast robot's plans fell back to [t_min, t_max] at a few samples).
+    So every sampled law is checked: cable speeds and accelerations against the robot's limits
+    (:func:`limit_ratios`: at the samples and along the Hermite interpolation the controller
+    follows, at 1 kHz) and the planned tensions' band at every sample. Where it fails:
+
+    1. locally (``LOCAL_RETIMES`` times): at the grid points whose path the smoothing window of
+       a failing sample covers, the tension band is narrowed by the excess (× 1.5) and the
+       acceleration limits scaled down by the ratio (× 1.02), and TOPP-RA solved again — the law
+       elsewhere stays time-optimal;
+    2. then uniformly: the whole law k times slower (u/k², smoothing window k T_f: the same
+       smoothed law, k times slower; :func:`tension_stretch` is exact for the tensions), k ×
+       (1 + RETIME_SLACK), until it holds (TimingInfeasibleError after MAX_RETIMES).
+
+    Returns ``(times, poses, positions, velocities, accelerations, efforts)``."""
+    robot, plat, grid = prof.robot, prof.plat, prof.grid
+    lo, hi, beta = prof.lo, prof.hi, prof.speed_margin
+    extra = np.zeros(grid.size)
+    acc_scale = np.ones(grid.size)
+    u = prof.solve()
+    total = 1.0
+    local = 0
+    for _ in range(LOCAL_RETIMES + MAX_RETIMES + 1):
+        uk, tf = u / total ** 2, smoothing * total
+        times, s_t, s_dot, s_ddot, _ = _sample(grid, uk, rate, tf)
+        poses = plat.pose(s_t)
+        positions = robot.cable_lengths(poses)
+        _, dl_t, ddl_t = plat.cable_derivatives(s_t, poses)
+        velocities = dl_t * s_dot[:, None]
+        accelerations = ddl_t * (s_dot ** 2)[:, None] + dl_t * s_ddot[:, None]
+        velocities[0] = 0.0
+        velocities[-1] = 0.0
+        band = (lo + beta * s_dot ** 2, hi - beta * s_dot ** 2)
+        efforts, in_band = _planned(robot, plat, poses, s_t, s_dot, s_ddot, band, (lo, hi))
+        speed, acc, t_acc, r_acc = _limit_violations(robot, times, positions, velocities, accelerations)
+        if speed <= 1.0 and acc <= 1.0 and np.all(in_band):
+            return times, poses, positions, velocities, accelerations, efforts
+        out = np.flatnonzero(~in_band)
+        if local < LOCAL_RETIMES and total == 1.0 and speed <= 1.0:
+            local += 1
+            law = _TimeLaw(grid, u)
+            if out.size:
+                p, room, shrink = _tension_terms(robot, plat, s_t[out], s_dot[out], s_ddot[out], lo, hi, beta)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    need = np.max(np.where(shrink > 1e-12, (p - room) / shrink, 0.0), axis=1)
+                more = np.zeros(grid.size)
+                for idx, d in zip(_windows(law, tf, times[out], grid), need):
+                    more[idx] = np.maximum(more[idx], LOCAL_GAIN * max(float(d), 0.0) + 1e-3)
+                extra += more
+            if t_acc.size:
+                worst = np.ones(grid.size)
+                for idx, r in zip(_windows(law, tf, t_acc, grid), r_acc):
+                    worst[idx] = np.maximum(worst[idx], 1.02 * r)
+                acc_scale /= worst
+            u = prof.solve(extra, acc_scale if np.any(acc_scale < 1.0) else None)
+            continue
+        k = max(1.0, speed, math.sqrt(acc))
+        if out.size:
+            k = max(k, tension_stretch(robot, plat, s_t[out], s_dot[out], s_ddot[out], lo, hi, beta))
+        if not math.isfinite(k):
+            raise TimingInfeasibleError(
+                f"no tension distribution in [{lo:g}, {hi:g}] N holds the platform at rest at a sampled pose "
+                "between the timing grid's points: lower the tension margin or change the path")
+        total *= k * (1.0 + RETIME_SLACK)
+    raise TimingInfeasibleError(f"the time law still leaves a cable limit or the tension band after "
+                                f"{LOCAL_RETIMES} local and {MAX_RETIMES} uniform re-timings (stretched {total:.3g}x)")
+
+
 def time_parameterize(robot: Any, poses: NDArray[np.float64], *, rate: float = 100.0,
                       speed_scale: float = 0.95, acceleration_scale: float = 0.95,
                       angle_weight: float = 0.25, method: str = "toppra", tension_margin: float = 0.5,
@@ -443,7 +669,7 @@ def time_parameterize(robot: Any, poses: NDArray[np.float64], *, rate: float = 1
         z = np.zeros_like(lengths)
         band = (lo, hi) if method == "toppra" else (float(robot.t_min), float(robot.t_max))
         rest = distribute_tensions(robot.wrench_matrix(poses[:1], homogenized=False),
-                                   cable_wrench_demand(robot, poses[:1]), *band)
+                                   cable_wrench_demand(robot, poses[:1]), *band, max_min=True)
         if method == "toppra" and not rest.feasible[0]:
             raise TimingInfeasibleError(f"no tension distribution in [{lo:g}, {hi:g}] N holds the platform at "
                                         f"{np.round(poses[0, :3], 4).tolist()}")
@@ -454,30 +680,24 @@ def time_parameterize(robot: Any, poses: NDArray[np.float64], *, rate: float = 1
     amax = np.asarray(robot.cable_max_acceleration, dtype=np.float64) * acceleration_scale
     plat = PlatformPath(robot, s, poses)
     if method == "toppra":
-        grid, u = _toppra_profile(robot, plat, vmax, amax, lo, hi, grid_step, speed_margin)
-    else:
-        grid = s
-        u, dl_k, ddl_k = _kinematic_profile(robot.cable_lengths(poses), s, vmax, amax)
-    times, s_t, s_dot, s_ddot, k = _sample(grid, u, rate, smoothing_time if method == "toppra" else 0.0)
-    # toppra: poses on the C² path the derivatives and tensions belong to (through every checked
-    # sample, < h²κ/8 ≈ 20 µm off the straight pieces between them); kinematic: the polyline (as before)
-    traj_poses = plat.pose(s_t) if method == "toppra" else _pose_at(poses, s, s_t)
+        # poses on the C² path the derivatives and tensions belong to (through every checked
+        # sample, < h²κ/8 ≈ 20 µm off the straight pieces between them), verified densely
+        prof = _Profile(robot, plat, vmax, amax, lo, hi, grid_step, speed_margin)
+        times, traj_poses, positions, velocities, accelerations, efforts = _toppra_samples(prof, rate, smoothing_time)
+        return CableTrajectory(times, positions, velocities, accelerations, traj_poses, names, efforts)
+    # kinematic: the polyline (as before)
+    u, dl_k, ddl_k = _kinematic_profile(robot.cable_lengths(poses), s, vmax, amax)
+    times, s_t, s_dot, s_ddot, k = _sample(s, u, rate, 0.0)
+    traj_poses = _pose_at(poses, s, s_t)
     positions = robot.cable_lengths(traj_poses)
-    if method == "toppra":
-        _, dl_t, ddl_t = plat.cable_derivatives(s_t, traj_poses)
-    else:
-        f = np.clip((s_t - s[k]) / np.diff(s)[k], 0.0, 1.0)[:, None]
-        dl_t = dl_k[k] + f * (dl_k[k + 1] - dl_k[k])
-        ddl_t = ddl_k[k] + f * (ddl_k[k + 1] - ddl_k[k])
+    f = np.clip((s_t - s[k]) / np.diff(s)[k], 0.0, 1.0)[:, None]
+    dl_t = dl_k[k] + f * (dl_k[k + 1] - dl_k[k])
+    ddl_t = ddl_k[k] + f * (ddl_k[k + 1] - ddl_k[k])
     velocities = dl_t * s_dot[:, None]
     accelerations = ddl_t * (s_dot ** 2)[:, None] + dl_t * s_ddot[:, None]
     velocities[0] = 0.0
     velocities[-1] = 0.0
-    if method == "toppra":
-        band = (lo + speed_margin * s_dot ** 2, hi - speed_margin * s_dot ** 2)
-    else:
-        band = (float(robot.t_min), float(robot.t_max))
-    efforts = planned_tensions(robot, plat, traj_poses, s_t, s_dot, s_ddot, band, (lo, hi))
+    efforts = planned_tensions(robot, plat, traj_poses, s_t, s_dot, s_ddot, (float(robot.t_min), float(robot.t_max)))
     return CableTrajectory(times, positions, velocities, accelerations, traj_poses, names, efforts)
 
 
@@ -486,7 +706,17 @@ def planned_tensions(robot: Any, plat: PlatformPath, poses: NDArray[np.float64],
                      *fallbacks: tuple[float, float]) -> NDArray[np.float64]:
     """Tensions ``(T, m)`` balancing the dynamics demand at each sample, inside ``band`` (scalars
     or per sample) where possible; the other samples get the next of ``fallbacks`` that works,
-    and finally [t_min, t_max] (bounded least squares: the closest achievable)."""
+    and finally [t_min, t_max] (bounded least squares: the closest achievable). The
+    distribution is :func:`cdpr_model.dynamics.distribute_tensions` with ``max_min`` (the lowest
+    cables raised off the band's edge where the equilibrium allows, then closest to the middle),
+    the one the controller uses for its own."""
+    return _planned(robot, plat, poses, s, s_dot, s_ddot, band, *fallbacks)[0]
+
+
+def _planned(robot: Any, plat: PlatformPath, poses: NDArray[np.float64], s: NDArray[np.float64],
+             s_dot: NDArray[np.float64], s_ddot: NDArray[np.float64], band: tuple[Any, Any],
+             *fallbacks: tuple[float, float]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`planned_tensions` and whether each sample is inside ``band`` (the first one)."""
     d1, d2 = plat.twist_derivatives(s)
     twists = d1 * s_dot[:, None]
     rates = d1 * s_ddot[:, None] + d2 * (s_dot ** 2)[:, None]
@@ -497,14 +727,16 @@ def planned_tensions(robot: Any, plat: PlatformPath, poses: NDArray[np.float64],
     lo = np.broadcast_to(np.asarray(band[0], dtype=np.float64), (n,))
     hi = np.broadcast_to(np.asarray(band[1], dtype=np.float64), (n,))
     hi = np.maximum(hi, lo + 1e-6)
-    dist = distribute_tensions(w_mats, demand, lo, hi)
+    dist = distribute_tensions(w_mats, demand, lo, hi, max_min=True)
     tens = dist.tensions
+    in_band = dist.feasible.copy()
     bad = ~dist.feasible
     for b_lo, b_hi in (*fallbacks, (float(robot.t_min), float(robot.t_max))):
         if not np.any(bad):
             break
-        wide = distribute_tensions(w_mats[bad], demand[bad], b_lo, b_hi, t_ref=0.5 * (lo[bad] + hi[bad])[:, None])
+        wide = distribute_tensions(w_mats[bad], demand[bad], b_lo, b_hi, t_ref=0.5 * (lo[bad] + hi[bad])[:, None],
+                                   max_min=True)
         idx = np.flatnonzero(bad)
         tens[idx] = wide.tensions
         bad[idx[wide.feasible]] = False
-    return tens
+    return tens, in_band
