@@ -232,6 +232,8 @@ class ControllerSimulation:
                 com = tr.poses[:, :3] + rot @ np.asarray(self.robot.center_of_mass, dtype=np.float64)
                 acc = np.gradient(np.gradient(com, times, axis=0), times, axis=0)
             self._tff_knots = self._feedforward_tensions(tr.poses, acc)
+        self._tff_slopes = np.gradient(self._tff_knots, times, axis=0) if times.size >= 2 else \
+            np.zeros_like(self._tff_knots)
         self._ref_traj = tr
         self._n_ref = n_steps
         self._settle_steps = int(round(cfg.settle_time / dt))
@@ -252,13 +254,28 @@ class ControllerSimulation:
         lrefd = ((6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * v0 + (-6 * s2 + 6 * s) * p1 + (3 * s2 - 2 * s) * v1) / h
         a0, a1 = tr.accelerations[idx], tr.accelerations[idx + 1]
         lrefdd = a0 + s * (a1 - a0)
-        tff_knots = self._tff_knots
-        tff = tff_knots[idx] + s * (tff_knots[idx + 1] - tff_knots[idx])
-        f = self._stretch_factor(tff)
-        ref = lref * f
-        refd = lrefd * f
-        refdd = lrefdd * f
+        # t_ff: cubic Hermite through the knots with central-difference slopes (C¹: its rate, which
+        # the stretch compensation below feeds forward, has no steps at the knots)
+        k0, k1 = self._tff_knots[idx], self._tff_knots[idx + 1]
+        d0, d1 = self._tff_slopes[idx] * h, self._tff_slopes[idx + 1] * h
+        tff = (2 * s3 - 3 * s2 + 1) * k0 + (s3 - 2 * s2 + s) * d0 + (-2 * s3 + 3 * s2) * k1 + (s3 - s2) * d1
         p = cfg.prototype
+        if cfg.pid.stretch_compensation:
+            # λ_ref = l_ref f(t) with f = 1 / (1 + t_eff / EA): the free length that the
+            # Kelvin–Voigt cable stretches to l_ref under t_ff. Its rates include ḟ (the stretch
+            # changes with the tension: at 90 N/s and l = 3 m that is 14 mm/s of λ̇_ref, which the
+            # PID's kd turned into ~1.7 N of tension error, issue 22), and t_eff = t_ff − (C/EA) ṫ_ff
+            # cancels the damping's share C (l̇ − λ̇)/λ of the tension (a 3 ms lag).
+            tffd = ((6 * s2 - 6 * s) * k0 + (3 * s2 - 4 * s + 1) * d0 + (-6 * s2 + 6 * s) * k1
+                    + (3 * s2 - 2 * s) * d1) / h
+            ea = p.cable_ea
+            f = 1.0 / (1.0 + (tff - (p.cable_specific_damping / ea) * tffd) / ea)
+            fd = -(f * f) * tffd / ea
+            ref = lref * f
+            refd = lrefd * f + lref * fd
+            refdd = lrefdd * f + 2.0 * lrefd * fd
+        else:
+            ref, refd, refdd = lref, lrefd, lrefdd
         tau_ff = p.drum_radius * tff
         if cfg.pid.winch_feedforward:
             tau_ff = tau_ff - (p.rotor_inertia / p.drum_radius) * refdd - (p.viscous_friction / p.drum_radius) * refd
@@ -428,15 +445,17 @@ class ControllerSimulation:
             tl = tens.tolist()
             lo = min(tl)
             hi = max(tl)
+            # tension extremes in every step whatever the state: the run, a fault, the stop and
+            # the hold after it (issue 22: counted only while RUNNING, a slack cable's 0 N was missed)
+            if lo < t_lo:
+                t_lo = lo
+            if hi > t_hi:
+                t_hi = hi
             if running:
                 sum_sq += e.dot(e)
                 n_err += m
                 if emax > err_max:
                     err_max = emax
-                if lo < t_lo:
-                    t_lo = lo
-                if hi > t_hi:
-                    t_hi = hi
             # Monitoring while running and after a fault: a safe stop must stay safe.
             if (running or self.state == STATE_FAULTED) and (
                     lo < t_min or hi > t_max or emax > err_limit or self._counting or not emax == emax):
@@ -511,8 +530,8 @@ class ControllerSimulation:
         return ControllerStatusData(
             state=self.state, state_name=STATE_NAMES[self.state], progress=self.progress, sim_time=self.time,
             tracking_error_rms=rms, tracking_error_max=self._err_max,
-            min_tension=self._t_lo if self._n_err else float(np.min(self.last_tensions)),
-            max_tension=self._t_hi if self._n_err else float(np.max(self.last_tensions)),
+            min_tension=self._t_lo if math.isfinite(self._t_lo) else float(np.min(self.last_tensions)),
+            max_tension=self._t_hi if math.isfinite(self._t_hi) else float(np.max(self.last_tensions)),
             active_faults=tuple(dict.fromkeys(f.label for f in self.faults)), comparison=comparison)
 
     def result(self, *, compare: bool = True) -> ExperimentResult:
@@ -545,7 +564,7 @@ class ControllerSimulation:
             if np.count_nonzero(sel) >= 2:
                 comparison = compare_paths(self.robot, self.scene, tr.poses[sel],
                                            _interpolate_poses(lt, poses, tr.times[sel]),
-                                           max_samples=self.config.comparison_max_samples)
+                                           max_samples=self.config.comparison_max_samples, times=tr.times[sel])
         st = self.status()
         return ExperimentResult(
             success=self.state == STATE_SUCCEEDED, state_name=STATE_NAMES[self.state], faults=list(self.faults),

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cdpr_model import RobotModel, as_pose_batch
+from cdpr_model.path_means import path_means
 
 from cdpr_model.errors import CdprError
 
@@ -31,8 +32,13 @@ def clearance_metric(scene: Any, poses: ArrayLike) -> NDArray[np.float64]:
 # ---------------------------------------------------------------------------------- comparison
 @dataclass(frozen=True)
 class PathComparison:
-    """Executed vs planned path (paper §V-B). Margins are means along the path, clearances
-    minima [m]; NaN when the margin or collision library could not provide them."""
+    """Executed vs planned path (paper §V-B). Margins are means over the motion, clearances
+    minima [m]; NaN when the margin or collision library could not provide them.
+
+    ``*_mean_capacity`` / ``*_mean_dexterity``: **time**-weighted means (trapezoid over the
+    instants both paths are sampled at; the plain mean of the samples when no times are given);
+    ``*_by_length``: **arc-length**-weighted means along each path (the planner's pose metric,
+    :func:`cdpr_model.path_means.path_means`), what the planner's statistics report."""
 
     planned_mean_capacity: float
     executed_mean_capacity: float
@@ -45,6 +51,10 @@ class PathComparison:
     num_samples: int
     max_position_deviation: float        # max ‖p_executed − p_planned‖ at the same instants [m]
     notes: tuple[str, ...] = ()
+    planned_mean_capacity_by_length: float = math.nan
+    executed_mean_capacity_by_length: float = math.nan
+    planned_mean_dexterity_by_length: float = math.nan
+    executed_mean_dexterity_by_length: float = math.nan
 
     @property
     def valid(self) -> bool:
@@ -60,13 +70,18 @@ def _subsample(n: int, max_samples: int) -> NDArray[np.intp]:
     return np.unique(np.linspace(0, n - 1, max_samples).round().astype(np.intp))
 
 
-def _margin_means(robot: RobotModel, poses: NDArray[np.float64], notes: list[str]) -> tuple[float, float]:
+def _margin_means(robot: RobotModel, poses: NDArray[np.float64], times: NDArray[np.float64] | None,
+                  notes: list[str]) -> tuple[float, float, float, float]:
+    """(γC, γD) means in time (plain sample means without ``times``), then by arc length."""
     try:
         ms = robot.margins(poses)
-        return float(np.mean(ms.capacity)), float(np.mean(ms.dexterity))
     except (ImportError, AttributeError, NotImplementedError) as exc:
         notes.append(f"margins unavailable: {exc}")
-        return math.nan, math.nan
+        return math.nan, math.nan, math.nan, math.nan
+    values = np.column_stack([np.asarray(ms.capacity, dtype=np.float64), np.asarray(ms.dexterity, dtype=np.float64)])
+    m = path_means(poses, values, times=times)
+    by_t = m.by_time if m.by_time is not None else np.asarray(np.mean(values, axis=0))
+    return float(by_t[0]), float(by_t[1]), float(m.by_length[0]), float(m.by_length[1])
 
 
 def _min_clearances(scene: Any, poses: NDArray[np.float64], notes: list[str]) -> tuple[float, float]:
@@ -82,22 +97,29 @@ def _min_clearances(scene: Any, poses: NDArray[np.float64], notes: list[str]) ->
 
 
 def compare_paths(robot: RobotModel, scene: Any, planned_poses: ArrayLike, executed_poses: ArrayLike, *,
-                  max_samples: int = 300) -> PathComparison:
+                  max_samples: int = 300, times: ArrayLike | None = None) -> PathComparison:
     """Mean γC, γD and minimum cable/obstacle and platform/obstacle clearances along two
-    paths sampled at the **same instants** (``(N, 7)`` each), subsampled to ``max_samples``."""
+    paths sampled at the **same instants** ``times (N,)`` [s] (``(N, 7)`` poses each),
+    subsampled to ``max_samples``: means in time (trapezoid over ``times``; without them the
+    plain mean of the samples) and by arc length (see :class:`PathComparison`)."""
     planned = as_pose_batch(planned_poses)
     executed = as_pose_batch(executed_poses)
     if planned.shape != executed.shape:
         raise CdprError(f"compare_paths: planned {planned.shape} and executed {executed.shape} must match")
+    t = None if times is None else np.asarray(times, dtype=np.float64).reshape(-1)
+    if t is not None and t.shape[0] != planned.shape[0]:
+        raise CdprError(f"compare_paths: {t.shape[0]} times for {planned.shape[0]} poses")
     idx = _subsample(planned.shape[0], max_samples)
     planned, executed = planned[idx], executed[idx]
+    t = None if t is None else t[idx]
     notes: list[str] = []
-    pc, pd = _margin_means(robot, planned, notes)
-    ec, ed = _margin_means(robot, executed, notes)
+    pc, pd, pcl, pdl = _margin_means(robot, planned, t, notes)
+    ec, ed, ecl, edl = _margin_means(robot, executed, t, notes)
     pco, ppo = _min_clearances(scene, planned, notes)
     eco, epo = _min_clearances(scene, executed, notes)
     dev = float(np.max(np.linalg.norm(planned[:, :3] - executed[:, :3], axis=1)))
-    return PathComparison(pc, ec, pd, ed, pco, eco, ppo, epo, int(idx.size), dev, tuple(dict.fromkeys(notes)))
+    return PathComparison(pc, ec, pd, ed, pco, eco, ppo, epo, int(idx.size), dev, tuple(dict.fromkeys(notes)),
+                          pcl, ecl, pdl, edl)
 
 
 # ---------------------------------------------------------------------------------- results
@@ -130,7 +152,7 @@ class ExperimentResult:
     tracking_error_max: float          # [m]
     length_error_rms: float            # l_ref − l (geometric, at the executed pose) [m]
     length_error_max: float
-    min_tension: float                 # [N]
+    min_tension: float                 # [N] over every control step since load(): the run, a fault, the stop
     max_tension: float
     wall_time: float                   # [s]
     steps: int

@@ -138,7 +138,8 @@ class _Label:
 
 def test_monitoring_goes_on_after_a_fault(robot, start_pose, gentle, config):
     """Before, monitoring ran only while RUNNING: a fault during the safe stop went unseen."""
-    tight = replace(config, faults=replace(config.faults, tracking_error_limit=1e-6))
+    # the feed-forward tracks this gentle move within 1 µm (issue 22): a 0.1 µm limit trips
+    tight = replace(config, faults=replace(config.faults, tracking_error_limit=1e-7))
     scene = _SwitchScene()
     sim = ControllerSimulation(robot, scene, tight)
     sim.hold(start_pose)
