@@ -41,6 +41,7 @@ from scipy.interpolate import CubicSpline
 from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation, RotationSpline
 
+from cdpr_model.path_means import path_means
 from cdpr_model.rotations import rotation_matrices, yaw_of, yaw_quaternion
 
 from .interfaces import Objective
@@ -65,6 +66,12 @@ class OptimizeResult:
     rejected: list[str] = field(default_factory=list)    # why steps were not candidates
 
 
+#: A candidate longer than the input must raise the objective's mean index by this (relative).
+MIN_GAIN = 0.01
+#: Probe spacing [m] of the curve on which that gain is measured.
+DENSE_STEP = 0.01
+
+
 class _Budget(Exception):
     """The optimizer's evaluation budget is used up."""
 
@@ -74,12 +81,10 @@ def _arc(positions: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def path_measures(poses: NDArray[np.float64], index: NDArray[np.float64]) -> tuple[float, float]:
-    """(length [m], arc-length mean of ``index``) of a polyline of poses (trapezoid rule)."""
-    ds = np.linalg.norm(np.diff(poses[:, :3], axis=0), axis=1)
-    length = float(ds.sum())
-    if length <= 0:
-        return 0.0, float(np.mean(index))
-    return length, float(np.sum(0.5 * (index[1:] + index[:-1]) * ds) / length)
+    """(length [m], arc-length mean of ``index``) of a polyline of poses: the platform centre's
+    path, trapezoid rule (:func:`cdpr_model.path_means.path_means` with ``angle_weight`` 0)."""
+    m = path_means(poses, index, angle_weight=0.0)
+    return m.length, float(m.by_length)
 
 
 class ClearanceProxy:
@@ -246,7 +251,7 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
                   length_slack: float = 0.2, length_weight: float = 0.1, n_waypoints: int = 3,
                   probe_step: float = 0.1, max_iterations: int = 10, capacity_margin: float = 0.02,
                   fd_step: float = 2e-3, rotation_mode: str = "yaw", angle_weight: float = 0.25,
-                  backtrack: int = 3) -> OptimizeResult:
+                  backtrack: int = 3, min_gain: float = MIN_GAIN) -> OptimizeResult:
     """Waypoint sets that raise the objective's margins along the smoothed ``path (K, 7)``.
 
     See the module docstring for the problem. ``knots``: the input spline's knots (start the
@@ -255,6 +260,11 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
     ``backtrack`` = 3), keeping only those that satisfy the constraints, improve the measure and
     whose probes are inside the frame and collision-free (``checker.collision_free``); the
     caller re-checks them exactly. Never raises for a degenerate input: an empty candidate list means "keep the path".
+
+    A candidate longer than the input must also raise the arc-length mean of the objective's
+    index, measured on the curve at :data:`DENSE_STEP` (not on the optimizer's coarse probes),
+    by at least ``min_gain`` (relative): a short move the optimizer cannot really improve keeps
+    its straight path (issue 22: a 1.5 mm sideways wiggle on a 5 cm move for +0.1 %).
     """
     t0 = time.perf_counter()
     res = OptimizeResult()
@@ -365,13 +375,21 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
         res.time = time.perf_counter() - t0
         return res
     j_in = float(batch(x0[None])[0][0])
+    # the gain a longer candidate must show: the objective's arc-length mean on the dense curve
+    dense = _CurveModel(start, goal, quats, max(n_probes, int(np.ceil(length0 * (1 + length_slack) / DENSE_STEP)) + 1),
+                        rotation_mode, angle_weight)
+
+    def dense_measure(x: NDArray[np.float64]) -> tuple[float, float]:
+        pr = dense.probes(x)
+        return path_measures(pr, objective.index(*checker.margins(pr)))
+
+    len_in, mean_in = dense_measure(x0)
     # the optimum, then steps halved towards the input: keep those that satisfy the constraints,
     # improve the measure and whose probes are inside the frame and collision-free
     for k in range(backtrack + 1):
         x = x0 + (x_opt - x0) * (1.0 - k / (backtrack + 1))
         j, g, length, probes = batch(x[None])
-        cap, dex = checker.margins(probes[0])
-        mean = path_measures(probes[0], objective.index(cap, dex))[1]
+        len_k, mean = dense_measure(x)
         if k == 0:
             res.mean_index_after, res.length_after = mean, float(length[0])
         if g[0, 0] < -1e-9:
@@ -380,6 +398,8 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
             res.rejected.append("capacity")
         elif j[0] >= j_in - 1e-4:
             res.rejected.append("no gain")
+        elif len_k > len_in * (1.0 + 1e-6) and mean - mean_in < min_gain * abs(mean_in):
+            res.rejected.append("gain below min_gain")
         elif not (np.all(checker.inside_frame(probes[0])) and np.all(checker.collision_free(probes[0]))):
             res.rejected.append("collision")
         else:
