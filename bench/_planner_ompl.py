@@ -265,10 +265,12 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     row["cpu_s"] = time.process_time() - c0
     ms = mg.margins(robot, sm.poses)
     cap, dex = np.asarray(ms.capacity, dtype=float), np.asarray(ms.dexterity, dtype=float)
+    from cdpr_model.path_means import path_means   # arc-length means, as the planner's (issue 22)
+    gc, gd, gg = path_means(sm.poses, np.column_stack([cap, dex, cap + dex])).by_length
     raw_len = float(np.sum(np.linalg.norm(np.diff(raw[:, :3], axis=0), axis=1)))
     row.update(success=True, error_code=0, message="ok", time_s=total, iterations=int(planner.numIterations())
                if hasattr(planner, "numIterations") else -1,
-               gamma_c=float(cap.mean()), gamma_d=float(dex.mean()), gamma=float((cap + dex).mean()),
+               gamma_c=float(gc), gamma_d=float(gd), gamma=float(gg),
                min_capacity=float(cap.min()),
                path_length=float(np.sum(np.linalg.norm(np.diff(sm.poses[:, :3], axis=0), axis=1))),
                raw_path_length=raw_len, raw_path_nodes=int(raw.shape[0]), duration=float(traj.duration),

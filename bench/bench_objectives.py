@@ -50,7 +50,9 @@ def _run(job: tuple[str, int, float]) -> dict:
     if res.success:
         cap = np.asarray(res.margins.capacity, dtype=float)
         dex = np.asarray(res.margins.dexterity, dtype=float)
-        out.update(gamma_c=float(cap.mean()), gamma_d=float(dex.mean()), gamma=float((cap + dex).mean()),
+        # arc-length means (the planner's statistics, issue 22)
+        out.update(gamma_c=float(res.stats.mean_capacity), gamma_d=float(res.stats.mean_dexterity),
+                   gamma=float(res.stats.mean_global_index),
                    min_capacity=float(cap.min()), path_length=float(res.stats.path_length))
     return out
 

@@ -87,9 +87,11 @@ def plans(robot, scenario: str, seeds: list[int]) -> list[dict]:
         if res.success:
             p = res.smoothed_path
             ms = robot.margins(p)
+            from cdpr_model.path_means import path_means   # arc-length means (issue 22)
+            mc, mr, md = path_means(p, np.column_stack([ms.capacity, ms.capacity_raw, ms.dexterity])).by_length
             row.update(length_m=float(np.sum(np.linalg.norm(np.diff(p[:, :3], axis=0), axis=1))),
-                       mean_capacity=float(ms.capacity.mean()), mean_capacity_raw=float(ms.capacity_raw.mean()),
-                       mean_dexterity=float(ms.dexterity.mean()), duration_s=float(res.trajectory.times[-1]))
+                       mean_capacity=float(mc), mean_capacity_raw=float(mr),
+                       mean_dexterity=float(md), duration_s=float(res.trajectory.times[-1]))
             row["execution"] = execute(robot, scene, res.trajectory)
         rows.append(row)
     return rows
@@ -156,9 +158,12 @@ def pulley_effect(seeds: list[int]) -> list[dict]:
         p = res.smoothed_path
         a, b = robot.margins(p), with_p.margins(p)
         dl = (with_p.cable_lengths(p) - robot.cable_lengths(p)) * 1e3
-        row = {"seed": seed, "mean_capacity": [float(a.capacity.mean()), float(b.capacity.mean())],
+        from cdpr_model.path_means import path_means   # arc-length means (issue 22)
+        ma = path_means(p, np.column_stack([a.capacity, a.dexterity])).by_length
+        mb = path_means(p, np.column_stack([b.capacity, b.dexterity])).by_length
+        row = {"seed": seed, "mean_capacity": [float(ma[0]), float(mb[0])],
                "min_capacity": [float(a.capacity.min()), float(b.capacity.min())],
-               "mean_dexterity": [float(a.dexterity.mean()), float(b.dexterity.mean())],
+               "mean_dexterity": [float(ma[1]), float(mb[1])],
                "length_difference_mm": [float(dl.min()), float(dl.max())]}
         rows.append(row)
         print(f"| {seed} | {row['mean_capacity'][0]:.4f} / {row['mean_capacity'][1]:.4f} | "

@@ -112,9 +112,13 @@ def _run(job: tuple[str, int, float, bool]) -> dict:
            "timing_time": st.timing_time, "tree_size": int(st.tree_size), "motion_checks": int(st.motion_checks),
            "state_checks": int(st.state_checks), "margin_evaluations": int(st.margin_evaluations)}
     if res.success:
+        from cdpr_model.path_means import path_means
         m = res.margins
         cap, dex = np.asarray(m.capacity, dtype=float), np.asarray(m.dexterity, dtype=float)
-        out.update(gamma_c=float(cap.mean()), gamma_d=float(dex.mean()), gamma=float((cap + dex).mean()),
+        # path means = arc-length means along the smoothed path (issue 22: not sample means)
+        gc, gd, gg = path_means(res.smoothed_path, np.column_stack([cap, dex, cap + dex]),
+                                angle_weight=cfg.angle_weight).by_length
+        out.update(gamma_c=float(gc), gamma_d=float(gd), gamma=float(gg),
                    min_capacity=float(cap.min()), path_length=float(st.path_length),
                    raw_path_length=float(st.raw_path_length), raw_path_nodes=int(st.raw_path_nodes),
                    duration=float(st.trajectory_duration), best_cost=float(st.best_cost))
@@ -184,7 +188,7 @@ def _markdown(summary: dict, meta: dict, acceptance: dict) -> str:
              f"{meta['runs']} seeded runs per AFG-RRT*-family planner, {meta['peer_runs']} per OMPL peer "
              f"(seeds 1..N), time budget {meta['time_limit']:g} s, first-solution mode, {meta['workers']} "
              f"processes, load average at start {meta['load_average']}; bench wall time {meta['wall_s']:.0f} s.",
-             "Times are end-to-end (plan + post-process + timing), wall clock. γ values are path means along the "
+             "Times are end-to-end (plan + post-process + timing), wall clock. γ values are arc-length-weighted means (pose metric, trapezoid) along the "
              "smoothed path (the same post-processing for every planner).",
              f"γC wrench space: `{meta.get('wrench_space', 'full')}` for the AFG-RRT* family"
              + (" (OMPL peers: full 6-D)" if meta.get("wrench_space", "full") != "full" else " (6-D, all planners)")

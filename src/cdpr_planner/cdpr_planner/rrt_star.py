@@ -51,6 +51,7 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cdpr_model.path_means import path_means
 from cdpr_model.rotations import tilt_of
 
 from .config import OBJECTIVES, PlannerConfig
@@ -315,9 +316,10 @@ class AfgRrtStar:
         stats.path_length = _path_length(path)
         capv = np.asarray(margins.capacity, dtype=np.float64)
         dexv = np.asarray(margins.dexterity, dtype=np.float64)
-        stats.mean_capacity, stats.min_capacity = float(capv.mean()), float(capv.min())
-        stats.mean_dexterity, stats.min_dexterity = float(dexv.mean()), float(dexv.min())
-        stats.mean_global_index = float((capv + dexv).mean())
+        means = path_means(path, np.column_stack([capv, dexv, capv + dexv]), angle_weight=cfg.angle_weight).by_length
+        stats.mean_capacity, stats.min_capacity = float(means[0]), float(capv.min())   # means: by arc length
+        stats.mean_dexterity, stats.min_dexterity = float(means[1]), float(dexv.min())
+        stats.mean_global_index = float(means[2])
         t2 = time.perf_counter()
         margin, speed_margin = cfg.tension_margins(self.robot)     # relative to the robot's t_max
         try:

@@ -40,10 +40,11 @@ def test_review_of_complete_run(synthetic, tmp_path, capsys):
     assert te["min_n"] == 0.5 and te["max_n"] == pytest.approx(37.0)
     assert te["below_min_samples"] == 1 and te["above_max_samples"] == 0
     assert (te["t_min_n"], te["t_max_n"]) == (1.0, 86.0)
-    # margins: capacity alternates 0.2 / 0.4 over 51 samples (26 x 0.2, 25 x 0.4)
+    # margins: capacity alternates 0.2 / 0.4 over 51 samples evenly spaced along the path: the
+    # arc-length mean (trapezoid, issue 22) is 0.3; the sample mean (26 x 0.2 + 25 x 0.4) / 51 is not
     ex = s["margins"]["executed"]
     assert ex["samples"] == 51
-    assert ex["mean_capacity"] == pytest.approx((26 * 0.2 + 25 * 0.4) / 51)
+    assert ex["mean_capacity"] == pytest.approx(0.3, abs=1e-9)
     assert ex["min_capacity"] == pytest.approx(0.2) and ex["mean_dexterity"] == pytest.approx(0.1)
     assert s["margins"]["planned"]["mean_capacity"] == 0.31
     assert s["clearances"]["planned_min_cable_obstacle_m"] == 0.041
@@ -215,7 +216,9 @@ def test_executed_margins_recomputed_without_margins_topic(synthetic, tmp_path):
     poses = np.column_stack([np.full(51, 1.8), 0.4 + 3.2 * t / synthetic.DURATION, np.full(51, 0.1),
                              np.zeros((51, 3)), np.ones(51)])
     oracle = RobotModel.default().margins(poses)
-    assert ex["mean_capacity"] == pytest.approx(float(np.mean(oracle.capacity)), rel=1e-9)
+    # mean by arc length (trapezoid over the evenly spaced samples, issue 22)
+    cap = np.asarray(oracle.capacity, dtype=float)
+    assert ex["mean_capacity"] == pytest.approx(float((cap.sum() - 0.5 * (cap[0] + cap[-1])) / (cap.size - 1)), rel=1e-9)
     assert ex["min_dexterity"] == pytest.approx(float(np.min(oracle.dexterity)), rel=1e-9)
 
 
@@ -234,7 +237,9 @@ def test_planned_margins_recomputed_along_planned_path(synthetic, tmp_path):
     np.testing.assert_allclose(series.dexterity, oracle.dexterity, rtol=1e-12)
     pp = rv.summarize(c)["margins"]["planned_path"]
     assert pp["samples"] == 33
-    assert pp["mean_capacity"] == pytest.approx(float(oracle.capacity.mean()), rel=1e-12)
+    cap = np.asarray(oracle.capacity, dtype=float)      # mean by arc length (trapezoid), issue 22
+    assert pp["mean_capacity"] == pytest.approx(float((cap.sum() - 0.5 * (cap[0] + cap[-1])) / (cap.size - 1)),
+                                                rel=1e-12)
     assert pp["min_dexterity"] == pytest.approx(float(oracle.dexterity.min()), rel=1e-12)
     assert pp["wrench_feasible_fraction"] == pytest.approx(float(np.mean(oracle.wrench_feasible)))
 

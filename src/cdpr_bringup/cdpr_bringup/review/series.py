@@ -79,6 +79,16 @@ def _arc_length(xyz: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xyz, axis=0), axis=1))])
 
 
+def _mean_along(values: np.ndarray, s: np.ndarray, plain: float | None) -> float | None:
+    """Arc-length mean of the finite samples (trapezoid over ``s``); ``plain`` without cdpr_model."""
+    ok = np.isfinite(values) & np.isfinite(s)
+    try:
+        from cdpr_model.path_means import trapezoid_mean
+        return trapezoid_mean(values[ok], s[ok]) if ok.any() and np.all(np.diff(s[ok]) >= 0) else plain
+    except Exception:  # noqa: BLE001 - the review must work with only the bag
+        return plain
+
+
 @dataclass
 class MarginSeries:
     """Margins along a path. ``s`` = arc length of the platform centre from the path's start [m];
@@ -93,6 +103,9 @@ class MarginSeries:
 
     def stats(self) -> dict[str, Any]:
         sc, sd = _stats(self.capacity), _stats(self.dexterity)
+        # means by arc length s (trapezoid, cdpr_model.path_means), as the planner's statistics
+        sc["mean"] = _mean_along(self.capacity, self.s, sc["mean"])
+        sd["mean"] = _mean_along(self.dexterity, self.s, sd["mean"])
         return {"samples": int(len(self.s)), "mean_capacity": sc["mean"], "min_capacity": sc["min"],
                 "mean_dexterity": sd["mean"], "min_dexterity": sd["min"],
                 "wrench_feasible_fraction": float(np.mean(self.wrench_feasible)) if len(self.s) else None}
