@@ -232,8 +232,12 @@ class ControllerSimulation:
                 com = tr.poses[:, :3] + rot @ np.asarray(self.robot.center_of_mass, dtype=np.float64)
                 acc = np.gradient(np.gradient(com, times, axis=0), times, axis=0)
             self._tff_knots = self._feedforward_tensions(tr.poses, acc)
-        self._tff_slopes = np.gradient(self._tff_knots, times, axis=0) if times.size >= 2 else \
-            np.zeros_like(self._tff_knots)
+        # knot slopes of the feed-forward tension: central differences, zero at both ends (a
+        # trajectory starts and ends at rest; the reference held after the end must be static)
+        slopes = np.gradient(self._tff_knots, times, axis=0) if times.size >= 3 else np.zeros_like(self._tff_knots)
+        slopes[0] = 0.0
+        slopes[-1] = 0.0
+        self._tff_slopes = slopes
         self._ref_traj = tr
         self._n_ref = n_steps
         self._settle_steps = int(round(cfg.settle_time / dt))
