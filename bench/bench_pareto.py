@@ -61,7 +61,7 @@ def _measure(robot, scene, path: np.ndarray) -> dict:
     inner = (arc >= 0.1 * arc[-1]) & (arc <= 0.9 * arc[-1])
     d5 = dense_samples(path, 0.005)
     ok = bool(np.all(scene.state_valid(d5)) and np.all(robot.capacity_margin(d5) >= 0.0))
-    # arc-length means (the planner's pose metric) over the 1 cm resampling (issue 22)
+    # means by arc length (platform centre, trapezoid) over the 1 cm resampling (issue 22)
     from cdpr_model.path_means import path_means
     gc, gd, gg = path_means(s, np.column_stack([cap, dex, cap + dex])).by_length
     return {"length": float(arc[-1]), "gamma_c": float(gc), "min_gamma_c_interior": float(cap[inner].min()),

@@ -116,8 +116,7 @@ def _run(job: tuple[str, int, float, bool]) -> dict:
         m = res.margins
         cap, dex = np.asarray(m.capacity, dtype=float), np.asarray(m.dexterity, dtype=float)
         # path means = arc-length means along the smoothed path (issue 22: not sample means)
-        gc, gd, gg = path_means(res.smoothed_path, np.column_stack([cap, dex, cap + dex]),
-                                angle_weight=cfg.angle_weight).by_length
+        gc, gd, gg = path_means(res.smoothed_path, np.column_stack([cap, dex, cap + dex])).by_length
         out.update(gamma_c=float(gc), gamma_d=float(gd), gamma=float(gg),
                    min_capacity=float(cap.min()), path_length=float(st.path_length),
                    raw_path_length=float(st.raw_path_length), raw_path_nodes=int(st.raw_path_nodes),
@@ -188,7 +187,7 @@ def _markdown(summary: dict, meta: dict, acceptance: dict) -> str:
              f"{meta['runs']} seeded runs per AFG-RRT*-family planner, {meta['peer_runs']} per OMPL peer "
              f"(seeds 1..N), time budget {meta['time_limit']:g} s, first-solution mode, {meta['workers']} "
              f"processes, load average at start {meta['load_average']}; bench wall time {meta['wall_s']:.0f} s.",
-             "Times are end-to-end (plan + post-process + timing), wall clock. γ values are arc-length-weighted means (pose metric, trapezoid) along the "
+             "Times are end-to-end (plan + post-process + timing), wall clock. γ values are means by the platform centre's arc length (trapezoid) along the "
              "smoothed path (the same post-processing for every planner).",
              f"γC wrench space: `{meta.get('wrench_space', 'full')}` for the AFG-RRT* family"
              + (" (OMPL peers: full 6-D)" if meta.get("wrench_space", "full") != "full" else " (6-D, all planners)")

@@ -37,7 +37,7 @@ class PathComparison:
 
     ``*_mean_capacity`` / ``*_mean_dexterity``: **time**-weighted means (trapezoid over the
     instants both paths are sampled at; the plain mean of the samples when no times are given);
-    ``*_by_length``: **arc-length**-weighted means along each path (the planner's pose metric,
+    ``*_by_length``: **arc-length**-weighted means along each path (the platform centre's,
     :func:`cdpr_model.path_means.path_means`), what the planner's statistics report."""
 
     planned_mean_capacity: float

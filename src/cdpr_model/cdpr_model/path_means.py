@@ -9,8 +9,9 @@ mean of the piecewise-linear interpolation of the values):
 
     mean_s = Σ_k ½ (v_k + v_{k+1}) Δs_k / Σ_k Δs_k,      mean_t = Σ_k ½ (v_k + v_{k+1}) Δt_k / Σ_k Δt_k,
 
-with Δs the pose metric ‖Δp‖ + w·Δθ of the planner (w = ``angle_weight`` [m/rad]; w = 0: the
-platform centre's path) and Δt the samples' time steps. A path of zero length (duration) has
+with Δs the arc length of the platform centre ‖Δp‖ by default (the planner's ``path_length``;
+``angle_weight`` w > 0 [m/rad] adds w·Δθ, the planner's pose metric, so that a rotation in
+place has weight too) and Δt the samples' time steps. A path of zero length (duration) has
 the plain mean of its samples as both. Units: those of the values.
 """
 from __future__ import annotations
@@ -26,15 +27,15 @@ Array = NDArray[np.float64]
 
 __all__ = ["PathMeans", "arc_lengths", "path_means", "trapezoid_mean"]
 
-#: the planner's pose metric weight [m/rad] (PlannerConfig.angle_weight's default)
-DEFAULT_ANGLE_WEIGHT = 0.25
+#: by default the arc length of the platform centre (PlannerStats.path_length's), no rotation term
+DEFAULT_ANGLE_WEIGHT = 0.0
 
 
 @dataclass(frozen=True)
 class PathMeans:
     """``by_length`` / ``by_time``: the means, arrays of the values' trailing shape (``(k,)`` for
     values ``(N, k)``, 0-d for ``(N,)``: ``float(m.by_length)``); ``by_time`` is None without
-    times. ``length`` [m] (pose metric) and ``duration`` [s]."""
+    times. ``length`` [m] (the arc length used) and ``duration`` [s]."""
 
     by_length: Array
     by_time: Array | None
@@ -79,7 +80,8 @@ def trapezoid_mean(values: ArrayLike, abscissa: ArrayLike) -> float:
 def path_means(poses: ArrayLike, values: ArrayLike, *, times: ArrayLike | None = None,
                angle_weight: float = DEFAULT_ANGLE_WEIGHT) -> PathMeans:
     """Arc-length- and time-weighted means of ``values`` (``(N,)`` or ``(N, k)``) sampled at
-    ``poses (N, 7)`` (and at ``times (N,)`` [s], increasing), by the trapezoid rule.
+    ``poses (N, 7)`` (and at ``times (N,)`` [s], increasing), by the trapezoid rule (arc length: of
+    the platform centre, plus ``angle_weight`` × the rotation angle).
 
     NaN values propagate (a mean over a path with a NaN sample is NaN). Raises
     :class:`~cdpr_model.errors.CdprError` on mismatched shapes or no samples."""

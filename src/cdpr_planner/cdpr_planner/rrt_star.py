@@ -316,8 +316,8 @@ class AfgRrtStar:
         stats.path_length = _path_length(path)
         capv = np.asarray(margins.capacity, dtype=np.float64)
         dexv = np.asarray(margins.dexterity, dtype=np.float64)
-        means = path_means(path, np.column_stack([capv, dexv, capv + dexv]), angle_weight=cfg.angle_weight).by_length
-        stats.mean_capacity, stats.min_capacity = float(means[0]), float(capv.min())   # means: by arc length
+        means = path_means(path, np.column_stack([capv, dexv, capv + dexv])).by_length   # by arc length (issue 22)
+        stats.mean_capacity, stats.min_capacity = float(means[0]), float(capv.min())
         stats.mean_dexterity, stats.min_dexterity = float(means[1]), float(dexv.min())
         stats.mean_global_index = float(means[2])
         t2 = time.perf_counter()

@@ -50,9 +50,8 @@ def test_default_scenario_plans_and_passes_dense_recheck(setup, seed):
     assert all(scene.motion_valid(a, b) for a, b in zip(res.raw_path[:-1], res.raw_path[1:]))
     # statistics agree with an independent evaluation of the returned path
     m = robot.margins(path)
-    # the means are by arc length (pose metric ‖Δp‖ + 0.25 Δθ, trapezoid), not sample means (issue 22)
-    dth = 2.0 * np.arccos(np.clip(np.abs(np.sum(path[1:, 3:] * path[:-1, 3:], axis=1)), 0.0, 1.0))
-    ds = np.linalg.norm(np.diff(path[:, :3], axis=0), axis=1) + 0.25 * dth
+    # the means are by the platform centre's arc length (trapezoid), not sample means (issue 22)
+    ds = np.linalg.norm(np.diff(path[:, :3], axis=0), axis=1)
     cap = np.asarray(m.capacity, dtype=float)
     assert res.stats.mean_capacity == pytest.approx(float(np.sum(0.5 * (cap[1:] + cap[:-1]) * ds) / ds.sum()), rel=1e-9)
     assert res.stats.path_length == pytest.approx(

@@ -139,8 +139,7 @@ def test_optimizer_raises_the_mean_index_within_the_length_budget(robot, world_c
     assert len_c <= 1.2 * plain.stats.path_length * 1.01
     # the response's margins are those of the returned path
     m = band.margins(cp)
-    dth = 2.0 * np.arccos(np.clip(np.abs(np.sum(cp[1:, 3:] * cp[:-1, 3:], axis=1)), 0.0, 1.0))
-    ds = np.linalg.norm(np.diff(cp[:, :3], axis=0), axis=1) + 0.25 * dth       # arc length, pose metric
+    ds = np.linalg.norm(np.diff(cp[:, :3], axis=0), axis=1)       # the platform centre's arc length
     cap = np.asarray(m.capacity, dtype=float)
     assert runs["capacity"].stats.mean_capacity == pytest.approx(
         float(np.sum(0.5 * (cap[1:] + cap[:-1]) * ds) / ds.sum()), rel=1e-12)
