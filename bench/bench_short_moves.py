@@ -99,23 +99,13 @@ def moves(robot, scene) -> list[dict]:
     return out
 
 
-def dense_limit_ratio(robot, tr, rate: float = 1000.0) -> tuple[float, float]:
-    """max |l̇|/v_max and max |l̈|/a_max along the trajectory's cubic Hermite interpolation
-    (positions + velocities at the samples, what the controller follows) at ``rate`` Hz."""
-    times = np.asarray(tr.times, float)
-    pos, vel = np.asarray(tr.positions, float), np.asarray(tr.velocities, float)
-    t = np.arange(0.0, times[-1], 1.0 / rate)
-    k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 2)
-    h = (times[k + 1] - times[k])[:, None]
-    s = (t - times[k])[:, None] / h
-    p0, p1, v0, v1 = pos[k], pos[k + 1], vel[k] * h, vel[k + 1] * h
-    d1 = ((6 * s * s - 6 * s) * p0 + (3 * s * s - 4 * s + 1) * v0 + (-6 * s * s + 6 * s) * p1
-          + (3 * s * s - 2 * s) * v1) / h
-    d2 = ((12 * s - 6) * p0 + (6 * s - 4) * v0 + (-12 * s + 6) * p1 + (6 * s - 2) * v1) / h ** 2
-    vmax = np.asarray(robot.cable_max_speed, float)
-    amax = np.asarray(robot.cable_max_acceleration, float)
-    acc = np.vstack([np.asarray(tr.accelerations, float), d2])
-    return float(np.max(np.abs(d1) / vmax)), float(np.max(np.abs(acc) / amax))
+def dense_limit_ratio(robot, tr) -> tuple[float, float]:
+    """max |l̇|/v_max and max |l̈|/a_max at the samples and along the trajectory's cubic Hermite
+    interpolation at 1 kHz (what the controller follows; ``cdpr_planner.timing.limit_ratios``,
+    tested against an independent 5 kHz evaluation in tests/unit/timing/test_dense_retiming.py)."""
+    from cdpr_planner.timing import limit_ratios
+    return limit_ratios(robot, np.asarray(tr.times, float), np.asarray(tr.positions, float),
+                        np.asarray(tr.velocities, float), np.asarray(tr.accelerations, float))
 
 
 def run_one(job: dict) -> dict:

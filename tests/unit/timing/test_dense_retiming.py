@@ -38,14 +38,20 @@ def _wiggle(bump=0.005):
     return pose_from_xyz_yaw(xyz, 0.0)
 
 
-def _first_pass(robot, poses):
-    """The smoothed law as sampled before the dense check (the timing's own internals)."""
+def _unchecked_law(robot, poses):
+    """(path, s, ṡ, s̈ at 100 Hz) of the smoothed law before the dense check (the timing's internals)."""
     s = np.concatenate([[0.0], np.cumsum(pose_distance(poses[1:], poses[:-1], 0.25))])
     plat = T.PlatformPath(robot, s, poses)
     prof = T._Profile(robot, plat, np.asarray(robot.cable_max_speed) * 0.95,
                       np.asarray(robot.cable_max_acceleration) * 0.95, robot.t_min + MARGIN, robot.t_max - MARGIN,
                       0.01, 1.0)
-    times, s_t, sd, sdd, _ = T._sample(prof.grid, prof.solve(), 100.0, 0.1)
+    _, s_t, sd, sdd, _ = T._sample(prof.grid, prof.solve(), 100.0, 0.1)
+    return plat, s_t, sd, sdd
+
+
+def _first_pass(robot, poses):
+    """Cable accelerations of the smoothed law before the dense check, max per cable."""
+    plat, s_t, sd, sdd = _unchecked_law(robot, poses)
     _, dl, ddl = plat.cable_derivatives(s_t)
     return np.abs(ddl * (sd ** 2)[:, None] + dl * sdd[:, None]).max(axis=0)
 
@@ -74,17 +80,10 @@ def test_the_default_robot_case_needed_the_retiming(robot):
 
 def test_tension_stretch_is_exact(fast_robot):
     """The uniform stretch that tension_stretch returns makes the demand feasible in the band at
-    those samples, and a 1 % smaller one does not (oracle: the wrench-set facets' own LP-free
-    check is replaced by scipy's linprog)."""
+    those samples and one 1 % smaller does not (oracle: scipy's linprog at every sample)."""
     from scipy.optimize import linprog
     robot = fast_robot
-    poses = _wiggle()
-    s = np.concatenate([[0.0], np.cumsum(pose_distance(poses[1:], poses[:-1], 0.25))])
-    plat = T.PlatformPath(robot, s, poses)
-    prof = T._Profile(robot, plat, np.asarray(robot.cable_max_speed) * 0.95,
-                      np.asarray(robot.cable_max_acceleration) * 0.95, robot.t_min + MARGIN, robot.t_max - MARGIN,
-                      0.01, 1.0)
-    _, s_t, sd, sdd, _ = T._sample(prof.grid, prof.solve(), 100.0, 0.1)
+    plat, s_t, sd, sdd = _unchecked_law(robot, _wiggle())
     k = T.tension_stretch(robot, plat, s_t, sd, sdd, robot.t_min + MARGIN, robot.t_max - MARGIN, 1.0)
     assert 1.0 < k < 2.0
 
