@@ -2,8 +2,8 @@
 (for a success and for every failure alike).
 
 :class:`~cdpr_planner.result.PlannerStats` from the records: the search's iterations, tree and
-best cost; the raw and final path's nodes and lengths; the margins' means and minima along the
-final path; the trajectory's duration; the work counters of the validity model; the wall time
+best cost; the raw and final path's nodes and lengths; the margins' means (by arc length) and
+minima along the final path; the trajectory's duration; the work counters of the validity model; the wall time
 of the search (``planning_time``), of post-processing (``simplify`` + ``optimize`` +
 ``recheck``), of timing and of the whole request. On success also the minimum clearances over
 every pose of the final path when the scene offers distance queries (within the
@@ -18,6 +18,8 @@ import traceback
 
 import numpy as np
 from numpy.typing import NDArray
+
+from cdpr_model.path_means import path_means
 
 from ..errors import PlanErrorCode
 from ..guards import path_clearances
@@ -62,9 +64,11 @@ class Statistics:
             stats.path_length = path_length(final.poses)
             capv = np.asarray(final.margins.capacity, dtype=np.float64)
             dexv = np.asarray(final.margins.dexterity, dtype=np.float64)
-            stats.mean_capacity, stats.min_capacity = float(capv.mean()), float(capv.min())
-            stats.mean_dexterity, stats.min_dexterity = float(dexv.mean()), float(dexv.min())
-            stats.mean_global_index = float((capv + dexv).mean())
+            # means by arc length of the platform centre (issue 22: the samples are uneven)
+            means = path_means(final.poses, np.column_stack([capv, dexv, capv + dexv])).by_length
+            stats.mean_capacity, stats.min_capacity = float(means[0]), float(capv.min())
+            stats.mean_dexterity, stats.min_dexterity = float(means[1]), float(dexv.min())
+            stats.mean_global_index = float(means[2])
         if "time" in outcome.times:
             stats.timing_time = outcome.times["time"]
         traj = outcome.trajectory
