@@ -34,6 +34,32 @@ MIN_CABLE_LENGTH = 1e-6
 #: input, and near |x| ~ 1e154 squaring them overflows.
 MAX_POSE_OFFSET = 1e3
 
+# Physical sanity caps of a robot description (checked by RobotModel on construction, so YAML,
+# CASPR and code-built robots alike; docs/robot_model.md). Beyond them a value is a typo or a
+# hostile file: the weight of a 1e308 kg platform overflows to inf and every margin to NaN, and
+# 100,000 cables take a minute and most of a GB to load.
+#: Most cables a robot may have (m); the fewest is n + 1 = 7.
+MAX_CABLES = 64
+#: Largest platform mass [kg].
+MAX_MASS = 1e6
+#: Largest |coordinate| of an exit point, anchor, frame corner or centre of mass, and largest
+#: platform side, frame side and characteristic length [m].
+MAX_LENGTH = 1e4
+#: Smallest platform side [m] (a platform is a body, not a point).
+MIN_PLATFORM_SIZE = 1e-6
+#: Largest tension bound t_max [N] and largest |component| of a task wrench [N, N m].
+MAX_TENSION = 1e9
+MAX_WRENCH = 1e12
+#: Largest gravity [m/s^2], cable radius [m], cable speed [m/s] and acceleration [m/s^2] limits.
+MAX_GRAVITY = 100.0
+MAX_CABLE_RADIUS = 1.0
+MAX_CABLE_SPEED = 1e3
+MAX_CABLE_ACCELERATION = 1e5
+#: Largest |entry| of the inertia matrix [kg m^2].
+MAX_INERTIA = 1e15
+#: Largest robot YAML file [bytes] read (a 64-cable file is ~10 KB): refused before parsing.
+MAX_ROBOT_FILE_BYTES = 1024 * 1024
+
 
 _YZX, _ZXY = np.array([1, 2, 0]), np.array([2, 0, 1])
 
@@ -72,14 +98,29 @@ def _scalar(doc: dict, key: str, name: str, source: str, default: float | None =
     return val
 
 
-def _per_cable(value: Any, m: int, key: str, source: str) -> NDArray[np.float64]:
+def _per_cable(value: Any, m: int, key: str, source: str, cap: float) -> NDArray[np.float64]:
     try:
         arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (m,)).copy()
     except (TypeError, ValueError):
         raise ConfigError(f"{source}: field '{key}' must be a number or a list of {m} numbers") from None
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ConfigError(f"{source}: field '{key}' must be positive and finite, got {arr.tolist()}")
+    _at_most(arr, cap, key, source)
     return arr
+
+
+def _at_most(value: Any, cap: float, key: str, source: str, unit: str = "") -> None:
+    """ConfigError unless every |entry| of ``value`` (finite, already checked) is <= ``cap``."""
+    arr = np.abs(np.asarray(value, dtype=np.float64))
+    if arr.size and not float(arr.max()) <= cap:
+        raise ConfigError(f"{source}: field '{key}' is physically implausible: |value| {float(arr.max()):.6g}"
+                          f"{unit} exceeds the cap {cap:g}{unit} (cdpr_model.robot; docs/robot_model.md)")
+
+
+def _cable_count(m: int, source: str) -> None:
+    if m > MAX_CABLES:
+        raise ConfigError(f"{source}: fields 'exit_points'/'anchor_points': {m} cables, more than the "
+                          f"cap of {MAX_CABLES} (MAX_CABLES)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,30 +164,44 @@ class RobotModel:
         if m < 7:
             raise ConfigError(f"{src}: fields 'exit_points'/'anchor_points': a 6-DoF platform needs m >= n + 1 = 7 "
                               f"cables to be fully constrained with positive tensions, got m = {m}")
+        _cable_count(m, src)
+        _at_most(self.exit_points, MAX_LENGTH, "exit_points", src, " m")
+        _at_most(self.anchor_points, MAX_LENGTH, "anchor_points", src, " m")
         if not (math.isfinite(self.t_min) and math.isfinite(self.t_max)) or not (0 <= self.t_min < self.t_max):
             raise ConfigError(f"{src}: fields 'tension.min'/'tension.max' must satisfy 0 <= t_min < t_max, "
                               f"got t_min={self.t_min}, t_max={self.t_max}")
+        _at_most(self.t_max, MAX_TENSION, "tension.max", src, " N")
         if not (math.isfinite(self.mass) and self.mass > 0):
             raise ConfigError(f"{src}: field 'platform.mass' must be positive and finite, got {self.mass}")
+        _at_most(self.mass, MAX_MASS, "platform.mass", src, " kg")
         if not (math.isfinite(self.gravity) and self.gravity >= 0):
             raise ConfigError(f"{src}: field 'gravity' must be finite and >= 0, got {self.gravity}")
+        _at_most(self.gravity, MAX_GRAVITY, "gravity", src, " m/s^2")
         if np.shape(self.platform_size) != (3,) or not np.all(np.isfinite(self.platform_size)) \
                 or np.any(np.asarray(self.platform_size) <= 0):
             raise ConfigError(f"{src}: field 'platform.size' must be 3 positive lengths, got {np.asarray(self.platform_size).tolist()}")
+        if np.any(np.asarray(self.platform_size) < MIN_PLATFORM_SIZE):
+            raise ConfigError(f"{src}: field 'platform.size' is physically implausible: a side is below "
+                              f"{MIN_PLATFORM_SIZE:g} m, got {np.asarray(self.platform_size).tolist()}")
+        _at_most(self.platform_size, MAX_LENGTH, "platform.size", src, " m")
         for name, key in (("center_of_mass", "platform.center_of_mass"), ("frame_min", "frame.min"),
                           ("frame_max", "frame.max")):
             val = np.asarray(getattr(self, name), dtype=np.float64)
             if val.shape != (3,) or not np.all(np.isfinite(val)):
                 raise ConfigError(f"{src}: field '{key}' must be 3 finite numbers, got {val.tolist()}")
+            _at_most(val, MAX_LENGTH, key, src, " m")
         inertia = np.asarray(self.inertia, dtype=np.float64)
         if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
             raise ConfigError(f"{src}: field 'platform.inertia' must be a finite 3 x 3 matrix")
+        _at_most(inertia, MAX_INERTIA, "platform.inertia", src, " kg m^2")
         if np.any(np.asarray(self.frame_max) <= np.asarray(self.frame_min)):
             raise ConfigError(f"{src}: field 'frame.max' must exceed 'frame.min' on every axis")
         if not (math.isfinite(self.cable_radius) and self.cable_radius >= 0):
             raise ConfigError(f"{src}: field 'cable.radius' must be finite and >= 0, got {self.cable_radius}")
-        for name in ("cable_max_speed", "cable_max_acceleration"):
-            object.__setattr__(self, name, _per_cable(getattr(self, name), m, name.replace("cable_", "cable."), src))
+        _at_most(self.cable_radius, MAX_CABLE_RADIUS, "cable.radius", src, " m")
+        for name, cap in (("cable_max_speed", MAX_CABLE_SPEED), ("cable_max_acceleration", MAX_CABLE_ACCELERATION)):
+            object.__setattr__(self, name, _per_cable(getattr(self, name), m, name.replace("cable_", "cable."), src,
+                                                      cap))
         if self.reference_pose is None:
             centre = 0.5 * (self.frame_min + self.frame_max)
             object.__setattr__(self, "reference_pose", np.array([*centre, 0.0, 0.0, 0.0, 1.0]))
@@ -170,6 +225,7 @@ class RobotModel:
             tw = np.asarray(self.task_wrench_vertices, dtype=np.float64)
             if tw.ndim != 2 or tw.shape[1] != 6 or tw.shape[0] < 1 or not np.all(np.isfinite(tw)):
                 raise ConfigError(f"{src}: field 'task_wrenches' must be a finite (k, 6) list, got shape {tw.shape}")
+            _at_most(tw, MAX_WRENCH, "task_wrenches", src)
         for name in ("exit_points", "anchor_points", "platform_size", "inertia", "center_of_mass",
                      "frame_min", "frame_max", "cable_max_speed", "cable_max_acceleration",
                      "reference_pose", "task_wrench_vertices"):
@@ -179,8 +235,9 @@ class RobotModel:
         r = self.characteristic_length_override
         if r is None:
             r = characteristic_length_by_isotropy(self.exit_points, self.anchor_points, self.reference_pose)
-        elif not (math.isfinite(r) and r > 0):
-            raise ConfigError(f"{src}: field 'characteristic_length' must be positive, got {r}")
+        elif not (math.isfinite(r) and 0 < r <= MAX_LENGTH):
+            raise ConfigError(f"{src}: field 'characteristic_length' must be positive and at most "
+                              f"{MAX_LENGTH:g} m, got {r}")
         object.__setattr__(self, "_r", float(r))
         if self.pulleys is not None:
             if not isinstance(self.pulleys, Pulleys) or self.pulleys.entry_points.shape != (m, 3) \
@@ -193,7 +250,7 @@ class RobotModel:
     @classmethod
     def from_yaml(cls, path: str | Path) -> "RobotModel":
         """Load and validate a robot description (see ``config/robot/icra2021_8cable.yaml``)."""
-        return cls.from_dict(read_yaml(path, "robot file"), source=str(Path(path)))
+        return cls.from_dict(read_yaml(path, "robot file", max_bytes=MAX_ROBOT_FILE_BYTES), source=str(Path(path)))
 
     @classmethod
     def from_dict(cls, doc: Any, *, source: str = "<dict>") -> "RobotModel":
@@ -205,6 +262,7 @@ class RobotModel:
         if exit_points.shape[0] != anchor_points.shape[0]:
             raise ConfigError(f"{src}: {exit_points.shape[0]} exit_points but {anchor_points.shape[0]} anchor_points")
         m = exit_points.shape[0]
+        _cable_count(m, src)              # before any per-cable work
         frame = doc.get("frame") or {}
         platform = doc.get("platform") or {}
         tension = doc.get("tension") or {}

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import ConfigError
+from .errors import CdprError, ConfigError
 from .paths import config_path
 from .robot import RobotModel
 
@@ -26,7 +26,19 @@ def available_robots() -> list[str]:
 
 
 def load_robot(spec: str | Path | None = "") -> RobotModel:
-    """The robot named by ``spec`` (see the module docstring); a clear :class:`ConfigError` otherwise."""
+    """The robot named by ``spec`` (see the module docstring); a clear :class:`ConfigError`
+    (code ``BAD_CONFIG``, naming the file and the reason) for every way it can fail to load:
+    missing, a directory or device, unreadable, binary, too large, bad YAML/XML, a field out of
+    its range (the physical caps of :mod:`cdpr_model.robot`)."""
+    try:
+        return _load_robot(spec)
+    except CdprError:
+        raise
+    except (OSError, ValueError, TypeError, RecursionError, MemoryError) as exc:   # never a traceback
+        raise ConfigError(f"robot {str(spec)!r} cannot be loaded: {type(exc).__name__}: {exc}") from None
+
+
+def _load_robot(spec: str | Path | None) -> RobotModel:
     text = "" if spec is None else str(spec).strip()
     if not text:
         return RobotModel.default()
@@ -38,6 +50,8 @@ def load_robot(spec: str | Path | None = "") -> RobotModel:
         if not files or len(files) > 2:
             raise ConfigError(f"robot {text!r}: expected caspr:<bodies.xml>[,<cables.xml>][#<cable_set>]")
         return load_caspr(files[0], files[1] if len(files) == 2 else None, cable_set=cable_set or None)
+    if "\0" in text:
+        raise ConfigError(f"robot {text!r}: a file name cannot contain a NUL byte")
     path = Path(text)
     if path.suffix in (".yaml", ".yml") or "/" in text or path.exists():
         return RobotModel.from_yaml(path)

@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError
+from ..paths import read_file_bytes
 
 #: Joint types of CASPR that give the platform the 6 DoF our model assumes.
 SPATIAL_JOINTS = ("SPATIAL_EULER_XYZ", "SPATIAL_QUATERNION", "SPATIAL_ZYX", "SPATIAL_EULER_ZYX")
@@ -79,13 +80,20 @@ class CasprModel:
         return RobotModel.from_dict(self.description, source=self.description.get("source", "<caspr>"))
 
 
+#: Largest CASPR XML file [bytes] read (the shipped ones are a few KB): refused before parsing.
+MAX_CASPR_FILE_BYTES = 4 * 1024 * 1024
+
+
 def _parse(path: Path, what: str) -> ET.Element:
+    """The root element of a CASPR XML file; a missing, unreadable, oversized or non-XML file is a
+    :class:`ConfigError` naming the file and the reason (:func:`~cdpr_model.paths.read_file_bytes`)."""
+    data = read_file_bytes(path, f"CASPR {what} file", MAX_CASPR_FILE_BYTES)
     try:
-        return ET.parse(path).getroot()
-    except FileNotFoundError:
-        raise ConfigError(f"CASPR {what} file not found: {path}") from None
+        return ET.fromstring(data)
     except ET.ParseError as exc:
         raise ConfigError(f"{path}: not valid XML: {exc}") from None
+    except (ValueError, RecursionError) as exc:        # e.g. an entity expansion refused by expat
+        raise ConfigError(f"{path}: not a usable XML file: {type(exc).__name__}: {exc}") from None
 
 
 def _vector(text: str | None, n: int, where: str) -> NDArray[np.float64]:
