@@ -139,8 +139,9 @@ class BagWriter:
         self._msgdefs = msgdefs or MessageDefinitionSource()
         self._lock = threading.RLock()
         self._file = open(self.mcap_path, "wb")
+        # data-section CRC on: a reader can tell damage outside the chunks too (bagread)
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=comp,
-                              index_types=IndexType.ALL, use_chunking=True)
+                              index_types=IndexType.ALL, use_chunking=True, enable_data_crcs=True)
         self._writer.start(profile="ros2", library="cdpr_bringup")
         self._file.flush()
         self._schemas: dict[str, int] = {}
@@ -488,7 +489,7 @@ def reindex(bag_dir: str | Path, ros_distro: str = "jazzy") -> dict[str, Any]:
     t0: int | None = None
     t1: int | None = None
     with open(dst, "wb") as out:
-        writer = Writer(out, compression=CompressionType.NONE)
+        writer = Writer(out, compression=CompressionType.NONE, enable_data_crcs=True)
         writer.start(profile="ros2", library="cdpr_bringup reindex")
         schema_ids: dict[str, int] = {}
         channel_ids: dict[str, int] = {}

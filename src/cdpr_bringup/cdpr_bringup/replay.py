@@ -1,12 +1,16 @@
 """cdpr-replay: republish a recorded run on its original topics, with its timing and QoS.
 
-``cdpr-replay <bag> [--rate R] [--topics T ...] [--loop] [--start-delay S] [--viz [--viz-port P]]``
+``cdpr-replay <bag> [--rate R] [--topics T ...] [--loop] [--salvage] [--start-delay S] [--viz [--viz-port P]]``
 
 Messages are published as the stored CDR bytes (no decode/re-encode) in log-time order, spaced
 as recorded divided by ``--rate``. Each topic gets a publisher whose reliability and durability
 are those the original publishers offered (from ``metadata.yaml``), so latched topics such as
 ``/cdpr/cable_trajectory`` stay latched for late subscribers. ``/clock`` is replayed like any
 other topic, so nodes with ``use_sim_time`` follow the recording.
+
+A bag that cannot be read whole (not MCAP, damaged, or fewer messages than its own summary says;
+:mod:`cdpr_bringup.bagread`) is refused with exit code 2 and a line per file saying how many
+messages were lost; ``--salvage`` replays the messages that could be read after the same warning.
 
 ``--viz`` also runs viz_node in this process (the Foxglove view of docs/visualization.md, on
 ``ws://localhost:<--viz-port>``), fed by the replayed messages; it keeps serving after the last
@@ -22,7 +26,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .bagdir import BagError, iter_raw_messages, mcap_files, read_metadata
+from .bagdir import BagError, read_metadata
+from .bagread import CORRUPT_BAG, BagRead, read_bag
 
 
 def publisher_qos_from_offers(offers: list[dict[str, Any]], message_count: int):
@@ -43,7 +48,15 @@ def publisher_qos_from_offers(offers: list[dict[str, Any]], message_count: int):
 
 
 def load_schedule(bag: Path, topics: list[str] | None) -> tuple[list[tuple[int, str, bytes]], dict[str, dict]]:
-    """(log_time_ns, topic, data) sorted by time, and {topic: {type, offers, count}}."""
+    """(log_time_ns, topic, data) sorted by time, and {topic: {type, offers, count}}, of every
+    readable message of ``bag`` (:func:`schedule_of` of :func:`~cdpr_bringup.bagread.read_bag`)."""
+    return schedule_of(read_bag(bag), topics)
+
+
+def schedule_of(read: BagRead, topics: list[str] | None) -> tuple[list[tuple[int, str, bytes]], dict[str, dict]]:
+    """The replay schedule of a bag already read: (log_time_ns, topic, data) sorted by time, and
+    {topic: {type, offers, count}} (offered QoS from ``metadata.yaml``, else the MCAP channel)."""
+    bag = read.path
     info: dict[str, dict] = {}
     try:
         meta = read_metadata(bag)
@@ -57,16 +70,15 @@ def load_schedule(bag: Path, topics: list[str] | None) -> tuple[list[tuple[int, 
     except BagError:
         pass
     schedule: list[tuple[int, str, bytes]] = []
-    for f in mcap_files(bag):
-        for m in iter_raw_messages(f):
-            if topics and m.topic not in topics:
-                continue
-            entry = info.setdefault(m.topic, {"type": m.msgtype, "offers": [], "count": 0})
-            if not entry["offers"] and m.channel_metadata.get("offered_qos_profiles"):
-                import yaml
-                entry["offers"] = yaml.safe_load(m.channel_metadata["offered_qos_profiles"]) or []
-            entry["count"] += 1
-            schedule.append((m.log_time_ns, m.topic, m.data))
+    for m in read.messages:
+        if topics and m.topic not in topics:
+            continue
+        entry = info.setdefault(m.topic, {"type": m.msgtype, "offers": [], "count": 0})
+        if not entry["offers"] and m.channel_metadata.get("offered_qos_profiles"):
+            import yaml
+            entry["offers"] = yaml.safe_load(m.channel_metadata["offered_qos_profiles"]) or []
+        entry["count"] += 1
+        schedule.append((m.log_time_ns, m.topic, m.data))
     schedule.sort(key=lambda x: x[0])
     return schedule, {k: v for k, v in info.items() if v["count"] > 0}
 
@@ -77,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     ap.add_argument("--topics", nargs="+", default=None, help="only these topics")
     ap.add_argument("--loop", action="store_true", help="start over at the end")
+    ap.add_argument("--salvage", action="store_true",
+                    help="replay what can be read of a damaged or short bag (default: refuse it, exit 2)")
     ap.add_argument("--start-delay", type=float, default=1.0,
                     help="wait this long after creating publishers so subscribers can match [s]")
     ap.add_argument("--wait-subscribers", type=float, default=0.0, metavar="TIMEOUT",
@@ -91,10 +105,19 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     bag = Path(args.bag)
     try:
-        schedule, info = load_schedule(bag, args.topics)
+        read = read_bag(bag)
     except BagError as exc:
-        print(f"cdpr-replay: {exc}", file=sys.stderr)
+        print(f"cdpr-replay: error [{exc.code}]: {exc}", file=sys.stderr)
         return 2
+    if not read.intact:
+        for problem in read.problems():
+            print(f"cdpr-replay: {'warning' if args.salvage else 'error'} [{CORRUPT_BAG}]: {problem}",
+                  file=sys.stderr, flush=True)
+        if not args.salvage:
+            print("cdpr-replay: not replaying a damaged or short bag; --salvage publishes the messages that "
+                  "could be read", file=sys.stderr)
+            return 2
+    schedule, info = schedule_of(read, args.topics)
     if not schedule:
         print(f"cdpr-replay: no messages to replay in {bag}", file=sys.stderr)
         return 1

@@ -1,22 +1,24 @@
-"""Loading a recorded bag: every message decoded from the schemas stored in the MCAP file
-(``mcap_ros2``), grouped by topic, plus the small helpers the other review modules share.
+"""Loading a recorded bag: every readable message decoded from the schemas stored in the MCAP
+file (``mcap_ros2``), grouped by topic, with what reading it found (:mod:`cdpr_bringup.bagread`:
+messages expected by the file's summary, read, lost, damage), and the topics and codes a run's
+bag is expected to hold.
 
-No ROS needed. A bag whose recorder was killed is read up to its last complete chunk.
+No ROS needed. A bag whose recorder was killed is read up to its last complete chunk; a damaged
+one through its chunk index (or from the next whole chunk on), and the loss is counted.
 """
 from __future__ import annotations
 
-import json
-import math
-from collections import defaultdict
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
-import numpy as np
 from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 
-from ..bagdir import BagError, is_finalized, iter_raw_messages, mcap_files
+from ..bagread import read_bag
+from .common import BagContents, Recorded, trajectory_arrays
+
+__all__ = ["BagContents", "CONTROLLER_STATES", "EXPECTED_TOPICS", "PLAN_ERROR_NAMES", "Recorded", "load_bag",
+           "trajectory_arrays"]
 
 EXPECTED_TOPICS = {
     "/cdpr/plan_events": "std_msgs/msg/String",
@@ -39,123 +41,30 @@ PLAN_ERROR_NAMES = {0: "SUCCESS", 1: "MALFORMED_REQUEST", 2: "UNKNOWN_SCENARIO",
 CONTROLLER_STATES = {0: "IDLE", 1: "RUNNING", 2: "SUCCEEDED", 3: "FAULTED"}
 
 
-@dataclass
-class Recorded:
-    """One decoded message: log time [ns] and the decoded object."""
-
-    t_ns: int
-    msg: Any
-
-
-@dataclass
-class BagContents:
-    """Everything read from a bag, grouped by topic."""
-
-    path: Path
-    finalized: bool
-    types: dict[str, str] = field(default_factory=dict)
-    messages: dict[str, list[Recorded]] = field(default_factory=lambda: defaultdict(list))
-    undecodable: dict[str, str] = field(default_factory=dict)
-
-    def get(self, topic: str) -> list[Recorded]:
-        return self.messages.get(topic, [])
-
-
 def load_bag(bag: str | Path) -> BagContents:
-    """Read and decode every message of a bag directory (or a single ``.mcap`` file)."""
-    bag = Path(bag)
-    if not bag.exists():
-        raise BagError(f"{bag} does not exist", code="NOT_A_BAG")
-    files = mcap_files(bag)
-    contents = BagContents(path=bag if bag.is_dir() else bag.parent, finalized=all(is_finalized(f) for f in files))
+    """Read and decode every readable message of a bag directory (or a single ``.mcap`` file);
+    ``BagContents.checks`` says what could not be read. Raises BagError (NOT_A_BAG, CORRUPT_BAG)
+    when nothing of it is an MCAP file."""
+    read = read_bag(bag)
+    contents = BagContents(path=read.path, finalized=read.finalized, checks=read.files)
     factory = DecoderFactory()
     decoders: dict[str, Any] = {}
-    for f in files:
-        for m in iter_raw_messages(f):
-            contents.types.setdefault(m.topic, m.msgtype)
-            if m.topic in contents.undecodable:
-                continue
-            dec = decoders.get(m.topic)
-            if dec is None:
-                try:
-                    # the factory caches decoders by schema id: one id per topic keeps them apart
-                    dec = factory.decoder_for("cdr", Schema(id=len(decoders) + 1, name=m.msgtype,
-                                                            encoding="ros2msg", data=m.schema_text.encode()))
-                except Exception as exc:  # noqa: BLE001 - a foreign schema must not stop the review
-                    contents.undecodable[m.topic] = f"no decoder: {exc}"
-                    continue
-                decoders[m.topic] = dec
-            try:
-                contents.messages[m.topic].append(Recorded(m.log_time_ns, dec(m.data)))
-            except Exception as exc:  # noqa: BLE001
-                contents.undecodable[m.topic] = f"decode error: {exc}"
-    return contents
-
-
-def _stamp(header: Any) -> float:
-    return float(header.stamp.sec) + 1e-9 * float(header.stamp.nanosec)
-
-
-def _finite(x: float | None) -> float | None:
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def _stats(values: Iterable[float]) -> dict[str, float | None]:
-    a = np.asarray(list(values), dtype=float)
-    a = a[np.isfinite(a)]
-    if a.size == 0:
-        return {"mean": None, "min": None, "max": None}
-    return {"mean": float(a.mean()), "min": float(a.min()), "max": float(a.max())}
-
-
-def _path_length(xyz: np.ndarray) -> float:
-    if len(xyz) < 2:
-        return 0.0
-    return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
-
-
-def _pose_xyz(pose: Any) -> list[float]:
-    return [float(pose.position.x), float(pose.position.y), float(pose.position.z)]
-
-
-def _plan_events(contents: BagContents) -> list[dict[str, Any]]:
-    events = []
-    for rec in contents.get("/cdpr/plan_events"):
-        try:
-            doc = json.loads(rec.msg.data)
-        except (ValueError, AttributeError):
+    for m in read.messages:
+        contents.types.setdefault(m.topic, m.msgtype)
+        if m.topic in contents.undecodable:
             continue
-        if isinstance(doc, dict):
-            events.append(doc)
-    return events
-
-
-def _find(doc: Any, key: str) -> Any:
-    """First value of ``key`` anywhere in a nested JSON document (planner events are free-form)."""
-    if isinstance(doc, dict):
-        if key in doc:
-            return doc[key]
-        for v in doc.values():
-            found = _find(v, key)
-            if found is not None:
-                return found
-    elif isinstance(doc, list):
-        for v in doc:
-            found = _find(v, key)
-            if found is not None:
-                return found
-    return None
-
-
-def trajectory_arrays(traj: Any) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """(times (T,) [s], positions (T, m) [m], joint names) of a JointTrajectory message."""
-    names = list(traj.joint_names)
-    times = np.array([float(p.time_from_start.sec) + 1e-9 * float(p.time_from_start.nanosec)
-                      for p in traj.points], dtype=float)
-    pos = np.array([list(p.positions) for p in traj.points], dtype=float).reshape(len(traj.points), len(names))
-    return times, pos, names
-
-
+        dec = decoders.get(m.topic)
+        if dec is None:
+            try:
+                # the factory caches decoders by schema id: one id per topic keeps them apart
+                dec = factory.decoder_for("cdr", Schema(id=len(decoders) + 1, name=m.msgtype,
+                                                        encoding="ros2msg", data=m.schema_text.encode()))
+            except Exception as exc:  # noqa: BLE001 - a foreign schema must not stop the review
+                contents.undecodable[m.topic] = f"no decoder: {exc}"
+                continue
+            decoders[m.topic] = dec
+        try:
+            contents.messages[m.topic].append(Recorded(m.log_time_ns, dec(m.data)))
+        except Exception as exc:  # noqa: BLE001
+            contents.undecodable[m.topic] = f"decode error: {exc}"
+    return contents

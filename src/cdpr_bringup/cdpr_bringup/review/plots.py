@@ -8,9 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from .load import BagContents, _pose_xyz, _stamp, trajectory_arrays
-from .series import (_robot_frame, executed_margin_series, length_series, planned_margin_series,
-                     trajectory_start_offset)
+from .common import BagContents, pose_xyz, robot_frame, stamp_s, trajectory_arrays, trajectory_start_offset
+from .series import executed_margin_series, length_series, planned_margin_series
 
 
 def _box_edges(center: np.ndarray, rot: np.ndarray, size: np.ndarray) -> list[np.ndarray]:
@@ -93,14 +92,14 @@ def _plot_scene(contents: BagContents, summary: dict[str, Any], out_dir: Path, p
                             ax.plot(pts[k:k + 2, 0], pts[k:k + 2, 1], pts[k:k + 2, 2], color=color, lw=0.5)
     paths = contents.get("/cdpr/planned_path")
     if paths:
-        xyz = np.array([_pose_xyz(p.pose) for p in paths[-1].msg.poses])
+        xyz = np.array([pose_xyz(p.pose) for p in paths[-1].msg.poses])
         if len(xyz):
             ax.plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], "b-", lw=2, label="planned")
     poses = contents.get("/cdpr/platform_pose")
     if poses:
-        xyz = np.array([_pose_xyz(r.msg.pose) for r in poses])
+        xyz = np.array([pose_xyz(r.msg.pose) for r in poses])
         ax.plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], "r--", lw=1.5, label="executed")
-    frame = _robot_frame()
+    frame = robot_frame()
     if frame is not None:
         lo, hi = frame
         for e in _box_edges((lo + hi) / 2, np.eye(3), hi - lo):
@@ -190,7 +189,7 @@ def _plot_cable_lengths(contents: BagContents, summary: dict[str, Any], out_dir:
         for k in range(meas.measured.shape[1]):
             axes[0].plot(meas.t[keep], meas.measured[keep, k], ":", lw=1.8, color=f"C{k % 10}")
     elif js and t0 is not None:
-        tj = np.array([_stamp(r.msg.header) - t0 for r in js])
+        tj = np.array([stamp_s(r.msg.header) - t0 for r in js])
         width = max(len(r.msg.position) for r in js)
         raw = np.array([list(r.msg.position) + [np.nan] * (width - len(r.msg.position)) for r in js])
         keep = (tj >= x_lo) & (tj <= x_hi)
@@ -235,7 +234,7 @@ def _plot_tensions(contents: BagContents, summary: dict[str, Any], out_dir: Path
     fig, ax = plt.subplots(figsize=(10, 5))
     te = summary["tensions"]
     if js and any(len(r.msg.effort) for r in js):
-        tj = np.array([_stamp(r.msg.header) - (t0 or 0.0) for r in js])
+        tj = np.array([stamp_s(r.msg.header) - (t0 or 0.0) for r in js])
         width = max(len(r.msg.effort) for r in js)
         eff = np.array([list(r.msg.effort) + [np.nan] * (width - len(r.msg.effort)) for r in js])
         keep = (tj >= x_lo) & (tj <= x_hi) if len(times) else np.ones(len(tj), bool)

@@ -1,5 +1,5 @@
-"""Time series along the run: margins (planned and executed, on path progress), cable lengths
-(desired vs measured, on trajectory time) and the trajectory's time base."""
+"""Time series along the run: margins (planned and executed, on path progress) and cable
+lengths (desired vs measured, on trajectory time); the time base is :mod:`.common`'s."""
 from __future__ import annotations
 
 import math
@@ -8,75 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from .load import BagContents, Recorded, _pose_xyz, _stamp, _stats, trajectory_arrays
-
-
-def _tension_bounds() -> tuple[float, float]:
-    """(t_min, t_max) [N] of the default robot (config/robot), 1..86 N if it cannot be loaded."""
-    try:
-        from cdpr_model import RobotModel
-        robot = RobotModel.default()
-        return float(robot.t_min), float(robot.t_max)
-    except Exception:  # noqa: BLE001 - review must work on a machine with only the bag
-        return 1.0, 86.0
-
-
-def _robot_frame() -> tuple[np.ndarray, np.ndarray] | None:
-    """(frame_min, frame_max) [m] of the default robot, None if it cannot be loaded."""
-    try:
-        from cdpr_model import RobotModel
-        robot = RobotModel.default()
-        return np.asarray(robot.frame_min, dtype=float), np.asarray(robot.frame_max, dtype=float)
-    except Exception:  # noqa: BLE001
-        return None
-
-
-def trajectory_start_offset(statuses: list[Recorded], joint_states: list[Recorded]) -> float | None:
-    """Time on the joint-state clock [s] at which the trajectory started: header stamp minus
-    ``sim_time`` of the controller's RUNNING/terminal statuses (robust to any real-time factor)."""
-    offs = [_stamp(r.msg.header) - float(r.msg.sim_time) for r in statuses
-            if int(r.msg.state) in (1, 2, 3) and (r.msg.header.stamp.sec or r.msg.header.stamp.nanosec)]
-    if offs:
-        return float(np.median(offs))
-    if joint_states:
-        return _stamp(joint_states[0].msg.header)
-    return None
-
-
-
-def _trajectory_span(contents: BagContents, statuses: list[Recorded]) -> tuple[float, float, float] | None:
-    """(t0 [s] on the stamp clock, first and last trajectory time [s]) of the last trajectory."""
-    trajs = contents.get("/cdpr/cable_trajectory")
-    if not trajs:
-        return None
-    times, _, _ = trajectory_arrays(trajs[-1].msg)
-    t0 = trajectory_start_offset(statuses, contents.get("/cdpr/joint_states"))
-    if len(times) < 2 or t0 is None:
-        return None
-    return t0, float(times[0]), float(times[-1])
-
-
-def _in_trajectory_window(contents: BagContents, msgs: list[Recorded], statuses: list[Recorded]) -> list[Recorded]:
-    """The stamped messages whose header time falls inside the last trajectory's span (all of
-    them when the trajectory or its start time is not in the bag)."""
-    span = _trajectory_span(contents, statuses)
-    if span is None or not msgs:
-        return msgs
-    t0, a, b = span
-    inside = [r for r in msgs if a - 1e-9 <= _stamp(r.msg.header) - t0 <= b + 1e-9]
-    return inside or msgs
-
-
-def _pose_row(pose: Any) -> list[float]:
-    p, q = pose.position, pose.orientation
-    return [float(p.x), float(p.y), float(p.z), float(q.x), float(q.y), float(q.z), float(q.w)]
-
-
-def _arc_length(xyz: np.ndarray) -> np.ndarray:
-    """(N,) cumulative polyline length [m] of (N, 3) points, 0 at the first."""
-    if len(xyz) == 0:
-        return np.zeros(0)
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xyz, axis=0), axis=1))])
+from .common import (BagContents, Recorded, arc_length, in_trajectory_window, pose_row, pose_xyz, stamp_s,
+                     finite_stats, trajectory_arrays, trajectory_span, trajectory_start_offset)
 
 
 @dataclass
@@ -92,7 +25,7 @@ class MarginSeries:
     t: np.ndarray | None = None
 
     def stats(self) -> dict[str, Any]:
-        sc, sd = _stats(self.capacity), _stats(self.dexterity)
+        sc, sd = finite_stats(self.capacity), finite_stats(self.dexterity)
         return {"samples": int(len(self.s)), "mean_capacity": sc["mean"], "min_capacity": sc["min"],
                 "mean_dexterity": sd["mean"], "min_dexterity": sd["min"],
                 "wrench_feasible_fraction": float(np.mean(self.wrench_feasible)) if len(self.s) else None}
@@ -117,11 +50,11 @@ def planned_margin_series(contents: BagContents) -> tuple[MarginSeries | None, s
     paths = contents.get("/cdpr/planned_path")
     if not paths or not paths[-1].msg.poses:
         return None, ""
-    poses = np.array([_pose_row(p.pose) for p in paths[-1].msg.poses], dtype=float)
+    poses = np.array([pose_row(p.pose) for p in paths[-1].msg.poses], dtype=float)
     ms, why = _model_margins(poses)
     if ms is None:
         return None, why + " (no planned margin curve)"
-    return MarginSeries("/cdpr/planned_path + cdpr_model", _arc_length(poses[:, :3]),
+    return MarginSeries("/cdpr/planned_path + cdpr_model", arc_length(poses[:, :3]),
                         np.asarray(ms.capacity, float), np.asarray(ms.dexterity, float),
                         np.asarray(ms.wrench_feasible, bool)), ""
 
@@ -132,14 +65,14 @@ def executed_margin_series(contents: BagContents, statuses: list[Recorded],
     model node's ``/cdpr/margins``, else recomputed at the ``/cdpr/platform_pose`` poses. The arc
     length of a sample is that of the executed platform centre at the sample's header stamp
     (sim time), accumulated from the first pose inside the span."""
-    span = _trajectory_span(contents, statuses)
+    span = trajectory_span(contents, statuses)
     t0 = span[0] if span is not None else None
-    poses = _in_trajectory_window(contents, contents.get("/cdpr/platform_pose"), statuses)
-    p_t = np.array([_stamp(r.msg.header) for r in poses], dtype=float)
-    p_s = _arc_length(np.array([_pose_xyz(r.msg.pose) for r in poses], dtype=float).reshape(-1, 3))
-    margin_msgs = _in_trajectory_window(contents, contents.get("/cdpr/margins"), statuses)
+    poses = in_trajectory_window(contents, contents.get("/cdpr/platform_pose"), statuses)
+    p_t = np.array([stamp_s(r.msg.header) for r in poses], dtype=float)
+    p_s = arc_length(np.array([pose_xyz(r.msg.pose) for r in poses], dtype=float).reshape(-1, 3))
+    margin_msgs = in_trajectory_window(contents, contents.get("/cdpr/margins"), statuses)
     if margin_msgs:
-        t = np.array([_stamp(r.msg.header) for r in margin_msgs], dtype=float)
+        t = np.array([stamp_s(r.msg.header) for r in margin_msgs], dtype=float)
         s = np.interp(t, p_t, p_s) if len(p_t) else np.full(len(t), np.nan)
         return MarginSeries("/cdpr/margins", s,
                             np.array([float(r.msg.capacity) for r in margin_msgs]),
@@ -150,7 +83,7 @@ def executed_margin_series(contents: BagContents, statuses: list[Recorded],
         return None, ""
     step = max(1, math.ceil(len(poses) / max_model_samples))
     idx = np.arange(0, len(poses), step)
-    ms, why = _model_margins(np.array([_pose_row(poses[i].msg.pose) for i in idx], dtype=float))
+    ms, why = _model_margins(np.array([pose_row(poses[i].msg.pose) for i in idx], dtype=float))
     if ms is None:
         return None, why + " (no executed margins: /cdpr/margins not in the bag)"
     return MarginSeries("/cdpr/platform_pose + cdpr_model", p_s[idx], np.asarray(ms.capacity, float),
@@ -196,7 +129,7 @@ def length_series(contents: BagContents, topic: str, statuses: list[Recorded] | 
         idx = {n: i for i, n in enumerate(r.msg.name)}
         if len(r.msg.position) < len(idx) or not all(n in idx for n in names):
             continue
-        ts.append(_stamp(r.msg.header) - t0)
+        ts.append(stamp_s(r.msg.header) - t0)
         rows.append([r.msg.position[idx[n]] for n in names])
     if not ts:
         return None

@@ -7,10 +7,10 @@ from typing import Any
 
 import numpy as np
 
-from .load import (CONTROLLER_STATES, EXPECTED_TOPICS, PLAN_ERROR_NAMES, BagContents, Recorded, _find,
-                   _finite, _path_length, _plan_events, _pose_xyz, _stamp, trajectory_arrays)
-from .series import (_in_trajectory_window, _tension_bounds, _trajectory_span, executed_margin_series,
-                     length_series, planned_margin_series, trajectory_start_offset)
+from .common import (BagContents, Recorded, find_key, finite, in_trajectory_window, path_length, plan_events,
+                     pose_xyz, stamp_s, tension_bounds, trajectory_arrays, trajectory_span, trajectory_start_offset)
+from .load import CONTROLLER_STATES, EXPECTED_TOPICS, PLAN_ERROR_NAMES
+from .series import executed_margin_series, length_series, planned_margin_series
 
 #: The executed path must start within this distance [m] of the planned path's start.
 START_TOLERANCE_M = 0.02
@@ -55,32 +55,38 @@ def summarize(contents: BagContents, t_bounds: tuple[float, float] | None = None
 
 def _recording_block(contents: BagContents, statuses: list[Recorded], planned_xyz: np.ndarray,
                      planning: dict[str, Any], notes: list[str]) -> dict[str, Any]:
-    """Is the recording whole? The executed path (``/cdpr/platform_pose`` inside the trajectory's
-    time span) must start at the planned path's start, and the high-rate streams must cover the
-    span without gaps (header stamps, i.e. sim time: independent of the real-time factor). A
-    recorder that subscribed late, or lost messages, fails this; so does the run's ``success``."""
-    problems: list[str] = []
-    out: dict[str, Any] = {"complete": True, "problems": problems, "executed_start_offset_m": None,
+    """Is the recording whole? Every file of the bag must read whole (no damage, as many messages
+    as its summary says: :mod:`cdpr_bringup.bagread`); the executed path (``/cdpr/platform_pose``
+    inside the trajectory's time span) must start at the planned path's start, and the high-rate
+    streams must cover the span without gaps (header stamps, i.e. sim time: independent of the
+    real-time factor). A recorder that subscribed late, or lost messages, or a bag damaged
+    afterwards fails this; so does the run's ``success``."""
+    # damage that cost messages (or an unknown number) makes the recording incomplete; damage read
+    # around without loss (e.g. a chunk read through the index) is a note of the bag block
+    problems: list[str] = [f"the bag is damaged or short: {c.describe()}" for c in contents.checks
+                           if c.lost or (c.lost is None and c.damage)]
+    out: dict[str, Any] = {"complete": not problems, "problems": problems, "executed_start_offset_m": None,
                            **{key: None for key in STREAMS.values()}}
     if not planning.get("success"):
-        return out                  # nothing was to be executed: nothing to miss
-    poses = _in_trajectory_window(contents, contents.get("/cdpr/platform_pose"), statuses)
+        notes.extend(f"recording incomplete: {p}" for p in problems)
+        return out                  # nothing was to be executed: nothing (more) to miss
+    poses = in_trajectory_window(contents, contents.get("/cdpr/platform_pose"), statuses)
     if not poses:
         problems.append("no /cdpr/platform_pose during the trajectory: the executed path is not recorded")
     elif len(planned_xyz):
-        first = np.array(_pose_xyz(poses[0].msg.pose))
+        first = np.array(pose_xyz(poses[0].msg.pose))
         off = float(np.linalg.norm(first - planned_xyz[0]))
         out["executed_start_offset_m"] = off
         if off > START_TOLERANCE_M:
             problems.append(f"the executed path starts {off:.3f} m from the planned start "
                             f"(> {START_TOLERANCE_M} m): the recording misses its beginning")
-    span = _trajectory_span(contents, statuses)
+    span = trajectory_span(contents, statuses)
     for topic, key in STREAMS.items():
-        msgs = _in_trajectory_window(contents, contents.get(topic), statuses)
+        msgs = in_trajectory_window(contents, contents.get(topic), statuses)
         if len(msgs) < 2 or span is None:
             continue
         t0, a, b = span
-        t = np.array([_stamp(r.msg.header) - t0 for r in msgs], dtype=float)
+        t = np.array([stamp_s(r.msg.header) - t0 for r in msgs], dtype=float)
         t.sort()
         period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
         limit = max(GAP_PERIODS * period, MIN_GAP_S)
@@ -112,11 +118,21 @@ def _bag_block(contents: BagContents, notes: list[str]) -> dict[str, Any]:
     missing = [t for t in EXPECTED_TOPICS if t not in contents.types]
     wrong_type = {t: contents.types[t] for t, ty in EXPECTED_TOPICS.items()
                   if t in contents.types and contents.types[t] != ty}
+    for c in contents.checks:
+        if c.damage and c.lost == 0:
+            notes.append(f"bag damaged, every message recovered: {c.describe()}")
     for t in missing:
         notes.append(f"topic {t} not in the bag")
     for t, reason in contents.undecodable.items():
         notes.append(f"topic {t}: {reason}")
-    return {"path": str(contents.path), "finalized": contents.finalized,
+    read = [c.read for c in contents.checks]
+    expected = [c.expected for c in contents.checks]
+    lost = [c.lost for c in contents.checks]
+    integrity = {"intact": contents.intact, "read_messages": sum(read),
+                 "expected_messages": None if None in expected else sum(e for e in expected if e is not None),
+                 "lost_messages": None if None in lost else sum(x for x in lost if x is not None),
+                 "files": [c.as_dict() for c in contents.checks]}
+    return {"path": str(contents.path), "finalized": contents.finalized, "integrity": integrity,
             "start_time_ns": min(all_t) if all_t else None, "end_time_ns": max(all_t) if all_t else None,
             "duration_s": (max(all_t) - min(all_t)) * 1e-9 if all_t else 0.0,
             "message_count": len(all_t), "topics": topics, "missing_topics": missing,
@@ -125,10 +141,10 @@ def _bag_block(contents: BagContents, notes: list[str]) -> dict[str, Any]:
 
 def _planning_block(contents: BagContents, notes: list[str]) -> tuple[dict[str, Any], dict | None, dict]:
     """(planning block, last plan response event or None, its statistics dict)."""
-    events = _plan_events(contents)
-    responses = [e for e in events if _find(e, "error_code") is not None]
+    events = plan_events(contents)
+    responses = [e for e in events if find_key(e, "error_code") is not None]
     last = responses[-1] if responses else None
-    stats = _find(last, "stats") if last else None
+    stats = find_key(last, "stats") if last else None
     if last is not None and not isinstance(stats, dict):
         # A flat response event: its numeric fields (iterations, total_time, ...) are the stats.
         stats = {k: v for k, v in last.items() if isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -137,16 +153,16 @@ def _planning_block(contents: BagContents, notes: list[str]) -> tuple[dict[str, 
     planning: dict[str, Any] = {"available": last is not None, "events": len(events),
                                 "responses": len(responses)}
     if last is not None:
-        code = int(_find(last, "error_code"))
+        code = int(find_key(last, "error_code"))
         planning.update(error_code=code, error_name=PLAN_ERROR_NAMES.get(code, f"CODE_{code}"),
-                        success=code == 0, message=str(_find(last, "message") or ""), stats=stats)
+                        success=code == 0, message=str(find_key(last, "message") or ""), stats=stats)
     else:
         planning.update(error_code=None, error_name=None, success=None, message="", stats={})
         notes.append("no plan response on /cdpr/plan_events")
     planned_xyz = _planned_xyz(contents)
     planning["planned_path_poses"] = int(len(planned_xyz))
-    planning["planned_path_length_m"] = _path_length(planned_xyz) if len(planned_xyz) else None
-    query = _find(last, "query") if last is not None else None
+    planning["planned_path_length_m"] = path_length(planned_xyz) if len(planned_xyz) else None
+    query = find_key(last, "query") if last is not None else None
     planning["query"] = query if isinstance(query, dict) else {}
     planning.update(_planning_numbers(planning["stats"], planning["query"], last, contents,
                                       planning["planned_path_length_m"]))
@@ -156,13 +172,13 @@ def _planning_block(contents: BagContents, notes: list[str]) -> tuple[dict[str, 
 def _planned_xyz(contents: BagContents) -> np.ndarray:
     """(N, 3) positions of the last ``/cdpr/planned_path``."""
     paths = contents.get("/cdpr/planned_path")
-    return np.array([_pose_xyz(p.pose) for p in paths[-1].msg.poses]).reshape(-1, 3) if paths else np.zeros((0, 3))
+    return np.array([pose_xyz(p.pose) for p in paths[-1].msg.poses]).reshape(-1, 3) if paths else np.zeros((0, 3))
 
 
 def _executed_block(contents: BagContents, planned_xyz: np.ndarray) -> dict[str, Any]:
     poses = contents.get("/cdpr/platform_pose")
-    exec_xyz = np.array([_pose_xyz(r.msg.pose) for r in poses]) if poses else np.zeros((0, 3))
-    return {"poses": int(len(exec_xyz)), "length_m": _path_length(exec_xyz) if len(exec_xyz) else None,
+    exec_xyz = np.array([pose_xyz(r.msg.pose) for r in poses]) if poses else np.zeros((0, 3))
+    return {"poses": int(len(exec_xyz)), "length_m": path_length(exec_xyz) if len(exec_xyz) else None,
             "start_position": exec_xyz[0].tolist() if len(exec_xyz) else None,
             "final_position": exec_xyz[-1].tolist() if len(exec_xyz) else None,
             "final_distance_to_planned_goal_m":
@@ -194,7 +210,7 @@ def _margins_block(contents: BagContents, statuses: list[Recorded], final: Any, 
     if why:
         notes.append(why)
     margins = {
-        "planned": {k: _finite(stats.get(k)) for k in ("mean_capacity", "min_capacity", "mean_dexterity",
+        "planned": {k: finite(stats.get(k)) for k in ("mean_capacity", "min_capacity", "mean_dexterity",
                                                         "min_dexterity", "mean_global_index")},
         "executed": exec_series.stats() if exec_series is not None else
         {"samples": 0, "mean_capacity": None, "min_capacity": None, "mean_dexterity": None,
@@ -226,7 +242,7 @@ def _margins_block(contents: BagContents, statuses: list[Recorded], final: Any, 
 
 def _tensions_block(contents: BagContents, final: Any, t_bounds: tuple[float, float] | None,
                     notes: list[str]) -> dict[str, Any]:
-    t_min, t_max = t_bounds if t_bounds is not None else _tension_bounds()
+    t_min, t_max = t_bounds if t_bounds is not None else tension_bounds()
     efforts = [list(r.msg.effort) for r in contents.get("/cdpr/joint_states") if len(r.msg.effort)]
     e = np.array(efforts, dtype=float) if efforts else np.zeros((0, 0))
     if not e.size:
@@ -241,9 +257,9 @@ def _tensions_block(contents: BagContents, final: Any, t_bounds: tuple[float, fl
 
 def _clearances_block(final: Any, st: dict[str, Any]) -> dict[str, Any]:
     clearances = {
-        "planned_min_cable_obstacle_m": _finite(st.get("min_cable_obstacle_clearance")),
-        "planned_min_platform_obstacle_m": _finite(st.get("min_platform_obstacle_clearance")),
-        "planned_min_cable_cable_m": _finite(st.get("min_cable_cable_clearance")),
+        "planned_min_cable_obstacle_m": finite(st.get("min_cable_obstacle_clearance")),
+        "planned_min_platform_obstacle_m": finite(st.get("min_platform_obstacle_clearance")),
+        "planned_min_cable_cable_m": finite(st.get("min_cable_cable_clearance")),
         "executed_min_cable_obstacle_m": None, "executed_min_platform_obstacle_m": None}
     if final is not None and final.comparison_valid:
         clearances["executed_min_cable_obstacle_m"] = float(final.executed_min_cable_obstacle_clearance)
@@ -280,10 +296,10 @@ def _planning_numbers(stats: dict[str, Any], query: dict[str, Any], event: dict[
         elif kind is int:
             out[key] = int(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
         else:
-            out[key] = _finite(v) if isinstance(v, (int, float)) else None
+            out[key] = finite(v) if isinstance(v, (int, float)) else None
     trajs = contents.get("/cdpr/cable_trajectory")
     times = trajectory_arrays(trajs[-1].msg)[0] if trajs else np.zeros(0)
-    points = _find(event, "trajectory_points") if event is not None else None
+    points = find_key(event, "trajectory_points") if event is not None else None
     out["trajectory_points"] = int(points) if isinstance(points, int) else (int(len(times)) if trajs else None)
     if out["trajectory_duration_s"] is None and len(times):
         out["trajectory_duration_s"] = float(times[-1] - times[0])

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from .common import stamp_s, trajectory_start_offset
+
 
 @dataclass
 class TensionComparison:
@@ -36,18 +38,6 @@ class TensionComparison:
         return float(np.nanmax(np.abs(self.executed[inside] - at)))
 
 
-def _stamp(header: Any) -> float:
-    return float(header.stamp.sec) + 1e-9 * float(header.stamp.nanosec)
-
-
-def _start_offset(statuses: list, joint_states: list) -> float | None:
-    offs = [_stamp(r.msg.header) - float(r.msg.sim_time) for r in statuses
-            if int(r.msg.state) in (1, 2, 3) and (r.msg.header.stamp.sec or r.msg.header.stamp.nanosec)]
-    if offs:
-        return float(np.median(offs))
-    return _stamp(joint_states[0].msg.header) if joint_states else None
-
-
 def tension_comparison(contents: Any) -> TensionComparison | None:
     """Planned and executed tensions from a loaded bag (``contents.get(topic)`` -> records with
     ``.msg``); None without a trajectory or joint states."""
@@ -61,7 +51,7 @@ def tension_comparison(contents: Any) -> TensionComparison | None:
     pt = np.array([float(p.time_from_start.sec) + 1e-9 * float(p.time_from_start.nanosec) for p in traj.points])
     rows = [list(p.effort) for p in traj.points]
     planned = (np.array(rows, dtype=float) if rows and all(len(r) == m for r in rows) else np.zeros((0, m)))
-    t0 = _start_offset(contents.get("/cdpr/controller_status"), js)
+    t0 = trajectory_start_offset(contents.get("/cdpr/controller_status"), js)
     if t0 is None:
         return None
     et, ex = [], []
@@ -69,7 +59,7 @@ def tension_comparison(contents: Any) -> TensionComparison | None:
         idx = {n: i for i, n in enumerate(r.msg.name)}
         if len(r.msg.effort) < len(idx) or not all(n in idx for n in names):
             continue
-        et.append(_stamp(r.msg.header) - t0)
+        et.append(stamp_s(r.msg.header) - t0)
         ex.append([r.msg.effort[idx[n]] for n in names])
     return TensionComparison(names, pt, planned if planned.shape[0] == pt.size else np.zeros((0, m)),
                              np.array(et, dtype=float), np.array(ex, dtype=float).reshape(len(et), m))

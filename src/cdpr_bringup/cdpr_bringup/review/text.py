@@ -30,6 +30,17 @@ def _margin_text(d: dict) -> str:
             f"gammaD mean {_fmt(d['mean_dexterity'])} min {_fmt(d['min_dexterity'])}")
 
 
+def _damage(bag: dict[str, Any]) -> str:
+    """`` — DAMAGED: ...`` when the bag did not read whole (see the notes for where)."""
+    integ = bag.get("integrity") or {}
+    if integ.get("intact", True):
+        return ""
+    lost, expected = integ.get("lost_messages"), integ.get("expected_messages")
+    if lost is None:
+        return " — DAMAGED: an unknown number of messages lost (see notes)"
+    return f" — DAMAGED: {lost} of {expected} messages lost (see notes)"
+
+
 def format_summary(s: dict[str, Any]) -> str:
     """Human-readable text of :func:`summarize`'s result."""
     b, p, c = s["bag"], s["planning"], s["controller"]
@@ -37,7 +48,7 @@ def format_summary(s: dict[str, Any]) -> str:
              f"  result           : {'SUCCESS' if s['success'] else 'FAILED'} "
              f"(plan: {p.get('error_name') or 'n/a'}, execution: {c.get('final_state') or 'n/a'})",
              f"  bag              : {b['message_count']} messages over {b['duration_s']:.2f} s, "
-             f"{len(b['topics'])} topics{'' if b['finalized'] else ' (NOT finalized)'}"]
+             f"{len(b['topics'])} topics{'' if b['finalized'] else ' (NOT finalized)'}{_damage(b)}"]
     if p["available"]:
         lines.append(f"  planning time    : total {_fmt(p.get('total_time_s'), ' s')} = search "
                      f"{_fmt(p.get('planning_time_s'), ' s')} + post-processing {_fmt(p.get('postprocess_time_s'), ' s')}"
