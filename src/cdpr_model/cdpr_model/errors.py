@@ -31,3 +31,20 @@ class PoseError(CdprError):
 
 class PoseOutOfRangeError(PoseError):
     """A finite pose far outside the robot's frame (orders of magnitude): malformed input."""
+
+
+class NumericalError(CdprError):
+    """A computation gave NaN: never reported as a result (EvaluatePose answers INTERNAL_ERROR,
+    not SUCCESS with a NaN margin; a pose on the topic is ignored with a warning)."""
+
+    code = "NUMERICAL_ERROR"
+
+
+def reject_nan(what: str, values: object) -> None:
+    """Raise :class:`NumericalError` naming ``what`` if any entry of ``values`` is NaN."""
+    import numpy as np
+
+    arr = np.asarray(values, dtype=np.float64)
+    if np.any(np.isnan(arr)):
+        raise NumericalError(f"{what} is NaN at {int(np.count_nonzero(np.isnan(arr)))} of {arr.size} "
+                             "entries: a numerical failure, not a result")

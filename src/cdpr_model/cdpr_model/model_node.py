@@ -14,8 +14,13 @@ unexpected exception is logged, published on ``/diagnostics`` and (for the servi
 with ``INTERNAL_ERROR``; the node keeps spinning. Poses farther than
 :data:`~cdpr_model.robot.MAX_POSE_OFFSET` frame diagonals outside the frame are malformed
 input (``MALFORMED_REQUEST``, via :meth:`RobotModel.checked_poses`; ignored with a warning on
-the topic). Callbacks that fire while the context shuts down (Ctrl-C) return quietly; the exit
-code is 0.
+the topic). A ``/cdpr/platform_pose`` whose ``header.frame_id`` is neither the node's
+``frame_id`` nor empty (empty = the base frame) is ignored with a warning: the node has no
+transforms, so it never republishes another frame's pose as ``cdpr_base``. A margin that comes
+out NaN is never a result (``INTERNAL_ERROR`` from the service, ignored on the topic). A
+request's scenario that cannot be used — absent, another robot's, malformed — is
+``UNKNOWN_SCENARIO``, as from planner_node's PlanPath. Callbacks that fire while the context
+shuts down (Ctrl-C) return quietly; the exit code is 0.
 
 Parameters (see config/model.yaml): ``robot_file`` ("" = the default robot), ``wrench_space``
 (γC in "full" 6-D or "task" fx, fy, fz, mz), ``scenario``
@@ -47,7 +52,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from cdpr_interfaces.msg import Margins
 from cdpr_interfaces.srv import EvaluatePose
 
-from .errors import CdprError, PoseError
+from .errors import CdprError, NumericalError, reject_nan
 from .node_main import run_node
 from .margins import MarginSet, task_rows
 from .margins import jit as margins_jit
@@ -63,6 +68,12 @@ def pose_to_array(pose: Pose) -> np.ndarray:
         quat = [0.0, 0.0, 0.0, 1.0]
     p = pose.position
     return np.array([p.x, p.y, p.z, *quat], dtype=np.float64)
+
+
+def check_margins(ms: MarginSet) -> None:
+    """NumericalError unless every margin of ``ms`` is a number (NaN never leaves as SUCCESS)."""
+    for name in ("capacity", "capacity_raw", "dexterity", "global_index"):
+        reject_nan(f"margin '{name}'", getattr(ms, name))
 
 
 def margins_msg(ms: MarginSet, i: int, header: Header | None = None) -> Margins:
@@ -207,9 +218,13 @@ class ModelNode(Node):
     # ------------------------------------------------------------------ callbacks
     def _on_pose(self, msg: PoseStamped) -> None:
         try:
+            if msg.header.frame_id not in ("", self.frame_id):
+                raise CdprError(f"header.frame_id '{msg.header.frame_id}' is not the base frame "
+                                f"'{self.frame_id}' (or empty): the node has no transforms", code="WRONG_FRAME")
             pose = self._validated_pose(msg.pose)
             lengths = self.robot.cable_lengths(pose)[0]
             ms = self.robot.margins(pose[0], wrench_space=self.wrench_space)
+            check_margins(ms)
         except CdprError as exc:
             self.get_logger().warning(f"ignoring platform pose: {exc}", throttle_duration_sec=2.0)
             self._diagnose(DiagnosticStatus.WARN, f"ignored platform pose: {exc}")
@@ -228,21 +243,24 @@ class ModelNode(Node):
 
     def _on_evaluate(self, request: EvaluatePose.Request, response: EvaluatePose.Response) -> EvaluatePose.Response:
         codes = EvaluatePose.Response
+        try:        # as planner_node: a scenario that cannot be used (absent, another robot's, broken)
+            scene = self._scene_for(request.scenario)
+        except CdprError as exc:
+            response.error_code, response.message = codes.UNKNOWN_SCENARIO, str(exc)
+            return response
         try:
             pose = self._validated_pose(request.pose)
-            scene = self._scene_for(request.scenario)
             lengths = self.robot.cable_lengths(pose)[0]
             ms = self.robot.margins(pose[0], wrench_space=self.wrench_space)
+            check_margins(ms)
         except SingularPoseError as exc:
             response.error_code, response.message = codes.SINGULAR_POSE, str(exc)
             return response
-        except PoseError as exc:
-            response.error_code, response.message = codes.MALFORMED_REQUEST, str(exc)
+        except NumericalError as exc:
+            response.error_code, response.message = codes.INTERNAL_ERROR, f"internal error: {exc}"
             return response
         except CdprError as exc:
-            unknown = getattr(exc, "code", "") == "UNKNOWN_SCENARIO"
-            response.error_code = codes.UNKNOWN_SCENARIO if unknown else codes.MALFORMED_REQUEST
-            response.message = str(exc)
+            response.error_code, response.message = codes.MALFORMED_REQUEST, str(exc)
             return response
         response.cable_names = self.robot.cable_names
         response.cable_lengths = [float(v) for v in lengths]

@@ -52,3 +52,10 @@ def pose_from_xyz_yaw(xyz: ArrayLike, beta: ArrayLike = 0.0) -> NDArray[np.float
     p = np.asarray(xyz, dtype=np.float64)
     q = yaw_quaternion(np.broadcast_to(np.asarray(beta, dtype=np.float64), p.shape[:-1]))
     return np.concatenate([p, q], axis=-1)
+
+
+def rounded(values: ArrayLike, digits: int = 4) -> list[float]:
+    """``values`` as a list of floats rounded to ``digits`` decimals, for messages. Unlike
+    ``np.round`` (which scales by 10**digits and overflows: 1e308 printed as inf), a number is
+    printed as it was sent: ``rounded([1e308, 3.6]) == [1e308, 3.6]``; NaN and inf stay."""
+    return [round(float(v), digits) for v in np.ravel(np.asarray(values, dtype=np.float64))]

@@ -51,6 +51,7 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cdpr_model.poses import rounded
 from cdpr_model.rotations import tilt_of
 
 from .config import OBJECTIVES, PlannerConfig
@@ -173,7 +174,7 @@ class AfgRrtStar:
         inside = vm.inside_frame(both)
         for k, (name, pose, code, _, _) in enumerate(names):
             if not inside[k]:
-                return code, (f"{name} position {pose[:3].round(4).tolist()} is outside the frame "
+                return code, (f"{name} position {rounded(pose[:3])} is outside the frame "
                               f"{vm.lo.tolist()}..{vm.hi.tolist()} m"), ()
         free = vm.collision_free(both)
         for k, (name, pose, _, code, _) in enumerate(names):
@@ -185,11 +186,11 @@ class AfgRrtStar:
                         detail = f": {', '.join(labels[:6])}"
                     except Exception:   # the detail is a courtesy; the verdict stands
                         detail = ""
-                return code, f"{name} pose {pose[:3].round(4).tolist()} is in collision{detail}", ()
+                return code, f"{name} pose {rounded(pose[:3])} is in collision{detail}", ()
         cap, dex = vm.margins(both)
         for k, (name, pose, _, _, code) in enumerate(names):
             if not (cap[k] >= vm.capacity_threshold):
-                return code, (f"{name} pose {pose[:3].round(4).tolist()} is outside the wrench-feasible "
+                return code, (f"{name} pose {rounded(pose[:3])} is outside the wrench-feasible "
                               f"workspace (γC = {cap[k]:.4g} < {vm.capacity_threshold:g})"), ()
         if self.config.timing_method == "toppra":
             # the trajectory is rest to rest inside the timing's tension band, which is narrower
@@ -199,7 +200,7 @@ class AfgRrtStar:
             for k, (name, pose, _, _, code) in enumerate(names):
                 if excess[k] > 0:
                     lo, hi = self.robot.t_min + margin, self.robot.t_max - margin
-                    return code, (f"{name} pose {pose[:3].round(4).tolist()} cannot be held at rest with tensions in "
+                    return code, (f"{name} pose {rounded(pose[:3])} cannot be held at rest with tensions in "
                                   f"[{lo:g}, {hi:g}] N (the timing's band: tension_margin {margin:g} N off "
                                   f"[{self.robot.t_min:g}, {self.robot.t_max:g}] N), although γC = {cap[k]:.4g}"), ()
         return PlanErrorCode.SUCCESS, "", (cap, dex)
