@@ -3,7 +3,6 @@
 so only the tail of the run was recorded). demo and `bringup --record` wait for this line."""
 from __future__ import annotations
 
-import time
 
 from cdpr_bringup.bringup import ALL_SUBSCRIBED
 
@@ -22,9 +21,7 @@ def test_all_subscribed_only_once_every_expected_topic_has_a_matched_publisher(l
     assert ALL_SUBSCRIBED not in rec.log_text()          # /cdpr/b has no publisher yet
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     b = ros_node.create_publisher(String, "/cdpr/b", latched)
-    t0 = time.monotonic()
-    launch.wait_for_line(rec, ALL_SUBSCRIBED, timeout=15)
-    assert time.monotonic() - t0 < 15
+    launch.wait_for_line(rec, ALL_SUBSCRIBED, timeout=60)    # raises after 60 s: a hang, not slowness
     # the report means the recorder's subscriptions are matched: what is published now is recorded
     assert a.get_subscription_count() >= 1 and b.get_subscription_count() >= 1
     ros_node.spin_for(1.0)

@@ -83,6 +83,16 @@ def schedule_of(read: BagRead, topics: list[str] | None) -> tuple[list[tuple[int
     return schedule, {k: v for k, v in info.items() if v["count"] > 0}
 
 
+def due_offsets(log_times_ns: list[int], rate: float) -> list[float]:
+    """When each message of a schedule is due [s after the first], at playback speed ``rate``:
+    the recorded spacing divided by ``rate`` (the replay publishes a message once it is due and
+    never earlier; a late one is published at once, so the replay catches up)."""
+    if not log_times_ns:
+        return []
+    t_first = log_times_ns[0]
+    return [(t - t_first) * 1e-9 / rate for t in log_times_ns]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="cdpr-replay", description="Republish a recorded cdpr run.")
     ap.add_argument("bag", help="bag directory (runs/<name>/) or .mcap file")
@@ -172,13 +182,13 @@ def main(argv: list[str] | None = None) -> int:
                    and not all(p.get_subscription_count() > 0 for p in volatile)):
                 rclpy.spin_once(node, timeout_sec=0.05)
         published = 0
+        offsets = due_offsets([t for t, _, _ in schedule], args.rate)
         while not stop["flag"]:
-            t_first = schedule[0][0]
             wall0 = time.monotonic()
-            for t_ns, topic, data in schedule:
+            for (_, topic, data), offset in zip(schedule, offsets):
                 if stop["flag"]:
                     break
-                due = wall0 + (t_ns - t_first) * 1e-9 / args.rate
+                due = wall0 + offset
                 while not stop["flag"]:
                     delay = due - time.monotonic()
                     if delay <= 0:

@@ -220,3 +220,23 @@ def test_damage_outside_the_chunks_is_caught_by_the_data_crc(recorded, tmp_path,
     assert msgs == recorded["messages"] and r.lost == 0 and not r.intact
     assert any("fails its CRC outside the chunks" in d for d in r.files[0].damage)
     assert _review_exit(bag, capsys)[0] == 2
+
+
+def test_replay_spacing(tmp_path):
+    """cdpr-replay's schedule (no clock involved): messages in log-time order whatever the file
+    order, each due at its recorded offset divided by the rate."""
+    from cdpr_bringup.bagdir import BagWriter, qos_profile
+
+    t0 = 1_700_000_000_000_000_000
+    stamps = [t0 + 100_000_000 * k for k in (0, 3, 1, 2, 7, 4)]          # written out of order
+    with BagWriter(tmp_path / "b") as w:
+        w.add_topic("/cdpr/x", "std_msgs/msg/UInt32", offered_qos=[qos_profile()])
+        for k, t in enumerate(stamps):
+            w.write("/cdpr/x", bytes([0, 1, 0, 0, k, 0, 0, 0]), t)
+    schedule, info = replay.load_schedule(tmp_path / "b", None)
+    assert [t for t, _, _ in schedule] == sorted(stamps) and info["/cdpr/x"]["count"] == 6
+    assert [d[4] for _, _, d in schedule] == [0, 2, 3, 1, 5, 4]
+    for rate in (1.0, 2.0, 0.5):
+        want = [(t - t0) * 1e-9 / rate for t in sorted(stamps)]
+        assert replay.due_offsets([t for t, _, _ in schedule], rate) == pytest.approx(want, abs=1e-12)
+    assert replay.due_offsets([], 2.0) == []

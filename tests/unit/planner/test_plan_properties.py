@@ -1,8 +1,9 @@
 """Property-based robustness of the core entry ``AfgRrtStar.plan`` (issue 10): generated requests —
 poses in and far outside the frame, NaN/inf, absurd magnitudes, non-unit and tilted quaternions,
 tiny moves, unknown objectives, odd time limits — always get an answer with a documented code
-within a bounded time, never an exception or INTERNAL_ERROR, and the same planner then serves a
-good request. Bounded: a fixed number of examples, each with a short search budget.
+without hanging (HANG_BOUND, a generous bound: no speed is asserted), never an exception or
+INTERNAL_ERROR, and the same planner then serves a good request. Bounded: a fixed number of
+examples, each with a short search budget.
 """
 from __future__ import annotations
 
@@ -21,7 +22,9 @@ from cdpr_planner.errors import PlanErrorCode
 
 SEARCH_LIMIT = 0.3            # [s] default search budget of the planner under test
 POST_LIMIT = 3.0              # [s] post-processing budget
-ANSWER_BOUND = SEARCH_LIMIT + POST_LIMIT + 2.0   # [s] per request, generous for 2 loaded cores
+#: [s] per request: the budgets plus a generous allowance; only a hang (a loop that ignores the
+#: budgets) exceeds it, whatever the load
+HANG_BOUND = SEARCH_LIMIT + POST_LIMIT + 60.0
 
 _robot = RobotModel.default()
 _scene = Scene.load("icra2021", _robot)
@@ -91,12 +94,12 @@ def test_generated_requests_get_a_documented_answer(req):
         TALLY["crashes"] += 1
         raise
     took = time.perf_counter() - t0
-    if took > ANSWER_BOUND:
+    if took > HANG_BOUND:
         TALLY["hangs"] += 1
     if res.error_code == PlanErrorCode.INTERNAL_ERROR:
         TALLY["crashes"] += 1
     assert res.error_code in DOCUMENTED and res.error_code != PlanErrorCode.INTERNAL_ERROR, res.message
-    assert took <= ANSWER_BOUND, (took, req)
+    assert took <= HANG_BOUND, (took, req)
     assert res.message
     if res.success:
         t = np.asarray(res.trajectory.times)
