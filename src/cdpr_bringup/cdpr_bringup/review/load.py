@@ -62,6 +62,9 @@ def load_bag(bag: str | Path) -> BagContents:
             except Exception as exc:  # noqa: BLE001 - a foreign schema must not stop the review
                 contents.undecodable[m.topic] = f"no decoder: {exc}"
                 continue
+            if dec is None:
+                contents.undecodable[m.topic] = "no decoder for its schema"
+                continue
             decoders[m.topic] = dec
         try:
             contents.messages[m.topic].append(Recorded(m.log_time_ns, dec(m.data)))

@@ -209,7 +209,7 @@ def _margins_block(contents: BagContents, statuses: list[Recorded], final: Any, 
     exec_series, why = executed_margin_series(contents, statuses)
     if why:
         notes.append(why)
-    margins = {
+    margins: dict[str, Any] = {
         "planned": {k: finite(stats.get(k)) for k in ("mean_capacity", "min_capacity", "mean_dexterity",
                                                         "min_dexterity", "mean_global_index")},
         "executed": exec_series.stats() if exec_series is not None else

@@ -41,13 +41,16 @@ import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError
 from ..paths import read_file_bytes
+
+if TYPE_CHECKING:  # pragma: no cover - robot imports nothing from here; the import is only for types
+    from ..robot import RobotModel
 
 #: Joint types of CASPR that give the platform the 6 DoF our model assumes.
 SPATIAL_JOINTS = ("SPATIAL_EULER_XYZ", "SPATIAL_QUATERNION", "SPATIAL_ZYX", "SPATIAL_EULER_ZYX")
@@ -74,7 +77,7 @@ class CasprModel:
     joint_offset: NDArray[np.float64]          # CASPR joint origin relative to our P, in F_p [m]
     pulleys: tuple[PulleyData, ...] = field(default_factory=tuple)
 
-    def robot(self):
+    def robot(self) -> "RobotModel":
         """The :class:`~cdpr_model.robot.RobotModel`."""
         from ..robot import RobotModel
         return RobotModel.from_dict(self.description, source=self.description.get("source", "<caspr>"))
@@ -179,10 +182,12 @@ def _select_set(root: ET.Element, cable_set: str | None, src: str) -> tuple[str,
     wanted = cable_set or root.get("default_cable_set") or next(iter(sets))
     if wanted not in sets:
         raise ConfigError(f"{src}: cable set {wanted!r} not found; available: {', '.join(map(str, sets))}")
-    return wanted, sets[wanted]
+    return str(wanted), sets[wanted]
 
 
-def _read_cables(cset: ET.Element, com: NDArray[np.float64], src: str):
+def _read_cables(cset: ET.Element, com: NDArray[np.float64], src: str
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                            tuple[PulleyData, ...]]:
     exits, anchors, fmin, fmax, pulleys = [], [], [], [], []
     for k, cable in enumerate(e for e in cset if isinstance(e.tag, str)):
         name = cable.get("name", str(k + 1))
@@ -297,12 +302,12 @@ def read_caspr(bodies: str | Path, cables: str | Path | None = None, *, cable_se
     return CasprModel(desc, set_id, link_name, jtype, -centre, pulleys)
 
 
-def load_caspr(bodies: str | Path, cables: str | Path | None = None, **kwargs: Any):
+def load_caspr(bodies: str | Path, cables: str | Path | None = None, **kwargs: Any) -> "RobotModel":
     """:func:`read_caspr` → :class:`~cdpr_model.robot.RobotModel`."""
     return read_caspr(bodies, cables, **kwargs).robot()
 
 
-def _fmt(v: Sequence[float]) -> str:
+def _fmt(v: Sequence[float] | NDArray[np.float64]) -> str:
     return " ".join(repr(float(x)) for x in v)
 
 
