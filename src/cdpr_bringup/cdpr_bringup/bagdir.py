@@ -424,15 +424,17 @@ class RawMessage:
 
 
 def iter_raw_messages(mcap_path: str | Path, tolerate_truncation: bool = True) -> Iterator[RawMessage]:
-    """Stream every complete message of an MCAP file in file order (no index needed).
+    """Stream every complete message of an MCAP file in file order (no index needed), chunk
+    CRCs checked (a damaged chunk ends the stream: none of its records is yielded).
 
     With ``tolerate_truncation`` a file cut short (the writer was killed) yields everything up
-    to the last complete record instead of raising.
+    to the last complete record instead of raising. (``cdpr_bringup.bagread`` reads on after
+    damage and counts the loss; this is the plain prefix.)
     """
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     with Path(mcap_path).open("rb") as f:
-        reader = StreamReader(f, skip_magic=False)
+        reader = StreamReader(f, skip_magic=False, validate_crcs=True)
         records = reader.records
         while True:
             try:
@@ -466,7 +468,10 @@ def reindex(bag_dir: str | Path, ros_distro: str = "jazzy") -> dict[str, Any]:
     footer from every complete message, and rewrite ``metadata.yaml`` to match.
 
     The original file is kept as ``<file>.unfinalized``. A finalized bag is left untouched.
-    Returns the new metadata.
+    Returns the new metadata. When fewer messages are recovered than the old ``metadata.yaml``
+    listed (damage before the end, not just the killed writer's last chunk), the new metadata
+    says so in ``custom_data["reindex_lost"]`` (the count) and ``cdpr_bringup.bagread`` keeps
+    reporting the bag as damaged: a repair never hides a loss.
     """
     bag_dir = Path(bag_dir)
     files = mcap_files(bag_dir)
@@ -476,10 +481,13 @@ def reindex(bag_dir: str | Path, ros_distro: str = "jazzy") -> dict[str, Any]:
     if is_finalized(src):
         return read_metadata(bag_dir)
     old_qos: dict[str, Any] = {}
+    old_count: int | None = None
     try:
-        for t in read_metadata(bag_dir).get("topics_with_message_count", []):
+        old_meta = read_metadata(bag_dir)
+        old_count = int(old_meta.get("message_count", 0))
+        for t in old_meta.get("topics_with_message_count", []):
             old_qos[t["topic_metadata"]["name"]] = t["topic_metadata"]
-    except BagError:
+    except (BagError, TypeError, ValueError):
         pass
     broken = src.with_name(src.name + ".unfinalized")
     os.replace(src, broken)
@@ -507,9 +515,14 @@ def reindex(bag_dir: str | Path, ros_distro: str = "jazzy") -> dict[str, Any]:
             counts[m.topic] += 1
             t0 = m.log_time_ns if t0 is None else min(t0, m.log_time_ns)
             t1 = m.log_time_ns if t1 is None else max(t1, m.log_time_ns)
+        custom = {"reindexed_from": broken.name}
+        recovered = sum(counts.values())
+        if old_count is not None and recovered < old_count:
+            custom["reindex_lost"] = str(old_count - recovered)
+            custom["reindex_expected"] = str(old_count)
         body = build_metadata(dst.name, [(*topics[k], counts[k]) for k in topics],
                               start_ns=t0 or 0, duration_ns=(t1 - t0) if t0 is not None and t1 is not None else 0,
-                              ros_distro=ros_distro, custom_data={"reindexed_from": broken.name})
+                              ros_distro=ros_distro, custom_data=custom)
         writer.add_metadata("rosbag2", {"ROS_DISTRO": ros_distro, "serialized_metadata": _dump_yaml(body)})
         writer.finish()
     write_metadata_file(bag_dir, body)

@@ -165,13 +165,29 @@ def read_bag(bag: str | Path) -> BagRead:
         raise BagError(f"{bag} does not exist", code="NOT_A_BAG")
     files = mcap_files(bag)
     counts = _metadata_counts(bag, files)
+    repaired = _reindex_loss(bag)
     messages: list[RawMessage] = []
     checks = []
     for f in files:
         msgs, check = read_mcap(f, counts.get(f.name))
+        if repaired is not None:
+            lost, expected = repaired
+            check.damage.append(f"repaired by reindex from a damaged file: {lost} of the {expected} messages its "
+                                "metadata.yaml listed were lost before the repair")
         messages.extend(msgs)
         checks.append(check)
     return BagRead(bag if bag.is_dir() else bag.parent, messages, checks)
+
+
+def _reindex_loss(bag: Path) -> tuple[int, int] | None:
+    """(lost, expected) that :func:`~cdpr_bringup.bagdir.reindex` recorded, None if it lost nothing."""
+    if not bag.is_dir():
+        return None
+    try:
+        custom = read_metadata(bag).get("custom_data") or {}
+        return (int(custom["reindex_lost"]), int(custom["reindex_expected"])) if "reindex_lost" in custom else None
+    except (BagError, KeyError, TypeError, ValueError, AttributeError):
+        return None
 
 
 def _metadata_counts(bag: Path, files: list[Path]) -> dict[str, tuple[int, dict[str, int]]]:

@@ -240,3 +240,27 @@ def test_replay_spacing(tmp_path):
         want = [(t - t0) * 1e-9 / rate for t in sorted(stamps)]
         assert replay.due_offsets([t for t, _, _ in schedule], rate) == pytest.approx(want, abs=1e-12)
     assert replay.due_offsets([], 2.0) == []
+
+
+def test_a_repair_never_hides_a_loss(recorded, tmp_path, capsys):
+    """reindex of a killed recorder's file with a hole: it keeps the prefix before the hole, and
+    the bag stays reported as damaged, with the count, after the repair."""
+    from cdpr_bringup.bagdir import is_finalized, reindex
+
+    data = recorded["data"]
+    unfinalized = data[:recorded["chunks"][-1][1]]
+    a, b, _ = recorded["chunks"][5]
+    bag = _damaged(recorded, tmp_path, "holed", unfinalized[:a + 100] + b"\0" * 4096 + unfinalized[a + 4196:])
+    body = reindex(bag)
+    assert is_finalized(mcap_files(bag)[0])
+    prefix = sum(len(m) for _, _, m in recorded["chunks"][:5])        # the chunks before the hole
+    assert body["message_count"] == prefix
+    assert body["custom_data"]["reindex_lost"] == str(recorded["total"] - prefix)
+    r, msgs = _read(bag)
+    assert msgs == recorded["messages"][:prefix] and not r.intact
+    assert any(f"{recorded['total'] - prefix} of the {recorded['total']} messages" in d for d in r.files[0].damage)
+    assert _review_exit(bag, capsys)[0] == 2
+    # a killed recorder's bag without damage: reindex loses nothing and the bag is intact
+    clean = _damaged(recorded, tmp_path, "clean", unfinalized)
+    assert "reindex_lost" not in reindex(clean)["custom_data"]
+    assert read_bag(clean).intact
