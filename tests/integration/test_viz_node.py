@@ -75,6 +75,11 @@ def test_view_of_a_planned_execution_matches_the_platform_pose(launch, node_cmd,
         done = ros_node.spin_until(lambda: any(s.state == ControllerStatus.STATE_SUCCEEDED for s in statuses),
                                    timeout=150)
         assert done, f"execution did not finish; last status {statuses[-1] if statuses else None}"
+        # the view lags behind on a loaded machine: wait (generously) until it has served the held
+        # goal pose, instead of a fixed settle time
+        at_goal = client.wait_for(lambda ms: any(p is not None and p[1][1] > 3.5 for p in
+                                                 (_platform(m) for m in ms if m.topic == "/viz/scene")), timeout=60)
+        assert at_goal, "the view never served the pose at the goal"
         ros_node.spin_for(0.5)
     finally:
         client.stop()
