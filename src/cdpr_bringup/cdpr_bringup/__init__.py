@@ -1,7 +1,7 @@
 """cdpr_bringup — start the suite, record runs as rosbag2/MCAP bags, replay and review them.
 
-ROS-free modules (importable without rclpy): :mod:`.msgdefs`, :mod:`.bagdir`, :mod:`.review`
-(reading), :mod:`.bringup` (process management). ROS nodes/tools: :mod:`.recorder_node`,
+ROS-free modules (importable without rclpy): :mod:`.msgdefs`, :mod:`.bagdir`, :mod:`.bagread`
+(checked reading: what was lost), :mod:`.review` (reading), :mod:`.bringup` (process management). ROS nodes/tools: :mod:`.recorder_node`,
 :mod:`.replay`, :mod:`.demo`.
 """
 from .bagdir import BagError, BagWriter, qos_profile, read_metadata, reindex
