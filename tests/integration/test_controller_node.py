@@ -86,7 +86,12 @@ def test_controller_node_executes_the_planned_trajectory(launch, node_cmd, ros_n
     assert final.progress == pytest.approx(1.0)
     assert 0 < final.tracking_error_rms <= 2e-3 and final.tracking_error_max <= 5e-3
     assert robot.t_min <= final.min_tension <= final.max_tension <= robot.t_max
-    assert final.sim_time == pytest.approx(duration + 0.5, abs=0.02)
+    # The run ends after the trajectory and the 0.5 s settle hold. The status stream is keep-last 1
+    # at "as fast as possible": on a loaded machine the test may first see a status a few steps
+    # later than the one published at the end (seen: +0.03..0.04 s with two CPU hogs), so the
+    # exact end is checked from below and only bounded generously from above (the deterministic
+    # end time is pinned in tests/unit/controller, which steps the simulation without a clock).
+    assert duration + 0.5 - 0.02 <= final.sim_time <= duration + 0.5 + 30.0, (final.sim_time, duration)
     # comparison: margins in range, executed ≈ planned; clearances ≈ the scene's along the plan
     for p_mean, e_mean in ((final.planned_mean_capacity, final.executed_mean_capacity),
                            (final.planned_mean_dexterity, final.executed_mean_dexterity)):
