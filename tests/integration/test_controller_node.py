@@ -25,6 +25,10 @@ from cdpr_model import RobotModel, pose_from_xyz_yaw
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      history=HistoryPolicy.KEEP_LAST)
+#: Reader queue for the streams: deeper than the controller's stream history (stream_depth 2000), so
+#: a test process starved of CPU loses no sample of a run at real_time_factor 0 (a depth of 10 lost
+#: ~25 % of the platform poses with two CPU hogs).
+STREAM = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 
 SEED = 1
@@ -65,8 +69,8 @@ def _msg(robot: RobotModel, tr) -> JointTrajectory:
 def test_controller_node_executes_the_planned_trajectory(launch, node_cmd, ros_node, planned):
     robot, scene, tr = planned
     duration = float(tr.times[-1] - tr.times[0])
-    joints = ros_node.collect(JointState, "/cdpr/joint_states")
-    poses = ros_node.collect(PoseStamped, "/cdpr/platform_pose")
+    joints = ros_node.collect(JointState, "/cdpr/joint_states", STREAM)
+    poses = ros_node.collect(PoseStamped, "/cdpr/platform_pose", STREAM)
     clocks = ros_node.collect(Clock, "/clock")
     statuses = ros_node.collect(ControllerStatus, "/cdpr/controller_status", LATCHED)
     pub = ros_node.create_publisher(JointTrajectory, "/cdpr/cable_trajectory", LATCHED)
