@@ -25,6 +25,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cdpr_model.poses import rounded
 from cdpr_model.rotations import tilt_of
 
 from ..config import RequestConfig
@@ -108,7 +109,7 @@ class RequestCheck:
         inside = vm.inside_frame(both)
         for k, (name, pose, code, _, _) in enumerate(names):
             if not inside[k]:
-                raise StageFailure(code, f"{name} position {pose[:3].round(4).tolist()} is outside the frame "
+                raise StageFailure(code, f"{name} position {rounded(pose[:3])} is outside the frame "
                                          f"{vm.lo.tolist()}..{vm.hi.tolist()} m")
         free = vm.collision_free(both)
         for k, (name, pose, _, code, _) in enumerate(names):
@@ -121,11 +122,11 @@ class RequestCheck:
                         detail = f": {', '.join(labels[:6])}"
                     except Exception:   # the detail is a courtesy; the verdict stands
                         detail = ""
-                raise StageFailure(code, f"{name} pose {pose[:3].round(4).tolist()} is in collision{detail}")
+                raise StageFailure(code, f"{name} pose {rounded(pose[:3])} is in collision{detail}")
         cap, dex = vm.margins(both)
         for k, (name, pose, _, _, code) in enumerate(names):
             if not (cap[k] >= vm.capacity_threshold):
-                raise StageFailure(code, f"{name} pose {pose[:3].round(4).tolist()} is outside the wrench-feasible "
+                raise StageFailure(code, f"{name} pose {rounded(pose[:3])} is outside the wrench-feasible "
                                          f"workspace (γC = {cap[k]:.4g} < {vm.capacity_threshold:g})")
         if ctx.config.timing.method == "toppra":
             # the trajectory is rest to rest inside the timing's tension band, which is narrower
@@ -137,7 +138,7 @@ class RequestCheck:
                 if excess[k] > 0:
                     lo, hi = robot.t_min + margin, robot.t_max - margin
                     raise StageFailure(code, (
-                        f"{name} pose {pose[:3].round(4).tolist()} cannot be held at rest with tensions in "
+                        f"{name} pose {rounded(pose[:3])} cannot be held at rest with tensions in "
                         f"[{lo:g}, {hi:g}] N (the timing's band: tension_margin {margin:g} N off "
                         f"[{robot.t_min:g}, {robot.t_max:g}] N), although γC = {cap[k]:.4g}"))
         return cap, dex
