@@ -135,8 +135,8 @@ def available_wrench_facets(w_mats: ArrayLike, lo: ArrayLike | float, hi: ArrayL
     margin). W must have rank 6 (true wherever the pose is not singular).
     """
     w = np.asarray(w_mats, dtype=np.float64)
-    if w.ndim != 3 or w.shape[1] != 6 or w.shape[2] < 7:
-        raise CdprError(f"available_wrench_facets: need W (N, 6, m >= 7), got {w.shape}")
+    if w.ndim != 3 or w.shape[1] != 6 or w.shape[2] < 6:          # m = 6: a parallelotope, d = 0
+        raise CdprError(f"available_wrench_facets: need W (N, 6, m >= 6), got {w.shape}", code="BAD_WRENCH_MATRIX")
     _, _, m = w.shape
     d = m - 6
     lo_v = np.broadcast_to(np.asarray(lo, dtype=np.float64), (m,))

@@ -31,7 +31,7 @@ from .pulleys import Pulleys
 from .rotations import rotation_matrices
 from .wrench_model import MAX_POSE_OFFSET as MAX_POSE_OFFSET      # re-exported
 from .wrench_model import MIN_CABLE_LENGTH as MIN_CABLE_LENGTH    # re-exported
-from .wrench_model import WrenchModel
+from .wrench_model import MOTIONS, WrenchModel
 
 Array = NDArray[np.float64]
 
@@ -103,6 +103,11 @@ class RobotModel:
     source: str = "<memory>"
     #: Swivelling exit pulleys (entry points = ``exit_points``); None = point exits (the paper's model).
     pulleys: Pulleys | None = None
+    #: The platform's motion (``cdpr_model.wrench_model.MOTIONS``): "spatial" (6 DoF), "planar_xy"
+    #: (x, y, rotation about z; also planar_yz, planar_xz) or "translational_xy" (x, y).
+    motion: str = "spatial"
+    #: Planar motions: the coordinate [m] of P along the plane's normal (poses must keep it).
+    plane_offset: float = 0.0
     #: What the margins compute from (built by __post_init__; see :attr:`wrench_model`).
     _wrench: WrenchModel = field(init=False, repr=False)
 
@@ -114,9 +119,15 @@ class RobotModel:
         for name in ("exit_points", "anchor_points"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ConfigError(f"{src}: field '{name}' contains NaN or inf")
-        if m < 7:
-            raise ConfigError(f"{src}: fields 'exit_points'/'anchor_points': a 6-DoF platform needs m >= n + 1 = 7 "
-                              f"cables to be fully constrained with positive tensions, got m = {m}")
+        mo = MOTIONS.get(self.motion) if isinstance(self.motion, str) else None
+        if mo is None:
+            raise ConfigError(f"{src}: field 'motion' must be one of {', '.join(MOTIONS)}, got {self.motion!r}")
+        if not math.isfinite(self.plane_offset):
+            raise ConfigError(f"{src}: field 'plane_offset' must be finite, got {self.plane_offset}")
+        if m < mo.dof:
+            raise ConfigError(f"{src}: fields 'exit_points'/'anchor_points': a {mo.dof}-DoF platform ({mo.name}) "
+                              f"needs m >= n = {mo.dof} cables (m = n: suspended, held taut by gravity; "
+                              f"m >= n + 1 for full constraint), got m = {m}")
         if not (math.isfinite(self.t_min) and math.isfinite(self.t_max)) or not (0 <= self.t_min < self.t_max):
             raise ConfigError(f"{src}: fields 'tension.min'/'tension.max' must satisfy 0 <= t_min < t_max, "
                               f"got t_min={self.t_min}, t_max={self.t_max}")
@@ -170,7 +181,8 @@ class RobotModel:
             object.__setattr__(self, name, arr)
         r = self.characteristic_length_override
         if r is None:
-            r = characteristic_length_by_isotropy(self.exit_points, self.anchor_points, cast(Array, self.reference_pose))
+            r = characteristic_length_by_isotropy(self.exit_points, self.anchor_points, cast(Array, self.reference_pose),
+                                                  None if mo.spatial else mo.rows)
         elif not (math.isfinite(r) and r > 0):
             raise ConfigError(f"{src}: field 'characteristic_length' must be positive, got {r}")
         if self.pulleys is not None:
@@ -187,7 +199,8 @@ class RobotModel:
             exit_points=self.exit_points, anchor_points=self.anchor_points, characteristic_length=r,
             t_min=self.t_min, t_max=self.t_max, task_wrenches=task, pose_dependent_task=pose_dependent_task,
             weight_force=np.array([0.0, 0.0, -self.mass * self.gravity]), center_of_mass=self.center_of_mass,
-            frame_min=self.frame_min, frame_max=self.frame_max, pulleys=self.pulleys)
+            frame_min=self.frame_min, frame_max=self.frame_max, pulleys=self.pulleys, motion=self.motion,
+            plane_offset=float(self.plane_offset))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -252,6 +265,8 @@ class RobotModel:
             task_wrench_vertices=task,
             source=src,
             pulleys=pulleys,
+            motion=str(doc.get("motion") or "spatial"),
+            plane_offset=_scalar(doc, "plane_offset", "plane_offset", src, 0.0),
         )
 
     def with_pulleys(self, pulleys: Pulleys | None) -> "RobotModel":
@@ -267,6 +282,16 @@ class RobotModel:
     @property
     def num_cables(self) -> int:
         return int(self.exit_points.shape[0])
+
+    @property
+    def dof(self) -> int:
+        """Degrees of freedom n of the platform (6 spatial, 3 planar, 2 translational)."""
+        return MOTIONS[self.motion].dof
+
+    @property
+    def planar(self) -> bool:
+        """Whether the platform moves in a plane (``motion`` other than "spatial")."""
+        return not MOTIONS[self.motion].spatial
 
     @property
     def wrench_model(self) -> WrenchModel:
@@ -397,14 +422,16 @@ def _pulleys(doc: Any, exit_points: NDArray[np.float64], src: str) -> Pulleys | 
 
 
 def characteristic_length_by_isotropy(exit_points: NDArray[np.float64], anchor_points: NDArray[np.float64],
-                                      reference_pose: NDArray[np.float64]) -> float:
+                                      reference_pose: NDArray[np.float64],
+                                      rows: tuple[int, ...] | None = None) -> float:
     """Characteristic length r [m] by the paper's isotropy condition at ``reference_pose``.
 
     The paper takes r at the minimum Euclidean (Frobenius) distance between ``W Wᵀ`` and the
     diagonal matrix of its eigenvalues made equal, i.e. the isotropic matrix ``s I``. With the
     best ``s = tr(W Wᵀ)/6`` for each r, we minimize the scale-free distance
     ``‖W Wᵀ / s − I‖_F`` over r in [1e-3, 10] m (bounded scalar search; the function is smooth
-    and unimodal in log r for every layout we tried).
+    and unimodal in log r for every layout we tried). ``rows``: a planar robot's DoF rows of W
+    (the same distance on those rows; without a moment row, r is irrelevant and 1 m is returned).
     """
     pose = as_pose_batch(reference_pose)[0]
     rot = rotation_matrices(pose[None, 3:])[0]
@@ -412,12 +439,15 @@ def characteristic_length_by_isotropy(exit_points: NDArray[np.float64], anchor_p
     vec = pose[:3] + rb - exit_points
     u = vec / np.linalg.norm(vec, axis=1, keepdims=True)
     mom = np.cross(rb, u)
+    keep = list(range(6)) if rows is None else list(rows)
+    if max(keep) < 3:
+        return 1.0
 
     def distance(log_r: float) -> float:
-        w = np.vstack([u.T, mom.T / math.exp(log_r)])
+        w = np.vstack([u.T, mom.T / math.exp(log_r)])[keep]
         mm = w @ w.T
-        s = np.trace(mm) / 6.0
-        return float(np.linalg.norm(mm / s - np.eye(6)))
+        s = np.trace(mm) / len(keep)
+        return float(np.linalg.norm(mm / s - np.eye(len(keep))))
 
     res = minimize_scalar(distance, bounds=(math.log(1e-3), math.log(10.0)), method="bounded",
                           options={"xatol": 1e-10})

@@ -21,7 +21,7 @@ from typing import Protocol, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import CdprError, PoseOutOfRangeError, SingularPoseError
+from .errors import CdprError, PoseError, PoseOutOfRangeError, SingularPoseError
 from .poses import as_pose_batch
 from .pulleys import Pulleys
 from .rotations import rotation_matrices
@@ -36,6 +36,49 @@ MIN_CABLE_LENGTH = 1e-6
 MAX_POSE_OFFSET = 1e3
 
 _YZX, _ZXY = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
+@dataclass(frozen=True)
+class Motion:
+    """How the platform can move: its DoF ``dof``, the rows of the homogenized wrench
+    ``[fx, fy, fz, mx/r, my/r, mz/r]`` those DoF balance (``rows``; the joint of a planar robot
+    takes the others), and for planar motions the axis normal to the plane (``normal``) and
+    whether the platform turns about it (``rotates``)."""
+
+    name: str
+    rows: tuple[int, ...]
+    normal: int | None = None
+    rotates: bool = True
+
+    @property
+    def dof(self) -> int:
+        return len(self.rows)
+
+    @property
+    def spatial(self) -> bool:
+        return self.normal is None
+
+
+#: The platform motions a robot may have (``motion:`` of a robot file): 6-DoF spatial; planar
+#: in the x–y, y–z or x–z plane with the rotation about the plane's normal (CASPR PLANAR_XY, …:
+#: 3 DoF, 3-D wrench space); translational in the x–y plane (CASPR P_XY: 2 DoF, forces only).
+MOTIONS: dict[str, Motion] = {
+    "spatial": Motion("spatial", (0, 1, 2, 3, 4, 5)),
+    "planar_xy": Motion("planar_xy", (0, 1, 5), normal=2),
+    "planar_yz": Motion("planar_yz", (1, 2, 3), normal=0),
+    "planar_xz": Motion("planar_xz", (0, 2, 4), normal=1),
+    "translational_xy": Motion("translational_xy", (0, 1), normal=2, rotates=False),
+}
+#: A planar robot's pose may leave its plane, or turn about another axis, by this much [m, -].
+PLANAR_TOLERANCE = 1e-6
+
+
+def motion_of(name: str) -> Motion:
+    """The :class:`Motion` called ``name``, or a CdprError ``BAD_MOTION``."""
+    try:
+        return MOTIONS[name]
+    except (KeyError, TypeError):
+        raise CdprError(f"motion must be one of {', '.join(MOTIONS)}, got {name!r}", code="BAD_MOTION") from None
 
 
 @dataclass(frozen=True)
@@ -73,6 +116,10 @@ class WrenchModel:
     frame_min: Array                # (3,) frame box, F_b
     frame_max: Array
     pulleys: Pulleys | None = None
+    #: the platform's motion (:data:`MOTIONS`); planar robots compute margins on its rows
+    motion: str = "spatial"
+    #: planar motions: the coordinate of P along the plane's normal [m]
+    plane_offset: float = 0.0
     _anchors_t: Array = field(init=False, repr=False)    # b_i as (3, m), contiguous
     _exits_t: Array = field(init=False, repr=False)      # a_i as (3, m), contiguous
 
@@ -85,6 +132,7 @@ class WrenchModel:
             arr = np.array(getattr(self, name), dtype=np.float64)
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
+        motion_of(self.motion)
         object.__setattr__(self, "_anchors_t", np.ascontiguousarray(self.anchor_points.T))
         object.__setattr__(self, "_exits_t", np.ascontiguousarray(self.exit_points.T))
 
@@ -92,6 +140,17 @@ class WrenchModel:
     @property
     def num_cables(self) -> int:
         return int(self.exit_points.shape[0])
+
+    @property
+    def motion_info(self) -> Motion:
+        """The platform's :class:`Motion`."""
+        return MOTIONS[self.motion]
+
+    @property
+    def dof_rows(self) -> tuple[int, ...] | None:
+        """Rows of W that a planar robot's margins use (None: spatial, all six)."""
+        mo = MOTIONS[self.motion]
+        return None if mo.spatial else mo.rows
 
     @property
     def position_limit(self) -> float:
@@ -126,7 +185,25 @@ class WrenchModel:
             raise PoseOutOfRangeError(
                 f"pose {i}: position {p[i, :3].tolist()} is far outside the frame "
                 f"(more than {limit:.3g} m beyond it, {MAX_POSE_OFFSET:g} frame diagonals)")
+        if self.motion != "spatial":
+            self._check_planar(p)
         return p
+
+    def _check_planar(self, p: Array) -> None:
+        """PoseError unless every pose lies in the plane of a planar robot and turns only about
+        its normal (a translational robot: not at all), to ``PLANAR_TOLERANCE``."""
+        mo = MOTIONS[self.motion]
+        assert mo.normal is not None
+        off = np.abs(p[:, mo.normal] - self.plane_offset)
+        others = [3 + k for k in range(3) if k != mo.normal or not mo.rotates]
+        tilt = np.abs(p[:, others]).max(axis=1)
+        bad = ~((off <= PLANAR_TOLERANCE) & (tilt <= PLANAR_TOLERANCE))
+        if bad.any():
+            i = int(np.argmax(bad))
+            axis = "xyz"[mo.normal]
+            turn = f"turn only about {axis}" if mo.rotates else "not turn"
+            raise PoseError(f"pose {i}: a {mo.name} robot's pose must have {axis} = {self.plane_offset:g} m and "
+                            f"{turn}; got {p[i].tolist()}")
 
     def cable_geometry(self, p: Array) -> CableGeometry:
         """R b_i, the cable spans, lengths and span lengths of poses ``p`` from :meth:`checked_poses`.
@@ -215,5 +292,5 @@ def check_tension_margin(delta: float, t_min: float, t_max: float) -> float:
     return d
 
 
-__all__ = ["CableGeometry", "HasWrenchModel", "WrenchModel", "WrenchModelSource", "check_tension_margin",
+__all__ = ["CableGeometry", "HasWrenchModel", "MOTIONS", "Motion", "PLANAR_TOLERANCE", "motion_of", "WrenchModel", "WrenchModelSource", "check_tension_margin",
            "wrench_model_of", "MIN_CABLE_LENGTH", "MAX_POSE_OFFSET"]

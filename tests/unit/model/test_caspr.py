@@ -142,13 +142,14 @@ def test_pulley_cable_sets_and_conservative_bounds(tmp_path):
 @pytest.mark.parametrize("kind, needle", [
     ("two links", "multi-link"),
     ("routed cable", "intermediate"),
-    ("planar joint", "joint type"),
+    ("spherical joint", "joint type"),
+    ("passive spring", "passive spring has no actuated tension"),
     ("unknown set", "available: original"),
     ("link 2", "only base (0) and platform (1)"),
     ("bad number", "expected 3 finite numbers"),
     ("missing file", "not found"),
     ("not xml", "not valid XML"),
-    ("seven cables less one", "at least 7"),
+    ("six cables less one", "needs m >= n = 6 cables"),
 ])
 def test_unsupported_models_are_clear_errors(tmp_path, kind, needle):
     link2 = ('<link_rigid num="2" name="arm"><joint type="R_X"/><physical><mass>1</mass>'
@@ -160,9 +161,11 @@ def test_unsupported_models_are_clear_errors(tmp_path, kind, needle):
         bodies = _write(tmp_path, extra_link=link2)
     elif kind == "routed cable":
         bodies = _write(tmp_path, cables=_cables_xml(extra=routed))
-    elif kind == "planar joint":
+    elif kind == "spherical joint":
         bodies = _write(tmp_path)
-        bodies.write_text(bodies.read_text().replace("SPATIAL_EULER_XYZ", "PLANAR_XY"))
+        bodies.write_text(bodies.read_text().replace("SPATIAL_EULER_XYZ", "S_EULER_XYZ"))
+    elif kind == "passive spring":
+        bodies = _write(tmp_path, cables=_cables_xml().replace("cable_ideal", "cable_passive_linear_spring", 2))
     elif kind == "unknown set":
         bodies = _write(tmp_path)
         kwargs = {"cable_set": "nope"}
@@ -180,11 +183,11 @@ def test_unsupported_models_are_clear_errors(tmp_path, kind, needle):
         def drop_first(text: str) -> str:
             first = text.index("<cable_ideal")
             return text[:first] + text[text.index("</cable_ideal>") + len("</cable_ideal>"):]
-        seven = drop_first(xml)
-        assert read_caspr(_write(tmp_path, cables=seven)).robot().num_cables == 7     # 7 cables is fine ...
-        bodies = _write(tmp_path, cables=drop_first(seven))                           # ... 6 is not
+        six = drop_first(drop_first(xml))
+        assert read_caspr(_write(tmp_path, cables=six)).robot().num_cables == 6       # m = n = 6 is fine ...
+        bodies = _write(tmp_path, cables=drop_first(six))                             # ... 5 is not
     with pytest.raises(ConfigError) as err:
-        read_caspr(bodies, **kwargs)
+        read_caspr(bodies, **kwargs).robot()
     assert needle in str(err.value), str(err.value)
 
 

@@ -96,10 +96,19 @@ def test_too_few_cables(tmp_path):
     doc = _doc()
     doc["exit_points"] = doc["exit_points"][:6]
     doc["anchor_points"] = doc["anchor_points"][:6]
+    assert RobotModel.from_yaml(_write(tmp_path, doc)).num_cables == 6     # m = n: suspended, fine
+    doc["exit_points"] = doc["exit_points"][:5]
+    doc["anchor_points"] = doc["anchor_points"][:5]
     path = _write(tmp_path, doc)
-    with pytest.raises(ConfigError, match="m = 6") as err:
+    with pytest.raises(ConfigError, match="needs m >= n = 6 cables .* got m = 5") as err:
         RobotModel.from_yaml(path)
     assert str(path) in str(err.value)
+    doc.update(motion="planar_xy", exit_points=doc["exit_points"][:2], anchor_points=doc["anchor_points"][:2])
+    with pytest.raises(ConfigError, match="3-DoF platform .planar_xy. needs m >= n = 3"):
+        RobotModel.from_yaml(_write(tmp_path, doc))
+    doc["motion"] = "helical"
+    with pytest.raises(ConfigError, match="field 'motion' must be one of spatial, planar_xy"):
+        RobotModel.from_yaml(_write(tmp_path, doc))
 
 
 def test_missing_and_malformed_files(tmp_path):

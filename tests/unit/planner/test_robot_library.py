@@ -15,11 +15,16 @@ from cdpr_model.robot_files import available_robots, load_robot
 import path_recheck as pr
 
 LIBRARY = {"cogiro": "cogiro_empty", "ipanema1": "ipanema1_empty", "caroca": "caroca_empty",
-           "icra2021_8cable": "empty", "icra2021_8cable_fast": "empty"}
+           "icra2021_8cable": "empty", "icra2021_8cable_fast": "empty",
+           "nist_robocrane": "nist_robocrane_empty", "fast": "fast_empty"}
+#: Planner settings per robot: the 1 kg RoboCrane's cables carry 2..5 N of t_max = 1000 N, under
+#: the default band scaled by t_max (5.8 N): absolute margins (config/robot/nist_robocrane.yaml).
+CONFIG = {"nist_robocrane": {"tension_margin_reference": 0.0, "tension_margin": 0.3, "tension_speed_margin": 0.0}}
 
 
 def test_the_library_table_covers_every_robot_file():
-    assert sorted(LIBRARY) == sorted(available_robots())
+    # planar robots (margins and workspace maps only) are not planned
+    assert sorted(LIBRARY) == sorted(r for r in available_robots() if not load_robot(r).planar)
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +37,7 @@ def planned():
         if name not in cache:
             robot = load_robot(name)
             scene = Scene.load(LIBRARY[name], robot)
-            cfg = PlannerConfig()
+            cfg = PlannerConfig().with_changes(**CONFIG.get(name, {}))
             res = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=1, time_limit=60.0)
             cache[name] = (robot, scene, cfg, res)
         return cache[name]

@@ -15,12 +15,17 @@ GitHub) describes a robot with two XML files:
 
 This reader supports the spatial single-rigid-body models (SCDM, one ``link_rigid`` with a
 6-DoF joint such as ``SPATIAL_EULER_XYZ`` / ``SPATIAL_QUATERNION``, parent 0 at the origin),
-ideal straight cables from the base to the platform, and, for cable sets with
+any cable count m ≥ n (m = n = 6: suspended robots such as FAST and the NIST RoboCrane, whose
+tensions gravity determines), the planar ones (``PLANAR_XY``/``_YZ``/``_XZ``: 3 DoF, and
+``P_XY``: 2 DoF, loaded with ``motion`` planar_xy, …, translational_xy and ``plane_offset``,
+P's coordinate along the plane's normal; the frame box is the platform's thickness about the
+plane), ideal straight cables from the base to the platform (elastic cable types,
+``ELASTIC_CABLES``, are read as ideal ones, with a note), and, for cable sets with
 ``<base_rotating_pulley>`` exit points, swivelling exit pulleys (:mod:`cdpr_model.pulleys`:
 the fixed location is the entry point D_i = our exit point, ``cable_entry_vector`` the axis,
 ``pulley_radius`` ρ_i; also listed in :attr:`CasprModel.pulleys`). Anything else — several
-links, cables routed through intermediate links, joints with fewer DoF, cable types other
-than ``cable_ideal`` — is a :class:`~cdpr_model.errors.ConfigError` that says what is not
+links, cables routed through intermediate links, other joints (spherical ``S_EULER_XYZ``, …),
+passive springs and other cable types — is a :class:`~cdpr_model.errors.ConfigError` that says what is not
 supported.
 
 Conventions of the resulting :class:`~cdpr_model.robot.RobotModel`:
@@ -47,12 +52,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError
+from ..wrench_model import MOTIONS
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import RobotModel
 
 #: Joint types of CASPR that give the platform the 6 DoF our model assumes.
 SPATIAL_JOINTS = ("SPATIAL_EULER_XYZ", "SPATIAL_QUATERNION", "SPATIAL_ZYX", "SPATIAL_EULER_ZYX")
+#: Planar joint types of CASPR and the platform motion they load into (RobotModel.motion):
+#: PLANAR_XY moves in x, y and turns about z (3 DoF); P_XY translates in x, y only (2 DoF).
+PLANAR_JOINTS = {"PLANAR_XY": "planar_xy", "PLANAR_YZ": "planar_yz", "PLANAR_XZ": "planar_xz",
+                 "P_XY": "translational_xy"}
+#: Actuated elastic cable types, read as ideal cables (kinematics and statics are those of an
+#: ideal cable; their stiffness model is not used, and the model's notes say so).
+ELASTIC_CABLES = ("cable_linear_spring", "cable_vsd_torsion_spring", "cable_vsd_flexure_linear")
 
 
 @dataclass(frozen=True)
@@ -134,9 +147,9 @@ def _read_body(root: ET.Element, src: str) -> tuple[str, str, float, NDArray[np.
         raise ConfigError(f"{where}: the platform must be link number 1, got num={link.get('num')!r}")
     joint = link.find("joint")
     jtype = "" if joint is None else (joint.get("type") or "").strip()
-    if jtype not in SPATIAL_JOINTS:
+    if jtype not in SPATIAL_JOINTS and jtype not in PLANAR_JOINTS:
         raise ConfigError(f"{where}: joint type {jtype or '(none)'!r} is not supported; a spatial 6-DoF joint "
-                          f"({', '.join(SPATIAL_JOINTS)}) is required")
+                          f"({', '.join(SPATIAL_JOINTS)}) or a planar one ({', '.join(PLANAR_JOINTS)}) is required")
     parent = link.find("parent")
     if parent is not None:
         pnum = (parent.findtext("num") or "0").strip()
@@ -177,9 +190,11 @@ def _select_set(root: ET.Element, cable_set: str | None, src: str) -> tuple[str,
     return ("" if wanted is None else wanted), sets[wanted]
 
 
-def _read_cables(cset: ET.Element, com: NDArray[np.float64], src: str
+def _read_cables(cset: ET.Element, com: NDArray[np.float64], src: str, elastic: list[str] | None = None
                  ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
                             tuple["PulleyData", ...]]:
+    """Exit points, anchors, force bounds and pulleys of a cable set; the names of elastic
+    cables read as ideal ones are appended to ``elastic``."""
     exits: list[NDArray[np.float64]] = []
     anchors: list[NDArray[np.float64]] = []
     fmin: list[float] = []
@@ -188,8 +203,14 @@ def _read_cables(cset: ET.Element, com: NDArray[np.float64], src: str
     for k, cable in enumerate(e for e in cset if isinstance(e.tag, str)):
         name = cable.get("name", str(k + 1))
         where = f"{src}: cable {name!r}"
-        if cable.tag != "cable_ideal":
-            raise ConfigError(f"{where}: cable type <{cable.tag}> is not supported (cable_ideal only)")
+        if cable.tag in ELASTIC_CABLES and elastic is not None:
+            elastic.append(f"{name} ({cable.tag})")
+        elif cable.tag.startswith("cable_passive"):
+            raise ConfigError(f"{where}: cable type <{cable.tag}> is not supported: a passive spring has no "
+                              f"actuated tension (cable_ideal, or {', '.join(ELASTIC_CABLES)} read as ideal)")
+        elif cable.tag != "cable_ideal":
+            raise ConfigError(f"{where}: cable type <{cable.tag}> is not supported (cable_ideal, or "
+                              f"{', '.join(ELASTIC_CABLES)} read as ideal)")
         ref = (cable.get("attachment_reference") or "joint").strip()
         if ref not in ("joint", "com"):
             raise ConfigError(f"{where}: attachment_reference={ref!r} is not supported (joint or com)")
@@ -255,21 +276,29 @@ def read_caspr(bodies: str | Path, cables: str | Path | None = None, *, cable_se
     cables = Path(cables)
     link_name, jtype, mass, com_joint, inertia = _read_body(_parse(bodies, "bodies"), str(bodies))
     set_id, cset = _select_set(_parse(cables, "cables"), cable_set, str(cables))
-    exits, anchors_joint, fmin, fmax, pulleys = _read_cables(cset, com_joint, str(cables))
-    if exits.shape[0] < 7:
-        raise ConfigError(f"{cables}: {exits.shape[0]} cables; a 6-DoF platform needs at least 7")
+    elastic: list[str] = []
+    exits, anchors_joint, fmin, fmax, pulleys = _read_cables(cset, com_joint, str(cables), elastic)
+    # (the cable count against the platform's DoF, m >= n, is RobotModel's check)
     lo, hi = anchors_joint.min(axis=0), anchors_joint.max(axis=0)
     centre = 0.5 * (lo + hi)
     size = np.maximum(hi - lo, min_platform_size)
     anchors = anchors_joint - centre
     com = com_joint - centre
+    motion = PLANAR_JOINTS.get(jtype, "spatial")
+    normal = MOTIONS[motion].normal
     if frame is None:
         fmin_box = exits.min(axis=0)
-        fmin_box[2] = min(0.0, float(exits[:, 2].min()))
         fmax_box = exits.max(axis=0)
+        if normal is None:
+            fmin_box[2] = min(0.0, float(exits[:, 2].min()))
+        else:       # a planar robot: P stays in its plane (the joint's, through the base origin)
+            fmin_box[normal] = centre[normal] - 0.5 * size[normal]
+            fmax_box[normal] = centre[normal] + 0.5 * size[normal]
     else:
         fmin_box, fmax_box = (np.asarray(v, dtype=np.float64) for v in frame)
     notes = []
+    if elastic:
+        notes.append(f"elastic cables read as ideal ones (their stiffness is not modelled): {', '.join(elastic)}")
     if np.ptp(fmin) > 0 or np.ptp(fmax) > 0:
         notes.append(f"per-cable tension bounds differ (min {fmin.tolist()}, max {fmax.tolist()}); "
                      "the most conservative pair is used")
@@ -284,6 +313,9 @@ def read_caspr(bodies: str | Path, cables: str | Path | None = None, *, cable_se
                      "center_of_mass": com.tolist()},
         "tension": {"min": float(fmin.max()), "max": float(fmax.min())},
     }
+    if normal is not None:
+        desc["motion"] = motion
+        desc["plane_offset"] = float(centre[normal])
     if pulleys:
         if len(pulleys) != exits.shape[0]:
             raise ConfigError(f"{cables}: cable set {set_id!r} mixes pulley and point exits; not supported")
@@ -318,7 +350,15 @@ def write_caspr(robot: Any, directory: str | Path, *, name: str | None = None) -
     name = name or robot.name
     links = ET.Element("links", display_range=_fmt(np.ravel(np.column_stack([robot.frame_min, robot.frame_max]))))
     link = ET.SubElement(links, "link_rigid", num="1", name=name)
-    ET.SubElement(link, "joint", type="SPATIAL_EULER_XYZ")
+    motion = getattr(robot, "motion", "spatial")
+    joint = {v: k for k, v in PLANAR_JOINTS.items()}.get(motion, "SPATIAL_EULER_XYZ")
+    ET.SubElement(link, "joint", type=joint)
+    # a CASPR planar joint moves in the plane through the base origin: P's offset from it goes
+    # into the attachments (the reader puts P back at the anchors' centre)
+    lift = np.zeros(3)
+    normal = MOTIONS[motion].normal if motion in MOTIONS else None
+    if normal is not None:
+        lift[normal] = float(getattr(robot, "plane_offset", 0.0))
     phys = ET.SubElement(link, "physical")
     ET.SubElement(phys, "mass").text = repr(float(robot.mass))
     ET.SubElement(phys, "com_location").text = _fmt(robot.center_of_mass)
@@ -339,7 +379,7 @@ def write_caspr(robot: Any, directory: str | Path, *, name: str | None = None) -
         ET.SubElement(props, "force_min").text = repr(float(robot.t_min))
         ET.SubElement(props, "force_max").text = repr(float(robot.t_max))
         atts = ET.SubElement(cab, "attachments")
-        for link_no, loc in (("0", robot.exit_points[i]), ("1", robot.anchor_points[i])):
+        for link_no, loc in (("0", robot.exit_points[i]), ("1", robot.anchor_points[i] + lift)):
             att = ET.SubElement(atts, "attachment")
             ET.SubElement(att, "link").text = link_no
             ET.SubElement(att, "location").text = _fmt(loc)

@@ -172,6 +172,9 @@ def _evaluate(model: WrenchModel, poses: ArrayLike, wrench_space: str = "full",
               tension_margin: ArrayLike = NO_MARGIN) -> KernelOut:
     """γC_raw, the band's γC_raw (None without a δ), γD (6-D) and the rank-deficiency flags at ``poses``."""
     rows = task_rows(wrench_space)
+    planar = model.dof_rows
+    if planar is not None:                                # a planar robot: its DoF rows, either space
+        return _evaluate_general(model, poses, planar, tension_margin, planar=True)
     if (model.pulleys is None and type(poses) is np.ndarray and poses.dtype == np.float64
             and poses.shape[-1:] == (7,) and poses.ndim <= 2):
         p = poses.reshape(-1, 7)
@@ -277,8 +280,9 @@ def _evaluate_fast(model: WrenchModel, p: Array, delta: Array | None) -> KernelO
 
 
 def _evaluate_general(model: WrenchModel, poses: ArrayLike, rows: tuple[int, ...] | None,
-                      tension_margin: ArrayLike = 0.0) -> KernelOut:
-    """Any model and wrench space: the batched kernel on chunks, the reference kernel for flagged poses."""
+                      tension_margin: ArrayLike = 0.0, *, planar: bool = False) -> KernelOut:
+    """Any model and wrench space: the batched kernel on chunks, the reference kernel for flagged
+    poses. ``planar``: ``rows`` are a planar robot's DoF rows, and γD is that of those rows too."""
     p = model.checked_poses(poses)
     n = p.shape[0]
     delta = tension_margins(model, tension_margin, n)
@@ -297,9 +301,9 @@ def _evaluate_general(model: WrenchModel, poses: ArrayLike, rows: tuple[int, ...
         dl = None if delta is None else delta[lo:hi]
         with np.errstate(all="ignore"):                   # flagged poses are redone below
             r_c, b_c, d_c, redo = batched_kernel(Ws, tk, t_min, t_max, tab, dl)
-            if rows is not None:                          # γD stays that of the 6-D W
+            if rows is not None and not planar:           # γD stays that of the 6-D W
                 d_c = gram_dexterity(W @ W.transpose(0, 2, 1))
-        if rows is not None:
+        if rows is not None and not planar:
             low = ~(d_c >= FAST_PATH_MIN_DEXTERITY)
             if low.any():
                 d_c[low] = dexterity_of(W[low])
@@ -310,7 +314,7 @@ def _evaluate_general(model: WrenchModel, poses: ArrayLike, rows: tuple[int, ...
             r_c[idx], flat[lo + idx] = f_raw, f_flat
             if b_c is not None and f_band is not None:
                 b_c[idx] = f_band
-            if rows is None:
+            if rows is None or planar:
                 d_c[idx] = f_dex
         raw[lo:hi], dex[lo:hi] = r_c, d_c
         if band is not None and b_c is not None:
@@ -330,12 +334,15 @@ def capacity_margin(source: WrenchModelSource, poses: ArrayLike, normalized: boo
 
 
 def dexterity_margin(source: WrenchModelSource, poses: ArrayLike) -> Array:
-    """γD = 1/κ(J), J = Wᵀ (homogenized, 6-D) at poses ``(7,)``/``(N, 7)`` → ``(N,)`` in [0, 1]."""
+    """γD = 1/κ(J), J = Wᵀ (homogenized, 6-D; a planar robot: its DoF rows) at poses
+    ``(7,)``/``(N, 7)`` → ``(N,)`` in [0, 1]."""
     model = wrench_model_of(source)
     p = model.checked_poses(poses)
+    rows = model.dof_rows
     out = np.empty(p.shape[0])
     for lo in range(0, p.shape[0], CHUNK):
-        out[lo:lo + CHUNK] = dexterity_of(model.wrench_matrix(p[lo:lo + CHUNK]))
+        W = model.wrench_matrix(p[lo:lo + CHUNK])
+        out[lo:lo + CHUNK] = dexterity_of(W if rows is None else W[:, rows, :])
     return out
 
 

@@ -426,7 +426,7 @@ def _null_plucker_py(Pi: Array, Q: Array, N: Array, lap: IntArray, M: Array, PP:
     (−1)^(k−1+j)) read the (k − 1)-minor ``M[lap[c]]`` and the column ``lap[c + 1]``,
     c = lap[d + 3 + k] + 2 (s k + j). ``PP[s]`` = the s-th d-minor, ``PP[C + s]`` = its negative."""
     m = Pi.shape[0]
-    d = N.shape[0]
+    d = lap[0]                                   # N has one row even for d = 0 (m = 6 cables)
     for i in range(m):
         for j in range(m):
             Q[i, j] = Pi[i, j]

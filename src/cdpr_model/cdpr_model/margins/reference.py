@@ -122,8 +122,8 @@ def check_wrench_batch(W: ArrayLike) -> Array:
     arr = np.asarray(W, dtype=np.float64)
     if arr.ndim == 2:
         arr = arr[None]
-    if arr.ndim != 3 or not (2 <= arr.shape[1] <= 6) or arr.shape[2] < arr.shape[1] + 1:
-        raise CdprError(f"wrench matrices must have shape (r, m) or (N, r, m) with 2 <= r <= 6 and m >= r + 1 "
+    if arr.ndim != 3 or not (2 <= arr.shape[1] <= 6) or arr.shape[2] < arr.shape[1]:
+        raise CdprError(f"wrench matrices must have shape (r, m) or (N, r, m) with 2 <= r <= 6 and m >= r "
                         f"(r = 6: full wrench space), got {np.shape(W)}", code="BAD_WRENCH_MATRIX")
     if not np.all(np.isfinite(arr)):
         raise CdprError("wrench matrix contains NaN or inf", code="BAD_WRENCH_MATRIX")
@@ -267,7 +267,7 @@ def hsm_capacity(W: ArrayLike, task_wrenches: ArrayLike, t_min: float, t_max: fl
     """Raw capacity margin γC [units of W·t] of wrench matrices ``(r, m)``/``(N, r, m)``.
 
     ``task_wrenches``: vertices of the task wrench polytope, ``(r,)``, ``(k, r)`` or
-    ``(N, k, r)``, in the same (homogenized) units as W t. Any m >= r + 1; r = 6 is the full
+    ``(N, k, r)``, in the same (homogenized) units as W t. Any m >= r (m = r: a parallelotope); r = 6 is the full
     wrench space, r = 4 the rows (fx, fy, fz, mz) of the planner's DoF.
     """
     check_bounds(t_min, t_max)
