@@ -39,7 +39,10 @@ CLEAN = [
     "src/cdpr_model/cdpr_model/robot.py",
     "src/cdpr_model/cdpr_model/rotations.py",
     "src/cdpr_model/cdpr_model/trajectory.py",
+    "src/cdpr_model/cdpr_model/workspace.py",
+    "src/cdpr_model/cdpr_model/workspace_grid.py",
     "src/cdpr_model/cdpr_model/workspace_map.py",
+    "src/cdpr_model/cdpr_model/workspace_mesh.py",
     "src/cdpr_model/cdpr_model/wrench_model.py",
 ]
 

@@ -235,3 +235,29 @@ def test_planar_model_off_the_origin_round_trips(tmp_path):
     assert robot.margins(p).capacity_raw[0] == pytest.approx(oracle, abs=1e-9)
     with pytest.raises(ConfigError, match="plane_offset"):
         RobotModel.from_dict({**doc, "plane_offset": "x"})
+
+
+def test_planar_workspace_map_is_on_the_robots_plane(tmp_path):
+    import json
+    from cdpr_model.workspace_map import compute_map, main
+    robot = load_robot("kntu_planar")
+    wmap = compute_map(robot, "xz", resolution=0.1, yaw=0.3)        # the plane argument yields to the robot's
+    assert wmap.plane == "xy" and wmap.offset == robot.plane_offset
+    j, i = 4, 6
+    pose = np.array([wmap.u[i], wmap.v[j], 0.0, 0.0, 0.0, np.sin(0.15), np.cos(0.15)])
+    assert wmap.capacity[j, i] == pytest.approx(robot.margins(pose).capacity[0], abs=1e-12)
+    assert main(["--robot", "kntu_planar", "--resolution", "0.1", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "map_xy.json").read_text())
+    cells = doc["grid"][0] * doc["grid"][1]
+    assert doc["motion"] == "planar_xy" and doc["feasible_area_m2"] == pytest.approx(
+        doc["feasible_share"] * cells * 0.1 * 0.1, rel=1e-9)
+    translational = read_caspr_translational(tmp_path)
+    with pytest.raises(Exception, match="does not turn"):
+        compute_map(translational, resolution=0.1, yaw=0.2)
+    assert compute_map(translational, resolution=0.1).feasible.any()
+
+
+def read_caspr_translational(tmp_path):
+    (tmp_path / "p_bodies.xml").write_text(BODIES_PXY)
+    (tmp_path / "p_cables.xml").write_text(_pxy_cables("cable_ideal"))
+    return read_caspr(tmp_path / "p_bodies.xml").robot()

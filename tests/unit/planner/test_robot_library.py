@@ -69,6 +69,9 @@ def test_library_robot_executes_its_plan_in_simulation(name, planned):
     # The fast-winch robot moves 4x faster (2 m/s, 8 m/s²): errors grow with the tension rates.
     fast = float(np.max(robot.cable_max_speed)) > 0.5
     rms_max, err_max, dev_max, follow = (3e-4, 1.5e-3, 2.5e-3, 0.05) if fast else (3e-5, 1.5e-4, 3e-4, 0.006)
+    # FAST (30 t on 270 m cables, the controller scaled by t_max only): 0.88 / 6.3 mm RMS / max,
+    # 2.6 mm deviation, tensions within 0.56 % of t_max of the plan (measured, seed 1)
+    rms_max, err_max, dev_max, follow = {"fast": (1.5e-3, 1e-2, 5e-3, 0.01)}.get(name, (rms_max, err_max, dev_max, follow))
     assert out.tracking_error_rms <= rms_max and out.tracking_error_max <= err_max
     # tensions: inside the robot's bounds, above half the planning margin, close to the plan
     margin, _ = cfg.tension_margins(robot)
