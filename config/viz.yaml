@@ -10,3 +10,4 @@ viz_node:
     static_period: 2.0       # frame, exit points, obstacles, planned path resent this often [s]
     trail_max_points: 5000   # executed trail: most recent positions kept
     trail_min_step: 0.002    # executed trail: spacing of its points [m]
+    workspace_mesh: ""       # an STL/PLY workspace boundary (workspace_map --3d --out DIR: DIR/workspace.stl) shown translucent as entity "workspace"; "" = none

@@ -179,6 +179,28 @@ def test_bad_port_is_a_clear_error(launch, node_cmd):
     assert "error [VIZ_SERVER_FAILED]" in third.log_text() and "Traceback" not in third.log_text(), third.log_text()
 
 
+def test_workspace_mesh_is_served_on_subscribe(launch, node_cmd, tmp_path):
+    """workspace_mesh:=<workspace_map --3d STL>: the entity 'workspace' (a triangle list) reaches a
+    subscribing client; a missing file is a clear error at start."""
+    from cdpr_model.workspace_map import main
+    assert main(["--3d", "--resolution", "0.4", "--no-png", "--out", str(tmp_path)]) == 0
+    import trimesh
+    mesh = trimesh.load(tmp_path / "workspace.stl", force="mesh")
+    viz = launch(node_cmd("cdpr_bringup", "viz_node") + ["--ros-args", "-p", "port:=0", "-p",
+                                                         f"workspace_mesh:={tmp_path / 'workspace.stl'}"],
+                 "viz", ready_line="viz_node ready", timeout=60)
+    with FoxgloveClient(_url(viz), ["/viz/scene"], timeout=20) as client:
+        assert client.wait_for(lambda ms: any(e.id == "workspace" for m in ms for e in m.decoded.entities),
+                               timeout=15), client.error
+        ent = next(e for m in client.of("/viz/scene") for e in m.decoded.entities if e.id == "workspace")
+    tri = ent.triangles[0]
+    assert len(tri.indices) == 3 * len(mesh.faces) and len(tri.points) == len(mesh.vertices)
+    bad = launch(node_cmd("cdpr_bringup", "viz_node") + ["--ros-args", "-p", "port:=0", "-p",
+                                                         f"workspace_mesh:={tmp_path / 'nope.stl'}"], "viz_bad")
+    assert bad.wait(timeout=60) == 2
+    assert "cannot read the workspace mesh" in bad.log_text() and "Traceback" not in bad.log_text(), bad.log_text()
+
+
 def test_replay_feeds_the_view_from_a_bag(launch, node_cmd, tmp_path):
     """cdpr-replay --viz: the poses of a bag come out of the view unchanged."""
     import rclpy.serialization

@@ -18,7 +18,8 @@ Serves      /viz/scene               foxglove.SceneUpdate (protobuf): frame, exi
 
 Parameters (config/viz.yaml): host (127.0.0.1), port (8765), robot_file, frame_id,
 scene_rate [Hz, wall] (default 60; 0 = one scene update per pose; the trail still takes every
-pose), static_period [s], trail_max_points, trail_min_step [m]. The plot channels carry every
+pose), static_period [s], trail_max_points, trail_min_step [m], workspace_mesh (an STL/PLY of
+``workspace_map --3d``, sent as entity ``workspace`` when a client subscribes). The plot channels carry every
 message. Nothing is built for a channel without a subscribed client.
 
     ros2 run cdpr_bringup viz_node --ros-args --params-file config/viz.yaml
@@ -48,7 +49,7 @@ from cdpr_model.node_main import CaughtError, ErrorBoundary, run_node
 from cdpr_model.robot_files import load_robot
 
 from .viz.scene import (JSON_CHANNELS, SCENE_TOPIC, SCHEMAS, TRACKING_TOPIC, ObstacleShape, SceneBuilder,
-                        TrackingError, VizError, obstacle_from_marker, tracking_payload)
+                        TrackingError, VizError, load_mesh, obstacle_from_marker, tracking_payload)
 
 
 def _t(stamp: Any) -> float:
@@ -101,13 +102,16 @@ class VizNode(Node):
                  ("scene_rate", 60.0, "max scene updates per wall second; 0 = one per platform pose"),
                  ("static_period", 2.0, "frame, obstacles, planned path and whole trail are resent this often [s]"),
                  ("trail_max_points", 5000, "executed trail: most recent positions kept"),
-                 ("trail_min_step", 0.002, "executed trail: spacing of its points [m]"))}
+                 ("trail_min_step", 0.002, "executed trail: spacing of its points [m]"),
+                 ("workspace_mesh", "", "an STL/PLY workspace boundary (workspace_map --3d) shown as entity "
+                                        "'workspace'; empty = none"))}
         self.robot = load_robot(str(p["robot_file"]))       # the same robot spec as the other nodes
         self.frame_id = str(p["frame_id"])
         rate = float(p["scene_rate"])
         self._min_interval = 1.0 / rate if rate > 0 else 0.0
         self.builder = SceneBuilder(self.robot, self.frame_id, int(p["trail_max_points"]), float(p["trail_min_step"]))
         self.tracking = TrackingError(self.robot)
+        self._workspace = load_mesh(str(p["workspace_mesh"])) if str(p["workspace_mesh"]).strip() else None
         self._obstacles: list[ObstacleShape] = []
         self._path: list[list[float]] | None = None
         self._tensions: list[float] | None = None
@@ -191,12 +195,14 @@ class VizNode(Node):
         if ch.has_sinks():
             ch.log(doc)
 
-    def _send_static(self) -> None:
+    def _send_static(self, subscribed: bool = False) -> None:
         now = time.time()
         self._last_static = time.monotonic()
         if not self.ch_scene.has_sinks():
             return
         parts = [self.builder.static_update(self._obstacles, now), self.builder.trail_update(now)]
+        if subscribed and self._workspace is not None:       # large and unchanging: once per subscription
+            parts.append(self.builder.workspace_update(*self._workspace, now))
         if self._path is not None:
             parts.append(self.builder.path_update(self._path, now))
         self.ch_scene.log(self._to_msg({"deletions": [d for u in parts for d in u["deletions"]],
@@ -214,7 +220,7 @@ class VizNode(Node):
             self._stats_at = (now, dict(self.counts))
         if self.listener.scene_subscribed.is_set():
             self.listener.scene_subscribed.clear()
-            self._guard("static scene", self._send_static)
+            self._guard("static scene", self._send_static, True)
         elif self._static_period > 0 and time.monotonic() - self._last_static >= self._static_period:
             self._guard("static scene", self._send_static)
 

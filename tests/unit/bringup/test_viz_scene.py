@@ -263,3 +263,28 @@ def test_typed_scene_update_decodes_with_the_advertised_schema(robot):
     assert ents["obstacle/c1"].cylinders[0].top_scale == 1.0
     assert msg.deletions[0].id == "obstacle/gone" and msg.deletions[0].type == 0   # MATCHING_ID
     assert ents["frame"].lines[0].type == LINE_LIST and len(ents["frame"].lines[0].points) == 24
+
+
+def test_workspace_mesh_is_one_triangle_list(robot, tmp_path):
+    """A workspace_map --3d STL, loaded and sent as entity 'workspace' (decoded like the app does)."""
+    from foxglove.messages import SceneUpdate
+    from cdpr_bringup.viz.convert import scene_update
+    from cdpr_bringup.viz.scene import WORKSPACE_COLOR, load_mesh
+    from cdpr_model.workspace_map import main
+
+    assert main(["--3d", "--resolution", "0.4", "--no-png", "--out", str(tmp_path)]) == 0
+    verts, faces = load_mesh(str(tmp_path / "workspace.stl"))
+    b = SceneBuilder(robot)
+    d = b.workspace_update(verts, faces, 3.0)
+    tri = d["entities"][0]["triangles"][0]
+    assert d["entities"][0]["id"] == "workspace" and len(tri["indices"]) == 3 * faces.shape[0]
+    msg = _decoder(SceneUpdate.get_schema()).FromString(scene_update(d).encode())
+    got = msg.entities[0].triangles[0]
+    pts = np.array([[q.x, q.y, q.z] for q in got.points])
+    assert np.array_equal(pts, verts) and list(got.indices) == faces.ravel().tolist()
+    assert got.color.a == pytest.approx(WORKSPACE_COLOR[3])
+    assert b.workspace_update(verts, np.zeros((0, 3), dtype=int), 4.0)["deletions"][0]["id"] == "workspace"
+    with pytest.raises(VizError, match="indices into the"):
+        b.workspace_update(verts, faces + verts.shape[0], 4.0)
+    with pytest.raises(VizError, match="cannot read the workspace mesh"):
+        load_mesh(str(tmp_path / "nope.stl"))

@@ -54,8 +54,14 @@ def _sized(cls: Any, d: dict[str, Any], **extra: Any) -> Any:
     return cls(pose=_pose(d["pose"]), size=_vec(d["size"]), color=_color(d["color"]), **extra)
 
 
+def _triangles(d: dict[str, Any]) -> Any:
+    return fm.TriangleListPrimitive(pose=_pose(d["pose"]), points=[_pt(p) for p in d["points"]],
+                                    color=_color(d["color"]), colors=[_color(c) for c in d["colors"]],
+                                    indices=list(d["indices"]))
+
+
 def entity(d: dict[str, Any]) -> Any:
-    for key in ("arrows", "triangles", "texts", "models"):
+    for key in ("arrows", "texts", "models"):
         if d.get(key):
             raise ValueError(f"entity {d['id']!r}: {key} are not converted")
     return fm.SceneEntity(
@@ -65,7 +71,8 @@ def entity(d: dict[str, Any]) -> Any:
         spheres=[_sized(fm.SpherePrimitive, s) for s in d["spheres"]],
         cylinders=[_sized(fm.CylinderPrimitive, c, bottom_scale=c["bottom_scale"], top_scale=c["top_scale"])
                    for c in d["cylinders"]],
-        lines=[_line(ln) for ln in d["lines"]])
+        lines=[_line(ln) for ln in d["lines"]],
+        triangles=[_triangles(t) for t in d.get("triangles", [])])
 
 
 def scene_update(d: dict[str, Any]) -> Any:

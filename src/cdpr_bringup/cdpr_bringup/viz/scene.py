@@ -20,6 +20,8 @@ id                     content                                                  
 ``executed_trail/<k>`` platform-centre positions visited since the trajectory start, in chunks each pose
                        of ``trail_chunk`` points (only the growing chunk is resent)
 ``planned_path``       the planned platform-centre path                             per plan
+``workspace``          a workspace boundary mesh (triangle list, translucent), from on subscribe
+                       ``workspace_map --3d``'s STL/PLY (viz_node ``workspace_mesh``)
 =====================  ===========================================================  ==========
 """
 from __future__ import annotations
@@ -50,6 +52,7 @@ OVER_TENSION_COLOR: Color = (1.0, 0.0, 1.0, 1.0)   # t > t_max
 LOW_TENSION_COLOR: Color = (0.55, 0.85, 1.0, 1.0)  # t = t_min
 HIGH_TENSION_COLOR: Color = (0.0, 0.1, 0.55, 1.0)  # t = t_max
 UNKNOWN_TENSION_COLOR: Color = (0.5, 0.5, 0.5, 1.0)
+WORKSPACE_COLOR: Color = (0.2, 0.75, 0.35, 0.25)   # translucent: the robot stays visible inside
 
 
 class VizError(CdprError):
@@ -346,6 +349,41 @@ class SceneBuilder:
             return {"deletions": [{"timestamp": stamp(t), "type": 0, "id": "planned_path"}], "entities": []}
         return {"deletions": [], "entities": [entity("planned_path", self.frame_id, t,
                                                      lines=[line(LINE_STRIP, pts, 0.01, PATH_COLOR)])]}
+
+
+    def workspace_update(self, vertices: ArrayLike, faces: ArrayLike, t: float,
+                         c: Color = WORKSPACE_COLOR) -> dict[str, Any]:
+        """A workspace boundary as one triangle list (``vertices (V, 3)`` [m], ``faces (F, 3)``
+        indices into them), entity ``workspace``; no faces = delete it."""
+        return {"deletions": [] if np.size(faces) else [{"timestamp": stamp(t), "type": 0, "id": "workspace"}],
+                "entities": [entity("workspace", self.frame_id, t, triangles=[triangle_list(vertices, faces, c)],
+                                    metadata=[("faces", int(np.shape(faces)[0]))])] if np.size(faces) else []}
+
+
+def triangle_list(vertices: ArrayLike, faces: ArrayLike, c: Color) -> dict[str, Any]:
+    """A Foxglove ``TriangleListPrimitive``: the vertices once, the faces as an index list."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces)
+    if v.ndim != 2 or v.shape[1] != 3 or not np.all(np.isfinite(v)):
+        raise VizError(f"workspace mesh: vertices must be finite (V, 3), got shape {v.shape}")
+    if f.ndim != 2 or f.shape[1] != 3 or (f.size and (f.min() < 0 or f.max() >= v.shape[0])) \
+            or not np.issubdtype(f.dtype, np.integer):
+        raise VizError(f"workspace mesh: faces must be (F, 3) indices into the {v.shape[0]} vertices")
+    return {"pose": pose_dict(IDENTITY), "points": [point(p) for p in v], "color": color(c), "colors": [],
+            "indices": f.ravel().astype(int).tolist()}
+
+
+def load_mesh(path: str) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Vertices and faces of an STL/PLY mesh file (trimesh), or a VizError naming the file."""
+    import trimesh
+    try:
+        mesh = trimesh.load(path, force="mesh")
+    except Exception as exc:           # trimesh raises many kinds (missing file, bad format, ...)
+        raise VizError(f"cannot read the workspace mesh {path!r}: {exc}") from None
+    faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64)
+    if faces.shape[0] == 0:
+        raise VizError(f"the workspace mesh {path!r} has no triangles")
+    return np.asarray(mesh.vertices, dtype=np.float64), faces
 
 
 # ------------------------------------------------------------------------------ tracking error
