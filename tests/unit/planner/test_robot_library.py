@@ -15,11 +15,16 @@ from cdpr_model.robot_files import available_robots, load_robot
 import path_recheck as pr
 
 LIBRARY = {"cogiro": "cogiro_empty", "ipanema1": "ipanema1_empty", "caroca": "caroca_empty",
-           "icra2021_8cable": "empty", "icra2021_8cable_fast": "empty"}
+           "icra2021_8cable": "empty", "icra2021_8cable_fast": "empty",
+           "nist_robocrane": "nist_robocrane_empty", "fast": "fast_empty"}
+#: Planner settings per robot: the 1 kg RoboCrane's cables carry 2..5 N of t_max = 1000 N, under
+#: the default band scaled by t_max (5.8 N): absolute margins (config/robot/nist_robocrane.yaml).
+CONFIG = {"nist_robocrane": {"tension_margin_reference": 0.0, "tension_margin": 0.3, "tension_speed_margin": 0.0}}
 
 
 def test_the_library_table_covers_every_robot_file():
-    assert sorted(LIBRARY) == sorted(available_robots())
+    # planar robots (margins and workspace maps only) are not planned
+    assert sorted(LIBRARY) == sorted(r for r in available_robots() if not load_robot(r).planar)
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +37,7 @@ def planned():
         if name not in cache:
             robot = load_robot(name)
             scene = Scene.load(LIBRARY[name], robot)
-            cfg = PlannerConfig()
+            cfg = PlannerConfig().with_changes(**CONFIG.get(name, {}))
             res = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=1, time_limit=60.0)
             cache[name] = (robot, scene, cfg, res)
         return cache[name]
@@ -64,6 +69,9 @@ def test_library_robot_executes_its_plan_in_simulation(name, planned):
     # The fast-winch robot moves 4x faster (2 m/s, 8 m/s²): errors grow with the tension rates.
     fast = float(np.max(robot.cable_max_speed)) > 0.5
     rms_max, err_max, dev_max, follow = (3e-4, 1.5e-3, 2.5e-3, 0.05) if fast else (3e-5, 1.5e-4, 3e-4, 0.006)
+    # FAST (30 t on 270 m cables, the controller scaled by t_max only): 0.88 / 6.3 mm RMS / max,
+    # 2.6 mm deviation, tensions within 0.56 % of t_max of the plan (measured, seed 1)
+    rms_max, err_max, dev_max, follow = {"fast": (1.5e-3, 1e-2, 5e-3, 0.01)}.get(name, (rms_max, err_max, dev_max, follow))
     assert out.tracking_error_rms <= rms_max and out.tracking_error_max <= err_max
     # tensions: inside the robot's bounds, above half the planning margin, close to the plan
     margin, _ = cfg.tension_margins(robot)
