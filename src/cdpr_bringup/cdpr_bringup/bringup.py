@@ -37,7 +37,7 @@ import time
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
-from typing import IO, Callable, Sequence
+from typing import IO, Any, Callable, Sequence
 
 from cdpr_model.errors import CdprError
 from cdpr_model.node_main import exit_now, install_stop_handlers
@@ -67,6 +67,7 @@ PARAM_FILES = {"recorder_node": "recorder.yaml", "model_node": "model.yaml", "pl
 
 
 _PR_SET_PDEATHSIG = 1
+_PRCTL: Any
 try:
     # PyDLL: the call keeps the GIL, so nothing else runs in the child between fork and exec
     _PRCTL = ctypes.PyDLL(None).prctl
@@ -356,7 +357,7 @@ def suite_specs(*, record: str | None, runs_dir: Path, controller: bool = True, 
         p = params.get(n, {})
         if n == "recorder_node":
             expected = [t for m in names for t in NODE_TOPICS.get(m, ())]
-            p = {"bag_name": record, "output_dir": str(runs_dir),
+            p = {"bag_name": str(record), "output_dir": str(runs_dir),
                  "expected_topics": "[" + ", ".join(f"'{t}'" for t in expected) + "]", **p}
         specs.append(ProcessSpec(n, node_command(n, python) + ros_args(n, cfg, p), NODES[n][3], ready_timeout))
     return specs

@@ -26,7 +26,7 @@ import sys
 import time
 from datetime import datetime
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 import rclpy
 from rclpy.node import Node
@@ -159,7 +159,8 @@ class RecorderNode(Node):
                 self._skip(topic, f"cannot record {msgtype}: {exc}")
                 continue
             qos = subscription_qos([p.qos_profile for p in pubs], self.depth)
-            self._subs[topic] = self.create_subscription(cls, topic, self._callback_for(topic), qos, raw=True)
+            # rclpy passes (data, info) to a 2-argument callback; its stubs know only (data)
+            self._subs[topic] = self.create_subscription(cls, topic, cast(Any, self._callback_for(topic)), qos, raw=True)
             self.get_logger().info(
                 f"recording {topic} [{msgtype}] reliability={qos.reliability.name.lower()} "
                 f"durability={qos.durability.name.lower()}")

@@ -30,7 +30,7 @@ import math
 import sys
 import threading
 import time
-from typing import Any
+from typing import Any, cast
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
@@ -125,7 +125,9 @@ class VizNode(Node):
         self.listener = _Listener()
         try:
             self.server = foxglove.start_server(name="cdpr-afg viz_node", host=str(p["host"]), port=int(p["port"]),
-                                                context=self._fox, server_listener=self.listener)
+                                                context=self._fox,
+                                                # a duck-typed listener (the SDK calls the methods it defines)
+                                                server_listener=cast(Any, self.listener))
         except (RuntimeError, ValueError, OverflowError, TypeError) as exc:   # taken port, bad host or port number
             raise VizError(f"cannot serve on {p['host']}:{p['port']}: {exc}", code="VIZ_SERVER_FAILED") from None
         self.port = int(self.server.port)

@@ -90,7 +90,8 @@ class ObstacleShape:
             raise VizError(f"obstacle {id!r}: a {kind} needs {need} dimensions, got {d}")
         size = {"box": lambda: (d[0], d[1], d[2]), "sphere": lambda: (2 * d[0],) * 3,
                 "cylinder": lambda: (2 * d[1], 2 * d[1], d[0])}[kind]()
-        return cls(str(id), kind, size, tuple(float(v) for v in np.asarray(pose, dtype=np.float64).reshape(7)))
+        q = [float(v) for v in np.asarray(pose, dtype=np.float64).reshape(7)]
+        return cls(str(id), kind, size, (q[0], q[1], q[2], q[3], q[4], q[5], q[6]))
 
 
 # visualization_msgs/Marker types of model_node's obstacle markers (ns "obstacles") -> shape
@@ -102,7 +103,11 @@ def obstacle_from_marker(marker_id: str, marker_type: int, scale: Sequence[float
     kind = MARKER_SHAPES.get(int(marker_type))
     if kind is None:
         raise VizError(f"obstacle marker {marker_id!r}: type {marker_type} is not CUBE, SPHERE or CYLINDER")
-    return ObstacleShape(str(marker_id), kind, tuple(float(v) for v in scale), tuple(as_pose(pose).tolist()))
+    s = [float(v) for v in scale]
+    if len(s) != 3:
+        raise VizError(f"obstacle marker {marker_id!r}: scale needs 3 values, got {s}")
+    q = [float(v) for v in as_pose(pose)]
+    return ObstacleShape(str(marker_id), kind, (s[0], s[1], s[2]), (q[0], q[1], q[2], q[3], q[4], q[5], q[6]))
 
 
 # ------------------------------------------------------------------------------ small helpers
@@ -321,13 +326,13 @@ class SceneBuilder:
         anchors = np.asarray(robot.anchor_positions(p), dtype=np.float64).reshape(-1, 3)
         exits = np.asarray(robot.exit_points, dtype=np.float64)
         colors = self.cable_colors(tensions)
-        seg_points = [q for a, b in zip(exits, anchors) for q in (a, b)]
+        seg_points = [q.tolist() for a, b in zip(exits, anchors) for q in (a, b)]
         seg_colors = [c for c in colors for _ in (0, 1)]
         meta = [("pose", np.round(p, 6).tolist())]
         if tensions is not None and len(tensions) == robot.num_cables:
             meta += [(n, f"{float(x):.2f} N") for n, x in zip(robot.cable_names, tensions)]
         ents = [
-            entity("platform", fid, t, cubes=[{"pose": pose_dict(p), "size": point(robot.platform_size),
+            entity("platform", fid, t, cubes=[{"pose": pose_dict(p.tolist()), "size": point(robot.platform_size),
                                               "color": color(PLATFORM_COLOR)}], metadata=meta),
             entity("cables", fid, t, lines=[line(LINE_LIST, seg_points, max(2 * float(robot.cable_radius), 0.004),
                                                  colors=seg_colors)]),
@@ -383,7 +388,7 @@ def load_mesh(path: str) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64)
     if faces.shape[0] == 0:
         raise VizError(f"the workspace mesh {path!r} has no triangles")
-    return np.asarray(mesh.vertices, dtype=np.float64), faces
+    return np.asarray(getattr(mesh, "vertices"), dtype=np.float64), faces
 
 
 # ------------------------------------------------------------------------------ tracking error
