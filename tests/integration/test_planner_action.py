@@ -1,7 +1,7 @@
 """planner_node's ComputePath action over DDS (issue 20): the same implementation as the
 /cdpr/plan_path service (same seed, same answer), feedback while planning, and a cancel of an
-anytime goal: the best path so far (SUCCESS, canceled) without the optional post-processing,
-or CANCELED when there is none. The action does not publish the trajectory on the execution
+anytime goal: CANCELED at once, with the best tree path found before the cancel in raw_path
+(canceled true) or none. The action does not publish the trajectory on the execution
 topic; the service does.
 
 No wall-clock speed assertions: the cancel is answered within a generous timeout (3 s); the
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")  # collected only in the ROS environment (make test)
@@ -51,6 +52,13 @@ def _send(ros_node, client, goal, feedback=None):
     return handle
 
 
+def _scenario_ends():
+    from cdpr_model.robot_files import load_robot
+    from cdpr_model.scene import Scene
+    scene = Scene.load("icra2021", load_robot(""))
+    return np.asarray(scene.start), np.asarray(scene.goal)
+
+
 def _result(ros_node, handle, timeout=120.0):
     fut = handle.get_result_async()
     assert ros_node.spin_until(fut.done, timeout), "no result"
@@ -81,7 +89,7 @@ def test_compute_path_answers_as_the_service_with_feedback_and_no_execution_topi
     assert ros_node.spin_until(lambda: trajs, 10)
 
 
-def test_cancel_of_an_anytime_goal_returns_the_best_path_quickly(planner, ros_node):
+def test_cancel_of_an_anytime_goal_ends_it_with_the_best_path_so_far(planner, ros_node):
     fb: list = []
     handle = _send(ros_node, planner, _goal(seed=1, anytime=True, time_limit=30.0), fb)
     assert ros_node.spin_until(lambda: fb and fb[-1][1].elapsed >= 1.0 and fb[-1][1].solutions_found >= 1, 30), \
@@ -92,9 +100,13 @@ def test_cancel_of_an_anytime_goal_returns_the_best_path_quickly(planner, ros_no
     latency = time.monotonic() - t_cancel
     r = out.result
     print(f"\ncompute_path cancel answered {latency:.3f} s after the cancel ({r.message})")
-    assert out.status == GoalStatus.STATUS_SUCCEEDED and r.error_code == ComputePath.Result.SUCCESS, r.message
-    assert r.canceled and len(r.trajectory.points) >= 2
-    assert "skipped: path optimizer, clearance statistics" in r.message
+    assert out.status == GoalStatus.STATUS_CANCELED and r.error_code == ComputePath.Result.CANCELED, r.message
+    # the best tree path found before the cancel, start to goal; nothing post-processed or timed
+    assert r.canceled and len(r.raw_path.poses) >= 2 and "in raw_path" in r.message
+    assert not r.trajectory.points and not r.smoothed_path.poses and not r.margins
+    ends = [r.raw_path.poses[k].pose.position for k in (0, -1)]
+    start, goal = _scenario_ends()
+    assert np.allclose([[p.x, p.y, p.z] for p in ends], [start[:3], goal[:3]], atol=1e-9)
     assert r.stats.planning_time < 10.0                      # the search stopped long before its 30 s
     # feedback at >= 2 Hz while it ran (the timer's 4 Hz; the executor is not starved)
     times = [t for t, _ in fb if t <= t_cancel]
@@ -110,7 +122,8 @@ def test_cancel_before_a_path_is_canceled_and_a_queued_goal_ends_at_once(planner
     assert "before planning started" in out.result.message
     first.cancel_goal_async()
     out = _result(ros_node, first, timeout=10.0)          # with or without a path by then
-    assert (out.status, out.result.canceled) in ((GoalStatus.STATUS_SUCCEEDED, True), (GoalStatus.STATUS_CANCELED, False))
+    assert out.status == GoalStatus.STATUS_CANCELED and out.result.error_code == ComputePath.Result.CANCELED
+    assert out.result.canceled == (len(out.result.raw_path.poses) >= 2)     # with or without a path by then
     # a goal canceled right away, before the search found anything: CANCELED
     g = _send(ros_node, planner, _goal(seed=4, scenario="narrow_passage", time_limit=30.0))
     g.cancel_goal_async()

@@ -27,10 +27,11 @@ Action ``/cdpr/compute_path`` (``cdpr_interfaces/action/ComputePath``): the goal
 request, the result PlanPath's response (+ ``canceled``), answered by the same implementation
 (:meth:`PlannerNode._answer`). One plan runs at a time, service or action; action goals wait in
 arrival order without holding a thread. Feedback at :data:`COMPUTE_FEEDBACK_RATE` (iterations,
-tree size, solutions found, best cost, elapsed, stage). A cancel stops the search at its next
-iteration: with a path found, the answer is that path (SUCCESS, ``canceled`` true) after the
-shortcut, spline, dense re-check and timing — the path optimizer and the clearance statistics
-are skipped; with none, CANCELED. The action publishes the path on ``/cdpr/planned_path`` but
+tree size, solutions found, best cost, elapsed, stage). A cancel stops the plan at once (the
+search at its next iteration, post-processing at its next stage or budget check): the goal ends
+CANCELED (code CANCELED) with the best tree path found before the cancel in ``raw_path``
+(``canceled`` true; nothing post-processed or timed), or with no path (``canceled`` false); a plan
+that had already succeeded answers SUCCESS. The action publishes the path on ``/cdpr/planned_path`` but
 not the trajectory on ``/cdpr/cable_trajectory`` (that topic starts execution: a ComputePath
 client executes through ``/cdpr/follow_cable_trajectory`` when it decides to).
 
@@ -85,8 +86,11 @@ from .objectives import objective_names
 from .rrt_star import AfgRrtStar
 from .stages import Pipeline, PlanContext
 from .stages.base import PathState, PlanRequest
+from .stages.base import SearchResult, StageFailure
 from .stages.optimize import Optimize
-from .stages.stats import Statistics
+from .stages.recheck import Recheck
+from .stages.simplify import Simplify
+from .stages.timing import Time
 from .warmup import warm_up
 
 #: Executor threads: one for the plan in progress, the others for everything else (parameter
@@ -213,22 +217,19 @@ def _unset(pose: np.ndarray) -> bool:
 
 class _ComputeGoal:
     """A /cdpr/compute_path goal: its handle, the cancel request and the search's progress (the
-    feedback). ``stop_search()`` is the search's stop request: True once canceled, until the
-    search has ended; post-processing then goes on (without the optional parts, see
-    :class:`_GoalPlanner`) so that the best path found is still returned."""
+    feedback). ``stop_search()`` is the plan's stop request: True once canceled (the search stops at
+    its next iteration, post-processing at its next budget check or stage, :class:`_CancelPoint`)."""
 
     def __init__(self, handle: Any) -> None:
         self.handle = handle
         self.t0 = time.monotonic()
         self.cancel = threading.Event()
         self.started = False
-        self.search_done = False
         self.stage = "check"
         self.iterations = 0
         self.tree_size = 0
         self.solutions = 0
         self.best_cost = math.inf
-        self.skipped: list[str] = []
         self.canceled_at: float | None = None
 
     @property
@@ -236,7 +237,7 @@ class _ComputeGoal:
         return self.cancel.is_set()
 
     def stop_search(self) -> bool:
-        return self.cancel.is_set() and not self.search_done
+        return self.cancel.is_set()
 
     def on_progress(self, info: dict) -> None:
         cost = float(info.get("best_cost", math.inf))
@@ -247,7 +248,6 @@ class _ComputeGoal:
         self.tree_size = int(info.get("tree_size", self.tree_size))
         self.stage = str(info.get("stage") or "search")
         if info.get("done"):
-            self.search_done = True
             self.stage = "simplify"
 
     def feedback(self) -> Any:
@@ -259,38 +259,59 @@ class _ComputeGoal:
         return fb
 
 
-class _CancelAwareOptimize(Optimize):
-    """The ``optimize`` stage of a ComputePath goal: once the goal is canceled the best path found
-    only needs to be valid and timed, so the path optimizer is skipped (shortcut, spline, dense
-    re-check and timing still run); tests/integration/test_planner_action.py checks the skip."""
+class _CancelPoint:
+    """Mixin of the post-search stages of a ComputePath goal: a canceled goal ends at the start of
+    the next stage with CANCELED (the best tree path found before the cancel stays in the result's
+    ``raw_path``), so the answer comes one search iteration or one stage after the cancel."""
 
+    _goal: "_ComputeGoal"
+
+    def _stop_if_canceled(self) -> None:
+        if self._goal.canceled:
+            raise StageFailure(PlanErrorCode.CANCELED, "canceled")
+
+
+class _CancelAwareSimplify(Simplify, _CancelPoint):
+    def __init__(self, goal: "_ComputeGoal") -> None:
+        self._goal = goal
+
+    def run(self, ctx: PlanContext, request: PlanRequest, found: SearchResult) -> PathState:
+        self._stop_if_canceled()
+        return super().run(ctx, request, found)
+
+
+class _CancelAwareOptimize(Optimize, _CancelPoint):
     def __init__(self, goal: "_ComputeGoal") -> None:
         super().__init__()
         self._goal = goal
 
     def run(self, ctx: PlanContext, request: PlanRequest, path: PathState) -> PathState:
-        if self._goal.canceled:
-            self._goal.skipped.append("path optimizer")
-            return path
+        self._stop_if_canceled()
         return super().run(ctx, request, path)
 
 
-class _CancelAwareStatistics(Statistics):
-    """The ``stats`` stage of a ComputePath goal: no clearance statistics once canceled."""
-
+class _CancelAwareRecheck(Recheck, _CancelPoint):
     def __init__(self, goal: "_ComputeGoal") -> None:
         self._goal = goal
 
-    def clearances(self, ctx: PlanContext, poses: Any, stats: Any) -> str:  # type: ignore[override]
-        if self._goal.canceled:
-            self._goal.skipped.append("clearance statistics")
-            return ""
-        return Statistics.clearances(ctx, poses, stats)
+    def run(self, ctx: PlanContext, path: PathState) -> Any:
+        self._stop_if_canceled()
+        return super().run(ctx, path)
+
+
+class _CancelAwareTime(Time, _CancelPoint):
+    def __init__(self, goal: "_ComputeGoal") -> None:
+        self._goal = goal
+
+    def run(self, ctx: PlanContext, path: Any) -> Any:
+        self._stop_if_canceled()
+        return super().run(ctx, path)
 
 
 def _goal_pipeline(goal: "_ComputeGoal") -> Pipeline:
-    """The stages of a ComputePath goal: the default ones, cancel-aware where a cancel saves time."""
-    return Pipeline().replace(optimize=_CancelAwareOptimize(goal), stats=_CancelAwareStatistics(goal))
+    """The stages of a ComputePath goal: the default ones, each post-search stage a cancel point."""
+    return Pipeline().replace(simplify=_CancelAwareSimplify(goal), optimize=_CancelAwareOptimize(goal),
+                              recheck=_CancelAwareRecheck(goal), time=_CancelAwareTime(goal))
 
 
 class PlannerNode(Node):
@@ -559,29 +580,32 @@ class PlannerNode(Node):
         return result
 
     def _finish_compute(self, goal_handle: Any, goal: _ComputeGoal, result: Any) -> None:
-        """The goal's terminal state: a canceled goal with a path SUCCEEDS with ``canceled``; without
-        one it is CANCELED; otherwise SUCCEEDED / ABORTED by the error code."""
+        """The goal's terminal state: SUCCEEDED / ABORTED by the error code; a canceled goal that
+        had not succeeded yet is CANCELED (code CANCELED), with the best tree path found before the
+        cancel in ``raw_path`` (``canceled`` true) if there was one."""
         ok = int(result.error_code) == int(PlanErrorCode.SUCCESS)
-        if goal.canceled:
+        if goal.canceled and not ok:
             # the cancel callback has returned before rclpy marks the goal CANCELING: wait for it
             deadline = time.monotonic() + 1.0
             while not goal_handle.is_cancel_requested and time.monotonic() < deadline:
                 time.sleep(0.001)
             waited = f"{time.monotonic() - goal.canceled_at:.3f} s" if goal.canceled_at is not None else "?"
-            if ok:
-                result.canceled = True
-                skipped = ", ".join(dict.fromkeys(goal.skipped)) or "nothing"
-                result.message += f" (canceled: the best path so far, answered {waited} after the cancel; skipped: {skipped})"
-                goal_handle.succeed()
-                return
-            if int(result.error_code) in (int(PlanErrorCode.NO_PATH_FOUND), int(PlanErrorCode.POSTPROCESS_FAILED),
-                                          int(ComputePath.Result.CANCELED)):
-                result.error_code = int(ComputePath.Result.CANCELED)
-                result.message = f"canceled before a path was found ({result.message})"
-                if goal_handle.is_cancel_requested:
-                    goal_handle.canceled()
-                    return
-            goal_handle.abort()
+            have_path = len(result.raw_path.poses) >= 2
+            before = result.message if int(result.error_code) != int(ComputePath.Result.CANCELED) else ""
+            result.error_code = int(ComputePath.Result.CANCELED)
+            result.canceled = have_path
+            result.smoothed_path, result.trajectory, result.margins = PathMsg(), JointTrajectory(), []
+            if have_path:
+                result.message = (f"canceled, answered {waited} after the cancel: the best path found before it "
+                                  f"({len(result.raw_path.poses)} tree nodes) is in raw_path, not post-processed "
+                                  "or timed (for a timed best path by a deadline, set time_limit)")
+            else:
+                result.message = f"canceled before a path was found, answered {waited} after the cancel" + \
+                    (f" ({before})" if before else "")
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+            else:
+                goal_handle.abort()
             return
         if ok:
             goal_handle.succeed()
