@@ -595,7 +595,9 @@ class PlannerNode(Node):
             result.error_code = int(ComputePath.Result.CANCELED)
             result.canceled = have_path
             result.smoothed_path, result.trajectory, result.margins = PathMsg(), JointTrajectory(), []
-            if have_path:
+            if not goal.started:
+                pass                     # "canceled before planning started"
+            elif have_path:
                 result.message = (f"canceled, answered {waited} after the cancel: the best path found before it "
                                   f"({len(result.raw_path.poses)} tree nodes) is in raw_path, not post-processed "
                                   "or timed (for a timed best path by a deadline, set time_limit)")
