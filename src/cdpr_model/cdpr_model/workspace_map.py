@@ -226,6 +226,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = args.out or Path("workspace_maps")
     try:
+        if out.exists() and not out.is_dir():
+            raise CdprError(f"--out {out}: exists and is not a directory", code="BAD_OUTPUT")
         if args.caspr and args.robot:
             raise ConfigError("give either --robot or --caspr, not both")
         from .robot_files import load_robot
@@ -239,6 +241,9 @@ def main(argv: list[str] | None = None) -> int:
         paths = draw_maps(wmap, robot, out, start_goal)
     except (ConfigError, CdprError) as exc:
         print(f"workspace_map: error [{exc.code}]: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:                     # the output directory cannot be written
+        print(f"workspace_map: error [BAD_OUTPUT]: cannot write into {out}: {exc}", file=sys.stderr)
         return 2
     du = float(wmap.u[1] - wmap.u[0]) if wmap.u.size > 1 else 0.0
     dv = float(wmap.v[1] - wmap.v[0]) if wmap.v.size > 1 else 0.0

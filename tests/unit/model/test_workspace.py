@@ -235,6 +235,13 @@ def test_caspr_spec_and_clear_errors(tmp_path, capsys):
         err = capsys.readouterr().err
         assert needle in err and err.startswith("workspace_map: error ["), err
     assert not (tmp_path / "bad" / "workspace.json").exists()
+    afile = tmp_path / "a_file"                                       # --out names a file: refused before work
+    afile.write_text("not a directory")
+    for extra in (["--3d"], []):
+        capsys.readouterr()
+        assert main(extra + ["--resolution", "0.5", "--out", str(afile)]) == 2
+        assert "workspace_map: error [BAD_OUTPUT]" in capsys.readouterr().err
+    assert afile.read_text() == "not a directory"
     with pytest.raises(WorkspaceError, match="mode 'fixed' takes exactly one"):
         Orientations("fixed", np.array([IDENTITY, IDENTITY]))
     with pytest.raises(WorkspaceError) as exc:
