@@ -163,8 +163,8 @@ class ControllerNode(Node):
         if why:
             raise CdprError(why, code="BAD_PARAMETER")
         self.config = ControllerConfig.from_parameters(params, source="controller_node parameters")
-        from cdpr_model.robot_files import load_robot
-        self.robot = load_robot(str(params.get("robot_file") or ""))
+        from cdpr_model.robot_files import load_robot, require_spatial
+        self.robot = require_spatial(load_robot(str(params.get("robot_file") or "")), "controller_node")
         self.scene = self._load_scene(str(params.get("scenario") or "icra2021"))
         start = getattr(self.scene, "start", None)
         self.start_pose = np.asarray(start, dtype=np.float64) if start is not None else \

@@ -38,6 +38,17 @@ def load_robot(spec: str | Path | None = "") -> RobotModel:
         raise ConfigError(f"robot {str(spec)!r} cannot be loaded: {type(exc).__name__}: {exc}") from None
 
 
+def require_spatial(robot: RobotModel, user: str) -> RobotModel:
+    """``robot`` if it moves in space (6 DoF); a planar robot (:attr:`RobotModel.planar`: margins
+    and workspace maps only) is a :class:`ConfigError` with code ``PLANAR_ROBOT`` naming ``user``
+    (the planner, the controller: they plan and simulate spatial motions)."""
+    if robot.planar:
+        raise ConfigError(f"robot {robot.name!r} is planar ({robot.motion}, {robot.dof} DoF): {user} works on "
+                          f"spatial robots only; a planar robot has margins and workspace maps "
+                          f"(workspace_map, docs/robot_model.md 'Planar robots')", code="PLANAR_ROBOT")
+    return robot
+
+
 def _load_robot(spec: str | Path | None) -> RobotModel:
     text = "" if spec is None else str(spec).strip()
     if not text:

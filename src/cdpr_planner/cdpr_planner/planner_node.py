@@ -415,8 +415,8 @@ class PlannerNode(Node):
         return SetParametersResult(successful=True)
 
     def _load_robot(self) -> RobotModel:
-        from cdpr_model.robot_files import load_robot
-        return load_robot(self.get_parameter("robot_file").value)
+        from cdpr_model.robot_files import load_robot, require_spatial
+        return require_spatial(load_robot(self.get_parameter("robot_file").value), "planner_node")
 
     def _scene(self, name: str) -> Scene:
         if name not in self._scenes:

@@ -17,6 +17,7 @@ from typing import Callable
 from numpy.typing import ArrayLike
 
 from cdpr_model.robot import RobotModel
+from cdpr_model.robot_files import require_spatial
 from cdpr_model.scene import Scene
 
 from .config import PlannerConfig
@@ -49,6 +50,7 @@ class AfgRrtStar:
     * ``pipeline``: the stages (:class:`~cdpr_planner.stages.Pipeline`; replace or skip any).
 
     The objective is chosen per request: ``plan(..., objective="combined" | an Objective)``.
+    A planar robot is refused here (``ConfigError``, code ``PLANAR_ROBOT``).
     """
 
     def __init__(self, robot: RobotModel, scene: Scene | None = None, config: PlannerConfig | None = None, *,
@@ -59,7 +61,7 @@ class AfgRrtStar:
                  motion_validator: MotionValidator | None = None,
                  sampler_factory: SamplerFactory | None = None,
                  pipeline: Pipeline | None = None):
-        self.robot = robot
+        self.robot = require_spatial(robot, "the planner")     # a planar robot: PLANAR_ROBOT
         self.scene = scene
         self.config = config if config is not None else PlannerConfig()
         state = state_validator if state_validator is not None else state_validity
