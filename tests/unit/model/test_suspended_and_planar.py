@@ -261,3 +261,60 @@ def read_caspr_translational(tmp_path):
     (tmp_path / "p_bodies.xml").write_text(BODIES_PXY)
     (tmp_path / "p_cables.xml").write_text(_pxy_cables("cable_ideal"))
     return read_caspr(tmp_path / "p_bodies.xml").robot()
+
+
+BODIES_PLANAR_XY = """<?xml version="1.0" encoding="utf-8"?>
+<bodies_system><links display_range="-1.5 1.5 -1.25 1.25 -0.25 0.25" view_angle="0 90">
+  <link_rigid num="1" name="Link 1">
+    <joint type="PLANAR_XY" q_initial="0 0 0" q_min="-1 -1 -3.1416" q_max="1 1 3.1416"/>
+    <physical><mass>3.5</mass><com_location>0.02 -0.01 0.0</com_location><end_location>0 0 0</end_location>
+      <inertia ref="com"><Ixx>0</Ixx><Iyy>0</Iyy><Izz>0.07</Izz><Ixy>0</Ixy><Ixz>0</Ixz><Iyz>0</Iyz></inertia>
+    </physical>
+    <parent><num>0</num><location>0 0 0</location></parent>
+  </link_rigid>
+</links></bodies_system>
+"""
+
+
+def test_caspr_planar_xy_model_loads_and_matches_the_3d_oracle(tmp_path):
+    """A hand-written CASPR PLANAR_XY model (CASPR's file layout; 5 cables, anchors that differ,
+    a turning platform): loaded, its γC on (fx, fy, mz/r) agrees with the 3-D Qhull zonotope
+    oracle, computed here from the XML's own numbers (not from the model's W)."""
+    exits = np.array([[-1.1, -1.0], [-1.0, 1.05], [1.12, -0.95], [1.05, 1.0], [0.0, 1.2]])
+    anchors = np.array([[-0.15, -0.05], [-0.12, 0.06], [0.15, -0.04], [0.13, 0.05], [0.0, 0.08]])
+    parts = [f"""<cable_ideal name="cable {i + 1}" attachment_reference="com">
+      <properties><force_min>0.5</force_min><force_max>60</force_max></properties>
+      <attachments><attachment><link>0</link><location>{a[0]} {a[1]} 0.0</location></attachment>
+      <attachment><link>1</link><location>{b[0]} {b[1]} 0</location></attachment></attachments></cable_ideal>"""
+             for i, (a, b) in enumerate(zip(exits, anchors))]
+    (tmp_path / "k_bodies.xml").write_text(BODIES_PLANAR_XY)
+    (tmp_path / "k_cables.xml").write_text('<?xml version="1.0" encoding="utf-8"?>\n<cables default_cable_set='
+                                           '"original"><cable_set id="original">' + "".join(parts) +
+                                           "</cable_set></cables>\n")
+    cm = read_caspr(tmp_path / "k_bodies.xml")
+    robot = cm.robot()
+    assert cm.joint_type == "PLANAR_XY" and robot.motion == "planar_xy" and robot.dof == 3
+    assert robot.num_cables == 5 and (robot.t_min, robot.t_max) == (0.5, 60.0) and robot.mass == 3.5
+    rows = robot.wrench_model.motion_info.rows
+    # the oracle from the XML: CASPR's attachments are about the CoM ("com"); our P is the
+    # centre of the anchors' bounding box (docs/robot_model.md), so b_i = B_i − that centre
+    centre = 0.5 * (anchors.min(axis=0) + anchors.max(axis=0))
+    b = np.column_stack([anchors - centre, np.zeros(5)])
+    np.testing.assert_allclose(robot.anchor_points, b, atol=1e-12)
+    np.testing.assert_allclose(robot.center_of_mass, [-centre[0], -centre[1], 0.0], atol=1e-12)
+    r = robot.characteristic_length
+    poses = _planar_poses(np.random.default_rng(21), robot, 50)
+    got = robot.margins(poses).capacity_raw
+    task = np.zeros((1, 3))                      # the weight is normal to the plane: no in-plane wrench
+    oracle = np.empty(poses.shape[0])
+    for k, pose in enumerate(poses):
+        th = 2.0 * np.arctan2(pose[5], pose[6])
+        c, s = np.cos(th), np.sin(th)
+        rb = b[:, :2] @ np.array([[c, s], [-s, c]])                       # rows R(θ) b_i
+        u = exits - (pose[:2] + rb)
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        W = np.vstack([u[:, 0], u[:, 1], (rb[:, 0] * u[:, 1] - rb[:, 1] * u[:, 0]) / r])   # (3, 5)
+        oracle[k] = qhull_capacity(W, task, 0.5, 60.0)
+    assert (oracle > 0).sum() >= 10 and (oracle < 0).sum() >= 3
+    np.testing.assert_allclose(got, oracle, rtol=REL, atol=REL * 60.0)
+    assert rows == (0, 1, 5)
