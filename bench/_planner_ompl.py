@@ -1,6 +1,7 @@
 """OMPL peers (RRTstar, InformedRRTstar, BITstar from PyPI `ompl`) on our model, for bench_table2.
 
-Same problem as AFG-RRT*: our validity (frame + `Scene.state_valid` + γC ≥ 0), our motion
+Same problem as AFG-RRT*: our validity (frame + `Scene.state_valid` + γC ≥ 0, γC of the
+timing's tension band with the TOPP-RA timing: `cdpr_planner.validity.search_band`), our motion
 model and checks, our margin cost; only the search differs.
 
 * **Space**: R⁴ = (x, y, z, w·β) with w = `angle_weight` (0.25 m/rad) so OMPL's Euclidean
@@ -75,6 +76,7 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     from cdpr_planner.postprocess import PostprocessError, furthest_valid
     from cdpr_planner.timing import TimingInfeasibleError
     from cdpr_planner.transition import edge_fractions, interpolate
+    from cdpr_planner.validity import search_band
 
     ou.setLogLevel(ou.LOG_ERROR)
     ou.RNG.setSeed(int(seed))
@@ -84,14 +86,19 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
     w = cfg.angle_weight
     thr = cfg.capacity_threshold
     obj = make_objective(objective, cfg.length_weight)
+    # the planner's validity: γC of the timing's band when the timing is TOPP-RA (issue 22)
+    band = search_band(cfg, robot)
+    norm = robot.wrench_model.capacity_normalization
     counters = {"state_checks": 0, "motion_checks": 0, "margin_evaluations": 0, "cost_calls": 0}
 
     def to_pose(s) -> np.ndarray:
         return np.concatenate([[s[0], s[1], s[2]], yaw_quaternion(s[3] / w)])
 
     def gamma_c(poses: np.ndarray) -> np.ndarray:
+        """The validity margin: γC, or γC of the timing's band [t_min + δ, t_max − δ]."""
         counters["margin_evaluations"] += poses.shape[0]
-        return np.asarray(mg.capacity_margin(robot, poses), dtype=float)
+        c = mg.capacity_margin(robot, poses, tension_margin=band) if band else mg.capacity_margin(robot, poses)
+        return np.asarray(c, dtype=float)
 
     space = ob.RealVectorStateSpace(4)
     bounds = ob.RealVectorBounds(4)
@@ -143,9 +150,9 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
             return hit
         poses, arc = edge_samples(a, b)
         counters["margin_evaluations"] += poses.shape[0]
-        ms = mg.margins(robot, poses)
+        ms = mg.margins(robot, poses, tension_margin=band) if band else mg.margins(robot, poses)
         cap = np.asarray(ms.capacity, dtype=float)
-        ok = bool(np.all(cap >= thr))
+        ok = bool(np.all(np.asarray(ms.band_capacity_raw, dtype=float) / norm >= thr)) if band else bool(np.all(cap >= thr))
         cost = obj.motion_cost(poses, arc, StateMargins(cap, np.asarray(ms.dexterity, dtype=float)))
         cache[key] = (ok, cost)
         return ok, cost
@@ -236,7 +243,7 @@ def run_peer(planner_name: str, seed: int, time_limit: float, scenario: str, obj
                    iterations=int(planner.numIterations()) if hasattr(planner, "numIterations") else -1)
         return row
     vm = ValidityModel.from_model(robot, scene, capacity_threshold=thr, angle_weight=w,
-                                  edge_resolution=cfg.edge_resolution)
+                                  edge_resolution=cfg.edge_resolution, tension_margin=band)
     if not np.allclose(raw[-1], scene.goal):
         if furthest_valid(vm, raw[-1][None], scene.goal) != 0:
             row.update(error_code=10, message=f"OMPL {planner_name}: the goal-region state cannot join the exact goal",

@@ -300,8 +300,8 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
     ref = np.array([max(path_measures(path, t)[1], 0.05) for t in objective.index_terms(c_in, d_in)])
     res.length_before, res.mean_index_before = path_measures(path, objective.index(c_in, d_in))
 
-    def measure(probes: NDArray[np.float64], cap: NDArray[np.float64], dex: NDArray[np.float64]
-                ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def measure(probes: NDArray[np.float64], cap: NDArray[np.float64], dex: NDArray[np.float64],
+                gate: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """J (to minimize), constraints g (≥ 0 wanted), mean index, length — batched over the
         leading axis of ``probes (B, P, 7)``."""
         terms = np.stack(objective.index_terms(cap, dex))                       # (T, B, P)
@@ -309,7 +309,8 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
         length = ds.sum(axis=1)
         means = np.sum(0.5 * (terms[..., 1:] + terms[..., :-1]) * ds, axis=-1) / length   # (T, B)
         j = -np.mean(means / ref[:, None], axis=0) + length_weight * (length / length0 - 1.0)
-        parts = [((1.0 + length_slack) * length0 - length)[:, None], cap[:, 1:-1] - thr]
+        # the constraint on the validity margin (γC of the timing's band, if any: validity.py)
+        parts = [((1.0 + length_slack) * length0 - length)[:, None], gate[:, 1:-1] - thr]
         if clearance is not None:
             b = probes.shape[0]
             parts.append(clearance(probes[:, 1:-1].reshape(-1, 7)).reshape(b, -1) - clearance_target)
@@ -317,9 +318,9 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
 
     def batch(xs: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
         probes = np.stack([model.probes(xi) for xi in xs])                      # (B, P, 7)
-        cap, dex = checker.margins(probes.reshape(-1, 7))                        # ONE margin call
+        cap, dex, gate = checker.margins_gate(probes.reshape(-1, 7))             # ONE margin call
         b = xs.shape[0]
-        return (*measure(probes, cap.reshape(b, -1), dex.reshape(b, -1)), probes)
+        return (*measure(probes, cap.reshape(b, -1), dex.reshape(b, -1), gate.reshape(b, -1)), probes)
 
     calls = [0]
     max_calls = 3 * int(max_iterations) + 5           # SLSQP's line searches add evaluations

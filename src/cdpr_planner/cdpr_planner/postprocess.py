@@ -7,7 +7,9 @@
    mode, ``scipy`` ``RotationSpline`` in full mode), end points kept.
 3. Dense re-check of the output polyline (spline samples ≤ ``output_step`` apart, moved along
    by lerp + slerp): every sample inside the frame and collision-free, γC ≥ threshold at points
-   ≤ ``check_step`` apart (pose metric), and the motion validator must accept each piece. A failing knot
+   ≤ ``check_step`` apart (pose metric; γC of the timing's band when the validity model has
+   one, :meth:`~cdpr_planner.validity.ValidityModel.validity_capacity`, as in every validity
+   check here), and the motion validator must accept each piece. A failing knot
    interval first gets the raw nodes the shortcut dropped there back as knots; when there are
    none left (or after ``max_refinements`` rounds) it falls back to the straight segment.
    Straight segments are re-checked at the same density; a failure there is reported.
@@ -68,7 +70,7 @@ def furthest_valid(checker: ValidityModel, sources: NDArray[np.float64], target:
             owners.append(np.full(fr.shape[0] - 2, j))
     ok = inside.copy()
     if pieces:
-        c, _ = checker.margins(np.concatenate(pieces))
+        c = checker.validity_capacity(np.concatenate(pieces))
         bad = np.concatenate(owners)[c < checker.capacity_threshold]
         ok[bad] = False
     idx = np.flatnonzero(ok)
@@ -93,7 +95,7 @@ def furthest_valid(checker: ValidityModel, sources: NDArray[np.float64], target:
         free = checker.motions_valid(sources[chunk], np.repeat(target[None], chunk.size, axis=0))
         for j in chunk[free]:
             fr, _ = edge_fractions(sources[j], target, checker.edge_resolution, checker.angle_weight)
-            c, _ = checker.margins(pose_motion(sources[j], target, fr))
+            c = checker.validity_capacity(pose_motion(sources[j], target, fr))
             if np.all(c >= checker.capacity_threshold):
                 return int(j)
     return -1
@@ -274,7 +276,7 @@ def _intervals_valid(checker: ValidityModel, pieces: list[NDArray[np.float64]], 
     mids = pose_motion(pts[rows], pts[rows + 1], np.tile(fr, starts.size))
     probe = np.concatenate([pts[good[owner]], mids])
     probe_owner = np.concatenate([owner[good[owner]], owner[rows]])
-    cap, _ = checker.margins(probe)
+    cap = checker.validity_capacity(probe)
     good[np.unique(probe_owner[cap < checker.capacity_threshold])] = False
     starts = starts[good[owner[starts]]]
     if starts.size:
@@ -359,12 +361,13 @@ def polyline_problem(checker: ValidityModel, poses: NDArray[np.float64], check_s
     piece = np.repeat(np.arange(sub.size), sub - 1)
     frac = (np.arange(piece.size) - np.repeat(np.cumsum(sub - 1) - (sub - 1), sub - 1) + 1) / np.repeat(sub, sub - 1)
     mids = pose_motion(poses[piece], poses[piece + 1], frac)
-    cap, _ = checker.margins(np.concatenate([poses, mids]))
+    cap = checker.validity_capacity(np.concatenate([poses, mids]))
     low = cap < checker.capacity_threshold
     if low.any():
         k = int(np.flatnonzero(low)[0])
         where = f"pose {k}" if k < poses.shape[0] else f"inside piece {int(piece[k - poses.shape[0]])}"
-        return f"γC = {cap[k]:.4g} < {checker.capacity_threshold:g} at {where}"
+        name = f"γC of the band (tension_margin {checker.tension_margin:g} N)" if checker.banded else "γC"
+        return f"{name} = {cap[k]:.4g} < {checker.capacity_threshold:g} at {where}"
     ok = checker.motions_valid(poses[:-1], poses[1:])
     if not ok.all():
         return f"the motion of piece {int(np.flatnonzero(~ok)[0])} is in collision"

@@ -26,7 +26,7 @@ from .result import PlanResult
 from .samplers import make_sampler
 from .search import ProgressFn
 from .stages import Pipeline, PlanContext, PlanQuery
-from .validity import MarginFn, MotionFn, StateFn, ValidityModel
+from .validity import MarginFn, MotionFn, StateFn, ValidityModel, search_band
 
 __all__ = ["AfgRrtStar"]
 
@@ -75,6 +75,8 @@ class AfgRrtStar:
             motion = as_motion_validator(scene.motion_valid, getattr(scene, "motion_valid_batch", None))
         self.state_validator: StateValidator = as_state_validator(state)
         self.motion_validator: MotionValidator = as_motion_validator(motion)
+        #: the default margin function (``robot.margins``): the validity can use the timing's band
+        self._model_margins = margin_function is None
         if margin_function is None:
             ws = self.config.validity.wrench_space
             margin_function = robot.margins if ws == "full" else functools.partial(robot.margins, wrench_space=ws)
@@ -84,12 +86,16 @@ class AfgRrtStar:
 
     def validity_model(self) -> ValidityModel:
         """The frame + collision + γC model this planner checks states and edges with (a new one,
-        with its own work counters)."""
+        with its own work counters). With the TOPP-RA timing and the default margin function its
+        validity margin is γC of the timing's band (:func:`cdpr_planner.validity.search_band`);
+        a ``margin_function`` of the caller's is its validity as given."""
         v = self.config.validity
+        band = search_band(self.config, self.robot) if self._model_margins else 0.0
+        norm = self.robot.wrench_model.capacity_normalization if band else 1.0
         return ValidityModel(self.robot.frame_min, self.robot.frame_max, self.state_validator,
                              self.motion_validator, self.margin_function,
                              capacity_threshold=v.capacity_threshold, angle_weight=self.config.space.angle_weight,
-                             edge_resolution=v.edge_resolution)
+                             edge_resolution=v.edge_resolution, tension_margin=band, capacity_normalization=norm)
 
     def context(self, *, progress: ProgressFn | None = None, should_stop: Callable[[], bool] | None = None,
                 t_start: float | None = None) -> PlanContext:

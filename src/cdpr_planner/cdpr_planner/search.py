@@ -194,7 +194,7 @@ class RrtStarSearch:
         _, _, (e,), _ = vm.star_edges(tree.poses[node][None], tree.capacity[node:node + 1],
                                       tree.dexterity[node:node + 1], goal, poses=True)
         e.capacity[-1], e.dexterity[-1] = gc, gd
-        e.margins_ok = bool(np.all(e.capacity >= vm.capacity_threshold))
+        e.margins_ok = bool(np.all(e.capacity >= vm.capacity_threshold)) and e.band_ok   # band: validity.py
         assert e.poses is not None
         e.cost = self.obj.motion_cost(e.poses, e.arc, e.margins())
         c = tree.cost[node] + e.cost

@@ -36,6 +36,7 @@ CASES: dict[str, tuple[str, int, str, dict[str, Any]]] = {
     "sphere_goal_tree_s3": ("sphere", 3, "combined", {"goal_tree": True, "optimize": False}),
     "icra2021_default_s1": ("icra2021", 1, "combined", {}),
     "icra2021_length_s2": ("icra2021", 2, "length", {"optimize": False}),
+    "icra2021_kinematic_s1": ("icra2021", 1, "combined", {"timing_method": "kinematic"}),
 }
 COUNTERS = ("iterations", "tree_size", "state_checks", "motion_checks", "margin_evaluations",
             "raw_path_nodes", "smoothed_path_nodes", "optimizer_iterations", "optimized")

@@ -12,8 +12,12 @@ In order (the first failure answers):
    labels in the message) → START/GOAL_IN_COLLISION, γC ≥ ``capacity_threshold`` →
    START/GOAL_NOT_WRENCH_FEASIBLE;
 5. with the TOPP-RA timing, both ends can be held at rest inside the timing's tension band
-   (:func:`cdpr_planner.timing.rest_excess`; the band is narrower than γC ≥ 0's [t_min, t_max])
-   → START/GOAL_NOT_WRENCH_FEASIBLE: refused before searching, not after it at timing.
+   (the band is narrower than γC ≥ 0's [t_min, t_max]) → START/GOAL_NOT_WRENCH_FEASIBLE:
+   refused before searching, not after it at timing. When the validity model has the band
+   (:attr:`~cdpr_planner.validity.ValidityModel.banded`, the default) this is its own test,
+   γC_δ ≥ ``capacity_threshold`` from the same margin call as step 4 (no second check); else
+   (a caller's margin function, or γC in the task wrench space, which does not hold roll and
+   pitch) the timing's rest check :func:`cdpr_planner.timing.rest_excess`.
 
 Settings: :class:`~cdpr_planner.config.RequestConfig` (+ ``space.rotation_mode``,
 ``validity.capacity_threshold``, the timing's band).
@@ -123,12 +127,24 @@ class RequestCheck:
                     except Exception:   # the detail is a courtesy; the verdict stands
                         detail = ""
                 raise StageFailure(code, f"{name} pose {rounded(pose[:3])} is in collision{detail}")
-        cap, dex = vm.margins(both)
+        cap, dex, gate = vm.margins_gate(both)
         for k, (name, pose, _, _, code) in enumerate(names):
             if not (cap[k] >= vm.capacity_threshold):
                 raise StageFailure(code, f"{name} pose {rounded(pose[:3])} is outside the wrench-feasible "
                                          f"workspace (γC = {cap[k]:.4g} < {vm.capacity_threshold:g})")
-        if ctx.config.timing.method == "toppra":
+        if vm.banded:
+            # the validity margin is γC of the timing's band: its test is the rest check
+            robot = ctx.robot
+            margin = vm.tension_margin
+            for k, (name, pose, _, _, code) in enumerate(names):
+                if not (gate[k] >= vm.capacity_threshold):
+                    lo, hi = robot.t_min + margin, robot.t_max - margin
+                    raise StageFailure(code, (
+                        f"{name} pose {rounded(pose[:3])} cannot be held at rest with tensions in "
+                        f"[{lo:g}, {hi:g}] N (the timing's band: tension_margin {margin:g} N off "
+                        f"[{robot.t_min:g}, {robot.t_max:g}] N; γC of the band = {gate[k]:.4g} < "
+                        f"{vm.capacity_threshold:g}), although γC = {cap[k]:.4g}"))
+        if ctx.config.timing.method == "toppra" and not (vm.banded and ctx.config.validity.wrench_space == "full"):
             # the trajectory is rest to rest inside the timing's tension band, which is narrower
             # than γC >= 0's [t_min, t_max]: refuse an end the band cannot hold before searching
             robot = ctx.robot
