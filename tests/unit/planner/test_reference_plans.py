@@ -12,6 +12,17 @@ bidirectional search), the real model on ``icra2021`` with the path optimizer (t
 configuration) and Table II's pipeline (``optimize: false``) for the ``length`` objective.
 The full Table II sweep (seeds 1..100 of its three planners and three more variants) is
 ``bench/plan_snapshot.py`` (docs/results.md quotes its last comparison).
+
+Re-recorded on branch ``band`` (issue 22, search validity at the timing's band), deliberately:
+on int2 @ cb4cc72 the file was already behind the code (the optimizer's dense gain check of
+issue 22 added ~2250 margin evaluations to the cases with the optimizer, and the timing's
+durations moved by < 1e-9 s). The band changes the two ``icra2021`` cases with the TOPP-RA
+timing: ``icra2021_default_s1`` grows another tree from node 12 (178 nodes, was 187), cost
+6.636 (was 6.677), a 9.69 s trajectory (was 9.53 s); ``icra2021_length_s2`` another tree from
+node 5 (232 nodes, was 233) but the same smoothed path and trajectory. The sphere cases (a
+margin function of the caller's: no band) and the new ``icra2021_kinematic_s1`` (the paper's
+pipeline, ``timing_method: kinematic``: no band) are bit-identical to a recording made on
+int2 @ cb4cc72 with this file's CASES: the paper's pipeline grows the same tree as before.
 """
 from __future__ import annotations
 
