@@ -257,12 +257,12 @@ class ValidityModel:
             lengths = pose_distance(sources, target, self.angle_weight) if j_count else np.empty(0)
         cost = objective.compiled() if objective is not None else None
         gates: list[NDArray[np.float64]] = []
-        margins = self.margins
-        if self.tension_margin:
-            def margins(p: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-                c, d, g = self.margins_gate(p)
-                gates.append(g)
-                return c, d
+
+        def gated(p: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            c, d, g = self.margins_gate(p)
+            gates.append(g)                   # the validity margins of the star's one call
+            return c, d
+        margins = gated if self.tension_margin else self.margins
         lay = self.backend.star(sources, source_capacity, source_dexterity, target, lengths, self.edge_resolution,
                                 margins, extra, self.capacity_threshold, cost)
         band_ok = self._band_ok(gates, lay, j_count) if gates else None
