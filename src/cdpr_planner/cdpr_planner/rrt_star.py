@@ -75,11 +75,12 @@ class AfgRrtStar:
             motion = as_motion_validator(scene.motion_valid, getattr(scene, "motion_valid_batch", None))
         self.state_validator: StateValidator = as_state_validator(state)
         self.motion_validator: MotionValidator = as_motion_validator(motion)
-        #: the default margin function (``robot.margins``): the validity can use the timing's band
-        self._model_margins = margin_function is None
+        #: the default margin function (``robot.margins``), the one whose validity can be the timing's band
+        self._model_margins: MarginFn | None = None
         if margin_function is None:
             ws = self.config.validity.wrench_space
             margin_function = robot.margins if ws == "full" else functools.partial(robot.margins, wrench_space=ws)
+            self._model_margins = margin_function
         self.margin_function: MarginFn = margin_function
         self.sampler_factory: SamplerFactory = sampler_factory if sampler_factory is not None else make_sampler
         self.pipeline: Pipeline = pipeline if pipeline is not None else Pipeline()
@@ -90,7 +91,8 @@ class AfgRrtStar:
         validity margin is γC of the timing's band (:func:`cdpr_planner.validity.search_band`);
         a ``margin_function`` of the caller's is its validity as given."""
         v = self.config.validity
-        band = search_band(self.config, self.robot) if self._model_margins else 0.0
+        # a margin function set later (``planner.margin_function = f``) is the caller's too
+        band = search_band(self.config, self.robot) if self.margin_function is self._model_margins else 0.0
         norm = self.robot.wrench_model.capacity_normalization if band else 1.0
         return ValidityModel(self.robot.frame_min, self.robot.frame_max, self.state_validator,
                              self.motion_validator, self.margin_function,

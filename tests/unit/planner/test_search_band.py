@@ -133,6 +133,9 @@ def test_the_band_applies_with_the_toppra_timing_only(robot):
     assert not AfgRrtStar(robot, scene, PlannerConfig(timing_method="kinematic")).validity_model().banded
     # a caller's margin function is the validity as given
     assert not AfgRrtStar(robot, scene, margin_function=robot.margins).validity_model().banded
+    replaced = AfgRrtStar(robot, scene)
+    replaced.margin_function = lambda poses: robot.margins(poses)     # set after construction
+    assert not replaced.validity_model().banded
     with pytest.raises(ValueError, match="tension_margin"):
         ValidityModel(robot.frame_min, robot.frame_max, _free, lambda a, b: True, robot.margins, tension_margin=-1.0)
 
