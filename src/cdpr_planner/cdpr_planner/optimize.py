@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -65,16 +65,33 @@ class OptimizeResult:
     time: float = 0.0
     message: str = ""
     rejected: list[str] = field(default_factory=list)    # why steps were not candidates
+    #: what ended the iterations: "solver" (SLSQP returned), "evaluations" (the evaluation budget),
+    #: "deadline" (the post-processing budget's share: ``deadline``/``should_stop``), "" (no run)
+    stopped_by: str = ""
+    evaluations: int = 0                                  # curve evaluations (one per margin call)
 
 
 #: A candidate longer than the input must raise the objective's mean index by this (relative).
 MIN_GAIN = 0.01
 #: Probe spacing [m] of the curve on which that gain is measured.
 DENSE_STEP = 0.01
+#: Most interior waypoints ``n_waypoints`` may ask for (beyond it :func:`optimize_path` raises a
+#: ``ValueError``: the variables are 3 per waypoint, SLSQP's work grows with their cube).
+MAX_WAYPOINTS = 200
+#: Most probes on the optimizer's curve (a smaller ``probe_step`` is widened to this count) …
+MAX_PROBES = 400
+#: … and on the dense curve of the gain test (:data:`DENSE_STEP` widened likewise).
+MAX_DENSE_PROBES = 2000
+#: Most poses in one margin call of a gradient (more are split, the deadline checked between).
+CHUNK_POSES = 8192
 
 
 class _Budget(Exception):
     """The optimizer's evaluation budget is used up."""
+
+
+class _Deadline(Exception):
+    """The optimizer's deadline passed (or a stop was requested)."""
 
 
 def _arc(positions: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -226,22 +243,36 @@ def _resample(path: NDArray[np.float64], fractions: NDArray[np.float64], rotatio
     return out
 
 
+def _probe_count(length: float, step: float, at_least: int, at_most: int) -> int:
+    """Probes ≈ ``step`` apart over ``length`` [m], within ``[at_least, max(at_least, at_most)]``
+    (finite for any positive or even zero/NaN step: a bounded count either way)."""
+    want = length / step if step > 0 and np.isfinite(step) else np.inf
+    n = int(min(float(at_most), np.ceil(want) + 1.0)) if np.isfinite(want) else at_most
+    return max(at_least, n)
+
+
 def _initial_waypoints(path: NDArray[np.float64], knots: NDArray[np.float64] | None, n: int,
                        rotation_mode: str) -> NDArray[np.float64]:
     """Interior waypoints to start from: the path's own interior knots (so the initial curve is
     the input spline itself: a step of zero is the already-checked path), plus points in the
-    middle of the longest knot intervals until there are ``n``; at most ``2n``."""
+    middle of the longest knot intervals until there are ``n``; at most ``2n`` and
+    :data:`MAX_WAYPOINTS` (or ``n`` if more). ``n`` must be in
+    ``[1, MAX_WAYPOINTS]`` (``ValueError`` otherwise: the insertion loop is bounded by it)."""
+    if not 1 <= n <= MAX_WAYPOINTS:
+        raise ValueError(f"optimize_waypoints must be in [1, {MAX_WAYPOINTS}], got {n}")
     if knots is None or knots.shape[0] < 2:
         knots = path[[0, -1]]
     s = _arc(path[:, :3])
     # arc position of every knot on the path (nearest sample)
     at = [float(s[int(np.argmin(np.linalg.norm(path[:, :3] - k[:3], axis=1)))]) for k in knots]
     at = sorted(set([0.0, s[-1]] + at))
-    if len(at) - 2 > 2 * n:
-        # many knots (a winding path): 2n of them, evenly picked, keep the cost per iteration bounded
+    most = max(n, min(2 * n, MAX_WAYPOINTS))
+    if len(at) - 2 > most:
+        # many knots (a winding path): 2n of them (MAX_WAYPOINTS at most), evenly picked, keep
+        # the cost per iteration bounded
         inner = at[1:-1]
-        at = [0.0] + [inner[int(k)] for k in np.linspace(0, len(inner) - 1, 2 * n).round()] + [s[-1]]
-    while len(at) - 2 < n:
+        at = [0.0] + [inner[int(k)] for k in np.linspace(0, len(inner) - 1, most).round()] + [s[-1]]
+    for _ in range(max(0, n - (len(at) - 2))):     # one point per pass: at most n passes
         gaps = np.diff(at)
         g = int(np.argmax(gaps))
         at.insert(g + 1, at[g] + 0.5 * gaps[g])
@@ -255,7 +286,8 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
                   length_slack: float = 0.2, length_weight: float = 0.1, n_waypoints: int = 3,
                   probe_step: float = 0.1, max_iterations: int = 10, capacity_margin: float = 0.02,
                   fd_step: float = 2e-3, rotation_mode: str = "yaw", angle_weight: float = 0.25,
-                  backtrack: int = 3, min_gain: float = MIN_GAIN) -> OptimizeResult:
+                  backtrack: int = 3, min_gain: float = MIN_GAIN, deadline: float | None = None,
+                  should_stop: Callable[[], bool] | None = None) -> OptimizeResult:
     """Waypoint sets that raise the objective's margins along the smoothed ``path (K, 7)``.
 
     See the module docstring for the problem. ``knots``: the input spline's knots (start the
@@ -269,9 +301,24 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
     index, measured on the curve at :data:`DENSE_STEP` (not on the optimizer's coarse probes),
     by at least ``min_gain`` (relative): a short move the optimizer cannot really improve keeps
     its straight path (issue 22: a 1.5 mm sideways wiggle on a 5 cm move for +0.1 %).
+
+    Bounded work (issue 26): ``deadline`` (a ``time.perf_counter()`` instant) and ``should_stop()``
+    are looked at before every curve evaluation (gradient batches are split into margin calls of
+    at most :data:`CHUNK_POSES` poses, the clock read between them); once either says stop, the
+    iterations end (``stopped_by == "deadline"``) and the best feasible iterate seen so far is
+    the only step tried (no backtracking). The probe counts are capped (:data:`MAX_PROBES`,
+    :data:`MAX_DENSE_PROBES`: a tiny ``probe_step`` is widened) and ``n_waypoints`` must be in
+    ``[1, MAX_WAYPOINTS]`` (``ValueError``), so what follows the deadline is a few bounded calls.
     """
     t0 = time.perf_counter()
     res = OptimizeResult()
+
+    def late() -> bool:
+        return (deadline is not None and time.perf_counter() >= deadline) or \
+            bool(should_stop is not None and should_stop())
+
+    if n_waypoints > MAX_WAYPOINTS:
+        raise ValueError(f"optimize_waypoints must be in [1, {MAX_WAYPOINTS}], got {n_waypoints}")
     if path.shape[0] < 3 or not objective.shapes_path or n_waypoints < 1:
         res.message = "nothing to optimize"
         return res
@@ -283,7 +330,7 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
     init = _initial_waypoints(path, knots, int(n_waypoints), rotation_mode)
     m = init.shape[0]
     quats = np.concatenate([start[None, 3:], init[:, 3:], goal[None, 3:]])
-    n_probes = max(2 * (m + 2), int(np.ceil(length0 * (1 + length_slack) / probe_step)) + 1)
+    n_probes = _probe_count(length0 * (1 + length_slack), probe_step, 2 * (m + 2), MAX_PROBES)
     model = _CurveModel(start, goal, quats, n_probes, rotation_mode, angle_weight)
     if clearance is not None:
         clearance = clearance.near(path[:: max(1, path.shape[0] // 40)], clearance_radius)
@@ -315,11 +362,23 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
             parts.append(clearance(probes[:, 1:-1].reshape(-1, 7)).reshape(b, -1) - clearance_target)
         return j, np.concatenate(parts, axis=1), length
 
-    def batch(xs: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-        probes = np.stack([model.probes(xi) for xi in xs])                      # (B, P, 7)
-        cap, dex = checker.margins(probes.reshape(-1, 7))                        # ONE margin call
-        b = xs.shape[0]
-        return (*measure(probes, cap.reshape(b, -1), dex.reshape(b, -1)), probes)
+    def batch(xs: NDArray[np.float64], timed: bool = True) -> tuple[NDArray[np.float64], ...]:
+        """(J, g, length, probes) of every row of ``xs``: one margin call for up to
+        :data:`CHUNK_POSES` poses; more rows are done in chunks, the deadline checked between."""
+        rows = max(1, CHUNK_POSES // n_probes)
+        out: list[tuple[NDArray[np.float64], ...]] = []
+        for i in range(0, xs.shape[0], rows):
+            if timed and late():
+                raise _Deadline
+            part = xs[i:i + rows]
+            res.evaluations += part.shape[0]
+            probes = np.stack([model.probes(xi) for xi in part])                # (B, P, 7)
+            cap, dex = checker.margins(probes.reshape(-1, 7))                    # ONE margin call
+            b = part.shape[0]
+            out.append((*measure(probes, cap.reshape(b, -1), dex.reshape(b, -1)), probes))
+        if len(out) == 1:
+            return out[0]
+        return tuple(np.concatenate([o[k] for o in out]) for k in range(4))
 
     calls = [0]
     max_calls = 3 * int(max_iterations) + 5           # SLSQP's line searches add evaluations
@@ -358,10 +417,12 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
 
     # interior probes whose γC (or proxy clearance) is already below its bound keep that value
     # as their bound: the input was valid; the optimum must not make them worse
-    _, g0, _, _ = batch(x0[None])
+    j0, g0, _, _ = batch(x0[None], timed=False)
     relax = np.minimum(g0[0, 1:], 0.0)
     n_cap = n_probes - 2
-    best[0] = value(x0)[0]
+    best[0] = float(j0[0])
+    calls[0] += 1                        # the input's evaluation counts (as value(x0) did)
+    vcache[x0.tobytes()] = (float(j0[0]), np.concatenate([g0[0, :1], g0[0, 1:] - relax]))
 
     try:
         sol = minimize(lambda x: value(x)[0], x0, jac=lambda x: grad(x)[0], method="SLSQP",
@@ -371,17 +432,29 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
         x_opt = np.clip(np.asarray(sol.x, dtype=np.float64), lo, hi)
         res.iterations = int(sol.nit)
         res.message = str(sol.message)
+        res.stopped_by = "solver"
     except _Budget:
         x_opt = best[1]
         res.iterations = int(max_iterations)
         res.message = f"evaluation budget ({max_calls} calls) used up; best feasible point kept"
+        res.stopped_by = "evaluations"
+    except _Deadline:
+        x_opt = best[1]
+        res.message = "deadline (post-processing budget) reached; best feasible point kept"
+        res.stopped_by = "deadline"
+        backtrack = 0                    # one step to try: the best feasible iterate
     except (ValueError, np.linalg.LinAlgError) as exc:      # a degenerate curve: keep the path
         res.message = f"SLSQP failed: {exc}"
         res.time = time.perf_counter() - t0
         return res
-    j_in = float(batch(x0[None])[0][0])
+    j_in = float(j0[0])
+    if res.stopped_by == "deadline" and np.array_equal(x_opt, x0):
+        res.message += " (the input: nothing better seen in time)"
+        res.time = time.perf_counter() - t0
+        return res
     # the gain a longer candidate must show: the objective's arc-length mean on the dense curve
-    dense = _CurveModel(start, goal, quats, max(n_probes, int(np.ceil(length0 * (1 + length_slack) / DENSE_STEP)) + 1),
+    dense = _CurveModel(start, goal, quats,
+                        max(n_probes, _probe_count(length0 * (1 + length_slack), DENSE_STEP, 2, MAX_DENSE_PROBES)),
                         rotation_mode, angle_weight)
 
     def dense_measure(x: NDArray[np.float64]) -> tuple[float, float]:
@@ -393,7 +466,7 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
     # improve the measure and whose probes are inside the frame and collision-free
     for k in range(backtrack + 1):
         x = x0 + (x_opt - x0) * (1.0 - k / (backtrack + 1))
-        j, g, length, probes = batch(x[None])
+        j, g, length, probes = batch(x[None], timed=False)
         len_k, mean = dense_measure(x)
         if k == 0:
             res.mean_index_after, res.length_after = mean, float(length[0])

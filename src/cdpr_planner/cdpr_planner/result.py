@@ -48,6 +48,7 @@ class PlannerStats:
     # path optimizer (not in the ROS message): SLSQP iterations, and whether its path was kept
     optimizer_iterations: int = 0
     optimized: bool = False
+    optimizer_stopped_by: str = ""     # OptimizeResult.stopped_by: "solver", "evaluations", "deadline" or ""
 
 
 @dataclass

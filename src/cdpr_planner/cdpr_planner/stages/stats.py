@@ -58,6 +58,7 @@ class Statistics:
         if path is not None:
             if path.optimizer is not None:
                 stats.optimizer_iterations = path.optimizer.iterations
+                stats.optimizer_stopped_by = path.optimizer.stopped_by
             stats.optimized = path.optimized
         if final is not None and path is not None:
             stats.smoothed_path_nodes = int(path.knots.shape[0])
