@@ -16,7 +16,10 @@ run in compiled loops with the numpy code's arithmetic:
   unchanged: the draws stay in numpy, in the same order);
 * :func:`_edge_layout_py` — the back-to-back arrays (source, inner samples, target) of γC, γD and
   arc length, the per-edge minimum of γC against the threshold and, when the objective has a
-  compiled form (:class:`~cdpr_planner.interfaces.DeficitCost`), the edge costs.
+  compiled form (:class:`~cdpr_planner.interfaces.DeficitCost`), the edge costs;
+* :func:`_proxy_py` — the path optimizer's clearance proxy (:class:`.optimize.ClearanceProxy`,
+  box distances of platform and cables; :func:`proxy_kernel`, compiled apart from :class:`Kernels`
+  and used by the optimizer when the numba backend is current).
 
 The ``*_py`` functions are plain Python that numba compiles (:func:`compile_kernels`); nothing
 calls them uncompiled. Whether they are used at all is decided once, by :mod:`.backend`. The
@@ -35,7 +38,7 @@ import numpy as np
 from cdpr_model.rotations import pose_motion_into as _pose_motion_into
 from cdpr_model.rotations import slerp_into as _slerp_into
 
-__all__ = ["Kernels", "compile_kernels"]
+__all__ = ["Kernels", "compile_kernels", "proxy_kernel"]
 
 
 def _pose_distances_py(P: Any, n: int, q: Any, w: float, alive: Any, out: Any) -> None:
@@ -144,6 +147,61 @@ def _afg_candidates_py(centres: Any, dist: Any, psi: Any, phi: Any, omega: Any, 
         t[2] = c * z2 + s * w2
         t[3] = c * w2 - s * z2
         _slerp_into(q, t, lam[i], out[i], 3)
+
+
+def _box_sd_py(x: float, y: float, z: float, hx: float, hy: float, hz: float) -> float:
+    qx = abs(x) - hx
+    qy = abs(y) - hy
+    qz = abs(z) - hz
+    ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+    return math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(max(qx, qy), qz), 0.0)
+
+
+def _proxy_py(p: Any, rot_p: Any, anchors: Any, exits: Any, centre: Any, rot_o: Any, half: Any, h_p: Any,
+              out: Any) -> None:
+    """:meth:`cdpr_planner.optimize.ClearanceProxy.per_obstacle` as loops: ``out[n, o]`` = the
+    smaller of the platform's (its centre vs the obstacle's box inflated by |R_oᵀ R_p| h_p) and
+    the cables' (each cable's point closest to the box centre) signed distances to box o."""
+    for n in range(p.shape[0]):
+        for o in range(centre.shape[0]):
+            v0, v1, v2 = p[n, 0] - centre[o, 0], p[n, 1] - centre[o, 1], p[n, 2] - centre[o, 2]
+            loc = np.empty(3)
+            inf = np.empty(3)
+            for i in range(3):
+                loc[i] = rot_o[o, 0, i] * v0 + rot_o[o, 1, i] * v1 + rot_o[o, 2, i] * v2
+                acc = 0.0
+                for k in range(3):
+                    mik = rot_o[o, 0, i] * rot_p[n, 0, k] + rot_o[o, 1, i] * rot_p[n, 1, k] + rot_o[o, 2, i] * rot_p[n, 2, k]
+                    acc += abs(mik) * h_p[k]
+                inf[i] = half[o, i] + acc
+            best = _box_sd_py(loc[0], loc[1], loc[2], inf[0], inf[1], inf[2])
+            for j in range(exits.shape[0]):
+                d0 = anchors[n, j, 0] - exits[j, 0]
+                d1 = anchors[n, j, 1] - exits[j, 1]
+                d2 = anchors[n, j, 2] - exits[j, 2]
+                a0, a1, a2 = centre[o, 0] - exits[j, 0], centre[o, 1] - exits[j, 1], centre[o, 2] - exits[j, 2]
+                t = (d0 * a0 + d1 * a1 + d2 * a2) / max(d0 * d0 + d1 * d1 + d2 * d2, 1e-12)
+                t = min(max(t, 0.0), 1.0)
+                w0, w1, w2 = t * d0 - a0, t * d1 - a1, t * d2 - a2      # closest point − centre
+                for i in range(3):
+                    loc[i] = rot_o[o, 0, i] * w0 + rot_o[o, 1, i] * w1 + rot_o[o, 2, i] * w2
+                sd = _box_sd_py(loc[0], loc[1], loc[2], half[o, 0], half[o, 1], half[o, 2])
+                if sd < best:
+                    best = sd
+            out[n, o] = best
+
+
+_PROXY: Callable[..., None] | None = None
+
+
+def proxy_kernel() -> Callable[..., None]:
+    """:func:`_proxy_py` compiled (or loaded from numba's on-disk cache) at the first call; needs numba."""
+    global _PROXY
+    if _PROXY is None:
+        import numba
+        box = numba.njit(nogil=True, inline="always")(_box_sd_py)
+        _PROXY = numba.njit(cache=True, nogil=True)(_with_globals(_proxy_py, _box_sd_py=box))
+    return _PROXY
 
 
 class Kernels(NamedTuple):

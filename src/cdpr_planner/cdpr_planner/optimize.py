@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,7 +45,9 @@ from scipy.spatial.transform import Rotation, RotationSpline
 from cdpr_model.path_means import path_means
 from cdpr_model.rotations import rotation_matrices, yaw_of, yaw_quaternion
 
+from .backend import current as current_backend
 from .interfaces import Objective
+from .kernels import proxy_kernel
 from .validity import ValidityModel
 
 __all__ = ["ClearanceProxy", "OptimizeResult", "optimize_path", "path_measures"]
@@ -68,7 +70,20 @@ class OptimizeResult:
     #: what ended the iterations: "solver" (SLSQP returned), "evaluations" (the evaluation budget),
     #: "deadline" (the post-processing budget's share: ``deadline``/``should_stop``), "" (no run)
     stopped_by: str = ""
-    evaluations: int = 0                                  # curve evaluations (one per margin call)
+    evaluations: int = 0                                  # curves evaluated (margin probes of each)
+    _more: Iterator[NDArray[np.float64]] | None = field(default=None, repr=False, compare=False)
+
+    def iter_candidates(self) -> Iterator[NDArray[np.float64]]:
+        """The candidates best first: those already in :attr:`candidates`, then (``lazy`` runs of
+        :func:`optimize_path`) the further backtracking steps, evaluated only when asked for."""
+        i = 0
+        while True:
+            if i < len(self.candidates):
+                yield self.candidates[i]
+                i += 1
+            elif self._more is None or next(self._more, None) is None:
+                self._more = None
+                return
 
 
 #: A candidate longer than the input must raise the objective's mean index by this (relative).
@@ -82,6 +97,9 @@ MAX_WAYPOINTS = 200
 MAX_PROBES = 400
 #: … and on the dense curve of the gain test (:data:`DENSE_STEP` widened likewise).
 MAX_DENSE_PROBES = 2000
+#: Consecutive probes whose constraints (γC, proxy clearance) SLSQP sees as one, their minimum:
+#: fewer rows for its QP (its cost grows with them); every probe is still checked on the result.
+CONSTRAINT_GROUP = 2
 #: Most poses in one margin call of a gradient (more are split, the deadline checked between).
 CHUNK_POSES = 8192
 
@@ -159,24 +177,54 @@ class ClearanceProxy:
         return out
 
     def per_obstacle(self, poses: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Smallest signed distance of platform and cables to each obstacle: ``(N, O)``."""
+        """Smallest signed distance of platform and cables to each obstacle: ``(N, O)`` (the
+        compiled :func:`cdpr_planner.kernels.proxy_kernel` under the numba backend, else numpy)."""
+        if current_backend().name == "numba":
+            out = np.empty((poses.shape[0], self.n_obs))
+            if self.n_obs:
+                p = np.ascontiguousarray(poses[:, :3], dtype=np.float64)
+                proxy_kernel()(p, rotation_matrices(poses[:, 3:]), self.robot.anchor_positions(poses),
+                               self.exit, self.centre, self.rot, self.half, self.h_p, out)
+            return out
+        return self.per_obstacle_numpy(poses)
+
+    def per_obstacle_numpy(self, poses: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:meth:`per_obstacle` in numpy (the oracle of the compiled kernel)."""
         p = poses[:, :3]
         rot_p = rotation_matrices(poses[:, 3:])                                        # (N, 3, 3)
         # platform: centre vs the obstacle inflated by the platform's extent in its frame
-        rel = np.einsum("oji,noj->noi", self.rot, p[:, None, :] - self.centre[None])   # (N, O, 3) local
-        m = np.abs(np.einsum("oji,njk->noik", self.rot, rot_p))                        # |R_oᵀ R_p|
-        infl = self.half[None] + np.einsum("noik,k->noi", m, self.h_p)
+        # (matmuls over stacked 3-vectors: the einsums of :meth:`_per_obstacle_einsum`, faster)
+        rel = np.matmul((p[:, None, :] - self.centre[None])[:, :, None, :], self.rot[None])[:, :, 0]   # (N, O, 3)
+        m = np.abs(np.matmul(self.rot.transpose(0, 2, 1)[None], rot_p[:, None]))       # |R_oᵀ R_p| (N, O, 3, 3)
+        infl = self.half[None] + m @ self.h_p
         plat = self._box_sd(rel, infl)
         # cables: the point of each cable closest to each obstacle's centre
         b = self.robot.anchor_positions(poses)                                         # (N, m, 3)
         d = b - self.exit[None]                                                        # (N, m, 3)
-        ac = self.centre[None, None] - self.exit[None, :, None]                        # (1, m, O, 3)
-        t = np.clip(np.einsum("nmk,nmok->nmo", d, np.broadcast_to(ac, d.shape[:2] + ac.shape[2:]))
-                    / np.maximum(np.einsum("nmk,nmk->nm", d, d), 1e-12)[..., None], 0.0, 1.0)
-        pts = self.exit[None, :, None] + t[..., None] * d[:, :, None]                  # (N, m, O, 3)
-        local = np.einsum("oji,nmoj->nmoi", self.rot, pts - self.centre[None, None])
+        ac = self.centre[None] - self.exit[:, None]                                    # (m, O, 3)
+        num = np.matmul(d[:, :, None, :], ac.transpose(0, 2, 1)[None])[:, :, 0]        # (N, m, O)
+        t = np.clip(num / np.maximum(np.sum(d * d, axis=2), 1e-12)[..., None], 0.0, 1.0)
+        rel_c = (self.exit - self.centre[:, None])[None].transpose(0, 2, 1, 3) + t[..., None] * d[:, :, None]
+        local = np.matmul(rel_c[..., None, :], self.rot[None, None])[..., 0, :]         # (N, m, O, 3)
         cab = self._box_sd(local, self.half[None, None]).min(axis=1)                   # (N, O)
         out: NDArray[np.float64] = np.minimum(plat, cab)
+        return out
+
+    def _per_obstacle_einsum(self, poses: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:meth:`per_obstacle` written with einsums (the reference of its twin test)."""
+        p = poses[:, :3]
+        rot_p = rotation_matrices(poses[:, 3:])
+        rel = np.einsum("oji,noj->noi", self.rot, p[:, None, :] - self.centre[None])
+        m = np.abs(np.einsum("oji,njk->noik", self.rot, rot_p))
+        plat = self._box_sd(rel, self.half[None] + np.einsum("noik,k->noi", m, self.h_p))
+        b = self.robot.anchor_positions(poses)
+        d = b - self.exit[None]
+        ac = self.centre[None, None] - self.exit[None, :, None]
+        t = np.clip(np.einsum("nmk,nmok->nmo", d, np.broadcast_to(ac, d.shape[:2] + ac.shape[2:]))
+                    / np.maximum(np.einsum("nmk,nmk->nm", d, d), 1e-12)[..., None], 0.0, 1.0)
+        pts = self.exit[None, :, None] + t[..., None] * d[:, :, None]
+        local = np.einsum("oji,nmoj->nmoi", self.rot, pts - self.centre[None, None])
+        out: NDArray[np.float64] = np.minimum(plat, self._box_sd(local, self.half[None, None]).min(axis=1))
         return out
 
     def __call__(self, poses: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -226,6 +274,74 @@ class _CurveModel:
         out[0], out[-1] = kn[0], kn[-1]
         return out
 
+    def probes_batch(self, xs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:meth:`probes` of every row of ``xs (B, 3M)``: ``(B, P, 7)``. In yaw mode with ≥ 3
+        knots, all curves at once (:func:`_not_a_knot_batch`: scipy's not-a-knot spline, its
+        equations solved batched; the same values to rounding, a twin test); else row by row."""
+        b = xs.shape[0]
+        n = self.quats.shape[0]
+        if self.rotation_mode != "yaw" or n < 3 or b == 0:
+            return np.stack([self.probes(xi) for xi in xs])
+        pos = np.empty((b, n, 3))
+        pos[:, 0], pos[:, -1] = self.start[:3], self.goal[:3]
+        pos[:, 1:-1] = xs.reshape(b, n - 2, 3)
+        dp = np.sqrt(np.sum(np.diff(pos, axis=1) ** 2, axis=2))                         # (B, n-1)
+        dth = np.abs(np.diff(self.yaw))
+        u = np.zeros((b, n))
+        u[:, 1:] = np.cumsum(np.maximum(dp + self.w * dth, 1e-9), axis=1)
+        y = np.concatenate([pos, np.broadcast_to(self.yaw[None, :, None], (b, n, 1))], axis=2)   # (B, n, 4)
+        uu = self.t[None] * u[:, -1:]                                                   # (B, P)
+        val = _not_a_knot_batch(u, y, uu)                                               # (B, P, 4)
+        out = np.empty((b, self.t.shape[0], 7))
+        out[:, :, :3] = val[:, :, :3]
+        out[:, :, 3:] = yaw_quaternion(val[:, :, 3].reshape(-1)).reshape(b, -1, 4)
+        out[:, 0, :3], out[:, -1, :3] = self.start[:3], self.goal[:3]
+        out[:, 0, 3:], out[:, -1, 3:] = self.quats[0], self.quats[-1]
+        return out
+
+
+def _not_a_knot_batch(u: NDArray[np.float64], y: NDArray[np.float64], uu: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``CubicSpline(u[b], y[b], bc_type="not-a-knot")(uu[b])`` for every b, batched: knots
+    ``u (B, n)`` increasing, n ≥ 3, values ``y (B, n, C)``, points ``uu (B, P)`` in ``[u₀, u₋₁]``.
+    scipy's equations for the knot slopes (``scipy.interpolate.CubicSpline``: the tridiagonal
+    system with the not-a-knot end rows; its 3×3 system for n = 3) solved densely, then its
+    Hermite coefficients and the piecewise polynomial's interval rule (x_i ≤ x < x_{i+1})."""
+    bsz, n = u.shape
+    dx = np.diff(u, axis=1)                                                             # (B, n-1)
+    slope = np.diff(y, axis=1) / dx[..., None]                                          # (B, n-1, C)
+    a = np.zeros((bsz, n, n))
+    rhs = np.empty(y.shape)
+    if n == 3:
+        a[:, 0, 0] = a[:, 0, 1] = 1.0
+        a[:, 1, 0], a[:, 1, 1], a[:, 1, 2] = dx[:, 1], 2.0 * (dx[:, 0] + dx[:, 1]), dx[:, 0]
+        a[:, 2, 1] = a[:, 2, 2] = 1.0
+        rhs[:, 0] = 2.0 * slope[:, 0]
+        rhs[:, 1] = 3.0 * (dx[:, 0, None] * slope[:, 1] + dx[:, 1, None] * slope[:, 0])
+        rhs[:, 2] = 2.0 * slope[:, 1]
+    else:
+        i = np.arange(1, n - 1)
+        a[:, i, i] = 2.0 * (dx[:, :-1] + dx[:, 1:])
+        a[:, i, i + 1] = dx[:, :-1]
+        a[:, i, i - 1] = dx[:, 1:]
+        rhs[:, 1:-1] = 3.0 * (dx[:, 1:, None] * slope[:, :-1] + dx[:, :-1, None] * slope[:, 1:])
+        d0 = u[:, 2] - u[:, 0]
+        a[:, 0, 0], a[:, 0, 1] = dx[:, 1], d0
+        rhs[:, 0] = ((dx[:, 0, None] + 2.0 * d0[:, None]) * dx[:, 1, None] * slope[:, 0]
+                     + dx[:, 0, None] ** 2 * slope[:, 1]) / d0[:, None]
+        d1 = u[:, -1] - u[:, -3]
+        a[:, -1, -1], a[:, -1, -2] = dx[:, -2], d1
+        rhs[:, -1] = ((dx[:, -1, None] ** 2 * slope[:, -2]
+                       + (2.0 * d1[:, None] + dx[:, -1, None]) * dx[:, -2, None] * slope[:, -1]) / d1[:, None])
+    s = np.linalg.solve(a, rhs)                                                         # (B, n, C) slopes
+    t = (s[:, :-1] + s[:, 1:] - 2.0 * slope) / dx[..., None]
+    c0 = t / dx[..., None]
+    c1 = (slope - s[:, :-1]) / dx[..., None] - t
+    k = np.sum(u[:, None, 1:-1] <= uu[:, :, None], axis=2)                              # (B, P) interval
+    rows = np.arange(bsz)[:, None]
+    h = (uu - u[rows, k])[..., None]
+    out: NDArray[np.float64] = ((c0[rows, k] * h + c1[rows, k]) * h + s[rows, k]) * h + y[rows, k]
+    return out
+
 
 def _resample(path: NDArray[np.float64], fractions: NDArray[np.float64], rotation_mode: str) -> NDArray[np.float64]:
     """Poses of the polyline ``path`` at arc-length ``fractions`` (positions lerp, orientation
@@ -249,6 +365,12 @@ def _probe_count(length: float, step: float, at_least: int, at_most: int) -> int
     want = length / step if step > 0 and np.isfinite(step) else np.inf
     n = int(min(float(at_most), np.ceil(want) + 1.0)) if np.isfinite(want) else at_most
     return max(at_least, n)
+
+
+def _short_gain(measured: tuple[float, float], len_in: float, mean_in: float, min_gain: float) -> bool:
+    """A longer curve whose arc-length mean index gains less than ``min_gain`` (relative)."""
+    len_k, mean = measured
+    return len_k > len_in * (1.0 + 1e-6) and mean - mean_in < min_gain * abs(mean_in)
 
 
 def _initial_waypoints(path: NDArray[np.float64], knots: NDArray[np.float64] | None, n: int,
@@ -287,7 +409,7 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
                   probe_step: float = 0.1, max_iterations: int = 10, capacity_margin: float = 0.02,
                   fd_step: float = 2e-3, rotation_mode: str = "yaw", angle_weight: float = 0.25,
                   backtrack: int = 3, min_gain: float = MIN_GAIN, deadline: float | None = None,
-                  should_stop: Callable[[], bool] | None = None) -> OptimizeResult:
+                  should_stop: Callable[[], bool] | None = None, lazy: bool = False) -> OptimizeResult:
     """Waypoint sets that raise the objective's margins along the smoothed ``path (K, 7)``.
 
     See the module docstring for the problem. ``knots``: the input spline's knots (start the
@@ -309,6 +431,10 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
     the only step tried (no backtracking). The probe counts are capped (:data:`MAX_PROBES`,
     :data:`MAX_DENSE_PROBES`: a tiny ``probe_step`` is widened) and ``n_waypoints`` must be in
     ``[1, MAX_WAYPOINTS]`` (``ValueError``), so what follows the deadline is a few bounded calls.
+
+    ``lazy``: only the first candidate is evaluated now; the backtracking steps after it only
+    when :meth:`OptimizeResult.iter_candidates` is asked for more (the planner's exact re-check
+    usually keeps the first).
     """
     t0 = time.perf_counter()
     res = OptimizeResult()
@@ -372,7 +498,7 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
                 raise _Deadline
             part = xs[i:i + rows]
             res.evaluations += part.shape[0]
-            probes = np.stack([model.probes(xi) for xi in part])                # (B, P, 7)
+            probes = model.probes_batch(part)                                    # (B, P, 7)
             cap, dex = checker.margins(probes.reshape(-1, 7))                    # ONE margin call
             b = part.shape[0]
             out.append((*measure(probes, cap.reshape(b, -1), dex.reshape(b, -1)), probes))
@@ -386,6 +512,13 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
     gcache: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
     best: list[Any] = [np.inf, x0.copy()]              # best feasible (J, x) seen
     relax = np.zeros(0)
+    starts = np.zeros(1, dtype=np.intp)
+
+    def grouped(g: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The constraints SLSQP sees: the length row, then the minimum over each run of
+        :data:`CONSTRAINT_GROUP` consecutive probes of each per-probe block (γC, clearance)."""
+        out: NDArray[np.float64] = np.minimum.reduceat(g, starts, axis=-1)
+        return out
 
     def value(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         key = x.tobytes()
@@ -400,7 +533,7 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
                 if j[0] < best[0] and np.all(g >= -1e-9):
                     best[0], best[1] = float(j[0]), x.copy()
             vcache.clear()
-            vcache[key] = (float(j[0]), g)
+            vcache[key] = (float(j[0]), grouped(g))
         return vcache[key]
 
     def grad(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -411,6 +544,7 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
             if calls[0] > max_calls:
                 raise _Budget
             j, g, _, _ = batch(np.vstack([x, x + fd_step * np.eye(nx)]))
+            g = grouped(g - np.concatenate([[0.0], relax]))
             gcache.clear()
             gcache[key] = ((j[1:] - j[0]) / fd_step, ((g[1:] - g[0]) / fd_step).T)
         return gcache[key]
@@ -420,9 +554,11 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
     j0, g0, _, _ = batch(x0[None], timed=False)
     relax = np.minimum(g0[0, 1:], 0.0)
     n_cap = n_probes - 2
+    blocks = [1 + b * n_cap for b in range((g0.shape[1] - 1) // n_cap)]      # first column of each block
+    starts = np.array([0] + [b0 + k for b0 in blocks for k in range(0, n_cap, CONSTRAINT_GROUP)], dtype=np.intp)
     best[0] = float(j0[0])
     calls[0] += 1                        # the input's evaluation counts (as value(x0) did)
-    vcache[x0.tobytes()] = (float(j0[0]), np.concatenate([g0[0, :1], g0[0, 1:] - relax]))
+    vcache[x0.tobytes()] = (float(j0[0]), grouped(np.concatenate([g0[0, :1], g0[0, 1:] - relax])))
 
     try:
         sol = minimize(lambda x: value(x)[0], x0, jac=lambda x: grad(x)[0], method="SLSQP",
@@ -462,26 +598,36 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
         return path_measures(pr, objective.index(*checker.margins(pr)))
 
     len_in, mean_in = dense_measure(x0)
-    # the optimum, then steps halved towards the input: keep those that satisfy the constraints,
-    # improve the measure and whose probes are inside the frame and collision-free
-    for k in range(backtrack + 1):
-        x = x0 + (x_opt - x0) * (1.0 - k / (backtrack + 1))
-        j, g, length, probes = batch(x[None], timed=False)
-        len_k, mean = dense_measure(x)
-        if k == 0:
-            res.mean_index_after, res.length_after = mean, float(length[0])
-        if g[0, 0] < -1e-9:
-            res.rejected.append("length")
-        elif np.any(g[0, 1:1 + n_cap] - relax[:n_cap] < -1e-9):
-            res.rejected.append("capacity")
-        elif j[0] >= j_in - 1e-4:
-            res.rejected.append("no gain")
-        elif len_k > len_in * (1.0 + 1e-6) and mean - mean_in < min_gain * abs(mean_in):
-            res.rejected.append("gain below min_gain")
-        elif not (np.all(checker.inside_frame(probes[0])) and np.all(checker.collision_free(probes[0]))):
-            res.rejected.append("collision")
-        else:
-            res.candidates.append(model.knots(x))
+
+    def steps() -> Iterator[NDArray[np.float64]]:
+        """The optimum, then steps shortened towards the input: yield (and record) those that
+        satisfy the constraints, improve the measure and whose probes are inside the frame and
+        collision-free; the cheap tests first, the dense measure only when needed."""
+        for k in range(backtrack + 1):
+            x = x0 + (x_opt - x0) * (1.0 - k / (backtrack + 1))
+            j, g, length, probes = batch(x[None], timed=False)
+            if k == 0:
+                res.mean_index_after, res.length_after = dense_measure(x)[1], float(length[0])
+            if g[0, 0] < -1e-9:
+                res.rejected.append("length")
+            elif np.any(g[0, 1:1 + n_cap] - relax[:n_cap] < -1e-9):
+                res.rejected.append("capacity")
+            elif j[0] >= j_in - 1e-4:
+                res.rejected.append("no gain")
+            elif _short_gain(dense_measure(x), len_in, mean_in, min_gain):
+                res.rejected.append("gain below min_gain")
+            elif not (np.all(checker.inside_frame(probes[0])) and np.all(checker.collision_free(probes[0]))):
+                res.rejected.append("collision")
+            else:
+                res.candidates.append(model.knots(x))
+                yield res.candidates[-1]
+
+    if lazy:
+        res._more = steps()
+        next(res.iter_candidates(), None)       # the first candidate now (usually the one kept)
+    else:
+        for _ in steps():
+            pass
     if not res.candidates:
         res.message += " (no feasible improvement)"
     res.time = time.perf_counter() - t0

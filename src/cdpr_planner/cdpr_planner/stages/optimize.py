@@ -59,12 +59,12 @@ class Optimize:
         try:
             opt = optimize_path(path.poses, ctx.validity, obj, knots=path.knots, clearance=self.clearance(ctx),
                                 rotation_mode=cfg.space.rotation_mode, angle_weight=cfg.space.angle_weight,
-                                deadline=deadline, should_stop=stop, **settings)
+                                deadline=deadline, should_stop=stop, lazy=True, **settings)
         except ValueError as exc:       # a setting out of the optimizer's range: keep the path, say why
             return replace(path, optimizer=OptimizeResult(message=f"not run: {exc}"))
         recheck = smooth_kwargs(cfg, do_shortcut=False, max_refinements=0)
         vm = ctx.budget.wrap(ctx.validity) if ctx.budget is not None else ctx.validity
-        for cand in opt.candidates:
+        for cand in opt.iter_candidates():      # further backtracking steps only if needed
             try:
                 checked = smooth_path(cand, vm, **recheck)
             except PostprocessError:
