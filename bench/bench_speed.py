@@ -15,7 +15,12 @@ hits both planners alike:
   re-check + margins + TOPP-RA timing + clearance statistics, what bench_table2 times): the
   acceptance target (≤ 0.2 s median);
 * end to end, **default request** (the same with the SLSQP path optimizer, ``optimize: true``,
-  what a PlanPath request without overrides costs): reported beside it.
+  what a PlanPath request without overrides costs): median and p95 (issue 24: ≤ 0.2 / 0.3 s),
+  and the optimizer's effect: mean γC by arc length over the smoothed paths, default / the
+  ``length`` objective's (paper pipeline) on the same seeds (issue 24: ≥ 1.2);
+* the **first request to a fresh planner_node** over DDS (``install/``, a leased domain id):
+  from its "planner_node ready" line to the answer, then the same request again (the pair shows
+  what the first paid extra; ``--no-node`` skips it).
 
 Both AfgRrtStar runs happen in this process after a warm-up plan (imports such as TOPP-RA's and
 first-call caches are paid once, as in a running planner node). CPU = ``time.process_time``
@@ -74,11 +79,12 @@ class _Timed:
         rs.RrtStarSearch = TimedSearch
 
 
-def _afg(robot, scene, seed: int, optimize: bool, timed: _Timed, limit: float) -> dict:
+def _afg(robot, scene, seed: int, optimize: bool, timed: _Timed, limit: float, objective: str = "combined") -> dict:
+    from cdpr_model.path_means import path_means
     from cdpr_planner import AfgRrtStar, PlannerConfig
     cfg = PlannerConfig(optimize=optimize, time_limit=limit)
     c, t = time.process_time(), time.perf_counter()
-    res = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=seed)
+    res = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=seed, objective=objective)
     cpu, wall = time.process_time() - c, time.perf_counter() - t
     st = res.stats
     return {"seed": seed, "success": bool(res.success), "message": res.message[:120],
@@ -86,7 +92,106 @@ def _afg(robot, scene, seed: int, optimize: bool, timed: _Timed, limit: float) -
             "postprocess_time": st.postprocess_time, "timing_time": st.timing_time, "iterations": st.iterations,
             "tree_size": st.tree_size, "state_checks": st.state_checks, "motion_checks": st.motion_checks,
             "margin_evaluations": st.margin_evaluations, "min_capacity": st.min_capacity,
-            "mean_capacity": st.mean_capacity, "optimized": bool(st.optimized)}
+            "mean_capacity": st.mean_capacity, "optimized": bool(st.optimized),
+            "optimizer_stopped_by": st.optimizer_stopped_by,
+            # γC's arc-length mean over the smoothed path (platform centre's path)
+            "capacity_by_length": (float(path_means(res.smoothed_path, robot.margins(res.smoothed_path).capacity,
+                                                    angle_weight=0.0).by_length) if res.success else math.nan)}
+
+
+def _lease_domain():
+    """An exclusive ROS domain id of the shared pool (the integration tests' lock files): (id, fd)."""
+    import fcntl
+    lock_dir = Path("/tmp/cdpr-ros-test-domains")
+    lock_dir.mkdir(parents=True, exist_ok=True)
+    for domain in range(60, 102):
+        fd = os.open(lock_dir / f"{domain}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return domain, fd
+        except OSError:
+            os.close(fd)
+    raise RuntimeError("no free ROS domain id in 60..101")
+
+
+def _first_request(timeout: float = 180.0) -> dict:
+    """A fresh planner_node (``install/``): the time from its "planner_node ready" line to the
+    answer of a default PlanPath request (goal = the scenario's, seed 1), over DDS on a leased
+    domain; the node is stopped (SIGINT, then SIGKILL of its own process group) afterwards."""
+    import selectors
+    import signal
+    import subprocess
+    exe = REPO / "install" / "cdpr_planner" / "lib" / "cdpr_planner" / "planner_node"
+    if not exe.is_file():
+        return {"skipped": f"{exe} missing (make setup)"}
+    try:
+        import rclpy
+        from cdpr_interfaces.srv import PlanPath
+    except ImportError as exc:
+        return {"skipped": f"rclpy/cdpr_interfaces not importable ({exc}); run with the workspace sourced"}
+    domain, fd = _lease_domain()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    t_start = time.perf_counter()
+    proc = subprocess.Popen([str(exe)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    out: dict = {"domain": domain}
+    try:
+        sel = selectors.DefaultSelector()
+        sel.register(proc.stdout, selectors.EVENT_READ)
+        ready = None
+        while ready is None and time.perf_counter() - t_start < timeout:
+            if sel.select(timeout=1.0):
+                line = proc.stdout.readline()
+                if not line and proc.poll() is not None:
+                    return {"error": f"planner_node exited with {proc.returncode} before ready"}
+                if "planner_node ready" in line:
+                    ready = time.perf_counter()
+        if ready is None:
+            return {"error": "no ready line"}
+        out["start_to_ready_s"] = ready - t_start
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        rclpy.init()
+        node = rclpy.create_node("bench_speed_first_request")
+        try:
+            client = node.create_client(PlanPath, "/cdpr/plan_path")
+            if not client.wait_for_service(timeout_sec=60.0):
+                return {"error": "no /cdpr/plan_path service"}
+            t_ready_service = time.perf_counter()
+            req = PlanPath.Request()
+            req.goal.position.x, req.goal.position.y, req.goal.position.z = 1.8, 3.6, 0.1
+            req.goal.orientation.w = 1.0
+            req.seed = 1
+            t_call = time.perf_counter()
+            fut = client.call_async(req)
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=120.0)
+            done = time.perf_counter()
+            res = fut.result()
+            out.update({"discovery_s": t_ready_service - ready, "ready_to_answer_s": done - ready,
+                        "call_to_answer_s": done - t_call,
+                        "error_code": None if res is None else int(res.error_code),
+                        "planning_time": None if res is None else float(res.stats.planning_time),
+                        "postprocess_time": None if res is None else float(res.stats.postprocess_time)})
+            # the same request again on the now warm node: the pair says what the first one paid extra
+            t_call = time.perf_counter()
+            fut = client.call_async(req)
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=120.0)
+            res = fut.result()
+            out.update({"second_call_to_answer_s": time.perf_counter() - t_call,
+                        "second_postprocess_time": None if res is None else float(res.stats.postprocess_time)})
+        finally:
+            node.destroy_node()
+            rclpy.shutdown()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        os.close(fd)
+    return out
 
 
 def _med(rows: list[dict], key: str) -> float:
@@ -109,6 +214,10 @@ def _summary(rows: dict[str, list[dict]], n: int) -> dict:
          "paper_e2e_wall_s": _med(paper, "e2e_wall_s"), "paper_e2e_cpu_s": _med(paper, "e2e_cpu_s"),
          "paper_e2e_p95_wall_s": _p95(paper, "e2e_wall_s"),
          "default_e2e_wall_s": _med(full, "e2e_wall_s"), "default_e2e_cpu_s": _med(full, "e2e_cpu_s"),
+         "default_e2e_p95_wall_s": _p95(full, "e2e_wall_s"), "default_e2e_p95_cpu_s": _p95(full, "e2e_cpu_s"),
+         "default_over_length_capacity": (float(np.mean([r["capacity_by_length"] for r in full]))
+                                          / float(np.mean([r["capacity_by_length"] for r in sel["length"]]))
+                                          if full and sel.get("length") else math.nan),
          "paper_post_s": _med(paper, "postprocess_time"), "paper_timing_s": _med(paper, "timing_time"),
          "afg_iterations": _med(afg, "iterations"), "ompl_iterations": _med(peer, "iterations"),
          "afg_margin_evaluations": _med(afg, "margin_evaluations"),
@@ -140,6 +249,8 @@ def _markdown(meta: dict, sums: list[dict]) -> str:
             ("  of which post-processing / timing, wall [s]", None),
             ("end to end, default request (optimize on), wall [s]", "default_e2e_wall_s"),
             ("  same, CPU [s]", "default_e2e_cpu_s"),
+            ("  same, p95 wall [s]", "default_e2e_p95_wall_s"), ("  same, p95 CPU [s]", "default_e2e_p95_cpu_s"),
+            ("  mean γC by arc length, default / `length` objective", "default_over_length_capacity"),
             ("iterations AfgRrtStar / OMPL", None), ("margin evaluations AfgRrtStar / OMPL", None)]
     for label, key in rows:
         if key is not None:
@@ -165,6 +276,23 @@ def _markdown(meta: dict, sums: list[dict]) -> str:
               f"- (reported) default request with the optimizer: {f(a['default_e2e_wall_s'])} s wall, "
               f"{f(a['default_e2e_cpu_s'])} s CPU",
               f"- successes: {a['successes']}"]
+    b = sums[-1]
+    fr = meta.get("first_request", {})
+    lines += ["", "## Acceptance (issue 24, planner part)", "",
+              f"- {'PASS' if b['default_e2e_wall_s'] <= 0.2 and b['default_e2e_p95_wall_s'] <= 0.3 else 'FAIL'} — "
+              f"default request, seeds 1–{b['seeds']}: median {f(b['default_e2e_wall_s'])} s, p95 "
+              f"{f(b['default_e2e_p95_wall_s'])} s wall (CPU {f(b['default_e2e_cpu_s'])} / "
+              f"{f(b['default_e2e_p95_cpu_s'])} s); goal ≤ 0.2 / 0.3 s",
+              f"- {'PASS' if b['default_over_length_capacity'] >= 1.2 else 'FAIL'} — mean γC by arc length, default / "
+              f"`length`: {b['default_over_length_capacity']:.3f} (goal ≥ 1.2)",
+              "- search ratio vs OMPL RRT* (CPU, ratio of medians): "
+              + ", ".join(f"seeds 1–{s['seeds']} {s['search_cpu_ratio']:.2f}" for s in sums) + " (goal ≤ 0.8)",
+              "- first request to a fresh planner_node over DDS: "
+              + (f"{fr['ready_to_answer_s']:.3f} s from its ready line to the answer (call → answer "
+                 f"{fr['call_to_answer_s']:.3f} s, post-processing {fr['postprocess_time']:.3f} s; the same request "
+                 f"again {fr['second_call_to_answer_s']:.3f} s, post-processing {fr['second_postprocess_time']:.3f} s; "
+                 f"start → ready {fr['start_to_ready_s']:.1f} s) — goal ≤ 0.3 s"
+                 if "second_call_to_answer_s" in fr else str(fr))]
     return "\n".join(lines) + "\n"
 
 
@@ -175,6 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default="icra2021")
     ap.add_argument("--time-limit", type=float, default=30.0, help="search time limit per run [s]")
     ap.add_argument("--no-peers", action="store_true", help="skip OMPL's RRT*")
+    ap.add_argument("--no-node", action="store_true", help="skip the first request to a fresh planner_node")
     args = ap.parse_args(argv)
     n = ACCEPT_SEEDS if args.quick else max(ACCEPT_SEEDS, args.seeds)
     import _planner_ompl as po
@@ -191,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         AfgRrtStar(robot, scene, PlannerConfig(optimize=opt)).plan(scene.start, scene.goal, seed=10 ** 6)
     t0 = time.perf_counter()
     load0 = round(os.getloadavg()[0], 2)
-    rows: dict[str, list[dict]] = {"ompl": [], "paper": [], "default": []}
+    rows: dict[str, list[dict]] = {"ompl": [], "paper": [], "default": [], "length": []}
     # OMPL runs in a fresh process per seed (its seed works only there), forked from a server, not
     # from this process: after a fork every page this process writes faults once (copy-on-write
     # bookkeeping), which measurably slowed the next AfgRrtStar run (~30 % on a 0.25 s plan).
@@ -203,11 +332,14 @@ def main(argv: list[str] | None = None) -> int:
                 rows["ompl"].append(pool.apply(_peer, ((seed, args.time_limit, args.scenario),)))
         rows["paper"].append(_afg(robot, scene, seed, False, timed, args.time_limit))
         rows["default"].append(_afg(robot, scene, seed, True, timed, args.time_limit))
+        rows["length"].append(_afg(robot, scene, seed, False, timed, args.time_limit, objective="length"))
         p, o = rows["paper"][-1], (rows["ompl"][-1] if rows["ompl"] else {})
         print(f"seed {seed:3d}: afg search {p['search_cpu_s']:.3f} s CPU, ompl {o.get('planning_cpu_s', math.nan):.3f}"
               f" s CPU; end to end {p['e2e_wall_s']:.3f} s (optimizer {rows['default'][-1]['e2e_wall_s']:.3f} s)",
               flush=True)
-    meta = {"scenario": args.scenario, "seeds": n, "load_start": load0, "load_end": round(os.getloadavg()[0], 2),
+    first = {"skipped": "--no-node"} if args.no_node else _first_request()
+    print("first request to a fresh planner_node:", first, flush=True)
+    meta = {"scenario": args.scenario, "first_request": first, "seeds": n, "load_start": load0, "load_end": round(os.getloadavg()[0], 2),
             "cpu_count": os.cpu_count(), "wall_s": time.perf_counter() - t0,
             "ompl": why or f"ompl {po.ompl_version()} RRTstar, bench/_planner_ompl.py checks, default range",
             "time_limit": args.time_limit}

@@ -7,6 +7,13 @@ restructuring must not change what is computed: the trees (parents, rewires and 
 poses and costs), the raw, knot and smoothed paths, the margins along the smoothed path, the
 trajectory's duration and the work counters must be the recorded ones, to 1e-12.
 
+Re-recorded on branch ``pspeed`` (issue 24) for the four cases with the path optimizer on: its
+constraints are now grouped for SLSQP, its backtracking steps evaluated lazily and its clearance
+proxy compiled, which changes the optimized plans (the search, the trees and the two
+``optimize: false`` cases are unchanged and still the 1639f50 values). The base of that branch
+(int2 @ cb4cc72) already differed from the 1639f50 recording in those four cases (γC by ≤ 2.5e-12
+along the smoothed path, the ``margin_evaluations`` and ``motion_checks`` counters).
+
 The cases cover every stage: the fake sphere world (eager and lazy motion checks, the
 bidirectional search), the real model on ``icra2021`` with the path optimizer (the default
 configuration) and Table II's pipeline (``optimize: false``) for the ``length`` objective.
