@@ -94,17 +94,27 @@ def test_without_a_deadline_the_solver_ends_it(base):
 
 @pytest.mark.parametrize("fields", [{"optimize_probe_step": 1e-4}, {"optimize_waypoints": 200},
                                     {"optimize_probe_step": 1e-4, "optimize_waypoints": 200}])
-def test_plan_with_extreme_optimizer_settings_stops_at_the_budget(base, fields):
-    """issue 26 items 1-2 end to end: a request whose optimizer settings would take minutes
-    answers SUCCESS with the optimizer stopped by the post-processing budget's deadline (the
-    stat), not by its solver. A generous timeout guards against a hang only."""
-    robot, scene, _, _ = base
-    cfg = PlannerConfig(time_limit=30.0, postprocess_time_limit=0.5, **fields)
+def test_plan_with_extreme_optimizer_settings_stops_at_the_budget(base, fields, monkeypatch):
+    """issue 26 items 1-2 end to end: the optimize stage hands the post-processing budget to the
+    optimizer. Its share is set to 0 here (the deadline is the stage's start: deterministic on
+    a loaded machine), so settings that would take minutes stop at the first evaluation: the
+    answer is SUCCESS, the path the unoptimized one, the stat says "deadline". A generous
+    timeout guards against a hang only."""
+    import cdpr_planner.stages.optimize as stage
+    robot, scene, _, ref = base
+    monkeypatch.setattr(stage, "OPTIMIZER_SHARE", 0.0)
     t0 = time.perf_counter()
-    res = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=1)
+    res = AfgRrtStar(robot, scene, PlannerConfig(time_limit=30.0, **fields)).plan(scene.start, scene.goal, seed=1)
     assert time.perf_counter() - t0 < 300.0                       # a hang guard, not a speed check
     assert res.success, res.message
     assert res.stats.optimizer_stopped_by == "deadline", res.stats
+    assert not res.stats.optimized
+    np.testing.assert_array_equal(res.smoothed_path, ref.smoothed_path)
+
+
+def test_the_optimizer_gets_a_share_of_the_budget_not_all_of_it():
+    import cdpr_planner.stages.optimize as stage
+    assert 0.0 < stage.OPTIMIZER_SHARE < 1.0
 
 
 def test_huge_waypoint_setting_in_a_plan_keeps_the_path_and_says_why(base):
