@@ -33,8 +33,11 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from cdpr_model.errors import CdprError
+from cdpr_model.errors import CdprError, ConfigError
 from cdpr_model.node_main import exit_now, install_stop_handlers, use_dds_profile
+from cdpr_model.node_params import check_set, declare, start_problems
+from cdpr_model.params import ParamSpec, spec
+from cdpr_model.params import markdown_table as params_table
 
 from .bagdir import BagWriter, duration_from_ns, qos_profile
 from .bringup import ALL_SUBSCRIBED
@@ -95,24 +98,44 @@ def default_output_dir() -> Path:
     return Path(os.environ.get("CDPR_RUNS_DIR") or (Path.cwd() / "runs"))
 
 
+#: Every parameter of recorder_node (all read at start: read-only; docs/interfaces.md's table is
+#: generated from these).
+SPECS: tuple[ParamSpec, ...] = (
+    spec("bag_name", str, "bag directory name; '' = run_<YYYYmmdd_HHMMSS>", live=False),
+    spec("output_dir", str, "parent directory of bags; '' = $CDPR_RUNS_DIR or ./runs", live=False),
+    spec("topic_prefixes", list, "record every topic starting with one of these", live=False, max_len=1000),
+    spec("extra_topics", list, "also record these exact topics", live=False, max_len=10_000),
+    spec("exclude_topics", list, "never record these topics", live=False, max_len=10_000),
+    spec("discovery_period", float, "topic discovery period [s]", 0.01, 60.0, live=False),
+    spec("subscription_depth", int, "keep-last depth of the recorder's subscriptions (20 s of a 100 Hz topic: room "
+         "while the recorder is starved of CPU)", 1, 1_000_000, live=False),
+    spec("chunk_size", int, "MCAP chunk size limit [bytes]", 1024, 1 << 30, live=False),
+    spec("chunk_interval", float, "close a chunk at the latest after this [s]", 0.01, 3600.0, live=False),
+    spec("compression", str, "MCAP chunk compression", live=False, choices=("none", "lz4")),
+    spec("expected_topics", list, f"print '{ALL_SUBSCRIBED}' once each of these has a matched publisher ('' = none)",
+         live=False, max_len=10_000),
+)
+DEFAULTS: dict[str, Any] = {"bag_name": "", "output_dir": "", "topic_prefixes": ["/cdpr/"],
+                            "extra_topics": ["/clock", "/diagnostics"], "exclude_topics": [""],
+                            "discovery_period": 0.2, "subscription_depth": 2000, "chunk_size": 262144,
+                            "chunk_interval": 0.5, "compression": "none", "expected_topics": [""]}
+
+
+def markdown_table() -> str:
+    """The parameter table of docs/interfaces.md (recorder_node)."""
+    return params_table(SPECS, DEFAULTS)
+
+
 class RecorderNode(Node):
     """Subscribes raw to the selected topics and writes them to a :class:`BagWriter`."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder_node", **kwargs)
-        self.declare_parameter("bag_name", "", _desc("bag directory name; '' = run_<YYYYmmdd_HHMMSS>"))
-        self.declare_parameter("output_dir", "", _desc("parent directory of bags; '' = $CDPR_RUNS_DIR or ./runs"))
-        self.declare_parameter("topic_prefixes", ["/cdpr/"], _desc("record every topic starting with one of these"))
-        self.declare_parameter("extra_topics", ["/clock", "/diagnostics"], _desc("also record these exact topics"))
-        self.declare_parameter("exclude_topics", [""], _desc("never record these topics"))
-        self.declare_parameter("discovery_period", 0.2, _desc("topic discovery period [s]"))
-        self.declare_parameter("subscription_depth", 2000, _desc("keep-last depth of the recorder's subscriptions (20 s of a 100 Hz topic: room while the recorder is starved of CPU)"))
-        self.declare_parameter("chunk_size", 262144, _desc("MCAP chunk size limit [bytes]"))
-        self.declare_parameter("chunk_interval", 0.5, _desc("close a chunk at the latest after this [s]"))
-        self.declare_parameter("compression", "none", _desc("MCAP chunk compression: none | lz4"))
-        self.declare_parameter("expected_topics", [""], _desc(
-            f"print '{ALL_SUBSCRIBED}' once each of these has a matched publisher ('' = none)"))
-
+        p = declare(self, SPECS, DEFAULTS)
+        why = start_problems(SPECS, p)
+        if why:                                   # main(): error [BAD_CONFIG], exit 2
+            raise ConfigError(f"recorder_node parameters: {why}")
+        self.add_on_set_parameters_callback(lambda params: check_set(self, SPECS, params))
         name = self.get_parameter("bag_name").value or datetime.now().strftime("run_%Y%m%d_%H%M%S")
         out = Path(self.get_parameter("output_dir").value or default_output_dir())
         self.prefixes = [p for p in self.get_parameter("topic_prefixes").value if p]
@@ -220,11 +243,6 @@ def _hash_string(type_hash: Any) -> str | None:
     """``RIHS01_...`` text of rclpy's TypeHash (None when the publisher sent none)."""
     text = str(type_hash) if type_hash is not None else ""
     return text if text.startswith("RIHS") else None
-
-
-def _desc(text: str):
-    from rcl_interfaces.msg import ParameterDescriptor
-    return ParameterDescriptor(description=text)
 
 
 def main(argv: list[str] | None = None) -> int:

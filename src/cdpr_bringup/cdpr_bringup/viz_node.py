@@ -34,7 +34,6 @@ from typing import Any
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
 from rclpy.node import Node
@@ -44,8 +43,11 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from cdpr_interfaces.msg import ControllerStatus, Margins
-from cdpr_model.errors import CdprError
+from cdpr_model.errors import CdprError, ConfigError
 from cdpr_model.node_main import CaughtError, ErrorBoundary, run_node
+from cdpr_model.node_params import check_set, declare, start_problems
+from cdpr_model.params import ParamSpec, spec
+from cdpr_model.params import markdown_table as params_table
 from cdpr_model.robot_files import load_robot
 
 from .viz.scene import (JSON_CHANNELS, SCENE_TOPIC, SCHEMAS, TRACKING_TOPIC, ObstacleShape, SceneBuilder,
@@ -68,6 +70,35 @@ def _pose7(p: Any) -> list[float]:
 STREAM_DEPTH = 2000
 #: Exceptions that mean a bad message (logged as a warning, without traceback, and skipped).
 _BAD_INPUT: tuple[type[BaseException], ...] = (CdprError, ValueError, TypeError)
+
+#: Every parameter of viz_node (all read at start: read-only; docs/interfaces.md's table is
+#: generated from these).
+SPECS: tuple[ParamSpec, ...] = (
+    spec("host", str, "address the Foxglove WebSocket server binds to (loopback by default)", live=False,
+         non_empty=True),
+    spec("port", int, "TCP port of the server (0 = any free port, printed in the ready line)", 1, 65535, live=False,
+         zero_ok=True),
+    spec("robot_file", str, "robot: a config/robot name, a YAML file or caspr:...; empty = the paper's robot",
+         live=False),
+    spec("frame_id", str, "frame of the scene entities", live=False, non_empty=True),
+    spec("scene_rate", float, "max scene updates per wall second; 0 = one per platform pose", 0.1, 1000.0, live=False,
+         zero_ok=True),
+    spec("static_period", float, "frame, obstacles, planned path and whole trail are resent this often [s]", 0.05,
+         3600.0, live=False),
+    spec("trail_max_points", int, "executed trail: most recent positions kept", 2, 1_000_000, live=False),
+    spec("trail_min_step", float, "executed trail: spacing of its points [m]", 0.0, 10.0, live=False),
+    spec("workspace_mesh", str, "an STL/PLY workspace boundary (workspace_map --3d) shown as entity 'workspace'; "
+         "empty = none", live=False),
+)
+DEFAULTS: dict[str, Any] = {"host": "127.0.0.1", "port": 8765, "robot_file": "", "frame_id": "cdpr_base",
+                            "scene_rate": 60.0, "static_period": 2.0, "trail_max_points": 5000,
+                            "trail_min_step": 0.002, "workspace_mesh": ""}
+
+
+def markdown_table() -> str:
+    """The parameter table of docs/interfaces.md (viz_node)."""
+    return params_table(SPECS, DEFAULTS)
+
 
 class _Listener:
     """foxglove ServerListener: remembers that a client subscribed to the scene (called from the
@@ -93,18 +124,11 @@ class VizNode(Node):
         from .viz.convert import scene_update
 
         self._to_msg = scene_update
-        p = {name: self.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=True)).value
-             for name, default, desc in (
-                 ("host", "127.0.0.1", "address the Foxglove WebSocket server binds to (loopback by default)"),
-                 ("port", 8765, "TCP port of the server (0 = any free port, printed in the ready line)"),
-                 ("robot_file", "", "robot: a config/robot name, a YAML file or caspr:...; empty = the paper's robot"),
-                 ("frame_id", "cdpr_base", "frame of the scene entities"),
-                 ("scene_rate", 60.0, "max scene updates per wall second; 0 = one per platform pose"),
-                 ("static_period", 2.0, "frame, obstacles, planned path and whole trail are resent this often [s]"),
-                 ("trail_max_points", 5000, "executed trail: most recent positions kept"),
-                 ("trail_min_step", 0.002, "executed trail: spacing of its points [m]"),
-                 ("workspace_mesh", "", "an STL/PLY workspace boundary (workspace_map --3d) shown as entity "
-                                        "'workspace'; empty = none"))}
+        p = declare(self, SPECS, DEFAULTS)
+        why = start_problems(SPECS, p)
+        if why:                                   # run_node: error [BAD_CONFIG], exit 2
+            raise ConfigError(f"viz_node parameters: {why}")
+        self.add_on_set_parameters_callback(lambda params: check_set(self, SPECS, params))
         self.robot = load_robot(str(p["robot_file"]))       # the same robot spec as the other nodes
         self.frame_id = str(p["frame_id"])
         rate = float(p["scene_rate"])

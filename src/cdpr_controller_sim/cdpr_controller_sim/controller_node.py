@@ -52,7 +52,7 @@ from builtin_interfaces.msg import Duration as DurationMsg
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseStamped
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -67,6 +67,7 @@ from cdpr_interfaces.msg import ControllerStatus
 from cdpr_model import pose_from_xyz_yaw
 from cdpr_model.errors import CdprError
 from cdpr_model.node_main import run_node
+from cdpr_model.node_params import descriptor
 from cdpr_model.paths import config_path
 
 from .config import ControllerConfig, parameters_from_document
@@ -231,20 +232,8 @@ class ControllerNode(Node):
     def _declare_parameters(self, values: dict[str, Any]) -> None:
         for spec in SPECS:
             value = values.get(spec.name)
-            if value is None:
-                continue
-            rng = "" if spec.kind in (bool, str) else \
-                f" [range {spec.low:g} .. {spec.high:g}{' or 0' if spec.zero_ok else ''}]"
-            d = ParameterDescriptor(description=spec.description + rng + ("" if spec.live else " (read-only)"),
-                                    read_only=not spec.live)
-            lo, hi = spec.low, spec.high
-            if lo is not None and hi is not None and math.isfinite(hi):     # (limit_tolerance: up to .inf)
-                if spec.kind is float:
-                    d.floating_point_range = [FloatingPointRange(from_value=0.0 if spec.zero_ok else float(lo),
-                                                                 to_value=float(hi), step=0.0)]
-                elif spec.kind is int:
-                    d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-            self.declare_parameter(spec.name, value, d)
+            if value is not None:
+                self.declare_parameter(spec.name, value, descriptor(spec))
 
     def _apply_node_parameters(self, p: dict[str, Any]) -> None:
         """The node's own settings (the simulation's are in self.config)."""

@@ -1,5 +1,6 @@
 """Every parameter of ``controller_node``: type, range, whether it can be set at run time, and
-its validator (issue 26 item 5). ROS-free: the node declares its parameters from :data:`SPECS`
+its validator (issue 26 item 5), as :class:`cdpr_model.params.ParamSpec` (the one spec type of
+every node). ROS-free: the node declares its parameters from :data:`SPECS`
 and validates every set with :func:`problem`; ``docs/controller.md`` carries
 :func:`markdown_table` (a test compares the two).
 
@@ -13,32 +14,18 @@ must still form a valid :class:`~.config.ControllerConfig`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from typing import Any
+
+from cdpr_model.params import ParamSpec, by_name, spec
+from cdpr_model.params import markdown_table as params_table
 
 from .config import ControllerConfig
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """One parameter: ``kind`` (bool, int, float or str), inclusive range ``[low, high]`` for
-    numbers (``zero_ok``: 0 is also valid; ``inf_ok``: +inf is valid), ``live`` = may be set
-    while the node runs (else read-only)."""
-
-    name: str
-    kind: type
-    description: str
-    low: float | None = None
-    high: float | None = None
-    live: bool = True
-    zero_ok: bool = False
-    inf_ok: bool = False
-    non_empty: bool = False
-
-
 def _p(name: str, kind: type, description: str, low: float | None = None, high: float | None = None, *,
        live: bool = True, zero_ok: bool = False, inf_ok: bool = False, non_empty: bool = False) -> ParamSpec:
-    return ParamSpec(name, kind, description, low, high, live, zero_ok, inf_ok, non_empty)
+    return spec(name, kind, description, low, high, live=live, zero_ok=zero_ok, inf_ok=inf_ok, non_empty=non_empty)
 
 
 SPECS: tuple[ParamSpec, ...] = (
@@ -126,7 +113,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _p("comparison_max_samples", int, "poses per path in the executed-vs-planned comparison", 2, 100_000),
 )
 
-BY_NAME: dict[str, ParamSpec] = {s.name: s for s in SPECS}
+BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
 
 #: Node defaults that are not ControllerConfig fields (config/controller.yaml may override).
 NODE_DEFAULTS: dict[str, Any] = {
@@ -162,33 +149,10 @@ def defaults(file_values: dict[str, Any] | None = None) -> dict[str, Any]:
 
 def problem(name: str, value: Any) -> str:
     """Why ``value`` is not valid for parameter ``name`` ("" when it is)."""
-    spec = BY_NAME.get(name)
-    if spec is None:
+    s = BY_NAME.get(name)
+    if s is None:
         return f"'{name}' is not a parameter of controller_node"
-    kind = spec.kind
-    if kind is bool:
-        return "" if isinstance(value, bool) else f"'{name}' must be a bool, got {value!r}"
-    if kind is str:
-        if not isinstance(value, str):
-            return f"'{name}' must be a string, got {value!r}"
-        return f"'{name}' must not be empty" if spec.non_empty and not value else ""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f"'{name}' must be {'an integer' if kind is int else 'a number'}, got {value!r}"
-    if kind is int and not isinstance(value, int):
-        return f"'{name}' must be an integer, got {value!r}"
-    v = float(value)
-    if math.isnan(v):
-        return f"'{name}' must be a number, got NaN"
-    if spec.zero_ok and v == 0.0:
-        return ""
-    if math.isinf(v):
-        return "" if spec.inf_ok and v > 0 else f"'{name}' must be finite, got {value!r}"
-    lo = spec.low if spec.low is not None else -math.inf
-    hi = spec.high if spec.high is not None else math.inf
-    if not lo <= v <= hi:
-        extra = " or 0" if spec.zero_ok else ""
-        return f"'{name}' = {value!r} is out of range [{_fmt(lo)}, {_fmt(hi)}]{extra}"
-    return ""
+    return s.problem(value)
 
 
 def config_problem(values: dict[str, Any]) -> str:
@@ -201,28 +165,6 @@ def config_problem(values: dict[str, Any]) -> str:
     return ""
 
 
-def _fmt(v: float) -> str:
-    if math.isinf(v):
-        return ".inf" if v > 0 else "-.inf"
-    return f"{v:g}"
-
-
 def markdown_table(file_values: dict[str, Any] | None = None) -> str:
     """The parameter table of docs/controller.md (defaults as the node gets them without overrides)."""
-    d = defaults(file_values)
-    rows = ["| parameter | type | default | range | at run time | meaning |", "| --- | --- | --- | --- | --- | --- |"]
-    for s in SPECS:
-        if s.kind in (int, float):
-            rng = f"[{_fmt(s.low if s.low is not None else -math.inf)}, {_fmt(s.high if s.high is not None else math.inf)}]"
-            if s.zero_ok:
-                rng = "0 or " + rng
-        elif s.kind is str:
-            rng = "non-empty" if s.non_empty else "any"
-        else:
-            rng = "true / false"
-        value = d[s.name]
-        shown = ("true" if value else "false") if isinstance(value, bool) else \
-            (f'"{value}"' if isinstance(value, str) else _fmt(float(value)) if s.kind is float else str(value))
-        rows.append(f"| `{s.name}` | {s.kind.__name__} | {shown} | {rng} | {'live' if s.live else 'read-only'} | "
-                    f"{s.description} |")
-    return "\n".join(rows)
+    return params_table(SPECS, defaults(file_values))

@@ -40,7 +40,10 @@ Parameters (see config/model.yaml): ``robot_file`` ("" = the default robot), ``w
 (the initial scene, version 1; default "icra2021"; "" = no obstacles), ``frame_id`` ("cdpr_base"),
 ``capacity_threshold`` (normalized γC CheckPath requires when the request gives 0; default 0),
 ``publish_rate`` [Hz] (how often the scene markers may be republished when the pose has
-changed; 0 = only once at start).
+changed; 0 = only once at start). Each has a type and a range or choice set (:data:`SPECS`, the
+table of docs/interfaces.md), checked at start (a bad value: exit 2) and on every set; only
+``capacity_threshold`` may be set at run time (the next CheckPath uses it), the others are
+read-only (read at start).
 
     ros2 run cdpr_model model_node --ros-args --params-file config/model.yaml
 """
@@ -53,7 +56,6 @@ from typing import Any, Callable
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseStamped
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -63,9 +65,12 @@ from visualization_msgs.msg import Marker, MarkerArray
 from cdpr_interfaces.msg import Margins, PlanningScene
 from cdpr_interfaces.srv import ApplyScene, CheckPath, EvaluatePose
 
-from .errors import CdprError, NumericalError, PoseError, reject_nan
+from .errors import CdprError, ConfigError, NumericalError, PoseError, reject_nan
 from .node_main import CaughtError, ErrorBoundary, error_text, run_node
-from .margins import MarginSet, task_rows
+from .node_params import check_set, declare, start_problems
+from .params import ParamSpec, spec
+from .params import markdown_table as params_table
+from .margins import WRENCH_SPACES, MarginSet, task_rows
 from .margins import jit as margins_jit
 from .robot import SingularPoseError
 from .robot_files import load_robot
@@ -120,26 +125,40 @@ STREAM_DEPTH = 2000
 #: most poses (or trajectory points) one CheckPath request may have (more: MALFORMED_REQUEST)
 MAX_PATH_POSES = 100_000
 
+#: Every parameter of model_node (docs/interfaces.md's table is generated from these). Only
+#: ``capacity_threshold`` is live (the next CheckPath uses it); the others are read at start.
+SPECS: tuple[ParamSpec, ...] = (
+    spec("robot_file", str, "robot description: a name of config/robot/, a YAML path or caspr:<bodies.xml>; empty = "
+         "the paper's 8-cable robot", live=False),
+    spec("scenario", str, "scenario of config/scenarios whose obstacles are shown and checked; empty = none",
+         live=False),
+    spec("frame_id", str, "base frame of published headers and markers", live=False, non_empty=True),
+    spec("publish_rate", float, "max rate [Hz] of scene-marker republishing after the pose changed; 0 = once at "
+         "start", 0.1, 100.0, live=False, zero_ok=True),
+    spec("wrench_space", str, "wrench space of the capacity margin: full (6-D) | task (fx, fy, fz, mz)",
+         live=False, choices=WRENCH_SPACES),
+    spec("capacity_threshold", float, "normalized gammaC CheckPath requires when a request gives 0 (0 = wrench "
+         "feasible)", 0.0, 1.0),
+)
+DEFAULTS: dict[str, Any] = {"robot_file": "", "scenario": "icra2021", "frame_id": "cdpr_base", "publish_rate": 10.0,
+                            "wrench_space": "full", "capacity_threshold": 0.0}
+
+
+def markdown_table() -> str:
+    """The parameter table of docs/interfaces.md (model_node)."""
+    return params_table(SPECS, DEFAULTS)
+
+
 class ModelNode(Node):
     """Publishes the kinematics and margins of each platform pose it receives."""
 
     def __init__(self) -> None:
         super().__init__("model_node")
-        self.declare_parameter("robot_file", "", ParameterDescriptor(
-            description="robot description YAML (config/robot/*.yaml); empty = the paper's 8-cable robot",
-            read_only=True))
-        self.declare_parameter("scenario", "icra2021", ParameterDescriptor(
-            description="scenario of config/scenarios whose obstacles are shown and checked; empty = none",
-            read_only=True))
-        self.declare_parameter("frame_id", "cdpr_base", ParameterDescriptor(
-            description="base frame of published headers and markers", read_only=True))
-        self.declare_parameter("publish_rate", 10.0, ParameterDescriptor(
-            description="max rate [Hz] of scene-marker republishing after the pose changed; 0 = once at start",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=100.0, step=0.0)]))
-        self.declare_parameter("wrench_space", "full", ParameterDescriptor(
-            description="wrench space of the capacity margin: full (6-D) | task (fx, fy, fz, mz)", read_only=True))
-        self.declare_parameter("capacity_threshold", 0.0, ParameterDescriptor(
-            description="normalized gammaC CheckPath requires when a request gives 0 (0 = wrench feasible)"))
+        p = declare(self, SPECS, DEFAULTS)
+        why = start_problems(SPECS, p)
+        if why:                                           # a bad parameter file stops the node (code 2)
+            raise ConfigError(f"model_node parameters: {why}")
+        self.add_on_set_parameters_callback(lambda params: check_set(self, SPECS, params))
         self.wrench_space = self.get_parameter("wrench_space").value
         task_rows(self.wrench_space)                      # an unknown value stops the node at start (code 2)
         robot_file = self.get_parameter("robot_file").value

@@ -29,9 +29,10 @@ from __future__ import annotations
 import math
 from dataclasses import MISSING, Field, dataclass, field, fields, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Protocol
+from typing import TYPE_CHECKING, Any, Mapping, Protocol
 
 from cdpr_model.errors import ConfigError
+from cdpr_model.params import ParamSpec, spec
 from cdpr_model.paths import config_path, read_yaml
 
 ROTATION_MODES = ("yaw", "full")
@@ -41,60 +42,30 @@ WRENCH_SPACES = ("full", "task")
 DIRECTION_MODES = ("paper", "sphere")
 TIMING_METHODS = ("toppra", "kinematic")
 
+#: Bounds of the optimizer's loops (issue 26 items 1-3): more waypoints, finer probes or more
+#: SLSQP iterations than this cannot finish inside a post-processing budget of seconds (the
+#: optimizer's work grows with waypoints x probes x iterations); ``optimize_waypoints 1e9`` used
+#: to wedge the planner, ``optimize_probe_step 1e-300`` to fail with a MemoryError-like ValueError.
+OPTIMIZE_MAX_WAYPOINTS = 50
+OPTIMIZE_MIN_PROBE_STEP = 1e-3
+OPTIMIZE_MAX_ITERATIONS = 200
+
 #: Parameters of ``planner_node`` that are not planner settings (ignored by ``from_yaml``).
 NODE_ONLY_KEYS = frozenset({
     "scenario", "robot_file", "progress_rate", "frame_id", "use_sim_time", "max_queue",
     "max_time_limit", "max_extra_obstacles",
 })
 
-Check = Callable[[Any], str]          # "" when the value is fine, else what it must be
-
-
 # ---------------------------------------------------------------------------------- field rules
-def _positive(v: Any) -> str:
-    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
-    return "" if ok else "must be a positive number"
-
-
-def _non_negative(v: Any) -> str:
-    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
-    return "" if ok else "must be a number >= 0"
-
-
-def _finite(v: Any) -> str:
-    return "" if isinstance(v, (int, float)) and math.isfinite(v) else "must be finite"
-
-
-def _in(lo: float, hi: float, lo_open: bool = False) -> Check:
-    def check(v: Any) -> str:
-        ok = isinstance(v, (int, float)) and (lo < v if lo_open else lo <= v) and v <= hi
-        return "" if ok else f"must be in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
-    return check
-
-
-def _int_at_least(lo: int) -> Check:
-    def check(v: Any) -> str:
-        return "" if isinstance(v, int) and not isinstance(v, bool) and v >= lo else f"must be an integer >= {lo}"
-    return check
-
-
-def _one_of(choices: tuple[str, ...]) -> Check:
-    def check(v: Any) -> str:
-        return "" if v in choices else f"must be one of {choices}"
-    return check
-
-
-def _is_bool(v: Any) -> str:
-    return "" if isinstance(v, bool) else "must be true or false"
-
-
-def _str(v: Any) -> str:
-    return "" if isinstance(v, str) else "must be a string"
-
-
-def _field(default: Any, check: Check, flat: str | None = None) -> Any:
-    """A group field: its default, its rule and (when it differs from the field name) its flat name."""
-    return field(default=default, metadata={"check": check, "flat": flat})
+def _field(default: Any, description: str, low: float | None = None, high: float | None = None, *,
+           flat: str | None = None, zero_ok: bool = False, low_open: bool = False,
+           choices: tuple[str, ...] | None = None, non_empty: bool = False) -> Any:
+    """A group field: its default and its :class:`~cdpr_model.params.ParamSpec` (type from the
+    default, range or choice set, description; the flat name when it differs from the field's).
+    The one table of the planner's ranges: the YAML check (the groups' ``__post_init__``) and
+    ``planner_node``'s descriptors and on-set validator both read it (:func:`param_specs`)."""
+    return field(default=default, metadata={"flat": flat, "spec": (type(default), description, low, high, zero_ok,
+                                                                   low_open, choices, non_empty)})
 
 
 def flat_name(f: Field[Any]) -> str:
@@ -103,14 +74,27 @@ def flat_name(f: Field[Any]) -> str:
     return flat if isinstance(flat, str) else f.name
 
 
+def field_spec(f: Field[Any]) -> ParamSpec:
+    """The :class:`~cdpr_model.params.ParamSpec` of a group field (named by its flat name)."""
+    kind, description, low, high, zero_ok, low_open, choices, non_empty = f.metadata["spec"]
+    return spec(flat_name(f), kind, description, low, high, zero_ok=zero_ok, low_open=low_open, choices=choices,
+                non_empty=non_empty)
+
+
 class _Group:
-    """Validation shared by the groups: every field's rule, then :meth:`_cross` (cross-field rules)."""
+    """Validation shared by the groups: every field's spec (type, range, choices; NaN and ±inf
+    refused), then :meth:`_cross` (cross-field rules)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):  # type: ignore[arg-type]
-            why = f.metadata["check"](getattr(self, f.name))
+            s = field_spec(f)
+            value = getattr(self, f.name)
+            if s.kind is float and isinstance(value, int) and not isinstance(value, bool):
+                object.__setattr__(self, f.name, float(value))      # 1 for 1.0 (YAML, Python callers)
+                value = float(value)
+            why = s.problem(value)
             if why:
-                raise ConfigError(f"planner config: '{flat_name(f)}' {why}, got {getattr(self, f.name)!r}")
+                raise ConfigError(f"planner config: {why}")
         self._cross()
 
     def _cross(self) -> None:
@@ -122,42 +106,51 @@ class _Group:
 class SpaceConfig(_Group):
     """The state space: poses (x y z + unit quaternion) and the pose metric d = ‖Δp‖ + w·|Δθ|."""
 
-    rotation_mode: str = _field("yaw", _one_of(ROTATION_MODES))   # "yaw": rotation about z only (paper); "full": 6-DoF
-    angle_weight: float = _field(0.25, _positive)                  # w [m/rad] of the pose metric
+    rotation_mode: str = _field("yaw", "yaw (rotation about z only, the paper) | full (6-DoF)",
+                                choices=ROTATION_MODES)
+    angle_weight: float = _field(0.25, "w [m/rad] of the pose metric |dp| + w |dtheta|", 1e-4, 10.0)
 
 
 @dataclass(frozen=True)
 class ValidityConfig(_Group):
     """Wrench feasibility of states and edges (:class:`~cdpr_planner.validity.ValidityModel`)."""
 
-    edge_resolution: float = _field(0.01, _positive)       # spacing of margin checks along an edge, pose metric [m]
-    capacity_threshold: float = _field(0.0, _finite)       # γC (normalized) must stay >= this on states and edges
-    wrench_space: str = _field("full", _one_of(WRENCH_SPACES))   # γC in "full" (6-D) or "task" (fx, fy, fz, mz)
+    edge_resolution: float = _field(0.01, "spacing of the gammaC checks along an edge, pose metric [m]", 1e-3, 1.0)
+    capacity_threshold: float = _field(0.0, "normalized gammaC required on states and edges (0 = wrench feasible)",
+                                       0.0, 1.0)
+    wrench_space: str = _field("full", "wrench space of the capacity margin: full (6-D) | task (fx, fy, fz, mz)",
+                               choices=WRENCH_SPACES)
 
 
 @dataclass(frozen=True)
 class RequestConfig(_Group):
     """The ``check`` stage: request validation and the default objective."""
 
-    quaternion_tolerance: float = _field(1e-3, _positive)  # | |q| - 1 | beyond this is a malformed request
-    tilt_tolerance: float = _field(1e-3, _positive)        # in yaw mode, tilt about x/y beyond this is malformed [rad]
+    quaternion_tolerance: float = _field(1e-3, "| |q| - 1 | beyond this is a malformed request", 1e-9, 0.5)
+    tilt_tolerance: float = _field(1e-3, "in yaw mode, tilt about x/y beyond this is a malformed request [rad]", 1e-9,
+                                   1.0)
     # the objective is validated per request (an unknown one is a request error, not a config error)
-    objective: str = _field("combined", _str)               # combined | capacity | dexterity | length (or registered)
-    length_weight: float = _field(0.1, _positive)          # η: cost per metre added to the margin-deficit integral
+    objective: str = _field("combined",
+                            "default objective: combined | capacity | dexterity | length (or a registered one)",
+                            non_empty=True)
+    length_weight: float = _field(0.1, "eta: cost per metre added to the margin-deficit integral", 1e-6, 100.0)
 
 
 @dataclass(frozen=True)
 class SamplingConfig(_Group):
     """The sampler (:mod:`cdpr_planner.samplers`): the AFG law (eqs. 14-16) or uniform."""
 
-    d_min: float = _field(0.05, _positive)                 # D_min of eq. 15 [m] (Table I)
-    goal_bias: float = _field(0.7, _in(0.0, 1.0))           # P_g: probability that the AFG centre is the goal (Table I)
-    d_max: float = _field(0.0, _non_negative)              # D_max [m]; 0 = the frame's largest extent (paper)
-    direction_mode: str = _field("paper", _one_of(DIRECTION_MODES))  # "paper": ψ, φ ~ U(0, 2π); "sphere": uniform on S²
-    sampler: str = _field("afg", _one_of(SAMPLERS))         # "afg" (paper) or "uniform" (plain RRT* baseline)
-    uniform_goal_bias: float = _field(0.05, _in(0.0, 1.0))  # "uniform" sampler: probability of sampling the goal
-    sample_max_tries: int = _field(64, _int_at_least(1))    # rejection-sampling attempts per iteration
-    sample_batch: int = _field(32, _int_at_least(1))        # candidates drawn and checked per vectorized batch
+    d_min: float = _field(0.05, "D_min [m] of the AFG distance law, eq. 15 (Table I: 0.05)", 1e-4, 10.0)
+    goal_bias: float = _field(0.7, "P_g: probability that the AFG centre is the goal (Table I: 0.7)", 0.0, 1.0)
+    d_max: float = _field(0.0,
+                          "D_max [m] of the AFG distance law; 0 = the frame's largest extent (paper); else > d_min",
+                          1e-3, 100.0, zero_ok=True)
+    direction_mode: str = _field("paper", "paper (psi, phi ~ U(0, 2 pi)) | sphere (uniform directions on S2)",
+                                 choices=DIRECTION_MODES)
+    sampler: str = _field("afg", "afg (paper) | uniform (plain RRT* baseline)", choices=SAMPLERS)
+    uniform_goal_bias: float = _field(0.05, "uniform sampler: probability of drawing the goal", 0.0, 1.0)
+    sample_max_tries: int = _field(64, "rejection-sampling attempts per iteration", 1, 10_000)
+    sample_batch: int = _field(32, "candidates drawn and checked per vectorized batch", 1, 1024)
 
     def _cross(self) -> None:
         if self.d_max and self.d_max <= self.d_min:
@@ -168,23 +161,31 @@ class SamplingConfig(_Group):
 class SearchConfig(_Group):
     """The ``search`` stage (:class:`~cdpr_planner.search.RrtStarSearch`, Algorithm 1)."""
 
-    neighbor_radius: float = _field(0.15, _positive)       # D_N: choose-parent / rewire radius, pose metric [m] (Table I)
-    goal_tolerance: float = _field(0.15, _positive)        # ε: goal region, platform-centre distance [m] (Table I)
-    goal_angle_tolerance: float = _field(math.pi / 16, _positive)   # δ: goal region, rotation angle [rad] (Table I)
-    transition_ratio: float = _field(0.05, _in(0.0, 1.0, lo_open=True))   # λ of eqs. 12–13 (Table I)
-    min_step: float = _field(0.02, _positive)              # transition steps shorter than this are stretched to it [m]
-    max_step: float = _field(0.30, _non_negative)          # and longer ones shortened to it [m] (0 = no cap)
-    goal_tree: bool = _field(False, _is_bool)              # also grow a tree from the goal (cdpr_planner.bidirectional)
-    connect_distance: float = _field(0.5, _positive)       # goal_tree: join to the other tree's nearest node within this [m]
-    lazy_motion_checks: bool = _field(True, _is_bool)      # motion-check tree edges in batches, not one by one
-    motion_check_batch: int = _field(16, _int_at_least(1))  # lazy mode: check the pending edges once this many are queued
-    anytime: bool = _field(False, _is_bool)                # False: stop at the first solution (paper)
-    time_limit: float = _field(30.0, _positive)            # planning time limit [s]
-    max_iterations: int = _field(20000, _int_at_least(1))   # hard iteration cap (never hang)
+    neighbor_radius: float = _field(0.15, "D_N [m]: choose-parent / rewire radius, pose metric (Table I: 0.15)", 1e-3,
+                                    10.0)
+    goal_tolerance: float = _field(0.15, "epsilon [m]: goal region, platform-centre distance (Table I: 0.15)", 1e-4,
+                                   10.0)
+    goal_angle_tolerance: float = _field(math.pi / 16, "delta [rad]: goal region, rotation angle (Table I: pi/16)",
+                                         1e-4, math.pi)
+    transition_ratio: float = _field(0.05, "lambda of the transition law, eqs. 12-13 (Table I: 0.05)", 1e-4, 1.0)
+    min_step: float = _field(0.02, "transition steps shorter than this are stretched to it [m]", 1e-4, 10.0)
+    max_step: float = _field(0.30, "transition steps longer than this are shortened to it [m] (>= min_step)", 1e-3,
+                             10.0)
+    goal_tree: bool = _field(False,
+                             "true: also grow a tree from the goal and join the two (bidirectional); false: the paper's single tree")
+    connect_distance: float = _field(0.5, "goal_tree: join to the other tree's nearest node within this [m]", 1e-3,
+                                     100.0)
+    lazy_motion_checks: bool = _field(True,
+                                      "true: motion-check new tree edges in batches (and a goal path before accepting it); false: one by one at insertion")
+    motion_check_batch: int = _field(16, "lazy mode: pending edges per batched motion check", 1, 10_000)
+    anytime: bool = _field(False, "false: stop at the first solution (paper); true: improve until time_limit")
+    time_limit: float = _field(30.0, "default planning time limit [s] (a request's own is clamped by max_time_limit)",
+                               1e-3, 3600.0)
+    max_iterations: int = _field(20000, "hard iteration cap of the search", 1, 100_000_000)
 
     def _cross(self) -> None:
-        if self.max_step and self.max_step < self.min_step:
-            raise ConfigError(f"planner config: 'max_step' must be 0 (no cap) or >= min_step, got {self.max_step}")
+        if self.max_step < self.min_step:
+            raise ConfigError(f"planner config: 'max_step' must be >= min_step ({self.min_step:g}), got {self.max_step}")
 
 
 @dataclass(frozen=True)
@@ -192,11 +193,11 @@ class SimplifyConfig(_Group):
     """The ``simplify`` stage (§IV-E): shortcut, spline, dense re-check
     (:func:`cdpr_planner.postprocess.smooth_path`'s keyword arguments)."""
 
-    do_shortcut: bool = _field(True, _is_bool, "shortcut")
-    do_spline: bool = _field(True, _is_bool, "spline")
-    check_step: float = _field(0.005, _positive)           # dense re-check spacing of the smoothed path [m]
-    output_step: float = _field(0.01, _positive)           # spacing of smoothed_path samples [m]
-    max_refinements: int = _field(6, _int_at_least(0))     # knot-insertion rounds before a segment falls back to a line
+    do_shortcut: bool = _field(True, "post-processing: shortcut the raw path", flat="shortcut")
+    do_spline: bool = _field(True, "post-processing: fit a spline through the kept nodes", flat="spline")
+    check_step: float = _field(0.005, "dense re-check spacing of the smoothed path [m]", 1e-4, 0.1)
+    output_step: float = _field(0.01, "spacing of the smoothed path samples [m]", 1e-4, 0.5)
+    max_refinements: int = _field(6, "knot-insertion rounds before a segment falls back to a line", 0, 20)
 
 
 @dataclass(frozen=True)
@@ -205,13 +206,19 @@ class OptimizeConfig(_Group):
     :func:`cdpr_planner.optimize.optimize_path`'s keyword arguments, and whether it runs.
     ``bool(cfg.optimize)`` is ``enabled`` (the flat parameter ``optimize``)."""
 
-    enabled: bool = _field(True, _is_bool, "optimize")     # raise the objective's margin index along the path
-    length_slack: float = _field(0.2, _non_negative, "optimize_length_slack")    # κ: length <= (1 + κ) x the input's
-    length_weight: float = _field(0.1, _non_negative, "optimize_length_weight")  # w: maximize mean γ − w (L/L0 − 1)
-    n_waypoints: int = _field(3, _int_at_least(1), "optimize_waypoints")          # interior waypoints moved (at least)
-    probe_step: float = _field(0.1, _positive, "optimize_probe_step")            # spacing of the margin probes [m]
-    max_iterations: int = _field(10, _int_at_least(1), "optimize_max_iterations")  # SLSQP iterations
-    capacity_margin: float = _field(0.02, _non_negative, "optimize_capacity_margin")  # probes keep γC >= threshold + this
+    enabled: bool = _field(True, "raise the objective's margin index along the smoothed path", flat="optimize")
+    length_slack: float = _field(0.2, "kappa: optimized length <= (1 + kappa) x the input's", 0.0, 10.0,
+                                 flat="optimize_length_slack")
+    length_weight: float = _field(0.1, "w: maximize mean gamma - w (L/L0 - 1)", 0.0, 100.0,
+                                  flat="optimize_length_weight")
+    n_waypoints: int = _field(3, "interior waypoints the optimizer moves (at least)", 1, OPTIMIZE_MAX_WAYPOINTS,
+                              flat="optimize_waypoints")
+    probe_step: float = _field(0.1, "spacing of the optimizer's margin probes [m]", OPTIMIZE_MIN_PROBE_STEP, 1.0,
+                               flat="optimize_probe_step")
+    max_iterations: int = _field(10, "SLSQP iterations of the optimizer", 1, OPTIMIZE_MAX_ITERATIONS,
+                                 flat="optimize_max_iterations")
+    capacity_margin: float = _field(0.02, "the probes keep gammaC >= capacity_threshold + this", 0.0, 1.0,
+                                    flat="optimize_capacity_margin")
 
     def __bool__(self) -> bool:
         return self.enabled
@@ -221,7 +228,9 @@ class OptimizeConfig(_Group):
 class PostprocessConfig(_Group):
     """The wall-clock budget of everything after the search (simplify … statistics)."""
 
-    time_limit: float = _field(10.0, _positive, "postprocess_time_limit")   # [s]; POSTPROCESS_FAILED beyond
+    time_limit: float = _field(10.0,
+                               "wall-clock budget of post-processing and clearance statistics [s] (POSTPROCESS_FAILED beyond)",
+                               1e-3, 3600.0, flat="postprocess_time_limit")
 
 
 @dataclass(frozen=True)
@@ -229,15 +238,22 @@ class TimingConfig(_Group):
     """The ``time`` stage: :func:`cdpr_planner.timing.time_parameterize`'s keyword arguments (the two
     tension margins before their scaling to the robot, :meth:`margins_for`)."""
 
-    rate: float = _field(100.0, _positive, "trajectory_rate")              # sampling rate of the cable trajectory [Hz]
-    speed_scale: float = _field(0.95, _in(0.0, 1.0, lo_open=True))          # fraction of each cable's max speed used
-    acceleration_scale: float = _field(0.95, _in(0.0, 1.0, lo_open=True))   # fraction of each cable's max acceleration
-    method: str = _field("toppra", _one_of(TIMING_METHODS), "timing_method")  # "toppra": limits + tensions; "kinematic": limits only
-    tension_margin: float = _field(0.5, _non_negative)       # planned tensions in [t_min + margin, t_max − margin] [N]
-    speed_margin: float = _field(1.0, _non_negative, "tension_speed_margin")   # β: + β ṡ² with the path speed [N s²/m²]
-    tension_margin_reference: float = _field(86.0, _non_negative)   # the margins are for a robot of this t_max [N] (0 = absolute)
-    smoothing_time: float = _field(0.1, _non_negative, "timing_smoothing")   # moving-average window of the time law [s]
-    grid_step: float = _field(0.01, _positive, "timing_grid_step")          # TOPP-RA grid spacing along the path [m]
+    rate: float = _field(100.0, "sampling rate of the cable trajectory [Hz]", 1.0, 1000.0, flat="trajectory_rate")
+    speed_scale: float = _field(0.95, "fraction of each cable's max speed used", 0.01, 1.0)
+    acceleration_scale: float = _field(0.95, "fraction of each cable's max acceleration used", 0.01, 1.0)
+    method: str = _field("toppra",
+                         "toppra (cable limits + tension bounds through the dynamics) | kinematic (cable limits only)",
+                         choices=TIMING_METHODS, flat="timing_method")
+    tension_margin: float = _field(0.5, "planned tensions within [t_min + margin, t_max - margin] [N]", 0.0, 1e4)
+    speed_margin: float = _field(1.0, "beta: the margin grows by beta x (path speed)^2 [N s^2/m^2]", 0.0, 1e4,
+                                 flat="tension_speed_margin")
+    tension_margin_reference: float = _field(86.0,
+                                             "t_max [N] of the robot the two tension margins are given for; they scale with t_max / this (0 = absolute)",
+                                             1.0, 1e7, zero_ok=True)
+    smoothing_time: float = _field(0.1, "moving-average window of the time law [s]", 0.0, 10.0,
+                                   flat="timing_smoothing")
+    grid_step: float = _field(0.01, "TOPP-RA grid spacing along the path (pose metric) [m]", 1e-3, 1.0,
+                              flat="timing_grid_step")
 
     def margins_for(self, t_max: float) -> tuple[float, float]:
         """``(margin [N], β [N s²/m²])`` of the planned-tension band for a robot of max tension ``t_max``.
@@ -272,6 +288,12 @@ _DEFAULTS: dict[str, Any] = {flat: next(f for f in fields(dict(GROUPS)[g]) if f.
 assert all(v is not MISSING for v in _DEFAULTS.values())
 
 
+def param_specs() -> tuple[ParamSpec, ...]:
+    """The :class:`~cdpr_model.params.ParamSpec` of every flat planner parameter, in file order
+    (``planner_node`` declares and validates its planner parameters from these)."""
+    return tuple(field_spec(f) for _, cls in GROUPS for f in fields(cls))
+
+
 class HasTMax(Protocol):
     @property
     def t_max(self) -> float: ...
@@ -300,7 +322,7 @@ class PlannerConfig:
                  search: SearchConfig | None = None, simplify: SimplifyConfig | None = None,
                  optimize: OptimizeConfig | bool | None = None, postprocess: PostprocessConfig | None = None,
                  timing: TimingConfig | None = None, **flat: Any) -> None:
-        if isinstance(optimize, bool):        # the flat parameter ``optimize`` (the optimizer's switch)
+        if optimize is not None and not isinstance(optimize, OptimizeConfig):   # the flat switch ``optimize``
             flat["optimize"] = optimize
             optimize = None
         self._assign({"space": space, "validity": validity, "request": request, "sampling": sampling,
@@ -364,7 +386,7 @@ class PlannerConfig:
         groups: dict[str, Any] = {g: getattr(self, g) for g, _ in GROUPS}
         flat: dict[str, Any] = {}
         for key, value in changes.items():
-            if key in groups and not (key == "optimize" and isinstance(value, bool)):
+            if key in groups and not (key == "optimize" and not isinstance(value, OptimizeConfig)):
                 groups[key] = value
             else:
                 flat[key] = value
@@ -397,7 +419,10 @@ class PlannerConfig:
                     kwargs[key] = str(value)
             except (TypeError, ValueError):
                 raise ConfigError(f"{source}: parameter '{key}' has the wrong type: {value!r}") from None
-        return cls(**kwargs)
+        try:
+            return cls(**kwargs)
+        except ConfigError as exc:          # name the file (or the node) too
+            raise ConfigError(f"{source}: {exc}") from None
 
     @classmethod
     def from_yaml(cls, path: str | Path, node_name: str = "planner_node") -> "PlannerConfig":

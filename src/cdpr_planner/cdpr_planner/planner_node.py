@@ -61,7 +61,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Pose, PoseStamped
@@ -74,12 +74,15 @@ from cdpr_interfaces.msg import Margins, PlannerStats as PlannerStatsMsg
 from cdpr_interfaces.srv import PlanPath
 
 from cdpr_model import RobotModel
-from cdpr_model.errors import CdprError
+from cdpr_model.errors import CdprError, ConfigError
 from cdpr_model.node_main import WORKER_TIMEOUT, error_text, run_node
 from cdpr_model.node_main import guarded as _guarded
+from cdpr_model.node_params import check_set, declare, start_problems
+from cdpr_model.params import ParamSpec, spec
+from cdpr_model.params import markdown_table as params_table
 from cdpr_model.scene import Scene
 
-from .config import PlannerConfig
+from .config import FLAT, PlannerConfig, param_specs
 from .errors import PlanErrorCode
 from .objectives import objective_names
 from .rrt_star import AfgRrtStar
@@ -109,55 +112,36 @@ ANSWER_MARGIN = 2.0
 #: Feedback rate of a /cdpr/compute_path goal [Hz] (a timer: also during post-processing).
 COMPUTE_FEEDBACK_RATE = 4.0
 
-#: Descriptions and ranges of the planner parameters (name -> (description, range or None)).
-_PARAM_DOC: dict[str, tuple[str, tuple[float, float] | None]] = {
-    "neighbor_radius": ("D_N [m]: choose-parent / rewire radius (Table I: 0.15)", (1e-3, 10.0)),
-    "goal_tolerance": ("epsilon [m]: goal region radius (Table I: 0.15)", (1e-4, 10.0)),
-    "goal_angle_tolerance": ("delta [rad]: goal region angle (Table I: pi/16)", (1e-4, math.pi)),
-    "transition_ratio": ("lambda of the transition law (Table I: 0.05)", (1e-4, 1.0)),
-    "d_min": ("D_min [m] of the AFG distance law (Table I: 0.05)", (1e-4, 10.0)),
-    "goal_bias": ("P_g: probability that the AFG centre is the goal (Table I: 0.7)", (0.0, 1.0)),
-    "d_max": ("D_max [m]; 0 = the frame's largest extent", (0.0, 100.0)),
-    "uniform_goal_bias": ("uniform sampler: probability of drawing the goal", (0.0, 1.0)),
-    "angle_weight": ("w [m/rad] of the pose metric |dp| + w |dtheta|", (1e-4, 10.0)),
-    "min_step": ("shortest transition step [m]", (1e-4, 10.0)),
-    "max_step": ("longest transition step [m] (0 = no cap)", (0.0, 100.0)),
-    "edge_resolution": ("spacing of gammaC checks along edges [m]", (1e-4, 1.0)),
-    "capacity_threshold": ("required normalized gammaC (0 = wrench feasible)", (-1.0, 1.0)),
-    "length_weight": ("eta: cost per metre added to the margin-deficit integral", (1e-6, 100.0)),
-    "time_limit": ("default planning time limit [s]", (1e-3, 3600.0)),
-    "quaternion_tolerance": ("| |q| - 1 | beyond this is malformed", (1e-9, 0.5)),
-    "tilt_tolerance": ("tilt about x/y beyond this [rad] is malformed in yaw mode", (1e-9, 1.0)),
-    "check_step": ("dense re-check spacing of the smoothed path [m]", (1e-4, 0.1)),
-    "output_step": ("smoothed path sample spacing [m]", (1e-4, 0.5)),
-    "trajectory_rate": ("cable trajectory sampling rate [Hz]", (1.0, 10000.0)),
-    "speed_scale": ("fraction of the cable speed limits used", (1e-3, 1.0)),
-    "acceleration_scale": ("fraction of the cable acceleration limits used", (1e-3, 1.0)),
-    "timing_method": ("toppra (cable limits + tension bounds through the dynamics) | kinematic (cable limits only)", None),
-    "tension_margin": ("planned tensions within [t_min + margin, t_max - margin] [N]", (0.0, 1e4)),
-    "tension_speed_margin": ("margin growth with the path speed squared [N s^2/m^2]", (0.0, 1e4)),
-    "tension_margin_reference": ("t_max [N] of the robot the two tension margins are given for; they scale with "
-                                 "t_max / this (0 = absolute)", (0.0, 1e7)),
-    "timing_smoothing": ("moving-average window of the time law [s]", (0.0, 10.0)),
-    "timing_grid_step": ("TOPP-RA grid spacing along the path [m]", (1e-4, 1.0)),
-    "sample_max_tries": ("rejection-sampling attempts per iteration", (1, 100000)),
-    "sample_batch": ("candidates checked per batch", (1, 1024)),
-    "max_iterations": ("hard iteration cap", (1, 10 ** 8)),
-    "max_refinements": ("knot-insertion rounds before a line fallback", (0, 100)),
-    "rotation_mode": ("yaw (rotation about z only, the paper) | full (6-DoF)", None),
-    "sampler": ("afg (paper) | uniform (plain RRT* baseline)", None),
-    "goal_tree": ("true: also grow a tree from the goal and join the two (bidirectional, for completeness); false: the paper's single tree", None),
-    "connect_distance": ("goal_tree: join attempts to the other tree's nearest node within this [m]", (1e-3, 100.0)),
-    "direction_mode": ("paper (psi, phi ~ U(0, 2 pi)) | sphere (uniform directions)", None),
-    "objective": ("default objective: combined | capacity | dexterity | length", None),
-    "wrench_space": ("wrench space of the capacity margin: full (6-D) | task (fx, fy, fz, mz)", None),
-    "anytime": ("false: stop at the first solution (paper); true: improve until time_limit", None),
-    "lazy_motion_checks": ("true: motion-check new tree edges in batches and a goal path before accepting it (a failing edge prunes its subtree); false: one by one at insertion", None),
-    "motion_check_batch": ("lazy mode: pending edges per batched motion check", (1, 100000)),
-    "shortcut": ("post-processing: shortcut the raw path", None),
-    "postprocess_time_limit": ("wall-clock budget of post-processing and clearance statistics [s]", (1e-3, 3600.0)),
-    "spline": ("post-processing: fit a spline through the kept nodes", None),
-}
+#: The node's own parameters (the planner settings' specs are in cdpr_planner.config, one per
+#: PlannerConfig field: :func:`parameter_specs` joins the two; docs/planner.md's table is
+#: generated from it).
+NODE_SPECS: tuple[ParamSpec, ...] = (
+    spec("scenario", str, "default scenario name (config/scenarios/<name>.yaml); a set must load", non_empty=True),
+    spec("robot_file", str, "robot: a name of config/robot/ (e.g. icra2021_8cable_fast), a YAML path or "
+         "caspr:<bodies.xml>; empty = icra2021_8cable", live=False),
+    spec("max_time_limit", float, "a request's time_limit is clamped to [0.001, max_time_limit] [s]", TIME_LIMIT_MIN,
+         3600.0),
+    spec("max_extra_obstacles", int, "requests with more extra_obstacles are refused (MALFORMED_REQUEST)", 0, 100_000),
+    spec("progress_rate", float, "plan_progress messages per second while planning [Hz]", 0.1, 100.0),
+    spec("frame_id", str, "frame of the planned path", non_empty=True),
+)
+NODE_DEFAULTS: dict[str, Any] = {"scenario": "icra2021", "robot_file": "", "max_time_limit": 300.0,
+                                 "max_extra_obstacles": 256, "progress_rate": 2.0, "frame_id": "cdpr_base"}
+
+
+def parameter_specs() -> tuple[ParamSpec, ...]:
+    """Every parameter of planner_node: the node's own, then the planner settings (file order)."""
+    return NODE_SPECS + param_specs()
+
+
+def parameter_defaults() -> dict[str, Any]:
+    """Every parameter's default as the node declares it."""
+    return {**NODE_DEFAULTS, **{n: PlannerConfig.flat_default(n) for n in PlannerConfig.flat_names()}}
+
+
+def markdown_table() -> str:
+    """The parameter table of docs/planner.md (a test compares the page with it)."""
+    return params_table(parameter_specs(), parameter_defaults())
 
 
 def _plan_error(node: "PlannerNode", exc: Exception, request: Any, response: Any) -> Any:
@@ -343,76 +327,51 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _declare_parameters(self) -> None:
-        self.declare_parameter("scenario", "icra2021", ParameterDescriptor(
-            description="default scenario name (config/scenarios/<name>.yaml)"))
-        self.declare_parameter("robot_file", "", ParameterDescriptor(
-            description="robot: a name of config/robot/ (e.g. icra2021_8cable_fast), a YAML path or caspr:<bodies.xml>; empty = icra2021_8cable (read at start)",
-            read_only=True))
-        self.declare_parameter("max_time_limit", 300.0, ParameterDescriptor(
-            description="a request's time_limit is clamped to [0.001, max_time_limit] [s]",
-            floating_point_range=[FloatingPointRange(from_value=TIME_LIMIT_MIN, to_value=3600.0, step=0.0)]))
-        self.declare_parameter("max_extra_obstacles", 256, ParameterDescriptor(
-            description="requests with more extra_obstacles are refused (MALFORMED_REQUEST)",
-            integer_range=[IntegerRange(from_value=0, to_value=100000, step=0)]))
-        self.declare_parameter("progress_rate", 2.0, ParameterDescriptor(
-            description="plan_progress messages per second while planning [Hz]",
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=100.0, step=0.0)]))
-        self.declare_parameter("frame_id", "cdpr_base", ParameterDescriptor(description="base frame id"))
-        for name in PlannerConfig.flat_names():      # the flat parameters of config/planner.yaml
-            value = PlannerConfig.flat_default(name)
-            desc, rng = _PARAM_DOC.get(name, (name, None))
-            d = ParameterDescriptor(description=desc)
-            if rng is not None and isinstance(value, float):
-                d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]), to_value=float(rng[1]), step=0.0)]
-            elif rng is not None and isinstance(value, int) and not isinstance(value, bool):
-                d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=0)]
-            self.declare_parameter(name, value, d)
+        declare(self, parameter_specs(), parameter_defaults())
 
     def _config(self) -> PlannerConfig:
         params = {name: self.get_parameter(name).value for name in PlannerConfig.flat_names()}
         return PlannerConfig.from_mapping(params, source="planner_node parameters")
 
     def _check_start_config(self) -> None:
-        """Stop at start (main: exit 2) on a parameter file whose planner settings are invalid."""
-        params = {name: self.get_parameter(name).value for name in PlannerConfig.flat_names()}
-        why = self._config_problem(params)
+        """Stop at start (main: exit 2) on a parameter file whose values are invalid."""
+        params = {s.name: self.get_parameter(s.name).value for s in parameter_specs()}
+        why = start_problems(NODE_SPECS, params) or self._config_problem(params)
         if why:
-            raise CdprError(f"planner_node parameters: {why}")
+            raise ConfigError(f"planner_node parameters: {why}")
 
     @staticmethod
     def _config_problem(params: dict[str, Any]) -> str:
         """Why ``params`` (planner settings) are not a valid configuration, or ""."""
+        planner = {k: v for k, v in params.items() if k in FLAT}
         try:
-            PlannerConfig.from_mapping(params, source="planner_node parameters")
+            PlannerConfig.from_mapping(planner, source="planner_node parameters")
         except CdprError as exc:
             return str(exc)
-        if params.get("objective") not in objective_names():
-            return f"'objective' must be one of {objective_names()}, got {params.get('objective')!r}"
+        if planner.get("objective") not in objective_names():
+            return f"'objective' must be one of {objective_names()}, got {planner.get('objective')!r}"
+        return ""
+
+    def _set_problem(self, new: dict[str, Any], merged: dict[str, Any]) -> str:
+        """Cross-field rules of a set: the planner settings must form a valid
+        :class:`PlannerConfig` with a known objective, a new ``scenario`` must load."""
+        if FLAT.keys() & new.keys():
+            why = self._config_problem(merged)
+            if why:
+                return why
+        if "scenario" in new:
+            try:
+                self._scene(new["scenario"])
+            except CdprError as exc:
+                return f"scenario {new['scenario']!r} does not load: {exc}"
         return ""
 
     @_guarded("parameter validation", _refuse)
     def _on_set_parameters(self, params: list) -> SetParametersResult:
-        """Validate a parameter change as a whole before it takes effect: the planner settings
-        must form a valid :class:`PlannerConfig` (choices, ranges, cross-field rules) with a known
-        objective, a new ``scenario`` must load, ``frame_id`` must not be empty."""
-        new = {p.name: p.value for p in params}
-        planner_keys = set(PlannerConfig.flat_names())
-        if planner_keys & new.keys():
-            merged = {k: new.get(k, self.get_parameter(k).value) for k in planner_keys}
-            why = self._config_problem(merged)
-            if why:
-                return SetParametersResult(successful=False, reason=why)
-        if "scenario" in new:
-            name = new["scenario"]
-            if not isinstance(name, str) or not name:
-                return SetParametersResult(successful=False, reason="'scenario' must be a non-empty string")
-            try:
-                self._scene(name)
-            except CdprError as exc:
-                return SetParametersResult(successful=False, reason=f"scenario {name!r} does not load: {exc}")
-        if "frame_id" in new and not (isinstance(new["frame_id"], str) and new["frame_id"]):
-            return SetParametersResult(successful=False, reason="'frame_id' must be a non-empty string")
-        return SetParametersResult(successful=True)
+        """Validate a parameter change as a whole before it takes effect: each value against its
+        spec (type, range or choices, NaN / inf), ``robot_file`` read-only, then
+        :meth:`_set_problem`. An accepted set is used by the next request."""
+        return check_set(self, parameter_specs(), params, self._set_problem)
 
     def _load_robot(self) -> RobotModel:
         from cdpr_model.robot_files import load_robot

@@ -1,0 +1,315 @@
+"""Hypothesis over every node's parameters (issue 26 items 1 and 3): a running node gets random
+``set_parameters`` calls — values in and out of range, NaN, ±inf, huge, of the wrong type, on
+live and read-only parameters — and
+
+* a set is accepted only when the value is inside the parameter's stated range (the oracle: the
+  range compared by hand, :func:`_inside`), and read-only parameters are never changed;
+* ``get_parameters`` then returns exactly the values accepted so far (a refused set changes nothing);
+* a good request is still served, within the documented bound where there is one (planner:
+  ``time_limit + postprocess_time_limit + ANSWER_MARGIN``, checked with a generous factor for the
+  loaded machine — a hang guard, not a speed assertion), and an accepted live value takes effect
+  in it (planner: ``objective`` and the clamped ``time_limit`` in the response; model_node:
+  ``capacity_threshold`` decides CheckPath against the library's γC).
+
+Plus the regressions of items 1 and 3 on the real node: ``optimize_waypoints 1000000000`` and
+``optimize_length_slack 1e308`` are refused and the next plan succeeds.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from rcl_interfaces.msg import ParameterType  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+from cdpr_interfaces.srv import CheckPath, PlanPath  # noqa: E402
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+
+R = PlanPath.Response
+FUZZ = settings(max_examples=12, deadline=None, derandomize=True,
+                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+#: a generous factor on the documented answer bound: a hang guard on 2 loaded cores, not a speed check
+SLACK = 3.0
+
+
+# ------------------------------------------------------------------------------ oracles
+def _inside(s, v) -> bool:
+    """Is ``v`` inside the stated range of spec ``s`` (compared by hand, not with params.problem)?"""
+    if s.kind is bool:
+        return type(v) is bool
+    if s.kind is str:
+        return isinstance(v, str) and (v in s.choices if s.choices else bool(v.strip()) or not s.non_empty)
+    if s.kind is list:
+        return isinstance(v, list) and all(isinstance(x, str) for x in v) and len(v) <= (s.max_len or 10 ** 9)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or (s.kind is int and not isinstance(v, int)):
+        return False
+    if v != v:
+        return False
+    if s.zero_ok and v == 0:
+        return True
+    if math.isinf(v):
+        return s.inf_ok and v > 0
+    return (s.low < v if s.low_open else s.low <= v) and v <= s.high
+
+
+def _values(s, cap: dict[str, float] | None = None):
+    """Random values for spec ``s``: inside (capped by ``cap`` so a suite example stays short),
+    at and beyond the bounds, NaN / inf / huge, and of other types."""
+    cap = cap or {}
+    bad = st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, 1e-300, "nonsense", True, 10 ** 15, -1])
+    if s.kind is bool:
+        return st.one_of(st.booleans(), st.sampled_from([1, "true", 0.0]))
+    if s.kind is str:
+        good = list(s.choices) if s.choices else ["x", "length", "capacity", "combined"]
+        return st.one_of(st.sampled_from(good + ["", "  ", "no_such_thing"]), st.sampled_from([3, 2.5, False]))
+    if s.kind is list:
+        return st.one_of(st.lists(st.sampled_from(["/cdpr/a", ""]), max_size=3), st.just("nonsense"))
+    lo, hi = float(s.low), float(s.high)
+    top = min(hi, cap.get(s.name, hi))
+    if s.kind is int:
+        inside = st.integers(int(lo), int(max(lo, top)))
+        edges = st.sampled_from([int(lo) - 1, int(hi) + 1, int(hi) * 1000 + 7, float(lo)])
+    else:
+        inside = st.floats(lo, max(lo, top), allow_nan=False)
+        edges = st.sampled_from([lo - max(abs(lo), 1e-3) * 0.5, hi * 2 + 1.0, -0.0 if lo > 0 else -1.0])
+    return st.one_of(inside, inside, edges, bad)
+
+
+class Params:
+    """set / get over a node's parameter services."""
+
+    def __init__(self, ros_node, node: str) -> None:
+        self.n = ros_node
+        self.set_cli = ros_node.create_client(SetParameters, f"/{node}/set_parameters")
+        self.get_cli = ros_node.create_client(GetParameters, f"/{node}/get_parameters")
+
+    def set(self, name: str, value) -> tuple[bool, str]:
+        req = SetParameters.Request()
+        try:
+            req.parameters = [Parameter(name, value=value).to_parameter_msg()]
+        except (TypeError, ValueError, AssertionError):
+            return False, "not representable as a ROS parameter"
+        (res,) = self.n.call_service(self.set_cli, req, timeout=30).results
+        return bool(res.successful), str(res.reason)
+
+    def get(self, names: list[str]) -> dict:
+        res = self.n.call_service(self.get_cli, GetParameters.Request(names=names), timeout=30)
+        out = {}
+        for name, v in zip(names, res.values):
+            out[name] = {ParameterType.PARAMETER_BOOL: v.bool_value, ParameterType.PARAMETER_INTEGER: v.integer_value,
+                         ParameterType.PARAMETER_DOUBLE: v.double_value, ParameterType.PARAMETER_STRING: v.string_value,
+                         ParameterType.PARAMETER_STRING_ARRAY: list(v.string_array_value)}.get(v.type)
+        return out
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) or isinstance(b, float):
+        return float(a) == float(b)
+    return a == b
+
+
+def _fuzz_sets(params: Params, specs, data, n: int, expected: dict, cap: dict | None = None,
+               names: list[str] | None = None) -> None:
+    """``n`` random sets; each accepted only if inside its range (and live); ``expected`` tracks
+    the values the node must now hold."""
+    by = {s.name: s for s in specs}
+    for _ in range(n):
+        name = data.draw(st.sampled_from(names or sorted(by)), label="name")
+        s = by[name]
+        value = data.draw(_values(s, cap), label=name)
+        ok, why = params.set(name, value)
+        if ok:
+            assert s.live, f"read-only {name} was set to {value!r}"
+            assert _inside(s, value), f"{name} = {value!r} accepted outside {s.low}..{s.high}"
+            expected[name] = value
+        else:
+            assert why, (name, value)
+    got = params.get(sorted(expected))
+    for name, value in expected.items():
+        assert _same(got[name], value), (name, got[name], value)
+
+
+# ------------------------------------------------------------------------------ planner_node
+def _plan_req(seed: int, time_limit: float = 2.0) -> PlanPath.Request:
+    r = PlanPath.Request()
+    r.goal.position.x, r.goal.position.y, r.goal.position.z = 1.8, 3.6, 0.1
+    r.goal.orientation.w = 1.0
+    r.seed, r.time_limit = seed, time_limit
+    return r
+
+
+#: in-range values are capped so that one example stays short (out-of-range ones are not)
+PLANNER_CAP = {"time_limit": 3.0, "max_time_limit": 3.0, "postprocess_time_limit": 5.0, "max_iterations": 50_000,
+               "trajectory_rate": 500.0}
+#: the planner parameters whose random values a good request must survive (not the ones that
+#: legitimately make the default query unsolvable, e.g. capacity_threshold 0.9 or tension margins
+#: of hundreds of N: those are fuzzed for acceptance only, then put back)
+PLANNER_SERVED = ["optimize_waypoints", "optimize_probe_step", "optimize_length_slack", "optimize_length_weight",
+                  "optimize_max_iterations", "optimize_capacity_margin", "optimize", "max_step", "min_step",
+                  "d_max", "sample_batch", "sample_max_tries", "motion_check_batch", "check_step", "output_step",
+                  "max_refinements", "trajectory_rate", "timing_smoothing", "timing_grid_step", "edge_resolution",
+                  "postprocess_time_limit", "max_time_limit", "time_limit", "progress_rate", "objective",
+                  "lazy_motion_checks", "shortcut", "spline", "timing_method"]
+
+
+@pytest.fixture
+def planner(launch, node_cmd, ros_node):
+    proc = launch(node_cmd("cdpr_planner", "planner_node"), "planner", ready_line="planner_node ready", timeout=90)
+    client = ros_node.create_client(PlanPath, "/cdpr/plan_path")
+    return proc, Params(ros_node, "planner_node"), (lambda req, timeout: ros_node.call_service(client, req, timeout))
+
+
+def test_planner_regressions_of_items_1_and_3(planner):
+    """On main both sets were accepted: the first wedged the node for good, the second answered
+    INTERNAL_ERROR (OverflowError)."""
+    proc, params, plan = planner
+    for name, value in (("optimize_waypoints", 1_000_000_000), ("optimize_length_slack", 1e308),
+                        ("optimize_probe_step", 1e-300), ("capacity_threshold", -1.0), ("max_step", 0.0),
+                        ("tension_margin_reference", 1e-300), ("d_max", math.nan), ("time_limit", math.inf)):
+        ok, why = params.set(name, value)
+        assert not ok and name in why, (name, value, why)
+    res = plan(_plan_req(1), 2.0 + 10.0 + 60.0)
+    assert res.error_code == R.SUCCESS, res.message
+    assert proc.poll() is None
+
+
+def test_planner_fuzzed_parameters_then_a_good_request_is_served_in_the_bound(planner):
+    from cdpr_planner.planner_node import ANSWER_MARGIN, parameter_defaults, parameter_specs
+    proc, params, plan = planner
+    specs = parameter_specs()
+    defaults = parameter_defaults()
+    expected: dict = {}
+    seeds = iter(range(100, 10_000))
+
+    @FUZZ
+    @given(data=st.data())
+    def example(data):
+        # 1. anything, on any parameter: accepted only inside the range; then back to the defaults
+        wild: dict = {}
+        _fuzz_sets(params, specs, data, 3, wild, PLANNER_CAP)
+        for name in wild:
+            ok, why = params.set(name, expected.get(name, defaults[name]))
+            assert ok, (name, why)
+        # 2. the parameters a good request must survive, then the request
+        _fuzz_sets(params, specs, data, 4, expected, PLANNER_CAP, PLANNER_SERVED)
+        cur = {**defaults, **expected}
+        requested = data.draw(st.sampled_from([0.0, 1.0, 2.0, 1e9]), label="request time_limit")
+        limit = min(cur["time_limit"] if requested == 0 else requested, cur["max_time_limit"])
+        bound = limit + cur["postprocess_time_limit"] + ANSWER_MARGIN
+        t0 = time.monotonic()
+        res = plan(_plan_req(next(seeds), requested), SLACK * bound + 30.0)
+        took = time.monotonic() - t0
+        assert res.error_code in (R.SUCCESS, R.NO_PATH_FOUND, R.POSTPROCESS_FAILED, R.TIMING_INFEASIBLE), \
+            (res.error_code, res.message, expected)
+        assert took <= SLACK * bound + 30.0
+        assert res.stats.objective == cur["objective"], (res.stats.objective, cur["objective"])   # taken effect
+        assert res.stats.planning_time <= limit + 0.5 * SLACK, (res.stats.planning_time, limit)
+        assert proc.poll() is None
+
+    example()
+
+
+# ------------------------------------------------------------------------------ model_node
+def _check(ros_node, client, pose, threshold: float = 0.0):
+    req = CheckPath.Request()
+    req.capacity_threshold = float(threshold)
+    req.path.header.frame_id = "cdpr_base"
+    for _ in range(2):
+        ps = PoseStamped()
+        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(v) for v in pose[:3])
+        ps.pose.orientation.w = 1.0
+        req.path.poses.append(ps)
+    return ros_node.call_service(client, req, timeout=60)
+
+
+def test_model_node_fuzzed_parameters_and_capacity_threshold_takes_effect(launch, node_cmd, ros_node):
+    from cdpr_model import RobotModel
+    from cdpr_model.model_node import DEFAULTS, SPECS
+    proc = launch(node_cmd("cdpr_model", "model_node"), "model_node", ready_line="model_node ready", timeout=90)
+    params = Params(ros_node, "model_node")
+    client = ros_node.create_client(CheckPath, "/cdpr/check_path")
+    pose = np.array([1.8, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0])
+    gamma = float(RobotModel.default().margins(pose).capacity[0])        # the library's γC, the oracle
+    assert 0.0 < gamma < 1.0
+    expected: dict = {}
+
+    @FUZZ
+    @given(data=st.data())
+    def example(data):
+        _fuzz_sets(params, SPECS, data, 4, expected)
+        for name in ("robot_file", "scenario", "frame_id", "wrench_space", "publish_rate"):
+            assert _same(params.get([name])[name], DEFAULTS[name]), name        # read-only: unchanged
+        threshold = expected.get("capacity_threshold", DEFAULTS["capacity_threshold"])
+        res = _check(ros_node, client, pose)                                    # 0 = the parameter
+        assert res.error_code == CheckPath.Response.SUCCESS, res.message
+        assert res.valid == (gamma >= threshold) or abs(gamma - threshold) < 1e-9, (gamma, threshold, res.reason)
+        assert proc.poll() is None
+
+    example()
+    # and deterministically on both sides of the library's γC
+    for threshold, valid in ((gamma * 0.5, True), (min(1.0, gamma * 1.5), False)):
+        assert params.set("capacity_threshold", threshold)[0]
+        res = _check(ros_node, client, pose)
+        assert res.error_code == CheckPath.Response.SUCCESS and res.valid is valid, (threshold, gamma, res.reason)
+
+
+# ------------------------------------------------------------------------------ viz / recorder
+def test_viz_node_refuses_every_set_and_keeps_serving(launch, node_cmd, ros_node):
+    from cdpr_bringup.viz_node import DEFAULTS, SPECS
+    proc = launch(node_cmd("cdpr_bringup", "viz_node") + ["--ros-args", "-p", "port:=0"], "viz_node",
+                  ready_line="viz_node ready", timeout=90)
+    params = Params(ros_node, "viz_node")
+    expected: dict = {}
+
+    @FUZZ
+    @given(data=st.data())
+    def example(data):
+        _fuzz_sets(params, SPECS, data, 4, expected)
+        assert not expected                            # every parameter is read-only
+        got = params.get([s.name for s in SPECS if s.name != "port"])
+        assert all(_same(got[k], DEFAULTS[k]) for k in got), got
+        assert proc.poll() is None
+
+    example()
+
+
+def test_recorder_node_refuses_every_set_and_keeps_recording(launch, node_cmd, ros_node, tmp_path):
+    from cdpr_bringup.recorder_node import DEFAULTS, SPECS
+    proc = launch(node_cmd("cdpr_bringup", "recorder_node") + ["--ros-args", "-p", f"output_dir:={tmp_path}",
+                                                                "-p", "bag_name:=fuzz"],
+                  "recorder", ready_line="recorder_node ready", timeout=90)
+    params = Params(ros_node, "recorder_node")
+    expected: dict = {}
+
+    @FUZZ
+    @given(data=st.data())
+    def example(data):
+        _fuzz_sets(params, SPECS, data, 4, expected)
+        assert not expected
+        got = params.get(["chunk_size", "compression", "topic_prefixes", "subscription_depth"])
+        assert all(_same(got[k], DEFAULTS[k]) for k in got), got
+        assert proc.poll() is None
+
+    example()
+
+
+@pytest.mark.parametrize("node, pkg, exe, param", [
+    ("planner_node", "cdpr_planner", "planner_node", "optimize_waypoints:=1000000000"),
+    ("model_node", "cdpr_model", "model_node", "capacity_threshold:=-1.0"),
+    ("viz_node", "cdpr_bringup", "viz_node", "trail_max_points:=0"),
+    ("recorder_node", "cdpr_bringup", "recorder_node", "compression:=zstd"),
+])
+def test_a_bad_start_value_stops_the_node_with_bad_config(ros_env, node_cmd, node, pkg, exe, param):
+    import subprocess
+    out = subprocess.run(node_cmd(pkg, exe) + ["--ros-args", "-p", param], env=ros_env, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 2, (out.returncode, out.stderr[-2000:])
+    assert "BAD_CONFIG" in out.stderr and param.split(":=")[0] in out.stderr, out.stderr[-2000:]
