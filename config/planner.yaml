@@ -35,7 +35,7 @@ planner_node:
     rotation_mode: yaw            # yaw: rotation about z only (paper) | full: 6-DoF
     angle_weight: 0.25            # w [m/rad] in the pose metric d = |Δp| + w |Δθ|
     min_step: 0.02                # shortest transition step [m] (λ·d is stretched up to it)
-    max_step: 0.30                # longest transition step [m] (0 = no cap)
+    max_step: 0.30                # longest transition step [m], in [min_step, 10] (docs/planner.md "Parameters": every range)
     lazy_motion_checks: true      # true: motion-check new tree edges in batches (and a goal path before it is accepted); false: one by one at insertion
     motion_check_batch: 16        # lazy mode: pending edges per batch motion check
     edge_resolution: 0.01         # spacing of γC checks along an edge [m]

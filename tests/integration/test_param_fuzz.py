@@ -60,9 +60,9 @@ def _inside(s, v) -> bool:
     return (s.low < v if s.low_open else s.low <= v) and v <= s.high
 
 
-def _values(s, cap: dict[str, float] | None = None):
-    """Random values for spec ``s``: inside (capped by ``cap`` so a suite example stays short),
-    at and beyond the bounds, NaN / inf / huge, and of other types."""
+def _values(s, cap: dict[str, tuple[float, float]] | None = None):
+    """Random values for spec ``s``: inside (within ``cap[name] = (lo, hi)`` where given, so that
+    an example stays short), at and beyond the bounds, NaN / inf / huge, and of other types."""
     cap = cap or {}
     bad = st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, 1e-300, "nonsense", True, 10 ** 15, -1])
     if s.kind is bool:
@@ -73,12 +73,12 @@ def _values(s, cap: dict[str, float] | None = None):
     if s.kind is list:
         return st.one_of(st.lists(st.sampled_from(["/cdpr/a", ""]), max_size=3), st.just("nonsense"))
     lo, hi = float(s.low), float(s.high)
-    top = min(hi, cap.get(s.name, hi))
+    bottom, top = cap.get(s.name, (lo, hi))
     if s.kind is int:
-        inside = st.integers(int(lo), int(max(lo, top)))
+        inside = st.integers(int(bottom), int(top))
         edges = st.sampled_from([int(lo) - 1, int(hi) + 1, int(hi) * 1000 + 7, float(lo)])
     else:
-        inside = st.floats(lo, max(lo, top), allow_nan=False)
+        inside = st.floats(bottom, top, allow_nan=False)
         edges = st.sampled_from([lo - max(abs(lo), 1e-3) * 0.5, hi * 2 + 1.0, -0.0 if lo > 0 else -1.0])
     return st.one_of(inside, inside, edges, bad)
 
@@ -116,6 +116,11 @@ def _same(a, b) -> bool:
     return a == b
 
 
+#: sets accepted / refused over the whole module (a fuzz that never gets one accepted or never
+#: one refused would test nothing: checked at the end of each node's test)
+COUNTS = {"accepted": 0, "refused": 0}
+
+
 def _fuzz_sets(params: Params, specs, data, n: int, expected: dict, cap: dict | None = None,
                names: list[str] | None = None) -> None:
     """``n`` random sets; each accepted only if inside its range (and live); ``expected`` tracks
@@ -130,8 +135,10 @@ def _fuzz_sets(params: Params, specs, data, n: int, expected: dict, cap: dict | 
             assert s.live, f"read-only {name} was set to {value!r}"
             assert _inside(s, value), f"{name} = {value!r} accepted outside {s.low}..{s.high}"
             expected[name] = value
+            COUNTS["accepted"] += 1
         else:
             assert why, (name, value)
+            COUNTS["refused"] += 1
     got = params.get(sorted(expected))
     for name, value in expected.items():
         assert _same(got[name], value), (name, got[name], value)
@@ -147,8 +154,12 @@ def _plan_req(seed: int, time_limit: float = 2.0) -> PlanPath.Request:
 
 
 #: in-range values are capped so that one example stays short (out-of-range ones are not)
-PLANNER_CAP = {"time_limit": 3.0, "max_time_limit": 3.0, "postprocess_time_limit": 5.0, "max_iterations": 50_000,
-               "trajectory_rate": 500.0}
+PLANNER_CAP = {"time_limit": (1e-3, 3.0), "max_time_limit": (1e-3, 3.0), "postprocess_time_limit": (1e-3, 5.0),
+               "max_iterations": (1, 50_000), "trajectory_rate": (1.0, 500.0), "min_step": (1e-4, 0.3),
+               "check_step": (1e-3, 0.1), "output_step": (1e-3, 0.5), "timing_grid_step": (5e-3, 1.0),
+               # the optimizer does not honour postprocess_time_limit yet (#26 item 2, branch pspeed): its
+               # in-range values are kept where one plan stays short; widen to the full ranges when it does
+               "optimize_waypoints": (1, 10), "optimize_probe_step": (0.05, 1.0), "optimize_max_iterations": (1, 20)}
 #: the planner parameters whose random values a good request must survive (not the ones that
 #: legitimately make the default query unsolvable, e.g. capacity_threshold 0.9 or tension margins
 #: of hundreds of N: those are fuzzed for acceptance only, then put back)
@@ -195,9 +206,10 @@ def test_planner_fuzzed_parameters_then_a_good_request_is_served_in_the_bound(pl
         # 1. anything, on any parameter: accepted only inside the range; then back to the defaults
         wild: dict = {}
         _fuzz_sets(params, specs, data, 3, wild, PLANNER_CAP)
-        for name in wild:
-            ok, why = params.set(name, expected.get(name, defaults[name]))
-            assert ok, (name, why)
+        pending = list(wild)
+        for _ in range(3):                 # a cross-field rule may refuse one until another is back
+            pending = [n for n in pending if not params.set(n, expected.get(n, defaults[n]))[0]]
+        assert not pending, pending
         # 2. the parameters a good request must survive, then the request
         _fuzz_sets(params, specs, data, 4, expected, PLANNER_CAP, PLANNER_SERVED)
         cur = {**defaults, **expected}
@@ -214,7 +226,9 @@ def test_planner_fuzzed_parameters_then_a_good_request_is_served_in_the_bound(pl
         assert res.stats.planning_time <= limit + 0.5 * SLACK, (res.stats.planning_time, limit)
         assert proc.poll() is None
 
+    COUNTS.update(accepted=0, refused=0)
     example()
+    assert COUNTS["accepted"] > 0 and COUNTS["refused"] > 0, COUNTS
 
 
 # ------------------------------------------------------------------------------ model_node
@@ -253,7 +267,9 @@ def test_model_node_fuzzed_parameters_and_capacity_threshold_takes_effect(launch
         assert res.valid == (gamma >= threshold) or abs(gamma - threshold) < 1e-9, (gamma, threshold, res.reason)
         assert proc.poll() is None
 
+    COUNTS.update(accepted=0, refused=0)
     example()
+    assert COUNTS["accepted"] > 0 and COUNTS["refused"] > 0, COUNTS
     # and deterministically on both sides of the library's γC
     for threshold, valid in ((gamma * 0.5, True), (min(1.0, gamma * 1.5), False)):
         assert params.set("capacity_threshold", threshold)[0]
@@ -278,7 +294,9 @@ def test_viz_node_refuses_every_set_and_keeps_serving(launch, node_cmd, ros_node
         assert all(_same(got[k], DEFAULTS[k]) for k in got), got
         assert proc.poll() is None
 
+    COUNTS.update(accepted=0, refused=0)
     example()
+    assert COUNTS["accepted"] == 0 and COUNTS["refused"] > 0, COUNTS
 
 
 def test_recorder_node_refuses_every_set_and_keeps_recording(launch, node_cmd, ros_node, tmp_path):
@@ -298,7 +316,64 @@ def test_recorder_node_refuses_every_set_and_keeps_recording(launch, node_cmd, r
         assert all(_same(got[k], DEFAULTS[k]) for k in got), got
         assert proc.poll() is None
 
+    COUNTS.update(accepted=0, refused=0)
     example()
+    assert COUNTS["accepted"] == 0 and COUNTS["refused"] > 0, COUNTS
+
+
+# ------------------------------------------------------------------------------ controller_node
+def test_controller_node_fuzzed_parameters_then_a_good_goal_succeeds(launch, node_cmd, ros_node):
+    """controller_node's own validator and live sets are tested in test_controller_action.py and
+    tests/unit/controller/test_parameters.py; here: random sets, then the defaults back, and a
+    round trip goal must still SUCCEED (the node was not wedged by any set)."""
+    from rclpy.action import ActionClient
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    from builtin_interfaces.msg import Duration
+    from cdpr_controller_sim import pose_trajectory
+    from cdpr_controller_sim.controller_node import _file_defaults
+    from cdpr_controller_sim.parameters import SPECS, defaults
+    from cdpr_interfaces.action import FollowCableTrajectory
+    from cdpr_model import RobotModel
+
+    proc = launch(node_cmd("cdpr_controller_sim", "controller_node") + ["--ros-args", "-p", "real_time_factor:=0.0"],
+                  "controller", ready_line="controller_node ready", timeout=90)
+    params = Params(ros_node, "controller_node")
+    base = {**defaults(_file_defaults()), "real_time_factor": 0.0}
+    robot = RobotModel.default()
+    start = np.array([1.8, 0.4, 0.1, 0.0, 0.0, 0.0, 1.0])
+    up = np.array([1.8, 0.5, 0.3, 0.0, 0.0, 0.0, 1.0])
+    tr = pose_trajectory(robot, np.vstack([start, up, start]), 2.0, rate=50.0)
+    msg = JointTrajectory(joint_names=list(robot.cable_names))
+    msg.header.frame_id = "cdpr_base"
+    for k, t in enumerate(tr.times):
+        sec = int(math.floor(t))
+        msg.points.append(JointTrajectoryPoint(
+            positions=tr.positions[k].tolist(), velocities=tr.velocities[k].tolist(),
+            accelerations=tr.accelerations[k].tolist(),
+            time_from_start=Duration(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))))
+    client = ActionClient(ros_node.node, FollowCableTrajectory, "/cdpr/follow_cable_trajectory")
+    assert ros_node.spin_until(client.server_is_ready, 30)
+
+    @FUZZ
+    @given(data=st.data())
+    def example(data):
+        wild: dict = {}
+        _fuzz_sets(params, SPECS, data, 4, wild)
+        pending = list(wild)
+        for _ in range(3):
+            pending = [n for n in pending if not params.set(n, base[n])[0]]
+        assert not pending, pending
+        sent = client.send_goal_async(FollowCableTrajectory.Goal(trajectory=msg))
+        assert ros_node.spin_until(sent.done, 30) and sent.result().accepted
+        result = sent.result().get_result_async()
+        assert ros_node.spin_until(result.done, 120), "goal not finished (a hang guard)"
+        res = result.result().result
+        assert res.error_code == FollowCableTrajectory.Result.SUCCESSFUL, (res.error_code, res.error_string, wild)
+        assert proc.poll() is None
+
+    COUNTS.update(accepted=0, refused=0)
+    example()
+    assert COUNTS["accepted"] > 0 and COUNTS["refused"] > 0, COUNTS
 
 
 @pytest.mark.parametrize("node, pkg, exe, param", [
@@ -307,9 +382,9 @@ def test_recorder_node_refuses_every_set_and_keeps_recording(launch, node_cmd, r
     ("viz_node", "cdpr_bringup", "viz_node", "trail_max_points:=0"),
     ("recorder_node", "cdpr_bringup", "recorder_node", "compression:=zstd"),
 ])
-def test_a_bad_start_value_stops_the_node_with_bad_config(ros_env, node_cmd, node, pkg, exe, param):
+def test_a_bad_start_value_stops_the_node_with_bad_parameter(ros_env, node_cmd, node, pkg, exe, param):
     import subprocess
     out = subprocess.run(node_cmd(pkg, exe) + ["--ros-args", "-p", param], env=ros_env, capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 2, (out.returncode, out.stderr[-2000:])
-    assert "BAD_CONFIG" in out.stderr and param.split(":=")[0] in out.stderr, out.stderr[-2000:]
+    assert "BAD_PARAMETER" in out.stderr and param.split(":=")[0] in out.stderr, out.stderr[-2000:]

@@ -29,13 +29,14 @@ from pathlib import Path
 from typing import Any, Callable
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from cdpr_model.errors import CdprError, ConfigError
+from cdpr_model.errors import CdprError
 from cdpr_model.node_main import exit_now, install_stop_handlers, use_dds_profile
-from cdpr_model.node_params import check_set, declare, start_problems
+from cdpr_model.node_params import check_set, declare, refuse_at_start, start_problems
 from cdpr_model.params import ParamSpec, spec
 from cdpr_model.params import markdown_table as params_table
 
@@ -132,9 +133,7 @@ class RecorderNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder_node", **kwargs)
         p = declare(self, SPECS, DEFAULTS)
-        why = start_problems(SPECS, p)
-        if why:                                   # main(): error [BAD_CONFIG], exit 2
-            raise ConfigError(f"recorder_node parameters: {why}")
+        refuse_at_start("recorder_node", start_problems(SPECS, p))     # error [BAD_PARAMETER], exit 2
         self.add_on_set_parameters_callback(lambda params: check_set(self, SPECS, params))
         name = self.get_parameter("bag_name").value or datetime.now().strftime("run_%Y%m%d_%H%M%S")
         out = Path(self.get_parameter("output_dir").value or default_output_dir())
@@ -257,6 +256,9 @@ def main(argv: list[str] | None = None) -> int:
             node = RecorderNode()
         except CdprError as exc:        # e.g. a bag directory that exists already
             print(f"recorder_node: error [{exc.code}]: {exc}", file=sys.stderr, flush=True)
+            return 2
+        except ParameterException as exc:   # a -p value of the wrong type or out of its descriptor's range
+            print(f"recorder_node: error [BAD_PARAMETER]: {exc}", file=sys.stderr, flush=True)
             return 2
         print("recorder_node ready", flush=True)
         print(f"recorder_node bag: {node.bag.path}", flush=True)

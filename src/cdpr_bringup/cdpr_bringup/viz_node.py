@@ -43,9 +43,9 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from cdpr_interfaces.msg import ControllerStatus, Margins
-from cdpr_model.errors import CdprError, ConfigError
+from cdpr_model.errors import CdprError
 from cdpr_model.node_main import CaughtError, ErrorBoundary, run_node
-from cdpr_model.node_params import check_set, declare, start_problems
+from cdpr_model.node_params import check_set, declare, refuse_at_start, start_problems
 from cdpr_model.params import ParamSpec, spec
 from cdpr_model.params import markdown_table as params_table
 from cdpr_model.robot_files import load_robot
@@ -125,9 +125,7 @@ class VizNode(Node):
 
         self._to_msg = scene_update
         p = declare(self, SPECS, DEFAULTS)
-        why = start_problems(SPECS, p)
-        if why:                                   # run_node: error [BAD_CONFIG], exit 2
-            raise ConfigError(f"viz_node parameters: {why}")
+        refuse_at_start("viz_node", start_problems(SPECS, p))     # error [BAD_PARAMETER], exit 2
         self.add_on_set_parameters_callback(lambda params: check_set(self, SPECS, params))
         self.robot = load_robot(str(p["robot_file"]))       # the same robot spec as the other nodes
         self.frame_id = str(p["frame_id"])

@@ -65,9 +65,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 from cdpr_interfaces.msg import Margins, PlanningScene
 from cdpr_interfaces.srv import ApplyScene, CheckPath, EvaluatePose
 
-from .errors import CdprError, ConfigError, NumericalError, PoseError, reject_nan
+from .errors import CdprError, NumericalError, PoseError, reject_nan
 from .node_main import CaughtError, ErrorBoundary, error_text, run_node
-from .node_params import check_set, declare, start_problems
+from .node_params import check_set, declare, refuse_at_start, start_problems
 from .params import ParamSpec, spec
 from .params import markdown_table as params_table
 from .margins import WRENCH_SPACES, MarginSet, task_rows
@@ -155,9 +155,7 @@ class ModelNode(Node):
     def __init__(self) -> None:
         super().__init__("model_node")
         p = declare(self, SPECS, DEFAULTS)
-        why = start_problems(SPECS, p)
-        if why:                                           # a bad parameter file stops the node (code 2)
-            raise ConfigError(f"model_node parameters: {why}")
+        refuse_at_start("model_node", start_problems(SPECS, p))     # error [BAD_PARAMETER], exit 2
         self.add_on_set_parameters_callback(lambda params: check_set(self, SPECS, params))
         self.wrench_space = self.get_parameter("wrench_space").value
         task_rows(self.wrench_space)                      # an unknown value stops the node at start (code 2)

@@ -5,7 +5,8 @@ validate every set against them (issue 26 item 1).
 ``FloatingPointRange`` / ``IntegerRange``); :func:`check_set` is the body of an on-set callback:
 read-only parameters are refused ("read at start"), every value is checked with its spec, then
 ``extra(merged)`` (cross-field rules, a scenario that must load, ...) sees the merged values.
-:func:`start_problems` checks the values a node got at start (a parameter file or ``-p``).
+:func:`start_problems` checks the values a node got at start (a parameter file or ``-p``) and
+:func:`refuse_at_start` stops the node with BAD_PARAMETER.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from typing import Any, Callable, Iterable, Mapping
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
+from .errors import CdprError
 from .params import ParamSpec, by_name, descriptor_fields
 
 Extra = Callable[[dict[str, Any], dict[str, Any]], str]
@@ -48,6 +50,13 @@ def start_problems(specs: Iterable[ParamSpec], values: Mapping[str, Any]) -> str
         if why:
             return why
     return ""
+
+
+def refuse_at_start(node_name: str, why: str) -> None:
+    """Raise the start error of a bad parameter value (``run_node`` / ``main``: ``error
+    [BAD_PARAMETER]``, exit 2 — the code rclpy's own range check at declaration gets too)."""
+    if why:
+        raise CdprError(f"{node_name} parameters: {why}", code="BAD_PARAMETER")
 
 
 def check_set(node: Node, specs: Iterable[ParamSpec], params: list[Any], extra: Extra | None = None) -> SetParametersResult:

@@ -42,13 +42,16 @@ WRENCH_SPACES = ("full", "task")
 DIRECTION_MODES = ("paper", "sphere")
 TIMING_METHODS = ("toppra", "kinematic")
 
-#: Bounds of the optimizer's loops (issue 26 items 1-3): more waypoints, finer probes or more
-#: SLSQP iterations than this cannot finish inside a post-processing budget of seconds (the
-#: optimizer's work grows with waypoints x probes x iterations); ``optimize_waypoints 1e9`` used
-#: to wedge the planner, ``optimize_probe_step 1e-300`` to fail with a MemoryError-like ValueError.
-OPTIMIZE_MAX_WAYPOINTS = 50
-OPTIMIZE_MIN_PROBE_STEP = 1e-3
-OPTIMIZE_MAX_ITERATIONS = 200
+#: Bounds of the optimizer's loops (issue 26 items 1-3), each about what the optimizer does in the
+#: default 10 s post-processing budget with the other two at their defaults (measured on the
+#: default query, 2 loaded cores, post-processing 2.8 s at the defaults: probe step 1e-3 -> 157 s,
+#: 0.02 -> 5.3 s; 200 iterations -> 25 s; 50 waypoints -> 36 s). Their product is not bounded by
+#: this: the optimizer's own budget is (#26 item 2).
+#: ``optimize_waypoints 1e9`` used to wedge the planner, ``optimize_probe_step 1e-300`` to fail
+#: with "Maximum allowed size exceeded".
+OPTIMIZE_MAX_WAYPOINTS = 20
+OPTIMIZE_MIN_PROBE_STEP = 0.02
+OPTIMIZE_MAX_ITERATIONS = 100
 
 #: Parameters of ``planner_node`` that are not planner settings (ignored by ``from_yaml``).
 NODE_ONLY_KEYS = frozenset({
@@ -195,8 +198,8 @@ class SimplifyConfig(_Group):
 
     do_shortcut: bool = _field(True, "post-processing: shortcut the raw path", flat="shortcut")
     do_spline: bool = _field(True, "post-processing: fit a spline through the kept nodes", flat="spline")
-    check_step: float = _field(0.005, "dense re-check spacing of the smoothed path [m]", 1e-4, 0.1)
-    output_step: float = _field(0.01, "spacing of the smoothed path samples [m]", 1e-4, 0.5)
+    check_step: float = _field(0.005, "dense re-check spacing of the smoothed path [m]", 1e-3, 0.1)
+    output_step: float = _field(0.01, "spacing of the smoothed path samples [m]", 1e-3, 0.5)
     max_refinements: int = _field(6, "knot-insertion rounds before a segment falls back to a line", 0, 20)
 
 

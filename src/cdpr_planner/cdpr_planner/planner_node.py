@@ -74,10 +74,10 @@ from cdpr_interfaces.msg import Margins, PlannerStats as PlannerStatsMsg
 from cdpr_interfaces.srv import PlanPath
 
 from cdpr_model import RobotModel
-from cdpr_model.errors import CdprError, ConfigError
+from cdpr_model.errors import CdprError
 from cdpr_model.node_main import WORKER_TIMEOUT, error_text, run_node
 from cdpr_model.node_main import guarded as _guarded
-from cdpr_model.node_params import check_set, declare, start_problems
+from cdpr_model.node_params import check_set, declare, refuse_at_start, start_problems
 from cdpr_model.params import ParamSpec, spec
 from cdpr_model.params import markdown_table as params_table
 from cdpr_model.scene import Scene
@@ -336,9 +336,7 @@ class PlannerNode(Node):
     def _check_start_config(self) -> None:
         """Stop at start (main: exit 2) on a parameter file whose values are invalid."""
         params = {s.name: self.get_parameter(s.name).value for s in parameter_specs()}
-        why = start_problems(NODE_SPECS, params) or self._config_problem(params)
-        if why:
-            raise ConfigError(f"planner_node parameters: {why}")
+        refuse_at_start("planner_node", start_problems(NODE_SPECS, params) or self._config_problem(params))
 
     @staticmethod
     def _config_problem(params: dict[str, Any]) -> str:
