@@ -189,6 +189,15 @@ def test_planner_regressions_of_items_1_and_3(planner):
         assert not ok and name in why, (name, value, why)
     res = plan(_plan_req(1), 2.0 + 10.0 + 60.0)
     assert res.error_code == R.SUCCESS, res.message
+    # accepted live sets take effect in the next request
+    for name, value in (("frame_id", "fuzz_frame"), ("objective", "length"), ("max_time_limit", 1.5),
+                        ("optimize_waypoints", 20), ("optimize_length_slack", 10.0)):
+        ok, why = params.set(name, value)
+        assert ok, (name, why)
+    res = plan(_plan_req(2, time_limit=5.0), 1.5 + 10.0 + 60.0)
+    assert res.error_code == R.SUCCESS, res.message
+    assert res.smoothed_path.header.frame_id == "fuzz_frame" and res.trajectory.header.frame_id == "fuzz_frame"
+    assert res.stats.objective == "length" and "clamped to 1.5 s" in res.message, res.message
     assert proc.poll() is None
 
 

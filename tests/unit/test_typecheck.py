@@ -33,6 +33,8 @@ CLEAN = [
     "src/cdpr_model/cdpr_model/margins/fast.py",
     "src/cdpr_model/cdpr_model/margins/jit.py",
     "src/cdpr_model/cdpr_model/margins/reference.py",
+    "src/cdpr_model/cdpr_model/node_params.py",
+    "src/cdpr_model/cdpr_model/params.py",
     "src/cdpr_model/cdpr_model/paths.py",
     "src/cdpr_model/cdpr_model/poses.py",
     "src/cdpr_model/cdpr_model/pulleys.py",
