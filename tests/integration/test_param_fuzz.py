@@ -156,7 +156,7 @@ def _plan_req(seed: int, time_limit: float = 2.0) -> PlanPath.Request:
 #: in-range values are capped so that one example stays short (out-of-range ones are not)
 PLANNER_CAP = {"time_limit": (1e-3, 3.0), "max_time_limit": (1e-3, 3.0), "postprocess_time_limit": (1e-3, 5.0),
                "max_iterations": (1, 50_000), "trajectory_rate": (1.0, 500.0), "min_step": (1e-4, 0.3),
-               "check_step": (1e-3, 0.1), "output_step": (1e-3, 0.5), "timing_grid_step": (5e-3, 1.0),
+               "check_step": (2.5e-3, 0.1), "output_step": (1e-3, 0.5), "timing_grid_step": (5e-3, 1.0),
                # the optimizer does not honour postprocess_time_limit yet (#26 item 2, branch pspeed): its
                # in-range values are kept where one plan stays short; widen to the full ranges when it does
                "optimize_waypoints": (1, 10), "optimize_probe_step": (0.05, 1.0), "optimize_max_iterations": (1, 20)}

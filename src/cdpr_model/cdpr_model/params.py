@@ -61,12 +61,17 @@ def fmt(v: float) -> str:
     return f"{v:g}"
 
 
+def _bound(s: ParamSpec, v: float) -> str:
+    """A bound of ``s``: exact for an integer parameter (1000000, not 1e+06)."""
+    return str(int(v)) if s.kind is int and math.isfinite(v) else fmt(v)
+
+
 def range_text(s: ParamSpec) -> str:
     """The valid values of ``s`` as one short text ("(0, 10]", "0 or [0.05, 10]", "yaw | full")."""
     if s.kind in (int, float):
         lo = s.low if s.low is not None else -math.inf
         hi = s.high if s.high is not None else math.inf
-        text = f"{'(' if s.low_open else '['}{fmt(lo)}, {fmt(hi)}]"
+        text = f"{'(' if s.low_open else '['}{_bound(s, lo)}, {_bound(s, hi)}]"
         return "0 or " + text if s.zero_ok else text
     if s.kind is str:
         if s.choices is not None:
@@ -115,7 +120,7 @@ def problem(s: ParamSpec, value: Any) -> str:
     lo = s.low if s.low is not None else -math.inf
     hi = s.high if s.high is not None else math.inf
     if (v <= lo if s.low_open else v < lo) or v > hi:
-        bracket = f"{'(' if s.low_open else '['}{fmt(lo)}, {fmt(hi)}]"
+        bracket = f"{'(' if s.low_open else '['}{_bound(s, lo)}, {_bound(s, hi)}]"
         return f"'{name}' = {value!r} is out of range {bracket}{' or 0' if s.zero_ok else ''}"
     return ""
 

@@ -44,14 +44,15 @@ TIMING_METHODS = ("toppra", "kinematic")
 
 #: Bounds of the optimizer's loops (issue 26 items 1-3), each about what the optimizer does in the
 #: default 10 s post-processing budget with the other two at their defaults (measured on the
-#: default query, 2 loaded cores, post-processing 2.8 s at the defaults: probe step 1e-3 -> 157 s,
-#: 0.02 -> 5.3 s; 200 iterations -> 25 s; 50 waypoints -> 36 s). Their product is not bounded by
-#: this: the optimizer's own budget is (#26 item 2).
+#: default query, 2 loaded cores, post-processing 2.8-3.8 s at the defaults: probe step 1e-3 ->
+#: 157 s, 0.02 -> 5.3-10.5 s; 200 iterations -> 25 s, 100 -> 43 s (niced); 50 waypoints -> 36 s,
+#: 20 -> 18 s (niced); docs/results.md). Their product is not bounded by this: the optimizer's
+#: own budget is (#26 item 2).
 #: ``optimize_waypoints 1e9`` used to wedge the planner, ``optimize_probe_step 1e-300`` to fail
 #: with "Maximum allowed size exceeded".
 OPTIMIZE_MAX_WAYPOINTS = 20
 OPTIMIZE_MIN_PROBE_STEP = 0.02
-OPTIMIZE_MAX_ITERATIONS = 100
+OPTIMIZE_MAX_ITERATIONS = 50
 
 #: Parameters of ``planner_node`` that are not planner settings (ignored by ``from_yaml``).
 NODE_ONLY_KEYS = frozenset({
@@ -198,7 +199,7 @@ class SimplifyConfig(_Group):
 
     do_shortcut: bool = _field(True, "post-processing: shortcut the raw path", flat="shortcut")
     do_spline: bool = _field(True, "post-processing: fit a spline through the kept nodes", flat="spline")
-    check_step: float = _field(0.005, "dense re-check spacing of the smoothed path [m]", 1e-3, 0.1)
+    check_step: float = _field(0.005, "dense re-check spacing of the smoothed path [m]", 2.5e-3, 0.1)
     output_step: float = _field(0.01, "spacing of the smoothed path samples [m]", 1e-3, 0.5)
     max_refinements: int = _field(6, "knot-insertion rounds before a segment falls back to a line", 0, 20)
 
@@ -242,8 +243,8 @@ class TimingConfig(_Group):
     tension margins before their scaling to the robot, :meth:`margins_for`)."""
 
     rate: float = _field(100.0, "sampling rate of the cable trajectory [Hz]", 1.0, 1000.0, flat="trajectory_rate")
-    speed_scale: float = _field(0.95, "fraction of each cable's max speed used", 0.01, 1.0)
-    acceleration_scale: float = _field(0.95, "fraction of each cable's max acceleration used", 0.01, 1.0)
+    speed_scale: float = _field(0.95, "fraction of each cable's max speed used", 0.1, 1.0)
+    acceleration_scale: float = _field(0.95, "fraction of each cable's max acceleration used", 0.1, 1.0)
     method: str = _field("toppra",
                          "toppra (cable limits + tension bounds through the dynamics) | kinematic (cable limits only)",
                          choices=TIMING_METHODS, flat="timing_method")

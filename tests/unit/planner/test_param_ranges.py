@@ -26,7 +26,8 @@ ISSUE_VALUES = [
     ("optimize_waypoints", 1_000_000_000), ("optimize_length_slack", 1e308), ("optimize_probe_step", 1e-300),
     ("optimize_probe_step", 1e-4), ("optimize_probe_step", 1e-3), ("capacity_threshold", -1.0), ("max_step", 0.0),
     ("tension_margin_reference", 1e-300), ("optimize_max_iterations", 10 ** 9), ("timing_grid_step", 1e-9),
-    ("edge_resolution", 1e-12), ("check_step", 1e-12), ("check_step", 1e-4), ("optimize_waypoints", 50), ("trajectory_rate", 1e12), ("sample_max_tries", 10 ** 12),
+    ("edge_resolution", 1e-12), ("check_step", 1e-12), ("check_step", 1e-4), ("check_step", 1e-3), ("optimize_waypoints", 50),
+    ("optimize_max_iterations", 100), ("speed_scale", 0.01), ("acceleration_scale", 0.05), ("trajectory_rate", 1e12), ("sample_max_tries", 10 ** 12),
     ("max_refinements", 10 ** 6), ("time_limit", 1e308), ("postprocess_time_limit", 1e308),
 ]
 
@@ -78,7 +79,7 @@ def test_wrong_types_are_refused():
 def test_the_optimizer_loop_bounds_are_the_ranges():
     assert SPECS["optimize_waypoints"].high == OPTIMIZE_MAX_WAYPOINTS == 20
     assert SPECS["optimize_probe_step"].low == OPTIMIZE_MIN_PROBE_STEP == 0.02
-    assert SPECS["optimize_max_iterations"].high == 100
+    assert SPECS["optimize_max_iterations"].high == 50
     assert PlannerConfig(optimize_waypoints=20, optimize_probe_step=0.02).optimize.n_waypoints == 20
     with pytest.raises(ConfigError, match="out of range"):
         PlannerConfig(optimize_probe_step=0.019)
