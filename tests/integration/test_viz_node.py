@@ -176,7 +176,9 @@ def test_bad_port_is_a_clear_error(launch, node_cmd):
     assert "error [VIZ_SERVER_FAILED]" in out and f"127.0.0.1:{port}" in out and "Traceback" not in out, out
     third = launch(node_cmd("cdpr_bringup", "viz_node") + ["--ros-args", "-p", "port:=70000"], "viz3")
     assert third.wait(timeout=60) == 2
-    assert "error [VIZ_SERVER_FAILED]" in third.log_text() and "Traceback" not in third.log_text(), third.log_text()
+    # a port beyond 65535 is out of the parameter's range (issue 26): refused before any server starts
+    assert "error [BAD_PARAMETER]" in third.log_text() and "port" in third.log_text(), third.log_text()
+    assert "Traceback" not in third.log_text(), third.log_text()
 
 
 def test_workspace_mesh_is_served_on_subscribe(launch, node_cmd, tmp_path):

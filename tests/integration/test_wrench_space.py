@@ -97,7 +97,7 @@ def test_planner_node_labels_task_space_margins(launch, node_cmd, ros_node):
 def test_unknown_wrench_space_stops_model_node(ros_env, node_cmd):
     """(planner_node validates its PlannerConfig per request; checking parameters at start and
     on set is issue 10 item 7, lane rel-suite.)"""
-    expected = "wrench_space must be one of full, task"
+    expected = "'wrench_space' must be one of full | task, got 'sixdof'"     # its ParamSpec (issue 26)
     proc = subprocess.run(node_cmd("cdpr_model", "model_node") + ["--ros-args", "-p", "wrench_space:=sixdof"],
                           env=ros_env, capture_output=True, text=True, timeout=60)
     out = proc.stdout + proc.stderr
