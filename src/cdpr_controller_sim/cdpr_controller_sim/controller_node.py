@@ -69,6 +69,7 @@ from cdpr_model.errors import CdprError
 from cdpr_model.node_main import run_node
 from cdpr_model.paths import config_path
 
+from . import stepjit
 from .config import ControllerConfig, parameters_from_document
 from .execution import (GoalRefused, GoalTolerances, JointTolerance, ResultCode, Supervisor, Tolerances,
                         refusal_code, resolve_tolerances)
@@ -169,6 +170,8 @@ class ControllerNode(Node):
         start = getattr(self.scene, "start", None)
         self.start_pose = np.asarray(start, dtype=np.float64) if start is not None else \
             pose_from_xyz_yaw(np.array(DEFAULT_START), 0.0)
+        # the compiled 1 kHz step (stepjit.py): compiled, or loaded from numba's cache, before "ready"
+        self.step_warmup_seconds = stepjit.warm_up()
         self.sim = ControllerSimulation(self.robot, self.scene, self.config)
         self.sim.hold(self.start_pose)
         self.names = list(self.robot.cable_names)
@@ -224,7 +227,8 @@ class ControllerNode(Node):
         self.get_logger().info(
             f"holding {self.start_pose[:3].round(3).tolist()} (scene: {getattr(self.scene, 'name', 'none')}), "
             f"{1.0 / self.dt:.0f} Hz, real_time_factor {self.rtf:g}, winch/cable/PID constants x"
-            f"{self.config.scale_factor(self.robot):.4g} for t_max {self.robot.t_max:g} N")
+            f"{self.config.scale_factor(self.robot):.4g} for t_max {self.robot.t_max:g} N, "
+            f"{self.sim.step_backend} step (warm-up {self.step_warmup_seconds:.2f} s)")
         print("controller_node ready", flush=True)
 
     # ------------------------------------------------------------------ parameters

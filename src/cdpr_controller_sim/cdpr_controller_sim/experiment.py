@@ -46,6 +46,7 @@ from cdpr_model.errors import CdprError, ConfigError
 from .config import ControllerConfig
 from .faults import (COLLISION, INTERNAL_ERROR, OVER_TENSION, SLACK_CABLE, TRACKING_ERROR, CheckedTrajectory,
                      Fault, TrajectoryError, validate_trajectory)
+from . import stepjit
 from .pid import CablePid
 from .prototype import VirtualPrototype
 from .results import (ControllerStatusData, ExperimentResult, PathComparison, clearance_metric,  # noqa: F401
@@ -64,6 +65,10 @@ STATE_NAMES = {STATE_IDLE: "IDLE", STATE_RUNNING: "RUNNING", STATE_SUCCEEDED: "S
 REFERENCE_WINDOW = 2048
 #: Recorded executed-path samples kept; beyond, every other one is dropped and the rate halved.
 MAX_LOG_SAMPLES = 50_000
+#: Log rows one compiled block may record before it returns to Python (stepjit.run_block).
+JIT_LOG_ROWS = 64
+#: Collision checks of one compiled block batched into one state_valid call (0.5 s at 50 Hz).
+JIT_CHECK_BATCH = 25
 #: A recovery trajectory may lose this much clearance [m] against its start (numerical slack).
 RECOVERY_TOLERANCE = 0.002
 
@@ -73,10 +78,13 @@ class ControllerSimulation:
     """Virtual prototype + PID + fault monitor, advanced in fixed control steps."""
 
     def __init__(self, robot: RobotModel, scene: Any = None, config: ControllerConfig | None = None, *,
-                 plant: RobotModel | None = None):
+                 plant: RobotModel | None = None, step_backend: str | None = None):
         """``plant``: the robot the prototype simulates when it differs from the controller's model
         ``robot`` (e.g. ``robot.with_pulleys(...)``: plan and control without pulleys, execute
-        with them, the paper's §V-B); its encoders are homed against ``robot`` at each hold pose."""
+        with them, the paper's §V-B); its encoders are homed against ``robot`` at each hold pose.
+        ``step_backend``: ``"numba"`` (the compiled step, :mod:`.stepjit`), ``"numpy"`` (the
+        oracle) or ``None``/``"auto"`` (:func:`.stepjit.current`); a prototype with pulleys or an
+        encoder model always runs the numpy step."""
         self.robot = robot
         self.scene = scene
         # The winch, cable and PID constants scaled to this robot (ControllerConfig.for_robot).
@@ -111,6 +119,10 @@ class ControllerSimulation:
         self._over_steps = int(math.ceil(cfg.faults.over_tension_debounce / self.dt - 1e-9))
         self.last_tensions = np.zeros(self.m)
         self.last_error = np.zeros(self.m)
+        backend = stepjit.resolve(step_backend)
+        # the compiled step covers the point-exit prototype (prototype._stage), not _stage_general
+        self.step_backend = backend if (plant is None and robot.pulleys is None) else "numpy"
+        self._jit: dict[str, Any] | None = None
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """Take the run settings of ``config`` (fault limits, collision check rate, stop times,
@@ -342,6 +354,9 @@ class ControllerSimulation:
         self._over_count = np.zeros(self.m, dtype=np.int64)
         self._counting = False
         self._wall = 0.0
+        self._cpu = 0.0
+        self._coll_checks = 0
+        self._coll_cpu = 0.0
         self._steps = 0
 
     def _set_hold(self, ref: NDArray[np.float64], tff: NDArray[np.float64]) -> None:
@@ -580,8 +595,13 @@ class ControllerSimulation:
         """Simulate ``duration`` [s] (rounded to control steps). Returns the steps taken."""
         n = int(round(duration / self.dt))
         t0 = _time.perf_counter()
-        done = self._run_steps(n, stop_when_finished)
+        c0 = _time.process_time()
+        if self.step_backend == "numba":
+            done = self._run_steps_compiled(n, stop_when_finished)
+        else:
+            done = self._run_steps(n, stop_when_finished)
         self._wall += _time.perf_counter() - t0
+        self._cpu += _time.process_time() - c0
         return done
 
     def _run_steps(self, n: int, stop_when_finished: bool) -> int:
@@ -649,7 +669,7 @@ class ControllerSimulation:
             taken += 1
             if n_coll and (k - 1) % n_coll == 0 and self.state in (STATE_RUNNING, STATE_STOPPING, STATE_FAULTED):
                 self.time = k * dt
-                if self._check_collision() and self.state != STATE_FAULTED:
+                if self._collision_check_timed() and self.state != STATE_FAULTED:
                     self._stop_on_fault(k - 1)
                     brake, brake_k0, brake_n = self._brake_ctl, self._brake_k0, self._brake_n
             if brake is not None and k - brake_k0 >= brake_n:
@@ -667,6 +687,212 @@ class ControllerSimulation:
         self._sum_sq, self._n_err, self._err_max, self._t_lo, self._t_hi = sum_sq, n_err, err_max, t_lo, t_hi
         self._steps += taken
         return taken
+
+    def _collision_check_timed(self) -> bool:
+        """:meth:`_check_collision` (the scene's query), counted and its CPU time measured: the
+        boundary between the monitor's rate and cost (here) and its scene (``self.scene``)."""
+        c0 = _time.process_time()
+        try:
+            return self._check_collision()
+        finally:
+            self._coll_cpu += _time.process_time() - c0
+            self._coll_checks += 1
+
+    def _jit_state(self) -> dict[str, Any]:
+        """Constants and scratch buffers of the compiled step (:mod:`.stepjit`), built once."""
+        if self._jit is None:
+            proto, m = self.proto, self.m
+            n = proto.n_state
+            a, bc, pc = stepjit.prototype_constants(proto)
+            rows = JIT_LOG_ROWS
+            self._jit = {
+                "kernel": stepjit.kernel(), "a": a, "bc": bc, "pc": pc, "gains": stepjit.pid_gains(self.pid),
+                "norm": np.zeros(1, dtype=np.int64), "ptime": np.zeros(1), "flags": np.zeros(8, dtype=np.int64),
+                "limits": np.zeros(3), "stats": np.zeros(5),
+                "log_x": np.zeros((rows, n)), "log_tens": np.zeros((rows, m)), "log_tau": np.zeros((rows, m)),
+                "log_k": np.zeros(rows, dtype=np.int64), "x_prev": np.zeros(n), "tens": np.zeros(m),
+                "tau": np.zeros(m), "err": np.zeros(m), "sat": np.zeros(m, dtype=np.bool_), "work": np.zeros((7, n)),
+                "chk_x": np.zeros((JIT_CHECK_BATCH, n)), "chk_k": np.zeros(JIT_CHECK_BATCH, dtype=np.int64),
+            }
+        return self._jit
+
+    def _run_steps_compiled(self, n: int, stop_when_finished: bool) -> int:
+        """:meth:`_run_steps` with the step in compiled code (:func:`.stepjit.run_block`): the
+        same decisions at the same steps. Blocks of steps run in the kernel up to the next step
+        that needs Python (a monitor trigger, a collision check due, a reference window, the end
+        of a stop, of the trajectory or of the fault hold, the log buffer full); that step's end
+        (monitor, log, collision check, stop end, success) is the numpy loop's code."""
+        js = self._jit_state()
+        kern = js["kernel"]
+        proto, pid, m, dt = self.proto, self.pid, self.m, self.dt
+        flags, limits, stats = js["flags"], js["limits"], js["stats"]
+        log_x, log_tens, log_tau, log_k = js["log_x"], js["log_tens"], js["log_tau"], js["log_k"]
+        x_prev, tens, tau, err, sat = js["x_prev"], js["tens"], js["tau"], js["err"], js["sat"]
+        norm, ptime = js["norm"], js["ptime"]
+        chk_x, chk_k = js["chk_x"], js["chk_k"]
+        t_min, t_max = self.robot.t_min, self.robot.t_max
+        err_limit = self.config.faults.tracking_error_limit
+        limits[:] = (t_min, t_max, err_limit)
+        stats[:] = (self._sum_sq, self._n_err, self._err_max, self._t_lo, self._t_hi)
+        x = np.array(proto.x, dtype=np.float64)          # the kernel steps this array in place
+        proto.x = x
+        integral = pid._b_integral
+        norm[0] = proto._steps_since_normalize
+        ptime[0] = proto.time
+        log = self._log
+        taken = 0
+        k = self._k
+        emax = 0.0
+        while taken < n:
+            if proto.x is not x:                      # a handler replaced the state: step that one
+                x = np.array(proto.x, dtype=np.float64)
+                proto.x = x
+            state = self.state
+            running = state == STATE_RUNNING
+            if stop_when_finished and not running and self.finished:
+                break
+            brake = self._brake_ctl
+            n_coll, n_log = self._n_coll, self._n_log
+            nmax = n - taken
+            if running:
+                kk = k if k < self._n_ref else self._n_ref - 1
+                if not self._win0 <= kk < self._win1:
+                    self._load_window(kk)
+                ctl, base = self._ctl, self._win0
+                row_hi = min(self._n_ref, self._win1) - 1 - base
+                if self._win1 < self._n_ref:
+                    nmax = min(nmax, self._win1 - k)
+                nmax = min(nmax, max(1, self._n_ref + self._settle_steps - k))
+            elif brake is not None:
+                ctl, base, row_hi = brake, self._brake_k0, self._brake_n - 1
+            else:
+                ctl, base, row_hi = self._hold_ctl.reshape(1, -1), k, 0
+            if brake is not None:
+                nmax = min(nmax, max(1, self._brake_k0 + self._brake_n - k))
+            checking = bool(n_coll) and state in (STATE_RUNNING, STATE_STOPPING, STATE_FAULTED)
+            # the checks of a block batched (see _batch_checks): not while recovering from a
+            # collision or stopped in one (a hit there is likely, each would re-run the block)
+            batch = (checking and self._batch_checks_possible() and len(log) + JIT_LOG_ROWS < MAX_LOG_SAMPLES)
+            if checking and not batch:
+                nmax = min(nmax, (-k) % n_coll + 1)  # up to and including the next step k ≡ 0 (mod n_coll)
+            stop_step = self._stop_step
+            faulted_hold = state == STATE_FAULTED and stop_step is not None and k < stop_step
+            if faulted_hold:
+                nmax = min(nmax, stop_step - k)
+            moving = running or brake is not None
+            flags[:] = (moving, moving or state == STATE_FAULTED, self._counting,
+                        self.trajectory is not None and (running or faulted_hold), n_log,
+                        min(JIT_LOG_ROWS, MAX_LOG_SAMPLES - len(log)), n_coll if batch else 0, JIT_CHECK_BATCH)
+            if batch:
+                snap = (x.copy(), integral.copy(), int(norm[0]), float(ptime[0]), stats.copy(), sat.copy())
+            args = (ctl, base, row_hi, k)
+            done, event, logged, checked, emax = kern(
+                x, ctl, base, row_hi, k, nmax, integral, js["gains"], js["a"], js["bc"], js["pc"], norm, ptime, limits,
+                flags, stats, log_x, log_tens, log_tau, log_k, x_prev, tens, tau, err, sat, js["work"], chk_x, chk_k)
+            stepjit.calls["blocks"] += 1
+            checked_last = False
+            if batch and checked:
+                bad = self._batch_checks(chk_x[:checked])
+                if bad < 0:
+                    checked_last = event == stepjit.EVENT_NONE and int(chk_k[checked - 1]) == k + done
+                else:
+                    # a hit at the bad-th check: back to the block's start, and run only up to that
+                    # step (deterministic: the same steps again); its check is then the numpy loop's
+                    x[:], integral[:], sat[:], stats[:] = snap[0], snap[1], snap[5], snap[4]
+                    norm[0], ptime[0] = snap[2], snap[3]
+                    flags[6] = 0
+                    redo = int(chk_k[bad]) - k
+                    done, event, logged, _, emax = kern(
+                        x, *args, redo, integral, js["gains"], js["a"], js["bc"], js["pc"], norm, ptime, limits,
+                        flags, stats, log_x, log_tens, log_tau, log_k, x_prev, tens, tau, err, sat, js["work"], chk_x,
+                        chk_k)
+                    if done != redo or event != stepjit.EVENT_NONE:
+                        raise CdprError("compiled step: the re-run of a block diverged", code=INTERNAL_ERROR)
+            for r in range(logged):
+                log.append((int(log_k[r]) * dt, log_x[r].copy(), log_tens[r].copy(), log_tau[r].copy()))
+            if len(log) >= MAX_LOG_SAMPLES:
+                log[:] = log[::2]                     # bounded memory: halve the recording rate
+                self._n_log = n_log = 2 * n_log
+            k += done
+            taken += done
+            self._k = k
+            if event == stepjit.EVENT_MONITOR:
+                # the step's physics is done: its end is the numpy loop's code
+                proto.time, proto._steps_since_normalize = float(ptime[0]), int(norm[0])
+                proto.motor_torque = tau.copy()
+                self._sync_pid(sat)
+                t_now, e_now = tens.copy(), err.copy()
+                tl = t_now.tolist()
+                self.time = k * dt
+                self._monitor(k, t_now, min(tl), max(tl), emax, e_now, t_min, t_max, err_limit)
+                if k % n_log == 0 and self.trajectory is not None and (running or (
+                        self.state == STATE_FAULTED and self._stop_step is not None and k < self._stop_step)):
+                    log.append((k * dt, x_prev.copy(), t_now, tau.copy()))
+                    if len(log) >= MAX_LOG_SAMPLES:
+                        log[:] = log[::2]
+                        self._n_log = 2 * n_log
+                k += 1
+                taken += 1
+                self._k = k
+            elif done == 0:
+                break                                 # cannot happen (nmax >= 1, log room >= 1): no spin
+            # the end of the block's last step (no-ops for the steps inside it, by its size)
+            proto.time, proto._steps_since_normalize = float(ptime[0]), int(norm[0])
+            if (n_coll and not checked_last and (k - 1) % n_coll == 0
+                    and self.state in (STATE_RUNNING, STATE_STOPPING, STATE_FAULTED)):
+                self.time = k * dt
+                proto.motor_torque = tau.copy()
+                if self._collision_check_timed() and self.state != STATE_FAULTED:
+                    self._stop_on_fault(k - 1)
+            if self._brake_ctl is not None and k - self._brake_k0 >= self._brake_n:
+                self._end_brake()
+            if self.state == STATE_RUNNING and k >= self._n_ref + self._settle_steps:
+                ref, _, _, tff, _ = self._references(np.array([self._n_ref - 1]))
+                self._set_hold(ref[0], tff[0])
+                self.state = STATE_SUCCEEDED
+        self._k = k
+        self.time = k * dt
+        proto.time, proto._steps_since_normalize = float(ptime[0]), int(norm[0])
+        if taken:
+            proto.motor_torque = tau.copy()
+            self._sync_pid(sat)
+            self.last_tensions = tens.copy()
+            self.last_error = err.copy()
+        self._sum_sq, self._n_err, self._err_max, self._t_lo, self._t_hi = (
+            float(stats[0]), int(stats[1]), float(stats[2]), float(stats[3]), float(stats[4]))
+        self._steps += taken
+        return taken
+
+    def _batch_checks_possible(self) -> bool:
+        """The monitor's checks of a block can be batched: the scene has ``state_valid``, no
+        recovery from a collision is under way and no COLLISION fault is active."""
+        return (getattr(self.scene, "state_valid", None) is not None and not self._recovering
+                and not any(f.code == COLLISION for f in self.faults))
+
+    def _batch_checks(self, states: NDArray[np.float64]) -> int:
+        """The collision checks of a block, batched: the poses of the recorded ``states``
+        (:meth:`.prototype.VirtualPrototype.pose_of`, the arithmetic of the one-pose check) in one
+        ``scene.state_valid`` call. Returns −1 when every pose is valid (then each check would
+        have returned False without side effects: the numpy loop's answer), else the index of
+        the first pose that is not (or is not finite); counted and timed as the checks."""
+        c0 = _time.process_time()
+        try:
+            poses = np.array([self.proto.pose_of(s) for s in states])
+            finite = np.all(np.isfinite(poses), axis=1)
+            n_ok = int(np.argmin(finite)) if not finite.all() else poses.shape[0]
+            valid = np.zeros(poses.shape[0], dtype=bool)
+            if n_ok:
+                valid[:n_ok] = np.asarray(self.scene.state_valid(poses[:n_ok]), dtype=bool).reshape(-1)
+            bad = -1 if valid.all() else int(np.argmin(valid))
+            self._coll_checks += poses.shape[0] if bad < 0 else bad
+            return bad
+        finally:
+            self._coll_cpu += _time.process_time() - c0
+
+    def _sync_pid(self, sat: NDArray[np.bool_]) -> None:
+        """The PID's saturation flags after a compiled block (its integral is stepped in place)."""
+        self.pid.saturated = sat.copy()
+        self.pid._any_saturated = bool(sat.any())
 
     def _monitor(self, k: int, tens: NDArray[np.float64], lo: float, hi: float, emax: float,
                  e: NDArray[np.float64], t_min: float, t_max: float, err_limit: float) -> None:
@@ -764,6 +990,8 @@ class ControllerSimulation:
             duration=tr.duration, sim_time=self.time, tracking_error_rms=st.tracking_error_rms,
             tracking_error_max=st.tracking_error_max, length_error_rms=geo_rms, length_error_max=geo_max,
             min_tension=st.min_tension, max_tension=st.max_tension, wall_time=self._wall, steps=self._steps,
+            cpu_time=self._cpu, step_backend=self.step_backend, collision_checks=self._coll_checks,
+            collision_cpu_time=self._coll_cpu,
             log_times=lt, log_poses=poses, log_lengths=xs[:, 13:13 + m], log_speeds=xs[:, 13 + m:],
             log_tensions=lten, log_torques=ltor, comparison=comparison,
             feedforward_infeasible_points=self._feedforward_infeasible)
@@ -794,14 +1022,16 @@ def _interpolate_poses(times: NDArray[np.float64], poses: NDArray[np.float64], a
 
 
 def run_trajectory(robot: RobotModel, scene: Any, trajectory: Any, config: ControllerConfig | None = None, *,
-                   compare: bool = True, plant: RobotModel | None = None) -> ExperimentResult:
+                   compare: bool = True, plant: RobotModel | None = None,
+                   step_backend: str | None = None) -> ExperimentResult:
     """Execute ``trajectory`` from static equilibrium at its first pose; stop on a fault.
 
     Raises :class:`~.faults.TrajectoryError` (code ``MALFORMED_TRAJECTORY``) before motion
     for a malformed trajectory. ``scene`` may be ``None`` (no collision check, no clearances).
-    ``plant``: simulate that robot instead (see :class:`ControllerSimulation`).
+    ``plant``: simulate that robot instead (see :class:`ControllerSimulation`). ``step_backend``:
+    ``"numba"`` / ``"numpy"`` / ``None`` (the default of :mod:`.stepjit`).
     """
-    sim = ControllerSimulation(robot, scene, config, plant=plant)
+    sim = ControllerSimulation(robot, scene, config, plant=plant, step_backend=step_backend)
     poses = getattr(trajectory, "poses", None)
     try:
         start = as_pose_batch(np.asarray(poses, dtype=np.float64)[0])

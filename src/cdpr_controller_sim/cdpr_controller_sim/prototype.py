@@ -199,7 +199,10 @@ class VirtualPrototype:
     @property
     def pose(self) -> NDArray[np.float64]:
         """Platform pose ``(7,)``: reference point P = c − R c_p, and the unit quaternion."""
-        x = self.x
+        return self.pose_of(self.x)
+
+    def pose_of(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:attr:`pose` of the state ``x`` (the same arithmetic, e.g. for states recorded by the compiled step)."""
         q = x[3:7] / math.sqrt(float(x[3:7] @ x[3:7]))
         rot = rotation_matrix(q)
         out = np.empty(7)

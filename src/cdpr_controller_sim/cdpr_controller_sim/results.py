@@ -165,10 +165,20 @@ class ExperimentResult:
     comparison: PathComparison | None = None
     feedforward_infeasible_points: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
+    cpu_time: float = 0.0              # CPU seconds of this process (time.process_time) in the steps [s]
+    step_backend: str = "numpy"        # "numba" (the compiled step, stepjit.py) or "numpy"
+    collision_checks: int = 0          # executed-pose collision checks made by the monitor
+    collision_cpu_time: float = 0.0    # CPU seconds of those checks [s] (part of cpu_time)
 
     @property
     def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second (depends on the machine's load)."""
         return self.sim_time / self.wall_time if self.wall_time > 0 else math.inf
+
+    @property
+    def real_time_factor_cpu(self) -> float:
+        """Simulated seconds per CPU second of this process (less sensitive to other processes)."""
+        return self.sim_time / self.cpu_time if self.cpu_time > 0 else math.inf
 
     @property
     def fault_codes(self) -> list[str]:

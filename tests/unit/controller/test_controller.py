@@ -245,7 +245,7 @@ class _CeilingSceneWithQuickCheck(_CeilingScene):
         self.list_hits = list_hits
 
     def state_valid(self, poses):
-        self.quick_calls += 1
+        self.quick_calls += len(poses)        # poses checked (the compiled step batches a block's checks)
         return np.asarray(poses)[:, 2] <= 0.35
 
     def collisions(self, pose):
