@@ -260,7 +260,10 @@ def test_collision_check_uses_state_valid_and_lists_only_on_a_hit(robot, free_tr
     assert crossing - 0.011 <= res.faults[0].time <= crossing + 0.021
     assert scene.calls == 1                                  # the labelled query only once, at the hit
     # 50 Hz while running and, since the safe stop keeps monitoring, during the hold after it
-    assert scene.quick_calls == pytest.approx(res.sim_time * 50, abs=2)
+    assert res.collision_checks == pytest.approx(res.sim_time * 50, abs=2)
+    # the compiled step batches a block's checks and re-runs the block up to a hit: the poses
+    # after the hit were checked too, not counted as checks
+    assert scene.quick_calls >= res.collision_checks
     # the collision stop (at most collision_stop_time, at least MIN_STOP_TIME), then the hold
     stop = res.sim_time - res.faults[0].time - config.fault_hold_time
     assert MIN_STOP_TIME - 0.01 <= stop <= config.collision_stop_time + 0.01
