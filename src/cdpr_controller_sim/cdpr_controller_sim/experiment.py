@@ -712,7 +712,7 @@ class ControllerSimulation:
                 "log_x": np.zeros((rows, n)), "log_tens": np.zeros((rows, m)), "log_tau": np.zeros((rows, m)),
                 "log_k": np.zeros(rows, dtype=np.int64), "x_prev": np.zeros(n), "tens": np.zeros(m),
                 "tau": np.zeros(m), "err": np.zeros(m), "sat": np.zeros(m, dtype=np.bool_), "work": np.zeros((7, n)),
-                "chk_x": np.zeros((JIT_CHECK_BATCH, n)), "chk_k": np.zeros(JIT_CHECK_BATCH, dtype=np.int64),
+                "chk_x": np.zeros((JIT_CHECK_BATCH, 7)), "chk_k": np.zeros(JIT_CHECK_BATCH, dtype=np.int64),
             }
         return self._jit
 
@@ -869,15 +869,15 @@ class ControllerSimulation:
         return (getattr(self.scene, "state_valid", None) is not None and not self._recovering
                 and not any(f.code == COLLISION for f in self.faults))
 
-    def _batch_checks(self, states: NDArray[np.float64]) -> int:
-        """The collision checks of a block, batched: the poses of the recorded ``states``
-        (:meth:`.prototype.VirtualPrototype.pose_of`, the arithmetic of the one-pose check) in one
-        ``scene.state_valid`` call. Returns −1 when every pose is valid (then each check would
-        have returned False without side effects: the numpy loop's answer), else the index of
-        the first pose that is not (or is not finite); counted and timed as the checks."""
+    def _batch_checks(self, poses: NDArray[np.float64]) -> int:
+        """The collision checks of a block, batched: the ``poses`` the compiled step recorded
+        at the check instants (the arithmetic of :meth:`.prototype.VirtualPrototype.pose_of`,
+        written per entry) in one ``scene.state_valid`` call. Returns −1 when every pose is valid
+        (then each check would have returned False without side effects: the numpy loop's
+        answer), else the index of the first pose that is not (or is not finite); counted and
+        timed as the checks."""
         c0 = _time.process_time()
         try:
-            poses = np.array([self.proto.pose_of(s) for s in states])
             finite = np.all(np.isfinite(poses), axis=1)
             n_ok = int(np.argmin(finite)) if not finite.all() else poses.shape[0]
             valid = np.zeros(poses.shape[0], dtype=bool)

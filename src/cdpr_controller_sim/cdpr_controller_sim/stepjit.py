@@ -97,7 +97,7 @@ def _stage_py(xs: Array, tau: Array, a: Array, bc: Array, pc: Array, out: Array,
     """``(dt/2) ẋ`` of the point-exit prototype at stage state ``xs`` under torques ``tau``.
 
     ``pc`` = [g, g/M, g·gravity, g/2, κ, EA, g·EA·ρ²/J, g·ρ/J, g·b/J, diagonal?, I (9), g I⁻¹ (9),
-    I_diag (3), g/I_diag (3)]; leaves t/EA in ``tn_out``."""
+    I_diag (3), g/I_diag (3), c_p (3)]; leaves t/EA in ``tn_out``."""
     m = a.shape[0]
     g, gm, ggrav, gq, kap, ea = pc[0], pc[1], pc[2], pc[3], pc[4], pc[5]
     gten, gtau, gfric = pc[6], pc[7], pc[8]
@@ -197,9 +197,9 @@ def _run_block_py(x: Array, ctl: Array, base: int, row_hi: int, k0: int, nmax: i
     The control row of step k is ``ctl[min(max(k − base, 0), row_hi)]`` = [τ_ff | λ_ref | λ̇_ref].
     ``gains`` = [1, −(kp + ki dt), −kd, kp + ki dt, kd, −ki, dt, τ_max]; ``limits`` = [t_min,
     t_max, err_limit]; ``flags`` = [moving, monitored, counting, log_on, n_log, log_room, n_coll,
-    check_room]: with ``n_coll`` > 0 the state after each step k ≡ 0 (mod n_coll) — the state
-    the collision monitor checks — is recorded in ``chk_x`` (its step count k + 1 in ``chk_k``),
-    and the block ends when ``check_room`` are recorded.
+    check_room]: with ``n_coll`` > 0 the platform pose (7) after each step k ≡ 0 (mod n_coll) —
+    the pose the collision monitor checks — is recorded in ``chk_x`` (its step count k + 1 in
+    ``chk_k``), and the block ends when ``check_room`` are recorded.
 
     Returns ``(steps completed, event, logged rows, recorded checks, max|e| of the last step)``; with
     ``EVENT_MONITOR`` the step after the completed ones has its physics done (``x``,
@@ -336,8 +336,20 @@ def _run_block_py(x: Array, ctl: Array, base: int, row_hi: int, k0: int, nmax: i
             logged += 1
         done += 1
         if n_coll > 0 and k % n_coll == 0:
-            for j in range(n):
-                chk_x[checked, j] = x[j]
+            # the pose the monitor checks (prototype.VirtualPrototype.pose_of): P = c − R c_p, unit q
+            qn = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
+            qx, qy, qz, qw = x[3] / qn, x[4] / qn, x[5] / qn, x[6] / qn
+            xx, yy, zz = qx * qx, qy * qy, qz * qz
+            xy, xz, yz = qx * qy, qx * qz, qy * qz
+            wx, wy, wz = qw * qx, qw * qy, qw * qz
+            px, py, pz = pc[34], pc[35], pc[36]
+            chk_x[checked, 0] = x[0] - ((1 - 2 * (yy + zz)) * px + 2 * (xy - wz) * py + 2 * (xz + wy) * pz)
+            chk_x[checked, 1] = x[1] - (2 * (xy + wz) * px + (1 - 2 * (xx + zz)) * py + 2 * (yz - wx) * pz)
+            chk_x[checked, 2] = x[2] - (2 * (xz - wy) * px + 2 * (yz + wx) * py + (1 - 2 * (xx + yy)) * pz)
+            chk_x[checked, 3] = qx
+            chk_x[checked, 4] = qy
+            chk_x[checked, 5] = qz
+            chk_x[checked, 6] = qw
             chk_k[checked] = k + 1
             checked += 1
             if checked >= chk_room:
@@ -375,10 +387,10 @@ def _exercise(fn: Callable[..., Any]) -> None:
     x[13:15] = 1.0
     i64 = np.int64
     fn(x, np.zeros((1, 3 * m)), 0, 0, 0, 2, np.zeros(m), np.zeros(8), np.ones((m, 3)), np.zeros((m, 3)),
-       np.ones(34), np.zeros(1, dtype=i64), np.zeros(1), np.array([0.0, 1e9, 1e9]),
+       np.ones(37), np.zeros(1, dtype=i64), np.zeros(1), np.array([0.0, 1e9, 1e9]),
        np.array([1, 1, 0, 1, 1, 4, 1, 4], dtype=i64), np.zeros(5), np.zeros((4, n)), np.zeros((4, m)),
        np.zeros((4, m)), np.zeros(4, dtype=i64), np.zeros(n), np.zeros(m), np.zeros(m), np.zeros(m),
-       np.zeros(m, dtype=np.bool_), np.zeros((7, n)), np.zeros((4, n)), np.zeros(4, dtype=i64))
+       np.zeros(m, dtype=np.bool_), np.zeros((7, n)), np.zeros((4, 7)), np.zeros(4, dtype=i64))
 
 
 def warm_up() -> float:
@@ -391,7 +403,7 @@ def warm_up() -> float:
 
 
 def prototype_constants(proto: Any) -> tuple[Array, Array, Array]:
-    """``(a (m, 3), b' (m, 3), pc (34,))`` of a point-exit :class:`~.prototype.VirtualPrototype`
+    """``(a (m, 3), b' (m, 3), pc (37,))`` of a point-exit :class:`~.prototype.VirtualPrototype`
     (the constants of :func:`_stage_py`)."""
     p = proto.params
     g = 0.5 * p.dt
@@ -401,7 +413,8 @@ def prototype_constants(proto: Any) -> tuple[Array, Array, Array]:
         [g, proto._ginv_mass, proto._ggravity, proto._gquat, proto._damp / proto._ea, proto._ea,
          g * proto._ea * proto._inv_mr, g * proto._inv_mr / p.drum_radius, g * proto._br_over_mr,
          1.0 if proto._diagonal_inertia else 0.0],
-        inertia.ravel(), np.asarray(proto._ginertia_inv_t), diag, np.asarray(proto._ginertia_diag_inv)])
+        inertia.ravel(), np.asarray(proto._ginertia_inv_t), diag, np.asarray(proto._ginertia_diag_inv),
+        np.asarray(proto._com, dtype=np.float64)])
     # writable copies: numba compiles a separate signature for read-only arrays
     return (np.array(proto._a, dtype=np.float64, order="C"), np.array(proto._bc, dtype=np.float64, order="C"),
             np.array(pc, dtype=np.float64, order="C"))

@@ -200,3 +200,30 @@ def test_pulley_plant_falls_back_to_numpy(robot, config):
 def test_unknown_backend_is_a_clear_error(robot, config):
     with pytest.raises(ValueError, match="unknown simulator step backend"):
         ControllerSimulation(robot, None, config, step_backend="fortran")
+
+
+def test_recorded_check_poses_are_the_prototype_poses(robot, free_trajectory, config):
+    """The poses the compiled step records for the batched collision checks are the prototype's
+    own pose (VirtualPrototype.pose_of) of the state at those steps, to rounding."""
+    seen = []
+
+    class _Recorder(_Ceiling):
+        def state_valid(self, poses):
+            seen.append(np.array(poses))
+            return super().state_valid(poses)
+
+    sim = ControllerSimulation(robot, _Recorder(), config, step_backend="numba")
+    sim.hold(free_trajectory.poses[0])
+    sim.load(free_trajectory)                      # (its recovery check asks state_valid too)
+    seen.clear()
+    sim.advance(0.2)                               # one block: checks at steps 0, 20, ..., 180
+    assert len(seen) == 1 and seen[0].shape == (10, 7)
+    ref = ControllerSimulation(robot, None, config, step_backend="numpy")
+    ref.hold(free_trajectory.poses[0])
+    ref.load(free_trajectory)
+    expected = []
+    for _ in range(10):
+        ref.advance(sim.dt, stop_when_finished=False)        # the state after step 20 j
+        expected.append(ref.proto.pose_of(ref.proto.x))
+        ref.advance(19 * sim.dt, stop_when_finished=False)
+    np.testing.assert_allclose(seen[0], np.array(expected), rtol=0, atol=1e-14)
