@@ -227,3 +227,19 @@ def test_recorded_check_poses_are_the_prototype_poses(robot, free_trajectory, co
         expected.append(ref.proto.pose_of(ref.proto.x))
         ref.advance(19 * sim.dt, stop_when_finished=False)
     np.testing.assert_allclose(seen[0], np.array(expected), rtol=0, atol=1e-14)
+
+
+def test_log_halving_is_the_same(robot, free_trajectory, config, monkeypatch):
+    """With the log capped at 150 rows the recording rate halves (twice) during the run, at the
+    same rows in both loops (the compiled blocks stop at the cap; no batched checks near it)."""
+    from cdpr_controller_sim import experiment
+    monkeypatch.setattr(experiment, "MAX_LOG_SAMPLES", 150)
+
+    class _Free(_Ceiling):
+        def state_valid(self, poses):
+            return np.ones(len(poses), dtype=bool)
+
+    a, b = _both(robot, _Free(), free_trajectory, config)
+    assert b.success and 75 <= b.log_times.size < 150
+    # 8.5 s: 150 rows at 100 Hz, 75 more at 50 Hz, 75 at 25 Hz, the rest at 12.5 Hz
+    assert np.diff(b.log_times).max() == pytest.approx(0.08)
