@@ -183,12 +183,12 @@ if ! "$VENV/bin/colcon" --log-base log build --base-paths src --symlink-install 
     die "colcon build failed. Full output: .stamps/colcon.log, per-package logs: log/latest_build/"
 fi
 echo "$build_key" >"$STAMPS/build"
-# compile the numba margins, collision and planner kernels once into their on-disk cache, so that no node or test pays the
-# compilation (a few seconds) at its first margin call; a failure here only costs that later
+# compile the numba margins, collision, planner and simulator-step kernels once into their on-disk cache, so that no node
+# or test pays the compilation (a few seconds; the simulator step ~15 s of CPU) at its first call; a failure here only costs that later
 t="$(now)"
-if "$ROOT/scripts/in_env.sh" python -c "from cdpr_model import RobotModel, Scene; from cdpr_planner import warm_up; r = RobotModel.default(); warm_up(r, Scene.load('icra2021', r))" \
+if "$ROOT/scripts/in_env.sh" python -c "from cdpr_model import RobotModel, Scene; from cdpr_planner import warm_up; r = RobotModel.default(); warm_up(r, Scene.load('icra2021', r)); from cdpr_controller_sim import stepjit; stepjit.warm_up()" \
         >"$STAMPS/jit.log" 2>&1; then
-    say "margins, collision and planner kernels compiled ($(elapsed "$t") s)"
+    say "margins, collision, planner and simulator-step kernels compiled ($(elapsed "$t") s)"
 else
     say "WARNING: the numba kernels did not compile (see .stamps/jit.log); the numpy kernels serve"
 fi

@@ -65,7 +65,7 @@ STATE_NAMES = {STATE_IDLE: "IDLE", STATE_RUNNING: "RUNNING", STATE_SUCCEEDED: "S
 REFERENCE_WINDOW = 2048
 #: Recorded executed-path samples kept; beyond, every other one is dropped and the rate halved.
 MAX_LOG_SAMPLES = 50_000
-#: Log rows one compiled block may record before it returns to Python (stepjit.run_block).
+#: Log rows one compiled block may record before it returns to Python (stepjit._run_block_py).
 JIT_LOG_ROWS = 64
 #: Collision checks of one compiled block batched into one state_valid call (0.5 s at 50 Hz).
 JIT_CHECK_BATCH = 25
@@ -717,7 +717,7 @@ class ControllerSimulation:
         return self._jit
 
     def _run_steps_compiled(self, n: int, stop_when_finished: bool) -> int:
-        """:meth:`_run_steps` with the step in compiled code (:func:`.stepjit.run_block`): the
+        """:meth:`_run_steps` with the step in compiled code (:func:`.stepjit.kernel`): the
         same decisions at the same steps. Blocks of steps run in the kernel up to the next step
         that needs Python (a monitor trigger, a collision check due, a reference window, the end
         of a stop, of the trajectory or of the fault hold, the log buffer full); that step's end

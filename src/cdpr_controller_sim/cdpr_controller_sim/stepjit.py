@@ -3,7 +3,7 @@
 :meth:`~cdpr_controller_sim.experiment.ControllerSimulation._run_steps` (numpy, the oracle)
 spends ~75 µs of CPU a step in Python and numpy calls for m = 8: the PID's (5m × 6m) product,
 four RK4 stages of the feature-matrix derivative (:meth:`.prototype.VirtualPrototype._stage`),
-the tension extremes and the error statistics. :func:`run_block` runs **a block of steps** of
+the tension extremes and the error statistics. :func:`kernel` (compiled from :func:`_run_block_py`) runs **a block of steps** of
 that loop in compiled code, with the same algebra written per cable (no feature matrix: the
 cable length from ``c + R b' − a``, its rate from ``(c + R b' − a) · (v + (R ω) × R b') / l``,
 the same Kelvin–Voigt law, Newton–Euler, q̇ = ½ q ⊗ ω, the same RK4 combination and the same
@@ -51,7 +51,7 @@ calls: dict[str, int] = {"blocks": 0}
 _BACKENDS = ("numba", "numpy")
 _default = "numba" if AVAILABLE else "numpy"
 
-# event codes returned by run_block (its 2nd output)
+# event codes returned by the kernel (its 2nd output)
 EVENT_NONE = 0       # the block ran to its end (or the log buffer filled up at its last step)
 EVENT_MONITOR = 1    # the last step's physics is done; Python monitors it, then finishes the step
 
