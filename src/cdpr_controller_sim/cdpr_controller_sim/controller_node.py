@@ -26,6 +26,15 @@ the executed-vs-planned comparison), ``/diagnostics`` and ``/clock`` (sim time),
 recorder and the review see what runs, as with the planner's service; the intake recognizes
 that echo — the same message, once — and ignores it).
 
+Scene watch (docs/controller.md#scene-watch): ``/cdpr/planning_scene`` (model_node's scene,
+transient-local) replaces the collision monitor's scene (:meth:`VersionedScene.adopt`: unchanged
+obstacles keep their bodies). While a trajectory runs, each change is checked against the
+*remaining* planned poses (:func:`.scene_watch.check_remaining`, the compiled swept checks on the
+changed obstacles only); if they are no longer valid the run stops (the decelerating stop, or the
+harder one of :func:`.scene_watch.choose_stop` when contact would come first) and ends with
+SCENE_CHANGED — the action's ``error_string`` and the status's ``last_scene_stop`` say which
+obstacle and where. A scene of another scenario or robot than the node's is ignored (logged).
+
 The simulation runs in its own thread, paced at ``real_time_factor`` simulated seconds per
 wall second (0 = as fast as possible); stamps are simulated time. While no trajectory runs
 the platform holds the scenario's start pose (or where the last run came to rest). Every
@@ -63,7 +72,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from cdpr_interfaces.action import FollowCableTrajectory
-from cdpr_interfaces.msg import ControllerStatus
+from cdpr_interfaces.msg import ControllerStatus, PlanningScene
 from cdpr_model import pose_from_xyz_yaw
 from cdpr_model.errors import CdprError
 from cdpr_model.node_main import run_node
@@ -78,6 +87,7 @@ from .faults import TrajectoryError
 from .intake import (BUSY, INTAKE_LIMIT, STALE_TRAJECTORY, Intake, IntakeItem, build_trajectory, cdr_point_count,
                      trajectory_arrays)
 from .parameters import BY_NAME, SPECS, config_problem, defaults, problem
+from .scene_watch import SceneVerdict, check_remaining, choose_stop
 
 DEFAULT_START = (1.8, 0.4, 0.1)
 
@@ -165,7 +175,8 @@ class ControllerNode(Node):
         self.config = ControllerConfig.from_parameters(params, source="controller_node parameters")
         from cdpr_model.robot_files import load_robot
         self.robot = load_robot(str(params.get("robot_file") or ""))
-        self.scene = self._load_scene(str(params.get("scenario") or "icra2021"))
+        self.scenario_name = str(params.get("scenario") or "icra2021")
+        self.scene = self._load_scene(self.scenario_name)
         start = getattr(self.scene, "start", None)
         self.start_pose = np.asarray(start, dtype=np.float64) if start is not None else \
             pose_from_xyz_yaw(np.array(DEFAULT_START), 0.0)
@@ -189,6 +200,13 @@ class ControllerNode(Node):
         self.intake = Intake(INTAKE_LIMIT)
         self._active: _Run | None = None
         self._goals: dict[bytes, _Goal] = {}
+        self.scene_version = 0                 # 0 = the scenario file (no scene owner seen)
+        self.last_scene_stop = ""
+        self.scene_events: list[dict[str, Any]] = []   # every adopted change (tests, bench)
+        self._vscene: Any = None
+        if self.scene is not None:
+            from cdpr_model.scene_ops import VersionedScene
+            self._vscene = VersionedScene(self.scene, version=0)
 
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -212,6 +230,7 @@ class ControllerNode(Node):
         self.pub_clock = self.create_publisher(Clock, "/clock", stream)
         self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory,  # type: ignore[arg-type]
                                  intake_qos, raw=True)   # rclpy passes (bytes, message info) to a 2-argument callback
+        self.create_subscription(PlanningScene, "/cdpr/planning_scene", self._on_planning_scene, latched)
         self._action = ActionServer(self, FollowCableTrajectory, "/cdpr/follow_cable_trajectory",
                                     execute_callback=self._execute_goal, goal_callback=self._on_goal,
                                     cancel_callback=self._on_cancel)
@@ -385,15 +404,81 @@ class ControllerNode(Node):
             goal_handle.abort()
         return result
 
-    def abort_for_scene_change(self, reason: str) -> bool:
-        """End the running trajectory with SCENE_CHANGED (for the scene monitor): a decelerating
-        stop along the remaining path, then the result. False when nothing runs."""
+    def abort_for_scene_change(self, reason: str, cap: float | None = None) -> bool:
+        """End the running trajectory with SCENE_CHANGED (the scene watch): a decelerating stop
+        along the remaining path (at most ``cap`` [s] long when given), then the result. False
+        when nothing runs. The stop begins now (not at the next chunk) so that it is decided
+        within the scene watch's budget."""
         with self._lock:
             run = self._active
             if run is None or run.decided is not None:
                 return False
             run.stop_request = (ResultCode.SCENE_CHANGED, f"scene changed: {reason}")
+            if self.sim.state == STATE_RUNNING:
+                self.sim.stop(cap=cap)
             return True
+
+    # ------------------------------------------------------------------ scene watch
+    def _on_planning_scene(self, msg: PlanningScene) -> None:
+        """Adopt model_node's scene; while a trajectory runs, check its remaining poses against
+        what changed and stop with SCENE_CHANGED when they are no longer valid."""
+        t_recv = time.perf_counter()
+        try:
+            if self._vscene is None:
+                return                                   # scenario 'none': no collision monitoring
+            if msg.scenario and msg.scenario != self.scenario_name:
+                self.get_logger().warning(
+                    f"/cdpr/planning_scene v{msg.version} is of scenario '{msg.scenario}', this controller "
+                    f"monitors '{self.scenario_name}': ignored", throttle_duration_sec=5.0)
+                return
+            if int(msg.version) == self.scene_version:
+                return
+            from cdpr_model.scene_msgs import obstacles_from_planning_scene
+            obstacles = obstacles_from_planning_scene(msg)
+            changed = self._vscene.adopt(obstacles, int(msg.version))
+            scene = self._vscene.scene
+            with self._lock:
+                self.scene = scene
+                self.sim.scene = scene                   # the collision monitor's scene from now on
+                self.scene_version = int(msg.version)
+                run = self._active
+                tr = self.sim.trajectory if run is not None and run.decided is None else None
+                t_now = float(self.sim.time) if tr is not None else 0.0
+            event: dict[str, Any] = {"version": int(msg.version), "changed": list(changed), "running": tr is not None,
+                                     "stopped": False}
+            if tr is not None and changed:
+                verdict = check_remaining(scene, tr.poses, tr.times, changed, t_now)
+                event.update(valid=verdict.valid, check_seconds=verdict.seconds)
+                if not verdict.valid:
+                    event.update(self._scene_stop(tr, verdict, t_now))
+            event["decision_seconds"] = time.perf_counter() - t_recv
+            self.scene_events.append(event)
+            self.get_logger().info(f"scene v{msg.version} adopted (changed: {', '.join(changed) or 'none'})"
+                                   + (f", decided in {event['decision_seconds'] * 1e3:.1f} ms" if tr is not None else ""))
+            self._publish_status(final=False)
+        except Exception as exc:  # noqa: BLE001 - the callback boundary
+            self._internal(f"planning scene callback: {type(exc).__name__}: {exc}")
+
+    def _scene_stop(self, tr: Any, verdict: SceneVerdict, t_now: float) -> dict[str, Any]:
+        """Stop the running trajectory for ``verdict`` (the stop :func:`choose_stop` picks)."""
+        cfg = self.config
+        with self._lock:
+            tff = self.sim._current_tff()
+        choice = choose_stop(self.robot, tr.times, tr.positions, tr.velocities, tr.accelerations, tr.poses,
+                             t_now, verdict.contact_time, stop_time=cfg.stop_time, dt=self.dt, tension_ref=tff,
+                             margin=cfg.pid.feedforward_tension_margin, gravity=cfg.pid.gravity_feedforward,
+                             inertial=cfg.pid.inertial_feedforward)
+        text = verdict.describe(self.scene_version)
+        if choice.kind == "hard":
+            text += (f"; contact {verdict.contact_time - t_now:.3f} s ahead: a {choice.duration:.3f} s stop instead "
+                     f"of the {choice.default_duration:.3f} s decelerating one"
+                     + ("" if choice.avoids_contact else " (no stop that short keeps the tensions in bounds)"))
+        stopped = self.abort_for_scene_change(text, cap=choice.cap)
+        if stopped:
+            self.last_scene_stop = f"SCENE_CHANGED: {text}"
+            self.get_logger().warning(self.last_scene_stop)
+        return {"stopped": stopped, "stop_kind": choice.kind, "stop_duration": choice.duration,
+                "contact_time": verdict.contact_time, "t_now": t_now, "obstacle": verdict.obstacle, "text": text}
 
     # ------------------------------------------------------------------ intake worker
     def _intake_loop(self) -> None:
@@ -721,6 +806,8 @@ class ControllerNode(Node):
         msg.active_faults = list(st.active_faults)
         msg.trajectories_refused = refused
         msg.last_refusal = last_refusal
+        msg.scene_version = int(self.scene_version)
+        msg.last_scene_stop = self.last_scene_stop
         if c is not None:
             msg.comparison_valid = bool(c.valid)
             msg.planned_mean_capacity = c.planned_mean_capacity

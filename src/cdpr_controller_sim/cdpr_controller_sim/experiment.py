@@ -367,10 +367,11 @@ class ControllerSimulation:
         """True while a stop (commanded or after a fault) decelerates the platform."""
         return self._brake_ctl is not None
 
-    def stop(self) -> float:
+    def stop(self, cap: float | None = None) -> float:
         """A commanded stop of the running trajectory along its remaining path (cancel,
         path/goal-tolerance abort, scene change; :func:`.stopping.path_stop`): state STOPPING, and
         STOPPED once at rest; monitoring, and the fault stop if a fault occurs, go on meanwhile.
+        ``cap`` [s]: at most this long (a scene change with contact ahead, :mod:`.scene_watch`).
 
         Returns the stop's duration [s]: 0 when nothing runs, or when the trajectory is already
         past its end (settling: it holds its last point, STOPPED at once)."""
@@ -390,7 +391,7 @@ class ControllerSimulation:
             return 0.0
         try:
             _, rates, _ = sample_reference(tr.times, tr.positions, tr.velocities, tr.accelerations, t0)
-            T = stop_duration(rates[0], self.robot.cable_max_acceleration, self.config.stop_time)
+            T = stop_duration(rates[0], self.robot.cable_max_acceleration, self.config.stop_time, cap)
             ref = path_stop(self.robot, tr.times, tr.positions, tr.velocities, tr.accelerations, tr.poses, t0, T, dt)
             self._begin_brake(ref, self._current_tff(), k)
         except (CdprError, ValueError, np.linalg.LinAlgError):

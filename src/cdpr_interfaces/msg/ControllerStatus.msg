@@ -21,6 +21,9 @@ string[] active_faults    # e.g. "SLACK_CABLE cable_3", "OVER_TENSION cable_1", 
 uint32 trajectories_refused  # trajectories refused since the node started (malformed, busy, stale)
 string last_refusal       # the latest refusal, e.g. "BUSY: another trajectory is running",
                           # "STALE_TRAJECTORY: ...", "MALFORMED_TRAJECTORY: <reason>: <detail>"; "" = none
+uint32 scene_version      # version of the planning scene the collision monitor checks against (0 = the scenario file)
+string last_scene_stop    # the latest stop for a scene change: "SCENE_CHANGED: scene v<N>: obstacle '<id>' is on the
+                          # remaining trajectory at ..."; "" = none since the node started
 
 # End-of-run comparison of the executed path with the planned one (paper §V-B), valid when
 # state is SUCCEEDED or FAULTED after motion. Clearances are minima along the path [m].
