@@ -34,6 +34,15 @@ are skipped; with none, CANCELED. The action publishes the path on ``/cdpr/plann
 not the trajectory on ``/cdpr/cable_trajectory`` (that topic starts execution: a ComputePath
 client executes through ``/cdpr/follow_cable_trajectory`` when it decides to).
 
+The live scene (docs/interfaces.md#the-live-scene-in-the-planner): ``/cdpr/planning_scene``
+(model_node's scene, transient-local) is rebuilt here on every version
+(:meth:`cdpr_model.scene_ops.VersionedScene.adopt`: unchanged obstacles keep their bodies, a new
+mesh is decomposed once). A request whose ``scenario`` is empty or the live scene's scenario is
+planned in the live scene (``stats.scene_version`` = its version); a request naming another
+scenario is planned in that scenario's file (``scene_version`` 0, the message says so); with no
+scene owner seen, every request uses the scenario file (``scene_version`` 0). The request's
+``extra_obstacles`` (primitives or ``shape_msgs/Mesh``) are added on top.
+
 Topics (frame ``cdpr_base``):
 * ``/cdpr/planned_path`` (nav_msgs/Path, reliable, transient-local, depth 1) — last smoothed path;
 * ``/cdpr/cable_trajectory`` (trajectory_msgs/JointTrajectory, reliable, transient-local, depth 1);
@@ -70,7 +79,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from cdpr_interfaces.action import ComputePath
-from cdpr_interfaces.msg import Margins, PlannerStats as PlannerStatsMsg
+from cdpr_interfaces.msg import Margins, PlannerStats as PlannerStatsMsg, PlanningScene
 from cdpr_interfaces.srv import PlanPath
 
 from cdpr_model import RobotModel
@@ -78,6 +87,7 @@ from cdpr_model.errors import CdprError
 from cdpr_model.node_main import WORKER_TIMEOUT, error_text, run_node
 from cdpr_model.node_main import guarded as _guarded
 from cdpr_model.scene import Scene
+from cdpr_model.scene_ops import VersionedScene
 
 from .config import PlannerConfig
 from .errors import PlanErrorCode
@@ -299,6 +309,9 @@ class PlannerNode(Node):
         self._declare_parameters()
         self.robot = self._load_robot()
         self._scenes: dict[str, Scene] = {}
+        # the live scene of the scene owner: (scenario, VersionedScene), None until one is seen
+        self._live: tuple[str, VersionedScene] | None = None
+        self._live_lock = threading.Lock()
         # one plan at a time; the next request stays in the service queue until this group is free
         self._plan_group = MutuallyExclusiveCallbackGroup()
         self._stopping = threading.Event()
@@ -329,6 +342,9 @@ class PlannerNode(Node):
             goal_callback=self._on_compute_goal, cancel_callback=self._on_compute_cancel,
             handle_accepted_callback=self._on_compute_accepted, callback_group=self._compute_group)
         self.create_timer(1.0 / COMPUTE_FEEDBACK_RATE, self._compute_feedback, callback_group=self._compute_group)
+        # the scene owner's scene, also while a plan runs (its own group)
+        self.create_subscription(PlanningScene, "/cdpr/planning_scene", self._on_planning_scene, latched,
+                                 callback_group=MutuallyExclusiveCallbackGroup())
         # load the default scenario now so the first request is not slower, and so that a typo in
         # the parameter stops the node at start (main() exits with code 2 and the message)
         # instead of failing every goal-only request later
@@ -422,6 +438,35 @@ class PlannerNode(Node):
         if name not in self._scenes:
             self._scenes[name] = Scene.load(name, self.robot)
         return self._scenes[name]
+
+    # ------------------------------------------------------------------ the live scene
+    @_guarded("planning scene")
+    def _on_planning_scene(self, msg: PlanningScene) -> None:
+        """Rebuild the scene owner's scene (incrementally: :meth:`VersionedScene.adopt`)."""
+        from cdpr_model.scene_msgs import obstacles_from_planning_scene
+        name = str(msg.scenario) or str(self.get_parameter("scenario").value)
+        try:
+            base = self._scene(name)
+            obstacles = obstacles_from_planning_scene(msg)
+        except CdprError as exc:
+            self.get_logger().error(f"/cdpr/planning_scene v{msg.version} ignored: {exc}")
+            return
+        with self._live_lock:
+            live = self._live
+            if live is None or live[0] != name:
+                live = (name, VersionedScene(base, version=0))
+            changed = live[1].adopt(obstacles, int(msg.version))
+            self._live = live
+        self.get_logger().info(f"planning scene v{msg.version} ({name}): {len(obstacles)} obstacles, "
+                               f"new geometry: {', '.join(changed) or 'none'}")
+
+    def live_scene(self) -> tuple[str, Scene, int] | None:
+        """(scenario, scene, version) of the scene owner's latest scene, or None."""
+        with self._live_lock:
+            if self._live is None:
+                return None
+            scene, version = self._live[1].snapshot()
+            return self._live[0], scene, version
 
     # ------------------------------------------------------------------ shutdown
     def stopping(self) -> bool:
@@ -602,13 +647,22 @@ class PlannerNode(Node):
         self._publish(self.pub_events, String(data=data))
 
     def _plan(self, req: Any, res: Any, number: int, query: dict, action: "_ComputeGoal | None" = None) -> None:
-        name = req.scenario or self.get_parameter("scenario").value
-        try:
-            scene = self._scene(name)
-        except CdprError as exc:
-            res.error_code = int(PlanErrorCode.UNKNOWN_SCENARIO)
-            res.message = str(exc)
-            return
+        live = self.live_scene()
+        version, scene_note = 0, ""
+        if live is not None and (not req.scenario or req.scenario == live[0]):
+            name, scene, version = live                  # the scene owner's scene
+        else:
+            name = req.scenario or self.get_parameter("scenario").value
+            try:
+                scene = self._scene(name)
+            except CdprError as exc:
+                res.error_code = int(PlanErrorCode.UNKNOWN_SCENARIO)
+                res.message = str(exc)
+                return
+            if live is not None:
+                scene_note = (f" (scenario '{name}' is not the live scene's '{live[0]}' (v{live[2]}): planned in "
+                              "the scenario file, scene_version 0)")
+        query["scene_version"] = version
         cap = int(self.get_parameter("max_extra_obstacles").value)
         if len(req.extra_obstacles) > cap:
             res.error_code = int(PlanErrorCode.MALFORMED_REQUEST)
@@ -655,8 +709,10 @@ class PlannerNode(Node):
         if result.traceback:      # an exception in the planner (or in code it called): the code and text answer
             self.get_logger().error(f"plan request {number}: {result.message}\n{result.traceback}")
         self._fill(res, result)
+        res.stats.scene_version = int(version)
         if clamp_note:
             res.message += clamp_note
+        res.message += scene_note
         if result.success:
             self._publish(self.pub_path, res.smoothed_path)
             if action is None:          # the topic starts execution; an action client decides itself
@@ -677,11 +733,13 @@ class PlannerNode(Node):
         return used, ""
 
     @staticmethod
-    def _obstacle(msg, index: int) -> dict:
-        dims = [float(v) for v in msg.shape.dimensions]
-        p, q = msg.pose.position, msg.pose.orientation
-        return {"id": msg.id or f"extra_{index + 1:02d}", "shape": int(msg.shape.type), "dimensions": dims,
-                "position": [p.x, p.y, p.z], "orientation": [q.x, q.y, q.z, q.w]}
+    def _obstacle(msg: Any, index: int) -> dict[str, Any]:
+        """An extra obstacle as a scenario entry: a primitive, or a ``shape_msgs/Mesh`` when it has
+        triangles or vertices (cdpr_model.scene_msgs; MeshError over the caps)."""
+        from cdpr_model.scene_msgs import obstacle_doc
+        doc = obstacle_doc(msg, f"extra_obstacles[{index}]")
+        doc["id"] = msg.id or f"extra_{index + 1:02d}"
+        return doc
 
     def _path_msg(self, poses: np.ndarray) -> PathMsg:
         msg = PathMsg()
