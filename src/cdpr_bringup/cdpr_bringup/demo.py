@@ -14,11 +14,20 @@
 
 Exit code 0 only if planning and execution succeeded. Progress lines are printed throughout.
 
-``demo [--runs-dir DIR] [--name NAME] [--seed N] [--time-limit S] [--timeout S] [--verbose]``
+``--intrusion`` (docs/demo.md#intrusion): the controller runs at ``real_time_factor`` 1; when the
+execution feedback passes :data:`INTRUSION_AT` of the run, a box (:data:`INTRUSION_SIZE`) is added
+through ``/cdpr/apply_scene`` centred on the remaining planned path (the first of
+:func:`intrusion_candidates` the scene owner accepts: one that overlaps the platform or a cable
+now is refused); the controller stops with SCENE_CHANGED, the demo plans again from the measured
+pose in the new scene (cdpr-go's ``--replan`` loop, at most :data:`INTRUSION_REPLANS` times) and
+executes, and the review reports the scene versions, the stop and the replans.
+
+``demo [--runs-dir DIR] [--name NAME] [--seed N] [--time-limit S] [--timeout S] [--verbose] [--intrusion]``
 """
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
@@ -29,9 +38,91 @@ from pathlib import Path
 from typing import Any
 
 from .bringup import BringupError, Suite, default_runs_dir, repair_if_killed, suite_specs
-from .go import EXEC_CODES, Session
+from .go import EXEC_CODES, SCENE_CHANGED, Session
 
 DEFAULT_GOAL = (1.8, 3.6, 0.1)  # the paper's goal of the default scenario (platform centre) [m]
+#: --intrusion: fraction of the run at which the box is added, its edge [m], the replans allowed
+INTRUSION_AT = 0.4
+INTRUSION_SIZE = 0.2
+INTRUSION_REPLANS = 3
+#: --intrusion: arc-length fractions of the planned path tried for the box centre, in order
+INTRUSION_FRACTIONS = (0.7, 0.75, 0.65, 0.8, 0.6, 0.85)
+
+
+def intrusion_candidates(path_xyz: Any, fractions: tuple[float, ...] = INTRUSION_FRACTIONS,
+                         size: float = INTRUSION_SIZE) -> list[dict[str, Any]]:
+    """Box obstacles (scenario-file entries, id ``intruder``) centred on the path ``(N, 3)`` at
+    the given fractions of its arc length (no duplicates)."""
+    import numpy as np
+    xyz = np.asarray(path_xyz, dtype=float).reshape(-1, 3)
+    if len(xyz) < 2:
+        return []
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xyz, axis=0), axis=1))])
+    out: list[dict[str, Any]] = []
+    for f in fractions:
+        c = [float(np.interp(f * arc[-1], arc, xyz[:, i])) for i in range(3)]
+        if any(np.allclose(c, o["position"]) for o in out):
+            continue
+        out.append({"id": "intruder", "shape": "box", "dimensions": [size] * 3, "position": c,
+                    "orientation": [0.0, 0.0, 0.0, 1.0]})
+    return out
+
+
+class Intrusion:
+    """The --intrusion event: at ``at`` of the run, ADD the first accepted candidate box through
+    ``/cdpr/apply_scene`` (asynchronously: the session keeps spinning)."""
+
+    def __init__(self, session: Any, path_xyz: Any, say: Any, at: float = INTRUSION_AT) -> None:
+        from cdpr_interfaces.srv import ApplyScene
+        self.ApplyScene = ApplyScene
+        self.client = session.node.create_client(ApplyScene, "/cdpr/apply_scene")
+        self.candidates = intrusion_candidates(path_xyz)
+        self.say, self.at = say, at
+        self.pending: Any = None
+        self.applied: dict[str, Any] | None = None
+        self.version = 0
+        self.refusals: list[str] = []
+        self.sent_at: float | None = None
+
+    def _collect(self, fraction: float) -> bool:
+        """Take the answer of the request in flight; True while it is still in flight."""
+        if self.pending is None:
+            return False
+        if not self.pending.done():
+            return True
+        res = self.pending.result()
+        self.pending = None
+        if res is not None and list(res.codes) == [0]:
+            self.applied, self.version = self.candidates[0], int(res.version)
+            self.say(f"intrusion: box 'intruder' added at {[round(v, 3) for v in self.applied['position']]} "
+                     f"at {fraction:.0%} of the run (scene v{self.version})")
+        else:
+            self.refusals.append(" ".join(res.messages) if res is not None else "no answer")
+            self.candidates.pop(0)
+        return False
+
+    def settle(self, session: Any) -> None:
+        """After the run: wait for (and take) the answer still in flight."""
+        if self.pending is not None:
+            session.spin_until(self.pending.done, 10.0, interruptible=False)
+            self._collect(math.nan)
+
+    def on_progress(self, fraction: float) -> None:
+        if self.applied is not None or fraction < self.at:
+            return
+        if self._collect(fraction) or self.applied is not None or not self.candidates:
+            return
+        from cdpr_model.scene_msgs import set_pose
+        from cdpr_interfaces.msg import Obstacle, SceneOperation
+        box = self.candidates[0]
+        ob = Obstacle()
+        ob.id = box["id"]
+        ob.shape.type = ob.shape.BOX
+        ob.shape.dimensions = [float(v) for v in box["dimensions"]]
+        set_pose(ob.pose, [*box["position"], 0.0, 0.0, 0.0, 1.0])
+        req = self.ApplyScene.Request(operations=[SceneOperation(operation=SceneOperation.ADD, obstacle=ob)])
+        self.sent_at = time.monotonic()
+        self.pending = self.client.call_async(req)
 
 
 class _StopFlag:
@@ -69,7 +160,8 @@ def run_demo(args: argparse.Namespace, say: Progress) -> int:
     name = args.name or datetime.now().strftime("demo_%Y%m%d_%H%M%S")
     runs_dir = (args.runs_dir or default_runs_dir()).resolve()
     bag = runs_dir / name
-    params = {"controller_node": {"real_time_factor": "0.0"}}
+    # --intrusion: in real time, so the box comes while the platform is on its way
+    params = {"controller_node": {"real_time_factor": "1.0" if args.intrusion else "0.0"}}
     specs = suite_specs(record=name, runs_dir=runs_dir, params=params, ready_timeout=args.ready_timeout)
     suite = Suite(specs, echo=print if args.verbose else None, log_dir=runs_dir / f"{name}_logs", progress=say)
     stop = threading.Event()
@@ -109,9 +201,12 @@ def run_demo(args: argparse.Namespace, say: Progress) -> int:
             raise BringupError(f"no plan within {args.timeout:.0f} s")
         plan_ok = plan.ok
         say(f"plan: error_code {plan.code} ({plan.message})")
-        if plan_ok:
-            say("executing through /cdpr/follow_cable_trajectory (the controller runs as fast as possible)")
-            ex = session.execute(plan.trajectory)
+        intrusion = Intrusion(session, plan.path or [], say) if (args.intrusion and plan_ok) else None
+        replans = 0
+        while plan_ok:
+            say("executing through /cdpr/follow_cable_trajectory ("
+                + ("real time" if args.intrusion else "the controller runs as fast as possible") + ")")
+            ex = session.execute(plan.trajectory, on_progress=None if intrusion is None else intrusion.on_progress)
             if ex.interrupted:
                 raise KeyboardInterrupt
             if ex.timed_out:
@@ -119,6 +214,23 @@ def run_demo(args: argparse.Namespace, say: Progress) -> int:
             exec_ok = ex.code == 0
             say(f"execution {'SUCCEEDED' if exec_ok else 'FAILED ' + EXEC_CODES.get(ex.code, str(ex.code))}: "
                 f"{ex.text}")
+            if intrusion is not None:
+                intrusion.settle(session)
+            if intrusion is None or ex.code != SCENE_CHANGED or replans >= INTRUSION_REPLANS:
+                break
+            replans += 1
+            start = session.measured_pose()
+            if start is None:
+                raise BringupError("no /cdpr/platform_pose from controller_node")
+            say(f"replan {replans}: from {[round(v, 3) for v in start[:3]]} to {list(DEFAULT_GOAL)} in the new scene")
+            plan = session.plan(start, goal)
+            if plan.interrupted:
+                raise KeyboardInterrupt
+            plan_ok = plan.ok
+            say(f"replan {replans}: error_code {plan.code} ({plan.message})")
+        if intrusion is not None and intrusion.applied is None:
+            say("intrusion: no box was added (" + ("; ".join(intrusion.refusals) or "the run ended first") + ")")
+            exec_ok = False
         # let the last messages reach the recorder before it is stopped
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
@@ -156,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=150.0, help="whole plan + execution budget [s]")
     ap.add_argument("--ready-timeout", type=float, default=60.0, help="per node start-up budget [s]")
     ap.add_argument("--verbose", action="store_true", help="echo every node's output")
+    ap.add_argument("--intrusion", action="store_true",
+                    help=f"add a box on the remaining path at {INTRUSION_AT:.0%} of the run: stop, replan, reach the goal")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID to use (default: $ROS_DOMAIN_ID unless unset or 0, else a private one)")
     args = ap.parse_args(argv)

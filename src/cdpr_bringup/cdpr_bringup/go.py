@@ -9,7 +9,9 @@ Usage::
 Options: ``--scenario NAME`` (planning scene; default: the planner's, icra2021 for named goals),
 ``--seed N``, ``--time-limit S``, ``--anytime``, ``--objective NAME``, ``--plan-only``,
 ``--server-timeout S`` (wait for the servers and the platform pose, default 15 s), ``--timeout S``
-(planning + execution budget, default 900 s), ``--quiet`` (no progress bars).
+(planning + execution budget, default 900 s), ``--quiet`` (no progress bars), ``--replan``
+(after a SCENE_CHANGED stop, plan again from the measured pose to the same goal in the new scene
+and execute that, at most ``--max-replans N`` times, default :data:`DEFAULT_MAX_REPLANS`).
 
 The plan starts at the platform's measured pose (``/cdpr/platform_pose``, projected to x, y, z,
 yaw): the trajectory then starts where the controller holds the platform.
@@ -22,10 +24,13 @@ Exit codes (:data:`EXIT_CODES`): 0 the platform reached the goal; 1 planning fai
 planner's code and message are printed); 2 bad arguments; 3 execution failed (the controller's
 result code and error string); 4 no server (``/cdpr/compute_path``, ``/cdpr/follow_cable_trajectory``
 or the platform pose) within ``--server-timeout``, or no answer within ``--timeout``; 130
-interrupted by Ctrl-C (planning canceled, or the platform brought to rest).
+interrupted by Ctrl-C (planning canceled, or the platform brought to rest); with ``--replan``:
+5 no path in the changed scene (the planner's code is printed; the platform is at rest where the
+scene-change stop left it), 6 still SCENE_CHANGED after ``--max-replans`` replans.
 
 Structure: :func:`go` loops *measure → plan → execute*; an outcome that asks for a new plan
-(SCENE_CHANGED) can loop again (``max_replans``, 0 for now: the ``--replan`` of the next wave).
+(SCENE_CHANGED) loops again with ``--replan`` (at most ``max_replans`` times); each new plan is
+published on ``/cdpr/planned_path`` by the planner, as every ComputePath plan.
 """
 from __future__ import annotations
 
@@ -43,10 +48,17 @@ EXIT_PLAN_FAILED = 1
 EXIT_BAD_ARGUMENTS = 2
 EXIT_EXECUTION_FAILED = 3
 EXIT_NO_SERVER = 4
+EXIT_REPLAN_NO_PATH = 5
+EXIT_REPLANS_EXHAUSTED = 6
 EXIT_INTERRUPTED = 130
 EXIT_CODES = {EXIT_OK: "the platform reached the goal", EXIT_PLAN_FAILED: "planning failed",
               EXIT_BAD_ARGUMENTS: "bad arguments", EXIT_EXECUTION_FAILED: "execution failed",
-              EXIT_NO_SERVER: "no server (or no answer in time)", EXIT_INTERRUPTED: "interrupted (Ctrl-C)"}
+              EXIT_NO_SERVER: "no server (or no answer in time)",
+              EXIT_REPLAN_NO_PATH: "--replan: no path in the changed scene",
+              EXIT_REPLANS_EXHAUSTED: "--replan: still SCENE_CHANGED after --max-replans replans",
+              EXIT_INTERRUPTED: "interrupted (Ctrl-C)"}
+#: ``--max-replans`` default: replans after SCENE_CHANGED stops before cdpr-go gives up.
+DEFAULT_MAX_REPLANS = 5
 
 #: Named goals (``--goal NAME``): the scenario file's poses.
 NAMED_GOALS = ("goal", "start")
@@ -109,6 +121,8 @@ class PlanOutcome:
     duration: float = 0.0
     interrupted: bool = False
     timed_out: bool = False
+    path: list[list[float]] | None = None       # the smoothed path's platform centres [m]
+    scene_version: int = 0                      # the planning scene version the plan used
 
     @property
     def ok(self) -> bool:
@@ -239,19 +253,23 @@ class Session:
             return PlanOutcome(code=-1, message="no answer from /cdpr/compute_path", timed_out=True)
         status, r, interrupted = result
         outcome = PlanOutcome(code=int(r.error_code), message=str(r.message), trajectory=r.trajectory,
-                              duration=float(r.stats.trajectory_duration), interrupted=interrupted)
+                              duration=float(r.stats.trajectory_duration), interrupted=interrupted,
+                              path=[[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                                    for p in r.smoothed_path.poses],
+                              scene_version=int(getattr(r.stats, "scene_version", 0)))
         name = PLAN_CODES.get(outcome.code, str(outcome.code))
         if interrupted:
             bar.done(f"canceled ({name}: {r.message})")
         elif outcome.ok:
             bar.done(f"path of {r.stats.path_length:.2f} m, trajectory {outcome.duration:.2f} s "
-                     f"({r.stats.iterations} iterations, {r.stats.total_time:.2f} s)")
+                     f"({r.stats.iterations} iterations, {r.stats.total_time:.2f} s, scene v{outcome.scene_version})")
         else:
             bar.done(f"FAILED {name}: {r.message}")
         return outcome
 
     # ------------------------------------------------------------------ execute
-    def execute(self, trajectory: Any) -> ExecOutcome:
+    def execute(self, trajectory: Any, on_progress: Callable[[float], None] | None = None) -> ExecOutcome:
+        """Run ``trajectory`` through the action; ``on_progress(fraction)`` at each feedback."""
         g = self.Follow.Goal(trajectory=trajectory)
         duration = 0.0
         if trajectory.points:
@@ -263,6 +281,8 @@ class Session:
             f = msg.feedback
             bar.update(f.progress, f"t {f.progress * duration:5.2f} / {duration:.2f} s  tension "
                                    f"{f.min_tension:.1f}..{f.max_tension:.1f} N  {f.state}")
+            if on_progress is not None:
+                on_progress(float(f.progress))
 
         result = self._run_goal(self.exec_client, g, on_feedback)
         if result is None:
@@ -339,8 +359,13 @@ def resolve_goal(args: argparse.Namespace) -> tuple[list[float] | None, str]:
     return [x, y, z, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)], f"[{x:g}, {y:g}, {z:g}] yaw {yaw:g} rad"
 
 
-def go(args: argparse.Namespace, out: TextIO = sys.stdout, *, max_replans: int = 0) -> int:
+def go(args: argparse.Namespace, out: TextIO = sys.stdout, *, max_replans: int | None = None) -> int:
+    """measure → plan → execute, again after each SCENE_CHANGED while replans are left
+    (``max_replans``; None: ``args.max_replans`` with ``args.replan``, else 0)."""
     import rclpy
+
+    if max_replans is None:
+        max_replans = int(getattr(args, "max_replans", DEFAULT_MAX_REPLANS)) if getattr(args, "replan", False) else 0
     from rclpy.signals import SignalHandlerOptions
 
     try:
@@ -376,6 +401,10 @@ def go(args: argparse.Namespace, out: TextIO = sys.stdout, *, max_replans: int =
             if plan.timed_out:
                 return EXIT_NO_SERVER
             if not plan.ok:
+                if replans:
+                    print(f"cdpr-go: replan {replans}: no path in the changed scene "
+                          f"({PLAN_CODES.get(plan.code, plan.code)}: {plan.message})", file=sys.stderr)
+                    return EXIT_REPLAN_NO_PATH
                 return EXIT_PLAN_FAILED
             if args.plan_only:
                 return EXIT_OK
@@ -384,8 +413,13 @@ def go(args: argparse.Namespace, out: TextIO = sys.stdout, *, max_replans: int =
                 return EXIT_INTERRUPTED
             if ex.timed_out:
                 return EXIT_NO_SERVER
-            if ex.code == SCENE_CHANGED and replans < max_replans:   # the next wave's --replan
+            if ex.code == SCENE_CHANGED and max_replans > 0:
+                if replans >= max_replans:
+                    print(f"cdpr-go: SCENE_CHANGED again after {replans} replans (--max-replans {max_replans}): "
+                          "giving up", file=sys.stderr)
+                    return EXIT_REPLANS_EXHAUSTED
                 replans += 1
+                print(f"cdpr-go: replan {replans}/{max_replans} after SCENE_CHANGED: {ex.text}", file=out, flush=True)
                 continue
             return EXIT_OK if ex.code == 0 else EXIT_EXECUTION_FAILED
     finally:
@@ -410,6 +444,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--server-timeout", type=float, default=15.0, help="wait for the servers and the pose [s]")
     ap.add_argument("--timeout", type=float, default=900.0, help="planning + execution budget [s]")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
+    ap.add_argument("--replan", action="store_true",
+                    help="after a SCENE_CHANGED stop, plan again from the measured pose in the new scene")
+    ap.add_argument("--max-replans", type=int, default=DEFAULT_MAX_REPLANS, metavar="N",
+                    help=f"with --replan: at most N replans (default {DEFAULT_MAX_REPLANS})")
     return ap
 
 
@@ -421,6 +459,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.goal and len(args.position) not in (3, 4):
         parser().print_usage(sys.stderr)
         print("cdpr-go: error: give X Y Z [YAW] or --goal NAME", file=sys.stderr)
+        return EXIT_BAD_ARGUMENTS
+    if args.max_replans < 0:
+        print(f"cdpr-go: error: --max-replans must be >= 0, got {args.max_replans}", file=sys.stderr)
         return EXIT_BAD_ARGUMENTS
     for name in ("server_timeout", "timeout", "time_limit"):
         v = getattr(args, name)
