@@ -44,6 +44,8 @@ CLEAN = [
     "src/cdpr_model/cdpr_model/workspace_map.py",
     "src/cdpr_model/cdpr_model/workspace_mesh.py",
     "src/cdpr_model/cdpr_model/wrench_model.py",
+    "src/cdpr_controller_sim/cdpr_controller_sim/scene_watch.py",
+    "src/cdpr_bringup/cdpr_bringup/review/scene.py",
 ]
 
 _LINE = re.compile(r"^(?P<path>[^:\s][^:]*\.py):(?P<line>\d+): (?P<kind>error|note): (?P<text>.*)$")

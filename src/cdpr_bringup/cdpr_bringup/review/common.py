@@ -162,7 +162,9 @@ def trajectory_span(contents: BagContents, statuses: list[Recorded]) -> tuple[fl
     if not trajs:
         return None
     times, _, _ = trajectory_arrays(trajs[-1].msg)
-    t0 = trajectory_start_offset(statuses, contents.get("/cdpr/joint_states"))
+    # the last trajectory's statuses (a run with a replan has several trajectories)
+    last = [r for r in statuses if r.t_ns >= trajs[-1].t_ns] or statuses
+    t0 = trajectory_start_offset(last, contents.get("/cdpr/joint_states"))
     if len(times) < 2 or t0 is None:
         return None
     return t0, float(times[0]), float(times[-1])

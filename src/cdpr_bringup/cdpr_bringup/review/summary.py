@@ -10,6 +10,7 @@ import numpy as np
 from .common import (BagContents, Recorded, find_key, finite, in_trajectory_window, path_length, plan_events,
                      pose_xyz, stamp_s, tension_bounds, trajectory_arrays, trajectory_span, trajectory_start_offset)
 from .load import CONTROLLER_STATES, EXPECTED_TOPICS, PLAN_ERROR_NAMES
+from .scene import scene_block
 from .series import executed_margin_series, length_series, planned_margin_series
 
 #: The executed path must start within this distance [m] of the planned path's start.
@@ -44,13 +45,15 @@ def summarize(contents: BagContents, t_bounds: tuple[float, float] | None = None
     tensions = _tensions_block(contents, final, t_bounds, notes)
     clearances = _clearances_block(final, stats)
     recording = _recording_block(contents, statuses, planned_xyz, planning, notes)
+    scene = scene_block(contents)
 
     executed_ok = controller.get("final_state") == "SUCCEEDED"
     success = bool(planning.get("success")) and executed_ok and recording["complete"]
     return {"success": success, "plan_succeeded": planning.get("success"), "execution_succeeded":
             executed_ok if final is not None else None, "bag": bag, "planning": planning,
             "executed_path": executed, "controller": controller, "margins": margins, "tracking": tracking,
-            "tensions": tensions, "clearances": clearances, "recording": recording, "notes": notes, "plots": []}
+            "tensions": tensions, "clearances": clearances, "recording": recording, "scene": scene, "notes": notes,
+            "plots": []}
 
 
 def _recording_block(contents: BagContents, statuses: list[Recorded], planned_xyz: np.ndarray,

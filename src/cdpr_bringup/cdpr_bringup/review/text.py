@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from .scene import scene_lines
+
 
 def _fmt(x: Any, unit: str = "", digits: int = 4) -> str:
     if x is None:
@@ -98,6 +100,7 @@ def format_summary(s: dict[str, Any]) -> str:
     ex = s["executed_path"]
     lines.append(f"  executed path    : {ex['poses']} poses, {_fmt(ex['length_m'], ' m')}, final "
                  f"{_fmt([round(v, 3) for v in ex['final_position']] if ex['final_position'] else None)}")
+    lines.extend(scene_lines(s.get("scene") or {}))
     rec = s.get("recording") or {}
     if rec:
         lines.append("  recording        : " + ("complete" if rec.get("complete") else
