@@ -13,8 +13,10 @@ again from the measured pose to the same goal in the new scene and executes (cdp
 loop); then the box is REMOVEd. Measured per leg (wall clock, ``time.monotonic`` in this process
 unless said):
 
-* ``decision_ms``: the controller's own time from receiving the new /cdpr/planning_scene to the stop
-  decision (adopt + ``remaining_valid`` + stop choice + the stop begun; from its log line);
+* ``decision_ms``: the controller's own time from receiving the new /cdpr/planning_scene to the
+  decision (parse + adopt + ``remaining_valid`` on the remaining trajectory; from its log line);
+* ``stop_begun_ms``: the same to the stop begun (+ the stop choice and the simulator's stop
+  reference: ``ControllerSimulation.stop``, the same computation as for a cancel);
 * ``apply_to_status_ms``: ApplyScene request sent -> a ControllerStatus with the SCENE_CHANGED stop
   received here (model_node's apply and publication, DDS, the decision, the status publication);
 * ``stop_s``: the decelerating stop's duration (FollowCableTrajectory result ``stop_duration``);
@@ -139,8 +141,9 @@ def main() -> int:
             row = leg(session, Intrusion, statuses, goal, seed=k + 1, say=lambda s: None)
             # the controller's own decision time, from its log ("decided in X ms")
             text = (log_dir / "controller.log").read_text(errors="replace")
-            found = re.findall(r"scene v(\d+) adopted .*decided in ([0-9.]+) ms", text)
-            row["decision_ms"] = next((float(ms) for v, ms in found if int(v) == row.get("scene_version")), None)
+            found = re.findall(r"scene v(\d+) adopted .*decided in ([0-9.]+) ms.*stop begun ([0-9.]+) ms", text)
+            got = next(((float(d), float(b)) for v, d, b in found if int(v) == row.get("scene_version")), None)
+            row["decision_ms"], row["stop_begun_ms"] = got if got else (None, None)
             rows.append(row)
             print(json.dumps(row), flush=True)
             ob = Obstacle()
@@ -169,9 +172,9 @@ def main() -> int:
 
     ok = sum(1 for r in rows if "error" not in r)
     summary = {"legs": legs, "legs_ok": ok, "load_start": load0, "load_end": load1,
-               **{f"median_{k}": med(k) for k in ("decision_ms", "apply_to_status_ms", "stop_s",
+               **{f"median_{k}": med(k) for k in ("decision_ms", "stop_begun_ms", "apply_to_status_ms", "stop_s",
                                                   "result_to_executing_s", "apply_to_executing_s")},
-               **{f"max_{k}": mx(k) for k in ("decision_ms", "apply_to_status_ms")}, "rows": rows,
+               **{f"max_{k}": mx(k) for k in ("decision_ms", "stop_begun_ms", "apply_to_status_ms")}, "rows": rows,
                "logs": str(log_dir)}
     out = ROOT / "bench" / "results" / f"bench_scene_replan{'_quick' if args.quick else ''}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -186,6 +189,8 @@ def main() -> int:
     print("|---|---|---|---|")
     print(f"| controller: scene received -> stop decided | {f(med('decision_ms'))} ms | {f(mx('decision_ms'))} ms | "
           "≤ 50 ms |")
+    print(f"| controller: scene received -> stop begun (incl. the stop reference) | {f(med('stop_begun_ms'))} ms | "
+          f"{f(mx('stop_begun_ms'))} ms | |")
     print(f"| ApplyScene sent -> SCENE_CHANGED status received | {f(med('apply_to_status_ms'))} ms | "
           f"{f(mx('apply_to_status_ms'))} ms | |")
     print(f"| decelerating stop (platform to rest) | {f(med('stop_s'), 1, 3)} s | | |")

@@ -161,10 +161,12 @@ def test_an_intrusion_stops_the_run_and_cdpr_go_replans_to_the_goal(launch, node
             version = r.version
             break
     assert version is not None, "no place on the remaining path accepted the box"
-    assert go.wait(timeout=300) == 0, go.log_text()[-4000:]
+    n_before = len(poses)      # poses received up to the change (model_node refused a box on the robot then)
+    assert ros_node.spin_until(lambda: go.poll() is not None, 300), go.log_text()[-4000:]
+    assert go.returncode == 0, go.log_text()[-4000:]
     log = go.log_text()
     assert "replan 1/" in log and "SCENE_CHANGED" in log and "intruder" in log, log[-4000:]
-    ros_node.spin_for(0.5)
+    ros_node.spin_for(1.0)
     stop = [s.last_scene_stop for s in statuses if s.last_scene_stop]
     assert stop and "obstacle 'intruder'" in stop[-1] and f"scene v{version}" in stop[-1], stop
     assert statuses[-1].state_name == "SUCCEEDED" and statuses[-1].scene_version == version
@@ -172,13 +174,16 @@ def test_an_intrusion_stops_the_run_and_cdpr_go_replans_to_the_goal(launch, node
     np.testing.assert_allclose([p.x, p.y, p.z], GOAL, atol=3e-3)
     # a second plan was published on /cdpr/planned_path, in the new scene
     assert len(paths) >= 2 and not np.array_equal(_poses(paths[-1]), first)
-    # no collision: every executed pose and motion against the final scene (with the box)
-    final = Scene.load("icra2021", RobotModel.default()).replace_obstacles(obstacles_from_planning_scene(scenes[-1]))
-    assert "intruder" in [o.id for o in final.obstacles]
+    # no collision: every executed pose and motion from the change on against the final scene (with
+    # the box), and those before it against the scene as it was then
+    initial = Scene.load("icra2021", RobotModel.default())
+    final = initial.replace_obstacles(obstacles_from_planning_scene(scenes[-1]))
+    assert "intruder" in [o.id for o in final.obstacles] and scenes[-1].version == version
     executed = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z, m.pose.orientation.x,
                           m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w] for m in poses])
-    assert len(executed) > 100
-    _executed_collision_free(final, executed)
+    assert n_before > 50 and len(executed) - n_before > 100
+    _executed_collision_free(initial, executed[:n_before + 1])
+    _executed_collision_free(final, executed[n_before:])
 
 
 def test_a_scene_change_away_from_the_remaining_path_does_not_stop_the_run(launch, node_cmd, ros_node, ros_env):
@@ -195,6 +200,7 @@ def test_a_scene_change_away_from_the_remaining_path_does_not_stop_the_run(launc
     assert list(r.codes) == [0], r.messages
     assert ros_node.spin_until(lambda: statuses[-1].scene_version == r.version, 20)
     assert statuses[-1].state_name == "RUNNING"
-    assert go.wait(timeout=300) == 0, go.log_text()[-4000:]
+    assert ros_node.spin_until(lambda: go.poll() is not None, 300), go.log_text()[-4000:]
+    assert go.returncode == 0, go.log_text()[-4000:]
     ros_node.spin_for(0.5)
     assert statuses[-1].state_name == "SUCCEEDED" and not statuses[-1].last_scene_stop

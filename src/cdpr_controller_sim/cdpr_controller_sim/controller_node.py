@@ -87,7 +87,7 @@ from .faults import TrajectoryError
 from .intake import (BUSY, INTAKE_LIMIT, STALE_TRAJECTORY, Intake, IntakeItem, build_trajectory, cdr_point_count,
                      trajectory_arrays)
 from .parameters import BY_NAME, SPECS, config_problem, defaults, problem
-from .scene_watch import SceneVerdict, check_remaining, choose_stop
+from .scene_watch import SceneVerdict, check_remaining, choose_stop, warm_up
 
 DEFAULT_START = (1.8, 0.4, 0.1)
 
@@ -207,6 +207,7 @@ class ControllerNode(Node):
         if self.scene is not None:
             from cdpr_model.scene_ops import VersionedScene
             self._vscene = VersionedScene(self.scene, version=0)
+            warm_up(self.scene)       # the scene watch's compiled checks, loaded now, not at the first change
 
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -434,27 +435,39 @@ class ControllerNode(Node):
             if int(msg.version) == self.scene_version:
                 return
             from cdpr_model.scene_msgs import obstacles_from_planning_scene
-            obstacles = obstacles_from_planning_scene(msg)
-            changed = self._vscene.adopt(obstacles, int(msg.version))
-            scene = self._vscene.scene
+            # adopting, the check and the stop hold the simulation lock: the simulated time stands
+            # still meanwhile (the decision is made, and the stop begins, at the instant the change
+            # is seen), and the simulation thread waits without competing for the interpreter (tens
+            # of ms, then it catches up with the wall clock)
             with self._lock:
+                obstacles = obstacles_from_planning_scene(msg)
+                changed = self._vscene.adopt(obstacles, int(msg.version))
+                scene = self._vscene.scene
+                t_adopted = time.perf_counter()
                 self.scene = scene
                 self.sim.scene = scene                   # the collision monitor's scene from now on
                 self.scene_version = int(msg.version)
                 run = self._active
                 tr = self.sim.trajectory if run is not None and run.decided is None else None
                 t_now = float(self.sim.time) if tr is not None else 0.0
-            event: dict[str, Any] = {"version": int(msg.version), "changed": list(changed), "running": tr is not None,
-                                     "stopped": False}
-            if tr is not None and changed:
-                verdict = check_remaining(scene, tr.poses, tr.times, changed, t_now)
-                event.update(valid=verdict.valid, check_seconds=verdict.seconds)
-                if not verdict.valid:
-                    event.update(self._scene_stop(tr, verdict, t_now))
-            event["decision_seconds"] = time.perf_counter() - t_recv
+                event: dict[str, Any] = {"version": int(msg.version), "changed": list(changed),
+                                         "running": tr is not None, "stopped": False,
+                                         "adopt_seconds": t_adopted - t_recv}
+                if tr is not None and changed:
+                    verdict = check_remaining(scene, tr.poses, tr.times, changed, t_now)
+                    event.update(valid=verdict.valid, check_seconds=verdict.seconds)
+                    event["decision_seconds"] = time.perf_counter() - t_recv    # valid or not: decided
+                    if not verdict.valid:
+                        event.update(self._scene_stop(tr, verdict, t_now))
+                event.setdefault("decision_seconds", time.perf_counter() - t_recv)
+                event["stop_begun_seconds"] = time.perf_counter() - t_recv
             self.scene_events.append(event)
-            self.get_logger().info(f"scene v{msg.version} adopted (changed: {', '.join(changed) or 'none'})"
-                                   + (f", decided in {event['decision_seconds'] * 1e3:.1f} ms" if tr is not None else ""))
+            self.get_logger().info(
+                f"scene v{msg.version} adopted (changed: {', '.join(changed) or 'none'})"
+                + (f", decided in {event['decision_seconds'] * 1e3:.1f} ms (adopt {event['adopt_seconds'] * 1e3:.1f} ms, "
+                   f"check {event.get('check_seconds', 0.0) * 1e3:.1f} ms)" if tr is not None else "")
+                + (f"; stop begun {event['stop_begun_seconds'] * 1e3:.1f} ms after the change arrived ({event['stop_kind']} "
+                   f"stop of {event['stop_duration']:.3f} s)" if event.get("stopped") else ""))
             self._publish_status(final=False)
         except Exception as exc:  # noqa: BLE001 - the callback boundary
             self._internal(f"planning scene callback: {type(exc).__name__}: {exc}")

@@ -85,6 +85,25 @@ class StopChoice:
     default_duration: float
 
 
+def warm_up(scene: object) -> float:
+    """Run :func:`check_remaining` once on a probe (a box on a short motion from the scene's
+    start) so that its compiled kernels are loaded before the first real change (the first call
+    in a process costs ~1 s, later ones milliseconds). Returns the seconds it took."""
+    from cdpr_model.scenario import Obstacle
+    t0 = time.perf_counter()
+    start = getattr(scene, "start", None)
+    a = np.asarray(start if start is not None else [1.8, 0.4, 0.1, 0.0, 0.0, 0.0, 1.0], dtype=np.float64)
+    for reach in (0.05, 1.0):            # a pose in contact; then free poses and a motion through the box
+        b = a.copy()
+        b[0] += reach
+        pts = np.stack([a, b]) if reach < 0.5 else np.stack([a, *np.linspace(a, b, 9)[1:]])
+        probe = Obstacle.from_dict({"id": "__warm_up__", "shape": "box", "dimensions": [0.05, 0.05, 0.05],
+                                    "position": (0.5 * (a[:3] + b[:3])).tolist()}, where="warm-up")
+        probe_scene = scene.replace_obstacles([*scene.obstacles, probe])  # type: ignore[attr-defined]
+        check_remaining(probe_scene, pts, np.arange(len(pts), dtype=np.float64), (probe.id,), 0.0)
+    return time.perf_counter() - t0
+
+
 def start_index(times: Array, t_now: float) -> int:
     """The last knot at or before ``t_now`` (the motion under way starts there)."""
     i = int(np.searchsorted(np.asarray(times, dtype=np.float64), float(t_now), side="right")) - 1
