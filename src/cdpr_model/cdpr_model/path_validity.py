@@ -120,7 +120,8 @@ def check_path(scene: Scene, poses: ArrayLike, *, capacity_threshold: float | No
         if bad_pose is not None:
             msel = msel[msel < s + bad_pose[0]]                # a motion after the failed pose does not matter
         if msel.size:
-            bad_motion = _first_bad_motion(scene, p[msel], p[msel + 1], thr, margins, edge_resolution, angle_weight)
+            bad_motion = _first_bad_motion(scene, p[msel], p[msel + 1], thr, margins, edge_resolution, angle_weight,
+                                           msel)
             if bad_motion is not None:
                 bad_motion = (int(msel[bad_motion[0]]) - s, *bad_motion[1:])
             done_m += msel.size
@@ -226,7 +227,8 @@ def _first_bad_pose(scene: Scene, block: Array, thr: float | None,
 
 
 def _first_bad_motion(scene: Scene, a: Array, b: Array, thr: float | None, margins: MarginFn,
-                      edge_resolution: float, angle_weight: float) -> tuple[int, str, str, str, float] | None:
+                      edge_resolution: float, angle_weight: float,
+                      index: NDArray[np.int64] | None = None) -> tuple[int, str, str, str, float] | None:
     """(index, kind, reason, pair, fraction) of the first invalid motion ``a[j] -> b[j]``, or None."""
     if a.shape[0] == 0:
         return None
@@ -244,14 +246,16 @@ def _first_bad_motion(scene: Scene, a: Array, b: Array, thr: float | None, margi
         return None
     if j_cap is not None and (j_col is None or j_cap < j_col):
         assert cap_info is not None and thr is not None
-        return (j_cap, "capacity", f"capacity {cap_info[1]:.4g} < {thr:.4g} along the motion {j_cap} -> {j_cap + 1}",
+        k = j_cap if index is None else int(index[j_cap])          # the path's own pose numbers in the text
+        return (j_cap, "capacity", f"capacity {cap_info[1]:.4g} < {thr:.4g} along the motion {k} -> {k + 1}",
                 "", cap_info[0])
     assert j_col is not None
+    k = j_col if index is None else int(index[j_col])
     frac, pair, labels = _contact(scene, a[j_col], b[j_col])
     if labels:
-        reason = f"collision {labels} along the motion {j_col} -> {j_col + 1}"
+        reason = f"collision {labels} along the motion {k} -> {k + 1}"
     else:
-        reason = (f"collision along the motion {j_col} -> {j_col + 1} (swept check: no sampled pose collides, "
+        reason = (f"collision along the motion {k} -> {k + 1} (swept check: no sampled pose collides, "
                   f"a pair comes within motion_tolerance {scene.motion_tolerance:g} m of its threshold)")
     return j_col, "collision", reason, pair, frac
 

@@ -48,7 +48,7 @@ def test_scene_block_reports_versions_changes_stops_and_replans(tmp_path):
     assert [p["scene_version"] for p in b["plans"]] == [1, 2] and b["plans"][1]["start"] == [1.8, 1.9, 0.4]
     assert b["replans"] == 1                                       # the response at 70 > the stop at 55
     text = "\n".join(scene_lines(b))
-    assert "versions [1, 2, 3]" in text and "v2 (+x / -)" in text and stop in text and "replans          : 1" in text
+    assert "versions [1, 2, 3]" in text and "v2 (+x), v3 (-b)" in text and stop in text and "replans          : 1" in text
 
 
 def test_no_scene_change_means_no_lines(tmp_path):

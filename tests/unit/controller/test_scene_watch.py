@@ -63,6 +63,8 @@ def test_a_box_on_the_remaining_path_is_found_with_where_and_when(live):
         j = v.contact_index
         probe = interpolate_poses(path[j], path[min(j + 1, len(path) - 1)], np.linspace(0, 1, 65))
         assert any("intruder" in h.label for p in probe for h in live.scene.collisions(p))
+        if "along the motion" in v.reason:          # the path's own pose numbers
+            assert f"along the motion {v.contact_index} -> {v.contact_index + 1}" in v.reason, v.reason
         text = v.describe(live.version)
         assert "obstacle 'intruder'" in text and f"scene v{live.version}" in text and "platform centre" in text
         # from later instants on, the answer is the full check's from there (the platform past the

@@ -44,7 +44,7 @@ def scene_lines(block: dict[str, Any]) -> list[str]:
     """The review's text lines for the block (none when the scene never changed)."""
     if not block.get("changes") and not block.get("scene_stops"):
         return []
-    ch = ", ".join(f"v{c['version']} (+{', '.join(c['added']) or '-'} / -{', '.join(c['removed']) or '-'})"
+    ch = ", ".join(f"v{c['version']} ({', '.join([*(f'+{i}' for i in c['added']), *(f'-{i}' for i in c['removed'])]) or 'moved'})"
                    for c in block["changes"]) or "none recorded"
     lines = [f"  scene            : versions {block['versions']}; changes {ch}"]
     for s in block["scene_stops"]:
