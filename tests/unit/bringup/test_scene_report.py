@@ -65,3 +65,13 @@ def test_intrusion_boxes_sit_on_the_path_at_the_given_arc_fractions():
                                               pytest.approx([1.0, 3.0, 0.1])]   # the duplicate 0.5 once
     assert all(b["id"] == "intruder" and b["shape"] == "box" and b["dimensions"] == [0.3] * 3 for b in boxes)
     assert intrusion_candidates([[0.0, 0.0, 0.0]]) == []
+
+
+def test_cdpr_go_replan_options(capsys):
+    from cdpr_bringup.go import DEFAULT_MAX_REPLANS, EXIT_BAD_ARGUMENTS, EXIT_CODES, main, parser
+    args = parser().parse_args(["1.8", "3.6", "0.1", "--replan"])
+    assert args.replan and args.max_replans == DEFAULT_MAX_REPLANS
+    assert parser().parse_args(["1", "2", "3"]).replan is False
+    assert main(["1.8", "3.6", "0.1", "--replan", "--max-replans", "-1"]) == EXIT_BAD_ARGUMENTS
+    assert "--max-replans must be >= 0" in capsys.readouterr().err
+    assert {5, 6} <= set(EXIT_CODES) and "no path in the changed scene" in EXIT_CODES[5]
