@@ -204,6 +204,7 @@ class ControllerNode(Node):
         self.last_scene_stop = ""
         self.scene_events: list[dict[str, Any]] = []   # every adopted change (tests, bench)
         self._vscene: Any = None
+        self._msg_cache: dict[str, Any] = {}   # obstacle messages already parsed (scene_msgs)
         if self.scene is not None:
             from cdpr_model.scene_ops import VersionedScene
             self._vscene = VersionedScene(self.scene, version=0)
@@ -440,7 +441,7 @@ class ControllerNode(Node):
             # is seen), and the simulation thread waits without competing for the interpreter (tens
             # of ms, then it catches up with the wall clock)
             with self._lock:
-                obstacles = obstacles_from_planning_scene(msg)
+                obstacles = obstacles_from_planning_scene(msg, self._msg_cache)
                 changed = self._vscene.adopt(obstacles, int(msg.version))
                 scene = self._vscene.scene
                 t_adopted = time.perf_counter()

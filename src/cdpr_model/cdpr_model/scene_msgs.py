@@ -145,9 +145,23 @@ def planning_scene_msg(obstacles: Sequence[Obstacle], version: int, *, scenario:
     return msg
 
 
-def obstacles_from_planning_scene(msg: PlanningScene) -> list[Obstacle]:
-    """Every obstacle of a PlanningScene message (raises CdprError on a malformed one)."""
-    return [obstacle_from_msg(o, f"planning_scene.obstacles[{k}] ('{o.id}')") for k, o in enumerate(msg.obstacles)]
+def obstacles_from_planning_scene(msg: PlanningScene,
+                                  cache: dict[str, tuple[Any, Obstacle]] | None = None) -> list[Obstacle]:
+    """Every obstacle of a PlanningScene message (raises CdprError on a malformed one). With a
+    ``cache`` (id -> (message, obstacle), kept by the caller between messages) an obstacle whose
+    message equals the previous one is not parsed again (a subscriber's next version costs only
+    what changed); the cache is updated to this message."""
+    out = []
+    seen: dict[str, tuple[Any, Obstacle]] = {}
+    for k, o in enumerate(msg.obstacles):
+        hit = cache.get(str(o.id)) if cache is not None else None
+        ob = hit[1] if hit is not None and hit[0] == o else obstacle_from_msg(o, f"planning_scene.obstacles[{k}] ('{o.id}')")
+        seen[str(o.id)] = (o, ob)
+        out.append(ob)
+    if cache is not None:
+        cache.clear()
+        cache.update(seen)
+    return out
 
 
 def obstacle_markers(obstacles: Sequence[Obstacle], version: int, *, frame_id: str, stamp: Any,

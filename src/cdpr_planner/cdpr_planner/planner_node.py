@@ -312,6 +312,7 @@ class PlannerNode(Node):
         # the live scene of the scene owner: (scenario, VersionedScene), None until one is seen
         self._live: tuple[str, VersionedScene] | None = None
         self._live_lock = threading.Lock()
+        self._msg_cache: dict[str, Any] = {}     # obstacle messages already parsed (scene_msgs)
         # one plan at a time; the next request stays in the service queue until this group is free
         self._plan_group = MutuallyExclusiveCallbackGroup()
         self._stopping = threading.Event()
@@ -447,7 +448,7 @@ class PlannerNode(Node):
         name = str(msg.scenario) or str(self.get_parameter("scenario").value)
         try:
             base = self._scene(name)
-            obstacles = obstacles_from_planning_scene(msg)
+            obstacles = obstacles_from_planning_scene(msg, self._msg_cache)
         except CdprError as exc:
             self.get_logger().error(f"/cdpr/planning_scene v{msg.version} ignored: {exc}")
             return
