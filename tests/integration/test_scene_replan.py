@@ -80,8 +80,8 @@ def test_the_planner_plans_around_a_mesh_added_to_the_live_scene(launch, node_cm
     scenes = ros_node.collect(PlanningScene, "/cdpr/planning_scene", LATCHED)
     launch(node_cmd("cdpr_model", "model_node") + ["--ros-args", "-p", "scenario:=empty"], "model",
            ready_line="model_node ready", timeout=60)
-    launch(node_cmd("cdpr_planner", "planner_node") + ["--ros-args", "-p", "scenario:=empty"], "planner",
-           ready_line="planner_node ready", timeout=120)
+    planner = launch(node_cmd("cdpr_planner", "planner_node") + ["--ros-args", "-p", "scenario:=empty"], "planner",
+                     ready_line="planner_node ready", timeout=120)
     apply_cli = ros_node.create_client(ApplyScene, "/cdpr/apply_scene")
     plan_cli = ros_node.create_client(PlanPath, "/cdpr/plan_path")
     assert ros_node.spin_until(lambda: scenes and scenes[-1].version == 1, 30)
@@ -101,8 +101,8 @@ def test_the_planner_plans_around_a_mesh_added_to_the_live_scene(launch, node_cm
     r = _apply(ros_node, apply_cli, ob)
     assert list(r.codes) == [0] and r.version == 2, r.messages
     assert ros_node.spin_until(lambda: scenes[-1].version == 2, 30)
-    ros_node.spin_for(1.0)                             # the planner's subscription gets v2 too
-    res = _plan(ros_node, plan_cli, seed=2)
+    launch.wait_for_line(planner, "planning scene v2", timeout=60)     # the planner has rebuilt it
+    res = _plan(ros_node, plan_cli, seed=2, time_limit=120.0)
     assert res.error_code == 0, res.message
     assert res.stats.scene_version == 2, (res.stats.scene_version, res.message)
 

@@ -84,7 +84,7 @@ def write_demo_bag(ts, bag: Path, n_js: int = 60, n_clock: int = 120, chunk_size
                                                            frame_id=""),
                     state=2, state_name="SUCCEEDED", progress=1.0, sim_time=12.5, tracking_error_rms=0.001,
                     tracking_error_max=0.004, min_tension=3.0, max_tension=70.0, active_faults=[],
-                    trajectories_refused=0, last_refusal="",
+                    trajectories_refused=0, last_refusal="", scene_version=0, last_scene_stop="",
                     comparison_valid=True, planned_mean_capacity=0.3, executed_mean_capacity=0.29,
                     planned_mean_dexterity=0.1, executed_mean_dexterity=0.1,
                     planned_min_cable_obstacle_clearance=0.05, executed_min_cable_obstacle_clearance=0.04,
