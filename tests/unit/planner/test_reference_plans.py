@@ -30,6 +30,13 @@ node 5 (232 nodes, was 233) but the same smoothed path and trajectory. The spher
 margin function of the caller's: no band) and the new ``icra2021_kinematic_s1`` (the paper's
 pipeline, ``timing_method: kinematic``: no band) are bit-identical to a recording made on
 int2 @ cb4cc72 with this file's CASES: the paper's pipeline grows the same tree as before.
+
+Re-recorded on the integration of ``band`` and ``pspeed`` (both re-recorded on their own
+branches, each without the other's change): every tree, raw path and the ``optimize: false``
+case are the ``band`` recording's exactly; the five cases with the path optimizer on differ as
+pspeed's change makes them (counters: the optimizer's margin evaluations; icra2021_default_s1
+and icra2021_kinematic_s1: optimized knots by ≤ 7.8 mm, γC along the path by ≤ 1e-3; the sphere
+cases by ≤ 1.3e-11).
 """
 from __future__ import annotations
 
