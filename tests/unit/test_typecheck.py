@@ -1,10 +1,9 @@
-"""The type checker on src/ (mypy with the root mypy.ini: strict on cdpr_model and cdpr_planner).
+"""The type checker on src/ (mypy with the root mypy.ini: strict on cdpr_model and cdpr_planner,
+the default rules on the node adapters and the other packages): 0 errors over the whole tree.
 
-mypy runs once over the four Python packages of src/. The whole tree is not clean yet (the
-other packages' files are being typed on other branches), so this asserts 0 errors for the
-files listed in ``CLEAN`` — the lead widens the list to all of src/ as the branches land
-(then: assert the whole run is clean). A file of the list that moves or vanishes fails the
-test, so the list cannot silently shrink.
+mypy runs once over the four Python packages of src/; the run must have checked every module
+file of them (a file mypy never saw — outside a package, say — fails the test), and report no
+error anywhere.
 """
 from __future__ import annotations
 
@@ -20,35 +19,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("cdpr_model", "cdpr_planner", "cdpr_controller_sim", "cdpr_bringup")
-
-#: Files that pass mypy (strict for cdpr_model) with 0 errors, relative to the repository root.
-CLEAN = [
-    "src/cdpr_model/cdpr_model/__init__.py",
-    "src/cdpr_model/cdpr_model/errors.py",
-    "src/cdpr_model/cdpr_model/geometry.py",
-    "src/cdpr_model/cdpr_model/io/__init__.py",
-    "src/cdpr_model/cdpr_model/io/caspr.py",
-    "src/cdpr_model/cdpr_model/margins/__init__.py",
-    "src/cdpr_model/cdpr_model/margins/batched.py",
-    "src/cdpr_model/cdpr_model/margins/fast.py",
-    "src/cdpr_model/cdpr_model/margins/jit.py",
-    "src/cdpr_model/cdpr_model/margins/reference.py",
-    "src/cdpr_model/cdpr_model/node_params.py",
-    "src/cdpr_model/cdpr_model/params.py",
-    "src/cdpr_model/cdpr_model/paths.py",
-    "src/cdpr_model/cdpr_model/poses.py",
-    "src/cdpr_model/cdpr_model/pulleys.py",
-    "src/cdpr_model/cdpr_model/robot.py",
-    "src/cdpr_model/cdpr_model/rotations.py",
-    "src/cdpr_model/cdpr_model/trajectory.py",
-    "src/cdpr_model/cdpr_model/workspace.py",
-    "src/cdpr_model/cdpr_model/workspace_grid.py",
-    "src/cdpr_model/cdpr_model/workspace_map.py",
-    "src/cdpr_model/cdpr_model/workspace_mesh.py",
-    "src/cdpr_model/cdpr_model/wrench_model.py",
-    "src/cdpr_controller_sim/cdpr_controller_sim/scene_watch.py",
-    "src/cdpr_bringup/cdpr_bringup/review/scene.py",
-]
 
 _LINE = re.compile(r"^(?P<path>[^:\s][^:]*\.py):(?P<line>\d+): (?P<kind>error|note): (?P<text>.*)$")
 
@@ -85,15 +55,27 @@ def test_mypy_ran(mypy_run: tuple[int, str]) -> None:
     assert "error: " not in output or _errors(output), output[-3000:]     # every error line was parsed
 
 
-def test_the_clean_files_exist() -> None:
-    missing = [f for f in CLEAN if not (ROOT / f).is_file()]
-    assert not missing
+def test_every_source_file_is_a_checked_module() -> None:
+    """Every .py file under src/<pkg>/<pkg>/ is a module of a checked package (has __init__.py up
+    to the package root), so ``mypy -p`` reaches it."""
+    unreachable = []
+    for pkg in PACKAGES:
+        base = ROOT / "src" / pkg / pkg
+        for f in base.rglob("*.py"):
+            if "__pycache__" in f.parts:
+                continue
+            d = f.parent
+            while d != base.parent:
+                if not (d / "__init__.py").is_file():
+                    unreachable.append(str(f.relative_to(ROOT)))
+                    break
+                d = d.parent
+    assert not unreachable
 
 
-def test_clean_files_have_no_type_errors(mypy_run: tuple[int, str]) -> None:
+def test_no_type_errors(mypy_run: tuple[int, str]) -> None:
     found = _errors(mypy_run[1])
-    dirty = {f: found[f] for f in CLEAN if f in found}
-    assert not dirty, "\n".join(line for lines in dirty.values() for line in lines)
+    assert mypy_run[0] == 0 and not found, "\n".join(line for lines in found.values() for line in lines)
 
 
 @pytest.mark.parametrize("pkg", ["cdpr_model"])

@@ -101,7 +101,7 @@ class ControllerSimulation:
         self.time = 0.0                       # simulated time since the last load() [s]
         self._k = 0                           # control step index since load()
         self._stop_step: int | None = None
-        self._ctl = None
+        self._ctl: np.ndarray = np.zeros((0, 0))      # the reference window (_load_window)
         self._win0 = self._win1 = 0
         self._n_ref = 0
         self._recovering = False
@@ -572,16 +572,16 @@ class ControllerSimulation:
         if self.state == STATE_FAULTED and any(f.code == COLLISION for f in self.faults):
             return False                      # already stopped in collision, labels reported
         hits = self.scene.collisions(pose)
-        new = False
+        added = False
         if hits:
             labels = sorted({str(getattr(h, "label", h)) for h in hits})
             for lab in labels:
-                new |= self._add_fault(COLLISION, lab, detail="at the executed pose")
+                added |= self._add_fault(COLLISION, lab, detail="at the executed pose")
         elif quick is not None:
             # state_valid and collisions disagree: stop anyway, it is the safe side.
-            new = self._add_fault(COLLISION, "scene",
-                                  detail="state_valid() reported a collision that collisions() did not list")
-        return new
+            added = self._add_fault(COLLISION, "scene",
+                                    detail="state_valid() reported a collision that collisions() did not list")
+        return added
 
     # ------------------------------------------------------------------ stepping
     @property
@@ -778,7 +778,7 @@ class ControllerSimulation:
                 nmax = min(nmax, (-k) % n_coll + 1)  # up to and including the next step k ≡ 0 (mod n_coll)
             stop_step = self._stop_step
             faulted_hold = state == STATE_FAULTED and stop_step is not None and k < stop_step
-            if faulted_hold:
+            if faulted_hold and stop_step is not None:
                 nmax = min(nmax, stop_step - k)
             moving = running or brake is not None
             flags[:] = (moving, moving or state == STATE_FAULTED, self._counting,
@@ -913,8 +913,8 @@ class ControllerSimulation:
         elif self._over_count.any():
             self._over_count[:] = 0
         if not emax <= err_limit:                     # also NaN: the simulation diverged
-            i = int(np.argmax(np.nan_to_num(np.abs(e), nan=np.inf)))
-            faulted |= self._add_fault(TRACKING_ERROR, f"cable_{i + 1}", emax, f"|error| above {err_limit} m")
+            worst = int(np.argmax(np.nan_to_num(np.abs(e), nan=np.inf)))
+            faulted |= self._add_fault(TRACKING_ERROR, f"cable_{worst + 1}", emax, f"|error| above {err_limit} m")
         # Debounce counters in progress: keep calling until they are back to zero.
         self._counting = bool(self._slack_count.any() or self._over_count.any())
         if faulted and self.state != STATE_FAULTED:    # already holding the measured pose otherwise

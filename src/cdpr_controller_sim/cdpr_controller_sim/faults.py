@@ -144,7 +144,7 @@ def check_limits(robot: RobotModel, times: NDArray[np.float64], positions: NDArr
 
 
 def validate_trajectory(robot: RobotModel, traj: Any, *, consistency_tolerance: float = 0.01,
-                        start_lengths: Sequence[float] | None = None, start_tolerance: float = 0.005,
+                        start_lengths: Sequence[float] | np.ndarray | None = None, start_tolerance: float = 0.005,
                         max_duration: float = DEFAULT_MAX_DURATION,
                         limit_tolerance: float | None = DEFAULT_LIMIT_TOLERANCE) -> CheckedTrajectory:
     """Check a :class:`~.trajectory.TrajectoryLike` against ``robot``; raise :class:`TrajectoryError`.
@@ -214,7 +214,7 @@ def validate_trajectory(robot: RobotModel, traj: Any, *, consistency_tolerance: 
         raise TrajectoryError(f"trajectory poses: {exc}", reason="bad pose") from None
     mismatch = np.abs(expected - positions)
     if mismatch.max() > consistency_tolerance:
-        k, i = np.unravel_index(int(np.argmax(mismatch)), mismatch.shape)
+        k, i = (int(v) for v in np.unravel_index(int(np.argmax(mismatch)), mismatch.shape))
         raise TrajectoryError(
             f"positions disagree with the cable lengths of the poses by {mismatch[k, i] * 1000:.1f} mm "
             f"(point {k}, cable_{i + 1}; tolerance {consistency_tolerance * 1000:.1f} mm)",

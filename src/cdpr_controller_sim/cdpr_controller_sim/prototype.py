@@ -193,7 +193,7 @@ class VirtualPrototype:
             self._gen_kappa = np.full(m, kap)
             self._gen_gtau = np.full(m, g * self._inv_mr / rho)           # (dt/2) τ / (J/ρ)
             self._gen_gfric = np.full(m, g * self._br_over_mr)
-            self._stage = self._stage_general
+            self._stage = self._stage_general  # type: ignore[method-assign]  # the general-m derivative in its place
 
     # ------------------------------------------------------------------ state access
     @property
