@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from cdpr_model import RobotModel
+from cdpr_model.errors import ConfigError
 from cdpr_model.scene import Scene
 from cdpr_planner import AfgRrtStar, PlannerConfig, make_objective
 from cdpr_planner.optimize import (MAX_DENSE_PROBES, MAX_PROBES, MAX_WAYPOINTS, ClearanceProxy, _initial_waypoints,
@@ -92,6 +93,22 @@ def test_without_a_deadline_the_solver_ends_it(base):
     assert out.candidates
 
 
+#: flat name -> the OptimizeConfig field it sets
+_OPT_FIELDS = {"optimize_probe_step": "probe_step", "optimize_waypoints": "n_waypoints"}
+
+
+def _past_the_ranges(**fields) -> PlannerConfig:
+    """A config with optimizer settings its ranges refuse (issue 26 item 3: the YAML check and
+    the node's descriptors stop them first), set past the check as a library caller could: the
+    optimizer's own bound must hold without the ranges (defence in depth)."""
+    with pytest.raises(ConfigError, match="out of range"):
+        PlannerConfig(time_limit=30.0, **fields)
+    cfg = PlannerConfig(time_limit=30.0)
+    for flat, value in fields.items():
+        object.__setattr__(cfg.optimize, _OPT_FIELDS[flat], value)
+    return cfg
+
+
 @pytest.mark.parametrize("fields", [{"optimize_probe_step": 1e-4}, {"optimize_waypoints": 200},
                                     {"optimize_probe_step": 1e-4, "optimize_waypoints": 200}])
 def test_plan_with_extreme_optimizer_settings_stops_at_the_budget(base, fields, monkeypatch):
@@ -104,7 +121,7 @@ def test_plan_with_extreme_optimizer_settings_stops_at_the_budget(base, fields, 
     robot, scene, _, ref = base
     monkeypatch.setattr(stage, "OPTIMIZER_SHARE", 0.0)
     t0 = time.perf_counter()
-    res = AfgRrtStar(robot, scene, PlannerConfig(time_limit=30.0, **fields)).plan(scene.start, scene.goal, seed=1)
+    res = AfgRrtStar(robot, scene, _past_the_ranges(**fields)).plan(scene.start, scene.goal, seed=1)
     assert time.perf_counter() - t0 < 300.0                       # a hang guard, not a speed check
     assert res.success, res.message
     assert res.stats.optimizer_stopped_by == "deadline", res.stats
@@ -119,7 +136,7 @@ def test_the_optimizer_gets_a_share_of_the_budget_not_all_of_it():
 
 def test_huge_waypoint_setting_in_a_plan_keeps_the_path_and_says_why(base):
     robot, scene, _, ref = base
-    cfg = PlannerConfig(time_limit=30.0, optimize_waypoints=MAX_WAYPOINTS + 1)
+    cfg = _past_the_ranges(optimize_waypoints=MAX_WAYPOINTS + 1)
     res = AfgRrtStar(robot, scene, cfg).plan(scene.start, scene.goal, seed=1)
     assert res.success, res.message
     assert not res.stats.optimized
