@@ -85,6 +85,8 @@ def test_the_planner_plans_around_a_mesh_added_to_the_live_scene(launch, node_cm
     apply_cli = ros_node.create_client(ApplyScene, "/cdpr/apply_scene")
     plan_cli = ros_node.create_client(PlanPath, "/cdpr/plan_path")
     assert ros_node.spin_until(lambda: scenes and scenes[-1].version == 1, 30)
+    # the planner's own subscription gets the latched scene after discovery, not with its "ready"
+    launch.wait_for_line(planner, "planning scene v1", timeout=60)
 
     # 1. the scene owner's scene v1 (the scenario as loaded): the planner reports it
     res = _plan(ros_node, plan_cli)

@@ -10,11 +10,15 @@ from cdpr_planner import planner_node as pn
 from cdpr_planner.rrt_star import AfgRrtStar
 
 
-def _stuck(self, *args, **kwargs):
-    print("stuck in plan", flush=True)
-    while True:            # like `while len(at) - 2 < n` with n = 1e9: no should_stop, no end
-        time.sleep(0.01)
+class _StuckPlanner(AfgRrtStar):
+    """The planner the node answers requests with; the warm-up (cdpr_planner.warmup, its own
+    import of AfgRrtStar) still runs a real plan before "ready"."""
+
+    def plan(self, *args, **kwargs):
+        print("stuck in plan", flush=True)
+        while True:            # like `while len(at) - 2 < n` with n = 1e9: no should_stop, no end
+            time.sleep(0.01)
 
 
-AfgRrtStar.plan = _stuck
+pn.AfgRrtStar = _StuckPlanner
 sys.exit(pn.main())
