@@ -106,7 +106,17 @@ def test_controller_node_executes_the_planned_trajectory(launch, node_cmd, ros_n
                                                                           abs=2e-3)
     assert 0.0 < final.executed_min_cable_obstacle_clearance
     assert 0.0 < final.executed_min_platform_obstacle_clearance
-    ros_node.spin_for(0.5)
+    # the streams (100 Hz of simulated time, reliable) arrive after the final status on a loaded
+    # machine: the test process takes them as fast as it gets CPU; wait for them, a hang guard only
+    # (in order: the run's last samples, at its final pose, come last)
+    expected = 100 * duration * 0.9
+
+    def _at_end(m) -> bool:
+        q = m.pose.position
+        return bool(np.linalg.norm(np.array([q.x, q.y, q.z]) - tr.poses[-1, :3]) <= 3e-3)
+
+    assert ros_node.spin_until(lambda: len(poses) > expected and len(joints) > expected and _at_end(poses[-1]),
+                               timeout=90), (len(poses), len(joints), expected)
     assert joints and poses and clocks
     js = joints[-1]
     assert list(js.name) == robot.cable_names and len(js.position) == len(js.effort) == 8
@@ -119,7 +129,7 @@ def test_controller_node_executes_the_planned_trajectory(launch, node_cmd, ros_n
     # every published executed pose is collision-free in the scene (independent of the node's check)
     executed = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z, m.pose.orientation.x,
                           m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w] for m in poses])
-    assert executed.shape[0] > 100 * duration * 0.9
+    assert executed.shape[0] > expected
     assert np.all(scene.state_valid(executed))
     # /clock is simulated time and increases
     stamps = [c.clock.sec + 1e-9 * c.clock.nanosec for c in clocks]
