@@ -115,8 +115,11 @@ def test_controller_node_executes_the_planned_trajectory(launch, node_cmd, ros_n
         q = m.pose.position
         return bool(np.linalg.norm(np.array([q.x, q.y, q.z]) - tr.poses[-1, :3]) <= 3e-3)
 
-    assert ros_node.spin_until(lambda: len(poses) > expected and len(joints) > expected and _at_end(poses[-1]),
-                               timeout=90), (len(poses), len(joints), expected)
+    def _lengths_at_end(m) -> bool:
+        return bool(np.max(np.abs(np.asarray(m.position) - tr.positions[-1])) <= 3e-3)
+
+    assert ros_node.spin_until(lambda: len(poses) > expected and len(joints) > expected and _at_end(poses[-1])
+                               and _lengths_at_end(joints[-1]), timeout=90), (len(poses), len(joints), expected)
     assert joints and poses and clocks
     js = joints[-1]
     assert list(js.name) == robot.cable_names and len(js.position) == len(js.effort) == 8

@@ -22,7 +22,9 @@ def test_all_subscribed_only_once_every_expected_topic_has_a_matched_publisher(l
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     b = ros_node.create_publisher(String, "/cdpr/b", latched)
     launch.wait_for_line(rec, ALL_SUBSCRIBED, timeout=60)    # raises after 60 s: a hang, not slowness
-    # the report means the recorder's subscriptions are matched: what is published now is recorded
-    assert a.get_subscription_count() >= 1 and b.get_subscription_count() >= 1
+    # the report means the recorder's subscriptions are matched (its side of the match; this
+    # process's publishers learn of it asynchronously, later on a loaded machine)
+    assert ros_node.spin_until(lambda: a.get_subscription_count() >= 1 and b.get_subscription_count() >= 1,
+                               timeout=30)
     ros_node.spin_for(1.0)
     assert rec.log_text().count(ALL_SUBSCRIBED) == 1
