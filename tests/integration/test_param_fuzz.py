@@ -3,7 +3,7 @@
 live and read-only parameters — and
 
 * a set is accepted only when the value is inside the parameter's stated range (the oracle: the
-  range compared by hand, :func:`_inside`), and read-only parameters are never changed;
+  range compared by hand, :func:`param_oracle.inside_stated_range`), and read-only parameters are never changed;
 * ``get_parameters`` then returns exactly the values accepted so far (a refused set changes nothing);
 * a good request is still served, within the documented bound where there is one (planner:
   ``time_limit + postprocess_time_limit + ANSWER_MARGIN``, checked with a generous factor for the
@@ -32,6 +32,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 from cdpr_interfaces.srv import CheckPath, PlanPath  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
+from param_oracle import inside_stated_range  # tests/support (pytest.ini pythonpath)
 
 R = PlanPath.Response
 FUZZ = settings(max_examples=12, deadline=None, derandomize=True,
@@ -41,25 +42,6 @@ SLACK = 3.0
 
 
 # ------------------------------------------------------------------------------ oracles
-def _inside(s, v) -> bool:
-    """Is ``v`` inside the stated range of spec ``s`` (compared by hand, not with params.problem)?"""
-    if s.kind is bool:
-        return type(v) is bool
-    if s.kind is str:
-        return isinstance(v, str) and (v in s.choices if s.choices else bool(v.strip()) or not s.non_empty)
-    if s.kind is list:
-        return isinstance(v, list) and all(isinstance(x, str) for x in v) and len(v) <= (s.max_len or 10 ** 9)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or (s.kind is int and not isinstance(v, int)):
-        return False
-    if v != v:
-        return False
-    if s.zero_ok and v == 0:
-        return True
-    if math.isinf(v):
-        return s.inf_ok and v > 0
-    return (s.low < v if s.low_open else s.low <= v) and v <= s.high
-
-
 def _values(s, cap: dict[str, tuple[float, float]] | None = None):
     """Random values for spec ``s``: inside (within ``cap[name] = (lo, hi)`` where given, so that
     an example stays short), at and beyond the bounds, NaN / inf / huge, and of other types."""
@@ -133,7 +115,7 @@ def _fuzz_sets(params: Params, specs, data, n: int, expected: dict, cap: dict | 
         ok, why = params.set(name, value)
         if ok:
             assert s.live, f"read-only {name} was set to {value!r}"
-            assert _inside(s, value), f"{name} = {value!r} accepted outside {s.low}..{s.high}"
+            assert inside_stated_range(s, value), f"{name} = {value!r} accepted outside {s.low}..{s.high}"
             expected[name] = value
             COUNTS["accepted"] += 1
         else:

@@ -14,38 +14,8 @@ from cdpr_controller_sim import (COLLISION, MALFORMED_TRAJECTORY, OVER_TENSION, 
 
 
 @pytest.fixture(scope="module")
-def config() -> ControllerConfig:
-    return ControllerConfig.default()
-
-
-@pytest.fixture(scope="module")
-def free_trajectory(robot, free_waypoints):
-    # within the robot's limits (peak cable speed 0.47 m/s < 0.5, acceleration 0.32 m/s² < 1)
-    return pose_trajectory(robot, free_waypoints, [3.5, 4.5], rate=100.0)
-
-
-@pytest.fixture(scope="module")
 def free_result(robot, free_trajectory, config):
     return run_trajectory(robot, None, free_trajectory, config)
-
-
-def _stationary(robot, pose, duration: float, rate: float = 100.0) -> SimpleTrajectory:
-    times = np.arange(0.0, duration + 1e-9, 1.0 / rate)
-    poses = np.repeat(np.asarray(pose)[None], times.size, axis=0)
-    lengths = robot.cable_lengths(poses)
-    zeros = np.zeros_like(lengths)
-    return SimpleTrajectory(times, lengths, zeros, zeros.copy(), poses, list(robot.cable_names))
-
-
-def _with_cable_ramp(robot, pose, cable: int, delta: float, duration: float = 1.5) -> SimpleTrajectory:
-    """Stationary platform, but cable ``cable`` (0-based) commanded ``delta`` [m] longer (smoothstep)."""
-    tr = _stationary(robot, pose, duration)
-    s = np.clip(tr.times / 1.0, 0.0, 1.0)
-    prof = s ** 3 * (10 - 15 * s + 6 * s * s)
-    pos = tr.positions.copy()
-    pos[:, cable] += delta * prof
-    vel = np.gradient(pos, tr.times, axis=0)
-    return replace(tr, positions=pos, velocities=vel)
 
 
 # ----------------------------------------------------------------------------- static hold
@@ -125,8 +95,8 @@ def loose_config(config) -> ControllerConfig:
     return replace(config, faults=replace(config.faults, trajectory_consistency_tolerance=0.2))
 
 
-def test_commanding_a_cable_longer_raises_slack_and_stops(robot, start_pose, loose_config):
-    tr = _with_cable_ramp(robot, start_pose, cable=4, delta=0.03)
+def test_commanding_a_cable_longer_raises_slack_and_stops(robot, start_pose, loose_config, cable_ramp):
+    tr = cable_ramp(robot, start_pose, cable=4, delta=0.03)
     res = run_trajectory(robot, None, tr, loose_config, compare=False)
     assert not res.success and res.state_name == "FAULTED"
     assert res.faults[0].code == SLACK_CABLE
@@ -156,7 +126,7 @@ def test_violent_lift_raises_over_tension(robot, start_pose, config):
     assert res.faults[0].time < 0.05                  # during the acceleration phase
 
 
-def test_commanding_a_cable_shorter_raises_over_tension(robot, loose_config):
+def test_commanding_a_cable_shorter_raises_over_tension(robot, loose_config, cable_ramp):
     """Shortening cable_3 of this suspended robot with the platform held still can only change
     the tensions along the null space of W (the weight does not change), and that null space
     pairs cable_3 with its crossed partner: the pull on 3 *and* 7 rises while 1 and 5 slacken
@@ -170,7 +140,7 @@ def test_commanding_a_cable_shorter_raises_over_tension(robot, loose_config):
     # The same prototype (winches, cables, gains) with a lower limit: no scaling to the robot's t_max.
     loose_config = replace(loose_config, scale_to_robot=False)
     pose = pose_from_xyz_yaw(np.array([1.8, 2.1, 1.2]))
-    tr = _with_cable_ramp(low, pose, cable=2, delta=-0.01)
+    tr = cable_ramp(low, pose, cable=2, delta=-0.01)
     res = run_trajectory(low, None, tr, loose_config, compare=False)
     assert res.faults[0].code == OVER_TENSION
     assert res.faults[0].value > 25.0

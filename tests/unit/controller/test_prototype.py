@@ -12,28 +12,16 @@ from cdpr_model.errors import CdprError, ConfigError
 from cdpr_controller_sim import PrototypeParams, VirtualPrototype, feasible_tensions
 
 
-def _random_state(proto: VirtualPrototype, pose, seed: int, speed: float = 1.0):
-    rng = np.random.default_rng(seed)
-    proto.reset(pose, np.full(proto.m, 10.0))
-    x = proto.x.copy()
-    x[7:10] = rng.normal(scale=0.2 * speed, size=3)
-    x[10:13] = rng.normal(scale=0.5 * speed, size=3)
-    x[13:13 + proto.m] *= 1.0 - 1e-3 * rng.random(proto.m)
-    x[13 + proto.m:] = rng.normal(scale=0.05 * speed, size=proto.m)
-    proto.set_state(x)
-    return x
-
-
-def test_lengths_match_model_kinematics(robot):
+def test_lengths_match_model_kinematics(robot, random_state):
     proto = VirtualPrototype(robot)
     pose = pose_from_xyz_yaw(np.array([1.2, 2.5, 1.3]), 0.7)
-    _random_state(proto, pose, 1)
+    random_state(proto, pose, 1)
     np.testing.assert_allclose(proto.cable_lengths, robot.cable_lengths(proto.pose)[0], atol=1e-12)
 
 
-def test_length_rates_match_finite_differences(robot):
+def test_length_rates_match_finite_differences(robot, random_state):
     proto = VirtualPrototype(robot)
-    x = _random_state(proto, pose_from_xyz_yaw(np.array([2.0, 1.0, 0.9]), -0.4), 2)
+    x = random_state(proto, pose_from_xyz_yaw(np.array([2.0, 1.0, 0.9]), -0.4), 2)
     xd = proto.derivative()
     h = 1e-7
     plus, minus = x + h * xd, x - h * xd
@@ -85,42 +73,18 @@ def test_free_fall_at_g_when_cables_slack(robot):
     assert proto.x[9] == pytest.approx(-robot.gravity * t_end, abs=1e-9)
 
 
-def test_energy_conserved_without_dissipation(robot):
+def test_energy_conserved_without_dissipation(robot, energy_drift):
     """Locked winches (huge rotor inertia), no damping: KE + gravity + spring energy is constant."""
-    params = PrototypeParams(rotor_inertia=1e9, viscous_friction=0.0, cable_specific_damping=0.0)
-    proto = VirtualPrototype(robot, params)
-    pose = pose_from_xyz_yaw(np.array([1.6, 2.2, 1.2]), 0.1)
-    proto.reset(pose, feasible_tensions(robot, pose).tensions[0] + 5.0)
-    x = proto.x.copy()
-    x[7:10] = [0.02, -0.03, 0.01]
-    x[10:13] = [0.05, -0.04, 0.08]
-    proto.set_state(x)
-    inertia = np.asarray(robot.inertia)
-    ea = params.cable_ea
-
-    def energy() -> float:
-        s = proto.x
-        lam = s[13:21]
-        l = proto.cable_lengths
-        stretch = np.maximum(l - lam, 0.0)
-        return float(0.5 * robot.mass * s[7:10] @ s[7:10] + 0.5 * s[10:13] @ inertia @ s[10:13]
-                     + robot.mass * robot.gravity * s[2] + np.sum(ea * stretch ** 2 / (2 * lam)))
-
-    e0 = energy()
-    tau = proto.motor_torque.copy()
-    ke0 = 0.5 * robot.mass * x[7:10] @ x[7:10]
-    for _ in range(1000):
-        proto.step(tau)
+    drift, ke0 = energy_drift(robot)
     # RK4 drift is O(dt^4): far below the kinetic energy that is exchanged with the springs
-    assert abs(energy() - e0) < 1e-4 * ke0
+    assert drift < 1e-4 * ke0
 
-
-def test_rk4_converges_at_fourth_order(robot):
+def test_rk4_converges_at_fourth_order(robot, random_state):
     pose = pose_from_xyz_yaw(np.array([1.8, 1.5, 1.0]), 0.0)
 
     def run(dt: float) -> np.ndarray:
         proto = VirtualPrototype(robot, PrototypeParams(dt=dt))
-        _random_state(proto, pose, 5, speed=0.05)   # stays taut: the tension law is smooth there
+        random_state(proto, pose, 5, speed=0.05)   # stays taut: the tension law is smooth there
         tau = proto.motor_torque.copy()
         for _ in range(int(round(0.064 / dt))):
             assert np.all(proto.step(tau) > 0)
@@ -132,12 +96,12 @@ def test_rk4_converges_at_fourth_order(robot):
     assert e1 / e2 > 10.0        # 2^4 = 16 for RK4; a low-order scheme gives 2 or 4
 
 
-def test_determinism(robot):
+def test_determinism(robot, random_state):
     pose = pose_from_xyz_yaw(np.array([1.8, 1.5, 1.0]), 0.0)
     out = []
     for _ in range(2):
         proto = VirtualPrototype(robot)
-        _random_state(proto, pose, 9)
+        random_state(proto, pose, 9)
         for _ in range(200):
             proto.step()
         out.append(proto.x.copy())
@@ -155,7 +119,7 @@ def test_bad_parameters_and_tensions_raise(robot):
 
 
 @pytest.mark.parametrize("tilted_inertia", [False, True])
-def test_accelerations_match_newton_euler_with_the_model_wrench_matrix(robot, tilted_inertia):
+def test_accelerations_match_newton_euler_with_the_model_wrench_matrix(robot, tilted_inertia, random_state):
     """v̇ and ω̇ against Newton–Euler written with the model's raw wrench matrix (force on the
     platform −W t about its centre, = the CoM here), for the box inertia (diagonal: the fast
     path) and for the same inertia expressed in tilted axes (full 3×3: the general path)."""
@@ -165,7 +129,7 @@ def test_accelerations_match_newton_euler_with_the_model_wrench_matrix(robot, ti
         robot = replace(robot, inertia=rot @ np.asarray(robot.inertia) @ rot.T)
         assert abs(robot.inertia[0, 1]) > 1e-4
     proto = VirtualPrototype(robot)
-    x = _random_state(proto, pose_from_xyz_yaw(np.array([1.7, 2.3, 1.1]), 0.4), 11, speed=2.0)
+    x = random_state(proto, pose_from_xyz_yaw(np.array([1.7, 2.3, 1.1]), 0.4), 11, speed=2.0)
     xd = proto.derivative()
     pose = proto.pose
     t = proto.tensions

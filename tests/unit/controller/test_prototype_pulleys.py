@@ -18,28 +18,16 @@ def pulley_robot(robot):
     return robot.with_pulleys(Pulleys.build(robot.exit_points, [0.0, 0.0, 1.0], 0.04))
 
 
-def _random_state(proto: VirtualPrototype, pose, seed: int, speed: float = 1.0):
-    rng = np.random.default_rng(seed)
-    proto.reset(pose, np.full(proto.m, 10.0))
-    x = proto.x.copy()
-    x[7:10] = rng.normal(scale=0.2 * speed, size=3)
-    x[10:13] = rng.normal(scale=0.5 * speed, size=3)
-    x[13:13 + proto.m] *= 1.0 - 1e-3 * rng.random(proto.m)
-    x[13 + proto.m:] = rng.normal(scale=0.05 * speed, size=proto.m)
-    proto.set_state(x)
-    return x
-
-
 POSES = [(np.array([1.2, 2.5, 1.3]), 0.7), (np.array([2.6, 0.9, 0.4]), -0.3), (np.array([1.8, 3.6, 2.0]), 0.1)]
 
 
-def test_general_stage_equals_the_optimized_point_exit_stage(robot):
+def test_general_stage_equals_the_optimized_point_exit_stage(robot, random_state):
     """With an encoder model equal to the robot the general stage runs with δ = 0: it must give
     the feature-matrix stage's derivative (an independent implementation of the same model)."""
     fast, gen = VirtualPrototype(robot), VirtualPrototype(robot, encoder_model=robot)
     assert gen._stage.__name__ == "_stage_general" and "_stage" not in vars(fast)
     for seed, (xyz, yaw) in enumerate(POSES):
-        x = _random_state(fast, pose_from_xyz_yaw(xyz, yaw), seed, speed=2.0)
+        x = random_state(fast, pose_from_xyz_yaw(xyz, yaw), seed, speed=2.0)
         gen.set_state(x)
         gen.motor_torque = fast.motor_torque.copy()
         ref = fast.derivative()
@@ -49,18 +37,18 @@ def test_general_stage_equals_the_optimized_point_exit_stage(robot):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_lengths_are_the_models_wrapped_lengths(pulley_robot, robot, seed):
+def test_lengths_are_the_models_wrapped_lengths(pulley_robot, robot, seed, random_state):
     proto = VirtualPrototype(pulley_robot)
     xyz, yaw = POSES[seed]
-    _random_state(proto, pose_from_xyz_yaw(xyz, yaw), seed)
+    random_state(proto, pose_from_xyz_yaw(xyz, yaw), seed)
     np.testing.assert_allclose(proto.cable_lengths, pulley_robot.cable_lengths(proto.pose)[0], atol=1e-12)
     # and they are not the point-exit lengths (the wrap adds centimetres)
     assert np.all(proto.cable_lengths - robot.cable_lengths(proto.pose)[0] > 0.01)
 
 
-def test_length_rates_match_finite_differences_of_the_wrapped_lengths(pulley_robot):
+def test_length_rates_match_finite_differences_of_the_wrapped_lengths(pulley_robot, random_state):
     proto = VirtualPrototype(pulley_robot)
-    x = _random_state(proto, pose_from_xyz_yaw(*POSES[0]), 2)
+    x = random_state(proto, pose_from_xyz_yaw(*POSES[0]), 2)
     xd = proto.derivative()
     h = 1e-7
     proto.set_state(x + h * xd)
@@ -95,11 +83,11 @@ def test_rest_with_the_pulley_models_distribution_is_static(pulley_robot, robot,
     assert np.max(np.abs(proto.derivative()[7:13])) > 1e-3
 
 
-def test_accelerations_match_newton_euler_with_the_pulley_wrench_matrix(pulley_robot):
+def test_accelerations_match_newton_euler_with_the_pulley_wrench_matrix(pulley_robot, random_state):
     rot = rotation_matrices(np.array([[0.3, -0.2, 0.1, 0.9]]) / np.linalg.norm([0.3, -0.2, 0.1, 0.9]))[0]
     robot = replace(pulley_robot, inertia=rot @ np.asarray(pulley_robot.inertia) @ rot.T)
     proto = VirtualPrototype(robot)
-    x = _random_state(proto, pose_from_xyz_yaw(np.array([1.7, 2.3, 1.1]), 0.4), 11, speed=2.0)
+    x = random_state(proto, pose_from_xyz_yaw(np.array([1.7, 2.3, 1.1]), 0.4), 11, speed=2.0)
     xd = proto.derivative()
     pose = proto.pose
     t = proto.tensions
@@ -113,35 +101,12 @@ def test_accelerations_match_newton_euler_with_the_pulley_wrench_matrix(pulley_r
     np.testing.assert_allclose(xd[10:13], expected, rtol=1e-9, atol=1e-9)
 
 
-def test_energy_conserved_with_pulleys_without_dissipation(pulley_robot):
+def test_energy_conserved_with_pulleys_without_dissipation(pulley_robot, energy_drift):
     """Locked winches, no damping: KE + gravity + spring energy (stretch of the wrapped length)
     is constant — the pulley force direction is the gradient of the wrapped length."""
-    robot = pulley_robot
-    params = PrototypeParams(rotor_inertia=1e9, viscous_friction=0.0, cable_specific_damping=0.0)
-    proto = VirtualPrototype(robot, params)
-    pose = pose_from_xyz_yaw(np.array([1.6, 2.2, 1.2]), 0.1)
-    proto.reset(pose, feasible_tensions(robot, pose).tensions[0] + 5.0)
-    x = proto.x.copy()
-    x[7:10] = [0.02, -0.03, 0.01]
-    x[10:13] = [0.05, -0.04, 0.08]
-    proto.set_state(x)
-    inertia = np.asarray(robot.inertia)
-    ea = params.cable_ea
-
-    def energy() -> float:
-        s = proto.x
-        lam = s[13:21]
-        stretch = np.maximum(proto.cable_lengths - lam, 0.0)
-        return float(0.5 * robot.mass * s[7:10] @ s[7:10] + 0.5 * s[10:13] @ inertia @ s[10:13]
-                     + robot.mass * robot.gravity * s[2] + np.sum(ea * stretch ** 2 / (2 * lam)))
-
-    e0 = energy()
-    tau = proto.motor_torque.copy()
-    ke0 = 0.5 * robot.mass * x[7:10] @ x[7:10]
-    for _ in range(1000):
-        proto.step(tau)
-    assert abs(energy() - e0) < 1e-4 * ke0
-
+    drift, ke0 = energy_drift(pulley_robot)
+    # RK4 drift is O(dt^4): far below the kinetic energy that is exchanged with the springs
+    assert drift < 1e-4 * ke0
 
 def test_encoders_homed_against_the_planners_model(pulley_robot, robot):
     """A pulley plant with the point-exit model as encoder model: at the reset pose the encoders

@@ -36,32 +36,6 @@ TOL = 1e-12          # m (and quaternion components)
 TOL_RATE = 1e-11     # m/s, rad/s
 
 
-@pytest.fixture(scope="module")
-def config() -> ControllerConfig:
-    return ControllerConfig.default()
-
-
-@pytest.fixture(scope="module")
-def free_trajectory(robot, free_waypoints):
-    return pose_trajectory(robot, free_waypoints, [3.5, 4.5], rate=100.0)
-
-
-def _stationary(robot, pose, duration: float, rate: float = 100.0) -> SimpleTrajectory:
-    times = np.arange(0.0, duration + 1e-9, 1.0 / rate)
-    poses = np.repeat(np.asarray(pose)[None], times.size, axis=0)
-    lengths = robot.cable_lengths(poses)
-    zeros = np.zeros_like(lengths)
-    return SimpleTrajectory(times, lengths, zeros, zeros.copy(), poses, list(robot.cable_names))
-
-
-def _with_cable_ramp(robot, pose, cable: int, delta: float, duration: float = 1.5) -> SimpleTrajectory:
-    tr = _stationary(robot, pose, duration)
-    s = np.clip(tr.times / 1.0, 0.0, 1.0)
-    pos = tr.positions.copy()
-    pos[:, cable] += delta * s ** 3 * (10 - 15 * s + 6 * s * s)
-    return replace(tr, positions=pos, velocities=np.gradient(pos, tr.times, axis=0))
-
-
 @dataclass
 class _Hit:
     label: str
@@ -112,9 +86,9 @@ def test_kernel_is_used_and_a_free_run_is_the_numpy_run(robot, free_trajectory, 
     assert b.tracking_error_rms < 1e-5 and robot.t_min <= b.min_tension <= b.max_tension <= robot.t_max
 
 
-def test_slack_cable_fault_and_stop(robot, start_pose, config):
+def test_slack_cable_fault_and_stop(robot, start_pose, config, cable_ramp):
     loose = replace(config, faults=replace(config.faults, trajectory_consistency_tolerance=0.2))
-    a, b = _both(robot, None, _with_cable_ramp(robot, start_pose, cable=4, delta=0.03), loose)
+    a, b = _both(robot, None, cable_ramp(robot, start_pose, cable=4, delta=0.03), loose)
     assert b.faults[0].code == "SLACK_CABLE" and b.faults[0].subject == "cable_5"
 
 

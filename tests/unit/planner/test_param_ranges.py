@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from cdpr_model.errors import ConfigError
 from cdpr_planner.config import (FLAT, GROUPS, OPTIMIZE_MAX_WAYPOINTS, OPTIMIZE_MIN_PROBE_STEP, PlannerConfig,
                                  field_spec, param_specs)
+from param_oracle import inside_stated_range  # tests/support (pytest.ini pythonpath)
 
 SPECS = {s.name: s for s in param_specs()}
 
@@ -111,28 +112,13 @@ def _value_for(s):
                      st.sampled_from([lo, hi, 0.0, -0.0, 1e-300, 1e308]), st.integers(-5, 5))
 
 
-def _in_range_by_hand(s, v) -> bool:
-    """The stated range, compared independently of cdpr_model.params."""
-    if s.kind is bool:
-        return type(v) is bool
-    if s.kind is str:
-        return isinstance(v, str) and (v in s.choices if s.choices else bool(v.strip()))
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or (s.kind is int and not isinstance(v, int)):
-        return False
-    if v != v:
-        return False
-    if s.zero_ok and v == 0:
-        return True
-    return (s.low < v if s.low_open else s.low <= v) and v <= s.high
-
-
 @settings(max_examples=300, deadline=None)
 @given(st.data())
 def test_a_random_value_is_accepted_exactly_when_its_range_and_the_cross_rules_hold(data):
     name = data.draw(st.sampled_from(sorted(SPECS)))
     s = SPECS[name]
     v = data.draw(_value_for(s))
-    expected = _in_range_by_hand(s, v)
+    expected = inside_stated_range(s, v)
     d = {n: PlannerConfig.flat_default(n) for n in SPECS}
     d[name] = v
     if expected:               # the cross-field rules, by hand
