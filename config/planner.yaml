@@ -38,6 +38,8 @@ planner_node:
     max_step: 0.30                # longest transition step [m], in [min_step, 10] (docs/planner.md "Parameters": every range)
     lazy_motion_checks: true      # true: motion-check new tree edges in batches (and a goal path before it is accepted); false: one by one at insertion
     motion_check_batch: 16        # lazy mode: pending edges per batch motion check
+    edge_cost_screening: true     # true: margin-evaluate only the candidate edges whose estimated cost could decide choose-parent or a rewire (same tree); false: every candidate edge (Algorithm 1 literally)
+    edge_cost_slack: 1.0          # screening: the estimate's error bound per squared edge length [1/m] (docs/planner.md "Edge-cost screening")
     edge_resolution: 0.01         # spacing of γC checks along an edge [m]
     capacity_threshold: 0.0       # required normalized γC on states and edges (0 = wrench feasible)
     wrench_space: full            # γC in the full 6-D wrench space | task (fx, fy, fz, mz: the paper's 4-DOF)

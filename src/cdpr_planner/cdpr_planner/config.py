@@ -182,6 +182,10 @@ class SearchConfig(_Group):
     lazy_motion_checks: bool = _field(True,
                                       "true: motion-check new tree edges in batches (and a goal path before accepting it); false: one by one at insertion")
     motion_check_batch: int = _field(16, "lazy mode: pending edges per batched motion check", 1, 10_000)
+    edge_cost_screening: bool = _field(True,
+                                       "true: evaluate only the candidate edges whose estimated cost could decide choose-parent or a rewire; false: every candidate edge (Algorithm 1 literally)")
+    edge_cost_slack: float = _field(1.0, "screening: the estimate's error bound per squared edge length [1/m]", 0.0,
+                                    1000.0)
     anytime: bool = _field(False, "false: stop at the first solution (paper); true: improve until time_limit")
     time_limit: float = _field(30.0, "default planning time limit [s] (a request's own is clamped by max_time_limit)",
                                1e-3, 3600.0)

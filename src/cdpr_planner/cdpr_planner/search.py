@@ -35,6 +35,22 @@ accepted, stays fully checked. On the default scenario < 1 % of edges between va
 fail, so this keeps the search of the eager mode while paying the motion validator's per-call
 overhead once per batch. The returned raw path is always fully motion-checked.
 
+Edge-cost screening (``edge_cost_screening: true``, default; not in the paper). Most of the
+search's time is the margins of step 4's candidate edges (γC/γD every ``edge_resolution``), yet
+an edge only matters if it could be the cheapest parent or rewire a neighbour. With an objective
+of the built-in deficit form (:class:`~cdpr_planner.interfaces.DeficitCost`) and lazy motion
+checks, every candidate first gets bounds on its cost: the two-point trapezoid of the deficit
+rate at its ends (the node's cached margins and X_new's) ± ``edge_cost_slack``·L². Only the
+candidates these bounds leave undecided get their margins (usually in the one margin call that
+also gives X_new's): those whose lower bound does not exceed the best exact total, and the
+neighbours the best parent could improve. The rest would lose both tests, so the tree is the
+full star's: on ``icra2021`` seeds 1–100 of Table II's three planners and on the test worlds it
+is bit-identical (``tests/unit/planner/test_edge_screening.py``), with ~40 % fewer margin
+evaluations in the search. The bound is an estimate, not a proof: the two-point estimate
+differed from the 1 cm trapezoid by at most 0.24·L² over 11,669 edges of ``icra2021`` (slack
+1.0·L²: ×4). ``edge_cost_screening: false`` evaluates every candidate edge (Algorithm 1
+literally, as before).
+
 Every run stops at ``time_limit`` or ``max_iterations`` (or ``should_stop()``). All randomness
 comes from one ``numpy.random.Generator`` seeded by the request: a seeded run is bit-for-bit
 reproducible (the time limit only decides *when* to stop, never what is computed).
@@ -130,6 +146,8 @@ class RrtStarSearch:
         self._goal_list = [float(v) for v in goal]
         self.goal_m = (float(goal_m[0]), float(goal_m[1]))
         self.lazy = config.search.lazy_motion_checks
+        #: edge-cost screening (module doc): the objective's compiled cost, when it is on
+        self._screen = (objective.compiled() if config.search.edge_cost_screening and self.lazy else None)
         self.backend = vm.backend
         self.tree = Tree(backend=self.backend)
         self.tree.add(start, -1, 0.0, float(start_m[0]), float(start_m[1]), True)
@@ -252,6 +270,81 @@ class RrtStarSearch:
                 tree.reparent(k, new, c, True)
                 self.rewires += 1
 
+    def _screened_star(self, cand: NDArray[np.int64], near: NDArray[np.int64], d_new_all: NDArray[np.float64],
+                       x_new: NDArray[np.float64], nearest: int
+                       ) -> tuple[float, float, dict[int, EdgeEval]] | None:
+        """Step 4 with edge-cost screening (``edge_cost_screening``, module doc): only the
+        candidate edges whose cost could decide choose-parent or a rewire get their margins.
+
+        Each candidate edge j → X_new (length L) gets bounds on its exact cost: the two-point
+        trapezoid estimate from the margins at its ends (the node's cached ones, X_new's) ±
+        ``edge_cost_slack``·L². The first margin call takes the candidates that the estimate with
+        X_new's deficit rate *predicted* by X_nearest's could make decisive; it also gives X_new's
+        margins, and further calls take every candidate the exact bounds leave undecided: one
+        whose lower bound does not exceed the best exact total found (it could be the parent),
+        or a neighbour that the best parent could improve (a rewire). The others lose both
+        tests by their bounds, so the tree is the full star's. None: X_new is not valid."""
+        tree, vm, dc = self.tree, self.vm, self._screen
+        assert dc is not None
+        gm, wc, wd, eta = dc.gamma_max, dc.capacity_weight, dc.dexterity_weight, dc.length_weight
+        kappa = self.search_cfg.edge_cost_slack
+        js: list[int] = cand.tolist()
+        n = len(js)
+        lengths = d_new_all[cand]
+        ls: list[float] = lengths.tolist()
+        cs: list[float] = tree.cost[cand].tolist()
+        v_src = [max(gm - wc * c - wd * d, 0.0) for c, d in zip(tree.capacity[cand].tolist(),
+                                                                   tree.dexterity[cand].tolist())]
+        n_near = near.shape[0]                          # cand = near (+ X_nearest when outside D_N)
+        rewirable = [i < n_near and j != 0 for i, j in enumerate(js)]
+        done = [False] * n
+        edges: dict[int, EdgeEval] = {}
+        at = {j: i for i, j in enumerate(js)}
+        c_new = d_new = math.nan
+        first = True
+
+        def bounds(v_new: float) -> tuple[list[float], float]:
+            """Lower bounds of the edge costs for X_new's deficit rate ``v_new``, and the least
+            upper bound of a total cost-to-come through a candidate."""
+            lo, best = [], math.inf
+            for c, length, v in zip(cs, ls, v_src):
+                e = (0.5 * (v + v_new) + eta) * length
+                s = kappa * length * length + 1e-9 * (1.0 + e)
+                lo.append(e - s)
+                best = min(best, c + e + s)
+            return lo, best
+
+        def undecided(lo: list[float], best: float) -> list[int]:
+            """Candidates not evaluated yet that could be the parent (lower bound ≤ the best
+            total) or be rewired through X_new reached at the best total."""
+            return [i for i in range(n) if not done[i]
+                    and (cs[i] + lo[i] <= best or (rewirable[i] and best + lo[i] < cs[i]))]
+
+        # round 1: X_new's deficit rate predicted by X_nearest's, the least upper bound as the best
+        lo, best = bounds(v_src[at[nearest]])
+        todo = undecided(lo, best)
+        while todo:
+            idx = np.asarray(todo, dtype=np.int64)
+            src = cand[idx]
+            c_t, d_t, evals, _ = vm.star_edges(tree.poses[src], tree.capacity[src], tree.dexterity[src], x_new,
+                                               objective=self.obj, lengths=lengths[idx])
+            for i, e in zip(todo, evals):
+                done[i] = True
+                if e.margins_ok:
+                    edges[js[i]] = e
+            if first:
+                first = False
+                c_new, d_new = c_t, d_t
+                if c_new < vm.capacity_threshold:
+                    return None                 # the full star rejects X_new
+                if not (math.isfinite(c_new) and math.isfinite(d_new)):
+                    lo = [-math.inf] * n        # no bounds: every candidate gets its margins
+                else:
+                    lo = bounds(max(gm - wc * c_new - wd * d_new, 0.0))[0]
+            best = min((cs[at[j]] + e.cost for j, e in edges.items()), default=math.inf)
+            todo = undecided(lo, best)
+        return c_new, d_new, edges
+
     # ------------------------------------------------------------------ one iteration
     def step(self) -> None:
         """One iteration of Algorithm 1 (one valid X_rand popped, or a failed sampling round)."""
@@ -269,11 +362,17 @@ class RrtStarSearch:
         d_new_all = tree.distances(x_new, self.angle_weight)
         near = np.flatnonzero(d_new_all <= cfg.neighbor_radius)
         cand = near if np.any(near == nearest) else np.append(near, nearest)
-        c_new, d_new, evals, _ = vm.star_edges(tree.poses[cand], tree.capacity[cand], tree.dexterity[cand],
-                                               x_new, objective=self.obj, lengths=d_new_all[cand])
-        if c_new < vm.capacity_threshold:
-            return
-        edges = {int(j): e for j, e in zip(cand, evals) if e.margins_ok}   # costs filled in by star_edges
+        if self._screen is None or cand.shape[0] < 2:      # screening cannot spare a single edge
+            c_new, d_new, evals, _ = vm.star_edges(tree.poses[cand], tree.capacity[cand], tree.dexterity[cand],
+                                                   x_new, objective=self.obj, lengths=d_new_all[cand])
+            if c_new < vm.capacity_threshold:
+                return
+            edges = {int(j): e for j, e in zip(cand, evals) if e.margins_ok}   # costs filled in by star_edges
+        else:
+            screened = self._screened_star(cand, near, d_new_all, x_new, nearest)
+            if screened is None:
+                return
+            c_new, d_new, edges = screened
         if not edges:
             return
         order = sorted((float(tree.cost[j] + e.cost), j) for j, e in edges.items())

@@ -46,8 +46,8 @@ def _changed(value):
 
 def test_every_flat_value_of_the_file_lands_in_its_group():
     params = _file_params()
-    assert set(params) == set(PlannerConfig.flat_names()), "the file and the groups list the same 52 settings"
-    assert len(params) == 52
+    assert set(params) == set(PlannerConfig.flat_names()), "the file and the groups list the same 54 settings"
+    assert len(params) == 54
     cfg = PlannerConfig.from_yaml(FILE)
     for name, value in params.items():
         group, attr = RENAMED.get(name, (FLAT[name][0], name))

@@ -33,7 +33,7 @@ ISSUE_VALUES = [
 
 
 def test_every_field_has_a_spec_named_by_its_flat_name_and_its_default_is_valid():
-    assert list(SPECS) == list(FLAT) and len(SPECS) == 52
+    assert list(SPECS) == list(FLAT) and len(SPECS) == 54
     for group, cls in GROUPS:
         for f in dataclasses.fields(cls):
             s = field_spec(f)
