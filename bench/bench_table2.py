@@ -100,7 +100,8 @@ def _run(job: tuple[str, int, float, bool]) -> dict:
     robot, scene = _STATE["robot"], _STATE["scene"]
     ws = _STATE.get("wrench_space", "full")
     # the paper's pipeline: shortcut + spline, no path optimizer (that one is measured by bench_pareto)
-    cfg = PlannerConfig(sampler=opts["sampler"], time_limit=time_limit, wrench_space=ws, optimize=False)
+    cfg = PlannerConfig(sampler=opts["sampler"], time_limit=time_limit, wrench_space=ws, optimize=False,
+                        min_step=0.02)       # Table II as recorded (the default is 0.04 since issue 24)
     margin_fn = functools.partial(robot.margins, wrench_space=ws)
     t0, c0 = time.perf_counter(), time.process_time()
     res = AfgRrtStar(robot, scene, cfg, margin_function=margin_fn).plan(scene.start, scene.goal, seed=seed, objective=opts["objective"])

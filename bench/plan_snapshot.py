@@ -30,10 +30,10 @@ for sub in ("src/cdpr_model", "src/cdpr_planner"):
         sys.path.insert(0, str(REPO / sub))
 
 #: Table II's variants (bench_table2.VARIANTS) and two that exercise the other stages
-TABLE2 = {
-    "afg_rrt_star": {"sampler": "afg", "objective": "combined", "optimize": False},
-    "rrt_star_uniform": {"sampler": "uniform", "objective": "combined", "optimize": False},
-    "afg_rrt_star_length": {"sampler": "afg", "objective": "length", "optimize": False},
+TABLE2 = {   # min_step: Table II's (bench_table2; the default is 0.04 since issue 24)
+    "afg_rrt_star": {"sampler": "afg", "objective": "combined", "optimize": False, "min_step": 0.02},
+    "rrt_star_uniform": {"sampler": "uniform", "objective": "combined", "optimize": False, "min_step": 0.02},
+    "afg_rrt_star_length": {"sampler": "afg", "objective": "length", "optimize": False, "min_step": 0.02},
 }
 EXTRA = {
     "default_optimized": {"sampler": "afg", "objective": "combined", "optimize": True},

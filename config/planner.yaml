@@ -34,7 +34,7 @@ planner_node:
     # --- RRT*
     rotation_mode: yaw            # yaw: rotation about z only (paper) | full: 6-DoF
     angle_weight: 0.25            # w [m/rad] in the pose metric d = |Δp| + w |Δθ|
-    min_step: 0.02                # shortest transition step [m] (λ·d is stretched up to it)
+    min_step: 0.04                # shortest transition step [m] (λ·d is stretched up to it); Table II (bench_table2) keeps 0.02
     max_step: 0.30                # longest transition step [m], in [min_step, 10] (docs/planner.md "Parameters": every range)
     lazy_motion_checks: true      # true: motion-check new tree edges in batches (and a goal path before it is accepted); false: one by one at insertion
     motion_check_batch: 16        # lazy mode: pending edges per batch motion check

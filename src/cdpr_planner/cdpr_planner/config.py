@@ -172,7 +172,8 @@ class SearchConfig(_Group):
     goal_angle_tolerance: float = _field(math.pi / 16, "delta [rad]: goal region, rotation angle (Table I: pi/16)",
                                          1e-4, math.pi)
     transition_ratio: float = _field(0.05, "lambda of the transition law, eqs. 12-13 (Table I: 0.05)", 1e-4, 1.0)
-    min_step: float = _field(0.02, "transition steps shorter than this are stretched to it [m]", 1e-4, 10.0)
+    min_step: float = _field(0.04, "transition steps shorter than this are stretched to it [m] (Table II: 0.02)", 1e-4,
+                             10.0)
     max_step: float = _field(0.30, "transition steps longer than this are shortened to it [m] (>= min_step)", 1e-3,
                              10.0)
     goal_tree: bool = _field(False,

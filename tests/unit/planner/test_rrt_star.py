@@ -106,7 +106,8 @@ def test_combined_objective_prefers_high_margin_paths(world_cls, make_planner, e
         runs = {}
         for name in ("combined", "length"):
             runs[name] = make_planner(band, anytime=True, max_iterations=1200, time_limit=60.0, objective=name,
-                                      neighbor_radius=0.6, sampler="uniform", uniform_goal_bias=0.1
+                                      neighbor_radius=0.6, sampler="uniform", uniform_goal_bias=0.1,
+                                      min_step=0.02,   # the seeds' tree (with 0.04 all three tie)
                                       ).plan(*endpoints, seed=seed)
             assert runs[name].success
         assert np.array_equal(runs["combined"].tree.poses, runs["length"].tree.poses)
