@@ -53,6 +53,8 @@ def test_icra2021_same_tree_fewer_margin_evaluations(robot, icra, seed, objectiv
 @pytest.mark.parametrize("objective,fields", [
     ("combined", {}), ("capacity", {}), ("dexterity", {}), ("length", {}),
     ("combined", {"goal_tree": True}), ("combined", {"neighbor_radius": 0.4}),
+    # anytime: the goal node is rewired too (the iteration cap, not the clock, ends the run)
+    ("combined", {"anytime": True, "max_iterations": 700, "time_limit": 120.0}),
 ])
 def test_sphere_world_same_tree(make_planner, world, endpoints, objective, fields):
     start, goal = endpoints
