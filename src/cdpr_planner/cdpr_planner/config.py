@@ -172,7 +172,8 @@ class SearchConfig(_Group):
     goal_angle_tolerance: float = _field(math.pi / 16, "delta [rad]: goal region, rotation angle (Table I: pi/16)",
                                          1e-4, math.pi)
     transition_ratio: float = _field(0.05, "lambda of the transition law, eqs. 12-13 (Table I: 0.05)", 1e-4, 1.0)
-    min_step: float = _field(0.02, "transition steps shorter than this are stretched to it [m]", 1e-4, 10.0)
+    min_step: float = _field(0.04, "transition steps shorter than this are stretched to it [m] (Table II: 0.02)", 1e-4,
+                             10.0)
     max_step: float = _field(0.30, "transition steps longer than this are shortened to it [m] (>= min_step)", 1e-3,
                              10.0)
     goal_tree: bool = _field(False,
@@ -182,6 +183,10 @@ class SearchConfig(_Group):
     lazy_motion_checks: bool = _field(True,
                                       "true: motion-check new tree edges in batches (and a goal path before accepting it); false: one by one at insertion")
     motion_check_batch: int = _field(16, "lazy mode: pending edges per batched motion check", 1, 10_000)
+    edge_cost_screening: bool = _field(True,
+                                       "true: evaluate only the candidate edges whose estimated cost could decide choose-parent or a rewire; false: every candidate edge (Algorithm 1 literally)")
+    edge_cost_slack: float = _field(1.0, "screening: the estimate's error bound per squared edge length [1/m]", 0.0,
+                                    1000.0)
     anytime: bool = _field(False, "false: stop at the first solution (paper); true: improve until time_limit")
     time_limit: float = _field(30.0, "default planning time limit [s] (a request's own is clamped by max_time_limit)",
                                1e-3, 3600.0)
