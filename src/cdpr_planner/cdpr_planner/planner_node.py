@@ -74,7 +74,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rcl_interfaces.msg import SetParametersResult
 
 from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import Pose, PoseStamped
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
 from nav_msgs.msg import Path as PathMsg
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -97,13 +97,8 @@ from .config import FLAT, PlannerConfig, param_specs
 from .errors import PlanErrorCode
 from .objectives import objective_names
 from .rrt_star import AfgRrtStar
-from .stages import Pipeline, PlanContext
-from .stages.base import PathState, PlanRequest
-from .stages.base import SearchResult, StageFailure
-from .stages.optimize import Optimize
-from .stages.recheck import Recheck
-from .stages.simplify import Simplify
-from .stages.timing import Time
+from .stages import Pipeline
+from .stages.base import StageFailure
 from .warmup import warm_up
 
 #: Executor threads: one for the plan in progress, the others for everything else (parameter
@@ -176,11 +171,40 @@ def _pose_array(msg: Pose) -> np.ndarray:
     return np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w], dtype=np.float64)
 
 
-def _pose_msg(row: np.ndarray) -> Pose:
-    m = Pose()
-    m.position.x, m.position.y, m.position.z = (float(v) for v in row[:3])
-    m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w = (float(v) for v in row[3:])
-    return m
+# The response's large parts (issue 24: building them element by element was ~0.1 s of an
+# answer): one tolist() per array, then the messages by their constructors.
+def _pose_stamped_list(poses: np.ndarray, header: Any) -> list[PoseStamped]:
+    """A PoseStamped (sharing ``header``) per row ``[x y z qx qy qz qw]`` of ``poses``."""
+    rows = np.asarray(poses, dtype=np.float64).reshape(-1, 7).tolist()
+    return [PoseStamped(header=header, pose=Pose(position=Point(x=x, y=y, z=z),
+                                                 orientation=Quaternion(x=qx, y=qy, z=qz, w=qw)))
+            for x, y, z, qx, qy, qz, qw in rows]
+
+
+def _trajectory_msg(traj: Any, header: Any) -> JointTrajectory:
+    """The cable trajectory as a JointTrajectory (efforts = planned tensions [N], when present)."""
+    jt = JointTrajectory()
+    jt.header = header
+    jt.joint_names = list(traj.joint_names)
+    n = len(traj.times)
+    positions = np.asarray(traj.positions, dtype=np.float64).tolist()
+    velocities = np.asarray(traj.velocities, dtype=np.float64).tolist()
+    accelerations = np.asarray(traj.accelerations, dtype=np.float64).tolist()
+    efforts = np.asarray(traj.efforts, dtype=np.float64).tolist() if traj.efforts is not None else [[]] * n
+    nanos = np.rint(np.asarray(traj.times, dtype=np.float64) * 1e9).astype(np.int64).tolist()
+    jt.points = [JointTrajectoryPoint(positions=p, velocities=v, accelerations=a, effort=e,
+                                      time_from_start=Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000))
+                 for p, v, a, e, ns in zip(positions, velocities, accelerations, efforts, nanos)]
+    return jt
+
+
+def _margins_list(m: Any) -> list[Margins]:
+    """A Margins message per pose of the margin set ``m``."""
+    space = str(getattr(m, "wrench_space", "full"))
+    cols = [np.asarray(c, dtype=np.float64).tolist() for c in (m.capacity, m.capacity_raw, m.dexterity, m.global_index)]
+    feasible = np.asarray(m.wrench_feasible, dtype=bool).tolist()
+    return [Margins(capacity=c, capacity_raw=r, dexterity=d, global_index=g, wrench_feasible=f, wrench_space=space)
+            for c, r, d, g, f in zip(*cols, feasible)]
 
 
 def _finite(v: float) -> float | None:
@@ -254,58 +278,29 @@ class _ComputeGoal:
 
 
 class _CancelPoint:
-    """Mixin of the post-search stages of a ComputePath goal: a canceled goal ends at the start of
-    the next stage with CANCELED (the best tree path found before the cancel stays in the result's
-    ``raw_path``), so the answer comes one search iteration or one stage after the cancel."""
+    """A post-search stage of a ComputePath goal, as a cancel point: any stage object (``run``
+    takes the stage's own arguments) wrapped so that a canceled goal ends at the start of the
+    stage with CANCELED (the best tree path found before the cancel stays in the result's
+    ``raw_path``): the answer comes one search iteration or one stage after the cancel. The
+    wrapped stage keeps its state (e.g. the optimizer's clearance proxy) across goals."""
 
-    _goal: "_ComputeGoal"
+    def __init__(self, stage: Any, goal: "_ComputeGoal") -> None:
+        self._stage = stage
+        self._goal = goal
 
-    def _stop_if_canceled(self) -> None:
+    def run(self, *args: Any) -> Any:
         if self._goal.canceled:
             raise StageFailure(PlanErrorCode.CANCELED, "canceled")
+        return self._stage.run(*args)
 
 
-class _CancelAwareSimplify(Simplify, _CancelPoint):
-    def __init__(self, goal: "_ComputeGoal") -> None:
-        self._goal = goal
-
-    def run(self, ctx: PlanContext, request: PlanRequest, found: SearchResult) -> PathState:
-        self._stop_if_canceled()
-        return super().run(ctx, request, found)
+#: The post-search stages a ComputePath cancel stops at (each wrapped in a :class:`_CancelPoint`).
+CANCEL_POINTS = ("simplify", "optimize", "recheck", "time")
 
 
-class _CancelAwareOptimize(Optimize, _CancelPoint):
-    def __init__(self, goal: "_ComputeGoal") -> None:
-        super().__init__()
-        self._goal = goal
-
-    def run(self, ctx: PlanContext, request: PlanRequest, path: PathState) -> PathState:
-        self._stop_if_canceled()
-        return super().run(ctx, request, path)
-
-
-class _CancelAwareRecheck(Recheck, _CancelPoint):
-    def __init__(self, goal: "_ComputeGoal") -> None:
-        self._goal = goal
-
-    def run(self, ctx: PlanContext, path: PathState) -> Any:
-        self._stop_if_canceled()
-        return super().run(ctx, path)
-
-
-class _CancelAwareTime(Time, _CancelPoint):
-    def __init__(self, goal: "_ComputeGoal") -> None:
-        self._goal = goal
-
-    def run(self, ctx: PlanContext, path: Any) -> Any:
-        self._stop_if_canceled()
-        return super().run(ctx, path)
-
-
-def _goal_pipeline(goal: "_ComputeGoal") -> Pipeline:
-    """The stages of a ComputePath goal: the default ones, each post-search stage a cancel point."""
-    return Pipeline().replace(simplify=_CancelAwareSimplify(goal), optimize=_CancelAwareOptimize(goal),
-                              recheck=_CancelAwareRecheck(goal), time=_CancelAwareTime(goal))
+def _goal_pipeline(base: Pipeline, goal: "_ComputeGoal") -> Pipeline:
+    """The stages of a ComputePath goal: ``base``'s, each post-search stage a cancel point."""
+    return base.replace(**{name: _CancelPoint(getattr(base, name), goal) for name in CANCEL_POINTS})
 
 
 class PlannerNode(Node):
@@ -318,6 +313,9 @@ class PlannerNode(Node):
         self._live: tuple[str, VersionedScene] | None = None
         self._live_lock = threading.Lock()
         self._msg_cache: dict[str, Any] = {}     # obstacle messages already parsed (scene_msgs)
+        # the stages, kept across requests (one plan at a time): their caches (the optimizer's
+        # clearance proxy of a robot and scene) are built once, not per request
+        self._pipeline = Pipeline()
         # one plan at a time; the next request stays in the service queue until this group is free
         self._plan_group = MutuallyExclusiveCallbackGroup()
         self._stopping = threading.Event()
@@ -673,7 +671,7 @@ class PlannerNode(Node):
         cfg = self._config()
         margin_function = functools.partial(self.robot.margins, wrench_space=cfg.validity.wrench_space)
         planner = AfgRrtStar(self.robot, scene, cfg, margin_function=margin_function,
-                             pipeline=None if action is None else _goal_pipeline(action))
+                             pipeline=self._pipeline if action is None else _goal_pipeline(self._pipeline, action))
         period = 1.0 / float(self.get_parameter("progress_rate").value)
         last = [0.0]
 
@@ -729,11 +727,7 @@ class PlannerNode(Node):
         msg = PathMsg()
         msg.header.frame_id = self.get_parameter("frame_id").value
         msg.header.stamp = self.get_clock().now().to_msg()
-        for row in poses:
-            ps = PoseStamped()
-            ps.header = msg.header
-            ps.pose = _pose_msg(row)
-            msg.poses.append(ps)
+        msg.poses = _pose_stamped_list(poses, msg.header)
         return msg
 
     def _fill(self, res: PlanPath.Response, result) -> None:
@@ -750,28 +744,8 @@ class PlannerNode(Node):
         if not result.success:
             return
         res.smoothed_path = self._path_msg(result.smoothed_path)
-        traj = result.trajectory
-        jt = JointTrajectory()
-        jt.header = res.smoothed_path.header
-        jt.joint_names = list(traj.joint_names)
-        efforts = traj.efforts if traj.efforts is not None else [None] * len(traj.times)
-        for t, pos, vel, acc, eff in zip(traj.times, traj.positions, traj.velocities, traj.accelerations, efforts):
-            pt = JointTrajectoryPoint()
-            pt.positions = pos.tolist()
-            pt.velocities = vel.tolist()
-            pt.accelerations = acc.tolist()
-            if eff is not None:
-                pt.effort = eff.tolist()       # planned tensions [N]
-            sec, nsec = divmod(int(round(float(t) * 1e9)), 1_000_000_000)
-            pt.time_from_start = Duration(sec=int(sec), nanosec=int(nsec))
-            jt.points.append(pt)
-        res.trajectory = jt
-        m = result.margins
-        for i in range(len(m.capacity)):
-            res.margins.append(Margins(capacity=float(m.capacity[i]), capacity_raw=float(m.capacity_raw[i]),
-                                       dexterity=float(m.dexterity[i]), global_index=float(m.global_index[i]),
-                                       wrench_feasible=bool(m.wrench_feasible[i]),
-                                       wrench_space=str(getattr(m, "wrench_space", "full"))))
+        res.trajectory = _trajectory_msg(result.trajectory, res.smoothed_path.header)
+        res.margins = _margins_list(result.margins)
 
 
 def main(args: list[str] | None = None) -> int:
