@@ -20,7 +20,11 @@ hits both planners alike:
   ``length`` objective's (paper pipeline) on the same seeds (issue 24: ≥ 1.2);
 * the **first request to a fresh planner_node** over DDS (``install/``, a leased domain id):
   from its "planner_node ready" line to the answer, then the same request again (the pair shows
-  what the first paid extra; ``--no-node`` skips it).
+  what the first paid extra; ``--no-node`` skips it). The client (its context, node and
+  PlanPath client) exists before the planner starts, as a running system's client does, and
+  looks for the service every 5 ms (rclpy's ``wait_for_service`` sleeps 0.25 s between looks):
+  the figure is the planner's, not the client's own start-up (``discovery_s``: ready line →
+  service seen, ≈ 0 when the node is really ready).
 
 Both AfgRrtStar runs happen in this process after a warm-up plan (imports such as TOPP-RA's and
 first-call caches are paid once, as in a running planner node). CPU = ``time.process_time``
@@ -131,6 +135,13 @@ def _first_request(timeout: float = 180.0) -> dict:
         return {"skipped": f"rclpy/cdpr_interfaces not importable ({exc}); run with the workspace sourced"}
     domain, fd = _lease_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    # the client first (a running system's client is up before the planner answers its first
+    # request): its own start-up is not the planner's
+    rclpy.init()
+    node = rclpy.create_node("bench_speed_first_request")
+    client = node.create_client(PlanPath, "/cdpr/plan_path")
     t_start = time.perf_counter()
     proc = subprocess.Popen([str(exe)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
@@ -149,14 +160,11 @@ def _first_request(timeout: float = 180.0) -> dict:
         if ready is None:
             return {"error": "no ready line"}
         out["start_to_ready_s"] = ready - t_start
-        os.environ["ROS_DOMAIN_ID"] = str(domain)
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        rclpy.init()
-        node = rclpy.create_node("bench_speed_first_request")
         try:
-            client = node.create_client(PlanPath, "/cdpr/plan_path")
-            if not client.wait_for_service(timeout_sec=60.0):
-                return {"error": "no /cdpr/plan_path service"}
+            while not client.service_is_ready():      # wait_for_service sleeps 0.25 s between looks
+                if time.perf_counter() - ready > 60.0:
+                    return {"error": "no /cdpr/plan_path service"}
+                time.sleep(0.005)
             t_ready_service = time.perf_counter()
             req = PlanPath.Request()
             req.goal.position.x, req.goal.position.y, req.goal.position.z = 1.8, 3.6, 0.1
@@ -171,17 +179,18 @@ def _first_request(timeout: float = 180.0) -> dict:
                         "call_to_answer_s": done - t_call,
                         "error_code": None if res is None else int(res.error_code),
                         "planning_time": None if res is None else float(res.stats.planning_time),
-                        "postprocess_time": None if res is None else float(res.stats.postprocess_time)})
+                        "postprocess_time": None if res is None else float(res.stats.postprocess_time),
+                        "total_time": None if res is None else float(res.stats.total_time)})
             # the same request again on the now warm node: the pair says what the first one paid extra
             t_call = time.perf_counter()
             fut = client.call_async(req)
             rclpy.spin_until_future_complete(node, fut, timeout_sec=120.0)
             res = fut.result()
             out.update({"second_call_to_answer_s": time.perf_counter() - t_call,
-                        "second_postprocess_time": None if res is None else float(res.stats.postprocess_time)})
-        finally:
-            node.destroy_node()
-            rclpy.shutdown()
+                        "second_postprocess_time": None if res is None else float(res.stats.postprocess_time),
+                        "second_total_time": None if res is None else float(res.stats.total_time)})
+        except Exception as exc:  # noqa: BLE001 - a broken node is a figure of its own, not a crash of the bench
+            out["error"] = f"{type(exc).__name__}: {exc}"
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGINT)
@@ -190,6 +199,8 @@ def _first_request(timeout: float = 180.0) -> dict:
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
+        node.destroy_node()
+        rclpy.shutdown()
         os.close(fd)
     return out
 
@@ -289,8 +300,9 @@ def _markdown(meta: dict, sums: list[dict]) -> str:
               + ", ".join(f"seeds 1–{s['seeds']} {s['search_cpu_ratio']:.2f}" for s in sums) + " (goal ≤ 0.8)",
               "- first request to a fresh planner_node over DDS: "
               + (f"{fr['ready_to_answer_s']:.3f} s from its ready line to the answer (call → answer "
-                 f"{fr['call_to_answer_s']:.3f} s, post-processing {fr['postprocess_time']:.3f} s; the same request "
-                 f"again {fr['second_call_to_answer_s']:.3f} s, post-processing {fr['second_postprocess_time']:.3f} s; "
+                 f"{fr['call_to_answer_s']:.3f} s, of it the plan {fr.get('total_time', math.nan):.3f} s (post-processing "
+                 f"{fr['postprocess_time']:.3f} s); service seen {fr['discovery_s']:.3f} s after ready; the same "
+                 f"request again {fr['second_call_to_answer_s']:.3f} s, the plan {fr.get('second_total_time', math.nan):.3f} s; "
                  f"start → ready {fr['start_to_ready_s']:.1f} s) — goal ≤ 0.3 s"
                  if "second_call_to_answer_s" in fr else str(fr))]
     return "\n".join(lines) + "\n"
