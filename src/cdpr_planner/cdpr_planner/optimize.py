@@ -20,8 +20,11 @@ mid-points of the longest intervals up to ``n_waypoints`` (at most 2·``n_waypoi
 orientations stay those of the path there) — so a zero step is the already-checked path. The
 curve is the chord-length cubic spline through start, waypoints and goal, as post-processing
 builds it. Solver: scipy's SLSQP; the gradients of the objective and of every constraint come
-from forward differences computed in ONE margin call per iteration (the curve and its 3·M
-perturbations, probes ≈ ``probe_step`` apart): the margin model's fixed cost per call dominates.
+from forward differences computed in ONE margin call per iteration (probes ≈ ``probe_step``
+apart): by default through the chain rule — the margins and the clearance proxy differenced
+along x, y, z and yaw at the curve's probes, combined with the probes' moves under each of the
+3·M waypoint perturbations (``gradient="chain"``, 5 poses a probe) — or from the margins of
+the 3·M perturbed curves themselves (``gradient="difference"``, the oracle; 3·M + 1 poses a probe).
 
 Clearance is not differentiated exactly: :class:`ClearanceProxy` (closed-form distances to the
 obstacles' boxes) stands in during the optimization, ``Scene.state_valid`` is called on the
@@ -100,6 +103,8 @@ MAX_DENSE_PROBES = 2000
 #: Consecutive probes whose constraints (γC, proxy clearance) SLSQP sees as one, their minimum:
 #: fewer rows for its QP (its cost grows with them); every probe is still checked on the result.
 CONSTRAINT_GROUP = 2
+#: How :func:`optimize_path` differences the margins for its gradients (its ``gradient``).
+GRADIENTS = ("chain", "difference")
 #: Most poses in one margin call of a gradient (more are split, the deadline checked between).
 CHUNK_POSES = 8192
 
@@ -409,7 +414,8 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
                   probe_step: float = 0.1, max_iterations: int = 10, capacity_margin: float = 0.02,
                   fd_step: float = 2e-3, rotation_mode: str = "yaw", angle_weight: float = 0.25,
                   backtrack: int = 3, min_gain: float = MIN_GAIN, deadline: float | None = None,
-                  should_stop: Callable[[], bool] | None = None, lazy: bool = False) -> OptimizeResult:
+                  should_stop: Callable[[], bool] | None = None, lazy: bool = False,
+                  gradient: str = "chain") -> OptimizeResult:
     """Waypoint sets that raise the objective's margins along the smoothed ``path (K, 7)``.
 
     See the module docstring for the problem. ``knots``: the input spline's knots (start the
@@ -435,6 +441,16 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
     ``lazy``: only the first candidate is evaluated now; the backtracking steps after it only
     when :meth:`OptimizeResult.iter_candidates` is asked for more (the planner's exact re-check
     usually keeps the first).
+    ``gradient``: how the margins' forward differences are computed (the length and the
+    clearance proxy are always evaluated on the perturbed curves themselves):
+
+    * ``"chain"`` (default; yaw mode, else ``"difference"``): by the chain rule through the
+      probes — γC, γD, the validity margin and the clearance proxy differenced once per pose
+      coordinate (x, y, z, yaw: 5 poses a probe, ONE margin call) and combined with each
+      waypoint perturbation's move of the probes (the spline, no margins): first-order equal
+      to ``"difference"`` at a fraction of its evaluations (5 P poses instead of (3 M + 1) P a
+      gradient; issue 24);
+    * ``"difference"``: the margins and proxy of every perturbed curve (the oracle of the twin test).
     """
     t0 = time.perf_counter()
     res = OptimizeResult()
@@ -445,6 +461,9 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
 
     if n_waypoints > MAX_WAYPOINTS:
         raise ValueError(f"optimize_waypoints must be in [1, {MAX_WAYPOINTS}], got {n_waypoints}")
+    if gradient not in GRADIENTS:
+        raise ValueError(f"gradient must be one of {GRADIENTS}, got {gradient!r}")
+    chain = gradient == "chain" and rotation_mode == "yaw"
     if path.shape[0] < 3 or not objective.shapes_path or n_waypoints < 1:
         res.message = "nothing to optimize"
         return res
@@ -474,9 +493,11 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
     res.length_before, res.mean_index_before = path_measures(path, objective.index(c_in, d_in))
 
     def measure(probes: NDArray[np.float64], cap: NDArray[np.float64], dex: NDArray[np.float64],
-                gate: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+                gate: NDArray[np.float64], clear: NDArray[np.float64] | None = None
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """J (to minimize), constraints g (≥ 0 wanted), mean index, length — batched over the
-        leading axis of ``probes (B, P, 7)``."""
+        leading axis of ``probes (B, P, 7)`` (``clear``: the proxy clearance at the interior
+        probes ``(B, P-2)`` when already known, else evaluated here)."""
         terms = np.stack(objective.index_terms(cap, dex))                       # (T, B, P)
         ds = np.linalg.norm(np.diff(probes[:, :, :3], axis=1), axis=2)          # (B, P-1)
         length = ds.sum(axis=1)
@@ -486,7 +507,9 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
         parts = [((1.0 + length_slack) * length0 - length)[:, None], gate[:, 1:-1] - thr]
         if clearance is not None:
             b = probes.shape[0]
-            parts.append(clearance(probes[:, 1:-1].reshape(-1, 7)).reshape(b, -1) - clearance_target)
+            if clear is None:
+                clear = clearance(probes[:, 1:-1].reshape(-1, 7)).reshape(b, -1)
+            parts.append(clear - clearance_target)
         return j, np.concatenate(parts, axis=1), length
 
     def batch(xs: NDArray[np.float64], timed: bool = True) -> tuple[NDArray[np.float64], ...]:
@@ -506,6 +529,37 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
         if len(out) == 1:
             return out[0]
         return tuple(np.concatenate([o[k] for o in out]) for k in range(4))
+
+    def chain_batch(xs: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+        """:func:`batch` of ``xs = [x, x + h e_1, …]`` with the margins of the perturbed curves
+        by the chain rule (``gradient="chain"``): the margins' differences along x, y, z and yaw
+        at the probes of ``x`` (one margin call, 5 P poses), times each curve's probe moves."""
+        if late():
+            raise _Deadline
+        res.evaluations += 5                                                     # the probes of 5 curves
+        probes = model.probes_batch(xs)                                          # (B, P, 7), no margins
+        base = probes[0]
+        n_p = base.shape[0]
+        yaw0 = yaw_of(base)
+        pert = np.repeat(base[None], 5, axis=0)                                  # base, +x, +y, +z, +yaw
+        for k in range(3):
+            pert[k + 1, :, k] += fd_step
+        pert[4, :, 3:] = yaw_quaternion(yaw0 + fd_step)
+        cap, dex, gate = (v.reshape(5, n_p) for v in checker.margins_gate(pert.reshape(-1, 7)))
+        move = np.empty((xs.shape[0], n_p, 4))                                   # each curve's probe moves
+        move[:, :, :3] = probes[:, :, :3] - base[None, :, :3]
+        move[:, :, 3] = np.angle(np.exp(1j * (yaw_of(probes.reshape(-1, 7)).reshape(xs.shape[0], n_p) - yaw0)))
+        move[0] = 0.0
+
+        def along(v: NDArray[np.float64], mv: NDArray[np.float64] = move) -> NDArray[np.float64]:
+            slope = (v[1:] - v[0]) / fd_step                                     # (4, P)
+            out: NDArray[np.float64] = v[0][None] + np.einsum("bpk,kp->bp", mv, slope)
+            return out
+
+        clear = None
+        if clearance is not None:          # the proxy likewise, at the interior probes
+            clear = along(clearance(pert[:, 1:-1].reshape(-1, 7)).reshape(5, n_p - 2), move[:, 1:-1])
+        return (*measure(probes, along(cap), along(dex), along(gate), clear), probes)
 
     calls = [0]
     max_calls = 3 * int(max_iterations) + 5           # SLSQP's line searches add evaluations
@@ -544,7 +598,7 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
             calls[0] += 1
             if calls[0] > max_calls:
                 raise _Budget
-            j, g, _, _ = batch(np.vstack([x, x + fd_step * np.eye(nx)]))
+            j, g, _, _ = (chain_batch if chain else batch)(np.vstack([x, x + fd_step * np.eye(nx)]))
             g = grouped(g - np.concatenate([[0.0], relax]))
             gcache.clear()
             gcache[key] = ((j[1:] - j[0]) / fd_step, ((g[1:] - g[0]) / fd_step).T)

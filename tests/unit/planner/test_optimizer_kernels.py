@@ -4,6 +4,8 @@
   :meth:`_CurveModel.probes` (one ``scipy.interpolate.CubicSpline`` per curve);
 * the compiled clearance proxy (:func:`cdpr_planner.kernels.proxy_kernel`) and the matmul form
   against the einsum form of the same formulas;
+* the chain-rule gradients (``gradient="chain"``, the default) against the differences of the
+  perturbed curves (``"difference"``);
 * the constraint grouping and the lazy candidates keep what the optimizer returns valid: every
   probe of a returned candidate satisfies the per-probe constraints.
 """
@@ -92,3 +94,50 @@ def test_candidates_satisfy_every_probe_constraint(icra, seed):
         assert length <= 1.2 * length0 * (1 + 1e-3) and n >= 3
         assert np.all(scene.state_valid(probes))
         assert float(vm.margins(probes)[0].min()) >= min(float(cap_in.min()), vm.capacity_threshold) - 1e-2
+
+
+def _first_gradients(monkeypatch, path, vm, knots, px, gradient):
+    """(∇J, constraint Jacobian) that optimize_path hands SLSQP at its starting point."""
+    import cdpr_planner.optimize as opt
+    got = {}
+
+    def fake_minimize(fun, x0, jac, constraints, **_):
+        got["x0"] = np.array(x0)
+        got["dj"] = np.array(jac(x0))
+        got["dg"] = np.array(constraints[0]["jac"](x0))
+        raise ValueError("stop here")          # optimize_path: "SLSQP failed", the path kept
+
+    monkeypatch.setattr(opt, "minimize", fake_minimize)
+    res = opt.optimize_path(path, vm, make_objective("combined"), knots=knots, clearance=px, gradient=gradient)
+    assert "stop here" in res.message and not res.candidates
+    return got
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_chain_rule_gradients_equal_the_perturbed_curves_differences(icra, seed, monkeypatch):
+    """gradient="chain" (the margins and the proxy differenced per pose coordinate at the
+    probes, times the probes' moves) against "difference" (every perturbed curve evaluated):
+    the same first-order quantity, so they agree to the finite-difference error O(h)."""
+    robot, scene = icra
+    pl = AfgRrtStar(robot, scene, PlannerConfig(optimize=False))
+    res = pl.plan(scene.start, scene.goal, seed=seed)
+    assert res.success
+    vm = pl.validity_model()
+    px = ClearanceProxy(robot, scene)
+    chain = _first_gradients(monkeypatch, res.smoothed_path, vm, res.knots, px, "chain")
+    diff = _first_gradients(monkeypatch, res.smoothed_path, vm, res.knots, px, "difference")
+    np.testing.assert_array_equal(chain["x0"], diff["x0"])
+    assert chain["dj"].shape == diff["dj"].shape and chain["dg"].shape == diff["dg"].shape
+    err_j = np.linalg.norm(chain["dj"] - diff["dj"]) / np.linalg.norm(diff["dj"])
+    assert err_j < 0.01, err_j
+    np.testing.assert_allclose(chain["dg"][0], diff["dg"][0], rtol=0, atol=1e-9)   # the length row: exact both ways
+    err_g = np.linalg.norm(chain["dg"] - diff["dg"]) / np.linalg.norm(diff["dg"])
+    assert err_g < 0.01, err_g
+
+
+def test_an_unknown_gradient_mode_is_refused(icra):
+    robot, scene = icra
+    pl = AfgRrtStar(robot, scene, PlannerConfig(optimize=False))
+    res = pl.plan(scene.start, scene.goal, seed=1)
+    with pytest.raises(ValueError, match="gradient must be one of"):
+        optimize_path(res.smoothed_path, pl.validity_model(), make_objective("combined"), gradient="exact")
