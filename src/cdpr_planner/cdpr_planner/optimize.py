@@ -648,9 +648,14 @@ def optimize_path(path: NDArray[np.float64], checker: ValidityModel, objective: 
                         max(n_probes, _probe_count(length0 * (1 + length_slack), DENSE_STEP, 2, MAX_DENSE_PROBES)),
                         rotation_mode, angle_weight)
 
+    dense_memo: dict[bytes, tuple[float, float]] = {}
+
     def dense_measure(x: NDArray[np.float64]) -> tuple[float, float]:
-        pr = dense.probes(x)
-        return path_measures(pr, objective.index(*checker.margins(pr)))
+        key = x.tobytes()           # the optimum's is asked twice (its report, then the gain test)
+        if key not in dense_memo:
+            pr = dense.probes(x)
+            dense_memo[key] = path_measures(pr, objective.index(*checker.margins(pr)))
+        return dense_memo[key]
 
     len_in, mean_in = dense_measure(x0)
 
