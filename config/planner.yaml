@@ -73,4 +73,4 @@ planner_node:
     tension_speed_margin: 1.0     # the margin grows by this * (path speed)^2 [N s^2/m^2]
     tension_margin_reference: 86.0  # the two margins above are for a robot of this t_max [N] and scale with t_max / this (CoGiRo, 5000 N: 29 N); 0 = absolute
     timing_smoothing: 0.1         # moving-average window of the time law: continuous acceleration [s]
-    timing_grid_step: 0.01        # TOPP-RA grid spacing along the path (pose metric) [m]
+    timing_grid_step: 0.02        # TOPP-RA grid spacing along the path (pose metric) [m]; every 100 Hz sample is still verified (issue 24: 2 cm, durations within 0.2 % of 1 cm, timing ~1.5x faster)

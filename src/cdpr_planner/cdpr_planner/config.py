@@ -256,7 +256,7 @@ class TimingConfig(_Group):
                                              1.0, 1e7, zero_ok=True)
     smoothing_time: float = _field(0.1, "moving-average window of the time law [s]", 0.0, 10.0,
                                    flat="timing_smoothing")
-    grid_step: float = _field(0.01, "TOPP-RA grid spacing along the path (pose metric) [m]", 1e-3, 1.0,
+    grid_step: float = _field(0.02, "TOPP-RA grid spacing along the path (pose metric) [m]", 1e-3, 1.0,
                               flat="timing_grid_step")
 
     def margins_for(self, t_max: float) -> tuple[float, float]:
