@@ -73,8 +73,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import SetParametersResult
 
-from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
+from geometry_msgs.msg import Pose, PoseStamped
 from nav_msgs.msg import Path as PathMsg
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -171,14 +170,20 @@ def _pose_array(msg: Pose) -> np.ndarray:
     return np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w], dtype=np.float64)
 
 
-# The response's large parts (issue 24: building them element by element was ~0.1 s of an
-# answer): one tolist() per array, then the messages by their constructors.
+# The response's large parts (issue 24): one tolist() per array (Python floats, no numpy scalar
+# per element), then each message default-constructed and its fields set (a message constructor
+# with keyword arguments builds every default it is given a replacement for: slower).
 def _pose_stamped_list(poses: np.ndarray, header: Any) -> list[PoseStamped]:
     """A PoseStamped (sharing ``header``) per row ``[x y z qx qy qz qw]`` of ``poses``."""
-    rows = np.asarray(poses, dtype=np.float64).reshape(-1, 7).tolist()
-    return [PoseStamped(header=header, pose=Pose(position=Point(x=x, y=y, z=z),
-                                                 orientation=Quaternion(x=qx, y=qy, z=qz, w=qw)))
-            for x, y, z, qx, qy, qz, qw in rows]
+    out = []
+    for x, y, z, qx, qy, qz, qw in np.asarray(poses, dtype=np.float64).reshape(-1, 7).tolist():
+        ps = PoseStamped()
+        ps.header = header
+        p, q = ps.pose.position, ps.pose.orientation
+        p.x, p.y, p.z = x, y, z
+        q.x, q.y, q.z, q.w = qx, qy, qz, qw
+        out.append(ps)
+    return out
 
 
 def _trajectory_msg(traj: Any, header: Any) -> JointTrajectory:
@@ -190,11 +195,18 @@ def _trajectory_msg(traj: Any, header: Any) -> JointTrajectory:
     positions = np.asarray(traj.positions, dtype=np.float64).tolist()
     velocities = np.asarray(traj.velocities, dtype=np.float64).tolist()
     accelerations = np.asarray(traj.accelerations, dtype=np.float64).tolist()
-    efforts = np.asarray(traj.efforts, dtype=np.float64).tolist() if traj.efforts is not None else [[]] * n
+    efforts = np.asarray(traj.efforts, dtype=np.float64).tolist() if traj.efforts is not None else [None] * n
     nanos = np.rint(np.asarray(traj.times, dtype=np.float64) * 1e9).astype(np.int64).tolist()
-    jt.points = [JointTrajectoryPoint(positions=p, velocities=v, accelerations=a, effort=e,
-                                      time_from_start=Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000))
-                 for p, v, a, e, ns in zip(positions, velocities, accelerations, efforts, nanos)]
+    points = []
+    for pos, vel, acc, eff, ns in zip(positions, velocities, accelerations, efforts, nanos):
+        pt = JointTrajectoryPoint()
+        pt.positions, pt.velocities, pt.accelerations = pos, vel, acc
+        if eff is not None:
+            pt.effort = eff
+        d = pt.time_from_start
+        d.sec, d.nanosec = divmod(ns, 1_000_000_000)
+        points.append(pt)
+    jt.points = points
     return jt
 
 
@@ -203,8 +215,13 @@ def _margins_list(m: Any) -> list[Margins]:
     space = str(getattr(m, "wrench_space", "full"))
     cols = [np.asarray(c, dtype=np.float64).tolist() for c in (m.capacity, m.capacity_raw, m.dexterity, m.global_index)]
     feasible = np.asarray(m.wrench_feasible, dtype=bool).tolist()
-    return [Margins(capacity=c, capacity_raw=r, dexterity=d, global_index=g, wrench_feasible=f, wrench_space=space)
-            for c, r, d, g, f in zip(*cols, feasible)]
+    out = []
+    for c, r, d, g, f in zip(*cols, feasible):
+        msg = Margins()
+        msg.capacity, msg.capacity_raw, msg.dexterity, msg.global_index = c, r, d, g
+        msg.wrench_feasible, msg.wrench_space = f, space
+        out.append(msg)
+    return out
 
 
 def _finite(v: float) -> float | None:
