@@ -30,6 +30,12 @@ __all__ = ["Statistics", "path_length"]
 
 POSTPROCESS_STAGES = ("simplify", "optimize", "recheck")
 
+#: Poses per clearance-statistics call (the budget is checked between calls). The minima are
+#: exact for any chunk (branch and bound); a larger chunk prunes more pairs by the first exact
+#: distances: 1024 instead of the 256 of ``path_clearances`` costs 0.75x (icra2021 seeds 1-10,
+#: 535-965 poses, ~25 ms a call at most, issue 24).
+CLEARANCE_CHUNK = 1024
+
 
 def path_length(poses: NDArray[np.float64]) -> float:
     """Length of the platform centre's polyline [m]."""
@@ -107,7 +113,7 @@ class Statistics:
         """Minimum clearances over every pose of the final path, when the scene offers them
         (within the post-processing budget; a note for the message when it ran out)."""
         try:
-            mins, done = path_clearances(ctx.scene, poses, ctx.budget)
+            mins, done = path_clearances(ctx.scene, poses, ctx.budget, chunk=CLEARANCE_CHUNK)
         except Exception:   # statistics only; a scene without distance queries still plans
             return ""
         for name, value in mins.items():
