@@ -68,17 +68,22 @@ def test_compiled_and_matmul_proxy_equal_the_einsum_formulas(icra):
     assert np.any(ref < 0.0) and np.any(ref > 0.0)        # both sides of the boxes are exercised
 
 
+def _unoptimized(icra, seed):
+    """(the paper pipeline's plan of ``seed``, its validity model, the scene's clearance proxy)."""
+    robot, scene = icra
+    pl = AfgRrtStar(robot, scene, PlannerConfig(optimize=False))
+    res = pl.plan(scene.start, scene.goal, seed=seed)
+    assert res.success
+    return res, pl.validity_model(), ClearanceProxy(robot, scene)
+
+
 @pytest.mark.parametrize("seed", [1, 2])
 def test_candidates_satisfy_every_probe_constraint(icra, seed):
     """SLSQP sees grouped constraints; what optimize_path returns is checked per probe: γC ≥
     threshold + margin (or the input's value), proxy clearance ≥ target, length ≤ (1+κ) L₀.
     Lazy and eager runs give the same first candidate."""
     robot, scene = icra
-    pl = AfgRrtStar(robot, scene, PlannerConfig(optimize=False))
-    res = pl.plan(scene.start, scene.goal, seed=seed)
-    assert res.success
-    vm = pl.validity_model()
-    px = ClearanceProxy(robot, scene)
+    res, vm, px = _unoptimized(icra, seed)
     eager = optimize_path(res.smoothed_path, vm, make_objective("combined"), knots=res.knots, clearance=px)
     lazy = optimize_path(res.smoothed_path, vm, make_objective("combined"), knots=res.knots, clearance=px, lazy=True)
     assert eager.candidates and len(lazy.candidates) == 1
@@ -118,12 +123,7 @@ def test_chain_rule_gradients_equal_the_perturbed_curves_differences(icra, seed,
     """gradient="chain" (the margins and the proxy differenced per pose coordinate at the
     probes, times the probes' moves) against "difference" (every perturbed curve evaluated):
     the same first-order quantity, so they agree to the finite-difference error O(h)."""
-    robot, scene = icra
-    pl = AfgRrtStar(robot, scene, PlannerConfig(optimize=False))
-    res = pl.plan(scene.start, scene.goal, seed=seed)
-    assert res.success
-    vm = pl.validity_model()
-    px = ClearanceProxy(robot, scene)
+    res, vm, px = _unoptimized(icra, seed)
     chain = _first_gradients(monkeypatch, res.smoothed_path, vm, res.knots, px, "chain")
     diff = _first_gradients(monkeypatch, res.smoothed_path, vm, res.knots, px, "difference")
     np.testing.assert_array_equal(chain["x0"], diff["x0"])
@@ -136,8 +136,6 @@ def test_chain_rule_gradients_equal_the_perturbed_curves_differences(icra, seed,
 
 
 def test_an_unknown_gradient_mode_is_refused(icra):
-    robot, scene = icra
-    pl = AfgRrtStar(robot, scene, PlannerConfig(optimize=False))
-    res = pl.plan(scene.start, scene.goal, seed=1)
+    res, vm, _ = _unoptimized(icra, 1)
     with pytest.raises(ValueError, match="gradient must be one of"):
-        optimize_path(res.smoothed_path, pl.validity_model(), make_objective("combined"), gradient="exact")
+        optimize_path(res.smoothed_path, vm, make_objective("combined"), gradient="exact")
