@@ -37,6 +37,15 @@ case are the ``band`` recording's exactly; the five cases with the path optimize
 pspeed's change makes them (counters: the optimizer's margin evaluations; icra2021_default_s1
 and icra2021_kinematic_s1: optimized knots by ≤ 7.8 mm, γC along the path by ≤ 1e-3; the sphere
 cases by ≤ 1.3e-11).
+
+Re-recorded on the integration of ``search`` and ``e2e`` (issue 24; each re-recorded on its own
+branch without the other's change), deliberately. Against ``search``'s recording (``min_step``
+0.04 by default, edge-cost screening): every tree, raw path and best cost identical; what changes
+is e2e's: the optimized knots (chain-rule gradients) by ≤ 20 mm, the durations (TOPP-RA grid 2 cm)
+by ≤ 21 ms, the counters (fewer margin evaluations), and the smoothed paths' sample counts of the
+two lazy sphere cases. Against ``e2e``'s recording, every tree differs as ``min_step`` 0.04 makes
+it (``icra2021_kinematic_s1`` too: it runs the default ``min_step``; Table II's pipeline pins 0.02
+in bench_table2 / plan_snapshot, whose comparison with the base is in docs/results.md).
 """
 from __future__ import annotations
 
