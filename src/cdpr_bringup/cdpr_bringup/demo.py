@@ -18,9 +18,11 @@ Exit code 0 only if planning and execution succeeded. Progress lines are printed
 execution feedback passes :data:`INTRUSION_AT` of the run, a box (:data:`INTRUSION_SIZE`) is added
 through ``/cdpr/apply_scene`` centred on the remaining planned path (the first of
 :func:`intrusion_candidates` the scene owner accepts: one that overlaps the platform or a cable
-now is refused); the controller stops with SCENE_CHANGED, the demo plans again from the measured
-pose in the new scene (cdpr-go's ``--replan`` loop, at most :data:`INTRUSION_REPLANS` times) and
-executes, and the review reports the scene versions, the stop and the replans.
+now is refused); the controller stops with SCENE_CHANGED, the demo plans again in the new scene
+(cdpr-go's ``--replan`` session code, at most :data:`INTRUSION_REPLANS` times: the plan is sent
+during the stop from the controller's predicted rest pose with the ``fast`` replan profile, and
+executed on the stop's result when the measured rest pose matches) and executes, and the review
+reports the scene versions, the stop and the replans.
 
 ``demo [--runs-dir DIR] [--name NAME] [--seed N] [--time-limit S] [--timeout S] [--verbose] [--intrusion]``
 """
@@ -38,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from .bringup import BringupError, Suite, default_runs_dir, repair_if_killed, suite_specs
-from .go import EXEC_CODES, SCENE_CHANGED, Session
+from .go import DEFAULT_REPLAN_PROFILE, EXEC_CODES, REPLAN_PROFILES, SCENE_CHANGED, Session
 
 DEFAULT_GOAL = (1.8, 3.6, 0.1)  # the paper's goal of the default scenario (platform centre) [m]
 #: --intrusion: fraction of the run at which the box is added, its edge [m], the replans allowed
@@ -202,11 +204,14 @@ def run_demo(args: argparse.Namespace, say: Progress) -> int:
         plan_ok = plan.ok
         say(f"plan: error_code {plan.code} ({plan.message})")
         intrusion = Intrusion(session, plan.path or [], say) if (args.intrusion and plan_ok) else None
+        profile = REPLAN_PROFILES[DEFAULT_REPLAN_PROFILE]
         replans = 0
         while plan_ok:
             say("executing through /cdpr/follow_cable_trajectory ("
                 + ("real time" if args.intrusion else "the controller runs as fast as possible") + ")")
-            ex = session.execute(plan.trajectory, on_progress=None if intrusion is None else intrusion.on_progress)
+            ex = session.execute(plan.trajectory, on_progress=None if intrusion is None else intrusion.on_progress,
+                                 replan=intrusion is not None and replans < INTRUSION_REPLANS, replan_goal=goal,
+                                 profile=profile)
             if ex.interrupted:
                 raise KeyboardInterrupt
             if ex.timed_out:
@@ -216,18 +221,20 @@ def run_demo(args: argparse.Namespace, say: Progress) -> int:
                 f"{ex.text}")
             if intrusion is not None:
                 intrusion.settle(session)
+            if ex.early_plan is not None and ex.code != SCENE_CHANGED:
+                session.cancel_plan(ex.early_plan)
             if intrusion is None or ex.code != SCENE_CHANGED or replans >= INTRUSION_REPLANS:
                 break
             replans += 1
-            start = session.measured_pose()
-            if start is None:
-                raise BringupError("no /cdpr/platform_pose from controller_node")
-            say(f"replan {replans}: from {[round(v, 3) for v in start[:3]]} to {list(DEFAULT_GOAL)} in the new scene")
-            plan = session.plan(start, goal)
+            plan = session.replan_after_stop(ex, goal, profile=profile)
             if plan.interrupted:
                 raise KeyboardInterrupt
             plan_ok = plan.ok
-            say(f"replan {replans}: error_code {plan.code} ({plan.message})")
+            s0 = plan.start or [math.nan] * 3
+            when = (f"sent during the stop, answered {plan.answered_at - ex.result_at:+.2f} s from the rest"
+                    if plan.during_stop else "from the measured pose")
+            say(f"replan {replans}: from {[round(v, 3) for v in s0[:3]]} to {list(DEFAULT_GOAL)} in the new scene "
+                f"({when}): error_code {plan.code} ({plan.message})")
         if intrusion is not None and intrusion.applied is None:
             say("intrusion: no box was added (" + ("; ".join(intrusion.refusals) or "the run ended first") + ")")
             exec_ok = False

@@ -59,6 +59,19 @@ EXIT_CODES = {EXIT_OK: "the platform reached the goal", EXIT_PLAN_FAILED: "plann
               EXIT_INTERRUPTED: "interrupted (Ctrl-C)"}
 #: ``--max-replans`` default: replans after SCENE_CHANGED stops before cdpr-go gives up.
 DEFAULT_MAX_REPLANS = 5
+#: ``--replan``: the plan sent during the stop starts at the controller's predicted rest pose; it is
+#: executed when the measured rest pose is within these of it (platform centre [m], yaw [rad]),
+#: else cdpr-go plans again from the measured pose. 2 mm + 5 mrad move no cable of a platform with
+#: anchors within 0.5 m of its centre by more than 4.5 mm: inside the controller's 5 mm
+#: ``trajectory_start_tolerance`` (the new trajectory's first point vs the current lengths).
+REST_POSITION_TOLERANCE = 0.002
+REST_YAW_TOLERANCE = 0.005
+#: ``--replan-profile``: the ComputePath settings of a replan (docs/interfaces.md "cdpr-go").
+#: ``fast`` (default): the shortest-path objective, whose post-processing skips the path optimizer
+#: (SLSQP, a third of a default plan's time) and the margin objectives' cost evaluations;
+#: ``same``: the first plan's settings (--objective, --time-limit, --anytime).
+REPLAN_PROFILES = {"fast": {"objective": "length", "anytime": False}, "same": {}}
+DEFAULT_REPLAN_PROFILE = "fast"
 
 #: Named goals (``--goal NAME``): the scenario file's poses.
 NAMED_GOALS = ("goal", "start")
@@ -123,6 +136,10 @@ class PlanOutcome:
     timed_out: bool = False
     path: list[list[float]] | None = None       # the smoothed path's platform centres [m]
     scene_version: int = 0                      # the planning scene version the plan used
+    start: list[float] | None = None            # the pose it was planned from
+    sent_at: float = math.nan                   # time.monotonic() of the request, of its answer
+    answered_at: float = math.nan
+    during_stop: bool = False                   # sent during a stop, from the predicted rest pose
 
     @property
     def ok(self) -> bool:
@@ -138,6 +155,131 @@ class ExecOutcome:
     progress: float = 0.0
     interrupted: bool = False
     timed_out: bool = False
+    stop_seen_at: float = math.nan              # time.monotonic(): the first feedback of a SCENE_CHANGED stop
+    result_at: float = math.nan                 # the result received (the platform at rest)
+    first_feedback_at: float = math.nan         # the first feedback (the trajectory executing)
+    early_plan: "PendingPlan | None" = None     # --replan: the plan sent during the stop
+
+
+@dataclass(frozen=True)
+class StopNotice:
+    """What a STOPPING feedback says about the stop under way (FollowCableTrajectory feedback)."""
+
+    reason: str                                  # "SCENE_CHANGED: ...", "CANCELED: ...", ...
+    rest_pose: list[float]                       # predicted rest pose, projected to x, y, z, yaw
+    remaining: float                             # time until rest [s, sim time]
+    scene_version: int
+
+    @property
+    def scene_changed(self) -> bool:
+        return self.reason.startswith("SCENE_CHANGED")
+
+
+def yaw_pose(pose: Any) -> list[float]:
+    """geometry_msgs/Pose -> [x, y, z, 0, 0, sin(yaw/2), cos(yaw/2)]: projected to x, y, z and yaw
+    (the planner plans in yaw)."""
+    q = pose.orientation
+    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return [float(pose.position.x), float(pose.position.y), float(pose.position.z), 0.0, 0.0,
+            math.sin(yaw / 2), math.cos(yaw / 2)]
+
+
+def stop_notice(feedback: Any) -> StopNotice | None:
+    """The stop announced by a FollowCableTrajectory feedback, or None (not stopping, or a
+    controller that does not announce its stops)."""
+    reason = str(getattr(feedback, "stop_reason", "") or "")
+    if getattr(feedback, "state", "") != "STOPPING" or not reason:
+        return None
+    q = feedback.stop_pose.orientation
+    if not all(math.isfinite(v) for v in (q.x, q.y, q.z, q.w)) or (q.x, q.y, q.z, q.w) == (0.0, 0.0, 0.0, 0.0):
+        return None
+    return StopNotice(reason, yaw_pose(feedback.stop_pose), float(feedback.stop_remaining),
+                      int(feedback.stop_scene_version))
+
+
+def yaw_of(pose: list[float]) -> float:
+    """Yaw [rad] of a pose [x, y, z, qx, qy, qz, qw]."""
+    qx, qy, qz, qw = pose[3:7]
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+
+def rest_mismatch(planned_start: list[float], measured: list[float], *,
+                  position_tolerance: float = REST_POSITION_TOLERANCE,
+                  yaw_tolerance: float = REST_YAW_TOLERANCE) -> str:
+    """"" when the measured rest pose is within the tolerances of the start a plan was made
+    from, else why not (platform-centre distance [m] and yaw difference [rad])."""
+    d = math.dist(planned_start[:3], measured[:3])
+    dyaw = abs(math.remainder(yaw_of(measured) - yaw_of(planned_start), math.tau))
+    if not (math.isfinite(d) and math.isfinite(dyaw)):
+        return "the rest pose is not finite"
+    if d > position_tolerance or dyaw > yaw_tolerance:
+        return (f"the platform came to rest {d * 1e3:.1f} mm / {dyaw * 1e3:.1f} mrad from the predicted pose "
+                f"(tolerance {position_tolerance * 1e3:.1f} mm / {yaw_tolerance * 1e3:.1f} mrad)")
+    return ""
+
+
+class PendingGoal:
+    """An action goal in flight (sent → accepted → result), advanced by the session's spinning:
+    several can be in flight at once (the execution and the plan sent during its stop)."""
+
+    def __init__(self, client: Any, goal: Any, on_feedback: Callable[[Any], None] | None) -> None:
+        self.sent = client.send_goal_async(goal, feedback_callback=on_feedback)
+        self.sent_at = time.monotonic()
+        self.handle: Any = None
+        self.result_future: Any = None
+        self.cancel_requested = False
+        self.answered_at = math.nan                   # time.monotonic() when the answer was first seen
+
+    @property
+    def accepted(self) -> bool:
+        return self.handle is not None and bool(self.handle.accepted)
+
+    @property
+    def sent_done(self) -> bool:
+        if self.handle is None and self.sent.done():
+            self.handle = self.sent.result()
+            if self.handle is not None and self.handle.accepted:
+                self.result_future = self.handle.get_result_async()
+                if self.cancel_requested:
+                    self.handle.cancel_goal_async()
+        return self.handle is not None or self.sent.done()
+
+    @property
+    def done(self) -> bool:
+        """Answered: refused, or its result is in."""
+        if not self.sent_done:
+            return False
+        done = not self.accepted or bool(self.result_future.done())
+        if done and not math.isfinite(self.answered_at):
+            self.answered_at = time.monotonic()
+        return done
+
+    def cancel(self) -> None:
+        """Ask the server to cancel (now, or as soon as the goal is accepted)."""
+        if self.cancel_requested:
+            return
+        self.cancel_requested = True
+        if self.accepted and not self.result_future.done():
+            self.handle.cancel_goal_async()
+
+    def result(self) -> Any:
+        """The result response (``.status``, ``.result``), or None (refused or not answered)."""
+        if not self.done or not self.accepted:
+            return None
+        return self.result_future.result()
+
+
+class PendingPlan:
+    """A ComputePath goal in flight (:meth:`Session.plan_async`) and the pose it plans from."""
+
+    def __init__(self, pending: PendingGoal, start: list[float], bar: ProgressBar, *, during_stop: bool,
+                 stop_scene_version: int = 0) -> None:
+        self.pending, self.start, self.bar, self.during_stop = pending, start, bar, during_stop
+        self.stop_scene_version = stop_scene_version    # the scene version that stopped the run (during_stop)
+
+    @property
+    def done(self) -> bool:
+        return self.pending.done
 
 
 class InterruptFlag(Protocol):
@@ -185,6 +327,7 @@ class Session:
         self.node.create_subscription(PoseStamped, "/cdpr/platform_pose", self._on_pose,
                                       QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.deadline = time.monotonic() + float(args.timeout)
+        self.side_goals: list[PendingGoal] = []     # goals to cancel with the one waited for on Ctrl-C
 
     def _on_pose(self, msg: Any) -> None:
         self.pose = msg.pose
@@ -217,13 +360,10 @@ class Session:
         self.pose = None
         if not self.spin_until(lambda: self.pose is not None, float(self.args.server_timeout)):
             return None
-        p = self.pose
-        q = p.orientation
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-        return [p.position.x, p.position.y, p.position.z, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
+        return yaw_pose(self.pose)
 
     # ------------------------------------------------------------------ plan
-    def plan(self, start: list[float], goal: list[float] | None) -> PlanOutcome:
+    def _plan_goal(self, start: list[float], goal: list[float] | None, profile: dict[str, Any]) -> Any:
         a = self.args
         g = self.ComputePath.Goal()
         g.start.position.x, g.start.position.y, g.start.position.z = start[:3]
@@ -233,11 +373,22 @@ class Session:
             g.goal.orientation.x, g.goal.orientation.y, g.goal.orientation.z, g.goal.orientation.w = goal[3:]
         g.scenario = a.scenario or ""
         g.seed = int(a.seed)
-        g.time_limit = float(a.time_limit)
-        g.objective = a.objective or ""
-        g.anytime = bool(a.anytime)
-        bar = ProgressBar("planning", self.out, enabled=not a.quiet)
-        limit = a.time_limit if a.time_limit > 0 else 30.0
+        g.time_limit = float(profile.get("time_limit", a.time_limit))
+        g.objective = str(profile.get("objective", a.objective or ""))
+        g.anytime = bool(profile.get("anytime", a.anytime))
+        return g
+
+    def plan(self, start: list[float], goal: list[float] | None, *, profile: dict[str, Any] | None = None) -> PlanOutcome:
+        """Plan from ``start`` to ``goal`` and wait for the answer (``profile``: ComputePath
+        settings that replace the command line's, :data:`REPLAN_PROFILES`)."""
+        return self.finish_plan(self.plan_async(start, goal, profile=profile))
+
+    def plan_async(self, start: list[float], goal: list[float] | None, *, profile: dict[str, Any] | None = None,
+                   during_stop: bool = False, stop_scene_version: int = 0) -> PendingPlan:
+        """Send the ComputePath goal and return at once (the session's spinning advances it)."""
+        g = self._plan_goal(start, goal, profile or {})
+        bar = ProgressBar("planning", self.out, enabled=not self.args.quiet and not during_stop)
+        limit = g.time_limit if g.time_limit > 0 else 30.0
 
         def on_feedback(msg: Any) -> None:
             f = msg.feedback
@@ -247,53 +398,99 @@ class Session:
                        f"{f.elapsed:5.1f} s  {f.iterations} it  tree {f.tree_size}  solutions {f.solutions_found}  "
                        f"best {best}  ({f.stage})")
 
-        result = self._run_goal(self.plan_client, g, on_feedback)
+        return PendingPlan(PendingGoal(self.plan_client, g, on_feedback), list(start), bar, during_stop=during_stop,
+                           stop_scene_version=stop_scene_version)
+
+    def finish_plan(self, pending: PendingPlan) -> PlanOutcome:
+        """Wait for ``pending`` (Ctrl-C cancels it) and report its answer."""
+        bar = pending.bar
+        label = "replanned during the stop: " if pending.during_stop else ""
+        result = self._wait_goal(pending.pending)
         if result is None:
-            bar.done("no answer (timeout)")
-            return PlanOutcome(code=-1, message="no answer from /cdpr/compute_path", timed_out=True)
+            bar.done(label + "no answer (timeout)")
+            return PlanOutcome(code=-1, message="no answer from /cdpr/compute_path", timed_out=True,
+                               start=pending.start, sent_at=pending.pending.sent_at, during_stop=pending.during_stop)
         status, r, interrupted = result
         outcome = PlanOutcome(code=int(r.error_code), message=str(r.message), trajectory=r.trajectory,
                               duration=float(r.stats.trajectory_duration), interrupted=interrupted,
                               path=[[p.pose.position.x, p.pose.position.y, p.pose.position.z]
                                     for p in r.smoothed_path.poses],
-                              scene_version=int(getattr(r.stats, "scene_version", 0)))
+                              scene_version=int(getattr(r.stats, "scene_version", 0)), start=pending.start,
+                              sent_at=pending.pending.sent_at, answered_at=pending.pending.answered_at,
+                              during_stop=pending.during_stop)
         name = PLAN_CODES.get(outcome.code, str(outcome.code))
         if interrupted:
-            bar.done(f"canceled ({name}: {r.message})")
+            bar.done(f"{label}canceled ({name}: {r.message})")
         elif outcome.ok:
-            bar.done(f"path of {r.stats.path_length:.2f} m, trajectory {outcome.duration:.2f} s "
+            bar.done(f"{label}path of {r.stats.path_length:.2f} m, trajectory {outcome.duration:.2f} s "
                      f"({r.stats.iterations} iterations, {r.stats.total_time:.2f} s, scene v{outcome.scene_version})")
         else:
-            bar.done(f"FAILED {name}: {r.message}")
+            bar.done(f"{label}FAILED {name}: {r.message}")
         return outcome
 
+    def cancel_plan(self, pending: PendingPlan) -> None:
+        """Cancel a plan no longer wanted and wait (briefly) for the planner to acknowledge it,
+        so the next plan does not queue behind it."""
+        pending.pending.cancel()
+        self.spin_until(lambda: pending.done, CANCEL_WAIT, interruptible=False)
+
     # ------------------------------------------------------------------ execute
-    def execute(self, trajectory: Any, on_progress: Callable[[float], None] | None = None) -> ExecOutcome:
-        """Run ``trajectory`` through the action; ``on_progress(fraction)`` at each feedback."""
+    def execute(self, trajectory: Any, on_progress: Callable[[float], None] | None = None, *,
+                replan_goal: list[float] | None = None, replan: bool = False,
+                profile: dict[str, Any] | None = None) -> ExecOutcome:
+        """Run ``trajectory`` through the action; ``on_progress(fraction)`` at each feedback.
+        With ``replan``: as soon as a feedback announces a SCENE_CHANGED stop, send ComputePath
+        from the predicted rest pose to ``replan_goal`` (``profile``'s settings) while the stop
+        runs: the outcome's ``early_plan`` (finish it with :meth:`replan_after_stop`)."""
         g = self.Follow.Goal(trajectory=trajectory)
         duration = 0.0
         if trajectory.points:
             t = trajectory.points[-1].time_from_start
             duration = t.sec + 1e-9 * t.nanosec
         bar = ProgressBar("executing", self.out, enabled=not self.args.quiet)
+        seen: dict[str, Any] = {}
 
         def on_feedback(msg: Any) -> None:
             f = msg.feedback
+            if "first" not in seen:
+                seen["first"] = time.monotonic()
+            notice = stop_notice(f) if "stop" not in seen else None
+            if notice is not None and notice.scene_changed:
+                seen["stop"] = time.monotonic()
+                if replan and not self.interrupted.set:
+                    bar.done(f"stopping ({notice.reason[:160]}); at rest in {notice.remaining:.2f} s at "
+                             f"[{notice.rest_pose[0]:.3f}, {notice.rest_pose[1]:.3f}, {notice.rest_pose[2]:.3f}]: "
+                             "planning from there now")
+                    early = self.plan_async(notice.rest_pose, replan_goal, profile=profile, during_stop=True,
+                                            stop_scene_version=notice.scene_version)
+                    seen["early"] = early
+                    self.side_goals.append(early.pending)
             bar.update(f.progress, f"t {f.progress * duration:5.2f} / {duration:.2f} s  tension "
                                    f"{f.min_tension:.1f}..{f.max_tension:.1f} N  {f.state}")
             if on_progress is not None:
                 on_progress(float(f.progress))
 
-        result = self._run_goal(self.exec_client, g, on_feedback)
+        pending = PendingGoal(self.exec_client, g, on_feedback)
+        result = self._wait_goal(pending)
+        early_plan: PendingPlan | None = seen.get("early")
+        if early_plan is not None:
+            self.side_goals.remove(early_plan.pending)
         if result is None:
             bar.done("no answer (timeout)")
+            if early_plan is not None:
+                self.cancel_plan(early_plan)
             return ExecOutcome(code=-100, text="no answer from /cdpr/follow_cable_trajectory", timed_out=True)
         status, r, interrupted = result
+        if interrupted and early_plan is not None:
+            self.cancel_plan(early_plan)                # Ctrl-C: both goals canceled
+            early_plan = None
         p = r.final_pose
         pose = [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z,
                 p.orientation.w]
         out = ExecOutcome(code=int(r.error_code), text=str(r.error_string), final_pose=pose,
-                          stop_duration=float(r.stop_duration), progress=float(r.progress), interrupted=interrupted)
+                          stop_duration=float(r.stop_duration), progress=float(r.progress), interrupted=interrupted,
+                          stop_seen_at=seen.get("stop", math.nan), result_at=pending.answered_at,
+                          first_feedback_at=seen.get("first", math.nan), early_plan=early_plan)
         name = EXEC_CODES.get(out.code, str(out.code))
         where = f"[{pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:.3f}]"
         if out.code == 0:
@@ -305,25 +502,53 @@ class Session:
             bar.done(f"FAILED {name}: {r.error_string} (platform at {where})")
         return out
 
-    def _run_goal(self, client: Any, goal: Any, on_feedback: Callable[[Any], None]) -> tuple[int, Any, bool] | None:
-        """Send ``goal``, follow its feedback, cancel it on Ctrl-C; (status, result, interrupted)
-        or None when no answer came within the budget."""
-        sent = client.send_goal_async(goal, feedback_callback=on_feedback)
-        if not self.spin_until(sent.done, max(0.0, self.deadline - time.monotonic()), interruptible=False):
+    def _wait_goal(self, pending: PendingGoal) -> tuple[int, Any, bool] | None:
+        """Follow ``pending``'s feedback until its result; on Ctrl-C cancel it and every side goal
+        in flight (the plan sent during a stop); (status, result, interrupted) or None when no
+        answer came within the budget."""
+        if not self.spin_until(lambda: pending.sent_done, max(0.0, self.deadline - time.monotonic()),
+                               interruptible=False):
             return None
-        handle = sent.result()
-        if not handle.accepted:
+        if not pending.accepted:
             return None
-        res = handle.get_result_async()
-        self.spin_until(res.done, max(0.0, self.deadline - time.monotonic()))
+        self.spin_until(lambda: pending.done, max(0.0, self.deadline - time.monotonic()))
         interrupted = self.interrupted.set
-        if interrupted and not res.done():
-            handle.cancel_goal_async()
-            self.spin_until(res.done, CANCEL_WAIT, interruptible=False)
-        if not res.done():
+        if interrupted:
+            others = [g for g in self.side_goals if g is not pending]
+            for g in [pending, *others]:
+                if not g.done:
+                    g.cancel()
+            self.spin_until(lambda: all(g.done for g in [pending, *others]), CANCEL_WAIT, interruptible=False)
+        out = pending.result()
+        if out is None:
             return None
-        out = res.result()
         return int(out.status), out.result, interrupted
+
+    def replan_after_stop(self, ex: ExecOutcome, goal: list[float] | None, *,
+                          profile: dict[str, Any] | None = None) -> PlanOutcome:
+        """After a SCENE_CHANGED result: the plan sent during the stop when it started within the
+        tolerances of the measured rest pose (the result's ``final_pose``) and in the scene that
+        stopped the run (or a later one); else (none sent, or off) cancel it and plan again from
+        the measured pose."""
+        early = ex.early_plan
+        measured = yaw_pose_list(ex.final_pose) if ex.final_pose is not None else None
+        if measured is None:
+            measured = self.measured_pose()
+        if early is not None:
+            why = "" if measured is None else rest_mismatch(early.start, measured)
+            if not why:
+                plan = self.finish_plan(early)
+                stopped_by = early.stop_scene_version
+                if plan.interrupted or plan.timed_out or plan.scene_version >= stopped_by:
+                    return plan
+                why = (f"the plan sent during the stop used scene v{plan.scene_version}, older than the "
+                       f"v{stopped_by} that stopped the run")
+            else:
+                self.cancel_plan(early)
+            print(f"cdpr-go: {why}: planning again from the measured pose", file=self.out, flush=True)
+        if measured is None:
+            return PlanOutcome(code=-1, message="no /cdpr/platform_pose", timed_out=True)
+        return self.plan(measured, goal, profile=profile)
 
     def close(self) -> None:
         try:
@@ -333,6 +558,12 @@ class Session:
 
 
 # ---------------------------------------------------------------------------------- main flow
+def yaw_pose_list(pose: list[float]) -> list[float]:
+    """[x, y, z, qx, qy, qz, qw] projected to x, y, z and yaw."""
+    yaw = yaw_of(pose)
+    return [float(pose[0]), float(pose[1]), float(pose[2]), 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
+
+
 def resolve_goal(args: argparse.Namespace) -> tuple[list[float] | None, str]:
     """(goal pose or None = the scenario's goal, description); ValueError for a bad one."""
     if args.goal:
@@ -387,15 +618,16 @@ def go(args: argparse.Namespace, out: TextIO = sys.stdout, *, max_replans: int |
                   f"(bringup) on ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}?", file=sys.stderr)
             return EXIT_NO_SERVER
         replans = 0
+        profile = REPLAN_PROFILES[str(getattr(args, "replan_profile", DEFAULT_REPLAN_PROFILE))]
+        start = session.measured_pose()
+        if start is None:
+            if interrupted.set:
+                return EXIT_INTERRUPTED
+            print("cdpr-go: no /cdpr/platform_pose any more: is controller_node running?", file=sys.stderr)
+            return EXIT_NO_SERVER
+        print(f"cdpr-go: from [{start[0]:.3f}, {start[1]:.3f}, {start[2]:.3f}] to {what}", file=out, flush=True)
+        plan = session.plan(start, goal)
         while True:
-            start = session.measured_pose()
-            if start is None:
-                if interrupted.set:
-                    return EXIT_INTERRUPTED
-                print("cdpr-go: no /cdpr/platform_pose any more: is controller_node running?", file=sys.stderr)
-                return EXIT_NO_SERVER
-            print(f"cdpr-go: from [{start[0]:.3f}, {start[1]:.3f}, {start[2]:.3f}] to {what}", file=out, flush=True)
-            plan = session.plan(start, goal)
             if plan.interrupted:
                 return EXIT_INTERRUPTED
             if plan.timed_out:
@@ -408,11 +640,13 @@ def go(args: argparse.Namespace, out: TextIO = sys.stdout, *, max_replans: int |
                 return EXIT_PLAN_FAILED
             if args.plan_only:
                 return EXIT_OK
-            ex = session.execute(plan.trajectory)
+            ex = session.execute(plan.trajectory, replan=replans < max_replans, replan_goal=goal, profile=profile)
             if ex.interrupted:
                 return EXIT_INTERRUPTED
             if ex.timed_out:
                 return EXIT_NO_SERVER
+            if ex.early_plan is not None and ex.code != SCENE_CHANGED:
+                session.cancel_plan(ex.early_plan)          # the stop ended otherwise (a fault): not wanted
             if ex.code == SCENE_CHANGED and max_replans > 0:
                 if replans >= max_replans:
                     print(f"cdpr-go: SCENE_CHANGED again after {replans} replans (--max-replans {max_replans}): "
@@ -420,6 +654,13 @@ def go(args: argparse.Namespace, out: TextIO = sys.stdout, *, max_replans: int |
                     return EXIT_REPLANS_EXHAUSTED
                 replans += 1
                 print(f"cdpr-go: replan {replans}/{max_replans} after SCENE_CHANGED: {ex.text}", file=out, flush=True)
+                plan = session.replan_after_stop(ex, goal, profile=profile)
+                if plan.ok and plan.start is not None:
+                    s0 = plan.start
+                    when = (f"sent during the stop, answered {plan.answered_at - ex.result_at:+.2f} s from the rest"
+                            if plan.during_stop else "from the measured pose")
+                    print(f"cdpr-go: replan {replans}: from [{s0[0]:.3f}, {s0[1]:.3f}, {s0[2]:.3f}] to {what} "
+                          f"({when}, scene v{plan.scene_version})", file=out, flush=True)
                 continue
             return EXIT_OK if ex.code == 0 else EXIT_EXECUTION_FAILED
     finally:
@@ -448,6 +689,9 @@ def parser() -> argparse.ArgumentParser:
                     help="after a SCENE_CHANGED stop, plan again from the measured pose in the new scene")
     ap.add_argument("--max-replans", type=int, default=DEFAULT_MAX_REPLANS, metavar="N",
                     help=f"with --replan: at most N replans (default {DEFAULT_MAX_REPLANS})")
+    ap.add_argument("--replan-profile", choices=sorted(REPLAN_PROFILES), default=DEFAULT_REPLAN_PROFILE,
+                    help="with --replan: the replans' planner settings: fast = shortest path, no path optimizer; "
+                         f"same = the first plan's (default {DEFAULT_REPLAN_PROFILE})")
     return ap
 
 

@@ -159,6 +159,7 @@ class _Run:
     last_rates: np.ndarray | None = None
     last_t: float = math.nan
     goal: _Goal | None = field(default=None)
+    stop_scene_version: int = 0                        # the scene version of a SCENE_CHANGED stop
 
 
 class ControllerNode(Node):
@@ -409,6 +410,7 @@ class ControllerNode(Node):
             if run is None or run.decided is not None:
                 return False
             run.stop_request = (ResultCode.SCENE_CHANGED, f"scene changed: {reason}")
+            run.stop_scene_version = int(self.scene_version)
             if self.sim.state == STATE_RUNNING:
                 self.sim.stop(cap=cap)
             return True
@@ -447,14 +449,24 @@ class ControllerNode(Node):
                 event: dict[str, Any] = {"version": int(msg.version), "changed": list(changed),
                                          "running": tr is not None, "stopped": False,
                                          "adopt_seconds": t_adopted - t_recv}
+                stop_fb: Any = None
+                stop_goal: _Goal | None = None
                 if tr is not None and changed:
                     verdict = check_remaining(scene, tr.poses, tr.times, changed, t_now)
                     event.update(valid=verdict.valid, check_seconds=verdict.seconds)
                     event["decision_seconds"] = time.perf_counter() - t_recv    # valid or not: decided
                     if not verdict.valid:
                         event.update(self._scene_stop(tr, verdict, t_now))
+                        if event.get("stopped"):
+                            stop_fb, stop_goal = self._stop_feedback()
                 event.setdefault("decision_seconds", time.perf_counter() - t_recv)
                 event["stop_begun_seconds"] = time.perf_counter() - t_recv
+            if stop_fb is not None and stop_goal is not None:
+                try:
+                    stop_goal.handle.publish_feedback(stop_fb)   # where and when the platform will rest
+                except Exception:  # noqa: BLE001 - a goal that just ended
+                    pass
+                event["feedback_seconds"] = time.perf_counter() - t_recv
             self.scene_events.append(event)
             self.get_logger().info(
                 f"scene v{msg.version} adopted (changed: {', '.join(changed) or 'none'})"
@@ -648,7 +660,9 @@ class ControllerNode(Node):
         sim = self.sim
         st = sim.state
         run.chunks += 1
-        feedback_due = run.goal is not None and (run.chunks % self.feedback_every == 0)
+        # the first feedback at the first chunk (the client sees the trajectory executing at once), then
+        # at feedback_rate
+        feedback_due = run.goal is not None and (run.chunks == 1 or run.chunks % self.feedback_every == 0)
         t = sim.time
         sample = None
         if run.decided is None:
@@ -669,7 +683,7 @@ class ControllerNode(Node):
         if feedback_due:
             if sample is None:
                 sample = (sim.desired(), self._actual(run, t))
-            fb = self._feedback(sample, t)
+            fb = self._feedback(sample, t, run)
         outcome = None
         if run.decided is not None:
             if sim.finished or sim.state in (STATE_STOPPED, STATE_SUCCEEDED):
@@ -680,7 +694,7 @@ class ControllerNode(Node):
             self._active = None
         return fb, run.goal, outcome
 
-    def _feedback(self, sample: tuple, t: float) -> Any:
+    def _feedback(self, sample: tuple, t: float, run: _Run) -> Any:
         (dp, dv, da), (ap, av, aa) = sample
         fb = FollowCableTrajectory.Feedback()
         fb.header.stamp = _stamp(self.sim_clock_steps * self.dt)
@@ -697,7 +711,27 @@ class ControllerNode(Node):
         tens = self.sim.last_tensions
         fb.min_tension, fb.max_tension = float(np.min(tens)), float(np.max(tens))
         fb.state = "STOPPING" if self.sim.braking or self.sim.state in (STATE_STOPPING, STATE_FAULTED) else "RUNNING"
+        why = run.decided or run.stop_request
+        predicted = self.sim.stop_prediction()
+        if fb.state == "STOPPING" and predicted is not None:
+            fb.stop_pose = _pose_msg(predicted[0])
+            fb.stop_remaining = predicted[1]
+            if why is not None:
+                fb.stop_reason = f"{why[0].name}: {why[1]}"
+            elif self.sim.state == STATE_FAULTED:
+                fb.stop_reason = "CONTROLLER_FAULT: " + ", ".join(self.sim.status().active_faults)
+            fb.stop_scene_version = run.stop_scene_version
         return fb
+
+    def _stop_feedback(self) -> tuple[Any, _Goal | None]:
+        """The feedback of the running goal now (lock held), sent as soon as a stop is decided:
+        the client learns where and when the platform will come to rest without waiting for the
+        next feedback period (docs/interfaces.md "Planning during the stop")."""
+        run = self._active
+        if run is None or run.goal is None:
+            return None, None
+        t = self.sim.time
+        return self._feedback((self.sim.desired(), self._actual(run, t)), t, run), run.goal
 
     # ------------------------------------------------------------------ simulation thread
     def _loop(self) -> None:

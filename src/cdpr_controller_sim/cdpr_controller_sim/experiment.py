@@ -414,6 +414,16 @@ class ControllerSimulation:
         self.state = STATE_STOPPING
         return self.stop_duration
 
+    def stop_prediction(self) -> tuple[NDArray[np.float64], float] | None:
+        """While a stop decelerates the platform: ``(rest pose (7,), time to rest [s])`` — the
+        stop reference's last pose (a path stop: the trajectory's pose at ``σ₀ + T/2``) and the
+        simulated time until its last sample; None when no stop is under way."""
+        ref = self._brake_ref
+        if self._brake_ctl is None or ref is None:
+            return None
+        left = max(self._brake_k0 + self._brake_n - 1 - self._k, 0) * self.dt
+        return ref.poses[-1].copy(), float(left)
+
     def _current_tff(self) -> NDArray[np.float64]:
         """The feed-forward tensions [N] at the current step (where a stop starts from)."""
         if self._brake_ctl is not None:
