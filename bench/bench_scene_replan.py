@@ -1,6 +1,6 @@
 """Scene change during execution -> stop -> replan -> new trajectory executing, over real DDS.
 
-Usage: scripts/in_env.sh python bench/bench_scene_replan.py [--quick] [--legs N]
+Usage: scripts/in_env.sh python bench/bench_scene_replan.py [--quick] [--legs N] [--profile fast|same]
 Prints a markdown table and writes bench/results/bench_scene_replan{,_quick}.json.
 
 model_node, planner_node and controller_node (``real_time_factor`` 1: the platform moves in real
@@ -8,20 +8,29 @@ time, as on the machine) on a private ROS domain. Each leg goes start -> goal or
 icra2021 (alternately, planner seed = leg number) through cdpr-go's session (ComputePath +
 FollowCableTrajectory). When the execution feedback passes 40 %, a 0.2 m box is ADDed through
 /cdpr/apply_scene on the remaining planned path (the demo's candidates: 70 %, 75 %, ... of the arc
-length, the first the scene owner accepts); the controller stops with SCENE_CHANGED; the leg plans
-again from the measured pose to the same goal in the new scene and executes (cdpr-go --replan's
-loop); then the box is REMOVEd. Measured per leg (wall clock, ``time.monotonic`` in this process
-unless said):
+length, the first the scene owner accepts); the controller stops with SCENE_CHANGED and announces
+the stop's rest pose in its feedback; the leg sends ComputePath from that pose to the same goal at
+once, while the stop runs (cdpr-go --replan's session code, ``--profile``: its --replan-profile,
+default fast), checks the measured rest pose against it on the result (else plans again from the
+measured pose) and executes; then the box is REMOVEd. Measured per leg (wall clock,
+``time.monotonic`` in this process unless said):
 
-* ``decision_ms``: the controller's own time from receiving the new /cdpr/planning_scene to the
+* ``decision_ms``: the controller's own time from its /cdpr/planning_scene callback's start to the
   decision (parse + adopt + ``remaining_valid`` on the remaining trajectory; from its log line);
-* ``stop_begun_ms``: the same to the stop begun (+ the stop choice and the simulator's stop
+* ``published_to_decision_ms``: from model_node's publication (the DDS source timestamp) to the
+  decision: + DDS delivery, deserialization and the executor's scheduling of the callback;
+* ``stop_begun_ms``: callback start to the stop begun (+ the stop choice and the simulator's stop
   reference: ``ControllerSimulation.stop``, the same computation as for a cancel);
 * ``apply_to_status_ms``: ApplyScene request sent -> a ControllerStatus with the SCENE_CHANGED stop
   received here (model_node's apply and publication, DDS, the decision, the status publication);
-* ``stop_s``: the decelerating stop's duration (FollowCableTrajectory result ``stop_duration``);
+* ``apply_to_stop_feedback_ms``: ApplyScene sent -> the feedback announcing the stop received here;
+* ``stop_s`` / ``stop_wall_s``: the stop's duration (result ``stop_duration``, sim time) / from its
+  announcement to the result here (wall);
+* ``replan_plan_s``: ComputePath sent (during the stop) -> answered; ``plan_after_rest_s``: its
+  answer relative to the SCENE_CHANGED result (< 0: ready before the platform was at rest);
+  ``replan_during_stop``: the plan sent during the stop was the one executed;
 * ``result_to_executing_s``: SCENE_CHANGED result received -> the new trajectory's first feedback
-  (measure the pose, plan, dispatch: the replan latency);
+  (rest check, waiting for the plan if it is not in yet, dispatch);
 * ``apply_to_executing_s``: ApplyScene request sent -> the new trajectory's first feedback (the
   issue's "scene change -> new trajectory executing"; includes the physical stop, ``stop_s``).
 
@@ -51,40 +60,44 @@ from bench_viz import start  # noqa: E402  (start a node, wait for its ready lin
 START, GOAL = [1.8, 0.4, 0.1, 0.0, 0.0, 0.0, 1.0], [1.8, 3.6, 0.1, 0.0, 0.0, 0.0, 1.0]
 
 
-def leg(session: Any, intrusion_cls: Any, statuses: list, goal: list[float], seed: int, say: Any) -> dict[str, Any]:
-    """One leg with an intrusion at 40 % (see the module doc)."""
+def leg(session: Any, intrusion_cls: Any, statuses: list, goal: list[float], seed: int, say: Any,
+        profile: dict[str, Any]) -> dict[str, Any]:
+    """One leg with an intrusion at 40 % (see the module doc): cdpr-go --replan's session code."""
     session.args.seed = seed
     here = session.measured_pose()
     plan = session.plan(here, goal)
     if not plan.ok:
         return {"error": f"first plan failed: {plan.code} {plan.message}"}
     intr = intrusion_cls(session, plan.path or [], say)
-    ex = session.execute(plan.trajectory, on_progress=intr.on_progress)
+    ex = session.execute(plan.trajectory, on_progress=intr.on_progress, replan=True, replan_goal=goal,
+                         profile=profile)
     intr.settle(session)
-    t_result = time.monotonic()
     out: dict[str, Any] = {"first_code": ex.code, "stop_s": ex.stop_duration, "scene_version": intr.version,
                            "box": None if intr.applied is None else intr.applied["position"]}
     if intr.applied is None or ex.code != -11:
         out["error"] = f"no SCENE_CHANGED stop (code {ex.code}: {ex.text}; refusals {intr.refusals})"
+        if ex.early_plan is not None:
+            session.cancel_plan(ex.early_plan)
         return out
     seen = [t for t, m in statuses if m.last_scene_stop and f"scene v{intr.version}:" in m.last_scene_stop]
     out["apply_to_status_ms"] = 1e3 * (seen[0] - intr.sent_at) if seen else None
-    start = session.measured_pose()
-    plan2 = session.plan(start, goal)
+    out["apply_to_stop_feedback_ms"] = 1e3 * (ex.stop_seen_at - intr.sent_at) if math.isfinite(ex.stop_seen_at) \
+        else None
+    out["stop_wall_s"] = ex.result_at - ex.stop_seen_at if math.isfinite(ex.stop_seen_at) else None
+    plan2 = session.replan_after_stop(ex, goal, profile=profile)
+    out.update(replan_during_stop=plan2.during_stop, replan_scene_version=plan2.scene_version)
+    if math.isfinite(plan2.answered_at) and math.isfinite(plan2.sent_at):
+        out["replan_plan_s"] = plan2.answered_at - plan2.sent_at
+        # > 0: the plan was answered after the platform came to rest (the wait it caused)
+        out["plan_after_rest_s"] = plan2.answered_at - ex.result_at
     if not plan2.ok:
         out["error"] = f"replan failed: {plan2.code} {plan2.message}"
         return out
-    first: list[float] = []
-
-    def on_progress(_f: float) -> None:
-        if not first:
-            first.append(time.monotonic())
-
-    ex2 = session.execute(plan2.trajectory, on_progress=on_progress)
-    out.update(replan_code=ex2.code, replan_scene_version=plan2.scene_version, replan_plan_s=None)
-    if first:
-        out["result_to_executing_s"] = first[0] - t_result
-        out["apply_to_executing_s"] = first[0] - intr.sent_at
+    ex2 = session.execute(plan2.trajectory)
+    out["replan_code"] = ex2.code
+    if math.isfinite(ex2.first_feedback_at):
+        out["result_to_executing_s"] = ex2.first_feedback_at - ex.result_at
+        out["apply_to_executing_s"] = ex2.first_feedback_at - intr.sent_at
     if ex2.code != 0:
         out["error"] = f"replanned execution failed: {ex2.code} {ex2.text}"
     return out
@@ -94,6 +107,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="2 legs")
     ap.add_argument("--legs", type=int, default=6)
+    ap.add_argument("--profile", default="fast", help="cdpr-go's --replan-profile (fast | same)")
     args = ap.parse_args()
     legs = 2 if args.quick else args.legs
     import rclpy
@@ -103,7 +117,8 @@ def main() -> int:
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     from cdpr_bringup.demo import Intrusion
-    from cdpr_bringup.go import Session
+    from cdpr_bringup.go import REPLAN_PROFILES, Session
+    profile = REPLAN_PROFILES[args.profile]
 
     lease = DomainLease()
     env = workspace_env()
@@ -138,12 +153,15 @@ def main() -> int:
             raise SystemExit("servers not up")
         for k in range(legs):
             goal = GOAL if k % 2 == 0 else START
-            row = leg(session, Intrusion, statuses, goal, seed=k + 1, say=lambda s: None)
+            row = leg(session, Intrusion, statuses, goal, seed=k + 1, say=lambda s: None, profile=profile)
             # the controller's own decision time, from its log ("decided in X ms")
             text = (log_dir / "controller.log").read_text(errors="replace")
             found = re.findall(r"scene v(\d+) adopted .*decided in ([0-9.]+) ms.*stop begun ([0-9.]+) ms", text)
             got = next(((float(d), float(b)) for v, d, b in found if int(v) == row.get("scene_version")), None)
             row["decision_ms"], row["stop_begun_ms"] = got if got else (None, None)
+            pub = re.findall(r"scene v(\d+) adopted .*decided in ([0-9.]+) ms.*published ([0-9.]+) ms before", text)
+            late = next((float(d) + float(b) for v, d, b in pub if int(v) == row.get("scene_version")), None)
+            row["published_to_decision_ms"] = late
             rows.append(row)
             print(json.dumps(row), flush=True)
             ob = Obstacle()
@@ -171,11 +189,15 @@ def main() -> int:
         return max(vals) if vals else None
 
     ok = sum(1 for r in rows if "error" not in r)
-    summary = {"legs": legs, "legs_ok": ok, "load_start": load0, "load_end": load1,
-               **{f"median_{k}": med(k) for k in ("decision_ms", "stop_begun_ms", "apply_to_status_ms", "stop_s",
-                                                  "result_to_executing_s", "apply_to_executing_s")},
-               **{f"max_{k}": mx(k) for k in ("decision_ms", "stop_begun_ms", "apply_to_status_ms")}, "rows": rows,
-               "logs": str(log_dir)}
+    keys = ("decision_ms", "published_to_decision_ms", "stop_begun_ms", "apply_to_status_ms",
+            "apply_to_stop_feedback_ms", "stop_s", "stop_wall_s", "replan_plan_s", "plan_after_rest_s",
+            "result_to_executing_s", "apply_to_executing_s")
+    during = [r for r in rows if r.get("replan_during_stop")]
+    before = sum(1 for r in during if isinstance(r.get("plan_after_rest_s"), float) and r["plan_after_rest_s"] <= 0)
+    summary = {"legs": legs, "legs_ok": ok, "load_start": load0, "load_end": load1, "profile": args.profile,
+               "replans_during_stop": len(during), "plans_answered_before_rest": before,
+               **{f"median_{k}": med(k) for k in keys},
+               **{f"max_{k}": mx(k) for k in keys}, "rows": rows, "logs": str(log_dir)}
     out = ROOT / "bench" / "results" / f"bench_scene_replan{'_quick' if args.quick else ''}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(summary, indent=2))
@@ -184,17 +206,26 @@ def main() -> int:
         return "n/a" if x is None else f"{x * scale:.{d}f}"
 
     print(f"\nScene change during execution ({ok}/{legs} legs stopped, replanned and reached the goal; "
-          f"load {load0[0]:.1f} -> {load1[0]:.1f})\n")
+          f"load {load0[0]:.1f} -> {load1[0]:.1f}; replan profile {args.profile}; {len(during)} replans sent during "
+          f"the stop, {before} answered before the platform was at rest)\n")
     print("| measure | median | max | target |")
     print("|---|---|---|---|")
     print(f"| controller: scene received -> stop decided | {f(med('decision_ms'))} ms | {f(mx('decision_ms'))} ms | "
           "≤ 50 ms |")
+    print(f"| controller: scene published (model_node) -> stop decided | {f(med('published_to_decision_ms'))} ms | "
+          f"{f(mx('published_to_decision_ms'))} ms | |")
     print(f"| controller: scene received -> stop begun (incl. the stop reference) | {f(med('stop_begun_ms'))} ms | "
           f"{f(mx('stop_begun_ms'))} ms | |")
+    print(f"| ApplyScene sent -> stop announced (feedback with the rest pose) | {f(med('apply_to_stop_feedback_ms'))} ms "
+          f"| {f(mx('apply_to_stop_feedback_ms'))} ms | |")
     print(f"| ApplyScene sent -> SCENE_CHANGED status received | {f(med('apply_to_status_ms'))} ms | "
           f"{f(mx('apply_to_status_ms'))} ms | |")
-    print(f"| decelerating stop (platform to rest) | {f(med('stop_s'), 1, 3)} s | | |")
-    print(f"| SCENE_CHANGED result -> new trajectory executing (measure, plan, dispatch) | "
+    print(f"| decelerating stop (platform to rest), sim time / wall (announced -> result) | {f(med('stop_s'), 1, 3)} s / "
+          f"{f(med('stop_wall_s'), 1, 3)} s | | |")
+    print(f"| replan (ComputePath sent -> answered) | {f(med('replan_plan_s'), 1, 3)} s | {f(mx('replan_plan_s'), 1, 3)} s | |")
+    print(f"| replan answered after the rest (< 0: before) | {f(med('plan_after_rest_s'), 1, 3)} s | "
+          f"{f(mx('plan_after_rest_s'), 1, 3)} s | |")
+    print(f"| SCENE_CHANGED result -> new trajectory executing (rest check, plan wait, dispatch) | "
           f"{f(med('result_to_executing_s'), 1, 3)} s | | |")
     print(f"| ApplyScene sent -> new trajectory executing (incl. the stop) | {f(med('apply_to_executing_s'), 1, 3)} s | "
           "| ≤ 0.5 s |")

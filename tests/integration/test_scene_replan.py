@@ -8,10 +8,14 @@
   where), ``cdpr-go --replan`` plans again in the new scene and reaches the goal; an independent
   dense re-check of every executed pose (/cdpr/platform_pose) and of the motions between them
   against the final scene finds no collision;
-* a scene change away from the remaining path does not stop the run.
+* a scene change away from the remaining path does not stop the run;
+* cdpr-go --replan sends the new plan during the stop, from the rest pose the controller announces
+  in its feedback; a Ctrl-C then cancels both goals (the stop ends, the planner's goal is CANCELED).
 """
 from __future__ import annotations
 
+import json
+import signal
 import sys
 from pathlib import Path
 
@@ -64,6 +68,19 @@ def _plan(ros_node, client, start=START, goal=GOAL, scenario="", seed=1, time_li
     req.goal.orientation.w = 1.0
     req.scenario, req.seed, req.time_limit = scenario, seed, time_limit
     return ros_node.call_service(client, req, timeout=240)
+
+
+def _intrude(ros_node, apply_cli, planned):
+    """ADD a 0.2 m box on the remaining planned path ``planned (N, 7)``: the first point from 65 %
+    of its arc length on where the scene owner accepts it (not overlapping the platform or a cable
+    now); the scene version, or None."""
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(planned[:, :3], axis=0), axis=1))])
+    for f in (0.7, 0.75, 0.65, 0.8, 0.6, 0.85):
+        centre = [float(np.interp(f * arc[-1], arc, planned[:, i])) for i in range(3)]
+        r = _apply(ros_node, apply_cli, _box("intruder", centre, 0.2))
+        if list(r.codes) == [0]:
+            return r.version
+    return None
 
 
 def _dense(path, step=0.005):
@@ -152,22 +169,17 @@ def test_an_intrusion_stops_the_run_and_cdpr_go_replans_to_the_goal(launch, node
     first = _poses(paths[-1])
     assert ros_node.spin_until(lambda: statuses and statuses[-1].state_name == "RUNNING"
                                and statuses[-1].progress >= 0.4, 240), go.log_text()[-3000:]
-    # a box on the remaining path: the first point of the planned path, from 65 % of its arc
-    # length on, where the scene owner accepts it (not overlapping the platform or a cable now)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(first[:, :3], axis=0), axis=1))])
-    version = None
-    for f in (0.7, 0.75, 0.65, 0.8, 0.6, 0.85):
-        centre = [float(np.interp(f * arc[-1], arc, first[:, i])) for i in range(3)]
-        r = _apply(ros_node, apply_cli, _box("intruder", centre, 0.2))
-        if list(r.codes) == [0]:
-            version = r.version
-            break
+    # a box on the remaining path
+    version = _intrude(ros_node, apply_cli, first)
     assert version is not None, "no place on the remaining path accepted the box"
     n_before = len(poses)      # poses received up to the change (model_node refused a box on the robot then)
     assert ros_node.spin_until(lambda: go.poll() is not None, 300), go.log_text()[-4000:]
     assert go.returncode == 0, go.log_text()[-4000:]
     log = go.log_text()
     assert "replan 1/" in log and "SCENE_CHANGED" in log and "intruder" in log, log[-4000:]
+    # planned during the stop from the predicted rest pose, and that plan was the one executed
+    assert "planning from there now" in log and "replanned during the stop: path of" in log, log[-4000:]
+    assert "(sent during the stop, answered" in log and "planning again from the measured pose" not in log, log[-4000:]
     ros_node.spin_for(1.0)
     stop = [s.last_scene_stop for s in statuses if s.last_scene_stop]
     assert stop and "obstacle 'intruder'" in stop[-1] and f"scene v{version}" in stop[-1], stop
@@ -206,3 +218,50 @@ def test_a_scene_change_away_from_the_remaining_path_does_not_stop_the_run(launc
     assert go.returncode == 0, go.log_text()[-4000:]
     ros_node.spin_for(0.5)
     assert statuses[-1].state_name == "SUCCEEDED" and not statuses[-1].last_scene_stop
+
+
+def test_ctrl_c_while_replanning_during_the_stop_cancels_both_goals(launch, node_cmd, ros_node, ros_env):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    from std_msgs.msg import String
+    from nav_msgs.msg import Path as PathMsg
+    statuses = ros_node.collect(ControllerStatus, "/cdpr/controller_status", LATCHED)
+    paths = ros_node.collect(PathMsg, "/cdpr/planned_path", LATCHED)
+    events = ros_node.collect(String, "/cdpr/plan_events", QoSProfile(
+        depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        history=HistoryPolicy.KEEP_LAST))
+    launch(node_cmd("cdpr_model", "model_node"), "model", ready_line="model_node ready", timeout=60)
+    launch(node_cmd("cdpr_planner", "planner_node"), "planner", ready_line="planner_node ready", timeout=120)
+    launch(node_cmd("cdpr_controller_sim", "controller_node") + ["--ros-args", "-p", "real_time_factor:=1.0"],
+           "controller", ready_line="controller_node ready", timeout=60)
+    apply_cli = ros_node.create_client(ApplyScene, "/cdpr/apply_scene")
+    go = launch(node_cmd("cdpr_bringup", "cdpr-go") + [*map(str, GOAL), "--seed", "1", "--replan", "--quiet"], "go")
+    assert ros_node.spin_until(lambda: paths, 240), go.log_text()[-3000:]
+    # the replan must still be running when Ctrl-C comes: 10x finer edge checks make it take seconds
+    params = AsyncParameterClient(ros_node.node, "planner_node")
+    assert ros_node.spin_until(params.services_are_ready, 30)
+    fut = params.set_parameters([Parameter("edge_resolution", value=0.001)])
+    assert ros_node.spin_until(fut.done, 15) and fut.result().results[0].successful
+    assert ros_node.spin_until(lambda: statuses and statuses[-1].state_name == "RUNNING"
+                               and statuses[-1].progress >= 0.4, 240), go.log_text()[-3000:]
+    assert _intrude(ros_node, apply_cli, _poses(paths[-1])) is not None
+    # the stop is announced with its rest pose: cdpr-go plans from there at once
+    launch.wait_for_line(go, "planning from there now", timeout=30)
+    go.send_signal(signal.SIGINT)
+    assert go.wait(timeout=60) == 130, go.log_text()[-4000:]
+    log = go.log_text()
+    assert "stopping (SCENE_CHANGED: scene changed: scene v" in log and "planned during the stop" not in log, log
+    assert "during the stop: canceled" in log, log[-3000:]
+    assert "Traceback" not in log
+    # the controller: at rest, no fault, nothing new started
+    ros_node.spin_for(1.0)
+    assert statuses[-1].state == ControllerStatus.STATE_STOPPED and list(statuses[-1].active_faults) == []
+    # the planner: the plan sent during the stop, from the announced rest pose, was stopped by the
+    # cancel (its response event: no path, the search cut short; the goal itself ended CANCELED: the
+    # "canceled" line above is cdpr-go's reading of the goal status)
+    assert ros_node.spin_until(lambda: sum(1 for m in events if json.loads(m.data)["event"] == "response") >= 2, 30)
+    responses = [d for d in (json.loads(m.data) for m in events) if d["event"] == "response"]
+    assert len(responses) == 2 and responses[0]["error_code"] == 0, responses
+    assert responses[1]["error_code"] in (10, 14), responses[1]        # NO_PATH_FOUND (stopped) | CANCELED
+    rest = [float(v) for v in log.split("planning from there now")[0].rsplit("at [", 1)[1].split("]")[0].split(",")]
+    np.testing.assert_allclose(responses[1]["query"]["start"][:3], rest, atol=1e-3)

@@ -86,6 +86,8 @@ EXEC_CODES = {0: "SUCCESSFUL", -1: "INVALID_GOAL", -2: "INVALID_JOINTS", -3: "OL
               -4: "PATH_TOLERANCE_VIOLATED", -5: "GOAL_TOLERANCE_VIOLATED", -10: "CONTROLLER_FAULT",
               -11: "SCENE_CHANGED", -12: "CANCELED"}
 SCENE_CHANGED = -11
+#: action_msgs/GoalStatus STATUS_CANCELED
+STATUS_CANCELED = 5
 
 
 # ---------------------------------------------------------------------------------- progress
@@ -482,7 +484,12 @@ class Session:
             return ExecOutcome(code=-100, text="no answer from /cdpr/follow_cable_trajectory", timed_out=True)
         status, r, interrupted = result
         if interrupted and early_plan is not None:
-            self.cancel_plan(early_plan)                # Ctrl-C: both goals canceled
+            self.cancel_plan(early_plan)                # Ctrl-C: both goals canceled (already, in _wait_goal)
+            r_plan = early_plan.pending.result()
+            code = int(r_plan.result.error_code) if r_plan is not None else -1
+            canceled = r_plan is not None and (int(r_plan.status) == STATUS_CANCELED or bool(r_plan.result.canceled))
+            early_plan.bar.done("during the stop: canceled" if canceled else
+                                f"during the stop: answered before the cancel ({PLAN_CODES.get(code, code)})")
             early_plan = None
         p = r.final_pose
         pose = [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z,

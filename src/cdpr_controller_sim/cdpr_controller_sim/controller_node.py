@@ -416,10 +416,13 @@ class ControllerNode(Node):
             return True
 
     # ------------------------------------------------------------------ scene watch
-    def _on_planning_scene(self, msg: PlanningScene) -> None:
+    def _on_planning_scene(self, msg: PlanningScene, info: Any) -> None:
         """Adopt model_node's scene; while a trajectory runs, check its remaining poses against
-        what changed and stop with SCENE_CHANGED when they are no longer valid."""
+        what changed and stop with SCENE_CHANGED when they are no longer valid. ``info``: rclpy's
+        message info (DDS source / reception timestamps, wall-clock ns: the latency before this
+        callback is logged with the decision)."""
         t_recv = time.perf_counter()
+        wall_recv = time.time_ns()
         try:
             if self._vscene is None:
                 return                                   # scenario 'none': no collision monitoring
@@ -448,7 +451,8 @@ class ControllerNode(Node):
                 t_now = float(self.sim.time) if tr is not None else 0.0
                 event: dict[str, Any] = {"version": int(msg.version), "changed": list(changed),
                                          "running": tr is not None, "stopped": False,
-                                         "adopt_seconds": t_adopted - t_recv}
+                                         "adopt_seconds": t_adopted - t_recv,
+                                         **_arrival(info, wall_recv)}
                 stop_fb: Any = None
                 stop_goal: _Goal | None = None
                 if tr is not None and changed:
@@ -468,10 +472,12 @@ class ControllerNode(Node):
                     pass
                 event["feedback_seconds"] = time.perf_counter() - t_recv
             self.scene_events.append(event)
+            before = "" if "published_to_callback_seconds" not in event else \
+                f"; published {event['published_to_callback_seconds'] * 1e3:.1f} ms before this callback"
             self.get_logger().info(
                 f"scene v{msg.version} adopted (changed: {', '.join(changed) or 'none'})"
                 + (f", decided in {event['decision_seconds'] * 1e3:.1f} ms (adopt {event['adopt_seconds'] * 1e3:.1f} ms, "
-                   f"check {event.get('check_seconds', 0.0) * 1e3:.1f} ms)" if tr is not None else "")
+                   f"check {event.get('check_seconds', 0.0) * 1e3:.1f} ms{before})" if tr is not None else "")
                 + (f"; stop begun {event['stop_begun_seconds'] * 1e3:.1f} ms after the change arrived ({event['stop_kind']} "
                    f"stop of {event['stop_duration']:.3f} s)" if event.get("stopped") else ""))
             self._publish_status(final=False)
@@ -896,6 +902,19 @@ class ControllerNode(Node):
     def destroy_node(self) -> None:
         self.stop(2.0)
         super().destroy_node()
+
+
+def _arrival(info: Any, wall_ns: int) -> dict[str, float]:
+    """From rclpy's message info (source / reception timestamps, wall-clock ns, this host): how
+    long before the callback began the message was published and received by DDS [s]."""
+    out: dict[str, float] = {}
+    if isinstance(info, dict):
+        for key, name in (("source_timestamp", "published_to_callback_seconds"),
+                          ("received_timestamp", "received_to_callback_seconds")):
+            v = info.get(key)
+            if isinstance(v, int) and v > 0:
+                out[name] = (wall_ns - v) * 1e-9
+    return out
 
 
 def _duration_msg(t: float) -> DurationMsg:

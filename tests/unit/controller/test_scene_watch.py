@@ -153,3 +153,37 @@ def test_the_simulator_runs_the_capped_stop_to_rest_within_its_duration(robot, s
         lo, hi = min(lo, float(np.min(sim.last_tensions))), max(hi, float(np.max(sim.last_tensions)))
     assert sim.state == STATE_STOPPED
     assert robot.t_min <= lo and hi <= robot.t_max
+
+
+def test_the_stop_prediction_is_where_and_when_the_platform_comes_to_rest(robot, start_pose, gentle):
+    """What the controller announces in its STOPPING feedback (cdpr-go --replan plans from it):
+    the path stop's rest pose is the trajectory's pose at σ₀ + T/2 (the braking law's distance),
+    the time left counts down to 0, and the platform measured at rest is within cdpr-go's
+    tolerance of it (2 mm, 5 mrad: go.REST_POSITION_TOLERANCE / REST_YAW_TOLERANCE)."""
+    config = ControllerConfig.default()
+    sim = ControllerSimulation(robot, None, config)
+    sim.hold(start_pose)
+    sim.load(gentle)
+    assert sim.stop_prediction() is None                       # running: no stop
+    sim.advance(3.0, stop_when_finished=False)
+    t0 = sim.time
+    T = sim.stop()
+    assert sim.state == STATE_STOPPING and T > 0.1
+    pose, left = sim.stop_prediction()
+    assert left == pytest.approx(T, abs=2 * DT)
+    # oracle: the trajectory's own knots, interpolated at σ₀ + T/2
+    sigma = t0 + T / 2
+    expect = np.array([np.interp(sigma, gentle.times, gentle.poses[:, i]) for i in range(3)])
+    np.testing.assert_allclose(pose[:3], expect, atol=2e-4)
+    yaw = lambda q: math.atan2(2 * (q[3] * q[2] + q[0] * q[1]), 1 - 2 * (q[1] ** 2 + q[2] ** 2))  # noqa: E731
+    i = int(np.searchsorted(gentle.times, sigma))
+    assert yaw(pose[3:]) == pytest.approx(yaw(gentle.poses[i, 3:]), abs=2e-3)
+    sim.advance(T / 2, stop_when_finished=False)
+    half = sim.stop_prediction()
+    assert half is not None and half[1] == pytest.approx(T / 2, abs=2 * DT)
+    np.testing.assert_array_equal(half[0], pose)                # the same rest pose all along
+    sim.advance(T / 2 + 0.1, stop_when_finished=False)
+    assert sim.state == STATE_STOPPED and sim.stop_prediction() is None
+    measured = sim.proto.pose
+    assert np.linalg.norm(measured[:3] - pose[:3]) < 2e-3
+    assert abs(math.remainder(yaw(measured[3:]) - yaw(pose[3:]), math.tau)) < 5e-3
