@@ -17,6 +17,7 @@ measured pose) and executes; then the box is REMOVEd. Measured per leg (wall clo
 
 * ``decision_ms``: the controller's own time from its /cdpr/planning_scene callback's start to the
   decision (parse + adopt + ``remaining_valid`` on the remaining trajectory; from its log line);
+* ``decision_cpu_ms``: the callback thread's CPU time for the same (``time.thread_time``);
 * ``published_to_decision_ms``: from model_node's publication (the DDS source timestamp) to the
   decision: + DDS delivery, deserialization and the executor's scheduling of the callback;
 * ``stop_begun_ms``: callback start to the stop begun (+ the stop choice and the simulator's stop
@@ -61,18 +62,19 @@ START, GOAL = [1.8, 0.4, 0.1, 0.0, 0.0, 0.0, 1.0], [1.8, 3.6, 0.1, 0.0, 0.0, 0.0
 
 
 def leg(session: Any, intrusion_cls: Any, statuses: list, goal: list[float], seed: int, say: Any,
-        profile: dict[str, Any]) -> dict[str, Any]:
-    """One leg with an intrusion at 40 % (see the module doc): cdpr-go --replan's session code."""
+        profile: dict[str, Any], overlap: bool = True) -> dict[str, Any]:
+    """One leg with an intrusion at 40 % (see the module doc): cdpr-go --replan's session code;
+    ``overlap`` False: the flow before it (wait for the result, measure the pose, then plan)."""
     session.args.seed = seed
     here = session.measured_pose()
     plan = session.plan(here, goal)
     if not plan.ok:
         return {"error": f"first plan failed: {plan.code} {plan.message}"}
     intr = intrusion_cls(session, plan.path or [], say)
-    ex = session.execute(plan.trajectory, on_progress=intr.on_progress, replan=True, replan_goal=goal,
+    ex = session.execute(plan.trajectory, on_progress=intr.on_progress, replan=overlap, replan_goal=goal,
                          profile=profile)
     intr.settle(session)
-    out: dict[str, Any] = {"first_code": ex.code, "stop_s": ex.stop_duration, "scene_version": intr.version,
+    out: dict[str, Any] = {"mode": "overlap" if overlap else "sequential", "seed": seed, "first_code": ex.code, "stop_s": ex.stop_duration, "scene_version": intr.version,
                            "box": None if intr.applied is None else intr.applied["position"]}
     if intr.applied is None or ex.code != -11:
         out["error"] = f"no SCENE_CHANGED stop (code {ex.code}: {ex.text}; refusals {intr.refusals})"
@@ -84,7 +86,10 @@ def leg(session: Any, intrusion_cls: Any, statuses: list, goal: list[float], see
     out["apply_to_stop_feedback_ms"] = 1e3 * (ex.stop_seen_at - intr.sent_at) if math.isfinite(ex.stop_seen_at) \
         else None
     out["stop_wall_s"] = ex.result_at - ex.stop_seen_at if math.isfinite(ex.stop_seen_at) else None
-    plan2 = session.replan_after_stop(ex, goal, profile=profile)
+    if overlap:
+        plan2 = session.replan_after_stop(ex, goal, profile=profile)
+    else:
+        plan2 = session.plan(session.measured_pose(), goal, profile=profile)
     out.update(replan_during_stop=plan2.during_stop, replan_scene_version=plan2.scene_version)
     if math.isfinite(plan2.answered_at) and math.isfinite(plan2.sent_at):
         out["replan_plan_s"] = plan2.answered_at - plan2.sent_at
@@ -108,6 +113,9 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="2 legs")
     ap.add_argument("--legs", type=int, default=6)
     ap.add_argument("--profile", default="fast", help="cdpr-go's --replan-profile (fast | same)")
+    ap.add_argument("--compare", action="store_true",
+                    help="each leg twice, same seed and direction: planning during the stop, then the sequential "
+                         "flow (plan after the result), interleaved")
     args = ap.parse_args()
     legs = 2 if args.quick else args.legs
     import rclpy
@@ -151,9 +159,14 @@ def main() -> int:
         apply_cli = session.node.create_client(ApplyScene, "/cdpr/apply_scene")
         if session.wait_for_servers():
             raise SystemExit("servers not up")
-        for k in range(legs):
-            goal = GOAL if k % 2 == 0 else START
-            row = leg(session, Intrusion, statuses, goal, seed=k + 1, say=lambda s: None, profile=profile)
+        # --compare: per seed both flows, in alternating order, so that each flow runs as many legs
+        # start -> goal as goal -> start (the direction alternates leg by leg)
+        plan_legs = [(k, mode) for k in range(legs)
+                     for mode in (((True, False) if k % 2 == 0 else (False, True)) if args.compare else (True,))]
+        for n, (k, overlap) in enumerate(plan_legs):
+            goal = GOAL if n % 2 == 0 else START
+            row = leg(session, Intrusion, statuses, goal, seed=k + 1, say=lambda s: None, profile=profile,
+                      overlap=overlap)
             # the controller's own decision time, from its log ("decided in X ms")
             text = (log_dir / "controller.log").read_text(errors="replace")
             found = re.findall(r"scene v(\d+) adopted .*decided in ([0-9.]+) ms.*stop begun ([0-9.]+) ms", text)
@@ -162,6 +175,8 @@ def main() -> int:
             pub = re.findall(r"scene v(\d+) adopted .*decided in ([0-9.]+) ms.*published ([0-9.]+) ms before", text)
             late = next((float(d) + float(b) for v, d, b in pub if int(v) == row.get("scene_version")), None)
             row["published_to_decision_ms"] = late
+            cpu = re.findall(r"scene v(\d+) adopted .*decided in .*CPU ([0-9.]+) ms", text)
+            row["decision_cpu_ms"] = next((float(c) for v, c in cpu if int(v) == row.get("scene_version")), None)
             rows.append(row)
             print(json.dumps(row), flush=True)
             ob = Obstacle()
@@ -180,16 +195,21 @@ def main() -> int:
         lease.close()
     load1 = os.getloadavg()
 
-    def med(key: str) -> float | None:
-        vals = [r[key] for r in rows if isinstance(r.get(key), (int, float)) and math.isfinite(r[key])]
-        return statistics.median(vals) if vals else None
+    def vals(key: str, mode: str) -> list[float]:
+        return [r[key] for r in rows if r.get("mode", "overlap") == mode and isinstance(r.get(key), (int, float))
+                and math.isfinite(r[key])]
 
-    def mx(key: str) -> float | None:
-        vals = [r[key] for r in rows if isinstance(r.get(key), (int, float)) and math.isfinite(r[key])]
-        return max(vals) if vals else None
+    def med(key: str, mode: str = "overlap") -> float | None:
+        v = vals(key, mode)
+        return statistics.median(v) if v else None
 
+    def mx(key: str, mode: str = "overlap") -> float | None:
+        v = vals(key, mode)
+        return max(v) if v else None
+
+    legs = len(rows)
     ok = sum(1 for r in rows if "error" not in r)
-    keys = ("decision_ms", "published_to_decision_ms", "stop_begun_ms", "apply_to_status_ms",
+    keys = ("decision_ms", "decision_cpu_ms", "published_to_decision_ms", "stop_begun_ms", "apply_to_status_ms",
             "apply_to_stop_feedback_ms", "stop_s", "stop_wall_s", "replan_plan_s", "plan_after_rest_s",
             "result_to_executing_s", "apply_to_executing_s")
     during = [r for r in rows if r.get("replan_during_stop")]
@@ -197,7 +217,9 @@ def main() -> int:
     summary = {"legs": legs, "legs_ok": ok, "load_start": load0, "load_end": load1, "profile": args.profile,
                "replans_during_stop": len(during), "plans_answered_before_rest": before,
                **{f"median_{k}": med(k) for k in keys},
-               **{f"max_{k}": mx(k) for k in keys}, "rows": rows, "logs": str(log_dir)}
+               **{f"max_{k}": mx(k) for k in keys},
+               **({f"sequential_median_{k}": med(k, "sequential") for k in keys} if args.compare else {}),
+               "rows": rows, "logs": str(log_dir)}
     out = ROOT / "bench" / "results" / f"bench_scene_replan{'_quick' if args.quick else ''}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(summary, indent=2))
@@ -212,6 +234,8 @@ def main() -> int:
     print("|---|---|---|---|")
     print(f"| controller: scene received -> stop decided | {f(med('decision_ms'))} ms | {f(mx('decision_ms'))} ms | "
           "≤ 50 ms |")
+    print(f"| controller: the same, CPU time of the callback's thread | {f(med('decision_cpu_ms'))} ms | "
+          f"{f(mx('decision_cpu_ms'))} ms | |")
     print(f"| controller: scene published (model_node) -> stop decided | {f(med('published_to_decision_ms'))} ms | "
           f"{f(mx('published_to_decision_ms'))} ms | |")
     print(f"| controller: scene received -> stop begun (incl. the stop reference) | {f(med('stop_begun_ms'))} ms | "
@@ -229,6 +253,17 @@ def main() -> int:
           f"{f(med('result_to_executing_s'), 1, 3)} s | | |")
     print(f"| ApplyScene sent -> new trajectory executing (incl. the stop) | {f(med('apply_to_executing_s'), 1, 3)} s | "
           "| ≤ 0.5 s |")
+    if args.compare:
+        print("\nSame run, same legs: planning during the stop (overlap) vs planning after the result (sequential)\n")
+        print("| measure (median) | overlap | sequential | overlap / sequential |")
+        print("|---|---|---|---|")
+        for key, label in (("stop_wall_s", "stop, wall (announced or decided -> result)"),
+                           ("replan_plan_s", "replan (ComputePath sent -> answered)"),
+                           ("result_to_executing_s", "SCENE_CHANGED result -> new trajectory executing"),
+                           ("apply_to_executing_s", "ApplyScene sent -> new trajectory executing")):
+            a, b = med(key), med(key, "sequential")
+            ratio = f"{a / b:.2f}" if a is not None and b else "n/a"
+            print(f"| {label} | {f(a, 1, 3)} s | {f(b, 1, 3)} s | {ratio} |")
     print(f"\nwritten: {out}")
     return 0 if ok == legs else 1
 

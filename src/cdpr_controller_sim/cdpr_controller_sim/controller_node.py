@@ -33,7 +33,12 @@ obstacles keep their bodies). While a trajectory runs, each change is checked ag
 changed obstacles only); if they are no longer valid the run stops (the decelerating stop, or the
 harder one of :func:`.scene_watch.choose_stop` when contact would come first) and ends with
 SCENE_CHANGED — the action's ``error_string`` and the status's ``last_scene_stop`` say which
-obstacle and where. A scene of another scenario or robot than the node's is ignored (logged).
+obstacle and where. The stop is announced at once in a STOPPING feedback (``stop_pose``: where the
+platform will come to rest, ``stop_remaining``, ``stop_reason``, ``stop_scene_version``; repeated
+in every feedback of the stop) so a client can plan from the rest pose while the platform
+decelerates (docs/interfaces.md "Planning during the stop"). The log line of each change gives
+the decision's wall and CPU time and how long before the callback model_node published it (the DDS
+source timestamp). A scene of another scenario or robot than the node's is ignored (logged).
 
 The simulation runs in its own thread, paced at ``real_time_factor`` simulated seconds per
 wall second (0 = as fast as possible); stamps are simulated time. While no trajectory runs
@@ -422,6 +427,7 @@ class ControllerNode(Node):
         message info (DDS source / reception timestamps, wall-clock ns: the latency before this
         callback is logged with the decision)."""
         t_recv = time.perf_counter()
+        cpu_recv = time.thread_time()
         wall_recv = time.time_ns()
         try:
             if self._vscene is None:
@@ -459,6 +465,7 @@ class ControllerNode(Node):
                     verdict = check_remaining(scene, tr.poses, tr.times, changed, t_now)
                     event.update(valid=verdict.valid, check_seconds=verdict.seconds)
                     event["decision_seconds"] = time.perf_counter() - t_recv    # valid or not: decided
+                    event["decision_cpu_seconds"] = time.thread_time() - cpu_recv  # this thread's CPU time
                     if not verdict.valid:
                         event.update(self._scene_stop(tr, verdict, t_now))
                         if event.get("stopped"):
@@ -477,7 +484,8 @@ class ControllerNode(Node):
             self.get_logger().info(
                 f"scene v{msg.version} adopted (changed: {', '.join(changed) or 'none'})"
                 + (f", decided in {event['decision_seconds'] * 1e3:.1f} ms (adopt {event['adopt_seconds'] * 1e3:.1f} ms, "
-                   f"check {event.get('check_seconds', 0.0) * 1e3:.1f} ms{before})" if tr is not None else "")
+                   f"check {event.get('check_seconds', 0.0) * 1e3:.1f} ms; CPU "
+                f"{event.get('decision_cpu_seconds', 0.0) * 1e3:.1f} ms{before})" if tr is not None else "")
                 + (f"; stop begun {event['stop_begun_seconds'] * 1e3:.1f} ms after the change arrived ({event['stop_kind']} "
                    f"stop of {event['stop_duration']:.3f} s)" if event.get("stopped") else ""))
             self._publish_status(final=False)
