@@ -202,6 +202,7 @@ class ControllerNode(Node):
         self._lock = threading.RLock()   # status publishing re-enters from the sim thread
         self._stop = threading.Event()
         self._reported = True
+        self._run_serial = 0                   # runs finished (a deferred comparison belongs to one)
         self._final_comparison: PathComparison | None = None
         self.refused = 0
         self.last_refusal = ""
@@ -242,7 +243,8 @@ class ControllerNode(Node):
         self.pub_clock = self.create_publisher(Clock, "/clock", stream)
         self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory,  # type: ignore[arg-type]
                                  intake_qos, raw=True)   # rclpy passes (bytes, message info) to a 2-argument callback
-        self.create_subscription(PlanningScene, "/cdpr/planning_scene", self._on_planning_scene, latched)
+        self.create_subscription(PlanningScene, "/cdpr/planning_scene", self._on_planning_scene,  # type: ignore[arg-type]
+                                 latched)    # 2 arguments: rclpy passes (message, message info)
         self._action = ActionServer(self, FollowCableTrajectory, "/cdpr/follow_cable_trajectory",
                                     execute_callback=self._execute_goal, goal_callback=self._on_goal,
                                     cancel_callback=self._on_cancel)
@@ -764,8 +766,12 @@ class ControllerNode(Node):
                     self.sim_clock_steps += self.chunk_steps
                     steps = self.sim_clock_steps
                     finished = self.sim.trajectory is not None and self.sim.finished and not self._reported
+                    deferred: tuple | None = None
                     if finished:
-                        self._finish_run()
+                        # A run that ended in a stop is answered first: its executed-vs-planned
+                        # comparison (0.4-0.5 s of CPU on a 10 s run) is computed afterwards, in a
+                        # thread of its own, so that a replan's trajectory can start at once.
+                        deferred = self._finish_run(defer=self.sim.state != STATE_SUCCEEDED)
                     fb, goal, outcome = self._supervise()
                 if fb is not None and goal is not None:
                     try:
@@ -774,6 +780,9 @@ class ControllerNode(Node):
                         pass
                 if outcome is not None and goal is not None:
                     goal.resolve(outcome)
+                if deferred is not None:
+                    threading.Thread(target=self._finish_deferred, args=deferred, name="cdpr_comparison",
+                                     daemon=True).start()
                 self._publish_measurements(steps)
                 if steps % self.clock_every < self.chunk_steps:
                     self.pub_clock.publish(Clock(clock=_stamp(steps * self.dt)))
@@ -795,15 +804,47 @@ class ControllerNode(Node):
                 self._internal(f"simulation loop: {type(exc).__name__}: {exc}")
                 time.sleep(min(1.0, 0.01 * self._loop_errors))     # no busy loop on a persistent error
 
-    def _finish_run(self) -> None:
+    def _finish_run(self, *, defer: bool = False) -> tuple | None:
+        """The run's summary (lock held): logged and published with the final status. With
+        ``defer``: only what the comparison needs is taken now; the returned arguments of
+        :meth:`_finish_deferred` compute it (and the summary) without the lock."""
         self._reported = True                      # once, even if the summary below fails
+        self._run_serial += 1
+        if defer:
+            quick: ExperimentResult = self.sim.result(compare=False)
+            return (quick, self.sim.trajectory, self.sim.scene, self.sim.stop_duration, self.sim.progress,
+                    self._run_serial)
         result: ExperimentResult = self.sim.result(compare=True)
         self._final_comparison = result.comparison
+        self._log_summary(result, self.sim.stop_duration, self.sim.progress)
+        self._publish_status(final=True)
+        return None
+
+    def _finish_deferred(self, quick: ExperimentResult, trajectory: Any, scene: Any, stop_duration: float,
+                         progress: float, serial: int) -> None:
+        """The comparison of a run answered before it (a thread of its own); published with the
+        final status unless another run has started meanwhile (then only logged)."""
+        try:
+            comparison = self.sim.comparison_of(trajectory, quick.log_times, quick.log_poses, scene)
+            result = quick
+            result.comparison = comparison
+            with self._lock:
+                current = serial == self._run_serial and self._active is None and self._reported
+                if current:
+                    self._final_comparison = comparison
+            self._log_summary(result, stop_duration, progress)
+            if current and rclpy.ok(context=self.context) and not self._stop.is_set():
+                self._publish_status(final=True)
+        except Exception as exc:  # noqa: BLE001 - the thread's boundary
+            if not self._stop.is_set():
+                self._internal(f"run comparison: {type(exc).__name__}: {exc}")
+
+    def _log_summary(self, result: ExperimentResult, stop_duration: float, progress: float) -> None:
         c = result.comparison
         text = (f"run {result.state_name}: tracking RMS {result.tracking_error_rms * 1e3:.3f} mm, "
                 f"max {result.tracking_error_max * 1e3:.3f} mm, tensions {result.min_tension:.2f}..{result.max_tension:.2f} N")
-        if self.sim.stop_duration > 0 and result.state_name != "SUCCEEDED":
-            text += f"; stopped in {self.sim.stop_duration:.3f} s at {self.sim.progress:.0%} of the trajectory"
+        if stop_duration > 0 and result.state_name != "SUCCEEDED":
+            text += f"; stopped in {stop_duration:.3f} s at {progress:.0%} of the trajectory"
         if c is not None:
             text += (f"; mean capacity executed {c.executed_mean_capacity:.4f} / planned {c.planned_mean_capacity:.4f}, "
                      f"dexterity {c.executed_mean_dexterity:.4f} / {c.planned_mean_dexterity:.4f}, "
@@ -814,7 +855,6 @@ class ControllerNode(Node):
         if result.faults:
             text += "; faults: " + ", ".join(dict.fromkeys(f.label for f in result.faults))
         self.get_logger().info(text)
-        self._publish_status(final=True)
 
     # ------------------------------------------------------------------ output
     def _publish(self, pub: Any, msg: Any) -> None:

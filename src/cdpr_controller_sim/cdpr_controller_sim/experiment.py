@@ -986,15 +986,7 @@ class ControllerSimulation:
             diff = self._references(kk)[4] - self.robot.cable_lengths(poses)
             geo_rms = float(np.sqrt(np.mean(diff ** 2)))
             geo_max = float(np.max(np.abs(diff)))
-        comparison = None
-        if compare and lt.size >= 2:
-            # Executed poses at the trajectory's own instants (nearest log sample), up to the stop.
-            t_stop = lt[-1]
-            sel = tr.times <= t_stop + 1e-9
-            if np.count_nonzero(sel) >= 2:
-                comparison = compare_paths(self.robot, self.scene, tr.poses[sel],
-                                           _interpolate_poses(lt, poses, tr.times[sel]),
-                                           max_samples=self.config.comparison_max_samples, times=tr.times[sel])
+        comparison = self.comparison_of(tr, lt, poses) if compare else None
         st = self.status()
         return ExperimentResult(
             success=self.state == STATE_SUCCEEDED, state_name=STATE_NAMES[self.state], faults=list(self.faults),
@@ -1006,6 +998,22 @@ class ControllerSimulation:
             log_times=lt, log_poses=poses, log_lengths=xs[:, 13:13 + m], log_speeds=xs[:, 13 + m:],
             log_tensions=lten, log_torques=ltor, comparison=comparison,
             feedforward_infeasible_points=self._feedforward_infeasible)
+
+    def comparison_of(self, tr: Any, log_times: NDArray[np.float64], log_poses: NDArray[np.float64],
+                      scene: Any = None) -> PathComparison | None:
+        """The executed-vs-planned comparison of a run (:meth:`result`'s ``comparison``) from its
+        trajectory and log (``ExperimentResult.log_times`` / ``log_poses``), in ``scene`` (default:
+        the current one). Reads nothing else of the simulation: a caller may compute it later, in
+        another thread, from :meth:`result` ``(compare=False)`` taken when the run ended."""
+        if log_times.size < 2:
+            return None
+        # Executed poses at the trajectory's own instants (nearest log sample), up to the stop.
+        sel = tr.times <= log_times[-1] + 1e-9
+        if np.count_nonzero(sel) < 2:
+            return None
+        return compare_paths(self.robot, self.scene if scene is None else scene, tr.poses[sel],
+                             _interpolate_poses(log_times, log_poses, tr.times[sel]),
+                             max_samples=self.config.comparison_max_samples, times=tr.times[sel])
 
     def _poses_from_states(self, xs: NDArray[np.float64]) -> NDArray[np.float64]:
         out = np.empty((xs.shape[0], 7))
