@@ -256,6 +256,10 @@ def test_ctrl_c_while_replanning_during_the_stop_cancels_both_goals(launch, node
     # the controller: at rest, no fault, nothing new started
     ros_node.spin_for(1.0)
     assert statuses[-1].state == ControllerStatus.STATE_STOPPED and list(statuses[-1].active_faults) == []
+    # the stopped run was answered before its executed-vs-planned comparison; the final status
+    # with it follows
+    assert ros_node.spin_until(lambda: any(s.comparison_valid and s.state == ControllerStatus.STATE_STOPPED
+                                           for s in statuses), 30)
     # the planner: the plan sent during the stop, from the announced rest pose, was stopped by the
     # cancel (its response event: no path, the search cut short; the goal itself ended CANCELED: the
     # "canceled" line above is cdpr-go's reading of the goal status)
