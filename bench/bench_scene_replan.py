@@ -74,7 +74,8 @@ def leg(session: Any, intrusion_cls: Any, statuses: list, goal: list[float], see
     ex = session.execute(plan.trajectory, on_progress=intr.on_progress, replan=overlap, replan_goal=goal,
                          profile=profile)
     intr.settle(session)
-    out: dict[str, Any] = {"mode": "overlap" if overlap else "sequential", "seed": seed, "first_code": ex.code, "stop_s": ex.stop_duration, "scene_version": intr.version,
+    out: dict[str, Any] = {"mode": "overlap" if overlap else "sequential", "seed": seed, "first_code": ex.code,
+                           "stop_s": ex.stop_duration, "scene_version": intr.version,
                            "box": None if intr.applied is None else intr.applied["position"]}
     if intr.applied is None or ex.code != -11:
         out["error"] = f"no SCENE_CHANGED stop (code {ex.code}: {ex.text}; refusals {intr.refusals})"

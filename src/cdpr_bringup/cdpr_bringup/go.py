@@ -10,15 +10,20 @@ Options: ``--scenario NAME`` (planning scene; default: the planner's, icra2021 f
 ``--seed N``, ``--time-limit S``, ``--anytime``, ``--objective NAME``, ``--plan-only``,
 ``--server-timeout S`` (wait for the servers and the platform pose, default 15 s), ``--timeout S``
 (planning + execution budget, default 900 s), ``--quiet`` (no progress bars), ``--replan``
-(after a SCENE_CHANGED stop, plan again from the measured pose to the same goal in the new scene
-and execute that, at most ``--max-replans N`` times, default :data:`DEFAULT_MAX_REPLANS`).
+(after a SCENE_CHANGED stop, plan again to the same goal in the new scene and execute that, at
+most ``--max-replans N`` times, default :data:`DEFAULT_MAX_REPLANS`; the plan is sent *during* the
+stop, from the rest pose the controller announces in its feedback, and executed on the result when
+the measured rest pose is within :data:`REST_POSITION_TOLERANCE` / :data:`REST_YAW_TOLERANCE` of
+it, else cdpr-go plans again from the measured pose), ``--replan-profile fast|same`` (the replans'
+planner settings, :data:`REPLAN_PROFILES`; default :data:`DEFAULT_REPLAN_PROFILE`).
 
 The plan starts at the platform's measured pose (``/cdpr/platform_pose``, projected to x, y, z,
 yaw): the trajectory then starts where the controller holds the platform.
 
 Ctrl-C while planning cancels the planning goal; while executing it cancels the execution goal,
 and the controller brings the platform to rest (a decelerating stop, docs/controller.md) before
-cdpr-go exits. A second Ctrl-C exits at once.
+cdpr-go exits; during a scene-change stop with a plan in flight it cancels both. A second Ctrl-C
+exits at once.
 
 Exit codes (:data:`EXIT_CODES`): 0 the platform reached the goal; 1 planning failed (the
 planner's code and message are printed); 2 bad arguments; 3 execution failed (the controller's
@@ -28,9 +33,12 @@ interrupted by Ctrl-C (planning canceled, or the platform brought to rest); with
 5 no path in the changed scene (the planner's code is printed; the platform is at rest where the
 scene-change stop left it), 6 still SCENE_CHANGED after ``--max-replans`` replans.
 
-Structure: :func:`go` loops *measure → plan → execute*; an outcome that asks for a new plan
-(SCENE_CHANGED) loops again with ``--replan`` (at most ``max_replans`` times); each new plan is
-published on ``/cdpr/planned_path`` by the planner, as every ComputePath plan.
+Structure: :func:`go` runs *measure → plan → execute*; an outcome that asks for a new plan
+(SCENE_CHANGED) loops to *execute* again with ``--replan`` (at most ``max_replans`` times) with
+the plan of :meth:`Session.replan_after_stop`; goals in flight are :class:`PendingGoal` objects advanced
+by one spinning loop (:meth:`Session.spin_until`), so the execution and the plan sent during its
+stop progress together. Each new plan is published on ``/cdpr/planned_path`` by the planner, as
+every ComputePath plan.
 """
 from __future__ import annotations
 
@@ -329,7 +337,8 @@ class Session:
         self.node.create_subscription(PoseStamped, "/cdpr/platform_pose", self._on_pose,
                                       QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.deadline = time.monotonic() + float(args.timeout)
-        self.side_goals: list[PendingGoal] = []     # goals to cancel with the one waited for on Ctrl-C
+        # goals in flight besides the one waited for: advanced by spin_until, canceled with it on Ctrl-C
+        self.side_goals: list[PendingGoal] = []
 
     def _on_pose(self, msg: Any) -> None:
         self.pose = msg.pose
@@ -340,6 +349,8 @@ class Session:
             if (interruptible and self.interrupted.set) or time.monotonic() > end:
                 return False
             self.rclpy.spin_once(self.node, timeout_sec=0.05)
+            for g in self.side_goals:
+                g.done       # noqa: B018 - advances it: asks for its result once accepted, notes when it came
         return True
 
     def wait_for_servers(self) -> str:
