@@ -188,10 +188,8 @@ class StopNotice:
 def yaw_pose(pose: Any) -> list[float]:
     """geometry_msgs/Pose -> [x, y, z, 0, 0, sin(yaw/2), cos(yaw/2)]: projected to x, y, z and yaw
     (the planner plans in yaw)."""
-    q = pose.orientation
-    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-    return [float(pose.position.x), float(pose.position.y), float(pose.position.z), 0.0, 0.0,
-            math.sin(yaw / 2), math.cos(yaw / 2)]
+    q, p = pose.orientation, pose.position
+    return yaw_pose_list([p.x, p.y, p.z, q.x, q.y, q.z, q.w])
 
 
 def stop_notice(feedback: Any) -> StopNotice | None:
