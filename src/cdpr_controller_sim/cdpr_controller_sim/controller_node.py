@@ -33,7 +33,12 @@ obstacles keep their bodies). While a trajectory runs, each change is checked ag
 changed obstacles only); if they are no longer valid the run stops (the decelerating stop, or the
 harder one of :func:`.scene_watch.choose_stop` when contact would come first) and ends with
 SCENE_CHANGED — the action's ``error_string`` and the status's ``last_scene_stop`` say which
-obstacle and where. A scene of another scenario or robot than the node's is ignored (logged).
+obstacle and where. The stop is announced at once in a STOPPING feedback (``stop_pose``: where the
+platform will come to rest, ``stop_remaining``, ``stop_reason``, ``stop_scene_version``; repeated
+in every feedback of the stop) so a client can plan from the rest pose while the platform
+decelerates (docs/interfaces.md "Planning during the stop"). The log line of each change gives
+the decision's wall and CPU time and how long before the callback model_node published it (the DDS
+source timestamp). A scene of another scenario or robot than the node's is ignored (logged).
 
 The simulation runs in its own thread, paced at ``real_time_factor`` simulated seconds per
 wall second (0 = as fast as possible); stamps are simulated time. While no trajectory runs
@@ -159,6 +164,7 @@ class _Run:
     last_rates: np.ndarray | None = None
     last_t: float = math.nan
     goal: _Goal | None = field(default=None)
+    stop_scene_version: int = 0                        # the scene version of a SCENE_CHANGED stop
 
 
 class ControllerNode(Node):
@@ -196,6 +202,7 @@ class ControllerNode(Node):
         self._lock = threading.RLock()   # status publishing re-enters from the sim thread
         self._stop = threading.Event()
         self._reported = True
+        self._run_serial = 0                   # runs finished (a deferred comparison belongs to one)
         self._final_comparison: PathComparison | None = None
         self.refused = 0
         self.last_refusal = ""
@@ -236,7 +243,8 @@ class ControllerNode(Node):
         self.pub_clock = self.create_publisher(Clock, "/clock", stream)
         self.create_subscription(JointTrajectory, "/cdpr/cable_trajectory", self._on_trajectory,  # type: ignore[arg-type]
                                  intake_qos, raw=True)   # rclpy passes (bytes, message info) to a 2-argument callback
-        self.create_subscription(PlanningScene, "/cdpr/planning_scene", self._on_planning_scene, latched)
+        self.create_subscription(PlanningScene, "/cdpr/planning_scene", self._on_planning_scene,  # type: ignore[arg-type]
+                                 latched)    # 2 arguments: rclpy passes (message, message info)
         self._action = ActionServer(self, FollowCableTrajectory, "/cdpr/follow_cable_trajectory",
                                     execute_callback=self._execute_goal, goal_callback=self._on_goal,
                                     cancel_callback=self._on_cancel)
@@ -409,15 +417,20 @@ class ControllerNode(Node):
             if run is None or run.decided is not None:
                 return False
             run.stop_request = (ResultCode.SCENE_CHANGED, f"scene changed: {reason}")
+            run.stop_scene_version = int(self.scene_version)
             if self.sim.state == STATE_RUNNING:
                 self.sim.stop(cap=cap)
             return True
 
     # ------------------------------------------------------------------ scene watch
-    def _on_planning_scene(self, msg: PlanningScene) -> None:
+    def _on_planning_scene(self, msg: PlanningScene, info: Any) -> None:
         """Adopt model_node's scene; while a trajectory runs, check its remaining poses against
-        what changed and stop with SCENE_CHANGED when they are no longer valid."""
+        what changed and stop with SCENE_CHANGED when they are no longer valid. ``info``: rclpy's
+        message info (DDS source / reception timestamps, wall-clock ns: the latency before this
+        callback is logged with the decision)."""
         t_recv = time.perf_counter()
+        cpu_recv = time.thread_time()
+        wall_recv = time.time_ns()
         try:
             if self._vscene is None:
                 return                                   # scenario 'none': no collision monitoring
@@ -446,20 +459,35 @@ class ControllerNode(Node):
                 t_now = float(self.sim.time) if tr is not None else 0.0
                 event: dict[str, Any] = {"version": int(msg.version), "changed": list(changed),
                                          "running": tr is not None, "stopped": False,
-                                         "adopt_seconds": t_adopted - t_recv}
+                                         "adopt_seconds": t_adopted - t_recv,
+                                         **_arrival(info, wall_recv)}
+                stop_fb: Any = None
+                stop_goal: _Goal | None = None
                 if tr is not None and changed:
                     verdict = check_remaining(scene, tr.poses, tr.times, changed, t_now)
                     event.update(valid=verdict.valid, check_seconds=verdict.seconds)
                     event["decision_seconds"] = time.perf_counter() - t_recv    # valid or not: decided
+                    event["decision_cpu_seconds"] = time.thread_time() - cpu_recv  # this thread's CPU time
                     if not verdict.valid:
                         event.update(self._scene_stop(tr, verdict, t_now))
+                        if event.get("stopped"):
+                            stop_fb, stop_goal = self._stop_feedback()
                 event.setdefault("decision_seconds", time.perf_counter() - t_recv)
                 event["stop_begun_seconds"] = time.perf_counter() - t_recv
+            if stop_fb is not None and stop_goal is not None:
+                try:
+                    stop_goal.handle.publish_feedback(stop_fb)   # where and when the platform will rest
+                except Exception:  # noqa: BLE001 - a goal that just ended
+                    pass
+                event["feedback_seconds"] = time.perf_counter() - t_recv
             self.scene_events.append(event)
+            before = "" if "published_to_callback_seconds" not in event else \
+                f"; published {event['published_to_callback_seconds'] * 1e3:.1f} ms before this callback"
             self.get_logger().info(
                 f"scene v{msg.version} adopted (changed: {', '.join(changed) or 'none'})"
                 + (f", decided in {event['decision_seconds'] * 1e3:.1f} ms (adopt {event['adopt_seconds'] * 1e3:.1f} ms, "
-                   f"check {event.get('check_seconds', 0.0) * 1e3:.1f} ms)" if tr is not None else "")
+                   f"check {event.get('check_seconds', 0.0) * 1e3:.1f} ms; CPU "
+                f"{event.get('decision_cpu_seconds', 0.0) * 1e3:.1f} ms{before})" if tr is not None else "")
                 + (f"; stop begun {event['stop_begun_seconds'] * 1e3:.1f} ms after the change arrived ({event['stop_kind']} "
                    f"stop of {event['stop_duration']:.3f} s)" if event.get("stopped") else ""))
             self._publish_status(final=False)
@@ -648,7 +676,9 @@ class ControllerNode(Node):
         sim = self.sim
         st = sim.state
         run.chunks += 1
-        feedback_due = run.goal is not None and (run.chunks % self.feedback_every == 0)
+        # the first feedback at the first chunk (the client sees the trajectory executing at once), then
+        # at feedback_rate
+        feedback_due = run.goal is not None and (run.chunks == 1 or run.chunks % self.feedback_every == 0)
         t = sim.time
         sample = None
         if run.decided is None:
@@ -669,7 +699,7 @@ class ControllerNode(Node):
         if feedback_due:
             if sample is None:
                 sample = (sim.desired(), self._actual(run, t))
-            fb = self._feedback(sample, t)
+            fb = self._feedback(sample, t, run)
         outcome = None
         if run.decided is not None:
             if sim.finished or sim.state in (STATE_STOPPED, STATE_SUCCEEDED):
@@ -680,7 +710,7 @@ class ControllerNode(Node):
             self._active = None
         return fb, run.goal, outcome
 
-    def _feedback(self, sample: tuple, t: float) -> Any:
+    def _feedback(self, sample: tuple, t: float, run: _Run) -> Any:
         (dp, dv, da), (ap, av, aa) = sample
         fb = FollowCableTrajectory.Feedback()
         fb.header.stamp = _stamp(self.sim_clock_steps * self.dt)
@@ -697,7 +727,27 @@ class ControllerNode(Node):
         tens = self.sim.last_tensions
         fb.min_tension, fb.max_tension = float(np.min(tens)), float(np.max(tens))
         fb.state = "STOPPING" if self.sim.braking or self.sim.state in (STATE_STOPPING, STATE_FAULTED) else "RUNNING"
+        why = run.decided or run.stop_request
+        predicted = self.sim.stop_prediction()
+        if fb.state == "STOPPING" and predicted is not None:
+            fb.stop_pose = _pose_msg(predicted[0])
+            fb.stop_remaining = predicted[1]
+            if why is not None:
+                fb.stop_reason = f"{why[0].name}: {why[1]}"
+            elif self.sim.state == STATE_FAULTED:
+                fb.stop_reason = "CONTROLLER_FAULT: " + ", ".join(self.sim.status().active_faults)
+            fb.stop_scene_version = run.stop_scene_version
         return fb
+
+    def _stop_feedback(self) -> tuple[Any, _Goal | None]:
+        """The feedback of the running goal now (lock held), sent as soon as a stop is decided:
+        the client learns where and when the platform will come to rest without waiting for the
+        next feedback period (docs/interfaces.md "Planning during the stop")."""
+        run = self._active
+        if run is None or run.goal is None:
+            return None, None
+        t = self.sim.time
+        return self._feedback((self.sim.desired(), self._actual(run, t)), t, run), run.goal
 
     # ------------------------------------------------------------------ simulation thread
     def _loop(self) -> None:
@@ -716,8 +766,12 @@ class ControllerNode(Node):
                     self.sim_clock_steps += self.chunk_steps
                     steps = self.sim_clock_steps
                     finished = self.sim.trajectory is not None and self.sim.finished and not self._reported
+                    deferred: tuple | None = None
                     if finished:
-                        self._finish_run()
+                        # A run that ended in a stop is answered first: its executed-vs-planned
+                        # comparison (0.4-0.5 s of CPU on a 10 s run) is computed afterwards, in a
+                        # thread of its own, so that a replan's trajectory can start at once.
+                        deferred = self._finish_run(defer=self.sim.state != STATE_SUCCEEDED)
                     fb, goal, outcome = self._supervise()
                 if fb is not None and goal is not None:
                     try:
@@ -726,6 +780,9 @@ class ControllerNode(Node):
                         pass
                 if outcome is not None and goal is not None:
                     goal.resolve(outcome)
+                if deferred is not None:
+                    threading.Thread(target=self._finish_deferred, args=deferred, name="cdpr_comparison",
+                                     daemon=True).start()
                 self._publish_measurements(steps)
                 if steps % self.clock_every < self.chunk_steps:
                     self.pub_clock.publish(Clock(clock=_stamp(steps * self.dt)))
@@ -747,15 +804,47 @@ class ControllerNode(Node):
                 self._internal(f"simulation loop: {type(exc).__name__}: {exc}")
                 time.sleep(min(1.0, 0.01 * self._loop_errors))     # no busy loop on a persistent error
 
-    def _finish_run(self) -> None:
+    def _finish_run(self, *, defer: bool = False) -> tuple | None:
+        """The run's summary (lock held): logged and published with the final status. With
+        ``defer``: only what the comparison needs is taken now; the returned arguments of
+        :meth:`_finish_deferred` compute it (and the summary) without the lock."""
         self._reported = True                      # once, even if the summary below fails
+        self._run_serial += 1
+        if defer:
+            quick: ExperimentResult = self.sim.result(compare=False)
+            return (quick, self.sim.trajectory, self.sim.scene, self.sim.stop_duration, self.sim.progress,
+                    self._run_serial)
         result: ExperimentResult = self.sim.result(compare=True)
         self._final_comparison = result.comparison
+        self._log_summary(result, self.sim.stop_duration, self.sim.progress)
+        self._publish_status(final=True)
+        return None
+
+    def _finish_deferred(self, quick: ExperimentResult, trajectory: Any, scene: Any, stop_duration: float,
+                         progress: float, serial: int) -> None:
+        """The comparison of a run answered before it (a thread of its own); published with the
+        final status unless another run has started meanwhile (then only logged)."""
+        try:
+            comparison = self.sim.comparison_of(trajectory, quick.log_times, quick.log_poses, scene)
+            result = quick
+            result.comparison = comparison
+            with self._lock:
+                current = serial == self._run_serial and self._active is None and self._reported
+                if current:
+                    self._final_comparison = comparison
+            self._log_summary(result, stop_duration, progress)
+            if current and rclpy.ok(context=self.context) and not self._stop.is_set():
+                self._publish_status(final=True)
+        except Exception as exc:  # noqa: BLE001 - the thread's boundary
+            if not self._stop.is_set():
+                self._internal(f"run comparison: {type(exc).__name__}: {exc}")
+
+    def _log_summary(self, result: ExperimentResult, stop_duration: float, progress: float) -> None:
         c = result.comparison
         text = (f"run {result.state_name}: tracking RMS {result.tracking_error_rms * 1e3:.3f} mm, "
                 f"max {result.tracking_error_max * 1e3:.3f} mm, tensions {result.min_tension:.2f}..{result.max_tension:.2f} N")
-        if self.sim.stop_duration > 0 and result.state_name != "SUCCEEDED":
-            text += f"; stopped in {self.sim.stop_duration:.3f} s at {self.sim.progress:.0%} of the trajectory"
+        if stop_duration > 0 and result.state_name != "SUCCEEDED":
+            text += f"; stopped in {stop_duration:.3f} s at {progress:.0%} of the trajectory"
         if c is not None:
             text += (f"; mean capacity executed {c.executed_mean_capacity:.4f} / planned {c.planned_mean_capacity:.4f}, "
                      f"dexterity {c.executed_mean_dexterity:.4f} / {c.planned_mean_dexterity:.4f}, "
@@ -766,7 +855,6 @@ class ControllerNode(Node):
         if result.faults:
             text += "; faults: " + ", ".join(dict.fromkeys(f.label for f in result.faults))
         self.get_logger().info(text)
-        self._publish_status(final=True)
 
     # ------------------------------------------------------------------ output
     def _publish(self, pub: Any, msg: Any) -> None:
@@ -862,6 +950,19 @@ class ControllerNode(Node):
     def destroy_node(self) -> None:
         self.stop(2.0)
         super().destroy_node()
+
+
+def _arrival(info: Any, wall_ns: int) -> dict[str, float]:
+    """From rclpy's message info (source / reception timestamps, wall-clock ns, this host): how
+    long before the callback began the message was published and received by DDS [s]."""
+    out: dict[str, float] = {}
+    if isinstance(info, dict):
+        for key, name in (("source_timestamp", "published_to_callback_seconds"),
+                          ("received_timestamp", "received_to_callback_seconds")):
+            v = info.get(key)
+            if isinstance(v, int) and v > 0:
+                out[name] = (wall_ns - v) * 1e-9
+    return out
 
 
 def _duration_msg(t: float) -> DurationMsg:
