@@ -12,8 +12,9 @@ hits both planners alike:
   Table I, objective ``combined``), the time of :meth:`RrtStarSearch.run` (CPU and wall) inside
   a whole plan;
 * end to end, **paper pipeline** (``optimize: false``: search + shortcut + spline + dense
-  re-check + margins + TOPP-RA timing + clearance statistics, what bench_table2 times): the
-  acceptance target (≤ 0.2 s median);
+  re-check + margins + TOPP-RA timing + clearance statistics: the stages bench_table2 times,
+  with the default config — bench_table2 pins ``min_step`` 0.02, the default is 0.04 since
+  issue 24): issue 12's acceptance target (≤ 0.2 s median);
 * end to end, **default request** (the same with the SLSQP path optimizer, ``optimize: true``,
   what a PlanPath request without overrides costs): median and p95 (issue 24: ≤ 0.2 / 0.3 s),
   and the optimizer's effect: mean γC by arc length over the smoothed paths, default / the
