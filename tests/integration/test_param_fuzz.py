@@ -150,7 +150,7 @@ PLANNER_SERVED = ["optimize_waypoints", "optimize_probe_step", "optimize_length_
                   "d_max", "sample_batch", "sample_max_tries", "motion_check_batch", "check_step", "output_step",
                   "max_refinements", "trajectory_rate", "timing_smoothing", "timing_grid_step", "edge_resolution",
                   "postprocess_time_limit", "max_time_limit", "time_limit", "progress_rate", "objective",
-                  "lazy_motion_checks", "shortcut", "spline", "timing_method"]
+                  "lazy_motion_checks", "shortcut", "spline", "timing_method", "edge_cost_screening", "edge_cost_slack"]
 
 
 @pytest.fixture
