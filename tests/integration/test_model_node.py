@@ -121,6 +121,34 @@ def test_scene_markers_latched(model_node, ros_node):
     assert sum(m.ns == "obstacles" for m in got[-1].markers) == len(Scene.load("icra2021", robot).obstacles)
 
 
+def test_scene_markers_not_republished_for_a_held_pose(model_node, ros_node):
+    """A pose held with 1e-13 jitter (what the controller streams at rest) does not republish the
+    markers; a 1 cm move does, once, at the new pose."""
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    got = ros_node.collect(MarkerArray, "/cdpr/scene", qos)
+    lengths = ros_node.collect(JointState, "/cdpr/cable_lengths")
+    pub = ros_node.create_publisher(PoseStamped, "/cdpr/platform_pose", 10)
+    assert ros_node.spin_until(lambda: got and pub.get_subscription_count() > 0, 20)
+    robot = RobotModel.default()
+    start = np.asarray(Scene.load("icra2021", robot).start, dtype=float)
+    n0 = len(got)
+    for k in range(30):                                  # 3 s at 10 Hz: ~30 republishes before
+        pub.publish(_pose_msg(start + np.r_[1e-13 * (k % 3), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+        ros_node.spin_for(0.1)
+    assert ros_node.spin_until(lambda: len(lengths) >= 30, 20), "model_node did not answer the poses"
+    ros_node.spin_for(0.5)
+    assert len(got) == n0, f"{len(got) - n0} marker arrays for a held pose"
+    moved = start + np.r_[0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    pub.publish(_pose_msg(moved))
+    assert ros_node.spin_until(lambda: len(got) > n0, 20), "no markers after a 1 cm move"
+    platform = next(m for m in got[-1].markers if m.ns == "platform")
+    p = platform.pose.position
+    np.testing.assert_allclose([p.x, p.y, p.z], moved[:3], rtol=0, atol=1e-12)
+    cables = next(m for m in got[-1].markers if m.ns == "cables")
+    ends = np.array([[q.x, q.y, q.z] for q in cables.points])[1::2]     # LINE_LIST: exit, anchor pairs
+    np.testing.assert_allclose(ends, robot.anchor_positions(moved)[0], rtol=0, atol=1e-12)
+
+
 def test_unknown_scenario_stops_the_node_with_a_clear_error(ros_env, node_cmd):
     import subprocess
 

@@ -93,6 +93,12 @@ def check_margins(ms: MarginSet) -> None:
         reject_nan(f"margin '{name}'", getattr(ms, name))
 
 
+#: The scene markers are republished when the platform pose (position [m], quaternion components)
+#: has moved more than this since the markers last drawn: a held pose changes by ~1e-13 at every
+#: controller sample, which republished the whole MarkerArray at ``publish_rate`` while at rest.
+MARKER_DEADBAND = 1e-6
+
+
 def margins_msg(ms: MarginSet, i: int, header: Header | None = None) -> Margins:
     """Entry ``i`` of a MarginSet as a cdpr_interfaces/Margins message."""
     msg = Margins()
@@ -172,6 +178,7 @@ class ModelNode(Node):
         from .scene import Scene
         from .scene_ops import VersionedScene
         self.live = VersionedScene(initial if initial is not None else Scene(self.robot, [], name="none"))
+        self._marker_pose = self._pose.copy()   # the pose the last /cdpr/scene markers show
         self._scene_dirty = True
 
         latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -286,7 +293,8 @@ class ModelNode(Node):
         self.margins_pub.publish(margins_msg(ms, 0, header))
         if not np.array_equal(pose[0], self._pose):
             self._pose = pose[0]
-            self._scene_dirty = True
+            if np.max(np.abs(self._pose - self._marker_pose)) > MARKER_DEADBAND:
+                self._scene_dirty = True        # a held pose jitters by ~1e-13: no markers for that
 
     def _on_timer(self) -> None:
         if self._scene_dirty:
@@ -407,6 +415,7 @@ class ModelNode(Node):
 
     def _publish_scene(self) -> None:
         self.scene_pub.publish(self.scene_markers(self._pose))
+        self._marker_pose = self._pose.copy()
         self._scene_dirty = False
 
     def scene_markers(self, pose: np.ndarray) -> MarkerArray:
